@@ -1,0 +1,65 @@
+"""blfcontrol: joint-position-constrained adaptive output-feedback tracking control.
+
+The controller of Gul, Zergeroglu and Tatlicioglu, *Position Constrained, Adaptive Control of
+Robotic Manipulators without Velocity Measurements*: a barrier Lyapunov function keeps every
+joint's tracking error inside a user-given bound, a filter replaces the unmeasured velocity, and a
+desired-compensation adaptive term learns the unknown dynamic parameters.
+
+Quick use::
+
+    import blfcontrol
+    result = blfcontrol.simulate(blfcontrol.paper_scenario())
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .analysis import check_claims, summarize
+from .actuators import IdealActuator, TorqueSaturation
+from .barriers import Barrier, LogBarrier, TanBarrier
+from .controllers import BLFController, FullStateController, OutputFeedbackController
+from .errors import BlfControlError, ConfigurationError, GainConditionWarning, SimulationError
+from .models import PAPER_THETA, RobotModel, TwoLinkArm
+from .results import SimResult, load_result
+from .scenario import BLFSpec, Scenario, SolverOptions
+from .scenarios import paper_scenario
+from .simulate import simulate
+from .trajectories import DesiredMotion, SmoothStartSinusoid, Trajectory, paper_trajectory
+
+try:
+    __version__ = version("blfcontrol")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.0.0+unknown"
+
+__all__ = [
+    "PAPER_THETA",
+    "BLFController",
+    "BLFSpec",
+    "Barrier",
+    "BlfControlError",
+    "ConfigurationError",
+    "DesiredMotion",
+    "FullStateController",
+    "GainConditionWarning",
+    "IdealActuator",
+    "LogBarrier",
+    "OutputFeedbackController",
+    "RobotModel",
+    "Scenario",
+    "SimResult",
+    "SimulationError",
+    "SmoothStartSinusoid",
+    "SolverOptions",
+    "TanBarrier",
+    "TorqueSaturation",
+    "Trajectory",
+    "TwoLinkArm",
+    "__version__",
+    "check_claims",
+    "load_result",
+    "paper_scenario",
+    "paper_trajectory",
+    "simulate",
+    "summarize",
+]

@@ -1,0 +1,118 @@
+"""Metrics of a run: what the paper claims, measured.
+
+Everything here reads a :class:`~blfcontrol.results.SimResult`; nothing simulates.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .results import SimResult
+
+__all__ = ["PAPER_CLAIMS", "check_claims", "summarize"]
+
+#: The paper's simulation claims: ``|e_i| < 7 deg`` throughout, ``|e_i| < 0.05 deg`` after
+#: about 30 s, ``|tau_i| <= 10 N*m`` (the saturation), and parameter estimates that settle.
+PAPER_CLAIMS: dict[str, float] = {
+    "late_after_s": 30.0,
+    "late_error_deg": 0.05,
+}
+
+
+def _deg(x: np.ndarray) -> list[float]:
+    return [float(v) for v in np.rad2deg(x)]
+
+
+def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
+    """Summary figures of a run, JSON-ready.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run.
+    late_after : float
+        Start (s) of the window for the late error, ``max |e_i(t)|`` over ``t >= late_after``.
+
+    Returns
+    -------
+    dict
+        ``constraint_deg``, ``max_abs_error_deg``, ``max_abs_error_after_30s_deg`` (the key names
+        the window actually used, ``max_abs_error_after_{late_after:g}s_deg``), ``bound_ratio``
+        (``max |e_i| / Delta_i``), ``min_margin_deg``, ``constraint_held``,
+        ``theta_hat_final``, ``theta_true``, ``theta_hat_settling`` (largest change of each
+        estimate over the last sixth of the run), ``max_abs_torque`` (applied),
+        ``max_abs_torque_cmd``, ``saturated_fraction``, ``lyapunov_initial``, ``lyapunov_final``,
+        ``duration_s``, ``wall_time_s``, ``status``.
+    """
+    t = result.t
+    abs_e = np.abs(result.e)
+    max_e = abs_e.max(axis=0)
+    Delta = result.Delta
+    late = t >= late_after - 1e-12
+    late_key = f"max_abs_error_after_{late_after:g}s_deg"
+    late_val = _deg(abs_e[late].max(axis=0)) if np.any(late) else None
+    tail = t >= t[-1] - (t[-1] - t[0]) / 6.0
+    th = result.theta_hat
+    settling = np.abs(th[tail] - th[-1]).max(axis=0)
+    lim = result.torque_limit
+    sat = np.abs(result.tau_cmd) > lim
+    V = result.lyapunov
+    status = result.meta.get("status", "completed")
+    completed = status == "completed"
+    return {
+        "scenario": result.meta.get("scenario", ""),
+        "mode": result.meta.get("mode", ""),
+        "status": status,
+        "constraint_deg": _deg(Delta),
+        "max_abs_error_deg": _deg(max_e),
+        late_key: late_val,
+        "bound_ratio": [float(v) for v in max_e / Delta],
+        "min_margin_deg": _deg(Delta - max_e),
+        "constraint_held": bool(completed and np.all(max_e < Delta)),
+        "parameter_names": list(result.parameter_names),
+        "theta_hat_final": [float(v) for v in th[-1]],
+        "theta_true": [float(v) for v in result.theta],
+        "theta_hat_settling": [float(v) for v in settling],
+        "max_abs_torque": [float(v) for v in np.abs(result.tau).max(axis=0)],
+        "max_abs_torque_cmd": [float(v) for v in np.abs(result.tau_cmd).max(axis=0)],
+        "torque_limit": [float(v) if np.isfinite(v) else None for v in lim],
+        "saturated_fraction": [float(v) for v in sat.mean(axis=0)],
+        "lyapunov_initial": float(V[0]),
+        "lyapunov_final": float(V[-1]),
+        "duration_s": float(t[-1] - t[0]),
+        "simulated_duration_s": float(result.meta.get("duration_s", t[-1] - t[0])),
+        "wall_time_s": float(result.meta.get("wall_time_s", float("nan"))),
+    }
+
+
+def check_claims(
+    summary: dict[str, Any],
+    *,
+    late_after: float = PAPER_CLAIMS["late_after_s"],
+    late_error_deg: float = PAPER_CLAIMS["late_error_deg"],
+    settle_rtol: float = 0.01,
+) -> dict[str, bool]:
+    """The paper's four claims, each as a boolean, from a :func:`summarize` summary.
+
+    ``estimates_settle`` means: over the last sixth of the run no estimate moves by more than
+    ``settle_rtol`` of its final magnitude (or of 1e-3, whichever is larger).
+    """
+    late = summary.get(f"max_abs_error_after_{late_after:g}s_deg")
+    limit = summary["torque_limit"]
+    torque_ok = all(
+        lim is None or tau <= lim * (1 + 1e-12) for tau, lim in zip(summary["max_abs_torque"], limit)
+    )
+    settle = all(
+        d <= settle_rtol * max(abs(f), 1e-3)
+        for d, f in zip(summary["theta_hat_settling"], summary["theta_hat_final"])
+    )
+    return {
+        "error_inside_bound": bool(summary["constraint_held"]),
+        f"late_error_below_{late_error_deg:g}deg": bool(
+            late is not None and all(v < late_error_deg for v in late)
+        ),
+        "torque_within_limit": bool(torque_ok),
+        "estimates_settle": bool(settle),
+    }

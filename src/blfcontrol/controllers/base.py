@@ -1,0 +1,100 @@
+"""Controller interfaces.
+
+**Output feedback is a contract.** An :class:`OutputFeedbackController` receives the time ``t`` and
+the measured joint position ``q`` only; the simulator never hands it the velocity. Its internal
+state ``x`` (filters, integrals) is a flat vector that goes in and comes out, so a continuous-time
+simulator can integrate it together with the plant.
+
+A full-state controller (a baseline that needs ``dq``) derives from :class:`FullStateController`
+and receives ``dq`` explicitly, so the difference is visible in its type and signature.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import NamedTuple, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "ControllerOutput",
+    "FullStateController",
+    "OutputFeedbackController",
+    "RegressorModel",
+]
+
+
+class RegressorModel(Protocol):
+    """What a model-based controller may know of the robot: the structure, not ``theta``."""
+
+    @property
+    def n(self) -> int: ...
+
+    @property
+    def p(self) -> int: ...
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]: ...
+
+    def regressor(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray: ...
+
+    def regressor_dot(
+        self, q: FloatArray, dq: FloatArray, ddq: FloatArray, dddq: FloatArray
+    ) -> FloatArray: ...
+
+
+class ControllerOutput(NamedTuple):
+    """Commanded torque ``tau: (n,)`` and controller-state derivative ``dx: (n_states,)``."""
+
+    tau: FloatArray
+    dx: FloatArray
+
+
+class _ControllerBase(ABC):
+    @property
+    @abstractmethod
+    def n(self) -> int:
+        """Number of joints."""
+
+    @property
+    @abstractmethod
+    def n_states(self) -> int:
+        """Length of the controller's state vector."""
+
+    @abstractmethod
+    def initial_state(self, t0: float, q0: FloatArray) -> FloatArray:
+        """Controller state at ``t0`` given the first measurement ``q0``."""
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Names of the adapted parameters (empty for a non-adaptive controller)."""
+        return ()
+
+
+class OutputFeedbackController(_ControllerBase):
+    """A controller that sees ``(t, q)`` only."""
+
+    @abstractmethod
+    def evaluate(self, t: float, q: FloatArray, x: FloatArray) -> ControllerOutput:
+        """Commanded torque and state derivative at time ``t``, measurement ``q``, state ``x``."""
+
+    @abstractmethod
+    def signals(self, t: float, q: FloatArray, x: FloatArray) -> dict[str, FloatArray]:
+        """Internal signals for logging: at least ``e``, ``e_f``, ``theta_hat``, ``K_e``."""
+
+
+class FullStateController(_ControllerBase):
+    """A controller that needs the joint velocity ``dq`` (baselines only)."""
+
+    @abstractmethod
+    def evaluate(self, t: float, q: FloatArray, dq: FloatArray, x: FloatArray) -> ControllerOutput:
+        """Commanded torque and state derivative from the full state ``(q, dq)``."""
+
+    @abstractmethod
+    def signals(
+        self, t: float, q: FloatArray, dq: FloatArray, x: FloatArray
+    ) -> dict[str, FloatArray]:
+        """Internal signals for logging."""

@@ -1,0 +1,213 @@
+"""The paper's controller: barrier-Lyapunov, filter-based, adaptive output feedback.
+
+Equations (labels of the paper's source):
+
+    e     = q_d - q                                                        Eq. (e)
+    e_f   = -k e + w                                                       Eq. (ef)
+    dw/dt = -(k + 1) e_f - k e + K_e e,          w(0) = k e(0)             Eq. (wdot)
+    tau   = Y_d theta_hat + K_e e - k e_f                                  Eq. (tau)
+    theta_hat(t) = theta_hat(0) + Gamma [ int_0^t Y_d^T (e_f + e) ds
+                   + Y_d^T(t) e(t) - Y_d^T(0) e(0) - int_0^t (dY_d^T/ds) e ds ]   Eq. (hattheta)
+
+with ``K_e = K_e(e)`` of a :mod:`~blfcontrol.barriers` barrier, Eq. (Keln) or (Ketr), and
+``Y_d = Y(q_d, dq_d, ddq_d)`` of Eq. (prop5d). ``k`` is a positive gain per joint (the paper's
+simulation uses ``k = diag(80, 20)``); diagonal ``k`` commutes with the identity, so every step of
+the paper's derivation holds with ``k`` a diagonal matrix.
+
+The paper writes Eq. (hattheta) for ``theta_hat(0) = 0`` and ``Y_d(0)^T e(0) = 0``; the general form
+above holds for any start and still differentiates to Eq. (uRule), ``dtheta_hat/dt = Gamma Y_d^T eta``,
+with ``eta = de/dt + e + e_f`` of Eq. (eta) -- without the velocity ever being used.
+
+State vector ``x = [w (n), rho (p)]`` where
+
+    rho(t) = -Y_d^T(0) e(0) + int_0^t [ Y_d^T (e_f + e) - (dY_d^T/ds) e ] ds,
+
+so that ``theta_hat = theta_hat(0) + Gamma (rho + Y_d^T e)``: the constant ``-Y_d^T(0) e(0)`` of the
+general form is folded into ``rho(0)``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import spd_matrix, state, vector
+from ..barriers import Barrier, LogBarrier, check_inside_bound
+from ..errors import ConfigurationError, GainConditionWarning
+from ..trajectories import Trajectory
+from .base import ControllerOutput, OutputFeedbackController, RegressorModel
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "BLFController",
+    "BLFSignals",
+    "adaptation_integrand",
+    "control_torque",
+    "filter_output",
+    "filter_rate",
+    "parameter_estimate",
+]
+
+
+# -- the equations, shared by every implementation (one source of truth) -----------------------
+def filter_output(e: FloatArray, w: FloatArray, k: FloatArray) -> FloatArray:
+    """Velocity surrogate ``e_f = -k e + w``, Eq. (ef)."""
+    return w - k * e
+
+
+def filter_rate(e: FloatArray, e_f: FloatArray, K_e: FloatArray, k: FloatArray) -> FloatArray:
+    """Filter state update ``dw/dt = -(k + 1) e_f - k e + K_e e``, Eq. (wdot)."""
+    return (K_e - k) * e - (k + 1.0) * e_f
+
+
+def control_torque(
+    Y_d: FloatArray, theta_hat: FloatArray, K_e: FloatArray, e: FloatArray, e_f: FloatArray, k: FloatArray
+) -> FloatArray:
+    """Control input ``tau = Y_d theta_hat + K_e e - k e_f``, Eq. (tau)."""
+    return Y_d @ theta_hat + K_e * e - k * e_f
+
+
+def adaptation_integrand(
+    Y_d: FloatArray, dY_d: FloatArray, e: FloatArray, e_f: FloatArray
+) -> FloatArray:
+    """Integrand of Eq. (hattheta): ``d rho/dt = Y_d^T (e_f + e) - (dY_d/dt)^T e``."""
+    return Y_d.T @ (e_f + e) - dY_d.T @ e
+
+
+def parameter_estimate(
+    theta_hat0: FloatArray, Gamma: FloatArray, rho: FloatArray, Y_d: FloatArray, e: FloatArray
+) -> FloatArray:
+    """Velocity-free estimate ``theta_hat = theta_hat(0) + Gamma (rho + Y_d^T e)``, Eq. (hattheta)."""
+    return theta_hat0 + Gamma @ (rho + Y_d.T @ e)
+
+
+class BLFSignals(NamedTuple):
+    """Every signal of one controller evaluation (each ``(n,)`` unless noted)."""
+
+    e: FloatArray
+    e_f: FloatArray
+    K_e: FloatArray
+    theta_hat: FloatArray  #: (p,)
+    tau: FloatArray
+    dw: FloatArray
+    drho: FloatArray  #: (p,)
+
+
+@dataclass(frozen=True, eq=False)
+class BLFController(OutputFeedbackController):
+    """Position-constrained adaptive output-feedback controller of the paper.
+
+    Parameters
+    ----------
+    model : RegressorModel
+        The robot's structure: only ``regressor`` and ``regressor_dot`` are used, never ``theta``.
+    trajectory : Trajectory
+        Desired motion ``q_d`` with three derivatives.
+    barrier : Barrier
+        ``K_e(e)`` and the bound ``Delta``; :class:`~blfcontrol.barriers.LogBarrier` is the paper's.
+    k : float or array_like, shape (n,)
+        Filter/damping gain ``k > 0`` per joint, Eqs. (ef), (wdot), (tau).
+    Gamma : array_like, shape (p,) or (p, p)
+        Adaptation gain, diagonal (a vector) or full symmetric positive definite.
+    theta_hat0 : array_like, shape (p,), optional
+        Initial estimate ``theta_hat(0)``; zeros by default (as in the paper).
+
+    Warns
+    -----
+    GainConditionWarning
+        When a log barrier has ``min K_i < max Delta_i^2``, Theorem 1's condition.
+    """
+
+    model: RegressorModel
+    trajectory: Trajectory
+    barrier: Barrier
+    k: ArrayLike
+    Gamma: ArrayLike
+    theta_hat0: ArrayLike | None = None
+
+    def __post_init__(self) -> None:
+        n, p = self.model.n, self.model.p
+        if self.trajectory.n != n:
+            raise ConfigurationError(
+                f"the trajectory has {self.trajectory.n} joints but the robot has {n}; "
+                "give one trajectory entry per joint"
+            )
+        if self.barrier.n != n:
+            raise ConfigurationError(
+                f"the barrier has {self.barrier.n} bounds Delta but the robot has {n} joints; "
+                "give one Delta per joint"
+            )
+        object.__setattr__(self, "k", vector("k", self.k, n, positive=True))
+        object.__setattr__(self, "Gamma", spd_matrix("Gamma", self.Gamma, p))
+        th0 = np.zeros(p) if self.theta_hat0 is None else self.theta_hat0
+        object.__setattr__(self, "theta_hat0", vector("theta_hat0", th0, p, broadcast=False))
+        if isinstance(self.barrier, LogBarrier):
+            K = np.asarray(self.barrier.K)
+            d2max = float(np.max(np.asarray(self.barrier.Delta) ** 2))
+            if float(np.min(K)) < d2max:
+                warnings.warn(
+                    f"min K_i = {float(np.min(K)):.4g} < max Delta_i^2 = {d2max:.4g}: Theorem 1's "
+                    "condition min K_i >= max Delta_i^2 is not met, so its guarantee does not apply; "
+                    "raise K or tighten Delta",
+                    GainConditionWarning,
+                    stacklevel=3,
+                )
+
+    # -- protocol ----------------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        return self.model.n
+
+    @property
+    def p(self) -> int:
+        return self.model.p
+
+    @property
+    def n_states(self) -> int:
+        return self.model.n + self.model.p
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return tuple(self.model.parameter_names)
+
+    def check_initial_error(self, t0: float, q0: FloatArray) -> None:
+        """Raise when ``|e_i(t0)| >= Delta_i``: the barrier is undefined there."""
+        check_inside_bound(self.trajectory(t0).q - q0, np.asarray(self.barrier.Delta))
+
+    def initial_state(self, t0: float, q0: ArrayLike) -> FloatArray:
+        """``x(t0) = [w(t0), rho(t0)] = [k e(t0), -Y_d^T(t0) e(t0)]``, Eqs. (wdot), (hattheta)."""
+        q0 = state("q0", q0, self.n)
+        self.check_initial_error(t0, q0)
+        qd = self.trajectory(t0)
+        e0 = qd.q - q0
+        Y_d0 = self.model.regressor(qd.q, qd.dq, qd.ddq)
+        return np.concatenate([self.k * e0, -Y_d0.T @ e0])
+
+    def compute(self, t: float, q: FloatArray, x: FloatArray) -> BLFSignals:
+        """Evaluate every equation once at ``(t, q, x)``; see the module text."""
+        n = self.model.n
+        qd = self.trajectory(t)
+        e = qd.q - q  # Eq. (e)
+        w, rho = x[:n], x[n:]
+        K_e = self.barrier.gain(e)  # Eq. (Keln) / (Ketr)
+        e_f = filter_output(e, w, self.k)  # Eq. (ef)
+        Y_d = self.model.regressor(qd.q, qd.dq, qd.ddq)  # Eq. (prop5d)
+        dY_d = self.model.regressor_dot(qd.q, qd.dq, qd.ddq, qd.dddq)
+        theta_hat = parameter_estimate(self.theta_hat0, self.Gamma, rho, Y_d, e)  # Eq. (hattheta)
+        tau = control_torque(Y_d, theta_hat, K_e, e, e_f, self.k)  # Eq. (tau)
+        dw = filter_rate(e, e_f, K_e, self.k)  # Eq. (wdot)
+        drho = adaptation_integrand(Y_d, dY_d, e, e_f)
+        return BLFSignals(e, e_f, K_e, theta_hat, tau, dw, drho)
+
+    def evaluate(self, t: float, q: FloatArray, x: FloatArray) -> ControllerOutput:
+        s = self.compute(t, q, x)
+        return ControllerOutput(s.tau, np.concatenate([s.dw, s.drho]))
+
+    def signals(self, t: float, q: FloatArray, x: FloatArray) -> dict[str, FloatArray]:
+        s = self.compute(t, q, x)
+        return {"e": s.e, "e_f": s.e_f, "K_e": s.K_e, "theta_hat": s.theta_hat, "tau_cmd": s.tau}

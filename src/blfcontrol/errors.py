@@ -1,0 +1,25 @@
+"""Exception and warning types of blfcontrol.
+
+Every error the library raises on bad input is a :class:`ConfigurationError` (a ``ValueError``),
+so callers can catch one type; its message names the setting, the value and the fix.
+"""
+
+from __future__ import annotations
+
+__all__ = ["BlfControlError", "ConfigurationError", "GainConditionWarning", "SimulationError"]
+
+
+class BlfControlError(Exception):
+    """Base class of every error raised by blfcontrol."""
+
+
+class ConfigurationError(BlfControlError, ValueError):
+    """An input (argument, scenario value, file) is malformed or inconsistent."""
+
+
+class SimulationError(BlfControlError, RuntimeError):
+    """A simulation could not be completed (solver failure, non-finite state)."""
+
+
+class GainConditionWarning(UserWarning):
+    """A condition of the paper's Theorem 1 is not met; the run proceeds without its guarantee."""

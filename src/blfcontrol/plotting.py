@@ -1,0 +1,144 @@
+"""Figures of a run. Functions take ``ax=None`` (or ``fig=None``) and return what they drew on;
+they never call ``plt.show()``.
+"""
+
+from __future__ import annotations
+
+import re
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)  # headless by default; an interactive backend set earlier wins
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from .results import SimResult  # noqa: E402
+
+__all__ = ["plot_parameter_estimates", "plot_run", "plot_torque", "plot_tracking_error"]
+
+
+def plot_tracking_error(
+    result: SimResult,
+    joint: int,
+    ax: Axes | None = None,
+    *,
+    late_after: float | None = 30.0,
+    late_band_deg: float | None = None,
+) -> Axes:
+    """Tracking error ``e_i`` of joint ``joint`` (0-based) in degrees, with the bound ``+-Delta_i``.
+
+    With ``late_after`` an inset zooms on ``t >= late_after``; ``late_band_deg`` draws a
+    reference band there (e.g. the paper's 0.05 deg).
+    """
+    if ax is None:
+        _, ax = plt.subplots()
+    t = result.t
+    e = np.rad2deg(result.e[:, joint])
+    d = float(np.rad2deg(result.Delta[joint]))
+    ax.plot(t, e, color="C0", lw=1.0, label=f"$e_{joint + 1}$")
+    ax.axhline(d, color="C3", ls="--", lw=1.0, label=rf"$\pm\Delta_{joint + 1}$ = $\pm${d:g}°")
+    ax.axhline(-d, color="C3", ls="--", lw=1.0)
+    ax.set_xlim(t[0], t[-1])
+    ax.set_ylim(-1.15 * d, 1.15 * d)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"$e_{joint + 1}$ [deg]")
+    ax.set_title(f"Tracking error, link {joint + 1}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower left", fontsize="small")
+    if late_after is not None and t[-1] > late_after:
+        late = t >= late_after
+        ins = ax.inset_axes((0.5, 0.6, 0.47, 0.34))
+        ins.plot(t[late], e[late], color="C0", lw=0.8)
+        if late_band_deg is not None:
+            ins.axhline(late_band_deg, color="C2", ls=":", lw=1.0)
+            ins.axhline(-late_band_deg, color="C2", ls=":", lw=1.0)
+            ins.text(
+                0.02, 0.97, rf"$\pm${late_band_deg:g}°", transform=ins.transAxes,
+                fontsize="x-small", color="C2", va="top",
+            )
+            lim = 1.3 * max(late_band_deg, float(np.max(np.abs(e[late]))))
+            ins.set_ylim(-lim, lim)
+        ins.set_xlim(late_after, t[-1])
+        ins.tick_params(labelsize="x-small")
+        ins.set_title(f"t ≥ {late_after:g} s [deg]", fontsize="x-small")
+        ins.grid(True, alpha=0.3)
+    return ax
+
+
+def _hat_label(name: str) -> str:
+    """``p1`` -> ``$\\hat{p}_{1}$``, ``fd2`` -> ``$\\hat{f}_{d2}$``: paper-style symbols for legends."""
+    m = re.fullmatch(r"([A-Za-z])([A-Za-z]*)(\d*)", name)
+    if not m:
+        return rf"$\hat{{\theta}}$ {name}"
+    head, rest, idx = m.groups()
+    sub = rest + idx
+    return rf"$\hat{{{head}}}_{{{sub}}}$" if sub else rf"$\hat{{{head}}}$"
+
+
+def plot_parameter_estimates(result: SimResult, ax: Axes | None = None) -> Axes:
+    """Estimates ``theta_hat_j(t)`` (solid) with the true values (dashed, same colour)."""
+    if ax is None:
+        _, ax = plt.subplots()
+    names = result.parameter_names or tuple(f"θ{j + 1}" for j in range(result.p))
+    for j in range(result.p):
+        c = f"C{j % 10}"
+        ax.plot(result.t, result.theta_hat[:, j], color=c, lw=1.0, label=_hat_label(names[j]))
+        if j < result.theta.shape[0]:
+            ax.axhline(result.theta[j], color=c, ls="--", lw=0.8, alpha=0.8)
+    ax.set_xlim(result.t[0], result.t[-1])
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("estimate [SI]")
+    ax.set_title("Parameter estimates (dashed: true values)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    return ax
+
+
+def plot_torque(result: SimResult, joint: int, ax: Axes | None = None) -> Axes:
+    """Applied torque of joint ``joint`` (0-based), with the actuator limit when there is one."""
+    if ax is None:
+        _, ax = plt.subplots()
+    t = result.t
+    ax.plot(t, result.tau[:, joint], color="C0", lw=1.0, label=rf"$\tau_{joint + 1}$")
+    lim = float(result.torque_limit[joint])
+    if np.isfinite(lim):
+        ax.axhline(lim, color="C3", ls="--", lw=1.0, label=rf"$\pm${lim:g} N·m limit")
+        ax.axhline(-lim, color="C3", ls="--", lw=1.0)
+        ax.set_ylim(-1.15 * lim, 1.15 * lim)
+    ax.set_xlim(t[0], t[-1])
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(rf"$\tau_{joint + 1}$ [N·m]")
+    ax.set_title(f"Control torque, link {joint + 1}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower left", fontsize="small")
+    return ax
+
+
+def plot_run(
+    result: SimResult,
+    fig: Figure | None = None,
+    *,
+    late_after: float | None = 30.0,
+    late_band_deg: float | None = None,
+    title: str | None = None,
+) -> Figure:
+    """The paper's Figure 1 layout: errors (top row), estimates (middle), torques (bottom row).
+
+    For ``n > 2`` joints the top and bottom rows hold one panel per joint.
+    """
+    n = result.n
+    if fig is None:
+        fig = plt.figure(figsize=(max(10.0, 4.2 * n), 10.5), layout="constrained")
+    gs = fig.add_gridspec(3, n)
+    for i in range(n):
+        plot_tracking_error(
+            result, i, fig.add_subplot(gs[0, i]), late_after=late_after, late_band_deg=late_band_deg
+        )
+        plot_torque(result, i, fig.add_subplot(gs[2, i]))
+    plot_parameter_estimates(result, fig.add_subplot(gs[1, :]))
+    if title:
+        fig.suptitle(title)
+    return fig

@@ -1,0 +1,110 @@
+"""Simulation results: time-major arrays plus metadata, saved as plain ``.npz`` files.
+
+Shapes (``N`` samples, ``n`` joints, ``p`` parameters): ``t: (N,)``; ``q, dq, q_d, dq_d, e, e_f,
+tau_cmd, tau, K_e: (N, n)`` (``K_e`` holds the diagonal of the gain matrix); ``theta_hat: (N, p)``;
+``lyapunov: (N,)`` (Eq. (Vl), NaN where undefined). Units: s, rad, rad/s, N*m.
+Files hold plain float arrays and one JSON string, so they load with ``allow_pickle=False``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import ConfigurationError
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["SimResult", "load_result"]
+
+_ARRAYS = (
+    "t", "q", "dq", "q_d", "dq_d", "e", "e_f", "theta_hat", "tau_cmd", "tau", "K_e", "lyapunov",
+    "Delta", "theta", "torque_limit",
+)
+
+
+@dataclass(frozen=True, eq=False)
+class SimResult:
+    """One closed-loop run (see the module text for shapes and units)."""
+
+    t: FloatArray
+    q: FloatArray
+    dq: FloatArray
+    q_d: FloatArray
+    dq_d: FloatArray
+    e: FloatArray
+    e_f: FloatArray
+    theta_hat: FloatArray
+    tau_cmd: FloatArray
+    tau: FloatArray
+    K_e: FloatArray
+    lyapunov: FloatArray
+    Delta: FloatArray  #: (n,) bound of Eq. (obj), rad
+    theta: FloatArray  #: (p,) true parameters of the plant
+    torque_limit: FloatArray  #: (n,) N*m, inf without saturation
+    parameter_names: tuple[str, ...] = ()
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return int(self.q.shape[1])
+
+    @property
+    def p(self) -> int:
+        """Number of adapted parameters."""
+        return int(self.theta_hat.shape[1])
+
+    def arrays(self) -> dict[str, FloatArray]:
+        """The result's arrays by name."""
+        return {name: getattr(self, name) for name in _ARRAYS}
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the result to ``path`` (``.npz``) atomically: a crash leaves the old file or none."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        payload = self.arrays()
+        extra = {"parameter_names": list(self.parameter_names), "meta": self.meta}
+        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez_compressed(fh, **payload, info=np.array(json.dumps(extra)))
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+
+def load_result(path: str | os.PathLike[str]) -> SimResult:
+    """Load a result written by :meth:`SimResult.save` (no pickle: plain arrays and JSON only)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigurationError(f"result file {str(path)!r} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            missing = [name for name in (*_ARRAYS, "info") if name not in data.files]
+            if missing:
+                raise ConfigurationError(
+                    f"{str(path)!r} is not a blfcontrol result: missing arrays {', '.join(missing)}"
+                )
+            arrays = {name: np.array(data[name]) for name in _ARRAYS}
+            info = json.loads(str(data["info"]))
+    except (OSError, ValueError) as exc:
+        if isinstance(exc, ConfigurationError):
+            raise
+        raise ConfigurationError(f"cannot read result file {str(path)!r}: {exc}") from None
+    names = {f.name for f in fields(SimResult)}
+    assert set(_ARRAYS) <= names
+    return SimResult(
+        **arrays, parameter_names=tuple(info.get("parameter_names", ())), meta=info.get("meta", {})
+    )

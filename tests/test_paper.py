@@ -1,0 +1,86 @@
+"""The paper's simulation, reproduced by ``blfcontrol run paper``, and its claims checked."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import blfcontrol as bc
+from blfcontrol.cli import cli
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, dict[str, np.ndarray], Path]:
+    out = tmp_path_factory.mktemp("paper")
+    res = CliRunner().invoke(cli, ["run", "paper", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "summary.json").read_text())
+    with np.load(out / "result.npz", allow_pickle=False) as data:
+        arrays = {k: np.array(data[k]) for k in data.files}
+    return summary, arrays, out
+
+
+def test_files_and_summary_keys(paper_run: tuple) -> None:
+    summary, arrays, out = paper_run
+    assert (out / "figure.png").stat().st_size > 50_000
+    for key in ("constraint_deg", "max_abs_error_deg", "max_abs_error_after_30s_deg", "constraint_held",
+                "theta_hat_final", "max_abs_torque", "duration_s", "wall_time_s"):
+        assert key in summary, key
+    for key in ("t", "q", "dq", "q_d", "e", "e_f", "theta_hat", "tau_cmd", "tau", "K_e", "lyapunov"):
+        assert key in arrays, key
+    N = arrays["t"].size
+    assert N == 60001 and arrays["t"][-1] == 60.0
+    assert arrays["q"].shape == (N, 2) and arrays["theta_hat"].shape == (N, 5) and arrays["lyapunov"].shape == (N,)
+    assert summary["status"] == "completed"
+
+
+def test_summary_agrees_with_arrays(paper_run: tuple) -> None:
+    summary, a, _ = paper_run
+    np.testing.assert_allclose(summary["max_abs_error_deg"], np.rad2deg(np.abs(a["e"]).max(0)), rtol=1e-14)
+    late = a["t"] >= 30.0
+    np.testing.assert_allclose(summary["max_abs_error_after_30s_deg"], np.rad2deg(np.abs(a["e"][late]).max(0)), rtol=1e-14)
+    np.testing.assert_allclose(summary["theta_hat_final"], a["theta_hat"][-1], rtol=1e-14)
+    np.testing.assert_allclose(a["e"], a["q_d"] - a["q"], rtol=0, atol=1e-15)
+
+
+def test_claim_error_inside_bound(paper_run: tuple) -> None:
+    summary, a, _ = paper_run
+    assert np.all(np.abs(a["e"]) < np.deg2rad(7.0))
+    assert summary["constraint_held"] is True
+    assert summary["constraint_deg"] == pytest.approx([7.0, 7.0])
+
+
+def test_claim_late_error_below_005_deg(paper_run: tuple) -> None:
+    _, a, _ = paper_run
+    late = a["t"] >= 30.0
+    assert np.all(np.rad2deg(np.abs(a["e"][late])) < 0.05)
+
+
+def test_claim_torque_within_limit(paper_run: tuple) -> None:
+    _, a, _ = paper_run
+    assert np.all(np.abs(a["tau"]) <= 10.0)
+    np.testing.assert_array_equal(a["tau"], np.clip(a["tau_cmd"], -10.0, 10.0))
+
+
+def test_claim_estimates_settle(paper_run: tuple) -> None:
+    summary, a, _ = paper_run
+    assert summary["paper_claims"]["estimates_settle"] is True
+    last = a["t"] >= 50.0
+    drift = np.ptp(a["theta_hat"][last], axis=0)
+    assert np.all(drift <= 0.01 * np.maximum(np.abs(a["theta_hat"][-1]), 1e-3))
+    assert all(summary["paper_claims"].values()), summary["paper_claims"]
+
+
+def test_halving_tolerances_changes_max_error_by_less_than_1e6(paper_run: tuple) -> None:
+    """Default solver tolerances are converged: rtol/2 and atol/2 move max |e| by < 1e-6 rad."""
+    _, a, _ = paper_run
+    default = bc.SolverOptions()
+    sc = bc.paper_scenario().replace(solver=bc.SolverOptions(rtol=default.rtol / 2, atol=default.atol / 2))
+    r = bc.simulate(sc)
+    assert np.max(np.abs(np.abs(r.e).max(0) - np.abs(a["e"]).max(0))) < 1e-6
+    # and the whole time series moves by no more than that either
+    assert np.max(np.abs(r.e - a["e"])) < 1e-6
