@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
 import blfcontrol as bc
+from blfcontrol.cli import cli
 
 
 @pytest.fixture(scope="session")
@@ -28,3 +33,15 @@ def short_run(paper: bc.Scenario) -> bc.SimResult:
 @pytest.fixture()
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def paper_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, dict[str, np.ndarray], Path]:
+    """``blfcontrol run paper`` as a user runs it: its summary, its result arrays, its folder."""
+    out = tmp_path_factory.mktemp("paper")
+    res = CliRunner().invoke(cli, ["run", "paper", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "summary.json").read_text())
+    with np.load(out / "result.npz", allow_pickle=False) as data:
+        arrays = {k: np.array(data[k]) for k in data.files}
+    return summary, arrays, out

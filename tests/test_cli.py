@@ -80,3 +80,68 @@ def test_load_result_rejects_other_files(tmp_path: Path) -> None:
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(bc.ConfigurationError, match="cannot read"):
         bc.load_result(tmp_path / "junk.npz")
+
+
+def test_run_file_writes_scenario_and_crossings_and_repeats_exactly(tmp_path: Path) -> None:
+    src = tmp_path / "my.toml"
+    import tomli_w
+    import tomllib
+
+    d = tomllib.loads((Path(bc.__file__).parent / "scenarios" / "paper_encoder16.toml").read_text())
+    d["duration_s"] = 0.5
+    src.write_text(tomli_w.dumps(d))
+    out1, out2 = tmp_path / "a", tmp_path / "b"
+    assert run_cli("run", str(src), "--out", str(out1), "--quiet").returncode == 0
+    for f in ("figure.png", "summary.json", "result.npz", "crossings.json", "scenario.toml"):
+        assert (out1 / f).is_file(), f
+    assert json.loads((out1 / "crossings.json").read_text()) == []
+    # the written scenario repeats the run exactly
+    assert run_cli("run", str(out1 / "scenario.toml"), "--out", str(out2), "--quiet").returncode == 0
+    a, b = bc.load_result(out1 / "result.npz"), bc.load_result(out2 / "result.npz")
+    for name, arr in a.arrays().items():
+        np.testing.assert_array_equal(arr, getattr(b, name), err_msg=name)
+    summary = json.loads((out1 / "summary.json").read_text())
+    assert summary["package_version"] == bc.__version__ and summary["seed"] == 1
+
+
+def test_run_reports_a_crossing_with_exit_code_3(tmp_path: Path) -> None:
+    import tomli_w
+    import tomllib
+
+    d = tomllib.loads((Path(bc.__file__).parent / "scenarios" / "paper_sampled.toml").read_text())
+    d["duration_s"] = 3.0
+    d["actuator"]["torque_limit_Nm"] = [0.5, 0.5]
+    (tmp_path / "weak.toml").write_text(tomli_w.dumps(d))
+    res = run_cli("run", str(tmp_path / "weak.toml"), "--out", str(tmp_path / "o"))
+    assert res.returncode == 3
+    assert "crossings of the bound" in res.stdout and "constraint held: NO" in res.stdout
+    cr = json.loads((tmp_path / "o" / "crossings.json").read_text())
+    assert cr and {"joint", "t", "t_end", "peak_deg"} <= set(cr[0])
+
+
+def test_bad_scenario_file_is_one_line(tmp_path: Path) -> None:
+    (tmp_path / "bad.toml").write_text('name = "x"\nduration_s = 1.0\n[bound]\nDelta = 7\n')
+    res = run_cli("run", str(tmp_path / "bad.toml"), "--out", str(tmp_path / "o"))
+    assert res.returncode == 2
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "bad.toml" in lines[0]
+    assert not (tmp_path / "o").exists()  # nothing written for a run that never started
+
+
+def test_compare_and_check(tmp_path: Path) -> None:
+    import tomli_w
+    import tomllib
+
+    d = tomllib.loads((Path(bc.__file__).parent / "scenarios" / "barrier_vs_nobarrier.toml").read_text())
+    d["duration_s"] = 4.0
+    (tmp_path / "c.toml").write_text(tomli_w.dumps(d))
+    res = run_cli("compare", str(tmp_path / "c.toml"), "--out", str(tmp_path / "cmp"))
+    assert res.returncode == 0, res.stderr
+    rows = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    assert [r["label"] for r in rows] == ["BLF (log barrier)", "no barrier (K/Delta^2)"]
+    assert rows[0]["n_crossings"] == 0 and rows[1]["n_crossings"] >= 1
+    assert (tmp_path / "cmp" / "compare.png").stat().st_size > 20_000
+    assert "max|e|/Delta" in res.stdout
+    res = run_cli("check", "paper")
+    assert res.returncode == 0
+    assert "[met]" in res.stdout and "min K_i >= max Delta_i^2" in res.stdout and "[unchecked]" in res.stdout

@@ -2,26 +2,10 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 import blfcontrol as bc
-from blfcontrol.cli import cli
-
-
-@pytest.fixture(scope="module")
-def paper_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, dict[str, np.ndarray], Path]:
-    out = tmp_path_factory.mktemp("paper")
-    res = CliRunner().invoke(cli, ["run", "paper", "--out", str(out)])
-    assert res.exit_code == 0, res.output
-    summary = json.loads((out / "summary.json").read_text())
-    with np.load(out / "result.npz", allow_pickle=False) as data:
-        arrays = {k: np.array(data[k]) for k in data.files}
-    return summary, arrays, out
 
 
 def test_files_and_summary_keys(paper_run: tuple) -> None:

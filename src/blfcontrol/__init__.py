@@ -17,12 +17,30 @@ from importlib.metadata import PackageNotFoundError, version
 
 from .analysis import check_claims, summarize
 from .actuators import IdealActuator, TorqueSaturation
-from .barriers import Barrier, LogBarrier, TanBarrier
-from .controllers import BLFController, FullStateController, OutputFeedbackController
-from .errors import BlfControlError, ConfigurationError, GainConditionWarning, SimulationError
+from .barriers import Barrier, ConstantGain, LogBarrier, ScaledTanBarrier, TanBarrier
+from .controllers import (
+    BLFController,
+    BLFRealtime,
+    DCALController,
+    FullStateController,
+    OutputFeedbackController,
+    PDController,
+    RealtimeController,
+)
+from .disturbances import PayloadChange, TorqueDisturbance
+from .errors import (
+    BlfControlError,
+    BoundViolationError,
+    ConfigurationError,
+    GainConditionWarning,
+    MeasurementError,
+    SimulationError,
+)
+from .sensors import Encoder
 from .models import PAPER_THETA, RobotModel, TwoLinkArm
 from .results import SimResult, load_result
-from .scenario import BLFSpec, Scenario, SolverOptions
+from .scenario import BLFSpec, DCALSpec, PDSpec, Scenario, SolverOptions
+from .scenario_file import dump_scenario, load_scenario, load_scenarios
 from .scenarios import paper_scenario
 from .simulate import simulate
 from .trajectories import DesiredMotion, SmoothStartSinusoid, Trajectory, paper_trajectory
@@ -35,29 +53,45 @@ except PackageNotFoundError:  # running from a source tree without installation
 __all__ = [
     "PAPER_THETA",
     "BLFController",
+    "BLFRealtime",
     "BLFSpec",
     "Barrier",
     "BlfControlError",
+    "BoundViolationError",
     "ConfigurationError",
+    "ConstantGain",
+    "DCALController",
+    "DCALSpec",
     "DesiredMotion",
+    "Encoder",
     "FullStateController",
     "GainConditionWarning",
     "IdealActuator",
     "LogBarrier",
+    "MeasurementError",
     "OutputFeedbackController",
+    "PDController",
+    "PDSpec",
+    "PayloadChange",
+    "RealtimeController",
     "RobotModel",
+    "ScaledTanBarrier",
     "Scenario",
     "SimResult",
     "SimulationError",
     "SmoothStartSinusoid",
     "SolverOptions",
     "TanBarrier",
+    "TorqueDisturbance",
     "TorqueSaturation",
     "Trajectory",
     "TwoLinkArm",
     "__version__",
     "check_claims",
+    "dump_scenario",
     "load_result",
+    "load_scenario",
+    "load_scenarios",
     "paper_scenario",
     "paper_trajectory",
     "simulate",

@@ -1,6 +1,6 @@
 """Actuators: what stands between the commanded torque and the plant.
 
-The simulator keeps both signals: ``tau_cmd`` (the controller's Eq. (tau)) and ``tau`` (what the
+The simulators keep both signals: ``tau_cmd`` (the controller's Eq. (tau)) and ``tau`` (what the
 actuator applies to the plant, Eq. (model)).
 """
 
@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import finite_scalar, vector
+from .errors import ConfigurationError
 
 FloatArray = NDArray[np.float64]
 
@@ -22,8 +23,14 @@ __all__ = ["IdealActuator", "TorqueSaturation"]
 class IdealActuator:
     """Applies the commanded torque unchanged."""
 
+    rate_limit: None = None
+
     def apply(self, tau_cmd: FloatArray) -> FloatArray:
         """Applied torque ``tau = tau_cmd``."""
+        return tau_cmd
+
+    def apply_sampled(self, tau_cmd: FloatArray, tau_prev: FloatArray, dt: float) -> FloatArray:
+        """Applied torque of one sample (no limits)."""
         return tau_cmd
 
     def limit_for(self, n: int) -> FloatArray:
@@ -31,30 +38,55 @@ class IdealActuator:
         return np.full(n, np.inf)
 
 
+def _limits(name: str, value: ArrayLike) -> float | FloatArray:
+    if np.ndim(value) == 0:
+        return finite_scalar(name, value, positive=True)
+    return vector(name, value, positive=True)
+
+
 @dataclass(frozen=True)
 class TorqueSaturation:
-    """Per-joint torque limit: ``tau_i = clip(tau_cmd,i, -limit_i, limit_i)``.
+    """Per-joint torque limit, and optionally a slew-rate limit (sampled mode only).
+
+    ``tau_i = clip(tau_cmd,i, -limit_i, limit_i)``; with ``rate_limit`` (N*m/s), each sample's
+    applied torque moves from the previous one by at most ``rate_limit_i * dt`` first.
 
     Parameters
     ----------
     limit : float or array_like, shape (n,)
         Positive limits in N*m; a scalar applies to every joint. The paper saturates at 10 N*m.
+    rate_limit : float or array_like, shape (n,), optional
+        Positive slew-rate limits in N*m/s.
     """
 
     limit: ArrayLike
+    rate_limit: ArrayLike | None = None
 
     def __post_init__(self) -> None:
-        if np.ndim(self.limit) == 0:
-            lim: float | FloatArray = finite_scalar("torque limit", self.limit, positive=True)
-        else:
-            lim = vector("torque limit", self.limit, positive=True)
-        object.__setattr__(self, "limit", lim)
+        object.__setattr__(self, "limit", _limits("torque limit", self.limit))
+        if self.rate_limit is not None:
+            object.__setattr__(self, "rate_limit", _limits("torque rate_limit", self.rate_limit))
 
     def apply(self, tau_cmd: FloatArray) -> FloatArray:
-        """Applied torque, saturated per joint."""
+        """Applied torque, saturated per joint (the continuous-time actuator)."""
+        if self.rate_limit is not None:
+            raise ConfigurationError(
+                "a torque rate_limit needs the sampled-data simulation (mode = 'sampled')"
+            )
         lim = np.asarray(self.limit)
         return np.minimum(np.maximum(tau_cmd, -lim), lim)
 
+    def apply_sampled(self, tau_cmd: FloatArray, tau_prev: FloatArray, dt: float) -> FloatArray:
+        """Applied torque of one sample: rate limit from ``tau_prev`` over ``dt``, then saturation."""
+        tau = tau_cmd
+        if self.rate_limit is not None:
+            step = np.asarray(self.rate_limit) * dt
+            tau = tau_prev + np.clip(tau - tau_prev, -step, step)
+        lim = np.asarray(self.limit)
+        return np.minimum(np.maximum(tau, -lim), lim)
+
     def limit_for(self, n: int) -> FloatArray:
         """Per-joint torque limit, shape ``(n,)``."""
+        if self.rate_limit is not None:
+            vector("torque rate_limit", self.rate_limit, n)
         return vector("torque limit", self.limit, n)

@@ -11,7 +11,7 @@ import numpy as np
 
 from .results import SimResult
 
-__all__ = ["PAPER_CLAIMS", "check_claims", "summarize"]
+__all__ = ["PAPER_CLAIMS", "check_claims", "compare_metrics", "summarize"]
 
 #: The paper's simulation claims: ``|e_i| < 7 deg`` throughout, ``|e_i| < 0.05 deg`` after
 #: about 30 s, ``|tau_i| <= 10 N*m`` (the saturation), and parameter estimates that settle.
@@ -61,16 +61,21 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
     V = result.lyapunov
     status = result.meta.get("status", "completed")
     completed = status == "completed"
+    crossings = list(result.meta.get("crossings", []))
     return {
         "scenario": result.meta.get("scenario", ""),
+        "controller": result.meta.get("controller", ""),
         "mode": result.meta.get("mode", ""),
         "status": status,
+        "seed": result.meta.get("seed"),
         "constraint_deg": _deg(Delta),
         "max_abs_error_deg": _deg(max_e),
         late_key: late_val,
         "bound_ratio": [float(v) for v in max_e / Delta],
         "min_margin_deg": _deg(Delta - max_e),
-        "constraint_held": bool(completed and np.all(max_e < Delta)),
+        "constraint_held": bool(completed and not crossings and np.all(max_e < Delta)),
+        "n_crossings": len(crossings),
+        "crossings": crossings,
         "parameter_names": list(result.parameter_names),
         "theta_hat_final": [float(v) for v in th[-1]],
         "theta_true": [float(v) for v in result.theta],
@@ -79,11 +84,42 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
         "max_abs_torque_cmd": [float(v) for v in np.abs(result.tau_cmd).max(axis=0)],
         "torque_limit": [float(v) if np.isfinite(v) else None for v in lim],
         "saturated_fraction": [float(v) for v in sat.mean(axis=0)],
-        "lyapunov_initial": float(V[0]),
-        "lyapunov_final": float(V[-1]),
+        "lyapunov_initial": _finite_or_none(V[0]),
+        "lyapunov_final": _finite_or_none(V[-1]),
         "duration_s": float(t[-1] - t[0]),
         "simulated_duration_s": float(result.meta.get("duration_s", t[-1] - t[0])),
         "wall_time_s": float(result.meta.get("wall_time_s", float("nan"))),
+    }
+
+
+def _finite_or_none(x: float) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def compare_metrics(result: SimResult, *, transient_s: float) -> dict[str, Any]:
+    """Figures for a side-by-side comparison of controllers on one task.
+
+    ``max_bound_ratio`` is ``max_t |e_i| / Delta_i`` (1 or more: the bound was reached);
+    ``rms_error_deg`` and ``rms_torque`` are over ``t >= transient_s``; ``peak_torque`` over the
+    whole run (applied torque).
+    """
+    t = result.t
+    late = t >= transient_s
+    if not np.any(late):
+        late = np.ones_like(t, dtype=bool)
+    crossings = result.meta.get("crossings", [])
+    return {
+        "label": result.meta.get("controller", ""),
+        "scenario": result.meta.get("scenario", ""),
+        "status": result.meta.get("status", ""),
+        "max_bound_ratio": [float(v) for v in np.abs(result.e).max(axis=0) / result.Delta],
+        "rms_error_deg": [float(v) for v in np.rad2deg(np.sqrt(np.mean(result.e[late] ** 2, axis=0)))],
+        "peak_torque": [float(v) for v in np.abs(result.tau).max(axis=0)],
+        "rms_torque": [float(v) for v in np.sqrt(np.mean(result.tau[late] ** 2, axis=0))],
+        "n_crossings": len(crossings),
+        "crossings": list(crossings),
+        "transient_s": float(transient_s),
     }
 
 
@@ -93,11 +129,13 @@ def check_claims(
     late_after: float = PAPER_CLAIMS["late_after_s"],
     late_error_deg: float = PAPER_CLAIMS["late_error_deg"],
     settle_rtol: float = 0.01,
-) -> dict[str, bool]:
+) -> dict[str, bool | None]:
     """The paper's four claims, each as a boolean, from a :func:`summarize` summary.
 
     ``estimates_settle`` means: over the last sixth of the run no estimate moves by more than
-    ``settle_rtol`` of its final magnitude (or of 1e-3, whichever is larger).
+    ``settle_rtol`` of its final magnitude (or of 1e-3, whichever is larger). A claim that the
+    run cannot decide (no samples after ``late_after``, so neither the late error nor settling
+    are judged) is ``None``.
     """
     late = summary.get(f"max_abs_error_after_{late_after:g}s_deg")
     limit = summary["torque_limit"]
@@ -110,9 +148,9 @@ def check_claims(
     )
     return {
         "error_inside_bound": bool(summary["constraint_held"]),
-        f"late_error_below_{late_error_deg:g}deg": bool(
-            late is not None and all(v < late_error_deg for v in late)
+        f"late_error_below_{late_error_deg:g}deg": (
+            None if late is None else bool(all(v < late_error_deg for v in late))
         ),
         "torque_within_limit": bool(torque_ok),
-        "estimates_settle": bool(settle),
+        "estimates_settle": None if late is None else bool(settle),
     }

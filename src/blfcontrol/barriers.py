@@ -23,7 +23,17 @@ from .errors import ConfigurationError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["Barrier", "LogBarrier", "TanBarrier", "check_inside_bound"]
+__all__ = [
+    "Barrier",
+    "ConstantGain",
+    "LogBarrier",
+    "ScaledTanBarrier",
+    "TanBarrier",
+    "check_inside_bound",
+]
+
+#: Fraction of ``Delta`` at which :meth:`Barrier.safe_gain` holds the gain (see there).
+SAFE_GAIN_FRACTION = 0.999
 
 
 def check_inside_bound(e0: FloatArray, Delta: FloatArray, *, what: str = "initial error") -> None:
@@ -44,6 +54,13 @@ def check_inside_bound(e0: FloatArray, Delta: FloatArray, *, what: str = "initia
         )
 
 
+def _validate_delta_and_K(barrier: Barrier) -> None:
+    """Store validated ``Delta`` and ``K`` (one gain per bound) on a frozen barrier."""
+    d = vector("Delta", barrier.Delta, broadcast=False, positive=True)
+    object.__setattr__(barrier, "Delta", d)
+    object.__setattr__(barrier, "K", vector("K", barrier.K, d.shape[0], positive=True))  # type: ignore[attr-defined]
+
+
 class Barrier(ABC):
     """Error-dependent gain with its Lyapunov term, defined for ``|e_i| < Delta_i``."""
 
@@ -61,6 +78,17 @@ class Barrier(ABC):
     @abstractmethod
     def potential(self, e: FloatArray) -> FloatArray:
         """Barrier term of the Lyapunov function, summed over joints."""
+
+    def safe_gain(self, e: FloatArray) -> FloatArray:
+        """``K_e`` that stays a finite, positive stiffness for every ``e``, for sampled loops.
+
+        Inside ``|e_i| <= 0.999 Delta_i`` it equals :meth:`gain`. Beyond that, where a sampled
+        error can land (sampling, saturation, disturbances) and where the log gain of Eq. (Keln)
+        would change sign and the tangent gain of Eq. (Ketr) would wrap around, the gain is held at
+        its value at ``|e_i| = 0.999 Delta_i``: never positive feedback, never NaN or inf.
+        """
+        lim = self.Delta * SAFE_GAIN_FRACTION
+        return self.gain(np.minimum(np.abs(e), lim))
 
     def gain_at_zero(self) -> FloatArray:
         """Diagonal of ``K_e(0)``: the small-error stiffness of the barrier."""
@@ -86,9 +114,7 @@ class LogBarrier(Barrier):
     K: ArrayLike
 
     def __post_init__(self) -> None:
-        d = vector("Delta", self.Delta, broadcast=False, positive=True)
-        object.__setattr__(self, "Delta", d)
-        object.__setattr__(self, "K", vector("K", self.K, d.shape[0], positive=True))
+        _validate_delta_and_K(self)
 
     def gain(self, e: FloatArray) -> FloatArray:
         """Eq. (Keln)."""
@@ -127,3 +153,56 @@ class TanBarrier(Barrier):
         """Eq. (Vt)."""
         d2 = self.Delta * self.Delta
         return np.sum(d2 / np.pi * np.tan(0.5 * np.pi * (e * e) / d2), axis=-1)
+
+
+@dataclass(frozen=True)
+class ScaledTanBarrier(Barrier):
+    """Tangent barrier scaled to the log barrier's small-error gain.
+
+        k_e,i = K_i / Delta_i^2 * sec^2(pi/2 * e_i^2 / Delta_i^2)
+        P_i   = K_i / pi * tan(pi/2 * e_i^2 / Delta_i^2)
+
+    ``dP_i/de_i = k_e,i e_i`` as Eq. (Keln2) requires; at ``e = 0`` the gain is ``K_i / Delta_i^2``,
+    the same as :class:`LogBarrier`'s, so the two differ only in how they stiffen near the bound.
+    """
+
+    Delta: ArrayLike
+    K: ArrayLike
+
+    def __post_init__(self) -> None:
+        _validate_delta_and_K(self)
+
+    def gain(self, e: FloatArray) -> FloatArray:
+        d2 = self.Delta * self.Delta
+        tn = np.tan(0.5 * np.pi * (e * e) / d2)
+        return self.K / d2 * (1.0 + tn * tn)
+
+    def potential(self, e: FloatArray) -> FloatArray:
+        d2 = self.Delta * self.Delta
+        return np.sum(self.K / np.pi * np.tan(0.5 * np.pi * (e * e) / d2), axis=-1)
+
+
+@dataclass(frozen=True)
+class ConstantGain(Barrier):
+    """No barrier: the constant gain ``K_i / Delta_i^2``, the log barrier's gain at ``e = 0``.
+
+        k_e,i = K_i / Delta_i^2,     P_i = K_i / (2 Delta_i^2) * e_i^2
+
+    With it, the paper's controller becomes the plain filter-based adaptive output-feedback
+    controller (a quadratic Lyapunov term, no bound enforced); ``Delta`` only scales the gain.
+    """
+
+    Delta: ArrayLike
+    K: ArrayLike
+
+    def __post_init__(self) -> None:
+        _validate_delta_and_K(self)
+
+    def gain(self, e: FloatArray) -> FloatArray:
+        return np.broadcast_to(self.K / (self.Delta * self.Delta), np.shape(e)).copy()
+
+    def potential(self, e: FloatArray) -> FloatArray:
+        return np.sum(0.5 * self.K / (self.Delta * self.Delta) * e * e, axis=-1)
+
+    def safe_gain(self, e: FloatArray) -> FloatArray:
+        return self.gain(e)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import sys
+from contextlib import contextmanager
+from collections.abc import Iterator
 from pathlib import Path
 
 import click
@@ -10,17 +12,7 @@ import click
 from . import __version__
 from .errors import BlfControlError
 
-BUNDLED = ("paper",)
-
-
-def _load(name: str):  # noqa: ANN202 - returns a Scenario
-    from .scenarios import paper_scenario
-
-    if name == "paper":
-        return paper_scenario()
-    raise click.UsageError(
-        f"unknown scenario {name!r}: the bundled scenarios are {', '.join(BUNDLED)}"
-    )
+OUT_HELP = "Folder for the outputs (created if missing)."
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -28,48 +20,121 @@ def _load(name: str):  # noqa: ANN202 - returns a Scenario
 @click.option("--debug", is_flag=True, help="Show the full traceback on errors.")
 @click.pass_context
 def cli(ctx: click.Context, debug: bool) -> None:
-    """Joint-position-constrained adaptive output-feedback control of robot manipulators."""
+    """Joint-position-constrained adaptive output-feedback control of robot manipulators.
+
+    SCENARIO is a scenario file (.toml) or the name of a bundled scenario
+    (see 'blfcontrol scenarios').
+    """
     ctx.obj = {"debug": debug}
+
+
+@contextmanager
+def _progress(label: str, quiet: bool) -> Iterator:  # noqa: ANN401
+    if quiet:
+        yield None
+        return
+    with click.progressbar(length=1000, label=label, file=sys.stderr) as bar:
+        done = [0]
+
+        def update(frac: float) -> None:
+            k = int(frac * 1000)
+            bar.update(k - done[0])
+            done[0] = k
+
+        yield update
+
+
+def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
+    from .simulate import simulate
+
+    with _progress(f"simulating {sc.name} / {sc.controller.label} ({sc.duration:g} s, {sc.mode})", quiet) as cb:
+        return simulate(sc, progress=cb)
 
 
 @cli.command()
 @click.argument("scenario", metavar="SCENARIO")
-@click.option(
-    "--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
-    help="Folder for figure.png, summary.json and result.npz (created if missing).",
-)
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True, help=OUT_HELP)
 @click.option("--duration", type=float, default=None, help="Override the simulated time [s].")
 @click.option("--quiet", is_flag=True, help="No progress bar and no table.")
 def run(scenario: str, out: Path, duration: float | None, quiet: bool) -> None:
-    """Simulate SCENARIO (bundled: 'paper') and write its figure, summary and result into --out."""
+    """Simulate SCENARIO and write figure.png, summary.json, result.npz, crossings.json and
+    scenario.toml (the resolved scenario, to repeat the run) into --out."""
     from .report import format_summary, write_report
-    from .simulate import simulate
+    from .scenario_file import load_scenario
 
-    sc = _load(scenario)
+    sc = load_scenario(scenario)
     if duration is not None:
         sc = sc.replace(duration=duration)
-    if quiet:
-        result = simulate(sc)
-    else:
-        with click.progressbar(length=1000, label=f"simulating {sc.name} ({sc.duration:g} s)",
-                               file=sys.stderr) as bar:
-            done = [0]
-
-            def progress(frac: float) -> None:
-                k = int(frac * 1000)
-                bar.update(k - done[0])
-                done[0] = k
-
-            result = simulate(sc, progress=progress)
-    is_paper = scenario == "paper"
-    summary = write_report(
-        result, out, late_after=30.0, late_band_deg=0.05 if is_paper else None, claims=is_paper
-    )
+    result = _simulate(sc, quiet)
+    is_paper = sc.name.startswith("paper")
+    summary = write_report(result, out, scenario=sc, late_after=30.0,
+                           late_band_deg=0.05 if is_paper else None, claims=is_paper)
     if not quiet:
         click.echo(format_summary(summary, late_after=30.0))
-        click.echo(f"wrote {out / 'figure.png'}, {out / 'summary.json'}, {out / 'result.npz'}")
+        click.echo(f"wrote {out}/figure.png, summary.json, result.npz, crossings.json, scenario.toml")
     if not summary["constraint_held"]:
         sys.exit(3)
+
+
+@cli.command()
+@click.argument("scenarios", metavar="SCENARIO...", nargs=-1, required=True)
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True, help=OUT_HELP)
+@click.option("--transient", type=float, default=None,
+              help="RMS figures are taken over t >= this [s] (default: min(30 s, half the run)).")
+@click.option("--quiet", is_flag=True, help="No progress bar and no table.")
+def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, quiet: bool) -> None:
+    """Run every controller of every SCENARIO and compare them: compare.png, compare.json, and
+    one sub-folder of run outputs per controller."""
+    import matplotlib.pyplot as plt
+
+    from .analysis import compare_metrics
+    from .plotting import plot_compare
+    from .report import atomic_write, format_compare, write_json, write_report
+    from .scenario_file import load_scenarios
+
+    runs = [sc for name in scenarios for sc in load_scenarios(name)]
+    results = []
+    rows = []
+    used: set[str] = set()
+    for sc in runs:
+        r = _simulate(sc, quiet)
+        tr = transient if transient is not None else min(30.0, 0.5 * sc.duration)
+        rows.append(compare_metrics(r, transient_s=tr))
+        results.append(r)
+        slug = "".join(ch if ch.isalnum() else "_" for ch in f"{sc.name}_{sc.controller.label}").strip("_")
+        while slug in used:
+            slug += "_"
+        used.add(slug)
+        write_report(r, out / slug, scenario=sc)
+    fig = plot_compare(results, title=" vs ".join(dict.fromkeys(r.meta["scenario"] for r in results)))
+    try:
+        atomic_write(out / "compare.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
+    finally:
+        plt.close(fig)
+    write_json(out / "compare.json", rows)
+    if not quiet:
+        click.echo(format_compare(rows))
+        click.echo(f"wrote {out}/compare.png, compare.json and one folder per run")
+
+
+@cli.command()
+@click.argument("scenario", metavar="SCENARIO")
+def check(scenario: str) -> None:
+    """Report Theorem 1's gain conditions for SCENARIO: met, not met, estimated, unchecked."""
+    from .conditions import format_conditions, gain_conditions
+    from .scenario_file import load_scenarios
+
+    for sc in load_scenarios(scenario):
+        click.echo(format_conditions(gain_conditions(sc)))
+
+
+@cli.command("scenarios")
+def list_scenarios() -> None:
+    """List the bundled scenarios."""
+    from .scenario_file import bundled_scenarios
+
+    for name in bundled_scenarios():
+        click.echo(name)
 
 
 def main() -> None:

@@ -6,7 +6,14 @@ so callers can catch one type; its message names the setting, the value and the 
 
 from __future__ import annotations
 
-__all__ = ["BlfControlError", "ConfigurationError", "GainConditionWarning", "SimulationError"]
+__all__ = [
+    "BlfControlError",
+    "BoundViolationError",
+    "ConfigurationError",
+    "GainConditionWarning",
+    "MeasurementError",
+    "SimulationError",
+]
 
 
 class BlfControlError(Exception):
@@ -19,6 +26,14 @@ class ConfigurationError(BlfControlError, ValueError):
 
 class SimulationError(BlfControlError, RuntimeError):
     """A simulation could not be completed (solver failure, non-finite state)."""
+
+
+class MeasurementError(BlfControlError, ValueError):
+    """A measurement handed to a real-time controller is malformed or non-finite."""
+
+
+class BoundViolationError(BlfControlError):
+    """In strict mode: a tracking error reached or passed its bound ``Delta``."""
 
 
 class GainConditionWarning(UserWarning):

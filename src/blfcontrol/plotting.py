@@ -17,7 +17,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from .results import SimResult  # noqa: E402
 
-__all__ = ["plot_parameter_estimates", "plot_run", "plot_torque", "plot_tracking_error"]
+__all__ = ["plot_compare", "plot_parameter_estimates", "plot_run", "plot_torque", "plot_tracking_error"]
 
 
 def plot_tracking_error(
@@ -139,6 +139,47 @@ def plot_run(
         )
         plot_torque(result, i, fig.add_subplot(gs[2, i]))
     plot_parameter_estimates(result, fig.add_subplot(gs[1, :]))
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_compare(results: list[SimResult], fig: Figure | None = None, *, title: str | None = None) -> Figure:
+    """Controllers side by side: ``e_i / Delta_i`` per joint (top row, bound at +-1) and applied
+    torque per joint (bottom row), one colour per run (labelled by ``meta["controller"]``)."""
+    n = results[0].n
+    if fig is None:
+        fig = plt.figure(figsize=(max(10.0, 4.5 * n), 7.5), layout="constrained")
+    gs = fig.add_gridspec(2, n)
+    for i in range(n):
+        ax_e = fig.add_subplot(gs[0, i])
+        ax_t = fig.add_subplot(gs[1, i])
+        for c, r in enumerate(results):
+            label = r.meta.get("controller", f"run {c + 1}")
+            ax_e.plot(r.t, r.e[:, i] / r.Delta[i], color=f"C{c % 10}", lw=1.0, label=label)
+            ax_t.plot(r.t, r.tau[:, i], color=f"C{c % 10}", lw=1.0, label=label)
+            for cr in r.meta.get("crossings", []):
+                if cr["joint"] == i + 1:
+                    ax_e.plot([cr["t"]], [np.sign(np.interp(cr["t"], r.t, r.e[:, i])) * 1.0], "x",
+                              color=f"C{c % 10}", ms=7, mew=2)
+        ax_e.axhline(1.0, color="k", ls="--", lw=1.0)
+        ax_e.axhline(-1.0, color="k", ls="--", lw=1.0, label=r"bound $\pm\Delta$")
+        ax_e.plot([], [], "x", color="0.3", ms=7, mew=2, label="crossing")
+        ax_e.set_ylabel(rf"$e_{i + 1} / \Delta_{i + 1}$")
+        ax_e.set_title(f"Joint {i + 1}: error / bound (Δ = {np.rad2deg(results[0].Delta[i]):g}°)")
+        lim = float(results[0].torque_limit[i])
+        if np.isfinite(lim):
+            ax_t.axhline(lim, color="k", ls="--", lw=1.0)
+            ax_t.axhline(-lim, color="k", ls="--", lw=1.0)
+        ax_t.set_ylabel(rf"$\tau_{i + 1}$ [N·m]")
+        ax_t.set_title(f"Applied torque, joint {i + 1}")
+        for ax in (ax_e, ax_t):
+            ax.set_xlabel("time [s]")
+            ax.grid(True, alpha=0.3)
+            ax.set_xlim(results[0].t[0], max(r.t[-1] for r in results))
+        if i == 0:
+            handles, labels = ax_e.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 5), fontsize="small")
     if title:
         fig.suptitle(title)
     return fig

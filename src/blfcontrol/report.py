@@ -15,10 +15,12 @@ from typing import IO, Any
 
 import numpy as np
 
+from . import __version__
 from .analysis import check_claims, summarize
+from .errors import ConfigurationError
 from .results import SimResult
 
-__all__ = ["atomic_write", "format_summary", "write_report"]
+__all__ = ["atomic_write", "format_compare", "format_summary", "json_safe", "write_json", "write_report"]
 
 
 def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> Path:
@@ -37,18 +39,40 @@ def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> Path:
     return path
 
 
+def json_safe(obj: Any) -> Any:
+    """``obj`` with NaN and inf replaced by ``None`` and NumPy scalars by Python ones."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+def write_json(path: Path, obj: Any) -> Path:
+    """Write ``obj`` as indented JSON, atomically (NaN/inf become null)."""
+    text = json.dumps(json_safe(obj), indent=2, allow_nan=False) + "\n"
+    return atomic_write(path, lambda fh: fh.write(text.encode()))
+
+
 def write_report(
     result: SimResult,
     out_dir: str | os.PathLike[str],
     *,
+    scenario: Any = None,
     late_after: float = 30.0,
     late_band_deg: float | None = None,
     claims: bool = False,
 ) -> dict[str, Any]:
-    """Write ``figure.png``, ``summary.json`` and ``result.npz`` into ``out_dir``; return the summary.
+    """Write ``figure.png``, ``summary.json``, ``result.npz`` and ``crossings.json`` into ``out_dir``.
 
-    With ``claims`` the summary also holds ``paper_claims``: the paper's claims checked one by one
-    (see :func:`blfcontrol.analysis.check_claims`).
+    With ``scenario`` (a :class:`~blfcontrol.scenario.Scenario`) the resolved scenario is written
+    as ``scenario.toml`` too, so the run can be repeated exactly with ``blfcontrol run``. With
+    ``claims`` the summary also holds ``paper_claims``: the paper's claims checked one by one (see
+    :func:`blfcontrol.analysis.check_claims`). Returns the summary.
     """
     from .plotting import plot_run  # matplotlib is imported only when a figure is written
 
@@ -70,8 +94,19 @@ def write_report(
         atomic_write(out / "figure.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
     finally:
         plt.close(fig)
-    text = json.dumps(summary, indent=2, allow_nan=False, default=_json_default) + "\n"
-    atomic_write(out / "summary.json", lambda fh: fh.write(text.encode()))
+    write_json(out / "crossings.json", summary["crossings"])
+    if scenario is not None:
+        from .scenario_file import dump_scenario
+
+        try:
+            text = dump_scenario(scenario)
+        except ConfigurationError as exc:
+            summary["scenario_file"] = f"not written: {exc}"
+        else:
+            atomic_write(out / "scenario.toml", lambda fh: fh.write(text.encode()))
+            summary["scenario_file"] = "scenario.toml"
+    summary["package_version"] = __version__
+    write_json(out / "summary.json", summary)
     return summary
 
 
@@ -80,12 +115,6 @@ def _bound_text(result: SimResult) -> str:
     if np.allclose(d, d[0]):
         return f"bound Δ = {d[0]:g}° on every joint"
     return "bounds Δ = " + ", ".join(f"{v:g}°" for v in d)
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    raise TypeError(f"cannot serialise {type(obj).__name__}")
 
 
 def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
@@ -108,12 +137,31 @@ def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
     lines.append("theta_hat(T): " + ", ".join(
         f"{nm}={v:.4g}" for nm, v in zip(names, summary["theta_hat_final"])
     ))
+    if summary.get("n_crossings"):
+        first = summary["crossings"][0]
+        lines.append(f"crossings of the bound: {summary['n_crossings']} (first: joint {first['joint']} "
+                     f"at t = {first['t']:.4g} s)")
     lines.append(
         f"constraint held: {'yes' if summary['constraint_held'] else 'NO'}   status: {summary['status']}   "
         f"simulated {summary['duration_s']:g} s in {summary['wall_time_s']:.1f} s"
     )
     if "paper_claims" in summary:
         lines.append("paper's claims: " + ", ".join(
-            f"{k}: {'ok' if v else 'FAILED'}" for k, v in summary["paper_claims"].items()
+            f"{k}: {'n/a' if v is None else 'ok' if v else 'FAILED'}" for k, v in summary["paper_claims"].items()
         ))
+    return "\n".join(lines)
+
+
+def format_compare(rows: list[dict[str, Any]]) -> str:
+    """A plain-text comparison table: one row per controller (run), one column group per joint."""
+    n = len(rows[0]["max_bound_ratio"])
+    cols = [("max|e|/Delta", "max_bound_ratio", "{:.3f}"), ("rms e [deg]", "rms_error_deg", "{:.3g}"),
+            ("peak tau", "peak_torque", "{:.3g}"), ("rms tau", "rms_torque", "{:.3g}")]
+    w0 = max(12, *(len(r["label"]) for r in rows))
+    head = f"{'controller':<{w0}}" + "".join(
+        f"{name + ' ' + str(i + 1):>16}" for name, _, _ in cols for i in range(n)) + f"{'crossings':>11}"
+    lines = [f"(rms over t >= {rows[0]['transient_s']:g} s; torques in N*m)", head]
+    for r in rows:
+        cells = "".join(f"{fmt.format(r[key][i]):>16}" for _, key, fmt in cols for i in range(n))
+        lines.append(f"{r['label']:<{w0}}{cells}{r['n_crossings']:>11}")
     return "\n".join(lines)

@@ -22,7 +22,7 @@ from .errors import ConfigurationError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["SimResult", "load_result"]
+__all__ = ["SimResult", "excursions", "load_result"]
 
 _ARRAYS = (
     "t", "q", "dq", "q_d", "dq_d", "e", "e_f", "theta_hat", "tau_cmd", "tau", "K_e", "lyapunov",
@@ -108,3 +108,31 @@ def load_result(path: str | os.PathLike[str]) -> SimResult:
     return SimResult(
         **arrays, parameter_names=tuple(info.get("parameter_names", ())), meta=info.get("meta", {})
     )
+
+
+def excursions(t: FloatArray, e: FloatArray, Delta: FloatArray) -> list[dict[str, float]]:
+    """Every interval where some ``|e_i| >= Delta_i`` on the samples ``t``, as records.
+
+    Each record: ``joint`` (1-based), ``t`` (first sample outside), ``t_end`` (first sample back
+    inside, or the last sample), ``peak_rad`` (largest ``|e_i| - Delta_i``), ``peak_deg``.
+    """
+    out: list[dict[str, float]] = []
+    over = np.abs(e) - Delta
+    for i in range(e.shape[1]):
+        outside = over[:, i] >= 0
+        if not outside.any():
+            continue
+        edges = np.diff(np.concatenate([[False], outside, [False]]).astype(np.int8))
+        starts = np.flatnonzero(edges == 1)
+        ends = np.flatnonzero(edges == -1)
+        for s, f in zip(starts, ends):
+            peak = float(over[s:f, i].max())
+            out.append({
+                "joint": i + 1,
+                "t": float(t[s]),
+                "t_end": float(t[min(f, t.size - 1)]),
+                "peak_rad": peak,
+                "peak_deg": float(np.rad2deg(peak)),
+            })
+    out.sort(key=lambda r: (r["t"], r["joint"]))
+    return out

@@ -2,7 +2,8 @@
 
 A :class:`Scenario` is a description; :meth:`Scenario.build_controller` turns it into the objects
 that run. Change one thing with :meth:`Scenario.replace`, e.g.
-``paper_scenario().replace(duration=10.0)``. Units are SI (rad, s, N*m) throughout.
+``paper_scenario().replace(duration=10.0)``. Units are SI (rad, s, N*m) throughout; scenario
+*files* (:mod:`blfcontrol.scenario_file`) carry explicit units in their key names.
 """
 
 from __future__ import annotations
@@ -16,17 +17,21 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validate import finite_scalar, vector
 from .actuators import IdealActuator, TorqueSaturation
-from .barriers import Barrier, LogBarrier, TanBarrier, check_inside_bound
-from .controllers.blf import BLFController
+from .barriers import Barrier, ConstantGain, LogBarrier, ScaledTanBarrier, TanBarrier, check_inside_bound
+from .controllers.baselines import DCALController, PDController
+from .controllers.blf import ADAPTATION_FORMS, BLFController
+from .disturbances import PayloadChange, TorqueDisturbance
 from .errors import ConfigurationError
 from .models.base import RobotModel
+from .sensors import Encoder
 from .trajectories import Trajectory
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["BLFSpec", "Scenario", "SolverOptions"]
+__all__ = ["BLFSpec", "ControllerSpec", "DCALSpec", "PDSpec", "Scenario", "SolverOptions"]
 
 _METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+BARRIERS = ("log", "tan", "tan_scaled", "none")
 
 
 @dataclass(frozen=True)
@@ -61,14 +66,17 @@ class SolverOptions:
         object.__setattr__(self, "max_step", ms)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BLFSpec:
     """Gains of the paper's controller, :class:`~blfcontrol.controllers.BLFController`.
 
     Parameters
     ----------
-    barrier : {"log", "tan"}
-        ``"log"``: Eq. (Keln) with gains ``K``; ``"tan"``: the Remark's Eq. (Ketr) (``K`` unused).
+    barrier : {"log", "tan", "tan_scaled", "none"}
+        ``"log"``: Eq. (Keln) with gains ``K`` (the paper's); ``"tan"``: the Remark's Eq. (Ketr)
+        literally (gain 1 at ``e = 0``, ``K`` unused); ``"tan_scaled"``:
+        ``(K_i/Delta_i^2) sec^2(pi e_i^2 / (2 Delta_i^2))``; ``"none"``: the constant gain
+        ``K_i/Delta_i^2`` (the no-barrier baseline).
     K : float or array_like, shape (n,)
         ``K_i`` of Eq. (Keln) (the simulation section of the paper calls them ``k_e``).
     k : float or array_like, shape (n,)
@@ -77,23 +85,56 @@ class BLFSpec:
         Adaptation gain of Eq. (hattheta).
     theta_hat0 : array_like, shape (p,), optional
         Initial estimate; zeros when omitted.
+    adaptation : {"stieltjes", "stieltjes_trapezoid", "derivative"}
+        Sampled-data form of Eq. (hattheta) (see :class:`~blfcontrol.controllers.blf.BLFRealtime`).
+    filter_method : {"foh", "zoh", "euler"}
+        Sampled-data discretization of Eq. (wdot); ``"foh"`` unless you are comparing.
+    label : str
+        Name in tables and legends.
     """
 
-    barrier: Literal["log", "tan"] = "log"
+    barrier: Literal["log", "tan", "tan_scaled", "none"] = "log"
     K: ArrayLike = 2.0
     k: ArrayLike = (80.0, 20.0)
     Gamma: ArrayLike = (50.0, 0.5, 1.0, 80.0, 2.5)
     theta_hat0: ArrayLike | None = None
+    adaptation: Literal["stieltjes", "stieltjes_trapezoid", "derivative"] = "stieltjes"
+    filter_method: Literal["foh", "zoh", "euler"] = "foh"
+    label: str = ""
 
     def __post_init__(self) -> None:
-        if self.barrier not in ("log", "tan"):
-            raise ConfigurationError(f"barrier must be 'log' or 'tan', got {self.barrier!r}")
+        if self.barrier not in BARRIERS:
+            raise ConfigurationError(
+                f"barrier must be one of {', '.join(map(repr, BARRIERS))}, got {self.barrier!r}"
+            )
+        if self.adaptation not in ADAPTATION_FORMS:
+            raise ConfigurationError(
+                f"adaptation must be one of {', '.join(map(repr, ADAPTATION_FORMS))}, "
+                f"got {self.adaptation!r}"
+            )
+        if self.filter_method not in ("foh", "zoh", "euler"):
+            raise ConfigurationError(
+                f"filter_method must be 'foh', 'zoh' or 'euler', got {self.filter_method!r}"
+            )
+        if not self.label:
+            names = {"log": "BLF (log)", "tan": "BLF (tan, Eq. Ketr)", "tan_scaled": "BLF (scaled tan)",
+                     "none": "no barrier"}
+            object.__setattr__(self, "label", names[self.barrier])
+
+    @property
+    def kind(self) -> str:
+        """Controller family: ``"blf"``."""
+        return "blf"
 
     def make_barrier(self, Delta: FloatArray) -> Barrier:
         """The barrier of this spec for the bound ``Delta``."""
         if self.barrier == "log":
             return LogBarrier(Delta=Delta, K=self.K)
-        return TanBarrier(Delta=Delta)
+        if self.barrier == "tan":
+            return TanBarrier(Delta=Delta)
+        if self.barrier == "tan_scaled":
+            return ScaledTanBarrier(Delta=Delta, K=self.K)
+        return ConstantGain(Delta=Delta, K=self.K)
 
     def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray) -> BLFController:
         """The controller for ``model``'s structure, ``trajectory`` and bound ``Delta``."""
@@ -111,7 +152,55 @@ class BLFSpec:
         return dataclasses.replace(self, **changes)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
+class DCALSpec:
+    """Gains of the full-state DCAL baseline, :class:`~blfcontrol.controllers.baselines.DCALController`."""
+
+    alpha: ArrayLike = 1.0
+    K_p: ArrayLike = 100.0
+    K_v: ArrayLike = 20.0
+    Gamma: ArrayLike = (50.0, 0.5, 1.0, 80.0, 2.5)
+    k_n: float = 0.0
+    theta_hat0: ArrayLike | None = None
+    label: str = "DCAL (full state)"
+
+    @property
+    def kind(self) -> str:
+        return "dcal"
+
+    def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray) -> DCALController:
+        return DCALController(model=model, trajectory=trajectory, alpha=self.alpha, K_p=self.K_p,
+                              K_v=self.K_v, Gamma=self.Gamma, k_n=self.k_n, theta_hat0=self.theta_hat0)
+
+    def replace(self, **changes: Any) -> DCALSpec:
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True, eq=False)
+class PDSpec:
+    """Gains of the full-state PD baseline, :class:`~blfcontrol.controllers.baselines.PDController`."""
+
+    K_p: ArrayLike = 100.0
+    K_d: ArrayLike = 20.0
+    theta_0: ArrayLike | None = None
+    label: str = "PD + fixed compensation (full state)"
+
+    @property
+    def kind(self) -> str:
+        return "pd"
+
+    def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray) -> PDController:
+        return PDController(model=model, trajectory=trajectory, K_p=self.K_p, K_d=self.K_d,
+                            theta_0=self.theta_0)
+
+    def replace(self, **changes: Any) -> PDSpec:
+        return dataclasses.replace(self, **changes)
+
+
+ControllerSpec = BLFSpec | DCALSpec | PDSpec
+
+
+@dataclass(frozen=True, eq=False)
 class Scenario:
     """One closed-loop run.
 
@@ -123,7 +212,7 @@ class Scenario:
         Desired motion ``q_d``.
     Delta : float or array_like, shape (n,)
         Bound on ``|e_i|`` in rad, Eq. (obj).
-    controller : BLFSpec
+    controller : BLFSpec, DCALSpec or PDSpec
         Controller kind and gains.
     e0 : float or array_like, shape (n,)
         Initial tracking error ``e(0) = q_d(0) - q(0)`` in rad.
@@ -131,12 +220,28 @@ class Scenario:
         Initial joint velocity in rad/s.
     actuator : TorqueSaturation or IdealActuator
         Between controller and plant.
+    sensor : Encoder
+        Measurement model (sampled mode only; ideal by default).
+    disturbances : tuple of TorqueDisturbance / PayloadChange
+        What the world does to the plant.
+    mode : {"continuous", "sampled"}
+        Continuous-time closed loop (``solve_ivp``), or controller at ``rate_hz`` with
+        zero-order-hold torque and the plant integrated between samples.
+    rate_hz : float
+        Controller rate in sampled mode.
+    substeps : int
+        RK4 steps of the plant per sample in sampled mode.
     duration : float
         Simulated time in s.
-    output_dt : float
-        Spacing of the result's time grid in s (the solver's own steps are adaptive).
+    output_dt : float, optional
+        Spacing of the result's time grid in s; by default 1 ms (continuous) or every sample up
+        to 1 kHz and 1 ms above (sampled; must then be a multiple of the sample period).
     solver : SolverOptions
-        Integrator options.
+        Integrator options (continuous mode).
+    seed : int
+        Seed of the sensor noise.
+    strict : bool
+        Raise :class:`~blfcontrol.errors.BoundViolationError` at a crossing instead of recording it.
     name : str
         Label for reports.
     """
@@ -144,13 +249,20 @@ class Scenario:
     robot: RobotModel
     trajectory: Trajectory
     Delta: ArrayLike
-    controller: BLFSpec = field(default_factory=BLFSpec)
+    controller: ControllerSpec = field(default_factory=BLFSpec)
     e0: ArrayLike = 0.0
     dq0: ArrayLike = 0.0
     actuator: TorqueSaturation | IdealActuator = field(default_factory=IdealActuator)
+    sensor: Encoder = field(default_factory=Encoder)
+    disturbances: tuple[TorqueDisturbance | PayloadChange, ...] = ()
+    mode: Literal["continuous", "sampled"] = "continuous"
+    rate_hz: float = 1000.0
+    substeps: int = 1
     duration: float = 10.0
-    output_dt: float = 1e-3
+    output_dt: float | None = None
     solver: SolverOptions = field(default_factory=SolverOptions)
+    seed: int = 0
+    strict: bool = False
     name: str = "scenario"
 
     def __post_init__(self) -> None:
@@ -168,41 +280,106 @@ class Scenario:
         object.__setattr__(self, "Delta", vector("Delta", self.Delta, n, positive=True))
         object.__setattr__(self, "e0", vector("e0", self.e0, n))
         object.__setattr__(self, "dq0", vector("dq0", self.dq0, n))
-        check_inside_bound(np.asarray(self.e0), np.asarray(self.Delta))
-        dur = finite_scalar("duration", self.duration, positive=True)
-        dt = finite_scalar("output_dt", self.output_dt, positive=True)
-        if dt > dur:
+        if not isinstance(self.controller, (BLFSpec, DCALSpec, PDSpec)):
             raise ConfigurationError(
-                f"output_dt = {dt:g} s is longer than duration = {dur:g} s; choose output_dt <= duration"
+                f"controller must be a BLFSpec, DCALSpec or PDSpec, got {type(self.controller).__name__}"
             )
+        if isinstance(self.controller, BLFSpec) and self.controller.barrier != "none":
+            check_inside_bound(np.asarray(self.e0), np.asarray(self.Delta))
+        dur = finite_scalar("duration", self.duration, positive=True)
         object.__setattr__(self, "duration", dur)
-        object.__setattr__(self, "output_dt", dt)
+        if self.mode not in ("continuous", "sampled"):
+            raise ConfigurationError(f"mode must be 'continuous' or 'sampled', got {self.mode!r}")
+        rate = finite_scalar("rate_hz", self.rate_hz, positive=True)
+        object.__setattr__(self, "rate_hz", rate)
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)) or self.substeps < 1:
+            raise ConfigurationError(f"substeps must be an integer >= 1, got {self.substeps!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ConfigurationError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if self.output_dt is not None:
+            dt = finite_scalar("output_dt", self.output_dt, positive=True)
+            if dt > dur:
+                raise ConfigurationError(
+                    f"output_dt = {dt:g} s is longer than duration = {dur:g} s; choose output_dt <= duration"
+                )
+            if self.mode == "sampled":
+                ratio = dt * rate
+                if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+                    raise ConfigurationError(
+                        f"output_dt = {dt:g} s is not a multiple of the sample period 1/rate_hz = "
+                        f"{1 / rate:g} s; the sampled result is logged at samples"
+                    )
+            object.__setattr__(self, "output_dt", dt)
         if isinstance(self.actuator, TorqueSaturation):
             self.actuator.limit_for(n)  # raises on a wrong number of limits
+            if self.actuator.rate_limit is not None and self.mode != "sampled":
+                raise ConfigurationError(
+                    "a torque rate_limit needs mode = 'sampled' (it acts between samples)"
+                )
         elif not isinstance(self.actuator, IdealActuator):
             raise ConfigurationError(
                 f"actuator must be TorqueSaturation or IdealActuator, got {type(self.actuator).__name__}"
             )
-        if not isinstance(self.controller, BLFSpec):
+        if not isinstance(self.sensor, Encoder):
+            raise ConfigurationError(f"sensor must be an Encoder, got {type(self.sensor).__name__}")
+        self.sensor.check(n)
+        if self.mode == "continuous" and not self.sensor.is_ideal:
             raise ConfigurationError(
-                f"controller must be a BLFSpec, got {type(self.controller).__name__}"
+                "sensor quantization, noise and delay need mode = 'sampled'; "
+                "a continuous-time run measures q exactly"
             )
+        dist = tuple(self.disturbances)
+        for d in dist:
+            if isinstance(d, TorqueDisturbance):
+                d.check_joints(n)
+            elif isinstance(d, PayloadChange):
+                if np.shape(d.theta) != (self.robot.p,):
+                    raise ConfigurationError(
+                        f"payload theta must have {self.robot.p} entries (the robot's parameters), "
+                        f"got {np.shape(d.theta)[0]}"
+                    )
+                self.robot.with_theta(d.theta)  # validates the new parameters
+            else:
+                raise ConfigurationError(
+                    f"disturbances must be TorqueDisturbance or PayloadChange, got {type(d).__name__}"
+                )
+        object.__setattr__(self, "disturbances", dist)
         if not isinstance(self.solver, SolverOptions):
             raise ConfigurationError(
                 f"solver must be a SolverOptions, got {type(self.solver).__name__}"
             )
+        self.build_controller()  # gains are validated (and warned about) when the scenario is made
 
     @property
     def n(self) -> int:
         """Number of joints."""
         return self.robot.n
 
+    @property
+    def sample_period(self) -> float:
+        """``1 / rate_hz`` in s (sampled mode)."""
+        return 1.0 / self.rate_hz
+
+    @property
+    def log_every(self) -> int:
+        """Sampled mode: log every this many samples."""
+        if self.output_dt is None:
+            return max(1, int(round(1e-3 * self.rate_hz)))
+        return int(round(self.output_dt * self.rate_hz))
+
+    @property
+    def effective_output_dt(self) -> float:
+        """The result's time step."""
+        if self.mode == "sampled":
+            return self.log_every / self.rate_hz
+        return 1e-3 if self.output_dt is None else float(self.output_dt)
+
     def replace(self, **changes: Any) -> Scenario:
         """A copy with ``changes`` applied (validated again)."""
         return dataclasses.replace(self, **changes)
 
-    def build_controller(self) -> BLFController:
-        """The controller object of this scenario."""
+    def build_controller(self) -> BLFController | DCALController | PDController:
+        """The (continuous-time) controller object of this scenario."""
         return self.controller.build(self.robot, self.trajectory, np.asarray(self.Delta))
 
     def initial_state(self) -> tuple[FloatArray, FloatArray]:

@@ -1,18 +1,26 @@
-"""Closed-loop simulation: plant and controller state integrated together.
+"""Closed-loop simulation: continuous-time and sampled-data.
 
-Continuous-time mode integrates ``X = [q (n), dq (n), x_c (controller states)]`` with
+**Continuous time** (``mode = "continuous"``) integrates ``X = [q, dq, x_c]`` with
 :func:`scipy.integrate.solve_ivp`:
 
-    dq/dt  = dq
-    ddq    = M(q)^-1 (tau - V_m(q, dq) dq - G(q) - F_d dq),  tau = actuator(tau_cmd)   Eq. (model)
-    dx_c/dt, tau_cmd = controller.evaluate(t, q, x_c)      # output feedback: never dq
+    ddq = M(q)^-1 (tau + tau_dist(t) - V_m(q, dq) dq - G(q) - F_d dq),  tau = actuator(tau_cmd)   Eq. (model)
+    (tau_cmd, dx_c/dt) = controller.evaluate(t, q, x_c)         # output feedback: never dq
 
-The controller receives ``(t, q)`` and its own state only. The velocity is known to the simulator
-(it integrates it) and is used after the run to evaluate the Lyapunov function, Eq. (Vl), for
-analysis. A terminal event stops the run if some ``|e_i|`` reaches ``Delta_i`` (to a relative
-``BOUND_EVENT_MARGIN``; possible only when the theorem's assumptions are broken, e.g. by
-saturation): the result then ends there and its ``meta["status"]`` and ``meta["crossings"]``
-say where and when.
+Integration is split at the disturbances' switching times so that no step straddles a jump.
+For a barrier controller a terminal event stops the run when some ``|e_i|`` reaches ``Delta_i``
+(to a relative ``BOUND_EVENT_MARGIN``; beyond it the barrier is undefined, and near it the loop is
+too stiff for any integrator); for the baselines, crossings are found on the output grid.
+
+**Sampled data** (``mode = "sampled"``): at ``t_j = j / rate_hz`` the encoder reads the plant, the
+real-time controller computes ``tau_cmd`` (:meth:`~blfcontrol.controllers.BLFController.realtime`),
+the actuator applies ``tau_j``, held constant (zero-order hold) until ``t_{j+1}``; the plant is
+integrated over the interval by the classical fourth-order Runge-Kutta method with ``substeps``
+steps (sub-intervals split at disturbance switching times). Crossings are found on the true error
+at every sample; with ``strict`` the first one raises.
+
+The controller never receives the velocity; the simulator uses it only to integrate the plant and,
+after the run, to evaluate the Lyapunov function, Eq. (Vl), for analysis. A full-state baseline is
+handed the true ``dq`` explicitly.
 """
 
 from __future__ import annotations
@@ -25,37 +33,41 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
+from .barriers import ConstantGain
+from .controllers.base import FullStateController
 from .controllers.blf import BLFController
-from .errors import SimulationError
+from .disturbances import breakpoints, external_torque, plant_at
+from .errors import BoundViolationError, SimulationError
 from .lyapunov import lyapunov_series
-from .results import SimResult
+from .models.base import RobotModel
+from .results import SimResult, excursions
 from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["simulate"]
+__all__ = ["BOUND_EVENT_MARGIN", "simulate"]
 
 ProgressCallback = Callable[[float], None]
 
-#: Relative margin inside ``Delta`` at which a continuous-time run is stopped as a crossing.
+#: Relative margin inside ``Delta`` at which a continuous-time barrier run is stopped as a crossing.
 BOUND_EVENT_MARGIN = 1e-6
 
 
-def _output_grid(duration: float, dt: float) -> FloatArray:
+def _output_grid(t0: float, duration: float, dt: float) -> FloatArray:
     n_steps = int(np.floor(duration / dt + 1e-9))
-    t = dt * np.arange(n_steps + 1)
-    if duration - t[-1] > 1e-9 * dt:
-        t = np.append(t, duration)
+    t = t0 + dt * np.arange(n_steps + 1)
+    if t0 + duration - t[-1] > 1e-9 * dt:
+        t = np.append(t, t0 + duration)
     return t
 
 
 def simulate(scenario: Scenario, *, progress: ProgressCallback | None = None) -> SimResult:
-    """Run ``scenario`` in continuous time and return its :class:`~blfcontrol.results.SimResult`.
+    """Run ``scenario`` and return its :class:`~blfcontrol.results.SimResult`.
 
     Parameters
     ----------
     scenario : Scenario
-        What to run (see :func:`blfcontrol.paper_scenario`).
+        What to run (see :func:`blfcontrol.paper_scenario`); ``scenario.mode`` picks the loop.
     progress : callable, optional
         Called with the fraction of simulated time done (0..1), at most about 200 times.
 
@@ -63,143 +75,312 @@ def simulate(scenario: Scenario, *, progress: ProgressCallback | None = None) ->
     ------
     SimulationError
         If the integrator fails or the state becomes non-finite.
+    BoundViolationError
+        In strict mode, at the first crossing of the bound.
     """
     wall0 = time.perf_counter()
-    plant = scenario.robot
-    ctrl = scenario.build_controller()
-    actuator = scenario.actuator
-    traj = scenario.trajectory
-    n = plant.n
-    Delta = np.asarray(scenario.Delta)
-    T = float(scenario.duration)
-
-    q0, dq0 = scenario.initial_state()
-    x0 = np.concatenate([q0, dq0, ctrl.initial_state(0.0, q0)])
-    evaluate = ctrl.evaluate
-    apply = actuator.apply
-    forward = plant.forward_dynamics
-
-    # The run stops a hair inside the bound: as |e_i| -> Delta_i the barrier gain grows without
-    # limit and the closed loop becomes so stiff that no integrator reaches Delta_i itself.
-    Delta_event = Delta * (1.0 - BOUND_EVENT_MARGIN)
-
-    report_every = T / 200.0
-    next_report = [report_every]
-
-    def rhs(t: float, x: FloatArray) -> FloatArray:
-        q = x[:n]
-        dq = x[n : 2 * n]
-        tau_cmd, dxc = evaluate(t, q, x[2 * n :])
-        ddq = forward(q, dq, apply(tau_cmd))
-        if progress is not None and t >= next_report[0]:
-            next_report[0] = t + report_every
-            progress(min(t / T, 1.0))
-        dx = np.concatenate([dq, ddq, dxc])
-        if not math.isfinite(dx.sum()):  # a NaN or inf anywhere makes the sum non-finite
-            raise SimulationError(f"the closed loop produced a non-finite value at t = {t:.6g} s")
-        return dx
-
-    def make_event(i: int) -> Callable[[float, FloatArray], float]:
-        def bound_event(t: float, x: FloatArray) -> float:
-            return float(Delta_event[i] - abs(traj(t).q[i] - x[i]))
-
-        bound_event.terminal = True  # type: ignore[attr-defined]
-        bound_event.direction = -1  # type: ignore[attr-defined]
-        return bound_event
-
-    t_grid = _output_grid(T, scenario.output_dt)
-    opts = scenario.solver
-    sol = solve_ivp(
-        rhs,
-        (0.0, T),
-        x0,
-        method=opts.method,
-        t_eval=t_grid,
-        rtol=opts.rtol,
-        atol=opts.atol,
-        max_step=opts.max_step,
-        events=[make_event(i) for i in range(n)],
-    )
-    if sol.status == -1:
-        raise SimulationError(f"the integrator failed: {sol.message}")
-    status = "completed"
-    crossings: list[dict[str, float]] = []
-    if sol.status == 1:
-        for i, te in enumerate(sol.t_events):
-            if te.size:
-                crossings.append({"t": float(te[0]), "joint": i + 1})
-        first = min(crossings, key=lambda c: c["t"])
-        status = (
-            f"stopped at t = {first['t']:.6g} s: |e_{first['joint']}| reached the bound Delta "
-            f"(to {BOUND_EVENT_MARGIN:g} relative; the barrier is undefined beyond it)"
-        )
+    if scenario.mode == "sampled":
+        result = _simulate_sampled(scenario, progress)
+    else:
+        result = _simulate_continuous(scenario, progress)
     if progress is not None:
         progress(1.0)
-
-    t_out, X_out = sol.t, sol.y.T
-    if sol.status == 1:  # end the record with the state at the crossing itself
-        j = min(range(n), key=lambda i: sol.t_events[i][0] if sol.t_events[i].size else np.inf)
-        t_out = np.append(t_out, sol.t_events[j][0])
-        X_out = np.vstack([X_out, sol.y_events[j][0]])
-    result = _collect(scenario, ctrl, t_out, X_out)
-    wall = time.perf_counter() - wall0
-    result.meta.update(
-        {
-            "scenario": scenario.name,
-            "mode": "continuous",
-            "status": status,
-            "crossings": crossings,
-            "solver": {
-                "method": opts.method,
-                "rtol": opts.rtol,
-                "atol": opts.atol,
-                "nfev": int(sol.nfev),
-                "message": sol.message,
-            },
-            "duration_s": T,
-            "wall_time_s": wall,
-        }
-    )
+    result.meta["wall_time_s"] = time.perf_counter() - wall0
     return result
 
 
-def _collect(scenario: Scenario, ctrl: BLFController, t: FloatArray, X: FloatArray) -> SimResult:
+# -- continuous time ----------------------------------------------------------------------------
+def _has_barrier(ctrl: object) -> bool:
+    return isinstance(ctrl, BLFController) and not isinstance(ctrl.barrier, ConstantGain)
+
+
+def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) -> SimResult:
+    ctrl = scenario.build_controller()
+    actuator = scenario.actuator
+    traj = scenario.trajectory
+    dist = scenario.disturbances
+    n = scenario.n
+    Delta = np.asarray(scenario.Delta)
+    T = float(scenario.duration)
+    full_state = isinstance(ctrl, FullStateController)
+    terminal = _has_barrier(ctrl)
+
+    q0, dq0 = scenario.initial_state()
+    x = np.concatenate([q0, dq0, ctrl.initial_state(0.0, q0)])
+    report_every = T / 200.0
+    next_report = [report_every]
+    # stop a hair inside the bound: as |e_i| -> Delta_i the barrier gain grows without limit
+    Delta_event = Delta * (1.0 - BOUND_EVENT_MARGIN)
+    t_grid = _output_grid(0.0, T, scenario.effective_output_dt)
+    cuts = [0.0, *breakpoints(dist, 0.0, T), T]
+    opts = scenario.solver
+
+    ts: list[FloatArray] = []
+    Xs: list[FloatArray] = []
+    nfev = 0
+    status = "completed"
+    crossings: list[dict[str, float]] = []
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        mid = 0.5 * (a + b)
+        plant = plant_at(scenario.robot, dist, mid)
+        tau_ext = external_torque(dist, mid, n)
+        forward = plant.forward_dynamics
+        apply = actuator.apply
+
+        def rhs(t: float, X: FloatArray, forward=forward, tau_ext=tau_ext) -> FloatArray:
+            q = X[:n]
+            dq = X[n : 2 * n]
+            if full_state:
+                tau_cmd, dxc = ctrl.evaluate(t, q, dq, X[2 * n :])  # type: ignore[call-arg]
+            else:
+                tau_cmd, dxc = ctrl.evaluate(t, q, X[2 * n :])  # type: ignore[call-arg]
+            ddq = forward(q, dq, apply(tau_cmd) + tau_ext)
+            if progress is not None and t >= next_report[0]:
+                next_report[0] = t + report_every
+                progress(min(t / T, 1.0))
+            dX = np.concatenate([dq, ddq, dxc])
+            if not math.isfinite(dX.sum()):  # a NaN or inf anywhere makes the sum non-finite
+                raise SimulationError(f"the closed loop produced a non-finite value at t = {t:.6g} s")
+            return dX
+
+        def make_event(i: int) -> Callable[[float, FloatArray], float]:
+            def bound_event(t: float, X: FloatArray) -> float:
+                return float(Delta_event[i] - abs(traj(t).q[i] - X[i]))
+
+            bound_event.terminal = True  # type: ignore[attr-defined]
+            bound_event.direction = -1  # type: ignore[attr-defined]
+            return bound_event
+
+        seg_grid = t_grid[(t_grid >= a) & (t_grid < b)] if b < T else t_grid[t_grid >= a]
+        t_eval = np.unique(np.concatenate([seg_grid, [b]])) if b < T else seg_grid
+        sol = solve_ivp(
+            rhs, (a, b), x, method=opts.method, t_eval=t_eval, rtol=opts.rtol, atol=opts.atol,
+            max_step=opts.max_step, events=[make_event(i) for i in range(n)] if terminal else None,
+        )
+        nfev += int(sol.nfev)
+        if sol.status == -1:
+            raise SimulationError(f"the integrator failed at t = {sol.t[-1] if sol.t.size else a:.6g} s: {sol.message}")
+        keep = sol.t < b if b < T else np.ones(sol.t.size, bool)
+        ts.append(sol.t[keep])
+        Xs.append(sol.y.T[keep])
+        if sol.status == 1:
+            j = min(range(n), key=lambda i: sol.t_events[i][0] if sol.t_events[i].size else np.inf)
+            te, ye = float(sol.t_events[j][0]), sol.y_events[j][0]
+            ts.append(np.array([te]))
+            Xs.append(ye[None, :])
+            crossings.append({"joint": j + 1, "t": te, "t_end": te, "peak_rad": 0.0, "peak_deg": 0.0})
+            status = (
+                f"stopped at t = {te:.6g} s: |e_{j + 1}| reached the bound Delta "
+                f"(to {BOUND_EVENT_MARGIN:g} relative; the barrier is undefined beyond it)"
+            )
+            break
+        x = sol.y[:, -1]
+    t_out = np.concatenate(ts)
+    X_out = np.vstack(Xs)
+    result = _collect_continuous(scenario, ctrl, t_out, X_out)
+    if not terminal:
+        crossings = excursions(result.t, result.e, Delta)
+        if crossings and scenario.strict:
+            c = crossings[0]
+            raise BoundViolationError(
+                f"|e_{c['joint']}| reached the bound Delta at t = {c['t']:.6g} s (strict mode)"
+            )
+    elif crossings and scenario.strict:
+        raise BoundViolationError(status + " (strict mode)")
+    result.meta.update(_meta(scenario, status, crossings))
+    result.meta["solver"] = {"method": opts.method, "rtol": opts.rtol, "atol": opts.atol, "nfev": nfev}
+    return result
+
+
+def _collect_continuous(scenario: Scenario, ctrl, t: FloatArray, X: FloatArray) -> SimResult:  # noqa: ANN001
     """Evaluate every logged signal on the output grid from the integrated state ``X: (N, .)``."""
-    plant = scenario.robot
-    n, N = plant.n, t.shape[0]
+    n, N = scenario.n, t.shape[0]
     q = np.ascontiguousarray(X[:, :n])
     dq = np.ascontiguousarray(X[:, n : 2 * n])
     xc = X[:, 2 * n :]
-    qd = scenario.trajectory(t)
-    p = len(ctrl.parameter_names)
-    e_f = np.empty((N, n))
-    K_e = np.empty((N, n))
-    tau_cmd = np.empty((N, n))
-    theta_hat = np.empty((N, p))
-    for j in range(N):
-        s = ctrl.compute(float(t[j]), q[j], xc[j])
-        e_f[j], K_e[j], tau_cmd[j], theta_hat[j] = s.e_f, s.K_e, s.tau, s.theta_hat
-    tau = scenario.actuator.apply(tau_cmd)
-    e = qd.q - q
-    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(tau_cmd))):
+    full_state = isinstance(ctrl, FullStateController)
+    rows = [
+        ctrl.signals(float(t[j]), q[j], dq[j], xc[j]) if full_state else ctrl.signals(float(t[j]), q[j], xc[j])
+        for j in range(N)
+    ]
+    sig = {key: np.array([r[key] for r in rows]) for key in ("e_f", "K_e", "tau_cmd", "theta_hat")}
+    if sig["theta_hat"].ndim == 1:
+        sig["theta_hat"] = sig["theta_hat"].reshape(N, 0)
+    tau = np.array([scenario.actuator.apply(row) for row in sig["tau_cmd"]]).reshape(N, n)
+    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(sig["tau_cmd"]))):
         raise SimulationError("the closed loop produced a non-finite value")
-    V = lyapunov_series(plant, ctrl, q, dq, qd.dq, e, e_f, theta_hat)
+    return _make_result(scenario, ctrl, t, q, dq, sig["e_f"], sig["K_e"], sig["theta_hat"], sig["tau_cmd"], tau)
+
+
+# -- sampled data -------------------------------------------------------------------------------
+def _rk4(plant: RobotModel, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float, steps: int
+         ) -> tuple[FloatArray, FloatArray]:
+    """``steps`` classical RK4 steps of ``(dq, M^-1 (tau - ...))`` with constant ``tau``."""
+    f = plant.forward_dynamics
+    for _ in range(steps):
+        a1 = f(q, dq, tau)
+        v2 = dq + 0.5 * h * a1
+        a2 = f(q + 0.5 * h * dq, v2, tau)
+        v3 = dq + 0.5 * h * a2
+        a3 = f(q + 0.5 * h * v2, v3, tau)
+        v4 = dq + h * a3
+        a4 = f(q + h * v3, v4, tau)
+        q = q + (h / 6.0) * (dq + 2.0 * v2 + 2.0 * v3 + v4)
+        dq = dq + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return q, dq
+
+
+def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> SimResult:
+    ctrl = scenario.build_controller()
+    full_state = isinstance(ctrl, FullStateController)
+    if isinstance(ctrl, BLFController):
+        spec = scenario.controller
+        rt = ctrl.realtime(adaptation=spec.adaptation, filter_method=spec.filter_method,  # type: ignore[union-attr]
+                           strict=False)
+    else:
+        rt = ctrl.realtime()
+    n = scenario.n
+    Ts = scenario.sample_period
+    n_samples = int(math.floor(scenario.duration * scenario.rate_hz + 1e-9))
+    log_every = scenario.log_every
+    dist = scenario.disturbances
+    Delta = np.asarray(scenario.Delta)
+    act = scenario.actuator
+    h_max = Ts / scenario.substeps
+
+    q, dq = scenario.initial_state()
+    sensor = scenario.sensor.start(q, scenario.seed)
+    n_log = n_samples // log_every + 1
+    L = {name: np.empty((n_log, n)) for name in ("q", "dq", "e_f", "K_e", "tau_cmd", "tau")}
+    L["t"] = np.empty(n_log)
+    L["theta_hat"] = np.empty((n_log, len(ctrl.parameter_names)))
+    crossings: list[dict[str, float]] = []
+    open_rec: list[dict[str, float] | None] = [None] * n
+    any_open = False
+    tau_prev = np.zeros(n)
+    report_every = max(1, n_samples // 200)
+    status = "completed"
+    li = 0
+    last_j = 0
+    for j in range(n_samples + 1):
+        t = j * Ts
+        last_j = j
+        e_true = scenario.trajectory(t).q - q
+        over = np.abs(e_true) - Delta
+        if over.max() >= 0.0 or any_open:
+            any_open = _track_crossings(crossings, open_rec, over, t, scenario.strict, e_true, Delta)
+        y = sensor.measure(q)
+        if j == 0:
+            if full_state:
+                rt.reset(t, y, dq)  # type: ignore[call-arg]
+            else:
+                rt.reset(t, y)  # type: ignore[call-arg]
+        tau_cmd = rt.step(t, y, dq) if full_state else rt.step(t, y)  # type: ignore[call-arg]
+        tau = act.apply_sampled(tau_cmd, tau_prev, Ts if j else 0.0) if j else act.apply_sampled(tau_cmd, tau_cmd, 0.0)
+        tau_prev = tau
+        if j % log_every == 0:
+            s = rt.signals()
+            L["t"][li] = t
+            L["q"][li], L["dq"][li] = q, dq
+            L["e_f"][li], L["K_e"][li], L["theta_hat"][li] = s["e_f"], s["K_e"], s["theta_hat"]
+            L["tau_cmd"][li], L["tau"][li] = tau_cmd, tau
+            li += 1
+        if j == n_samples:
+            break
+        # hold tau over [t, t + Ts); split at disturbance switches, RK4 within each piece
+        cuts = [t, *breakpoints(dist, t, t + Ts), t + Ts]
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            mid = 0.5 * (a + b)
+            plant = plant_at(scenario.robot, dist, mid)
+            steps = max(1, math.ceil((b - a) / h_max - 1e-9))
+            q, dq = _rk4(plant, q, dq, tau + external_torque(dist, mid, n), (b - a) / steps, steps)
+        if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
+            status = f"stopped at t = {t + Ts:.6g} s: the plant state became non-finite"
+            break
+        if progress is not None and j % report_every == 0:
+            progress(j / n_samples)
+    n_rec = li
+    result = _make_result(
+        scenario, ctrl, L["t"][:n_rec], L["q"][:n_rec], L["dq"][:n_rec], L["e_f"][:n_rec], L["K_e"][:n_rec],
+        L["theta_hat"][:n_rec], L["tau_cmd"][:n_rec], L["tau"][:n_rec],
+    )
+    result.meta.update(_meta(scenario, status, crossings))
+    result.meta["sampling"] = {
+        "rate_hz": scenario.rate_hz, "substeps": scenario.substeps, "samples": last_j + 1,
+        "adaptation": getattr(scenario.controller, "adaptation", None),
+        "filter_method": getattr(scenario.controller, "filter_method", None),
+        "measured_crossings": len(getattr(rt, "crossings", [])),
+    }
+    return result
+
+
+def _track_crossings(
+    crossings: list[dict[str, float]],
+    open_rec: list[dict[str, float] | None],
+    over: FloatArray,
+    t: float,
+    strict: bool,
+    e: FloatArray,
+    Delta: FloatArray,
+) -> bool:
+    """Update the excursion records with the sample ``over = |e| - Delta`` at ``t``.
+
+    A record opens at the first sample outside, its ``peak`` grows while outside, and ``t_end``
+    is the first sample back inside. Returns whether any record is still open.
+    """
+    for i in range(over.shape[0]):
+        rec = open_rec[i]
+        if over[i] >= 0.0:
+            if rec is None:
+                if strict:
+                    raise BoundViolationError(
+                        f"|e_{i + 1}| = {np.rad2deg(abs(e[i])):.4g} deg reached the bound "
+                        f"Delta = {np.rad2deg(Delta[i]):.4g} deg at t = {t:.6g} s (strict mode)"
+                    )
+                rec = {"joint": i + 1, "t": t, "t_end": t, "peak_rad": float(over[i])}
+                crossings.append(rec)
+                open_rec[i] = rec
+            rec["peak_rad"] = max(rec["peak_rad"], float(over[i]))
+            rec["peak_deg"] = float(np.rad2deg(rec["peak_rad"]))
+            rec["t_end"] = t
+        elif rec is not None:
+            rec["t_end"] = t
+            open_rec[i] = None
+    return any(r is not None for r in open_rec)
+
+
+# -- shared -------------------------------------------------------------------------------------
+def _make_result(scenario: Scenario, ctrl, t, q, dq, e_f, K_e, theta_hat, tau_cmd, tau) -> SimResult:  # noqa: ANN001
+    qd = scenario.trajectory(t)
+    e = qd.q - q
+    if isinstance(ctrl, BLFController):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            V = lyapunov_series(scenario.robot, ctrl, q, dq, qd.dq, e, e_f, theta_hat)
+        # Eq. (Vl) is defined only inside the bound, and for the plant's parameters in force
+        V[np.any(np.abs(e) >= np.asarray(scenario.Delta), axis=1) | ~np.isfinite(V)] = np.nan
+        for d in scenario.disturbances:
+            if hasattr(d, "theta"):
+                V[t >= d.time] = np.nan  # theta_tilde is relative to the old parameters: not shown
+    else:
+        V = np.full(t.shape[0], np.nan)
     return SimResult(
-        t=t,
-        q=q,
-        dq=dq,
-        q_d=qd.q,
-        dq_d=qd.dq,
-        e=e,
-        e_f=e_f,
-        theta_hat=theta_hat,
-        tau_cmd=tau_cmd,
-        tau=tau,
-        K_e=K_e,
-        lyapunov=V,
+        t=t, q=q, dq=dq, q_d=qd.q, dq_d=qd.dq, e=e, e_f=e_f, theta_hat=theta_hat, tau_cmd=tau_cmd,
+        tau=tau, K_e=K_e, lyapunov=V,
         Delta=np.asarray(scenario.Delta, dtype=float).copy(),
-        theta=np.asarray(plant.theta, dtype=float).copy(),
+        theta=np.asarray(scenario.robot.theta, dtype=float).copy(),
         torque_limit=scenario.torque_limit().copy(),
         parameter_names=tuple(ctrl.parameter_names),
         meta={},
     )
+
+
+def _meta(scenario: Scenario, status: str, crossings: list[dict[str, float]]) -> dict:
+    return {
+        "scenario": scenario.name,
+        "controller": scenario.controller.label,
+        "mode": scenario.mode,
+        "status": status,
+        "crossings": crossings,
+        "duration_s": float(scenario.duration),
+        "seed": int(scenario.seed),
+    }

@@ -1,12 +1,25 @@
-"""Controllers: the paper's barrier-Lyapunov output-feedback controller and its interfaces."""
+"""Controllers: the paper's barrier-Lyapunov output-feedback controller, baselines, interfaces."""
 
-from .base import ControllerOutput, FullStateController, OutputFeedbackController, RegressorModel
-from .blf import BLFController
+from .base import (
+    ControllerOutput,
+    FullStateController,
+    OutputFeedbackController,
+    RealtimeController,
+    RealtimeFullStateController,
+    RegressorModel,
+)
+from .baselines import DCALController, PDController
+from .blf import BLFController, BLFRealtime
 
 __all__ = [
     "BLFController",
+    "BLFRealtime",
     "ControllerOutput",
+    "DCALController",
     "FullStateController",
     "OutputFeedbackController",
+    "PDController",
+    "RealtimeController",
+    "RealtimeFullStateController",
     "RegressorModel",
 ]

@@ -23,6 +23,8 @@ __all__ = [
     "ControllerOutput",
     "FullStateController",
     "OutputFeedbackController",
+    "RealtimeController",
+    "RealtimeFullStateController",
     "RegressorModel",
 ]
 
@@ -98,3 +100,49 @@ class FullStateController(_ControllerBase):
         self, t: float, q: FloatArray, dq: FloatArray, x: FloatArray
     ) -> dict[str, FloatArray]:
         """Internal signals for logging."""
+
+
+class RealtimeController(ABC):
+    """A controller for a fixed-rate loop: ``reset(t0, q0)`` once, then ``tau = step(t, q)`` per sample.
+
+    It holds its own state and never needs the velocity. ``signals()`` returns the internal
+    signals of the last step (copies).
+    """
+
+    @property
+    @abstractmethod
+    def n(self) -> int:
+        """Number of joints."""
+
+    @abstractmethod
+    def reset(self, t0: float, q0: FloatArray) -> None:
+        """Start at time ``t0`` with the first measurement ``q0``."""
+
+    @abstractmethod
+    def step(self, t: float, q: FloatArray) -> FloatArray:
+        """Torque command for the measurement ``q`` taken at time ``t`` (``t`` non-decreasing)."""
+
+    @abstractmethod
+    def signals(self) -> dict[str, FloatArray]:
+        """Signals of the last step: ``e``, ``e_f``, ``theta_hat``, ``K_e``, ``tau_cmd``."""
+
+
+class RealtimeFullStateController(ABC):
+    """Real-time form of a :class:`FullStateController`: it is handed ``dq`` at every step."""
+
+    @property
+    @abstractmethod
+    def n(self) -> int:
+        """Number of joints."""
+
+    @abstractmethod
+    def reset(self, t0: float, q0: FloatArray, dq0: FloatArray) -> None:
+        """Start at ``t0`` with the first measurement ``(q0, dq0)``."""
+
+    @abstractmethod
+    def step(self, t: float, q: FloatArray, dq: FloatArray) -> FloatArray:
+        """Torque command for the full state ``(q, dq)`` at time ``t``."""
+
+    @abstractmethod
+    def signals(self) -> dict[str, FloatArray]:
+        """Signals of the last step."""

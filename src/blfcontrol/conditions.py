@@ -1,0 +1,168 @@
+"""Theorem 1's conditions for a scenario: which are met, which are not, which are estimates.
+
+Theorem 1 asks for
+
+* ``min K_i >= max Delta_i^2`` (so that ``-e^T K_e e <= -||e||^2``, Eq. (Bound2)); per joint the
+  requirement is ``K_e,i(0) >= 1``, which for the log barrier is ``K_i >= Delta_i^2``;
+* ``|e_i(0)| < Delta_i`` (the barrier is defined at the start);
+* ``k = (1/m1)(1 + zeta_1^2 k_n + zeta_2^2 k_n)``, Eq. (k), with ``k_n > 1 + (lambda_2/lambda_1)
+  ||z(0)||^2``, Eq. (kn), where ``m1, m2`` bound the inertia matrix, Eq. (prop1), over the region the
+  robot can reach, and ``zeta_1, zeta_2`` bound ``chi``, Eq. (chiBound).
+
+``m1, m2`` are *estimated* here by sampling the reachable region ``{q_d(t) - e : |e_i| <= Delta_i}``
+and refining the extremes locally; ``||z(0)||`` uses the scenario's true ``theta`` (known in
+simulation, not on a real robot). ``zeta_1, zeta_2`` are not computed, so Eq. (k) cannot be
+verified: only its necessary part ``k >= 1/m1`` (``zeta = 0``) is checked.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .barriers import LogBarrier
+from .controllers.blf import BLFController
+from .scenario import Scenario
+
+__all__ = ["format_conditions", "gain_conditions", "inertia_bounds"]
+
+
+def inertia_bounds(scenario: Scenario, *, samples: int = 4000, seed: int = 0) -> dict[str, Any]:
+    """Estimated ``(m1, m2)`` of Eq. (prop1) over the reachable region of ``scenario``.
+
+    The region is ``{q_d(t) - e : t in [0, duration], |e_i| <= Delta_i}``; ``samples`` random
+    points of it (and the ``q_d`` grid itself) are evaluated, and the extreme ones refined with
+    bounded L-BFGS-B. The result is an estimate: a sampled extremum can miss a narrow one.
+    """
+    rng = np.random.default_rng(seed)
+    n = scenario.n
+    T = float(scenario.duration)
+    Delta = np.asarray(scenario.Delta)
+    plant = scenario.robot
+
+    def q_of(z: np.ndarray) -> np.ndarray:
+        return scenario.trajectory(float(z[0])).q - z[1:]
+
+    def lam(z: np.ndarray) -> np.ndarray:
+        return np.linalg.eigvalsh(plant.mass_matrix(q_of(z)))
+
+    ts = np.concatenate([np.linspace(0.0, T, min(samples, 2001)), rng.uniform(0.0, T, samples)])
+    es = np.concatenate([np.zeros((min(samples, 2001), n)), rng.uniform(-1, 1, (samples, n)) * Delta])
+    Z = np.column_stack([ts, es])
+    L = np.array([lam(z)[[0, -1]] for z in Z])
+    bounds = [(0.0, T)] + [(-d, d) for d in Delta]
+    lo_best, hi_best = float(L[:, 0].min()), float(L[:, 1].max())
+    for z0 in Z[np.argsort(L[:, 0])[:3]]:
+        r = minimize(lambda z: lam(z)[0], z0, method="L-BFGS-B", bounds=bounds)
+        lo_best = min(lo_best, float(r.fun))
+    for z0 in Z[np.argsort(-L[:, 1])[:3]]:
+        r = minimize(lambda z: -lam(z)[-1], z0, method="L-BFGS-B", bounds=bounds)
+        hi_best = max(hi_best, float(-r.fun))
+    return {"m1": lo_best, "m2": hi_best, "points": int(Z.shape[0]),
+            "method": f"{Z.shape[0]} samples of the reachable region + L-BFGS-B refinement"}
+
+
+def gain_conditions(scenario: Scenario) -> dict[str, Any]:
+    """Theorem 1's conditions for ``scenario``, each with a status and the numbers behind it.
+
+    Status is ``"met"``, ``"not met"``, ``"estimate"`` (a computed bound, no pass/fail) or
+    ``"not checked"`` (cannot be decided from the scenario), with a plain-language ``detail``.
+    """
+    ctrl = scenario.build_controller()
+    out: dict[str, Any] = {"scenario": scenario.name, "controller": scenario.controller.label,
+                           "conditions": []}
+    conds: list[dict[str, Any]] = out["conditions"]
+    Delta = np.asarray(scenario.Delta)
+    e0 = np.asarray(scenario.e0)
+    if not isinstance(ctrl, BLFController):
+        conds.append({"name": "controller", "status": "not checked",
+                      "detail": f"{scenario.controller.label} is a baseline: Theorem 1 concerns the BLF controller"})
+        return out
+    barrier = ctrl.barrier
+    g0 = barrier.gain_at_zero()
+    if isinstance(barrier, LogBarrier):
+        K = np.asarray(barrier.K)
+        ok = float(K.min()) >= float((Delta**2).max())
+        conds.append({
+            "name": "min K_i >= max Delta_i^2", "status": "met" if ok else "not met",
+            "value": {"min_K": float(K.min()), "max_Delta_sq": float((Delta**2).max())},
+            "detail": (f"min K_i = {K.min():.4g} {'>=' if ok else '<'} max Delta_i^2 = {(Delta**2).max():.4g} rad^2"
+                       + ("" if ok else ": -e^T K_e e <= -||e||^2 (Eq. (Bound2)) may fail")),
+        })
+    ok = bool(np.all(g0 >= 1.0))
+    conds.append({
+        "name": "K_e(0) >= 1 per joint", "status": "met" if ok else "not met",
+        "value": [float(v) for v in g0],
+        "detail": "small-error barrier gain per joint: " + ", ".join(f"{v:.4g}" for v in g0)
+                  + ("" if ok else " (below 1: Eq. (Bound2) fails near e = 0)"),
+    })
+    margin = Delta - np.abs(e0)
+    ok = bool(np.all(margin > 0))
+    conds.append({
+        "name": "|e_i(0)| < Delta_i", "status": "met" if ok else "not met",
+        "value": [float(v) for v in np.rad2deg(margin)],
+        "detail": "margin per joint [deg]: " + ", ".join(f"{v:.4g}" for v in np.rad2deg(margin)),
+    })
+    ib = inertia_bounds(scenario)
+    m1, m2 = ib["m1"], ib["m2"]
+    conds.append({
+        "name": "inertia bounds m1, m2 (Eq. (prop1))", "status": "estimate",
+        "value": {"m1": m1, "m2": m2},
+        "detail": f"m1 = {m1:.5g}, m2 = {m2:.5g} kg m^2 over the reachable region ({ib['method']})",
+    })
+    Gamma = np.asarray(ctrl.Gamma)
+    gi = np.linalg.eigvalsh(np.linalg.inv(Gamma))
+    K_e0 = barrier.gain(e0)
+    min_ratio = float(np.min(g0))
+    lam1 = 0.5 * min(m1, 1.0, min_ratio, float(gi[0]))
+    lam2 = 0.5 * max(m2, 1.0, float(np.max(K_e0)), float(gi[-1]))
+    q0, dq0 = scenario.initial_state()
+    qd0 = scenario.trajectory(0.0)
+    eta0 = (qd0.dq - dq0) + e0  # e_f(0) = 0
+    theta_tilde0 = np.asarray(scenario.robot.theta) - np.asarray(ctrl.theta_hat0)
+    z0_sq = float(eta0 @ eta0 + e0 @ e0 + theta_tilde0 @ theta_tilde0)
+    kn_min = 1.0 + lam2 / lam1 * z0_sq
+    conds.append({
+        "name": "k_n > 1 + (lambda_2/lambda_1) ||z(0)||^2 (Eq. (kn))", "status": "estimate",
+        "value": {"lambda_1": lam1, "lambda_2": lam2, "z0_sq": z0_sq, "k_n_min": kn_min},
+        "detail": (f"lambda_1 = {lam1:.4g}, lambda_2 = {lam2:.4g}, ||z(0)||^2 = {z0_sq:.4g} "
+                   f"(uses the true theta) -> k_n > {kn_min:.4g}"),
+    })
+    k = np.asarray(ctrl.k)
+    ok = float(k.min()) >= 1.0 / m1
+    conds.append({
+        "name": "k >= 1/m1 (necessary part of Eq. (k))", "status": "met" if ok else "not met",
+        "value": {"min_k": float(k.min()), "one_over_m1": 1.0 / m1},
+        "detail": f"min k_i = {k.min():.4g} {'>=' if ok else '<'} 1/m1 = {1.0 / m1:.4g}",
+    })
+    conds.append({
+        "name": "k = (1/m1)(1 + (zeta_1^2 + zeta_2^2) k_n) (Eq. (k))", "status": "not checked",
+        "detail": ("needs the bounding constants zeta_1, zeta_2 of chi, Eq. (chiBound), which are not "
+                   f"computed; with k_n = {kn_min:.4g} it asks k >= {1.0 / m1:.4g} (1 + {kn_min:.4g} "
+                   "(zeta_1^2 + zeta_2^2))"),
+    })
+    out["summary"] = {
+        "met": [c["name"] for c in conds if c["status"] == "met"],
+        "not_met": [c["name"] for c in conds if c["status"] == "not met"],
+        "estimates": [c["name"] for c in conds if c["status"] == "estimate"],
+        "not_checked": [c["name"] for c in conds if c["status"] == "not checked"],
+    }
+    return out
+
+
+def format_conditions(report: dict[str, Any]) -> str:
+    """Plain-text form of :func:`gain_conditions`."""
+    lines = [f"Theorem 1's conditions for {report['scenario']} ({report['controller']}):"]
+    mark = {"met": "[met]      ", "not met": "[NOT MET]  ", "estimate": "[estimate] ",
+            "not checked": "[unchecked]"}
+    for c in report["conditions"]:
+        lines.append(f"  {mark[c['status']]} {c['name']}")
+        lines.append(f"               {c['detail']}")
+    s = report.get("summary")
+    if s:
+        verdict = ("all checkable conditions are met" if not s["not_met"]
+                   else f"{len(s['not_met'])} condition(s) not met: the theorem's guarantee does not apply")
+        lines.append(f"  => {verdict}; {len(s['not_checked'])} condition(s) could not be checked.")
+    return "\n".join(lines)

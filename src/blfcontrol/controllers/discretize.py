@@ -1,0 +1,61 @@
+"""Exact discretizations used by the sampled-data controllers.
+
+The filter of Eqs. (ef)-(wdot) is, after substituting ``e_f = w - k e``, a stable first-order
+linear system per joint driven by the measured error:
+
+    dw/dt = -(k + 1) w + u,     u = (k^2 + K_e(e)) e.                        (from Eq. (wdot))
+
+``e_f = w - k e`` is a small difference of two large terms (``k e`` is ~80 times ``e_f`` in the
+paper's run), so ``w`` must be propagated to second order or better: a first-order rule (Euler,
+or exact with ``u`` held) leaves an error ~ ``(k^2 + K_e) e T / 2`` in ``w``, which lands at once
+in ``e_f`` and in the torque. Between two samples we take ``u`` linear (first-order hold) and
+propagate ``w`` exactly for that input:
+
+    w_{j+1} = a w_j + c0 u_j + c1 u_{j+1},          a = exp(-lam T),  lam = k + 1,
+    c1 = (1/lam) [ (1 - a) - (1 - a (1 + lam T)) / (lam T) ],   c0 = (1 - a)/lam - c1,
+
+which is causal (``u_{j+1}`` is known once ``q_{j+1}`` is read) and second-order accurate. It
+reduces to the trapezoidal rule as ``lam T -> 0``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["foh_weights", "zoh_weights"]
+
+# Coefficients of f(x)/x = (1 - e^{-x}(1 + x))/x = sum_{m>=2} (-1)^m (m - 1)/m! x^(m-1), used
+# where the closed form cancels catastrophically (x < 0.02: eight terms reach 1e-17 relative).
+_SERIES = np.array([(-1) ** m * (m - 1) / float(np.prod(np.arange(1, m + 1))) for m in range(2, 10)])
+
+
+def _f_over_x(x: FloatArray) -> FloatArray:
+    x = np.asarray(x, dtype=float)
+    direct = np.empty_like(x)
+    small = x < 0.02
+    big = ~small
+    xb = x[big]
+    direct[big] = (-np.expm1(-xb) - xb * np.exp(-xb)) / xb
+    xs = x[small]
+    powers = np.stack([xs ** (m - 1) for m in range(2, 10)])
+    direct[small] = _SERIES @ powers if xs.size else xs
+    return direct
+
+
+def foh_weights(lam: FloatArray, T: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(a, c0, c1)`` of the exact first-order-hold step of ``dw/dt = -lam w + u`` over ``T``."""
+    x = lam * T
+    a = np.exp(-x)
+    one_minus_a = -np.expm1(-x)
+    c1 = (one_minus_a - _f_over_x(x)) / lam
+    c0 = one_minus_a / lam - c1
+    return a, c0, c1
+
+
+def zoh_weights(lam: FloatArray, T: float) -> tuple[FloatArray, FloatArray]:
+    """``(a, b)`` of the exact zero-order-hold step ``w_{j+1} = a w_j + b u_j`` (first order in u)."""
+    x = lam * T
+    return np.exp(-x), -np.expm1(-x) / lam

@@ -1,0 +1,518 @@
+"""Scenario files (TOML): everything a run needs, with explicit units.
+
+Load with :func:`load_scenario` (one controller) or :func:`load_scenarios` (a file may list several
+controllers under ``[[controllers]]`` for a comparison). Every error names the file and the key's
+path, e.g. ``paper.toml: bound.Delta: ambiguous unit: write Delta_deg or Delta_rad``. Files are
+parsed as data (``tomllib``); nothing in them is executed.
+
+Angles carry their unit in the key (``_deg`` or ``_rad``: exactly one); times end in ``_s``;
+torques in ``_Nm``. The full schema is in ``docs/scenario-files.md``; :func:`scenario_to_dict`
+writes the canonical form (radians) that :func:`scenario_from_dict` reads back exactly.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .actuators import IdealActuator, TorqueSaturation
+from .disturbances import PayloadChange, TorqueDisturbance
+from .controllers.blf import ADAPTATION_FORMS
+from .errors import ConfigurationError
+from .models.base import RobotModel
+from .models.two_link import PAPER_THETA, TwoLinkArm
+from .scenario import BLFSpec, ControllerSpec, DCALSpec, PDSpec, Scenario, SolverOptions
+from .sensors import Encoder
+from .trajectories import SmoothStartSinusoid, Trajectory
+
+__all__ = [
+    "bundled_scenarios",
+    "dump_scenario",
+    "load_scenario",
+    "load_scenarios",
+    "resolve_scenario_path",
+    "scenario_from_dict",
+    "scenario_to_dict",
+]
+
+BUNDLED_DIR = Path(__file__).parent / "scenarios"
+
+
+class _Err(ConfigurationError):
+    pass
+
+
+@dataclass
+class _Table:
+    """A TOML table being read: tracks the keys used so that unknown ones can be reported."""
+
+    data: dict[str, Any]
+    path: str
+    used: set[str] = field(default_factory=set)
+    asked: set[str] = field(default_factory=set)  # every key looked up: the table's vocabulary
+
+    def _where(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def fail(self, key: str, msg: str) -> _Err:
+        return _Err(f"{self._where(key)}: {msg}")
+
+    def has(self, key: str) -> bool:
+        self.asked.add(key)
+        return key in self.data
+
+    def raw(self, key: str, default: Any = None) -> Any:
+        self.used.add(key)
+        self.asked.add(key)
+        return self.data.get(key, default)
+
+    def string(self, key: str, default: str | None = None, *, choices: tuple[str, ...] | None = None) -> str:
+        self.asked.add(key)
+        if key not in self.data:
+            if default is None:
+                raise self.fail(key, "missing" + (f"; one of {', '.join(map(repr, choices))}" if choices else ""))
+            return default
+        v = self.raw(key)
+        if not isinstance(v, str):
+            raise self.fail(key, f"expected a string, got {_kind(v)} {v!r}")
+        if choices is not None and v not in choices:
+            raise self.fail(key, f"{v!r} is not one of {', '.join(map(repr, choices))}")
+        return v
+
+    def number(self, key: str, default: float | None = None, *, required: bool = False) -> float | None:
+        self.asked.add(key)
+        if key not in self.data:
+            if required:
+                raise self.fail(key, "missing (a number)")
+            return default
+        v = self.raw(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.fail(key, f"expected a number, got {_kind(v)} {v!r}")
+        return float(v)
+
+    def integer(self, key: str, default: int | None = None) -> int | None:
+        self.asked.add(key)
+        if key not in self.data:
+            return default
+        v = self.raw(key)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.fail(key, f"expected an integer, got {_kind(v)} {v!r}")
+        return v
+
+    def boolean(self, key: str, default: bool) -> bool:
+        self.asked.add(key)
+        if key not in self.data:
+            return default
+        v = self.raw(key)
+        if not isinstance(v, bool):
+            raise self.fail(key, f"expected true or false, got {_kind(v)} {v!r}")
+        return v
+
+    def numbers(self, key: str, default: Any = None, *, required: bool = False) -> Any:
+        """A number or a list of numbers (as a float or a list of floats)."""
+        self.asked.add(key)
+        if key not in self.data:
+            if required:
+                raise self.fail(key, "missing (a number or a list of numbers)")
+            return default
+        v = self.raw(key)
+        return _numbers(v, lambda msg: self.fail(key, msg))
+
+    def angle(self, base: str, default: Any = None, *, required: bool = False) -> Any:
+        """An angle (or list) given as ``base_deg`` or ``base_rad``, returned in rad."""
+        deg, rad = f"{base}_deg", f"{base}_rad"
+        self.asked.update((deg, rad))
+        if base in self.data:
+            self.used.add(base)
+            raise self.fail(base, f"ambiguous unit: write {deg} (degrees) or {rad} (radians)")
+        if deg in self.data and rad in self.data:
+            self.used.update((deg, rad))
+            raise self.fail(deg, f"contradictory: both {deg} and {rad} are given; keep one")
+        if deg in self.data:
+            v = self.numbers(deg)
+            return np.deg2rad(v).tolist() if isinstance(v, list) else math.radians(v)
+        if rad in self.data:
+            return self.numbers(rad)
+        if required:
+            raise self.fail(base, f"missing: give {deg} or {rad}")
+        return default
+
+    def table(self, key: str, *, required: bool = False) -> _Table | None:
+        self.asked.add(key)
+        if key not in self.data:
+            if required:
+                raise self.fail(key, "missing table")
+            return None
+        v = self.raw(key)
+        if not isinstance(v, dict):
+            raise self.fail(key, f"expected a table ([{self._where(key)}]), got {_kind(v)}")
+        return _Table(v, self._where(key))
+
+    def tables(self, key: str) -> Iterator[_Table]:
+        self.asked.add(key)
+        if key not in self.data:
+            return
+        v = self.raw(key)
+        if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
+            raise self.fail(key, f"expected an array of tables ([[{self._where(key)}]]), got {_kind(v)}")
+        for i, item in enumerate(v):
+            yield _Table(item, f"{self._where(key)}[{i}]")
+
+    def done(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            allowed = sorted(self.asked - {unknown[0]})
+            raise self.fail(
+                unknown[0],
+                "unknown key" + (f"; this table takes {', '.join(allowed)}" if allowed else ""),
+            )
+
+
+def _kind(v: Any) -> str:
+    return {bool: "a boolean", str: "a string", dict: "a table", list: "a list"}.get(type(v), type(v).__name__)
+
+
+def _numbers(v: Any, fail: Callable[[str], _Err]) -> Any:
+    if isinstance(v, bool) or not isinstance(v, (int, float, list)):
+        return _raise(fail(f"expected a number or a list of numbers, got {_kind(v)} {v!r}"))
+    if isinstance(v, list):
+        if not v:
+            return _raise(fail("empty list: give one value per joint (or parameter)"))
+        for i, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                return _raise(fail(f"entry {i + 1} must be a number, got {_kind(x)} {x!r}"))
+        return [float(x) for x in v]
+    return float(v)
+
+
+def _raise(err: Exception) -> Any:
+    raise err
+
+
+# -- robots and trajectories: the names a file may use ------------------------------------------
+def _robot(t: _Table) -> RobotModel:
+    model = t.string("model", choices=ROBOT_MODELS)
+    if model == "two_link":
+        theta = t.numbers("theta", list(PAPER_THETA))
+        if not isinstance(theta, list):
+            raise t.fail("theta", "expected a list of 5 numbers [p1, p2, p3, fd1, fd2]")
+        return TwoLinkArm(theta)
+    raise t.fail("model", f"unknown robot {model!r}")  # pragma: no cover - choices checked above
+
+
+ROBOT_MODELS: tuple[str, ...] = ("two_link",)
+
+
+def _trajectory(t: _Table, n: int) -> Trajectory:
+    kind = t.string("type", choices=("smooth_sine",))
+    if kind == "smooth_sine":
+        amp = t.angle("amplitude", required=True)
+        return SmoothStartSinusoid(
+            amplitude=amp if isinstance(amp, list) else [amp] * n,
+            frequency=t.numbers("frequency_rad_s", 1.0),
+            ramp_rate=t.number("ramp_rate_s3", 0.3),
+            offset=t.angle("offset", 0.0),
+        )
+    raise t.fail("type", f"unknown trajectory {kind!r}")  # pragma: no cover
+
+
+def _controller(t: _Table, theta_hat0: Any) -> ControllerSpec:
+    kind = t.string("type", "blf", choices=("blf", "dcal", "pd"))
+    label = t.string("label", "")
+    if kind == "blf":
+        spec: ControllerSpec = BLFSpec(
+            barrier=t.string("barrier", "log", choices=("log", "tan", "tan_scaled", "none")),  # type: ignore[arg-type]
+            K=t.numbers("K", 2.0),
+            k=t.numbers("k", required=True),
+            Gamma=t.numbers("Gamma", required=True),
+            theta_hat0=theta_hat0,
+            adaptation=t.string("adaptation", "stieltjes", choices=ADAPTATION_FORMS),  # type: ignore[arg-type]
+            filter_method=t.string("filter", "foh", choices=("foh", "zoh", "euler")),  # type: ignore[arg-type]
+            label=label,
+        )
+    elif kind == "dcal":
+        spec = DCALSpec(
+            alpha=t.numbers("alpha", required=True), K_p=t.numbers("K_p", required=True),
+            K_v=t.numbers("K_v", required=True), Gamma=t.numbers("Gamma", required=True),
+            k_n=t.number("k_n", 0.0), theta_hat0=theta_hat0, label=label or "DCAL (full state)",
+        )
+    else:
+        spec = PDSpec(K_p=t.numbers("K_p", required=True), K_d=t.numbers("K_d", required=True),
+                      theta_0=theta_hat0, label=label or "PD + fixed compensation (full state)")
+    t.done()
+    return spec
+
+
+def _disturbance(t: _Table) -> TorqueDisturbance | PayloadChange:
+    kind = t.string("type", choices=("torque", "payload"))
+    if kind == "torque":
+        joints = t.raw("joints")
+        if not isinstance(joints, list) or not joints or not all(
+            isinstance(j, int) and not isinstance(j, bool) for j in joints
+        ):
+            raise t.fail("joints", f"expected a list of joint numbers (1-based), got {joints!r}")
+        d: TorqueDisturbance | PayloadChange = TorqueDisturbance(
+            joints=tuple(joints), torque=t.numbers("torque_Nm", required=True),
+            start=t.number("start_s", required=True), end=t.number("end_s", math.inf),  # type: ignore[arg-type]
+        )
+    else:
+        d = PayloadChange(time=t.number("time_s", required=True), theta=t.numbers("theta", required=True))  # type: ignore[arg-type]
+    t.done()
+    return d
+
+
+def _with_context(where: str, fn: Callable[[], Any]) -> Any:
+    """Run ``fn``, prefixing any ConfigurationError it raises with the key path ``where``."""
+    try:
+        return fn()
+    except _Err:
+        raise
+    except ConfigurationError as exc:
+        raise _Err(f"{where}: {exc}") from None
+
+
+def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> list[Scenario]:
+    """Scenarios (one per controller) from the parsed contents of a scenario file."""
+    try:
+        return _from_dict(data)
+    except _Err as exc:
+        raise ConfigurationError(f"{source}: {exc}") from None
+
+
+def _from_dict(data: dict[str, Any]) -> list[Scenario]:
+    top = _Table(data, "")
+    name = top.string("name", "scenario")
+    duration = top.number("duration_s", required=True)
+    rt = top.table("robot", required=True)
+    robot = _with_context("robot", lambda: _robot(rt))  # type: ignore[arg-type]
+    rt.done()  # type: ignore[union-attr]
+    n = robot.n
+    tt = top.table("trajectory", required=True)
+    traj = _with_context("trajectory", lambda: _trajectory(tt, n))  # type: ignore[arg-type]
+    tt.done()  # type: ignore[union-attr]
+    bt = top.table("bound", required=True)
+    Delta = bt.angle("Delta", required=True)  # type: ignore[union-attr]
+    bt.done()  # type: ignore[union-attr]
+
+    it = top.table("initial") or _Table({}, "initial")
+    e0 = it.angle("error", 0.0)
+    dq0 = it.numbers("velocity_rad_s", 0.0)
+    if it.has("theta_hat") and it.has("theta_hat_factor"):
+        it.raw("theta_hat"), it.raw("theta_hat_factor")
+        raise it.fail("theta_hat", "contradictory: give theta_hat or theta_hat_factor, not both")
+    theta_hat0 = it.numbers("theta_hat", None)
+    factor = it.number("theta_hat_factor", None)
+    if factor is not None:
+        theta_hat0 = (factor * np.asarray(robot.theta)).tolist()
+    it.done()
+
+    at = top.table("actuator")
+    actuator: TorqueSaturation | IdealActuator = IdealActuator()
+    if at is not None:
+        lim = at.numbers("torque_limit_Nm", None)
+        rate = at.numbers("rate_limit_Nm_s", None)
+        at.done()
+        if lim is not None or rate is not None:
+            actuator = _with_context("actuator", lambda: TorqueSaturation(
+                lim if lim is not None else math.inf, rate_limit=rate))
+    st = top.table("sensor")
+    sensor = Encoder()
+    if st is not None:
+        counts = st.integer("counts_per_rev", None)
+        noise = st.numbers("noise_std_rad", 0.0)
+        delay = st.integer("delay_samples", 0)
+        st.done()
+        sensor = _with_context("sensor", lambda: Encoder(counts, noise, delay))  # type: ignore[arg-type]
+    disturbances = tuple(
+        _with_context(dt.path, lambda dt=dt: _disturbance(dt)) for dt in top.tables("disturbances")
+    )
+    sim = top.table("simulation") or _Table({}, "simulation")
+    mode = sim.string("mode", "continuous", choices=("continuous", "sampled"))
+    rate_hz = sim.number("rate_hz", 1000.0)
+    substeps = sim.integer("substeps", 1)
+    output_dt = sim.number("output_dt_s", None)
+    seed = sim.integer("seed", 0)
+    strict = sim.boolean("strict", False)
+    sim.done()
+    sv = top.table("solver") or _Table({}, "solver")
+    solver = _with_context("solver", lambda: SolverOptions(
+        method=sv.string("method", "DOP853"), rtol=sv.number("rtol", 1e-9),  # type: ignore[arg-type]
+        atol=sv.number("atol", 1e-11), max_step=sv.number("max_step_s", math.inf)))  # type: ignore[arg-type]
+    sv.done()
+
+    ctables: list[_Table] = []
+    if top.has("controller") and top.has("controllers"):
+        top.raw("controllers")
+        raise top.fail("controller", "contradictory: use [controller] or [[controllers]], not both")
+    single = top.table("controller")
+    if single is not None:
+        ctables.append(single)
+    ctables.extend(top.tables("controllers"))
+    if not ctables:
+        raise top.fail("controller", "missing: give a [controller] table (or [[controllers]])")
+    top.done()
+    specs = [_with_context(ct.path, lambda ct=ct: _controller(ct, theta_hat0)) for ct in ctables]
+
+    scenarios = []
+    for ct, spec in zip(ctables, specs):
+        def make(spec: ControllerSpec = spec) -> Scenario:
+            return Scenario(
+                robot=robot, trajectory=traj, Delta=Delta, controller=spec, e0=e0, dq0=dq0,
+                actuator=actuator, sensor=sensor, disturbances=disturbances, mode=mode,  # type: ignore[arg-type]
+                rate_hz=rate_hz, substeps=substeps, duration=duration, output_dt=output_dt,  # type: ignore[arg-type]
+                solver=solver, seed=seed, strict=strict, name=name,  # type: ignore[arg-type]
+            )
+        try:
+            scenarios.append(make())
+        except _Err:
+            raise
+        except ConfigurationError as exc:
+            raise _Err(f"{_locate(str(exc), ct.path)}: {exc}") from None
+    return scenarios
+
+
+# Where in a file the setting named at the start of a Scenario error message lives.
+_FIELD_KEYS: tuple[tuple[str, str], ...] = (
+    ("initial error", "initial.error"), ("Delta", "bound.Delta"), ("e0", "initial.error"),
+    ("dq0", "initial.velocity_rad_s"), ("duration", "duration_s"), ("output_dt", "simulation.output_dt_s"),
+    ("rate_hz", "simulation.rate_hz"), ("substeps", "simulation.substeps"), ("seed", "simulation.seed"),
+    ("torque", "actuator"), ("a torque rate_limit", "actuator.rate_limit_Nm_s"), ("sensor", "sensor"),
+    ("disturbance", "disturbances"), ("payload", "disturbances"), ("the trajectory", "trajectory"),
+    ("min K_i", "controller.K"),
+)
+
+
+def _locate(msg: str, controller_path: str) -> str:
+    for prefix, key in sorted(_FIELD_KEYS, key=lambda kv: -len(kv[0])):
+        if msg.startswith(prefix):
+            return key
+    return controller_path
+
+
+def resolve_scenario_path(name_or_path: str | Path) -> Path:
+    """A bundled scenario's file (by name, e.g. ``"paper"``) or the given path."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        if not p.is_file():
+            raise ConfigurationError(f"scenario file {str(p)!r} does not exist")
+        return p
+    bundled = BUNDLED_DIR / f"{name_or_path}.toml"
+    if bundled.is_file():
+        return bundled
+    raise ConfigurationError(
+        f"unknown scenario {str(name_or_path)!r}: give a .toml file or one of the bundled scenarios "
+        f"{', '.join(bundled_scenarios())}"
+    )
+
+
+def bundled_scenarios() -> list[str]:
+    """Names of the scenarios that ship with the package."""
+    return sorted(p.stem for p in BUNDLED_DIR.glob("*.toml"))
+
+
+def load_scenarios(path: str | Path) -> list[Scenario]:
+    """All scenarios of a file (one per controller), or of a bundled scenario by name."""
+    p = resolve_scenario_path(path)
+    try:
+        with p.open("rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"{p}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigurationError(f"{p}: not a text file") from None
+    return scenario_from_dict(data, source=str(p))
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """The scenario of a file with one controller (or of a bundled scenario by name)."""
+    scenarios = load_scenarios(path)
+    if len(scenarios) != 1:
+        raise ConfigurationError(
+            f"{path}: lists {len(scenarios)} controllers; use load_scenarios() or 'blfcontrol compare'"
+        )
+    return scenarios[0]
+
+
+# -- writing ------------------------------------------------------------------------------------
+def _list(x: Any) -> list[float]:
+    return [float(v) for v in np.atleast_1d(np.asarray(x, dtype=float))]
+
+
+def _controller_dict(spec: ControllerSpec) -> dict[str, Any]:
+    if isinstance(spec, BLFSpec):
+        return {"type": "blf", "label": spec.label, "barrier": spec.barrier, "K": _list(spec.K),
+                "k": _list(spec.k), "Gamma": np.asarray(spec.Gamma, dtype=float).tolist(),
+                "adaptation": spec.adaptation, "filter": spec.filter_method}
+    if isinstance(spec, DCALSpec):
+        return {"type": "dcal", "label": spec.label, "alpha": _list(spec.alpha), "K_p": _list(spec.K_p),
+                "K_v": _list(spec.K_v), "k_n": float(spec.k_n),
+                "Gamma": np.asarray(spec.Gamma, dtype=float).tolist()}
+    return {"type": "pd", "label": spec.label, "K_p": _list(spec.K_p), "K_d": _list(spec.K_d)}
+
+
+def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
+    """The canonical file form of ``sc`` (radians), which :func:`scenario_from_dict` reads back."""
+    if not isinstance(sc.robot, TwoLinkArm):
+        raise ConfigurationError(
+            f"a {type(sc.robot).__name__} robot cannot be written to a scenario file yet"
+        )
+    if not isinstance(sc.trajectory, SmoothStartSinusoid):
+        raise ConfigurationError(
+            f"a {type(sc.trajectory).__name__} trajectory cannot be written to a scenario file yet"
+        )
+    tr = sc.trajectory
+    spec = sc.controller
+    th0 = spec.theta_0 if isinstance(spec, PDSpec) else spec.theta_hat0
+    out: dict[str, Any] = {
+        "name": sc.name,
+        "duration_s": float(sc.duration),
+        "robot": {"model": "two_link", "theta": _list(sc.robot.theta)},
+        "trajectory": {"type": "smooth_sine", "amplitude_rad": _list(tr.amplitude),
+                       "frequency_rad_s": _list(tr.frequency), "ramp_rate_s3": float(tr.ramp_rate),
+                       "offset_rad": _list(tr.offset)},
+        "bound": {"Delta_rad": _list(sc.Delta)},
+        "initial": {"error_rad": _list(sc.e0), "velocity_rad_s": _list(sc.dq0)},
+        "controller": _controller_dict(spec),
+        "simulation": {"mode": sc.mode, "rate_hz": float(sc.rate_hz), "substeps": int(sc.substeps),
+                       "seed": int(sc.seed), "strict": bool(sc.strict)},
+        "solver": {"method": sc.solver.method, "rtol": sc.solver.rtol, "atol": sc.solver.atol,
+                   "max_step_s": float(sc.solver.max_step)},
+    }
+    if th0 is not None:
+        out["initial"]["theta_hat"] = _list(th0)
+    if sc.output_dt is not None:
+        out["simulation"]["output_dt_s"] = float(sc.output_dt)
+    if isinstance(sc.actuator, TorqueSaturation):
+        out["actuator"] = {"torque_limit_Nm": _list(sc.torque_limit())}
+        if sc.actuator.rate_limit is not None:
+            out["actuator"]["rate_limit_Nm_s"] = _list(np.broadcast_to(sc.actuator.rate_limit, (sc.n,)))
+    if not sc.sensor.is_ideal:
+        s: dict[str, Any] = {"noise_std_rad": _list(np.broadcast_to(sc.sensor.noise_std, (sc.n,))),
+                             "delay_samples": int(sc.sensor.delay_samples)}
+        if sc.sensor.counts_per_rev is not None:
+            s["counts_per_rev"] = int(sc.sensor.counts_per_rev)
+        out["sensor"] = s
+    dists = []
+    for d in sc.disturbances:
+        if isinstance(d, TorqueDisturbance):
+            dists.append({"type": "torque", "joints": list(d.joints), "torque_Nm": _list(d.torque),
+                          "start_s": d.start, "end_s": d.end})
+        else:
+            dists.append({"type": "payload", "time_s": d.time, "theta": _list(d.theta)})
+    if dists:
+        out["disturbances"] = dists
+    return out
+
+
+def dump_scenario(sc: Scenario) -> str:
+    """``sc`` as TOML text (canonical form)."""
+    import tomli_w
+
+    header = "# Written by blfcontrol: the resolved scenario of this run (angles in rad).\n"
+    return header + tomli_w.dumps(scenario_to_dict(sc))

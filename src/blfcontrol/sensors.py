@@ -1,0 +1,105 @@
+"""Joint-position sensors: what the controller actually reads.
+
+An :class:`Encoder` quantizes each joint angle to ``2 pi / counts_per_rev``, adds zero-mean
+Gaussian noise (standard deviation ``noise_std``, rad) from its own seeded generator, and delivers
+the reading ``delay_samples`` controller samples late. Only the sampled-data simulator uses a
+sensor: a continuous-time run has ideal measurements.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validate import vector
+from .errors import ConfigurationError
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["Encoder", "EncoderState"]
+
+
+@dataclass(frozen=True)
+class Encoder:
+    """Quantization, noise and delay of the joint-position measurement.
+
+    Parameters
+    ----------
+    counts_per_rev : int, optional
+        Encoder counts per revolution (e.g. 65536 for 16 bits); ``None`` for no quantization.
+    noise_std : float or array_like, shape (n,)
+        Standard deviation of additive Gaussian noise, rad (0 for none).
+    delay_samples : int
+        Measurement delay in controller samples (0 for none).
+    """
+
+    counts_per_rev: int | None = None
+    noise_std: ArrayLike = 0.0
+    delay_samples: int = 0
+
+    def __post_init__(self) -> None:
+        if self.counts_per_rev is not None:
+            c = self.counts_per_rev
+            if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 2:
+                raise ConfigurationError(
+                    f"sensor counts_per_rev must be an integer >= 2 (e.g. 65536 for 16 bits), got {c!r}"
+                )
+        d = self.delay_samples
+        if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or d < 0:
+            raise ConfigurationError(f"sensor delay_samples must be an integer >= 0, got {d!r}")
+        if np.ndim(self.noise_std) == 0:
+            ns = vector("sensor noise_std", [self.noise_std], 1, nonnegative=True)[0]
+            object.__setattr__(self, "noise_std", float(ns))
+        else:
+            object.__setattr__(
+                self, "noise_std", vector("sensor noise_std", self.noise_std, nonnegative=True)
+            )
+
+    @property
+    def is_ideal(self) -> bool:
+        """True when the encoder changes nothing."""
+        return (
+            self.counts_per_rev is None
+            and not np.any(np.asarray(self.noise_std) > 0)
+            and self.delay_samples == 0
+        )
+
+    @property
+    def resolution(self) -> float:
+        """Quantization step in rad (0 without quantization)."""
+        return 0.0 if self.counts_per_rev is None else 2.0 * np.pi / self.counts_per_rev
+
+    def check(self, n: int) -> None:
+        """Raise unless ``noise_std`` fits ``n`` joints."""
+        if np.ndim(self.noise_std) == 1:
+            vector("sensor noise_std", self.noise_std, n)
+
+    def start(self, q0: FloatArray, seed: int) -> EncoderState:
+        """A fresh measurement channel; the delay line is filled with the reading of ``q0``."""
+        return EncoderState(self, q0, seed)
+
+
+class EncoderState:
+    """The running measurement channel of one simulation (its generator and delay line)."""
+
+    def __init__(self, spec: Encoder, q0: FloatArray, seed: int) -> None:
+        self.spec = spec
+        self.rng = np.random.default_rng(seed)
+        first = self._read(q0)
+        self.line: deque[FloatArray] = deque([first] * spec.delay_samples, maxlen=spec.delay_samples + 1)
+
+    def _read(self, q: FloatArray) -> FloatArray:
+        res = self.spec.resolution
+        y = np.round(q / res) * res if res > 0 else np.array(q, dtype=float)
+        std = np.asarray(self.spec.noise_std)
+        if np.any(std > 0):
+            y = y + std * self.rng.standard_normal(q.shape[0])
+        return y
+
+    def measure(self, q: FloatArray) -> FloatArray:
+        """The reading delivered now for the true position ``q`` (delayed by the delay line)."""
+        self.line.append(self._read(q))
+        return self.line.popleft()

@@ -1,0 +1,146 @@
+"""Scenario files: the bundled ones, round trips, and a clear error for every malformed file."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import blfcontrol as bc
+from blfcontrol.scenario_file import bundled_scenarios, scenario_from_dict, scenario_to_dict
+
+PAPER_TOML = (Path(bc.__file__).parent / "scenarios" / "paper.toml").read_text()
+
+
+def paper_dict() -> dict:
+    return tomllib.loads(PAPER_TOML)
+
+
+def test_paper_file_is_the_papers_setting() -> None:
+    sc = bc.paper_scenario()
+    np.testing.assert_allclose(sc.Delta, np.deg2rad([7.0, 7.0]), rtol=1e-15)
+    np.testing.assert_allclose(sc.e0, np.deg2rad([2.9, 2.9]), rtol=1e-15)
+    np.testing.assert_array_equal(sc.dq0, 0.0)
+    np.testing.assert_array_equal(sc.robot.theta, [3.473, 0.196, 0.242, 5.3, 1.1])
+    c = sc.controller
+    assert c.barrier == "log"
+    np.testing.assert_array_equal(c.K, [2.0, 2.0])
+    np.testing.assert_array_equal(c.k, [80.0, 20.0])
+    np.testing.assert_array_equal(c.Gamma, [50.0, 0.5, 1.0, 80.0, 2.5])
+    np.testing.assert_array_equal(c.theta_hat0, 0.0)
+    np.testing.assert_array_equal(sc.torque_limit(), [10.0, 10.0])
+    assert sc.duration == 60.0 and sc.mode == "continuous"
+    np.testing.assert_array_equal(sc.trajectory.amplitude, [0.7, 1.2])
+    assert sc.trajectory.ramp_rate == 0.3
+
+
+@pytest.mark.parametrize("name", bundled_scenarios())
+def test_every_bundled_scenario_loads_and_round_trips(name: str) -> None:
+    for sc in bc.load_scenarios(name):
+        d = scenario_to_dict(sc)
+        back = scenario_from_dict(tomllib.loads(bc.dump_scenario(sc)))[0]
+        assert scenario_to_dict(back) == d
+
+
+def test_round_trip_repeats_the_run_exactly(tmp_path: Path) -> None:
+    sc = bc.load_scenario("paper_encoder16").replace(duration=0.3, disturbances=(
+        bc.TorqueDisturbance(joints=(1,), torque=[2.0], start=0.1, end=0.2),
+        bc.PayloadChange(time=0.15, theta=[3.6, 0.2, 0.25, 5.3, 1.1])))
+    (tmp_path / "s.toml").write_text(bc.dump_scenario(sc))
+    again = bc.load_scenario(tmp_path / "s.toml")
+    a, b = bc.simulate(sc), bc.simulate(again)
+    for name, arr in a.arrays().items():
+        np.testing.assert_array_equal(arr, getattr(b, name), err_msg=name)
+
+
+def _with(path: str, value: object, base: dict | None = None) -> dict:
+    d = paper_dict() if base is None else base
+    keys = path.split(".")
+    node = d
+    for k in keys[:-1]:
+        node = node.setdefault(k, {})
+    if value is _DELETE:
+        node.pop(keys[-1], None)
+    else:
+        node[keys[-1]] = value
+    return d
+
+
+_DELETE = object()
+
+MALFORMED = [
+    # (key path, value, expected fragment of the message)
+    ("bound.Delta_deg", _DELETE, "bound.Delta: missing: give Delta_deg or Delta_rad"),
+    ("bound.Delta", 7.0, "bound.Delta: ambiguous unit"),
+    ("bound.Delta_rad", [0.1, 0.1], "bound.Delta_deg: contradictory"),
+    ("bound.Delta_deg", [7.0, "7"], "bound.Delta_deg: entry 2 must be a number"),
+    ("bound.Delta_deg", [7.0, 0.0], r"Delta[2] must be > 0"),
+    ("bound.Delta_deg", [7.0, 7.0, 7.0], "Delta must have 2 entries"),
+    ("bound.Delta_deg", [], "empty list"),
+    ("initial.error_deg", [2.9, 7.4], "joint 2 is 7.4 deg"),
+    ("initial.error", [2.9, 2.9], "initial.error: ambiguous unit"),
+    ("initial.theta_hat_factor", 0.5, "contradictory: give theta_hat or theta_hat_factor"),
+    ("controller.k", [80.0, -20.0], r"k[2] must be > 0"),
+    ("controller.Gamma", [1.0, 1.0], "Gamma must have 5 entries"),
+    ("controller.type", "mpc", "controller.type: 'mpc' is not one of"),
+    ("controller.barrier", "square", "controller.barrier: 'square' is not one of"),
+    ("controller.gain", 3.0, "controller.gain: unknown key"),
+    ("controller.k", _DELETE, "controller.k: missing"),
+    ("robot.model", "ur7", "robot.model: 'ur7' is not one of"),
+    ("robot.theta", [3.473, -0.196, 0.242, 5.3, 1.1], "not positive definite"),
+    ("robot.theta", "heavy", "robot.theta: expected a number or a list"),
+    ("trajectory.type", "spline", "trajectory.type: 'spline' is not one of"),
+    ("trajectory.amplitude_rad", _DELETE, "trajectory.amplitude: missing"),
+    ("actuator.torque_limit_Nm", [10.0, -1.0], "torque limit[2] must be > 0"),
+    ("actuator.torque_limit", 10.0, "actuator.torque_limit: unknown key"),
+    ("simulation.mode", "discrete", "simulation.mode: 'discrete' is not one of"),
+    ("simulation.rate_hz", "fast", "simulation.rate_hz: expected a number"),
+    ("simulation.seed", 1.5, "simulation.seed: expected an integer"),
+    ("simulation.strict", "yes", "simulation.strict: expected true or false"),
+    ("sensor.counts_per_rev", 65536, "need mode = 'sampled'"),
+    ("solver.method", "Euler", "solver: solver method 'Euler' is not one of"),
+    ("duration_s", -5.0, "duration must be > 0"),
+    ("duration_s", _DELETE, "duration_s: missing"),
+    ("durations", 60.0, "durations: unknown key"),
+    ("robot", "two_link", "robot: expected a table"),
+    ("disturbances", [{"type": "torque", "joints": [3], "torque_Nm": [1.0], "start_s": 1.0}],
+     "joint 3 does not exist"),
+    ("disturbances", [{"type": "torque", "joints": [1], "torque_Nm": [1.0]}], "disturbances[0].start_s: missing"),
+    ("disturbances", [{"type": "wind"}], "disturbances[0].type: 'wind' is not one of"),
+    ("disturbances", [{"type": "payload", "time_s": 1.0, "theta": [1.0]}], "payload theta must have 5 entries"),
+]
+
+
+@pytest.mark.parametrize("path, value, fragment", MALFORMED, ids=[f"{p}={v!r}"[:40] for p, v, _ in MALFORMED])
+def test_malformed_file_gets_a_clear_error(tmp_path: Path, path: str, value: object, fragment: str) -> None:
+    import tomli_w
+
+    f = tmp_path / "bad.toml"
+    f.write_text(tomli_w.dumps(_with(path, value)))
+    with pytest.raises(bc.ConfigurationError) as info:
+        bc.load_scenario(f)
+    msg = str(info.value)
+    assert str(f) in msg
+    assert fragment in msg, msg
+
+
+def test_unparseable_and_missing_files(tmp_path: Path) -> None:
+    (tmp_path / "x.toml").write_text("name = [unclosed")
+    with pytest.raises(bc.ConfigurationError, match="not valid TOML"):
+        bc.load_scenario(tmp_path / "x.toml")
+    with pytest.raises(bc.ConfigurationError, match="does not exist"):
+        bc.load_scenario(tmp_path / "nope.toml")
+    with pytest.raises(bc.ConfigurationError, match="unknown scenario 'nope'.*bundled"):
+        bc.load_scenario("nope")
+    (tmp_path / "bin.toml").write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(bc.ConfigurationError):
+        bc.load_scenario(tmp_path / "bin.toml")
+
+
+def test_several_controllers() -> None:
+    runs = bc.load_scenarios("barrier_vs_nobarrier")
+    assert len(runs) == 2 and runs[0].controller.label != runs[1].controller.label
+    with pytest.raises(bc.ConfigurationError, match="lists 2 controllers"):
+        bc.load_scenario("barrier_vs_nobarrier")
