@@ -25,7 +25,8 @@ def test_short_run_writes_outputs(tmp_path: Path) -> None:
     assert "max |e| [deg]" in res.stdout
     summary = json.loads((out / "summary.json").read_text())
     assert summary["duration_s"] == 2.0
-    assert summary["max_abs_error_after_30s_deg"] is None  # no sample after 30 s in a 2 s run
+    # a run shorter than the paper's 30 s window is judged over its second half, without the claims
+    assert summary["max_abs_error_after_1s_deg"] is not None and "paper_claims" not in summary
     loaded = bc.load_result(out / "result.npz")
     assert loaded.t[-1] == 2.0 and loaded.parameter_names == ("p1", "p2", "p3", "fd1", "fd2")
     assert loaded.meta["scenario"] == "paper"

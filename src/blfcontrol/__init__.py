@@ -43,7 +43,7 @@ from .scenario import BLFSpec, DCALSpec, PDSpec, Scenario, SolverOptions
 from .scenario_file import dump_scenario, load_scenario, load_scenarios
 from .scenarios import paper_scenario
 from .simulate import simulate
-from .trajectories import DesiredMotion, SmoothStartSinusoid, Trajectory, paper_trajectory
+from .trajectories import DesiredMotion, SepticWaypoints, SmoothStartSinusoid, Trajectory, paper_trajectory
 
 try:
     __version__ = version("blfcontrol")
@@ -78,6 +78,7 @@ __all__ = [
     "ScaledTanBarrier",
     "Scenario",
     "SimResult",
+    "SepticWaypoints",
     "SimulationError",
     "SmoothStartSinusoid",
     "SolverOptions",

@@ -67,10 +67,12 @@ def run(scenario: str, out: Path, duration: float | None, quiet: bool) -> None:
         sc = sc.replace(duration=duration)
     result = _simulate(sc, quiet)
     is_paper = sc.name.startswith("paper")
-    summary = write_report(result, out, scenario=sc, late_after=30.0,
-                           late_band_deg=0.05 if is_paper else None, claims=is_paper)
+    # the paper judges the error after 30 s; a shorter run is judged over its second half
+    late = 30.0 if sc.duration > 30.0 else 0.5 * sc.duration
+    summary = write_report(result, out, scenario=sc, late_after=late,
+                           late_band_deg=0.05 if is_paper else None, claims=is_paper and late == 30.0)
     if not quiet:
-        click.echo(format_summary(summary, late_after=30.0))
+        click.echo(format_summary(summary, late_after=late))
         click.echo(f"wrote {out}/figure.png, summary.json, result.npz, crossings.json, scenario.toml")
     if not summary["constraint_held"]:
         sys.exit(3)

@@ -91,9 +91,12 @@ def plot_parameter_estimates(result: SimResult, ax: Axes | None = None) -> Axes:
     ax.set_xlim(result.t[0], result.t[-1])
     ax.set_xlabel("time [s]")
     ax.set_ylabel("estimate [SI]")
-    ax.set_title("Parameter estimates (dashed: true values)")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    if result.p <= 12:
+        ax.set_title("Parameter estimates (dashed: true values)")
+        ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    else:  # a legend of dozens of base parameters would crowd out the plot
+        ax.set_title(f"{result.p} base-parameter estimates (dashed: true values, same colour)")
     return ax
 
 

@@ -134,9 +134,10 @@ def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
     head = " " * w0 + "".join(f"{'joint ' + str(i + 1):>12}" for i in range(n))
     lines = [head] + [f"{name:<{w0}}" + "".join(f"{c:>12}" for c in cells) for name, cells in rows]
     names = summary["parameter_names"] or [f"theta{j + 1}" for j in range(len(summary["theta_hat_final"]))]
+    shown = list(zip(names, summary["theta_hat_final"]))
+    more = f", ... ({len(shown) - 8} more in summary.json)" if len(shown) > 10 else ""
     lines.append("theta_hat(T): " + ", ".join(
-        f"{nm}={v:.4g}" for nm, v in zip(names, summary["theta_hat_final"])
-    ))
+        f"{nm}={v:.4g}" for nm, v in (shown[:8] if more else shown)) + more)
     if summary.get("n_crossings"):
         first = summary["crossings"][0]
         lines.append(f"crossings of the bound: {summary['n_crossings']} (first: joint {first['joint']} "

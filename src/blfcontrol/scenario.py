@@ -227,10 +227,13 @@ class Scenario:
     mode : {"continuous", "sampled"}
         Continuous-time closed loop (``solve_ivp``), or controller at ``rate_hz`` with
         zero-order-hold torque and the plant integrated between samples.
+    plant : {"model", "mujoco"}
+        The plant of a sampled run: the robot model itself (RK4), or the same arm simulated by
+        MuJoCo (an independent implementation of the dynamics).
     rate_hz : float
         Controller rate in sampled mode.
     substeps : int
-        RK4 steps of the plant per sample in sampled mode.
+        Plant steps per sample in sampled mode (RK4 steps, or MuJoCo steps).
     duration : float
         Simulated time in s.
     output_dt : float, optional
@@ -256,6 +259,7 @@ class Scenario:
     sensor: Encoder = field(default_factory=Encoder)
     disturbances: tuple[TorqueDisturbance | PayloadChange, ...] = ()
     mode: Literal["continuous", "sampled"] = "continuous"
+    plant: Literal["model", "mujoco"] = "model"
     rate_hz: float = 1000.0
     substeps: int = 1
     duration: float = 10.0
@@ -290,6 +294,15 @@ class Scenario:
         object.__setattr__(self, "duration", dur)
         if self.mode not in ("continuous", "sampled"):
             raise ConfigurationError(f"mode must be 'continuous' or 'sampled', got {self.mode!r}")
+        if self.plant not in ("model", "mujoco"):
+            raise ConfigurationError(f"plant must be 'model' or 'mujoco', got {self.plant!r}")
+        if self.plant == "mujoco":
+            if self.mode != "sampled":
+                raise ConfigurationError(
+                    "plant = 'mujoco' needs mode = 'sampled': MuJoCo steps at a fixed rate"
+                )
+            if any(isinstance(d, PayloadChange) for d in self.disturbances):
+                raise ConfigurationError("payload changes are not supported with plant = 'mujoco'")
         rate = finite_scalar("rate_hz", self.rate_hz, positive=True)
         object.__setattr__(self, "rate_hz", rate)
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)) or self.substeps < 1:

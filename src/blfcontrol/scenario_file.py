@@ -29,7 +29,7 @@ from .models.base import RobotModel
 from .models.two_link import PAPER_THETA, TwoLinkArm
 from .scenario import BLFSpec, ControllerSpec, DCALSpec, PDSpec, Scenario, SolverOptions
 from .sensors import Encoder
-from .trajectories import SmoothStartSinusoid, Trajectory
+from .trajectories import SepticWaypoints, SmoothStartSinusoid, Trajectory
 
 __all__ = [
     "bundled_scenarios",
@@ -196,21 +196,47 @@ def _raise(err: Exception) -> Any:
 
 
 # -- robots and trajectories: the names a file may use ------------------------------------------
-def _robot(t: _Table) -> RobotModel:
+def _robot(t: _Table, base_dir: Path | None) -> RobotModel:
     model = t.string("model", choices=ROBOT_MODELS)
     if model == "two_link":
         theta = t.numbers("theta", list(PAPER_THETA))
         if not isinstance(theta, list):
             raise t.fail("theta", "expected a list of 5 numbers [p1, p2, p3, fd1, fd2]")
         return TwoLinkArm(theta)
-    raise t.fail("model", f"unknown robot {model!r}")  # pragma: no cover - choices checked above
+    from .models.urdf import PinocchioArm, bundled_arm
+
+    gravity = t.boolean("gravity", True)
+    damping = t.numbers("damping_Nms", None)
+    if model in ("ur5", "panda"):
+        return bundled_arm(model, gravity=gravity, damping=damping)
+    path = t.string("urdf")
+    p = Path(path)
+    if not p.is_absolute() and base_dir is not None:
+        p = base_dir / p  # relative to the scenario file
+    locked = t.raw("locked_joints", [])
+    if not isinstance(locked, list) or not all(isinstance(x, str) for x in locked):
+        raise t.fail("locked_joints", f"expected a list of joint names, got {locked!r}")
+    return PinocchioArm(p, locked_joints=locked, damping=damping, gravity=gravity, name=p.stem)
 
 
-ROBOT_MODELS: tuple[str, ...] = ("two_link",)
+ROBOT_MODELS: tuple[str, ...] = ("two_link", "ur5", "panda", "urdf")
 
 
 def _trajectory(t: _Table, n: int) -> Trajectory:
-    kind = t.string("type", choices=("smooth_sine",))
+    kind = t.string("type", choices=("smooth_sine", "septic"))
+    if kind == "septic":
+        deg, rad = t.has("waypoints_deg"), t.has("waypoints_rad")
+        if deg == rad:
+            raise t.fail("waypoints", "give waypoints_deg or waypoints_rad (a list of joint-position lists)")
+        key = "waypoints_deg" if deg else "waypoints_rad"
+        rows = t.raw(key)
+        if not isinstance(rows, list) or not all(isinstance(r, list) for r in rows):
+            raise t.fail(key, "expected a list of waypoints, each a list of joint positions")
+        W = [_numbers(r, lambda msg, i=i: t.fail(f"{key}[{i}]", msg)) for i, r in enumerate(rows)]
+        if len({len(r) for r in W}) != 1 or len(W[0]) != n:
+            raise t.fail(key, f"every waypoint must list {n} joint positions")
+        W_arr = np.deg2rad(W) if deg else np.asarray(W)
+        return SepticWaypoints(W_arr, t.numbers("times_s", required=True))
     if kind == "smooth_sine":
         amp = t.angle("amplitude", required=True)
         return SmoothStartSinusoid(
@@ -222,7 +248,22 @@ def _trajectory(t: _Table, n: int) -> Trajectory:
     raise t.fail("type", f"unknown trajectory {kind!r}")  # pragma: no cover
 
 
-def _controller(t: _Table, theta_hat0: Any) -> ControllerSpec:
+def _gamma(t: _Table, robot: RobotModel, traj: Trajectory, horizon: float) -> Any:
+    """``Gamma`` as given, or from ``Gamma_normalized`` (see :func:`normalized_gamma`)."""
+    if t.has("Gamma") and t.has("Gamma_normalized"):
+        t.raw("Gamma_normalized")
+        raise t.fail("Gamma", "contradictory: give Gamma or Gamma_normalized, not both")
+    if t.has("Gamma_normalized"):
+        g = t.number("Gamma_normalized")
+        if g is None or not g > 0:
+            raise t.fail("Gamma_normalized", f"must be > 0, got {g}")
+        from .controllers.blf import normalized_gamma
+
+        return normalized_gamma(robot, traj, g, horizon=horizon).tolist()
+    return t.numbers("Gamma", required=True)
+
+
+def _controller(t: _Table, theta_hat0: Any, robot: RobotModel, traj: Trajectory, horizon: float) -> ControllerSpec:
     kind = t.string("type", "blf", choices=("blf", "dcal", "pd"))
     label = t.string("label", "")
     if kind == "blf":
@@ -230,7 +271,7 @@ def _controller(t: _Table, theta_hat0: Any) -> ControllerSpec:
             barrier=t.string("barrier", "log", choices=("log", "tan", "tan_scaled", "none")),  # type: ignore[arg-type]
             K=t.numbers("K", 2.0),
             k=t.numbers("k", required=True),
-            Gamma=t.numbers("Gamma", required=True),
+            Gamma=_gamma(t, robot, traj, horizon),
             theta_hat0=theta_hat0,
             adaptation=t.string("adaptation", "stieltjes", choices=ADAPTATION_FORMS),  # type: ignore[arg-type]
             filter_method=t.string("filter", "foh", choices=("foh", "zoh", "euler")),  # type: ignore[arg-type]
@@ -239,7 +280,7 @@ def _controller(t: _Table, theta_hat0: Any) -> ControllerSpec:
     elif kind == "dcal":
         spec = DCALSpec(
             alpha=t.numbers("alpha", required=True), K_p=t.numbers("K_p", required=True),
-            K_v=t.numbers("K_v", required=True), Gamma=t.numbers("Gamma", required=True),
+            K_v=t.numbers("K_v", required=True), Gamma=_gamma(t, robot, traj, horizon),
             k_n=t.number("k_n", 0.0), theta_hat0=theta_hat0, label=label or "DCAL (full state)",
         )
     else:
@@ -277,20 +318,25 @@ def _with_context(where: str, fn: Callable[[], Any]) -> Any:
         raise _Err(f"{where}: {exc}") from None
 
 
-def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> list[Scenario]:
-    """Scenarios (one per controller) from the parsed contents of a scenario file."""
+def scenario_from_dict(
+    data: dict[str, Any], *, source: str = "<dict>", base_dir: Path | None = None
+) -> list[Scenario]:
+    """Scenarios (one per controller) from the parsed contents of a scenario file.
+
+    Relative paths in it (a URDF) are resolved against ``base_dir`` (the file's folder).
+    """
     try:
-        return _from_dict(data)
+        return _from_dict(data, base_dir)
     except _Err as exc:
         raise ConfigurationError(f"{source}: {exc}") from None
 
 
-def _from_dict(data: dict[str, Any]) -> list[Scenario]:
+def _from_dict(data: dict[str, Any], base_dir: Path | None = None) -> list[Scenario]:
     top = _Table(data, "")
     name = top.string("name", "scenario")
     duration = top.number("duration_s", required=True)
     rt = top.table("robot", required=True)
-    robot = _with_context("robot", lambda: _robot(rt))  # type: ignore[arg-type]
+    robot = _with_context("robot", lambda: _robot(rt, base_dir))  # type: ignore[arg-type]
     rt.done()  # type: ignore[union-attr]
     n = robot.n
     tt = top.table("trajectory", required=True)
@@ -334,6 +380,7 @@ def _from_dict(data: dict[str, Any]) -> list[Scenario]:
     )
     sim = top.table("simulation") or _Table({}, "simulation")
     mode = sim.string("mode", "continuous", choices=("continuous", "sampled"))
+    plant = sim.string("plant", "model", choices=("model", "mujoco"))
     rate_hz = sim.number("rate_hz", 1000.0)
     substeps = sim.integer("substeps", 1)
     output_dt = sim.number("output_dt_s", None)
@@ -357,14 +404,15 @@ def _from_dict(data: dict[str, Any]) -> list[Scenario]:
     if not ctables:
         raise top.fail("controller", "missing: give a [controller] table (or [[controllers]])")
     top.done()
-    specs = [_with_context(ct.path, lambda ct=ct: _controller(ct, theta_hat0)) for ct in ctables]
+    specs = [_with_context(ct.path, lambda ct=ct: _controller(ct, theta_hat0, robot, traj, duration))  # type: ignore[arg-type]
+             for ct in ctables]
 
     scenarios = []
     for ct, spec in zip(ctables, specs):
         def make(spec: ControllerSpec = spec) -> Scenario:
             return Scenario(
                 robot=robot, trajectory=traj, Delta=Delta, controller=spec, e0=e0, dq0=dq0,
-                actuator=actuator, sensor=sensor, disturbances=disturbances, mode=mode,  # type: ignore[arg-type]
+                actuator=actuator, sensor=sensor, disturbances=disturbances, mode=mode, plant=plant,  # type: ignore[arg-type]
                 rate_hz=rate_hz, substeps=substeps, duration=duration, output_dt=output_dt,  # type: ignore[arg-type]
                 solver=solver, seed=seed, strict=strict, name=name,  # type: ignore[arg-type]
             )
@@ -426,7 +474,7 @@ def load_scenarios(path: str | Path) -> list[Scenario]:
         raise ConfigurationError(f"{p}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise ConfigurationError(f"{p}: not a text file") from None
-    return scenario_from_dict(data, source=str(p))
+    return scenario_from_dict(data, source=str(p), base_dir=p.resolve().parent)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -456,30 +504,42 @@ def _controller_dict(spec: ControllerSpec) -> dict[str, Any]:
     return {"type": "pd", "label": spec.label, "K_p": _list(spec.K_p), "K_d": _list(spec.K_d)}
 
 
+def _robot_dict(robot: RobotModel) -> dict[str, Any]:
+    from .models.urdf import BUNDLED_ARMS, PinocchioArm
+
+    if isinstance(robot, TwoLinkArm):
+        return {"model": "two_link", "theta": _list(robot.theta)}
+    if isinstance(robot, PinocchioArm):
+        base = {"gravity": robot.gravity_on, "damping_Nms": _list(robot.damping)}
+        if robot.name in BUNDLED_ARMS and robot.locked_joints == tuple(BUNDLED_ARMS[robot.name]["locked"]):
+            return {"model": robot.name, **base}
+        return {"model": "urdf", "urdf": str(robot.urdf_path.resolve()), "locked_joints": list(robot.locked_joints), **base}
+    raise ConfigurationError(f"a {type(robot).__name__} robot cannot be written to a scenario file")
+
+
+def _trajectory_dict(tr: Trajectory) -> dict[str, Any]:
+    if isinstance(tr, SmoothStartSinusoid):
+        return {"type": "smooth_sine", "amplitude_rad": _list(tr.amplitude),
+                "frequency_rad_s": _list(tr.frequency), "ramp_rate_s3": float(tr.ramp_rate),
+                "offset_rad": _list(tr.offset)}
+    if isinstance(tr, SepticWaypoints):
+        return {"type": "septic", "waypoints_rad": np.asarray(tr.waypoints).tolist(), "times_s": _list(tr.times)}
+    raise ConfigurationError(f"a {type(tr).__name__} trajectory cannot be written to a scenario file")
+
+
 def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
     """The canonical file form of ``sc`` (radians), which :func:`scenario_from_dict` reads back."""
-    if not isinstance(sc.robot, TwoLinkArm):
-        raise ConfigurationError(
-            f"a {type(sc.robot).__name__} robot cannot be written to a scenario file yet"
-        )
-    if not isinstance(sc.trajectory, SmoothStartSinusoid):
-        raise ConfigurationError(
-            f"a {type(sc.trajectory).__name__} trajectory cannot be written to a scenario file yet"
-        )
-    tr = sc.trajectory
     spec = sc.controller
     th0 = spec.theta_0 if isinstance(spec, PDSpec) else spec.theta_hat0
     out: dict[str, Any] = {
         "name": sc.name,
         "duration_s": float(sc.duration),
-        "robot": {"model": "two_link", "theta": _list(sc.robot.theta)},
-        "trajectory": {"type": "smooth_sine", "amplitude_rad": _list(tr.amplitude),
-                       "frequency_rad_s": _list(tr.frequency), "ramp_rate_s3": float(tr.ramp_rate),
-                       "offset_rad": _list(tr.offset)},
+        "robot": _robot_dict(sc.robot),
+        "trajectory": _trajectory_dict(sc.trajectory),
         "bound": {"Delta_rad": _list(sc.Delta)},
         "initial": {"error_rad": _list(sc.e0), "velocity_rad_s": _list(sc.dq0)},
         "controller": _controller_dict(spec),
-        "simulation": {"mode": sc.mode, "rate_hz": float(sc.rate_hz), "substeps": int(sc.substeps),
+        "simulation": {"mode": sc.mode, "plant": sc.plant, "rate_hz": float(sc.rate_hz), "substeps": int(sc.substeps),
                        "seed": int(sc.seed), "strict": bool(sc.strict)},
         "solver": {"method": sc.solver.method, "rtol": sc.solver.rtol, "atol": sc.solver.atol,
                    "max_step_s": float(sc.solver.max_step)},

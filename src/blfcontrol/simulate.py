@@ -37,7 +37,7 @@ from .barriers import ConstantGain
 from .controllers.base import FullStateController
 from .controllers.blf import BLFController
 from .disturbances import breakpoints, external_torque, plant_at
-from .errors import BoundViolationError, SimulationError
+from .errors import BoundViolationError, ConfigurationError, SimulationError
 from .lyapunov import lyapunov_series
 from .models.base import RobotModel
 from .results import SimResult, excursions
@@ -246,9 +246,10 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
     dist = scenario.disturbances
     Delta = np.asarray(scenario.Delta)
     act = scenario.actuator
-    h_max = Ts / scenario.substeps
 
     q, dq = scenario.initial_state()
+    plant = make_plant(scenario)
+    plant.reset(q, dq)
     sensor = scenario.sensor.start(q, scenario.seed)
     n_log = n_samples // log_every + 1
     L = {name: np.empty((n_log, n)) for name in ("q", "dq", "e_f", "K_e", "tau_cmd", "tau")}
@@ -287,13 +288,8 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
             li += 1
         if j == n_samples:
             break
-        # hold tau over [t, t + Ts); split at disturbance switches, RK4 within each piece
-        cuts = [t, *breakpoints(dist, t, t + Ts), t + Ts]
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            mid = 0.5 * (a + b)
-            plant = plant_at(scenario.robot, dist, mid)
-            steps = max(1, math.ceil((b - a) / h_max - 1e-9))
-            q, dq = _rk4(plant, q, dq, tau + external_torque(dist, mid, n), (b - a) / steps, steps)
+        # hold tau over [t, t + Ts) (zero-order hold); the plant splits at disturbance switches
+        q, dq = plant.advance(t, Ts, tau)
         if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
             status = f"stopped at t = {t + Ts:.6g} s: the plant state became non-finite"
             break
@@ -306,12 +302,84 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
     )
     result.meta.update(_meta(scenario, status, crossings))
     result.meta["sampling"] = {
+        "plant": scenario.plant,
         "rate_hz": scenario.rate_hz, "substeps": scenario.substeps, "samples": last_j + 1,
         "adaptation": getattr(scenario.controller, "adaptation", None),
         "filter_method": getattr(scenario.controller, "filter_method", None),
         "measured_crossings": len(getattr(rt, "crossings", [])),
     }
     return result
+
+
+class ModelPlant:
+    """The scenario's own model as the plant: classical RK4, ``substeps`` steps per sample."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.sc = scenario
+        self.h_max = scenario.sample_period / scenario.substeps
+
+    def reset(self, q: FloatArray, dq: FloatArray) -> None:
+        self.q, self.dq = np.array(q, dtype=float), np.array(dq, dtype=float)
+
+    def advance(self, t: float, T: float, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Integrate over ``[t, t + T]`` with ``tau`` held, split at disturbance switches."""
+        dist, n = self.sc.disturbances, self.sc.n
+        cuts = [t, *breakpoints(dist, t, t + T), t + T]
+        q, dq = self.q, self.dq
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            mid = 0.5 * (a + b)
+            model = plant_at(self.sc.robot, dist, mid)
+            steps = max(1, math.ceil((b - a) / self.h_max - 1e-9))
+            q, dq = _rk4(model, q, dq, tau + external_torque(dist, mid, n), (b - a) / steps, steps)
+        self.q, self.dq = q, dq
+        return q, dq
+
+
+class MujocoPlantStepper:
+    """MuJoCo as the plant: ``substeps`` MuJoCo steps per sample; disturbances are applied as
+    joint forces and switch at MuJoCo-step resolution."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        from .models.mujoco_plant import MujocoPlant
+
+        self.sc = scenario
+        self.h = scenario.sample_period / scenario.substeps
+        lim = scenario.torque_limit()
+        self.plant = MujocoPlant(mujoco_source(scenario.robot), torque_limit=np.where(np.isfinite(lim), lim, 1e9),
+                                 timestep=self.h)
+
+    def reset(self, q: FloatArray, dq: FloatArray) -> None:
+        self.plant.reset(q, dq)
+
+    def advance(self, t: float, T: float, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
+        dist, n = self.sc.disturbances, self.sc.n
+        cuts = [t, *breakpoints(dist, t, t + T), t + T]
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            if b - a >= 0.5 * self.h:
+                self.plant.step(tau, b - a, external_torque(dist, 0.5 * (a + b), n))
+        return self.plant.q, self.plant.dq
+
+
+def mujoco_source(robot: RobotModel):  # noqa: ANN201
+    """The Pinocchio description MuJoCo's model is generated from, for ``robot``."""
+    from .models.two_link import PAPER_THETA, TwoLinkArm
+    from .models.urdf import PinocchioArm, two_link_urdf
+
+    if isinstance(robot, PinocchioArm):
+        return robot
+    if isinstance(robot, TwoLinkArm):
+        if not np.array_equal(robot.theta, PAPER_THETA):
+            raise ConfigurationError(
+                "the MuJoCo two-link arm is built from the bundled URDF, which has the paper's parameters "
+                f"{list(PAPER_THETA)}; other parameters need their own URDF (robot.model = 'urdf')"
+            )
+        return PinocchioArm(two_link_urdf(), name="two_link")
+    raise ConfigurationError(f"a {type(robot).__name__} has no MuJoCo model; use a URDF robot")
+
+
+def make_plant(scenario: Scenario) -> ModelPlant | MujocoPlantStepper:
+    """The plant of a sampled run: the scenario's model, or MuJoCo."""
+    return MujocoPlantStepper(scenario) if scenario.plant == "mujoco" else ModelPlant(scenario)
 
 
 def _track_crossings(

@@ -20,7 +20,7 @@ from ._validate import finite_scalar, vector
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["DesiredMotion", "SmoothStartSinusoid", "Trajectory", "paper_trajectory"]
+__all__ = ["DesiredMotion", "SepticWaypoints", "SmoothStartSinusoid", "Trajectory", "paper_trajectory"]
 
 
 class DesiredMotion(NamedTuple):
@@ -151,3 +151,65 @@ class SmoothStartSinusoid(Trajectory):
 def paper_trajectory() -> SmoothStartSinusoid:
     """The desired trajectory of the paper's simulation, Eq. (expdesiredtraj)."""
     return SmoothStartSinusoid(amplitude=[0.7, 1.2], frequency=1.0, ramp_rate=0.3)
+
+
+@dataclass(frozen=True)
+class SepticWaypoints(Trajectory):
+    """Point-to-point motion through waypoints, rest to rest, with a continuous third derivative.
+
+    Between waypoints ``w_k`` (reached at ``times[k]``) and ``w_{k+1}`` the motion is
+    ``w_k + (w_{k+1} - w_k) s(tau)``, ``tau = (t - t_k)/(t_{k+1} - t_k)``, with the septic
+    ``s = 35 tau^4 - 84 tau^5 + 70 tau^6 - 20 tau^7``, whose first three derivatives vanish at both
+    ends: velocity, acceleration and jerk are zero at every waypoint, so ``q_d`` is C^3 everywhere.
+    Before ``times[0]`` and after ``times[-1]`` the motion rests at the first and last waypoint.
+
+    Parameters
+    ----------
+    waypoints : array_like, shape (m, n)
+        Joint positions in rad, ``m >= 2``.
+    times : array_like, shape (m,)
+        Strictly increasing times in s.
+    """
+
+    waypoints: ArrayLike
+    times: ArrayLike
+
+    def __post_init__(self) -> None:
+        from .errors import ConfigurationError
+
+        W = np.asarray(self.waypoints, dtype=float) if not isinstance(self.waypoints, str) else None
+        if W is None or W.ndim != 2 or W.shape[0] < 2:
+            raise ConfigurationError(
+                f"waypoints must be an (m, n) array with m >= 2 rows, got shape {np.shape(self.waypoints)}"
+            )
+        if not np.all(np.isfinite(W)):
+            raise ConfigurationError("waypoints must be finite")
+        T = vector("waypoint times", self.times, W.shape[0], broadcast=False)
+        if np.any(np.diff(T) <= 0):
+            raise ConfigurationError(f"waypoint times must increase strictly, got {T.tolist()}")
+        W.setflags(write=False)
+        object.__setattr__(self, "waypoints", W)
+        object.__setattr__(self, "times", T)
+
+    @property
+    def n(self) -> int:
+        return int(np.shape(self.waypoints)[1])
+
+    def __call__(self, t: float | ArrayLike) -> DesiredMotion:
+        scalar = np.ndim(t) == 0
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        W = np.asarray(self.waypoints)
+        T = np.asarray(self.times)
+        k = np.clip(np.searchsorted(T, tt, side="right") - 1, 0, T.size - 2)
+        dur = T[k + 1] - T[k]
+        x = np.clip((tt - T[k]) / dur, 0.0, 1.0)
+        inside = ((tt > T[0]) & (tt < T[-1])).astype(float)
+        x2, x3 = x * x, x * x * x
+        s = x2 * x2 * (35.0 - 84.0 * x + 70.0 * x2 - 20.0 * x3)
+        s1 = x3 * (140.0 - 420.0 * x + 420.0 * x2 - 140.0 * x3) / dur * inside
+        s2 = x2 * (420.0 - 1680.0 * x + 2100.0 * x2 - 840.0 * x3) / dur**2 * inside
+        s3 = x * (840.0 - 5040.0 * x + 8400.0 * x2 - 4200.0 * x3) / dur**3 * inside
+        dW = W[k + 1] - W[k]
+        q = W[k] + dW * s[:, None]
+        out = DesiredMotion(q, dW * s1[:, None], dW * s2[:, None], dW * s3[:, None])
+        return DesiredMotion(*(a[0] for a in out)) if scalar else out

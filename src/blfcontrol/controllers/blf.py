@@ -57,6 +57,7 @@ __all__ = [
     "adaptation_integrand",
     "control_torque",
     "filter_input",
+    "normalized_gamma",
     "filter_output",
     "filter_rate",
     "parameter_estimate",
@@ -102,6 +103,28 @@ def parameter_estimate(
 ) -> FloatArray:
     """Velocity-free estimate ``theta_hat = theta_hat(0) + Gamma (rho + Y_d^T e)``, Eq. (hattheta)."""
     return theta_hat0 + Gamma @ (rho + Y_d.T @ e)
+
+
+def normalized_gamma(
+    model: RegressorModel, trajectory: Trajectory, gamma: float, *, horizon: float, samples: int = 2001
+) -> FloatArray:
+    """Diagonal adaptation gain ``Gamma_j = gamma / <||Y_d,j||^2>``, shape ``(p,)``.
+
+    ``<||Y_d,j||^2>`` is the mean squared norm of column ``j`` of the desired regressor along the
+    trajectory over ``[0, horizon]``. With many base parameters of very different scales (a URDF
+    arm), one scalar ``Gamma`` adapts the large ones too slowly or the small ones unstably; this
+    scaling gives every parameter the same adaptation rate per unit of excitation. Columns with
+    no excitation along the trajectory get the gain of the weakest excited column.
+    """
+    ts = np.linspace(0.0, horizon, samples)
+    m = trajectory(ts)
+    power = np.zeros(model.p)
+    for i in range(samples):
+        Y = model.regressor(m.q[i], m.dq[i], m.ddq[i])
+        power += np.sum(Y * Y, axis=0)
+    power /= samples
+    floor = 1e-6 * float(power.max()) if power.max() > 0 else 1.0
+    return gamma / np.maximum(power, floor)
 
 
 class BLFSignals(NamedTuple):
