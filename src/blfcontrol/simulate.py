@@ -61,7 +61,9 @@ def _output_grid(t0: float, duration: float, dt: float) -> FloatArray:
     return t
 
 
-def simulate(scenario: Scenario, *, progress: ProgressCallback | None = None) -> SimResult:
+def simulate(
+    scenario: Scenario, *, progress: ProgressCallback | None = None, fast: bool | None = None
+) -> SimResult:
     """Run ``scenario`` and return its :class:`~blfcontrol.results.SimResult`.
 
     Parameters
@@ -70,6 +72,10 @@ def simulate(scenario: Scenario, *, progress: ProgressCallback | None = None) ->
         What to run (see :func:`blfcontrol.paper_scenario`); ``scenario.mode`` picks the loop.
     progress : callable, optional
         Called with the fraction of simulated time done (0..1), at most about 200 times.
+    fast : bool, optional
+        Use the compiled path (:mod:`blfcontrol.fast`) where it applies (the default, ``None``),
+        never (``False``: the reference implementation), or insist (``True``: an error says why
+        it does not apply).
 
     Raises
     ------
@@ -79,7 +85,14 @@ def simulate(scenario: Scenario, *, progress: ProgressCallback | None = None) ->
         In strict mode, at the first crossing of the bound.
     """
     wall0 = time.perf_counter()
-    if scenario.mode == "sampled":
+    from .fast import two_link as fast_two_link
+
+    why_not = fast_two_link.supports(scenario)
+    if fast and why_not is not None:
+        raise ConfigurationError(f"the fast path does not apply to this scenario: {why_not}")
+    if (fast is None or fast) and why_not is None:
+        result = fast_two_link.simulate_sampled(scenario, progress)
+    elif scenario.mode == "sampled":
         result = _simulate_sampled(scenario, progress)
     else:
         result = _simulate_continuous(scenario, progress)
@@ -236,7 +249,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
     if isinstance(ctrl, BLFController):
         spec = scenario.controller
         rt = ctrl.realtime(adaptation=spec.adaptation, filter_method=spec.filter_method,  # type: ignore[union-attr]
-                           strict=False)
+                           strict=False, fast=False)
     else:
         rt = ctrl.realtime()
     n = scenario.n
@@ -307,6 +320,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
         "adaptation": getattr(scenario.controller, "adaptation", None),
         "filter_method": getattr(scenario.controller, "filter_method", None),
         "measured_crossings": len(getattr(rt, "crossings", [])),
+        "path": "reference",
     }
     return result
 
@@ -418,10 +432,13 @@ def _track_crossings(
 
 
 # -- shared -------------------------------------------------------------------------------------
-def _make_result(scenario: Scenario, ctrl, t, q, dq, e_f, K_e, theta_hat, tau_cmd, tau) -> SimResult:  # noqa: ANN001
+def _make_result(scenario: Scenario, ctrl, t, q, dq, e_f, K_e, theta_hat, tau_cmd, tau,  # noqa: ANN001
+                 lyapunov: FloatArray | None = None) -> SimResult:
     qd = scenario.trajectory(t)
     e = qd.q - q
-    if isinstance(ctrl, BLFController):
+    if lyapunov is not None:  # computed by a fast path
+        V = lyapunov
+    elif isinstance(ctrl, BLFController):
         with np.errstate(invalid="ignore", divide="ignore"):
             V = lyapunov_series(scenario.robot, ctrl, q, dq, qd.dq, e, e_f, theta_hat)
         # Eq. (Vl) is defined only inside the bound, and for the plant's parameters in force

@@ -259,8 +259,32 @@ class BLFController(OutputFeedbackController):
         adaptation: Adaptation = "stieltjes",
         filter_method: Literal["foh", "zoh", "euler"] = "foh",
         strict: bool = False,
-    ) -> BLFRealtime:
-        """The sampled-data (real-time) form of this controller; see :class:`BLFRealtime`."""
+        fast: bool | None = None,
+    ) -> RealtimeController:
+        """The sampled-data (real-time) form of this controller; see :class:`BLFRealtime`.
+
+        For the two-link arm with the smooth-start sinusoid the compiled
+        :class:`~blfcontrol.fast.two_link.TwoLinkRealtime` is returned (same equations, same API,
+        a few microseconds a step) unless ``fast=False``.
+        """
+        from ..models.two_link import TwoLinkArm
+        from ..trajectories import SmoothStartSinusoid
+
+        if adaptation not in ADAPTATION_FORMS:
+            raise ConfigurationError(
+                f"adaptation must be one of {', '.join(map(repr, ADAPTATION_FORMS))}, got {adaptation!r}"
+            )
+        if filter_method not in ("foh", "zoh", "euler"):
+            raise ConfigurationError(f"filter_method must be 'foh', 'zoh' or 'euler', got {filter_method!r}")
+        applies = isinstance(self.model, TwoLinkArm) and isinstance(self.trajectory, SmoothStartSinusoid)
+        if fast is None:
+            fast = applies
+        if fast:
+            if not applies:
+                raise ConfigurationError("the fast real-time step covers the two-link arm with a smooth-start sinusoid")
+            from ..fast.two_link import TwoLinkRealtime
+
+            return TwoLinkRealtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict)
         return BLFRealtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict)
 
 

@@ -1,0 +1,677 @@
+"""Numba kernels of the two-link arm's sampled-data closed loop and of the real-time step.
+
+Same equations as the reference path, written out for one arm so that the compiler sees plain
+loops over scalars (which is why they are hand-written: no library compiles a closed loop made of
+user equations). The references in comments are to the reference implementation:
+
+* trajectory  -- :meth:`blfcontrol.trajectories.SmoothStartSinusoid._at_scalar`
+* regressor   -- :meth:`blfcontrol.models.two_link.TwoLinkArm.regressor` / ``regressor_dot``
+* dynamics    -- :meth:`blfcontrol.models.two_link.TwoLinkArm.forward_dynamics`
+* controller  -- :class:`blfcontrol.controllers.blf.BLFRealtime` (Eqs. (ef), (wdot), (tau), (hattheta))
+* plant step  -- :func:`blfcontrol.simulate._rk4`
+
+Compiled functions are cached on disk (``cache=True``), so the compilation cost is paid once per
+machine.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..barriers import SAFE_GAIN_FRACTION, check_inside_bound
+from ..errors import BoundViolationError, ConfigurationError, MeasurementError
+
+# barrier kinds
+LOG, TAN, TAN_SCALED, NONE = 0, 1, 2, 3
+# adaptation forms
+STIELTJES, STIELTJES_TRAPEZOID, DERIVATIVE = 0, 1, 2
+# filter rules
+FOH, ZOH, EULER = 0, 1, 2
+
+# Parameter vector layout (float64): see pack_params
+P_K = 0  # k (2)
+P_KB = 2  # K (2)
+P_DELTA = 4  # Delta (2)
+P_GAMMA = 6  # Gamma (25, row-major)
+P_TH0 = 31  # theta_hat0 (5)
+P_AMP = 36  # amplitude (2)
+P_FREQ = 38  # frequency (2)
+P_RAMP = 40  # ramp rate c
+P_OFF = 41  # offset (2)
+P_BARRIER = 43
+P_ADAPT = 44
+P_FILTER = 45
+P_STRICT = 46
+P_LEN = 47
+
+# State vector layout (float64)
+S_T = 0  # time of the last step
+S_E = 1  # e (2)
+S_W = 3  # w (2)
+S_U = 5  # u (2)
+S_Y = 7  # Y_d (10, row-major 2x5)
+S_ACC = 17  # sigma or rho (5)
+S_H = 22  # h or g (5)
+S_TH = 27  # theta_hat (5)
+S_TAU = 32  # tau (2)
+S_EF = 34  # e_f (2)
+S_KE = 36  # K_e (2)
+S_CROSS = 38  # number of measured crossings
+S_READY = 39  # 1 after reset
+S_LEN = 40
+
+
+@njit(cache=True)
+def traj(t, P, out):  # noqa: ANN001, ANN201
+    """q_d and three derivatives at t into out (4, 2); Eq. (expdesiredtraj)."""
+    c = P[P_RAMP]
+    t2 = t * t
+    ex = math.exp(-c * t2 * t)
+    g0 = 1.0 - ex
+    g1 = 3.0 * c * t2 * ex
+    g2 = (6.0 * c * t - 9.0 * c * c * t2 * t2) * ex
+    g3 = (6.0 * c - 54.0 * c * c * t2 * t + 27.0 * c * c * c * t2 * t2 * t2) * ex
+    for i in range(2):
+        w = P[P_FREQ + i]
+        a = P[P_AMP + i]
+        sn = math.sin(w * t)
+        co = math.cos(w * t)
+        w2 = w * w
+        out[0, i] = P[P_OFF + i] + a * (sn * g0)
+        out[1, i] = a * (w * co * g0 + sn * g1)
+        out[2, i] = a * (-w2 * sn * g0 + 2.0 * w * co * g1 + sn * g2)
+        out[3, i] = a * (-w2 * w * co * g0 - 3.0 * w2 * sn * g1 + 3.0 * w * co * g2 + sn * g3)
+
+
+@njit(cache=True)
+def regressor(q2, v1, v2, a1, a2, Y):  # noqa: ANN001, ANN201
+    """Y(q, dq, ddq) of Eq. (prop5) into Y (2, 5)."""
+    c2 = math.cos(q2)
+    s2 = math.sin(q2)
+    Y[0, 0] = a1
+    Y[0, 1] = a2
+    Y[0, 2] = c2 * (2.0 * a1 + a2) - s2 * (2.0 * v1 * v2 + v2 * v2)
+    Y[0, 3] = v1
+    Y[0, 4] = 0.0
+    Y[1, 0] = 0.0
+    Y[1, 1] = a1 + a2
+    Y[1, 2] = c2 * a1 + s2 * v1 * v1
+    Y[1, 3] = 0.0
+    Y[1, 4] = v2
+
+
+@njit(cache=True)
+def regressor_dot(q2, v1, v2, a1, a2, j1, j2, D):  # noqa: ANN001, ANN201
+    """dY/dt along a motion with jerk (j1, j2) into D (2, 5)."""
+    c2 = math.cos(q2)
+    s2 = math.sin(q2)
+    D[0, 0] = j1
+    D[0, 1] = j2
+    D[0, 2] = (-s2 * v2 * (2.0 * a1 + a2) + c2 * (2.0 * j1 + j2) - c2 * v2 * (2.0 * v1 * v2 + v2 * v2)
+               - s2 * (2.0 * a1 * v2 + 2.0 * v1 * a2 + 2.0 * v2 * a2))
+    D[0, 3] = a1
+    D[0, 4] = 0.0
+    D[1, 0] = 0.0
+    D[1, 1] = j1 + j2
+    D[1, 2] = -s2 * v2 * a1 + c2 * j1 + c2 * v2 * v1 * v1 + 2.0 * s2 * v1 * a1
+    D[1, 3] = 0.0
+    D[1, 4] = a2
+
+
+@njit(cache=True)
+def forward(th, q2, v1, v2, t1, t2):  # noqa: ANN001, ANN201
+    """Joint accelerations of Eq. (model) for torques (t1, t2); closed-form 2x2 solve."""
+    p1, p2, p3, fd1, fd2 = th[0], th[1], th[2], th[3], th[4]
+    c2 = math.cos(q2)
+    s2 = math.sin(q2)
+    h1 = -p3 * s2 * (2.0 * v1 * v2 + v2 * v2) + fd1 * v1
+    h2 = p3 * s2 * v1 * v1 + fd2 * v2
+    m11 = p1 + 2.0 * p3 * c2
+    m12 = p2 + p3 * c2
+    r1 = t1 - h1
+    r2 = t2 - h2
+    det = m11 * p2 - m12 * m12
+    return (p2 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
+@njit(cache=True)
+def gain(kind, e, D, K):  # noqa: ANN001, ANN201
+    """Safe barrier gain (Barrier.safe_gain): the gain, held at |e| = 0.999 Delta beyond it."""
+    a = abs(e)
+    lim = D * SAFE_GAIN_FRACTION
+    if a > lim and kind != NONE:
+        a = lim
+    d2 = D * D
+    if kind == LOG:
+        return K / (d2 - a * a)
+    if kind == NONE:
+        return K / d2
+    tn = math.tan(0.5 * math.pi * a * a / d2)
+    if kind == TAN:
+        return 1.0 + tn * tn
+    return K / d2 * (1.0 + tn * tn)
+
+
+@njit(cache=True)
+def _f_over_x(x):  # noqa: ANN001, ANN201
+    if x < 0.02:
+        # (1 - e^{-x}(1 + x))/x by its series (see controllers.discretize)
+        s = 0.0
+        p = 1.0
+        fact = 1.0
+        for m in range(2, 10):
+            fact *= m
+            p = x ** (m - 1)
+            sign = 1.0 if m % 2 == 0 else -1.0
+            s += sign * (m - 1) / fact * p
+        return s
+    return (-math.expm1(-x) - x * math.exp(-x)) / x
+
+
+@njit(cache=True)
+def potential(kind, e, D, K):  # noqa: ANN001, ANN201
+    """Barrier term of Eq. (Vl) for one joint (Barrier.potential); NaN on or past the bound."""
+    d2 = D * D
+    if kind == NONE:
+        return 0.5 * K / d2 * e * e
+    if abs(e) >= D:
+        return np.nan
+    if kind == LOG:
+        return -0.5 * K * math.log1p(-(e * e) / d2)
+    tn = math.tan(0.5 * math.pi * e * e / d2)
+    if kind == TAN:
+        return d2 / math.pi * tn
+    return K / math.pi * tn
+
+
+@njit(cache=True)
+def lyapunov(P, Gi, th, x, Q, ef, th_hat):  # noqa: ANN001, ANN201
+    """V of Eq. (Vl) at the plant state x = [q, dq] with the true theta th (lyapunov.lyapunov_value)."""
+    kind = int(P[P_BARRIER])
+    c2 = math.cos(x[1])
+    m11 = th[0] + 2.0 * th[2] * c2
+    m12 = th[1] + th[2] * c2
+    m22 = th[1]
+    V = 0.0
+    eta = np.empty(2)
+    for i in range(2):
+        e = Q[0, i] - x[i]
+        eta[i] = (Q[1, i] - x[2 + i]) + e + ef[i]
+        V += 0.5 * ef[i] * ef[i] + potential(kind, e, P[P_DELTA + i], P[P_KB + i])
+    V += 0.5 * (m11 * eta[0] * eta[0] + 2.0 * m12 * eta[0] * eta[1] + m22 * eta[1] * eta[1])
+    for r in range(5):
+        acc = 0.0
+        for c in range(5):
+            acc += Gi[r, c] * (th[c] - th_hat[c])
+        V += 0.5 * (th[r] - th_hat[r]) * acc
+    return V
+
+
+@njit(cache=True)
+def ctrl_reset(t0, q1, q2, P, S, Q):  # noqa: ANN001, ANN201
+    """BLFRealtime.reset: w = k e, e_f = 0, theta_hat = theta_hat(0). Q is (4, 2) scratch."""
+    traj(t0, P, Q)
+    Y = np.empty((2, 5))
+    regressor(Q[0, 1], Q[1, 0], Q[1, 1], Q[2, 0], Q[2, 1], Y)
+    S[S_T] = t0
+    kind = int(P[P_BARRIER])
+    for i in range(2):
+        e = Q[0, i] - (q1 if i == 0 else q2)
+        Ke = gain(kind, e, P[P_DELTA + i], P[P_KB + i])
+        k = P[P_K + i]
+        S[S_E + i] = e
+        S[S_W + i] = k * e
+        S[S_U + i] = (k * k + Ke) * e
+        S[S_EF + i] = 0.0
+        S[S_KE + i] = Ke
+    for r in range(2):
+        for c in range(5):
+            S[S_Y + 5 * r + c] = Y[r, c]
+    adapt = int(P[P_ADAPT])
+    e1, e2 = S[S_E], S[S_E + 1]
+    if adapt == DERIVATIVE:
+        Dy = np.empty((2, 5))
+        regressor_dot(Q[0, 1], Q[1, 0], Q[1, 1], Q[2, 0], Q[2, 1], Q[3, 0], Q[3, 1], Dy)
+        for c in range(5):
+            S[S_ACC + c] = -(Y[0, c] * e1 + Y[1, c] * e2)
+            S[S_H + c] = Y[0, c] * e1 + Y[1, c] * e2 - (Dy[0, c] * e1 + Dy[1, c] * e2)
+    else:
+        for c in range(5):
+            S[S_ACC + c] = 0.0
+            S[S_H + c] = Y[0, c] * e1 + Y[1, c] * e2
+    for c in range(5):
+        S[S_TH + c] = P[P_TH0 + c]
+    for i in range(2):
+        tau = 0.0
+        for c in range(5):
+            tau += Y[i, c] * S[S_TH + c]
+        S[S_TAU + i] = tau + S[S_KE + i] * S[S_E + i]
+    S[S_CROSS] = 0.0
+    S[S_READY] = 1.0
+
+
+@njit(cache=True)
+def ctrl_step(t, q1, q2, P, S, Q):  # noqa: ANN001, ANN201
+    """BLFRealtime.step at time t with measurement (q1, q2). Returns 0; 1 if a measured error is
+    on or past its bound (recorded, state advanced); -1 for that in strict mode and -2 if t
+    precedes the last step (both: state untouched). Torque in S[S_TAU:S_TAU+2]."""
+    T = t - S[S_T]
+    if not T >= 0.0:
+        return -2
+    traj(t, P, Q)
+    kind = int(P[P_BARRIER])
+    e = np.empty(2)
+    e[0] = Q[0, 0] - q1
+    e[1] = Q[0, 1] - q2
+    crossed = False
+    for i in range(2):
+        if abs(e[i]) >= P[P_DELTA + i]:
+            crossed = True
+    if crossed:
+        if P[P_STRICT] != 0.0:
+            return -1
+        S[S_CROSS] += 1.0
+    Y = np.empty((2, 5))
+    regressor(Q[0, 1], Q[1, 0], Q[1, 1], Q[2, 0], Q[2, 1], Y)
+    filt = int(P[P_FILTER])
+    Ke = np.empty(2)
+    u = np.empty(2)
+    w = np.empty(2)
+    ef = np.empty(2)
+    for i in range(2):
+        k = P[P_K + i]
+        Ke[i] = gain(kind, e[i], P[P_DELTA + i], P[P_KB + i])
+        u[i] = (k * k + Ke[i]) * e[i]
+        lam = k + 1.0
+        x = lam * T
+        a = math.exp(-x)
+        if filt == FOH:
+            one_m_a = -math.expm1(-x)
+            c1 = (one_m_a - _f_over_x(x)) / lam
+            c0 = one_m_a / lam - c1
+            w[i] = a * S[S_W + i] + c0 * S[S_U + i] + c1 * u[i]
+        elif filt == ZOH:
+            w[i] = a * S[S_W + i] + (-math.expm1(-x) / lam) * S[S_U + i]
+        else:
+            w[i] = S[S_W + i] + T * (S[S_U + i] - lam * S[S_W + i])
+        ef[i] = w[i] - k * e[i]
+    adapt = int(P[P_ADAPT])
+    th = np.empty(5)
+    if adapt == DERIVATIVE:
+        Dy = np.empty((2, 5))
+        regressor_dot(Q[0, 1], Q[1, 0], Q[1, 1], Q[2, 0], Q[2, 1], Q[3, 0], Q[3, 1], Dy)
+        for c in range(5):
+            g = Y[0, c] * (ef[0] + e[0]) + Y[1, c] * (ef[1] + e[1]) - (Dy[0, c] * e[0] + Dy[1, c] * e[1])
+            S[S_ACC + c] += 0.5 * T * (S[S_H + c] + g)
+            S[S_H + c] = g
+        for r in range(5):
+            acc = P[P_TH0 + r]
+            for c in range(5):
+                acc += P[P_GAMMA + 5 * r + c] * (S[S_ACC + c] + Y[0, c] * e[0] + Y[1, c] * e[1])
+            th[r] = acc
+    else:
+        for c in range(5):
+            h = Y[0, c] * (ef[0] + e[0]) + Y[1, c] * (ef[1] + e[1])
+            if adapt == STIELTJES:
+                yw0, yw1 = S[S_Y + c], S[S_Y + 5 + c]
+            else:
+                yw0 = 0.5 * (S[S_Y + c] + Y[0, c])
+                yw1 = 0.5 * (S[S_Y + 5 + c] + Y[1, c])
+            S[S_ACC + c] += 0.5 * T * (S[S_H + c] + h) + yw0 * (e[0] - S[S_E]) + yw1 * (e[1] - S[S_E + 1])
+            S[S_H + c] = h
+        for r in range(5):
+            acc = P[P_TH0 + r]
+            for c in range(5):
+                acc += P[P_GAMMA + 5 * r + c] * S[S_ACC + c]
+            th[r] = acc
+    for i in range(2):
+        tau = Ke[i] * e[i] - P[P_K + i] * ef[i]
+        for c in range(5):
+            tau += Y[i, c] * th[c]
+        S[S_TAU + i] = tau
+        S[S_E + i] = e[i]
+        S[S_W + i] = w[i]
+        S[S_U + i] = u[i]
+        S[S_EF + i] = ef[i]
+        S[S_KE + i] = Ke[i]
+    for c in range(5):
+        S[S_TH + c] = th[c]
+        S[S_Y + c] = Y[0, c]
+        S[S_Y + 5 + c] = Y[1, c]
+    S[S_T] = t
+    return 1 if crossed else 0
+
+
+@njit(cache=True)
+def rk4(th, x, t1, t2, h, steps):  # noqa: ANN001, ANN201
+    """x = [q1, q2, v1, v2] advanced by `steps` RK4 steps with torques held (simulate._rk4)."""
+    q1, q2, v1, v2 = x[0], x[1], x[2], x[3]
+    for _ in range(steps):
+        a11, a12 = forward(th, q2, v1, v2, t1, t2)
+        w21 = v1 + 0.5 * h * a11
+        w22 = v2 + 0.5 * h * a12
+        a21, a22 = forward(th, q2 + 0.5 * h * v2, w21, w22, t1, t2)
+        w31 = v1 + 0.5 * h * a21
+        w32 = v2 + 0.5 * h * a22
+        a31, a32 = forward(th, q2 + 0.5 * h * w22, w31, w32, t1, t2)
+        w41 = v1 + h * a31
+        w42 = v2 + h * a32
+        a41, a42 = forward(th, q2 + h * w32, w41, w42, t1, t2)
+        q1 = q1 + (h / 6.0) * (v1 + 2.0 * w21 + 2.0 * w31 + w41)
+        q2 = q2 + (h / 6.0) * (v2 + 2.0 * w22 + 2.0 * w32 + w42)
+        v1 = v1 + (h / 6.0) * (a11 + 2.0 * a21 + 2.0 * a31 + a41)
+        v2 = v2 + (h / 6.0) * (a12 + 2.0 * a22 + 2.0 * a32 + a42)
+    x[0], x[1], x[2], x[3] = q1, q2, v1, v2
+
+
+@njit(cache=True)
+def run_sampled(P, theta0, x0, Ts, n_samples, substeps, log_every, limit, rate_limit, res, noise,
+                delay, dist, payload, Delta, strict, L_t, L_x, L_ctrl, cross, Gi, lyap):  # noqa: ANN001, ANN201
+    """The sampled-data loop of simulate._simulate_sampled for the two-link arm.
+
+    dist: (m, 5) rows [joint (0-based), torque, start, end, 0]; payload: (r, 6) rows [time, theta(5)];
+    noise: (n_samples + 2, 2) standard normals times std (the encoder's draws, in order);
+    L_x: (n_log, 4) [q, dq]; L_ctrl: (n_log, 14) [e_f, K_e, theta_hat, tau_cmd, tau, V];
+    Gi: Gamma^-1 (5, 5) for V of Eq. (Vl), logged when lyap (NaN after a payload change);
+    cross: (max, 4) [joint, t_start, t_end, peak] excursion records of the true error.
+    Returns (logged rows, crossing records, samples done, status): status 0 ok, 1 strict crossing,
+    2 non-finite state.
+    """
+    x = x0.copy()
+    S = np.zeros(S_LEN)
+    Q = np.empty((4, 2))
+    # encoder readings: hist[0] is the reading of q0 that fills the delay line, hist[j + 1] the
+    # reading at sample j; with a delay of d samples, sample j sees hist[max(j + 1 - d, 0)]
+    hist = np.empty((n_samples + 2, 2))
+    for i in range(2):
+        y = x[i]
+        if res > 0.0:
+            y = np.rint(y / res) * res
+        hist[0, i] = y + noise[0, i]
+    tau_prev = np.zeros(2)
+    open_rec = np.full(2, -1)
+    n_cross = 0
+    li = 0
+    status = 0
+    j_done = 0
+    th_cur = theta0
+    for j in range(n_samples + 1):
+        t = j * Ts
+        j_done = j
+        # true-error crossings
+        traj(t, P, Q)
+        for i in range(2):
+            over = abs(Q[0, i] - x[i]) - Delta[i]
+            if over >= 0.0:
+                if open_rec[i] < 0:
+                    if strict:
+                        return li, n_cross, j, 1
+                    if n_cross < cross.shape[0]:
+                        cross[n_cross, 0] = i
+                        cross[n_cross, 1] = t
+                        cross[n_cross, 2] = t
+                        cross[n_cross, 3] = over
+                        open_rec[i] = n_cross
+                        n_cross += 1
+                else:
+                    rr = open_rec[i]
+                    if over > cross[rr, 3]:
+                        cross[rr, 3] = over
+                    cross[rr, 2] = t
+            elif open_rec[i] >= 0:
+                cross[open_rec[i], 2] = t
+                open_rec[i] = -1
+        # measurement through the delay line
+        for i in range(2):
+            y = x[i]
+            if res > 0.0:
+                y = np.rint(y / res) * res
+            hist[j + 1, i] = y + noise[j + 1, i]
+        r = max(j + 1 - delay, 0)
+        m1, m2 = hist[r, 0], hist[r, 1]
+        if j == 0:
+            ctrl_reset(t, m1, m2, P, S, Q)
+        ctrl_step(t, m1, m2, P, S, Q)
+        tc1, tc2 = S[S_TAU], S[S_TAU + 1]
+        # actuator: rate limit from the previous applied torque, then saturation
+        a1, a2 = tc1, tc2
+        if j > 0 and rate_limit[0] < np.inf:
+            step = rate_limit[0] * Ts
+            a1 = tau_prev[0] + min(max(a1 - tau_prev[0], -step), step)
+        if j > 0 and rate_limit[1] < np.inf:
+            step = rate_limit[1] * Ts
+            a2 = tau_prev[1] + min(max(a2 - tau_prev[1], -step), step)
+        a1 = min(max(a1, -limit[0]), limit[0])
+        a2 = min(max(a2, -limit[1]), limit[1])
+        tau_prev[0], tau_prev[1] = a1, a2
+        if j % log_every == 0:
+            traj(t, P, Q)
+            changed = False
+            for r in range(payload.shape[0]):
+                if payload[r, 0] <= t:
+                    changed = True
+            L_ctrl[li, 13] = np.nan
+            if lyap and not changed:
+                L_ctrl[li, 13] = lyapunov(P, Gi, theta0, x, Q, S[S_EF:S_EF + 2], S[S_TH:S_TH + 5])
+            L_t[li] = t
+            for c in range(4):
+                L_x[li, c] = x[c]
+            L_ctrl[li, 0], L_ctrl[li, 1] = S[S_EF], S[S_EF + 1]
+            L_ctrl[li, 2], L_ctrl[li, 3] = S[S_KE], S[S_KE + 1]
+            for c in range(5):
+                L_ctrl[li, 4 + c] = S[S_TH + c]
+            L_ctrl[li, 9], L_ctrl[li, 10] = tc1, tc2
+            L_ctrl[li, 11], L_ctrl[li, 12] = a1, a2
+            li += 1
+        if j == n_samples:
+            break
+        # plant over [t, t + Ts], split at disturbance switches and payload times
+        t_end = t + Ts
+        a = t
+        while a < t_end:
+            b = t_end
+            for r in range(dist.shape[0]):
+                for edge in (dist[r, 2], dist[r, 3]):
+                    if a < edge < b:
+                        b = edge
+            for r in range(payload.shape[0]):
+                if a < payload[r, 0] < b:
+                    b = payload[r, 0]
+            mid = 0.5 * (a + b)
+            d1 = 0.0
+            d2 = 0.0
+            for r in range(dist.shape[0]):
+                if dist[r, 2] <= mid < dist[r, 3]:
+                    if int(dist[r, 0]) == 0:
+                        d1 += dist[r, 1]
+                    else:
+                        d2 += dist[r, 1]
+            th_cur = theta0
+            best = -np.inf
+            for r in range(payload.shape[0]):
+                if best < payload[r, 0] <= mid:
+                    best = payload[r, 0]
+                    th_cur = payload[r, 1:6]
+            h_max = Ts / substeps
+            steps = max(1, int(math.ceil((b - a) / h_max - 1e-9)))
+            rk4(th_cur, x, a1 + d1, a2 + d2, (b - a) / steps, steps)
+            a = b
+        if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2]) and math.isfinite(x[3])):
+            status = 2
+            break
+    return li, n_cross, j_done, status
+
+
+def pack_params(spec_barrier: str, K, k, Gamma, theta_hat0, Delta, traj_, adaptation: str, filter_method: str,  # noqa: ANN001
+                strict: bool) -> np.ndarray:
+    """The parameter vector the kernels read (layout at the top of this module)."""
+    P = np.zeros(P_LEN)
+    P[P_K:P_K + 2] = np.broadcast_to(np.asarray(k, float), (2,))
+    P[P_KB:P_KB + 2] = np.broadcast_to(np.asarray(K, float), (2,))
+    P[P_DELTA:P_DELTA + 2] = Delta
+    P[P_GAMMA:P_GAMMA + 25] = np.asarray(Gamma, float).reshape(25)
+    P[P_TH0:P_TH0 + 5] = theta_hat0
+    P[P_AMP:P_AMP + 2] = traj_.amplitude
+    P[P_FREQ:P_FREQ + 2] = traj_.frequency
+    P[P_RAMP] = traj_.ramp_rate
+    P[P_OFF:P_OFF + 2] = traj_.offset
+    P[P_BARRIER] = {"log": LOG, "tan": TAN, "tan_scaled": TAN_SCALED, "none": NONE}[spec_barrier]
+    P[P_ADAPT] = {"stieltjes": STIELTJES, "stieltjes_trapezoid": STIELTJES_TRAPEZOID, "derivative": DERIVATIVE}[adaptation]
+    P[P_FILTER] = {"foh": FOH, "zoh": ZOH, "euler": EULER}[filter_method]
+    P[P_STRICT] = 1.0 if strict else 0.0
+    return P
+
+
+def supports(scenario) -> str | None:  # noqa: ANN001
+    """``None`` if the fast sampled path runs ``scenario``; otherwise the reason it does not."""
+    from ..models.two_link import TwoLinkArm
+    from ..scenario import BLFSpec
+    from ..trajectories import SmoothStartSinusoid
+
+    if scenario.mode != "sampled":
+        return "continuous-time mode"
+    if scenario.plant != "model":
+        return f"plant = {scenario.plant!r}"
+    if not isinstance(scenario.robot, TwoLinkArm):
+        return f"robot {type(scenario.robot).__name__}"
+    if not isinstance(scenario.trajectory, SmoothStartSinusoid):
+        return f"trajectory {type(scenario.trajectory).__name__}"
+    if not isinstance(scenario.controller, BLFSpec):
+        return f"controller {scenario.controller.label}"
+    return None
+
+
+def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
+    """Fast equivalent of the reference sampled loop for a :func:`supports`-ed scenario.
+
+    Returns the same :class:`~blfcontrol.results.SimResult` (up to rounding: the tests hold the
+    two to 1e-9 rad).
+    """
+    from ..actuators import TorqueSaturation
+    from ..disturbances import PayloadChange, TorqueDisturbance
+    from ..errors import BoundViolationError
+
+    sc = scenario
+    spec = sc.controller
+    ctrl = sc.build_controller()  # validates, and gives the checked gains
+    n_samples = int(math.floor(sc.duration * sc.rate_hz + 1e-9))
+    log_every = sc.log_every
+    n_log = n_samples // log_every + 1
+    P = pack_params(spec.barrier, ctrl.barrier.K if hasattr(ctrl.barrier, "K") else np.ones(2), ctrl.k,
+                    ctrl.Gamma, ctrl.theta_hat0, np.asarray(sc.Delta), sc.trajectory, spec.adaptation,
+                    spec.filter_method, False)
+    q0, dq0 = sc.initial_state()
+    x0 = np.concatenate([q0, dq0])
+    lim = sc.torque_limit()
+    rate = np.full(2, np.inf)
+    if isinstance(sc.actuator, TorqueSaturation) and sc.actuator.rate_limit is not None:
+        rate = np.broadcast_to(np.asarray(sc.actuator.rate_limit, float), (2,)).copy()
+    std = np.broadcast_to(np.asarray(sc.sensor.noise_std, float), (2,))
+    if np.any(std > 0):
+        # the same draws, in the same order, as sensors.EncoderState (one (n,) call per reading)
+        rng = np.random.default_rng(sc.seed)
+        noise = np.vstack([std * rng.standard_normal(2) for _ in range(n_samples + 2)])
+    else:
+        noise = np.zeros((n_samples + 2, 2))
+    dist = np.array([[j - 1, tq, d.start, d.end, 0.0] for d in sc.disturbances if isinstance(d, TorqueDisturbance)
+                     for j, tq in zip(d.joints, d.torque)], dtype=float).reshape(-1, 5)
+    payload = np.array([[d.time, *d.theta] for d in sc.disturbances if isinstance(d, PayloadChange)],
+                       dtype=float).reshape(-1, 6)
+    L_t = np.empty(n_log)
+    L_x = np.empty((n_log, 4))
+    L_c = np.empty((n_log, 14))
+    cross = np.zeros((10000, 4))
+    Gi = np.linalg.inv(np.asarray(ctrl.Gamma, float))
+    li, nc, j_done, status = run_sampled(
+        P, np.asarray(sc.robot.theta, float), x0, 1.0 / sc.rate_hz, n_samples, int(sc.substeps), log_every,
+        lim.astype(float), rate, float(sc.sensor.resolution), noise, int(sc.sensor.delay_samples), dist, payload,
+        np.asarray(sc.Delta, float), bool(sc.strict), L_t, L_x, L_c, cross, Gi, True)
+    if status == 1:
+        raise BoundViolationError(
+            f"|e| reached the bound Delta at t = {j_done / sc.rate_hz:.6g} s (strict mode)")
+    if progress is not None:
+        progress(1.0)
+    from ..simulate import _make_result, _meta
+
+    result = _make_result(sc, ctrl, L_t[:li], L_x[:li, :2].copy(), L_x[:li, 2:].copy(), L_c[:li, 0:2].copy(),
+                          L_c[:li, 2:4].copy(), L_c[:li, 4:9].copy(), L_c[:li, 9:11].copy(), L_c[:li, 11:13].copy(),
+                          lyapunov=L_c[:li, 13].copy())
+    crossings = [{"joint": int(c[0]) + 1, "t": float(c[1]), "t_end": float(c[2]), "peak_rad": float(c[3]),
+                  "peak_deg": float(np.rad2deg(c[3]))} for c in cross[:nc]]
+    st = "completed" if status == 0 else f"stopped at t = {(j_done + 1) / sc.rate_hz:.6g} s: the plant state became non-finite"
+    result.meta.update(_meta(sc, st, crossings))
+    result.meta["sampling"] = {"plant": "model", "rate_hz": sc.rate_hz, "substeps": sc.substeps,
+                               "samples": j_done + 1, "adaptation": spec.adaptation,
+                               "filter_method": spec.filter_method, "path": "fast"}
+    return result
+
+
+class TwoLinkRealtime:
+    """Compiled real-time form of the two-link BLF controller: same API as
+    :class:`~blfcontrol.controllers.blf.BLFRealtime` (``reset``, ``step``, ``signals``,
+    ``crossings``), with the state in preallocated arrays and one compiled call per step."""
+
+    def __init__(self, spec, *, adaptation: str, filter_method: str, strict: bool) -> None:  # noqa: ANN001
+        self.spec = spec
+        K = getattr(spec.barrier, "K", np.ones(2))
+        kind = type(spec.barrier).__name__
+        barrier = {"LogBarrier": "log", "TanBarrier": "tan", "ScaledTanBarrier": "tan_scaled",
+                   "ConstantGain": "none"}[kind]
+        self.P = pack_params(barrier, K, spec.k, spec.Gamma, spec.theta_hat0, np.asarray(spec.barrier.Delta),
+                             spec.trajectory, adaptation, filter_method, strict)
+        self.S = np.zeros(S_LEN)
+        self.Q = np.empty((4, 2))
+        self.Delta = np.asarray(spec.barrier.Delta)
+        self.strict = strict
+        self.adaptation = adaptation
+        self.filter_method = filter_method
+        self.crossings: list[tuple[float, int, float]] = []
+
+    @property
+    def n(self) -> int:
+        return 2
+
+    def _check(self, t: float, q) -> tuple[float, float]:  # noqa: ANN001
+        if len(q) != 2:
+            raise MeasurementError(f"measurement q must have shape (2,), got {np.shape(q)}")
+        q1 = float(q[0])
+        q2 = float(q[1])
+        if q1 - q1 != 0.0 or q2 - q2 != 0.0:  # NaN or inf (cheaper than two isfinite calls)
+            j = 1 if math.isfinite(q1) else 0
+            raise MeasurementError(f"non-finite measurement of joint {j + 1} at t = {t:.6g} s: {q[j]}; "
+                                   "the controller state is unchanged")
+        return q1, q2
+
+    def reset(self, t0: float, q0) -> None:  # noqa: ANN001
+        q1, q2 = self._check(t0, q0)
+        check_inside_bound(self.spec.trajectory(float(t0)).q - np.array([q1, q2]), self.Delta)
+        self.crossings = []
+        ctrl_reset(float(t0), q1, q2, self.P, self.S, self.Q)
+
+    def step(self, t: float, q) -> np.ndarray:  # noqa: ANN001
+        if self.S[S_READY] == 0.0:
+            raise ConfigurationError("call reset(t0, q0) before step(t, q)")
+        q1, q2 = self._check(t, q)
+        code = ctrl_step(float(t), q1, q2, self.P, self.S, self.Q)
+        if code != 0:
+            e = self.spec.trajectory(float(t)).q - np.array([q1, q2])
+            over = np.abs(e) - self.Delta
+            if code == -2:
+                raise ConfigurationError(f"step time t = {t:.9g} s is before the previous step's "
+                                         f"{self.S[S_T]:.9g} s; time must not decrease")
+            i = int(np.argmax(over))
+            if code == -1:
+                raise BoundViolationError(
+                    f"measured error of joint {i + 1} is {np.rad2deg(e[i]):.4g} deg at t = {t:.6g} s, "
+                    f"on or past the bound Delta = {np.rad2deg(self.Delta[i]):.4g} deg")
+            for i in np.flatnonzero(over >= 0):
+                self.crossings.append((float(t), int(i) + 1, float(over[i])))
+        return self.S[S_TAU:S_TAU + 2].copy()
+
+    def signals(self) -> dict[str, np.ndarray]:
+        S = self.S
+        return {"e": S[S_E:S_E + 2].copy(), "e_f": S[S_EF:S_EF + 2].copy(), "K_e": S[S_KE:S_KE + 2].copy(),
+                "theta_hat": S[S_TH:S_TH + 5].copy(), "tau_cmd": S[S_TAU:S_TAU + 2].copy()}

@@ -1,0 +1,79 @@
+"""The compiled fast path against the reference implementation: the same equations, to 1e-9."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import blfcontrol as bc
+
+# Both paths do the same floating-point operations in a slightly different order; over 60 000
+# samples the differences stay at the 1e-12 level. 1e-9 rad is the issue's agreement target.
+TOL = 1e-9
+
+
+def assert_same(a: bc.SimResult, b: bc.SimResult) -> None:
+    for name in ("t", "q", "dq", "e", "e_f", "theta_hat", "tau_cmd", "tau", "K_e"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=TOL * 1e3 if "tau" in name or name == "K_e" else TOL,
+                                   err_msg=name)
+    np.testing.assert_allclose(a.lyapunov, b.lyapunov, rtol=1e-9, atol=1e-12)
+    assert a.meta["crossings"] == pytest.approx(b.meta["crossings"])
+    assert a.meta["status"] == b.meta["status"]
+
+
+def test_paper_sampled_run_agrees_with_the_reference() -> None:
+    sc = bc.load_scenario("paper_sampled")
+    fast, ref = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert fast.meta["sampling"]["path"] == "fast" and ref.meta["sampling"]["path"] == "reference"
+    assert_same(fast, ref)
+
+
+FEATURES = {
+    "encoder_noise_delay": dict(sensor=bc.Encoder(counts_per_rev=4096, noise_std=[1e-4, 2e-4], delay_samples=2), seed=7),
+    "rate_limit": dict(actuator=bc.TorqueSaturation([10.0, 3.0], rate_limit=[300.0, 100.0])),
+    "pulse_and_payload": dict(disturbances=(
+        bc.TorqueDisturbance(joints=(1, 2), torque=[2.0, -1.0], start=0.3005, end=0.6),
+        bc.PayloadChange(time=0.4, theta=[3.8, 0.25, 0.3, 5.3, 1.1]))),
+    "crossing": dict(actuator=bc.TorqueSaturation(0.5)),
+    "substeps_rate": dict(rate_hz=700.0, substeps=3),
+}
+
+
+@pytest.mark.parametrize("feature", sorted(FEATURES))
+def test_features_agree(feature: str) -> None:
+    sc = bc.load_scenario("paper_sampled").replace(duration=1.2, **FEATURES[feature])
+    assert_same(bc.simulate(sc), bc.simulate(sc, fast=False))
+
+
+@pytest.mark.parametrize("barrier", ["log", "tan", "tan_scaled", "none"])
+@pytest.mark.parametrize("adaptation", ["stieltjes", "stieltjes_trapezoid", "derivative"])
+def test_controller_variants_agree(barrier: str, adaptation: str) -> None:
+    sc = bc.load_scenario("paper_sampled")
+    spec = sc.controller.replace(barrier=barrier, adaptation=adaptation)
+    sc = sc.replace(duration=0.8, controller=spec)
+    assert_same(bc.simulate(sc), bc.simulate(sc, fast=False))
+
+
+@pytest.mark.parametrize("filter_method", ["foh", "zoh", "euler"])
+def test_realtime_steps_agree(filter_method: str) -> None:
+    """Step by step, the compiled real-time controller equals the reference one."""
+    sc = bc.paper_scenario()
+    ctrl = sc.build_controller()
+    fast, ref = ctrl.realtime(filter_method=filter_method), ctrl.realtime(filter_method=filter_method, fast=False)
+    assert type(fast).__name__ == "TwoLinkRealtime" and type(ref).__name__ == "BLFRealtime"
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, 3000))  # variable sampling intervals
+    q = sc.trajectory(t).q - np.deg2rad(1.0) * np.sin(t)[:, None]
+    fast.reset(0.0, sc.initial_state()[0])
+    ref.reset(0.0, sc.initial_state()[0])
+    for tj, qj in zip(t, q):
+        np.testing.assert_allclose(fast.step(tj, qj), ref.step(tj, qj), rtol=1e-12, atol=1e-10)
+    for k, v in ref.signals().items():
+        np.testing.assert_allclose(fast.signals()[k], v, rtol=1e-11, atol=1e-12, err_msg=k)
+
+
+def test_fast_refuses_what_it_does_not_cover() -> None:
+    with pytest.raises(bc.ConfigurationError, match="continuous-time mode"):
+        bc.simulate(bc.paper_scenario().replace(duration=0.1), fast=True)
+    with pytest.raises(bc.ConfigurationError, match="two-link"):
+        bc.load_scenario("ur5").build_controller().realtime(fast=True)
