@@ -43,6 +43,7 @@ from .scenario import BLFSpec, DCALSpec, PDSpec, Scenario, SolverOptions
 from .scenario_file import dump_scenario, load_scenario, load_scenarios
 from .scenarios import paper_scenario
 from .simulate import simulate
+from .sweep import load_sweep, run_sweep
 from .trajectories import DesiredMotion, SepticWaypoints, SmoothStartSinusoid, Trajectory, paper_trajectory
 
 try:
@@ -93,8 +94,10 @@ __all__ = [
     "load_result",
     "load_scenario",
     "load_scenarios",
+    "load_sweep",
     "paper_scenario",
     "paper_trajectory",
+    "run_sweep",
     "simulate",
     "summarize",
 ]

@@ -130,6 +130,40 @@ def check(scenario: str) -> None:
         click.echo(format_conditions(gain_conditions(sc)))
 
 
+@cli.command()
+@click.argument("sweep_file", metavar="SWEEP")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True, help=OUT_HELP)
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Run on a Dask distributed cluster at ADDRESS (default: local processes).")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Local processes (default: all cores).")
+@click.option("--quiet", is_flag=True, help="No progress bar and no summary line.")
+def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None, quiet: bool) -> None:
+    """Run a sweep (SWEEP.toml, or a bundled sweep's name): runs.csv, summary.json, summary.png.
+
+    Started again with the same command, it resumes: runs that finished are not rerun."""
+    from .sweep import load_sweep, resolve_sweep_path, run_sweep
+
+    spec = load_sweep(resolve_sweep_path(sweep_file))
+    if quiet:
+        rows = run_sweep(spec, out, scheduler=scheduler, workers=workers)
+    else:
+        with click.progressbar(length=spec.total, label=f"sweep {spec.name} ({spec.total} runs)",
+                               file=sys.stderr, show_pos=True) as bar:
+            seen = [0]
+
+            def progress(done: int, total: int) -> None:
+                bar.update(done - seen[0])
+                seen[0] = done
+
+            rows = run_sweep(spec, out, scheduler=scheduler, workers=workers, progress=progress)
+    if not quiet:
+        crossed = sum(1 for r in rows if r["crossings"] > 0)
+        peak = max(r["peak_bound_ratio"] for r in rows)
+        click.echo(f"{len(rows)} runs: {crossed} crossed the bound ({100 * crossed / len(rows):.1f} %), "
+                   f"largest peak |e|/Delta = {peak:.4f}")
+        click.echo(f"wrote {out}/runs.csv, summary.json, summary.png")
+
+
 @cli.command("scenarios")
 def list_scenarios() -> None:
     """List the bundled scenarios."""

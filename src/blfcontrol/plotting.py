@@ -17,7 +17,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from .results import SimResult  # noqa: E402
 
-__all__ = ["plot_compare", "plot_parameter_estimates", "plot_run", "plot_torque", "plot_tracking_error"]
+__all__ = ["plot_compare", "plot_parameter_estimates", "plot_run", "plot_sweep", "plot_torque", "plot_tracking_error"]
 
 
 def plot_tracking_error(
@@ -183,6 +183,38 @@ def plot_compare(results: list[SimResult], fig: Figure | None = None, *, title: 
         if i == 0:
             handles, labels = ax_e.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 5), fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_sweep(rows: list[dict], fig: Figure | None = None, *, title: str | None = None) -> Figure:
+    """Distribution of the peak bound ratio ``max_i max_t |e_i| / Delta_i`` over a sweep's runs
+    (left) and the late error against it (right), crossings marked."""
+    if fig is None:
+        fig = plt.figure(figsize=(11.0, 4.5), layout="constrained")
+    ratios = np.array([r["peak_bound_ratio"] for r in rows], dtype=float)
+    late = np.array([r["late_error_deg"] for r in rows], dtype=float)
+    crossed = np.array([r["crossings"] > 0 for r in rows])
+    ax1, ax2 = fig.subplots(1, 2)
+    bins = np.linspace(0.0, max(1.05, float(np.nanmax(ratios)) * 1.02 if ratios.size else 1.05), 41)
+    ax1.hist(ratios[~crossed], bins=bins, color="C0", label="bound held")
+    if crossed.any():
+        ax1.hist(ratios[crossed], bins=bins, color="C3", label="crossed")
+    ax1.axvline(1.0, color="k", ls="--", lw=1.0, label="bound")
+    ax1.set_xlabel(r"peak bound ratio $\max_i \max_t |e_i| / \Delta_i$")
+    ax1.set_ylabel("runs")
+    ax1.set_title(f"crossing rate {100 * crossed.mean():.1f} % of {len(rows)} runs" if rows else "no runs")
+    ax1.legend(fontsize="small")
+    ax2.scatter(ratios[~crossed], late[~crossed], s=8, color="C0", label="bound held")
+    if crossed.any():
+        ax2.scatter(ratios[crossed], late[crossed], s=10, color="C3", marker="x", label="crossed")
+    ax2.set_xlabel("peak bound ratio")
+    ax2.set_ylabel("late error [deg]")
+    ax2.set_yscale("log")
+    ax2.set_title("late error against peak bound ratio")
+    ax2.grid(True, alpha=0.3)
+    ax2.legend(fontsize="small")
     if title:
         fig.suptitle(title)
     return fig

@@ -1,0 +1,66 @@
+"""Monte Carlo of the paper's scenario: blfcontrol's sweep against running (a) many times.
+
+(a) is the plain NumPy + solve_ivp closed loop of ``bench_paper.py`` (continuous time, 60 s);
+its cost for N runs is extrapolated from ``--baseline-runs`` runs. The sweep is the bundled
+``paper_montecarlo`` (sampled 1 kHz, initial errors inside 0.9 Delta, parameter errors up to
++-50 %), with ``--runs`` runs on all local cores. Peak memory (max RSS of the worker processes
+and of this process) is printed for two sweep sizes, to show it does not grow with the runs.
+Run: ``python benchmarks/bench_sweep.py [--runs 1000] [--baseline-runs 20]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_paper import baseline_a  # noqa: E402
+
+
+def sweep_child(runs: int, out: str) -> tuple[float, float]:
+    """Run the sweep in a fresh process; return (wall s, peak RSS MiB of it and its workers)."""
+    code = (
+        "import resource, sys, time, blfcontrol as bc\n"
+        "from blfcontrol.sweep import load_sweep, resolve_sweep_path\n"
+        "import dataclasses\n"
+        f"spec = dataclasses.replace(load_sweep(resolve_sweep_path('paper_montecarlo')), runs={runs})\n"
+        "w0 = time.perf_counter()\n"
+        f"bc.run_sweep(spec, {out!r})\n"
+        "wall = time.perf_counter() - w0\n"
+        "me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss\n"
+        "print(wall, max(me, kids) / 1024)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    wall, mib = map(float, res.stdout.split())
+    return wall, mib
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--baseline-runs", type=int, default=20)
+    args = ap.parse_args()
+    w0 = time.perf_counter()
+    for _ in range(args.baseline_runs):
+        baseline_a(60.0)
+    per_a = (time.perf_counter() - w0) / args.baseline_runs
+    with tempfile.TemporaryDirectory() as d:
+        small_wall, small_mib = sweep_child(max(args.runs // 10, 10), os.path.join(d, "small"))
+        wall, mib = sweep_child(args.runs, os.path.join(d, "big"))
+    est_a = per_a * args.runs
+    print(f"{args.runs}-run Monte Carlo of the paper's scenario on {os.cpu_count()} cores")
+    print(f"(a) plain NumPy + solve_ivp: {per_a:.2f} s a run (mean of {args.baseline_runs}), "
+          f"{args.runs} runs ~ {est_a:.0f} s")
+    print(f"blfcontrol sweep: {wall:.1f} s  -> {est_a / wall:.0f}x faster")
+    print(f"peak memory: {small_mib:.0f} MiB for {max(args.runs // 10, 10)} runs, {mib:.0f} MiB for {args.runs} runs")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,399 @@
+"""Sweeps: many runs of one base scenario with gains, bounds, initial conditions, parameter
+errors or noise varied on a grid or drawn at random, one table row per run.
+
+A sweep file (TOML)::
+
+    [sweep]
+    base = "paper_sampled"        # a bundled scenario, or a path relative to this file
+    runs = 1000                   # random draws per grid point (1 if nothing is random)
+    seed = 0
+    late_after_s = 30.0
+    timeseries = false            # true: also keep every run's result.npz (memory/disk grow)
+
+    [[sweep.grid]]                # every combination of the grid values
+    key = "controller.K"          # a key of the scenario file, as a dotted path
+    values = [[1.0, 1.0], [2.0, 2.0]]
+
+    [[sweep.random]]
+    key = "initial.error"         # "fraction_of_bound": u * Delta per joint, u ~ U(low, high)
+    kind = "fraction_of_bound"
+    low = -0.9
+    high = 0.9
+
+    [[sweep.random]]
+    key = "initial.theta_hat"     # "relative_to_theta": theta * (1 + u) per parameter
+    kind = "relative_to_theta"
+    low = -0.5
+    high = 0.5
+
+    [[sweep.random]]
+    key = "sensor.noise_std_rad"  # "uniform": u ~ U(low, high), `size` entries (1: a scalar)
+    kind = "uniform"
+    low = 0.0
+    high = 1e-4
+
+Run ``i`` draws from ``numpy.random.default_rng([seed, i])`` and sets the scenario's
+``simulation.seed`` to ``seed + i``: each row carries its seed and the run repeats exactly.
+
+Runs are executed in local processes on all cores, or on a Dask distributed cluster when a
+scheduler address is given. Each finished row is appended to ``runs.jsonl`` (flushed and synced),
+so a sweep that is killed and started again with the same command reruns nothing that finished;
+at the end ``runs.csv`` (sorted by run) and ``summary.png`` are written atomically.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import itertools
+import json
+import math
+import os
+import time
+import tomllib
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ConfigurationError
+from .scenario_file import resolve_scenario_path, scenario_from_dict
+
+__all__ = ["SweepSpec", "bundled_sweeps", "load_sweep", "resolve_sweep_path", "run_sweep"]
+
+BUNDLED_SWEEPS = Path(__file__).parent / "sweeps"
+
+
+def bundled_sweeps() -> list[str]:
+    """Names of the sweep files that ship with the package."""
+    return sorted(p.stem for p in BUNDLED_SWEEPS.glob("*.toml"))
+
+
+def resolve_sweep_path(name_or_path: str | os.PathLike[str]) -> Path:
+    """A bundled sweep's file (by name) or the given path."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    bundled = BUNDLED_SWEEPS / f"{name_or_path}.toml"
+    if bundled.is_file():
+        return bundled
+    raise ConfigurationError(f"unknown sweep {str(name_or_path)!r}: give a .toml file or one of {', '.join(bundled_sweeps())}")
+
+RANDOM_KINDS = ("fraction_of_bound", "relative_to_theta", "uniform")
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parsed sweep: the base scenario (as file data) and what varies."""
+
+    base: dict[str, Any]
+    base_dir: Path
+    grid: tuple[tuple[str, tuple[Any, ...]], ...] = ()
+    random: tuple[dict[str, Any], ...] = ()
+    runs: int = 1
+    seed: int = 0
+    late_after_s: float = 30.0
+    timeseries: bool = False
+    source: str = "<sweep>"
+    name: str = "sweep"
+
+    @property
+    def points(self) -> list[dict[str, Any]]:
+        """Every grid combination (one empty point without a grid)."""
+        keys = [k for k, _ in self.grid]
+        combos = itertools.product(*(vals for _, vals in self.grid)) if self.grid else [()]
+        return [dict(zip(keys, c)) for c in combos]
+
+    @property
+    def total(self) -> int:
+        return len(self.points) * (self.runs if self.random else 1)
+
+
+def _set(d: dict[str, Any], dotted: str, value: Any) -> None:
+    node = d
+    parts = dotted.split(".")
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ConfigurationError(f"sweep key {dotted!r}: {p!r} is not a table of the scenario")
+    node[parts[-1]] = value
+
+
+def _del(d: dict[str, Any], dotted: str) -> None:
+    node = d
+    parts = dotted.split(".")
+    for p in parts[:-1]:
+        node = node.get(p, {})
+    if isinstance(node, dict):
+        node.pop(parts[-1], None)
+
+
+def load_sweep(path: str | os.PathLike[str]) -> SweepSpec:
+    """Parse a sweep file; errors name the file and the key."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigurationError(f"sweep file {str(p)!r} does not exist")
+    try:
+        data = tomllib.loads(p.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigurationError(f"{p}: not valid TOML: {exc}") from None
+    return sweep_from_dict(data, base_dir=p.resolve().parent, source=str(p))
+
+
+def sweep_from_dict(data: dict[str, Any], *, base_dir: Path, source: str = "<sweep>") -> SweepSpec:
+    """A :class:`SweepSpec` from parsed sweep-file data."""
+
+    def fail(key: str, msg: str) -> ConfigurationError:
+        return ConfigurationError(f"{source}: {key}: {msg}")
+
+    extra = sorted(set(data) - {"sweep"})
+    if extra:
+        raise fail(extra[0], "unknown key; a sweep file has one [sweep] table")
+    sw = data.get("sweep")
+    if not isinstance(sw, dict):
+        raise fail("sweep", "missing [sweep] table")
+    allowed = {"base", "runs", "seed", "late_after_s", "timeseries", "grid", "random", "name"}
+    bad = sorted(set(sw) - allowed)
+    if bad:
+        raise fail(f"sweep.{bad[0]}", f"unknown key; [sweep] takes {', '.join(sorted(allowed))}")
+    base_name = sw.get("base")
+    if not isinstance(base_name, str):
+        raise fail("sweep.base", "missing: a bundled scenario name or a .toml path")
+    candidate = base_dir / base_name
+    base_path = resolve_scenario_path(candidate if candidate.suffix == ".toml" else base_name)
+    base = tomllib.loads(base_path.read_text())
+    scenario_from_dict(copy.deepcopy(base), source=str(base_path), base_dir=base_path.resolve().parent)  # validate
+
+    def integer(key: str, default: int, low: int) -> int:
+        v = sw.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int) or v < low:
+            raise fail(f"sweep.{key}", f"expected an integer >= {low}, got {v!r}")
+        return v
+
+    runs, seed = integer("runs", 1, 1), integer("seed", 0, 0)
+    late = sw.get("late_after_s", 30.0)
+    if isinstance(late, bool) or not isinstance(late, (int, float)) or late < 0:
+        raise fail("sweep.late_after_s", f"expected a number >= 0, got {late!r}")
+    ts = sw.get("timeseries", False)
+    if not isinstance(ts, bool):
+        raise fail("sweep.timeseries", f"expected true or false, got {ts!r}")
+    grid = []
+    for i, g in enumerate(sw.get("grid", [])):
+        where = f"sweep.grid[{i}]"
+        if not isinstance(g, dict) or set(g) != {"key", "values"}:
+            raise fail(where, "each [[sweep.grid]] needs exactly key and values")
+        if not isinstance(g["values"], list) or not g["values"]:
+            raise fail(f"{where}.values", "expected a non-empty list of values")
+        grid.append((str(g["key"]), tuple(g["values"])))
+    random = []
+    for i, r in enumerate(sw.get("random", [])):
+        where = f"sweep.random[{i}]"
+        if not isinstance(r, dict):
+            raise fail(where, "expected a table")
+        bad = sorted(set(r) - {"key", "kind", "low", "high", "size"})
+        if bad:
+            raise fail(f"{where}.{bad[0]}", "unknown key; takes key, kind, low, high, size")
+        kind = r.get("kind")
+        if kind not in RANDOM_KINDS:
+            raise fail(f"{where}.kind", f"{kind!r} is not one of {', '.join(map(repr, RANDOM_KINDS))}")
+        lo, hi = r.get("low"), r.get("high")
+        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (lo, hi)) or not lo <= hi:
+            raise fail(where, f"low and high must be numbers with low <= high, got {lo!r}, {hi!r}")
+        random.append({"key": str(r["key"]), "kind": kind, "low": float(lo), "high": float(hi),
+                       "size": int(r.get("size", 1))})
+    spec = SweepSpec(base=base, base_dir=base_path.resolve().parent, grid=tuple(grid), random=tuple(random),
+                     runs=runs, seed=seed, late_after_s=float(late), timeseries=ts, source=source,
+                     name=str(sw.get("name", Path(source).stem)))
+    # build the first run now, so that a bad key fails before any work starts
+    _scenario_for(spec, 0)
+    return spec
+
+
+def _run_inputs(spec: SweepSpec, i: int) -> dict[str, Any]:
+    """The values run ``i`` changes in the base scenario (keys as in the scenario file)."""
+    per_point = spec.runs if spec.random else 1
+    point = spec.points[i // per_point]
+    rng = np.random.default_rng([spec.seed, i])
+    values: dict[str, Any] = dict(point)
+    if spec.random:
+        base_sc = scenario_from_dict(copy.deepcopy(spec.base), base_dir=spec.base_dir)[0]
+        for r in spec.random:
+            if r["kind"] == "fraction_of_bound":
+                u = rng.uniform(r["low"], r["high"], base_sc.n)
+                values[r["key"] + "_rad"] = (u * np.asarray(base_sc.Delta)).tolist()
+            elif r["kind"] == "relative_to_theta":
+                u = rng.uniform(r["low"], r["high"], base_sc.robot.p)
+                values[r["key"]] = (np.asarray(base_sc.robot.theta) * (1.0 + u)).tolist()
+            else:
+                u = rng.uniform(r["low"], r["high"], r["size"])
+                values[r["key"]] = float(u[0]) if r["size"] == 1 else u.tolist()
+    return values
+
+
+def _scenario_for(spec: SweepSpec, i: int):  # noqa: ANN202
+    data = copy.deepcopy(spec.base)
+    values = _run_inputs(spec, i)
+    for key, v in values.items():
+        if key.endswith("_rad") or key.endswith("_deg"):  # an angle: drop the other unit's key
+            stem = key.rsplit("_", 1)[0]
+            _del(data, stem + "_deg")
+            _del(data, stem + "_rad")
+        if key == "initial.theta_hat":
+            _del(data, "initial.theta_hat_factor")
+        _set(data, key, v)
+    _set(data, "simulation.seed", spec.seed + i)
+    try:
+        sc = scenario_from_dict(data, source=f"{spec.source} run {i}", base_dir=spec.base_dir)
+    except ConfigurationError as exc:
+        raise ConfigurationError(f"{exc} (set by the sweep)") from None
+    if len(sc) != 1:
+        raise ConfigurationError(f"{spec.source}: the base scenario lists {len(sc)} controllers; sweep one")
+    return sc[0], values
+
+
+def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
+    """Simulate run ``i`` and return its table row (inputs, figures, seed, wall time)."""
+    from .analysis import summarize
+    from .simulate import simulate
+
+    sc, values = _scenario_for(spec, i)
+    w0 = time.perf_counter()
+    r = simulate(sc)
+    wall = time.perf_counter() - w0
+    s = summarize(r, late_after=spec.late_after_s)
+    late = s.get(f"max_abs_error_after_{spec.late_after_s:g}s_deg")
+    row: dict[str, Any] = {"run": i, "seed": spec.seed + i}
+    for k, v in values.items():
+        row[f"in.{k}"] = json.dumps(v)
+    for j, ratio in enumerate(s["bound_ratio"]):
+        row[f"bound_ratio_{j + 1}"] = ratio
+    row["peak_bound_ratio"] = max(s["bound_ratio"])
+    row["crossings"] = s["n_crossings"]
+    row["constraint_held"] = s["constraint_held"]
+    row["late_error_deg"] = max(late) if late else float("nan")
+    row["peak_torque"] = max(s["max_abs_torque"])
+    row["status"] = s["status"]
+    row["wall_s"] = wall
+    if spec.timeseries and out_dir is not None:
+        r.save(Path(out_dir) / "runs" / f"run_{i:06d}.npz")
+    return row
+
+
+def _journal_rows(path: Path) -> dict[int, dict[str, Any]]:
+    """Rows already finished (a torn last line from a crash is ignored)."""
+    rows: dict[int, dict[str, Any]] = {}
+    if not path.exists():
+        return rows
+    with path.open() as fh:
+        for line in fh:
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # the half-written line of a killed run: that run is simply redone
+            rows[int(row["run"])] = row
+    return rows
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out_dir: str | os.PathLike[str],
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run every run of ``spec`` not yet in ``out_dir``'s journal; return all rows, by run.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://host:8786``); by default local processes.
+    workers : int, optional
+        Local processes (default: all cores).
+    progress : callable, optional
+        Called with ``(done, total)`` after each finished run.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    journal = out / "runs.jsonl"
+    done = _journal_rows(journal)
+    todo = [i for i in range(spec.total) if i not in done]
+    if progress is not None:
+        progress(len(done), spec.total)
+    with journal.open("a") as fh:
+        for row in _execute(spec, todo, str(out), scheduler, workers):
+            fh.write(json.dumps(row, allow_nan=True) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+            done[row["run"]] = row
+            if progress is not None:
+                progress(len(done), spec.total)
+    rows = [done[i] for i in sorted(done)]
+    _write_table(out / "runs.csv", rows)
+    _write_summary(out, spec, rows)
+    return rows
+
+
+def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, workers: int | None
+             ) -> Iterator[dict[str, Any]]:
+    if not todo:
+        return
+    if scheduler:
+        try:
+            from dask.distributed import Client, as_completed as dask_completed
+        except ImportError:  # pragma: no cover - dask is a dependency
+            raise ConfigurationError("--scheduler needs Dask: pip install 'dask[distributed]'") from None
+        with Client(scheduler) as client:
+            futures = client.map(run_one, [spec] * len(todo), todo, [out] * len(todo), pure=False)
+            for fut in dask_completed(futures):
+                yield fut.result()
+        return
+    n = workers or os.cpu_count() or 1
+    if n == 1:
+        for i in todo:
+            yield run_one(spec, i, out)
+        return
+    with ProcessPoolExecutor(max_workers=n) as pool:
+        futs = [pool.submit(run_one, spec, i, out) for i in todo]
+        for f in as_completed(futs):
+            yield f.result()
+
+
+def _write_table(path: Path, rows: list[dict[str, Any]]) -> None:
+    from .report import atomic_write
+
+    keys: list[str] = []
+    for r in rows:
+        keys.extend(k for k in r if k not in keys)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=keys)
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write(path, lambda fh: fh.write(buf.getvalue().encode()))
+
+
+def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> None:
+    import matplotlib.pyplot as plt
+
+    from .plotting import plot_sweep
+    from .report import atomic_write, write_json
+
+    ratios = np.array([r["peak_bound_ratio"] for r in rows], dtype=float)
+    crossed = np.array([r["crossings"] > 0 for r in rows])
+    summary = {
+        "sweep": spec.name, "runs": len(rows), "crossing_rate": float(crossed.mean()) if rows else math.nan,
+        "peak_bound_ratio_max": float(ratios.max()) if rows else math.nan,
+        "peak_bound_ratio_median": float(np.median(ratios)) if rows else math.nan,
+        "runs_with_crossings": [int(r["run"]) for r in rows if r["crossings"] > 0][:1000],
+        "wall_s_total": float(sum(r["wall_s"] for r in rows)),
+    }
+    write_json(out / "summary.json", summary)
+    fig = plot_sweep(rows, title=f"{spec.name}: {len(rows)} runs")
+    try:
+        atomic_write(out / "summary.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
+    finally:
+        plt.close(fig)

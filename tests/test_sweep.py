@@ -1,0 +1,135 @@
+"""Sweeps: rows, seeds, reproducibility, resume after SIGKILL, and a Dask cluster."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import blfcontrol as bc
+
+BASE = Path(bc.__file__).parent / "scenarios" / "paper_sampled.toml"
+
+
+def write_sweep(tmp: Path, *, runs: int, duration: float, grid: bool = True) -> Path:
+    (tmp / "base.toml").write_text(BASE.read_text().replace("duration_s = 60.0", f"duration_s = {duration}"))
+    text = f"""
+[sweep]
+base = "base.toml"
+runs = {runs}
+seed = 5
+late_after_s = {duration / 2}
+"""
+    if grid:
+        text += """
+[[sweep.grid]]
+key = "controller.K"
+values = [[2.0, 2.0], [4.0, 4.0]]
+"""
+    text += """
+[[sweep.random]]
+key = "initial.error"
+kind = "fraction_of_bound"
+low = -0.9
+high = 0.9
+
+[[sweep.random]]
+key = "initial.theta_hat"
+kind = "relative_to_theta"
+low = -0.5
+high = 0.5
+"""
+    f = tmp / "sweep.toml"
+    f.write_text(text)
+    return f
+
+
+def strip(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+def test_sweep_rows_and_reproducibility(tmp_path: Path) -> None:
+    spec = bc.load_sweep(write_sweep(tmp_path, runs=3, duration=1.0))
+    assert spec.total == 6
+    rows = bc.run_sweep(spec, tmp_path / "a", workers=2)
+    assert [r["run"] for r in rows] == list(range(6)) and [r["seed"] for r in rows] == [5 + i for i in range(6)]
+    assert {json.loads(r["in.controller.K"])[0] for r in rows} == {2.0, 4.0}
+    for r in rows:
+        e0 = np.asarray(json.loads(r["in.initial.error_rad"]))
+        assert np.all(np.abs(e0) <= 0.9 * np.deg2rad(7.0))
+        assert 0 < r["peak_bound_ratio"] < 1 and r["crossings"] == 0
+    # a row's inputs repeat its run exactly
+    sc = bc.load_scenario(tmp_path / "base.toml").replace(
+        e0=json.loads(rows[4]["in.initial.error_rad"]), seed=rows[4]["seed"],
+        controller=bc.load_scenario(tmp_path / "base.toml").controller.replace(
+            K=json.loads(rows[4]["in.controller.K"]), theta_hat0=json.loads(rows[4]["in.initial.theta_hat"])))
+    assert max(bc.summarize(bc.simulate(sc))["bound_ratio"]) == pytest.approx(rows[4]["peak_bound_ratio"], rel=1e-12)
+    again = bc.run_sweep(bc.load_sweep(tmp_path / "sweep.toml"), tmp_path / "b", workers=1)
+    assert strip(again) == strip(rows)
+    for f in ("runs.csv", "summary.json", "summary.png", "runs.jsonl"):
+        assert (tmp_path / "a" / f).is_file()
+
+
+def test_sweep_on_a_dask_cluster(tmp_path: Path) -> None:
+    from dask.distributed import LocalCluster
+
+    spec = bc.load_sweep(write_sweep(tmp_path, runs=2, duration=1.0, grid=False))
+    local = bc.run_sweep(spec, tmp_path / "local", workers=1)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        dist = bc.run_sweep(spec, tmp_path / "dask", scheduler=cluster.scheduler_address)
+    assert strip(dist) == strip(local)
+
+
+def test_sigkill_and_resume_loses_and_reruns_nothing(tmp_path: Path) -> None:
+    sweep = write_sweep(tmp_path, runs=40, duration=20.0, grid=False)
+    cmd = [sys.executable, "-m", "blfcontrol.cli", "sweep", str(sweep), "--out", str(tmp_path / "k"),
+           "--workers", "1", "--quiet"]
+    proc = subprocess.Popen(cmd, start_new_session=True)
+    journal = tmp_path / "k" / "runs.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if journal.exists() and sum(1 for _ in journal.open()) >= 8:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = {json.loads(line)["run"]: line for line in journal.open() if line.strip().endswith("}")}
+    assert 8 <= len(before) < 40, len(before)
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    lines = [json.loads(x) for x in journal.open()]
+    runs = [r["run"] for r in lines]
+    assert sorted(runs) == list(range(40)) and len(runs) == 40  # nothing rerun, nothing lost
+    for r in lines:
+        if r["run"] in before:
+            assert json.loads(before[r["run"]]) == r  # finished rows kept as they were
+    full = bc.run_sweep(bc.load_sweep(sweep), tmp_path / "full", workers=2)
+    resumed = bc.run_sweep(bc.load_sweep(sweep), tmp_path / "k", workers=1)  # nothing left to do
+    assert strip(resumed) == strip(full)
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("[sweep]\nruns = 3\n", "sweep.base: missing"),
+        ('[sweep]\nbase = "paper_sampled"\nrun = 3\n', "sweep.run: unknown key"),
+        ('[sweep]\nbase = "paper_sampled"\nruns = 0\n', "sweep.runs: expected an integer >= 1"),
+        ('[sweep]\nbase = "nope"\n', "unknown scenario 'nope'"),
+        ('[sweep]\nbase = "paper_sampled"\n[[sweep.random]]\nkey = "initial.error"\nkind = "normal"\nlow = 0\nhigh = 1\n',
+         "sweep.random\\[0\\].kind"),
+        ('[sweep]\nbase = "paper_sampled"\n[[sweep.grid]]\nkey = "controller.k"\nvalues = [[80.0, -1.0]]\n',
+         r"k\[2\] must be > 0.*set by the sweep"),
+        ('[other]\n', "other: unknown key"),
+    ],
+)
+def test_bad_sweep_files(tmp_path: Path, text: str, match: str) -> None:
+    (tmp_path / "s.toml").write_text(text)
+    with pytest.raises(bc.ConfigurationError, match=match):
+        bc.load_sweep(tmp_path / "s.toml")
