@@ -72,8 +72,39 @@ def test_realtime_steps_agree(filter_method: str) -> None:
         np.testing.assert_allclose(fast.signals()[k], v, rtol=1e-11, atol=1e-12, err_msg=k)
 
 
+def test_paper_continuous_run_agrees_with_the_reference(paper_run: tuple) -> None:
+    """``blfcontrol run paper`` (compiled, Dormand-Prince 5(4)) against the reference path (SciPy's
+    DOP853): both are converged far below 1e-9 rad, so they agree to it."""
+    summary, a, _ = paper_run
+    ref = bc.simulate(bc.paper_scenario(), fast=False)
+    for name in ("q", "e", "theta_hat"):
+        np.testing.assert_allclose(a[name], getattr(ref, name), rtol=0, atol=TOL, err_msg=name)
+    np.testing.assert_allclose(a["e_f"], ref.e_f, rtol=0, atol=1e-8)  # e_f = w - k e: k = 80 times e's error
+    np.testing.assert_allclose(a["lyapunov"], ref.lyapunov, rtol=1e-8)
+
+
+@pytest.mark.parametrize("feature", ["pulse_and_payload", "crossing", "no_barrier"])
+def test_continuous_features_agree(feature: str) -> None:
+    base = bc.paper_scenario().replace(duration=1.2)
+    if feature == "no_barrier":  # a constant gain, weak and saturated: the bound is crossed, not a stop
+        changes = dict(controller=base.controller.replace(barrier="none", K=[0.1, 0.1]),
+                       actuator=bc.TorqueSaturation(0.5))
+    else:
+        changes = FEATURES[feature]
+    sc = base.replace(**changes)
+    a, b = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert a.meta["solver"]["path"] == "fast" and b.meta["solver"]["path"] == "reference"
+    assert a.meta["status"][:25] == b.meta["status"][:25]
+    n = min(a.t.size, b.t.size)
+    np.testing.assert_allclose(a.t[:n], b.t[:n], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.q[:n], b.q[:n], rtol=0, atol=1e-8)
+    assert len(a.meta["crossings"]) == len(b.meta["crossings"])
+    for ca, cb in zip(a.meta["crossings"], b.meta["crossings"]):
+        assert ca["joint"] == cb["joint"] and ca["t"] == pytest.approx(cb["t"], abs=2e-3)
+
+
 def test_fast_refuses_what_it_does_not_cover() -> None:
-    with pytest.raises(bc.ConfigurationError, match="continuous-time mode"):
-        bc.simulate(bc.paper_scenario().replace(duration=0.1), fast=True)
+    with pytest.raises(bc.ConfigurationError, match="controller"):
+        bc.simulate(bc.paper_scenario().replace(duration=0.1, controller=bc.PDSpec()), fast=True)
     with pytest.raises(bc.ConfigurationError, match="two-link"):
         bc.load_scenario("ur5").build_controller().realtime(fast=True)

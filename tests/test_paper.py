@@ -59,12 +59,15 @@ def test_claim_estimates_settle(paper_run: tuple) -> None:
     assert all(summary["paper_claims"].values()), summary["paper_claims"]
 
 
-def test_halving_tolerances_changes_max_error_by_less_than_1e6(paper_run: tuple) -> None:
-    """Default solver tolerances are converged: rtol/2 and atol/2 move max |e| by < 1e-6 rad."""
-    _, a, _ = paper_run
+def test_halving_tolerances_changes_max_error_by_less_than_1e6() -> None:
+    """The reference path's default tolerances are converged: rtol/2 and atol/2 move max |e| by
+    < 1e-6 rad (the compiled path's are tighter still, and it agrees with the reference to 1e-9:
+    tests/test_fast.py)."""
     default = bc.SolverOptions()
-    sc = bc.paper_scenario().replace(solver=bc.SolverOptions(rtol=default.rtol / 2, atol=default.atol / 2))
-    r = bc.simulate(sc)
-    assert np.max(np.abs(np.abs(r.e).max(0) - np.abs(a["e"]).max(0))) < 1e-6
+    sc = bc.paper_scenario()
+    a = bc.simulate(sc, fast=False)
+    r = bc.simulate(sc.replace(solver=bc.SolverOptions(rtol=default.rtol / 2, atol=default.atol / 2)), fast=False)
+    assert a.meta["solver"]["path"] == "reference"
+    assert np.max(np.abs(np.abs(r.e).max(0) - np.abs(a.e).max(0))) < 1e-6
     # and the whole time series moves by no more than that either
-    assert np.max(np.abs(r.e - a["e"])) < 1e-6
+    assert np.max(np.abs(r.e - a.e)) < 1e-6

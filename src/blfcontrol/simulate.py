@@ -73,9 +73,11 @@ def simulate(
     progress : callable, optional
         Called with the fraction of simulated time done (0..1), at most about 200 times.
     fast : bool, optional
-        Use the compiled path (:mod:`blfcontrol.fast`) where it applies (the default, ``None``),
-        never (``False``: the reference implementation), or insist (``True``: an error says why
-        it does not apply).
+        Use the compiled path (:mod:`blfcontrol.fast`: two-link arm, smooth-start sinusoid, the
+        paper's controller) where it applies (the default, ``None``), never (``False``: the
+        reference implementation), or insist (``True``: an error says why it does not apply).
+        The compiled continuous-time path integrates with Dormand-Prince 5(4) at tolerances
+        tightened to at most 1e-11 / 1e-13.
 
     Raises
     ------
@@ -85,13 +87,18 @@ def simulate(
         In strict mode, at the first crossing of the bound.
     """
     wall0 = time.perf_counter()
-    from .fast import two_link as fast_two_link
+    from .fast import two_link as fast_sampled
+    from .fast import two_link_continuous as fast_continuous
 
-    why_not = fast_two_link.supports(scenario)
+    kernel = fast_sampled if scenario.mode == "sampled" else fast_continuous
+    why_not = kernel.supports(scenario)
     if fast and why_not is not None:
         raise ConfigurationError(f"the fast path does not apply to this scenario: {why_not}")
     if (fast is None or fast) and why_not is None:
-        result = fast_two_link.simulate_sampled(scenario, progress)
+        if scenario.mode == "sampled":
+            result = fast_sampled.simulate_sampled(scenario, progress)
+        else:
+            result = fast_continuous.simulate_continuous(scenario, progress)
     elif scenario.mode == "sampled":
         result = _simulate_sampled(scenario, progress)
     else:
@@ -201,7 +208,8 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
     elif crossings and scenario.strict:
         raise BoundViolationError(status + " (strict mode)")
     result.meta.update(_meta(scenario, status, crossings))
-    result.meta["solver"] = {"method": opts.method, "rtol": opts.rtol, "atol": opts.atol, "nfev": nfev}
+    result.meta["solver"] = {"method": opts.method, "rtol": opts.rtol, "atol": opts.atol, "nfev": nfev,
+                             "path": "reference"}
     return result
 
 

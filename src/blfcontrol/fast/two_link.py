@@ -527,14 +527,19 @@ def pack_params(spec_barrier: str, K, k, Gamma, theta_hat0, Delta, traj_, adapta
 
 def supports(scenario) -> str | None:  # noqa: ANN001
     """``None`` if the fast sampled path runs ``scenario``; otherwise the reason it does not."""
-    from ..models.two_link import TwoLinkArm
-    from ..scenario import BLFSpec
-    from ..trajectories import SmoothStartSinusoid
-
     if scenario.mode != "sampled":
         return "continuous-time mode"
     if scenario.plant != "model":
         return f"plant = {scenario.plant!r}"
+    return supports_model(scenario)
+
+
+def supports_model(scenario) -> str | None:  # noqa: ANN001
+    """``None`` if the kernels cover the scenario's robot, trajectory and controller."""
+    from ..models.two_link import TwoLinkArm
+    from ..scenario import BLFSpec
+    from ..trajectories import SmoothStartSinusoid
+
     if not isinstance(scenario.robot, TwoLinkArm):
         return f"robot {type(scenario.robot).__name__}"
     if not isinstance(scenario.trajectory, SmoothStartSinusoid):
