@@ -170,8 +170,8 @@ def main() -> None:
         ref.step(j * 1e-3, two.trajectory(j * 1e-3).q - 1e-3)
     print(f"step(t, q) mean per call, two-link, reference (NumPy) path: {(time.perf_counter() - w0) / 2000 * 1e6:.1f} us")
     panda = bc.load_scenario("panda")
-    print(f"step(t, q) median per call, Panda (Pinocchio, NumPy): "
-          f"{step_median_us(panda.build_controller(), panda.trajectory, n=3000):.1f} us")
+    print(f"step(t, q) median per call, Panda (Pinocchio regressor + compiled step): "
+          f"{step_median_us(panda.build_controller(), panda.trajectory, n=5000):.1f} us")
 
 
 if __name__ == "__main__":

@@ -17,7 +17,12 @@ def assert_same(a: bc.SimResult, b: bc.SimResult) -> None:
         np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=TOL * 1e3 if "tau" in name or name == "K_e" else TOL,
                                    err_msg=name)
     np.testing.assert_allclose(a.lyapunov, b.lyapunov, rtol=1e-9, atol=1e-12)
-    assert a.meta["crossings"] == pytest.approx(b.meta["crossings"])
+    ca, cb = a.meta["crossings"], b.meta["crossings"]
+    assert len(ca) == len(cb)
+    for x, y in zip(ca, cb):
+        assert x.keys() == y.keys()
+        for key in x:
+            assert x[key] == pytest.approx(y[key], rel=1e-9, abs=1e-12), key
     assert a.meta["status"] == b.meta["status"]
 
 
@@ -106,5 +111,25 @@ def test_continuous_features_agree(feature: str) -> None:
 def test_fast_refuses_what_it_does_not_cover() -> None:
     with pytest.raises(bc.ConfigurationError, match="controller"):
         bc.simulate(bc.paper_scenario().replace(duration=0.1, controller=bc.PDSpec()), fast=True)
-    with pytest.raises(bc.ConfigurationError, match="two-link"):
-        bc.load_scenario("ur5").build_controller().realtime(fast=True)
+    with pytest.raises(bc.ConfigurationError, match="plant = 'mujoco'"):
+        bc.simulate(bc.load_scenario("ur5_mujoco").replace(duration=0.01), fast=True)
+
+
+@pytest.mark.parametrize("adaptation", ["stieltjes", "stieltjes_trapezoid", "derivative"])
+def test_compiled_realtime_for_urdf_arms_agrees(adaptation: str) -> None:
+    """The compiled real-time step of a URDF arm (Pinocchio computes Y_d) equals the NumPy one."""
+    sc = bc.load_scenario("panda")
+    ctrl = sc.build_controller()
+    fast, ref = ctrl.realtime(adaptation=adaptation), ctrl.realtime(adaptation=adaptation, fast=False)
+    assert type(fast).__name__ == "CompiledRealtime"
+    t = np.arange(1, 400) * 1e-3
+    q = sc.trajectory(t).q - np.deg2rad(0.5) * np.cos(3 * t)[:, None]
+    q0 = sc.trajectory(0.0).q - np.deg2rad(0.5)
+    fast.reset(0.0, q0)
+    ref.reset(0.0, q0)
+    for tj, qj in zip(t, q):
+        np.testing.assert_allclose(fast.step(tj, qj), ref.step(tj, qj), rtol=1e-11, atol=1e-10)
+    for k, v in ref.signals().items():
+        np.testing.assert_allclose(fast.signals()[k], v, rtol=1e-11, atol=1e-12, err_msg=k)
+    with pytest.raises(bc.MeasurementError, match="joint 3"):
+        fast.step(1.0, np.where(np.arange(7) == 2, np.nan, 0.0))

@@ -263,9 +263,11 @@ class BLFController(OutputFeedbackController):
     ) -> RealtimeController:
         """The sampled-data (real-time) form of this controller; see :class:`BLFRealtime`.
 
-        For the two-link arm with the smooth-start sinusoid the compiled
-        :class:`~blfcontrol.fast.two_link.TwoLinkRealtime` is returned (same equations, same API,
-        a few microseconds a step) unless ``fast=False``.
+        By default (``fast=None``) a compiled implementation of the same equations and API is
+        returned: :class:`~blfcontrol.fast.two_link.TwoLinkRealtime` for the two-link arm with the
+        smooth-start sinusoid (a few microseconds a step), otherwise
+        :class:`~blfcontrol.fast.generic.CompiledRealtime` (the model computes ``Y_d``, one
+        compiled call does the rest). ``fast=False`` gives the NumPy reference :class:`BLFRealtime`.
         """
         from ..models.two_link import TwoLinkArm
         from ..trajectories import SmoothStartSinusoid
@@ -276,16 +278,15 @@ class BLFController(OutputFeedbackController):
             )
         if filter_method not in ("foh", "zoh", "euler"):
             raise ConfigurationError(f"filter_method must be 'foh', 'zoh' or 'euler', got {filter_method!r}")
-        applies = isinstance(self.model, TwoLinkArm) and isinstance(self.trajectory, SmoothStartSinusoid)
-        if fast is None:
-            fast = applies
-        if fast:
-            if not applies:
-                raise ConfigurationError("the fast real-time step covers the two-link arm with a smooth-start sinusoid")
+        if fast is False:
+            return BLFRealtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict)
+        if isinstance(self.model, TwoLinkArm) and isinstance(self.trajectory, SmoothStartSinusoid):
             from ..fast.two_link import TwoLinkRealtime
 
             return TwoLinkRealtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict)
-        return BLFRealtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict)
+        from ..fast.generic import CompiledRealtime
+
+        return CompiledRealtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict)
 
 
 class BLFRealtime(RealtimeController):

@@ -197,6 +197,12 @@ class PinocchioArm(RobotModel):
         q_range = np.where(np.isfinite(lim) & (lim > 0) & (lim < 20), 0.5 * lim, np.pi)
         self._reduction = _reduce(self.regressor_physical, n, theta_phys.size, q_range, seed)
         self._theta = self._reduction.base_map @ theta_phys
+        cols = self._reduction.columns
+        n_pin = 10 * n
+        self._pin_pos = np.flatnonzero(cols < n_pin)  # base columns taken from Pinocchio's regressor
+        self._pin_cols = cols[self._pin_pos]
+        fr = np.flatnonzero(cols >= n_pin)  # base columns that are friction coefficients
+        self._fric_pos, self._fric_joint = fr, cols[fr] - n_pin
         self._names = tuple(f"b{i + 1}" for i in range(self._theta.size))
 
     # -- protocol ------------------------------------------------------------------------------
@@ -262,8 +268,18 @@ class PinocchioArm(RobotModel):
         return np.hstack([Y, np.diag(dq)])
 
     def regressor(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
-        """Base-parameter regressor ``Y_b``, shape ``(n, p)``, Eq. (prop5)."""
-        return self.regressor_physical(q, dq, ddq)[:, self._reduction.columns]
+        """Base-parameter regressor ``Y_b``, shape ``(n, p)``, Eq. (prop5).
+
+        The columns of ``regressor_physical`` kept as base parameters, gathered without building
+        the full physical regressor (it is called at every controller sample).
+        """
+        dq = np.asarray(dq, float)
+        Y = self._pin.computeJointTorqueRegressor(self.model, self.data, np.asarray(q, float), dq,
+                                                  np.asarray(ddq, float))
+        out = np.zeros((self._n, self._theta.size))
+        out[:, self._pin_pos] = Y[:, self._pin_cols]
+        out[self._fric_joint, self._fric_pos] = dq[self._fric_joint]
+        return out
 
     def inverse_dynamics(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
         return np.array(self._pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(dq, float),
