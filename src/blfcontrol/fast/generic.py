@@ -16,28 +16,7 @@ from numba import njit
 
 from ..barriers import check_inside_bound
 from ..errors import BoundViolationError, ConfigurationError, MeasurementError
-from .two_link import DERIVATIVE, EULER, FOH, LOG, NONE, STIELTJES, TAN, TAN_SCALED, ZOH, _f_over_x, gain  # noqa: F401
-
-
-@njit(cache=True)
-def sine_traj(t, amp, freq, c, off, out):  # noqa: ANN001, ANN201
-    """SmoothStartSinusoid at t, n joints, into out (4, n)."""
-    t2 = t * t
-    ex = math.exp(-c * t2 * t)
-    g0 = 1.0 - ex
-    g1 = 3.0 * c * t2 * ex
-    g2 = (6.0 * c * t - 9.0 * c * c * t2 * t2) * ex
-    g3 = (6.0 * c - 54.0 * c * c * t2 * t + 27.0 * c * c * c * t2 * t2 * t2) * ex
-    for i in range(amp.size):
-        w = freq[i]
-        a = amp[i]
-        sn = math.sin(w * t)
-        co = math.cos(w * t)
-        w2 = w * w
-        out[0, i] = off[i] + a * (sn * g0)
-        out[1, i] = a * (w * co * g0 + sn * g1)
-        out[2, i] = a * (-w2 * sn * g0 + 2.0 * w * co * g1 + sn * g2)
-        out[3, i] = a * (-w2 * w * co * g0 - 3.0 * w2 * sn * g1 + 3.0 * w * co * g2 + sn * g3)
+from .two_link import DERIVATIVE, EULER, FOH, LOG, NONE, STIELTJES, TAN, TAN_SCALED, ZOH, _f_over_x, gain, sine_traj  # noqa: F401
 
 
 @njit(cache=True)

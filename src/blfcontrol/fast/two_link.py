@@ -65,25 +65,30 @@ S_LEN = 40
 
 
 @njit(cache=True)
-def traj(t, P, out):  # noqa: ANN001, ANN201
-    """q_d and three derivatives at t into out (4, 2); Eq. (expdesiredtraj)."""
-    c = P[P_RAMP]
+def sine_traj(t, amp, freq, c, off, out):  # noqa: ANN001, ANN201
+    """SmoothStartSinusoid at t, n joints, into out (4, n)."""
     t2 = t * t
     ex = math.exp(-c * t2 * t)
     g0 = 1.0 - ex
     g1 = 3.0 * c * t2 * ex
     g2 = (6.0 * c * t - 9.0 * c * c * t2 * t2) * ex
     g3 = (6.0 * c - 54.0 * c * c * t2 * t + 27.0 * c * c * c * t2 * t2 * t2) * ex
-    for i in range(2):
-        w = P[P_FREQ + i]
-        a = P[P_AMP + i]
+    for i in range(amp.size):
+        w = freq[i]
+        a = amp[i]
         sn = math.sin(w * t)
         co = math.cos(w * t)
         w2 = w * w
-        out[0, i] = P[P_OFF + i] + a * (sn * g0)
+        out[0, i] = off[i] + a * (sn * g0)
         out[1, i] = a * (w * co * g0 + sn * g1)
         out[2, i] = a * (-w2 * sn * g0 + 2.0 * w * co * g1 + sn * g2)
         out[3, i] = a * (-w2 * w * co * g0 - 3.0 * w2 * sn * g1 + 3.0 * w * co * g2 + sn * g3)
+
+
+@njit(cache=True)
+def traj(t, P, out):  # noqa: ANN001, ANN201
+    """q_d and three derivatives at t into out (4, 2); Eq. (expdesiredtraj)."""
+    sine_traj(t, P[P_AMP:P_AMP + 2], P[P_FREQ:P_FREQ + 2], P[P_RAMP], P[P_OFF:P_OFF + 2], out)
 
 
 @njit(cache=True)
