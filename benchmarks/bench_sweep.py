@@ -27,7 +27,7 @@ def sweep_child(runs: int, out: str) -> tuple[float, float]:
     """Run the sweep in a fresh process; return (wall s, peak RSS MiB of it and its workers)."""
     code = (
         "import resource, sys, time, blfcontrol as bc\n"
-        "from blfcontrol.sweep import load_sweep, resolve_sweep_path\n"
+        "from blfcontrol.sweeping import load_sweep, resolve_sweep_path\n"
         "import dataclasses\n"
         f"spec = dataclasses.replace(load_sweep(resolve_sweep_path('paper_montecarlo')), runs={runs})\n"
         "w0 = time.perf_counter()\n"

@@ -77,6 +77,17 @@ def test_sweep_rows_and_reproducibility(tmp_path: Path) -> None:
         assert (tmp_path / "a" / f).is_file()
 
 
+def test_timeseries_on_request_and_the_python_entry_point(tmp_path: Path) -> None:
+    f = write_sweep(tmp_path, runs=2, duration=1.0, grid=False)
+    f.write_text(f.read_text().replace("[sweep]\n", "[sweep]\ntimeseries = true\n"))
+    rows = bc.sweep(f, tmp_path / "ts", workers=1)
+    files = sorted((tmp_path / "ts" / "runs").glob("*.npz"))
+    assert [p.name for p in files] == ["run_000000.npz", "run_000001.npz"]
+    r = bc.load_result(files[1])
+    assert max(np.abs(r.e).max(0) / r.Delta) == pytest.approx(rows[1]["peak_bound_ratio"], rel=1e-12)
+    assert not (tmp_path / "a").exists()
+
+
 def test_sweep_on_a_dask_cluster(tmp_path: Path) -> None:
     from dask.distributed import LocalCluster
 

@@ -43,7 +43,7 @@ from .scenario import BLFSpec, DCALSpec, PDSpec, Scenario, SolverOptions
 from .scenario_file import dump_scenario, load_scenario, load_scenarios
 from .scenarios import paper_scenario
 from .simulate import simulate
-from .sweep import load_sweep, run_sweep
+from .sweeping import load_sweep, run_sweep, sweep
 from .trajectories import DesiredMotion, SepticWaypoints, SmoothStartSinusoid, Trajectory, paper_trajectory
 
 try:
@@ -100,4 +100,5 @@ __all__ = [
     "run_sweep",
     "simulate",
     "summarize",
+    "sweep",
 ]

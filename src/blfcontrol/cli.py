@@ -141,7 +141,7 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
     """Run a sweep (SWEEP.toml, or a bundled sweep's name): runs.csv, summary.json, summary.png.
 
     Started again with the same command, it resumes: runs that finished are not rerun."""
-    from .sweep import load_sweep, resolve_sweep_path, run_sweep
+    from .sweeping import load_sweep, resolve_sweep_path, run_sweep
 
     spec = load_sweep(resolve_sweep_path(sweep_file))
     if quiet:

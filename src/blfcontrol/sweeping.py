@@ -63,7 +63,7 @@ import numpy as np
 from .errors import ConfigurationError
 from .scenario_file import resolve_scenario_path, scenario_from_dict
 
-__all__ = ["SweepSpec", "bundled_sweeps", "load_sweep", "resolve_sweep_path", "run_sweep"]
+__all__ = ["SweepSpec", "bundled_sweeps", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep"]
 
 BUNDLED_SWEEPS = Path(__file__).parent / "sweeps"
 
@@ -397,3 +397,20 @@ def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> No
         atomic_write(out / "summary.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
     finally:
         plt.close(fig)
+
+
+def sweep(
+    spec: SweepSpec | str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run a sweep given as a :class:`SweepSpec`, a sweep file, or a bundled sweep's name.
+
+    The Python form of ``blfcontrol sweep``; see :func:`run_sweep` for the arguments.
+    """
+    if not isinstance(spec, SweepSpec):
+        spec = load_sweep(resolve_sweep_path(spec))
+    return run_sweep(spec, out_dir, scheduler=scheduler, workers=workers, progress=progress)
