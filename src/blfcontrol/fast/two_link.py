@@ -581,9 +581,10 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
         rate = np.broadcast_to(np.asarray(sc.actuator.rate_limit, float), (2,)).copy()
     std = np.broadcast_to(np.asarray(sc.sensor.noise_std, float), (2,))
     if np.any(std > 0):
-        # the same draws, in the same order, as sensors.EncoderState (one (n,) call per reading)
+        # the same draws, in the same order, as sensors.EncoderState's one (n,) call per reading:
+        # NumPy's Generator fills a block in the order of successive calls (checked by the tests)
         rng = np.random.default_rng(sc.seed)
-        noise = np.vstack([std * rng.standard_normal(2) for _ in range(n_samples + 2)])
+        noise = std * rng.standard_normal((n_samples + 2, 2))
     else:
         noise = np.zeros((n_samples + 2, 2))
     dist = np.array([[j - 1, tq, d.start, d.end, 0.0] for d in sc.disturbances if isinstance(d, TorqueDisturbance)
