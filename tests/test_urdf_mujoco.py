@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -170,3 +172,27 @@ def test_septic_waypoints_are_c3() -> None:
     np.testing.assert_allclose(tr(10.0).q, [0.5, 0.5])
     with pytest.raises(bc.ConfigurationError, match="increase strictly"):
         bc.SepticWaypoints([[0.0], [1.0]], [1.0, 1.0])
+
+
+def test_any_urdf_by_path_relative_to_the_scenario_file(tmp_path) -> None:  # noqa: ANN001
+    """A scenario file naming a URDF by a path relative to itself, on both plants."""
+    import shutil
+
+    (tmp_path / "arms").mkdir()
+    shutil.copy(two_link_urdf(), tmp_path / "arms" / "my_arm.urdf")
+    text = (Path(bc.__file__).parent / "scenarios" / "paper_sampled.toml").read_text()
+    text = text.replace('model = "two_link"\ntheta = [3.473, 0.196, 0.242, 5.3, 1.1]',
+                        'model = "urdf"\nurdf = "arms/my_arm.urdf"')
+    text = text.replace("Gamma = [50.0, 0.5, 1.0, 80.0, 2.5]", "Gamma_normalized = 10.0")
+    text = text.replace("theta_hat = [0.0, 0.0, 0.0, 0.0, 0.0]", "theta_hat_factor = 0.0")
+    text = text.replace("duration_s = 60.0", "duration_s = 2.0")
+    (tmp_path / "s.toml").write_text(text)
+    sc = bc.load_scenario(tmp_path / "s.toml")
+    assert isinstance(sc.robot, PinocchioArm) and sc.robot.urdf_path.name == "my_arm.urdf"
+    a = bc.simulate(sc)
+    b = bc.simulate(sc.replace(plant="mujoco", substeps=2))
+    assert a.meta["status"] == b.meta["status"] == "completed"
+    np.testing.assert_allclose(a.q, b.q, atol=1e-8)  # the same robot on two independent plants
+    assert bc.summarize(a)["constraint_held"]
+    back = bc.scenario_file.scenario_from_dict(__import__("tomllib").loads(bc.dump_scenario(sc)))[0]
+    assert back.robot.urdf_path.resolve() == (tmp_path / "arms" / "my_arm.urdf").resolve()
