@@ -36,7 +36,7 @@ from .errors import (
     MeasurementError,
     SimulationError,
 )
-from .sensors import Encoder
+from .sensors import Encoder, EncoderFault
 from .models import PAPER_THETA, RobotModel, TwoLinkArm
 from .results import SimResult, load_result
 from .scenario import BLFSpec, DCALSpec, PDSpec, Scenario, SolverOptions
@@ -65,6 +65,7 @@ __all__ = [
     "DCALSpec",
     "DesiredMotion",
     "Encoder",
+    "EncoderFault",
     "FullStateController",
     "GainConditionWarning",
     "IdealActuator",

@@ -76,6 +76,7 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
         "constraint_held": bool(completed and not crossings and np.all(max_e < Delta)),
         "n_crossings": len(crossings),
         "crossings": crossings,
+        "faults": list(result.meta.get("faults", [])),
         "parameter_names": list(result.parameter_names),
         "theta_hat_final": [float(v) for v in th[-1]],
         "theta_true": [float(v) for v in result.theta],

@@ -74,6 +74,9 @@ def run(scenario: str, out: Path, duration: float | None, quiet: bool) -> None:
     if not quiet:
         click.echo(format_summary(summary, late_after=late))
         click.echo(f"wrote {out}/figure.png, summary.json, result.npz, crossings.json, scenario.toml")
+    if summary["status"] != "completed":
+        click.echo(f"run {summary['status']}", err=True)
+        sys.exit(4)
     if not summary["constraint_held"]:
         sys.exit(3)
 

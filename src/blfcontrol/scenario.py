@@ -245,6 +245,10 @@ class Scenario:
         Seed of the sensor noise.
     strict : bool
         Raise :class:`~blfcontrol.errors.BoundViolationError` at a crossing instead of recording it.
+    fault_mode : {"stop", "safe"}
+        Sampled mode, when the controller rejects a measurement (e.g. an encoder dropout):
+        ``"stop"`` ends the run there (the partial result says why); ``"safe"`` holds the last
+        torque command for that sample, records the event and goes on.
     name : str
         Label for reports.
     """
@@ -267,6 +271,7 @@ class Scenario:
     solver: SolverOptions = field(default_factory=SolverOptions)
     seed: int = 0
     strict: bool = False
+    fault_mode: Literal["stop", "safe"] = "stop"
     name: str = "scenario"
 
     def __post_init__(self) -> None:
@@ -292,6 +297,8 @@ class Scenario:
             check_inside_bound(np.asarray(self.e0), np.asarray(self.Delta))
         dur = finite_scalar("duration", self.duration, positive=True)
         object.__setattr__(self, "duration", dur)
+        if self.fault_mode not in ("stop", "safe"):
+            raise ConfigurationError(f"fault_mode must be 'stop' or 'safe', got {self.fault_mode!r}")
         if self.mode not in ("continuous", "sampled"):
             raise ConfigurationError(f"mode must be 'continuous' or 'sampled', got {self.mode!r}")
         if self.plant not in ("model", "mujoco"):

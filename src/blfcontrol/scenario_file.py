@@ -308,6 +308,18 @@ def _disturbance(t: _Table) -> TorqueDisturbance | PayloadChange:
     return d
 
 
+def _fault(t: _Table) -> Any:
+    from .sensors import EncoderFault
+
+    joint = t.integer("joint", None)
+    if joint is None:
+        raise t.fail("joint", "missing (a joint number, 1-based)")
+    f = EncoderFault(joint=joint, kind=t.string("kind", choices=("dropout", "stuck")),
+                     start=t.number("start_s", required=True), end=t.number("end_s", math.inf))  # type: ignore[arg-type]
+    t.done()
+    return f
+
+
 def _with_context(where: str, fn: Callable[[], Any]) -> Any:
     """Run ``fn``, prefixing any ConfigurationError it raises with the key path ``where``."""
     try:
@@ -373,8 +385,11 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None) -> list[Scena
         counts = st.integer("counts_per_rev", None)
         noise = st.numbers("noise_std_rad", 0.0)
         delay = st.integer("delay_samples", 0)
+        faults = []
+        for ft in st.tables("faults"):
+            faults.append(_with_context(ft.path, lambda ft=ft: _fault(ft)))
         st.done()
-        sensor = _with_context("sensor", lambda: Encoder(counts, noise, delay))  # type: ignore[arg-type]
+        sensor = _with_context("sensor", lambda: Encoder(counts, noise, delay, tuple(faults)))  # type: ignore[arg-type]
     disturbances = tuple(
         _with_context(dt.path, lambda dt=dt: _disturbance(dt)) for dt in top.tables("disturbances")
     )
@@ -386,6 +401,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None) -> list[Scena
     output_dt = sim.number("output_dt_s", None)
     seed = sim.integer("seed", 0)
     strict = sim.boolean("strict", False)
+    fault_mode = sim.string("fault_mode", "stop", choices=("stop", "safe"))
     sim.done()
     sv = top.table("solver") or _Table({}, "solver")
     solver = _with_context("solver", lambda: SolverOptions(
@@ -414,7 +430,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None) -> list[Scena
                 robot=robot, trajectory=traj, Delta=Delta, controller=spec, e0=e0, dq0=dq0,
                 actuator=actuator, sensor=sensor, disturbances=disturbances, mode=mode, plant=plant,  # type: ignore[arg-type]
                 rate_hz=rate_hz, substeps=substeps, duration=duration, output_dt=output_dt,  # type: ignore[arg-type]
-                solver=solver, seed=seed, strict=strict, name=name,  # type: ignore[arg-type]
+                solver=solver, seed=seed, strict=strict, fault_mode=fault_mode, name=name,  # type: ignore[arg-type]
             )
         try:
             scenarios.append(make())
@@ -540,7 +556,7 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
         "initial": {"error_rad": _list(sc.e0), "velocity_rad_s": _list(sc.dq0)},
         "controller": _controller_dict(spec),
         "simulation": {"mode": sc.mode, "plant": sc.plant, "rate_hz": float(sc.rate_hz), "substeps": int(sc.substeps),
-                       "seed": int(sc.seed), "strict": bool(sc.strict)},
+                       "seed": int(sc.seed), "strict": bool(sc.strict), "fault_mode": sc.fault_mode},
         "solver": {"method": sc.solver.method, "rtol": sc.solver.rtol, "atol": sc.solver.atol,
                    "max_step_s": float(sc.solver.max_step)},
     }
@@ -557,6 +573,9 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
                              "delay_samples": int(sc.sensor.delay_samples)}
         if sc.sensor.counts_per_rev is not None:
             s["counts_per_rev"] = int(sc.sensor.counts_per_rev)
+        if sc.sensor.faults:
+            s["faults"] = [{"joint": f.joint, "kind": f.kind, "start_s": f.start, "end_s": f.end}
+                           for f in sc.sensor.faults]
         out["sensor"] = s
     dists = []
     for d in sc.disturbances:

@@ -19,7 +19,30 @@ from .errors import ConfigurationError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["Encoder", "EncoderState"]
+__all__ = ["Encoder", "EncoderFault", "EncoderState"]
+
+
+@dataclass(frozen=True)
+class EncoderFault:
+    """A fault of joint ``joint``'s encoder (1-based) during ``[start, end)``.
+
+    ``kind = "dropout"``: no reading arrives, the channel delivers NaN (a non-finite measurement);
+    ``kind = "stuck"``: the reading freezes at its value when the fault starts.
+    """
+
+    joint: int
+    kind: str
+    start: float
+    end: float = float("inf")
+
+    def __post_init__(self) -> None:
+        if isinstance(self.joint, bool) or not isinstance(self.joint, (int, np.integer)) or self.joint < 1:
+            raise ConfigurationError(f"encoder fault joint must be a joint number >= 1, got {self.joint!r}")
+        if self.kind not in ("dropout", "stuck"):
+            raise ConfigurationError(f"encoder fault kind must be 'dropout' or 'stuck', got {self.kind!r}")
+        if not (np.isfinite(self.start) and self.start >= 0 and self.end > self.start):
+            raise ConfigurationError(
+                f"encoder fault needs 0 <= start < end, got start = {self.start}, end = {self.end}")
 
 
 @dataclass(frozen=True)
@@ -34,11 +57,14 @@ class Encoder:
         Standard deviation of additive Gaussian noise, rad (0 for none).
     delay_samples : int
         Measurement delay in controller samples (0 for none).
+    faults : tuple of EncoderFault
+        Dropouts and stuck readings to inject.
     """
 
     counts_per_rev: int | None = None
     noise_std: ArrayLike = 0.0
     delay_samples: int = 0
+    faults: tuple[EncoderFault, ...] = ()
 
     def __post_init__(self) -> None:
         if self.counts_per_rev is not None:
@@ -65,6 +91,7 @@ class Encoder:
             self.counts_per_rev is None
             and not np.any(np.asarray(self.noise_std) > 0)
             and self.delay_samples == 0
+            and not self.faults
         )
 
     @property
@@ -73,9 +100,12 @@ class Encoder:
         return 0.0 if self.counts_per_rev is None else 2.0 * np.pi / self.counts_per_rev
 
     def check(self, n: int) -> None:
-        """Raise unless ``noise_std`` fits ``n`` joints."""
+        """Raise unless ``noise_std`` and the faults fit ``n`` joints."""
         if np.ndim(self.noise_std) == 1:
             vector("sensor noise_std", self.noise_std, n)
+        for f in self.faults:
+            if f.joint > n:
+                raise ConfigurationError(f"encoder fault on joint {f.joint}: the robot has joints 1..{n}")
 
     def start(self, q0: FloatArray, seed: int) -> EncoderState:
         """A fresh measurement channel; the delay line is filled with the reading of ``q0``."""
@@ -90,6 +120,8 @@ class EncoderState:
         self.rng = np.random.default_rng(seed)
         first = self._read(q0)
         self.line: deque[FloatArray] = deque([first] * spec.delay_samples, maxlen=spec.delay_samples + 1)
+        self._frozen: dict[int, float] = {}
+        self._last = first
 
     def _read(self, q: FloatArray) -> FloatArray:
         res = self.spec.resolution
@@ -99,7 +131,17 @@ class EncoderState:
             y = y + std * self.rng.standard_normal(q.shape[0])
         return y
 
-    def measure(self, q: FloatArray) -> FloatArray:
-        """The reading delivered now for the true position ``q`` (delayed by the delay line)."""
-        self.line.append(self._read(q))
+    def measure(self, q: FloatArray, t: float = 0.0) -> FloatArray:
+        """The reading delivered at time ``t`` for the true position ``q`` (delayed by the delay
+        line, with the faults active at ``t`` applied)."""
+        y = self._read(q)
+        for f in self.spec.faults:
+            i = f.joint - 1
+            if f.start <= t < f.end:
+                if f.kind == "dropout":
+                    y[i] = np.nan
+                else:
+                    y[i] = self._frozen.setdefault(id(f), float(self._last[i]))
+        self._last = y
+        self.line.append(y)
         return self.line.popleft()

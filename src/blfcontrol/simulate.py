@@ -37,7 +37,7 @@ from .barriers import ConstantGain
 from .controllers.base import FullStateController
 from .controllers.blf import BLFController
 from .disturbances import breakpoints, external_torque, plant_at
-from .errors import BoundViolationError, ConfigurationError, SimulationError
+from .errors import BoundViolationError, ConfigurationError, MeasurementError, SimulationError
 from .lyapunov import lyapunov_series
 from .models.base import RobotModel
 from .results import SimResult, excursions
@@ -279,6 +279,8 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
     crossings: list[dict[str, float]] = []
     open_rec: list[dict[str, float] | None] = [None] * n
     any_open = False
+    faults: list[dict[str, object]] = []
+    tau_cmd_prev = np.zeros(n)
     tau_prev = np.zeros(n)
     report_every = max(1, n_samples // 200)
     status = "completed"
@@ -291,13 +293,22 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
         over = np.abs(e_true) - Delta
         if over.max() >= 0.0 or any_open:
             any_open = _track_crossings(crossings, open_rec, over, t, scenario.strict, e_true, Delta)
-        y = sensor.measure(q)
-        if j == 0:
-            if full_state:
-                rt.reset(t, y, dq)  # type: ignore[call-arg]
-            else:
-                rt.reset(t, y)  # type: ignore[call-arg]
-        tau_cmd = rt.step(t, y, dq) if full_state else rt.step(t, y)  # type: ignore[call-arg]
+        y = sensor.measure(q, t)
+        try:
+            if j == 0:
+                if full_state:
+                    rt.reset(t, y, dq)  # type: ignore[call-arg]
+                else:
+                    rt.reset(t, y)  # type: ignore[call-arg]
+            tau_cmd = rt.step(t, y, dq) if full_state else rt.step(t, y)  # type: ignore[call-arg]
+        except MeasurementError as exc:
+            # the controller rejected the reading and kept its state as it was
+            faults.append({"t": t, "message": str(exc)})
+            if scenario.fault_mode == "stop" or j == 0:
+                status = f"stopped at t = {t:.6g} s: {exc}"
+                break
+            tau_cmd = tau_cmd_prev  # safe mode: hold the last command for this sample
+        tau_cmd_prev = tau_cmd
         tau = act.apply_sampled(tau_cmd, tau_prev, Ts if j else 0.0) if j else act.apply_sampled(tau_cmd, tau_cmd, 0.0)
         tau_prev = tau
         if j % log_every == 0:
@@ -322,6 +333,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
         L["theta_hat"][:n_rec], L["tau_cmd"][:n_rec], L["tau"][:n_rec],
     )
     result.meta.update(_meta(scenario, status, crossings))
+    result.meta["faults"] = faults
     result.meta["sampling"] = {
         "plant": scenario.plant,
         "rate_hz": scenario.rate_hz, "substeps": scenario.substeps, "samples": last_j + 1,

@@ -536,6 +536,8 @@ def supports(scenario) -> str | None:  # noqa: ANN001
         return "continuous-time mode"
     if scenario.plant != "model":
         return f"plant = {scenario.plant!r}"
+    if scenario.sensor.faults:
+        return "encoder faults (the reference loop injects them)"
     return supports_model(scenario)
 
 
