@@ -144,3 +144,25 @@ def test_several_controllers() -> None:
     assert len(runs) == 2 and runs[0].controller.label != runs[1].controller.label
     with pytest.raises(bc.ConfigurationError, match="lists 2 controllers"):
         bc.load_scenario("barrier_vs_nobarrier")
+
+
+def test_paths_cannot_escape_a_given_root(tmp_path: Path) -> None:
+    import shutil
+
+    from blfcontrol.models.urdf import two_link_urdf
+
+    inside, outside = tmp_path / "jail", tmp_path / "elsewhere"
+    inside.mkdir()
+    outside.mkdir()
+    shutil.copy(two_link_urdf(), outside / "arm.urdf")
+    text = PAPER_TOML.replace('model = "two_link"\ntheta = [3.473, 0.196, 0.242, 5.3, 1.1]',
+                              'model = "urdf"\nurdf = "../elsewhere/arm.urdf"')
+    text = text.replace("Gamma = [50.0, 0.5, 1.0, 80.0, 2.5]", "Gamma = 1.0").replace(
+        "theta_hat = [0.0, 0.0, 0.0, 0.0, 0.0]", "theta_hat_factor = 0.0")
+    (inside / "s.toml").write_text(text)
+    assert bc.load_scenario(inside / "s.toml").robot.n == 2  # fine without a root
+    with pytest.raises(bc.ConfigurationError, match="robot.urdf: .*outside the allowed root"):
+        bc.load_scenario(inside / "s.toml", root=inside)
+    with pytest.raises(bc.ConfigurationError, match="outside the allowed root"):
+        bc.load_scenario(inside / "s.toml", root=outside)  # the file itself is outside
+    assert bc.load_scenario("paper", root=inside).n == 2  # bundled scenarios are always allowed

@@ -55,14 +55,16 @@ def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
 @click.argument("scenario", metavar="SCENARIO")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True, help=OUT_HELP)
 @click.option("--duration", type=float, default=None, help="Override the simulated time [s].")
+@click.option("--root", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
+              help="Refuse scenario files, and paths named in them, outside this folder.")
 @click.option("--quiet", is_flag=True, help="No progress bar and no table.")
-def run(scenario: str, out: Path, duration: float | None, quiet: bool) -> None:
+def run(scenario: str, out: Path, duration: float | None, root: Path | None, quiet: bool) -> None:
     """Simulate SCENARIO and write figure.png, summary.json, result.npz, crossings.json and
     scenario.toml (the resolved scenario, to repeat the run) into --out."""
     from .report import format_summary, write_report
     from .scenario_file import load_scenario
 
-    sc = load_scenario(scenario)
+    sc = load_scenario(scenario, root=root)
     if duration is not None:
         sc = sc.replace(duration=duration)
     result = _simulate(sc, quiet)
@@ -86,8 +88,10 @@ def run(scenario: str, out: Path, duration: float | None, quiet: bool) -> None:
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True, help=OUT_HELP)
 @click.option("--transient", type=float, default=None,
               help="RMS figures are taken over t >= this [s] (default: min(30 s, half the run)).")
+@click.option("--root", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
+              help="Refuse scenario files, and paths named in them, outside this folder.")
 @click.option("--quiet", is_flag=True, help="No progress bar and no table.")
-def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, quiet: bool) -> None:
+def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root: Path | None, quiet: bool) -> None:
     """Run every controller of every SCENARIO and compare them: compare.png, compare.json, and
     one sub-folder of run outputs per controller."""
     import matplotlib.pyplot as plt
@@ -97,7 +101,7 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, quie
     from .report import atomic_write, format_compare, write_json, write_report
     from .scenario_file import load_scenarios
 
-    runs = [sc for name in scenarios for sc in load_scenarios(name)]
+    runs = [sc for name in scenarios for sc in load_scenarios(name, root=root)]
     results = []
     rows = []
     used: set[str] = set()

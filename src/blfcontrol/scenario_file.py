@@ -196,7 +196,15 @@ def _raise(err: Exception) -> Any:
 
 
 # -- robots and trajectories: the names a file may use ------------------------------------------
-def _robot(t: _Table, base_dir: Path | None) -> RobotModel:
+def _inside(path: Path, root: Path | None, key: str, t: _Table) -> Path:
+    """``path`` resolved; with ``root``, it must lie inside it (no ``..`` or link escapes)."""
+    resolved = path.resolve()
+    if root is not None and not resolved.is_relative_to(root.resolve()):
+        raise t.fail(key, f"{str(path)!r} resolves to {str(resolved)!r}, outside the allowed root {str(root)!r}")
+    return resolved
+
+
+def _robot(t: _Table, base_dir: Path | None, root: Path | None = None) -> RobotModel:
     model = t.string("model", choices=ROBOT_MODELS)
     if model == "two_link":
         theta = t.numbers("theta", list(PAPER_THETA))
@@ -213,6 +221,7 @@ def _robot(t: _Table, base_dir: Path | None) -> RobotModel:
     p = Path(path)
     if not p.is_absolute() and base_dir is not None:
         p = base_dir / p  # relative to the scenario file
+    p = _inside(p, root, "urdf", t)
     locked = t.raw("locked_joints", [])
     if not isinstance(locked, list) or not all(isinstance(x, str) for x in locked):
         raise t.fail("locked_joints", f"expected a list of joint names, got {locked!r}")
@@ -331,24 +340,25 @@ def _with_context(where: str, fn: Callable[[], Any]) -> Any:
 
 
 def scenario_from_dict(
-    data: dict[str, Any], *, source: str = "<dict>", base_dir: Path | None = None
+    data: dict[str, Any], *, source: str = "<dict>", base_dir: Path | None = None, root: Path | None = None
 ) -> list[Scenario]:
     """Scenarios (one per controller) from the parsed contents of a scenario file.
 
-    Relative paths in it (a URDF) are resolved against ``base_dir`` (the file's folder).
+    Relative paths in it (a URDF) are resolved against ``base_dir`` (the file's folder); with
+    ``root``, every path must resolve inside that folder.
     """
     try:
-        return _from_dict(data, base_dir)
+        return _from_dict(data, base_dir, root)
     except _Err as exc:
         raise ConfigurationError(f"{source}: {exc}") from None
 
 
-def _from_dict(data: dict[str, Any], base_dir: Path | None = None) -> list[Scenario]:
+def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | None = None) -> list[Scenario]:
     top = _Table(data, "")
     name = top.string("name", "scenario")
     duration = top.number("duration_s", required=True)
     rt = top.table("robot", required=True)
-    robot = _with_context("robot", lambda: _robot(rt, base_dir))  # type: ignore[arg-type]
+    robot = _with_context("robot", lambda: _robot(rt, base_dir, root))  # type: ignore[arg-type]
     rt.done()  # type: ignore[union-attr]
     n = robot.n
     tt = top.table("trajectory", required=True)
@@ -480,9 +490,14 @@ def bundled_scenarios() -> list[str]:
     return sorted(p.stem for p in BUNDLED_DIR.glob("*.toml"))
 
 
-def load_scenarios(path: str | Path) -> list[Scenario]:
-    """All scenarios of a file (one per controller), or of a bundled scenario by name."""
+def load_scenarios(path: str | Path, *, root: str | Path | None = None) -> list[Scenario]:
+    """All scenarios of a file (one per controller), or of a bundled scenario by name.
+
+    With ``root``, the file and every path it names must lie inside that folder.
+    """
     p = resolve_scenario_path(path)
+    if root is not None and p.parent != BUNDLED_DIR and not p.resolve().is_relative_to(Path(root).resolve()):
+        raise ConfigurationError(f"scenario file {str(p)!r} is outside the allowed root {str(root)!r}")
     try:
         with p.open("rb") as fh:
             data = tomllib.load(fh)
@@ -490,12 +505,13 @@ def load_scenarios(path: str | Path) -> list[Scenario]:
         raise ConfigurationError(f"{p}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise ConfigurationError(f"{p}: not a text file") from None
-    return scenario_from_dict(data, source=str(p), base_dir=p.resolve().parent)
+    return scenario_from_dict(data, source=str(p), base_dir=p.resolve().parent,
+                              root=None if root is None else Path(root))
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | Path, *, root: str | Path | None = None) -> Scenario:
     """The scenario of a file with one controller (or of a bundled scenario by name)."""
-    scenarios = load_scenarios(path)
+    scenarios = load_scenarios(path, root=root)
     if len(scenarios) != 1:
         raise ConfigurationError(
             f"{path}: lists {len(scenarios)} controllers; use load_scenarios() or 'blfcontrol compare'"
