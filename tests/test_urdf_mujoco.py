@@ -99,7 +99,6 @@ def test_open_loop_torque_run_agrees_between_plants(name: str) -> None:
     q0 = np.full(arm.n, 0.1)
     q, dq = q0.copy(), np.zeros(arm.n)
     mj.reset(q, dq)
-    qm, dqm = q.copy(), dq.copy()
     for j in range(1000):
         t = j * 1e-3
         tau = arm.gravity(q) + 0.2 * np.sin(2 * np.pi * (1 + 2 * t) * t) * arm.effort_limit / 20

@@ -264,7 +264,6 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
     Ts = scenario.sample_period
     n_samples = int(math.floor(scenario.duration * scenario.rate_hz + 1e-9))
     log_every = scenario.log_every
-    dist = scenario.disturbances
     Delta = np.asarray(scenario.Delta)
     act = scenario.actuator
 

@@ -113,14 +113,11 @@ def packed_step(t, T, q, Yraw, idx, prm, Gamma, st, YY, Q, first):  # noqa: ANN0
     K = prm[o:o + n]; o += n
     Delta = prm[o:o + n]; o += n
     th0 = prm[o:o + p]; o += p
-    amp = prm[o:o + n]; o += n
-    freq = prm[o:o + n]; o += n
-    off = prm[o:o + n]; o += n
-    c = prm[o]
-    kind = int(prm[o + 1])
-    adapt = int(prm[o + 2])
-    filt = int(prm[o + 3])
-    strict = prm[o + 4] != 0.0
+    o += 3 * n + 1  # amplitude, frequency, offset, ramp rate: the caller fills Q
+    kind = int(prm[o])
+    adapt = int(prm[o + 1])
+    filt = int(prm[o + 2])
+    strict = prm[o + 3] != 0.0
     for i in range(n):
         if not math.isfinite(q[i]):
             return -3
