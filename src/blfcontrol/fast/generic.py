@@ -16,7 +16,7 @@ from numba import njit
 
 from ..barriers import check_inside_bound
 from ..errors import BoundViolationError, ConfigurationError, MeasurementError
-from .two_link import DERIVATIVE, EULER, FOH, LOG, NONE, STIELTJES, TAN, TAN_SCALED, ZOH, _f_over_x, gain, sine_traj  # noqa: F401
+from .two_link import DERIVATIVE, EULER, FOH, LOG, NONE, STIELTJES, TAN, TAN_SCALED, ZOH, filter_update, gain, sine_traj  # noqa: F401
 
 
 @njit(cache=True)
@@ -31,18 +31,7 @@ def step_kernel(T, e, Y, Ydot, k, K, Delta, Gamma, th0, kind, adapt, filt, first
         if first:
             w[i] = k[i] * e[i]
         else:
-            lam = k[i] + 1.0
-            x = lam * T
-            a = math.exp(-x)
-            if filt == FOH:
-                one_m_a = -math.expm1(-x)
-                c1 = (one_m_a - _f_over_x(x)) / lam
-                c0 = one_m_a / lam - c1
-                w[i] = a * w[i] + c0 * u[i] + c1 * ui
-            elif filt == ZOH:
-                w[i] = a * w[i] + (-math.expm1(-x) / lam) * u[i]
-            else:
-                w[i] = w[i] + T * (u[i] - lam * w[i])
+            w[i] = filter_update(filt, k[i], T, w[i], u[i], ui)
         u[i] = ui
         ef[i] = w[i] - k[i] * e[i]
     for c in range(p):

@@ -216,6 +216,23 @@ def lyapunov(P, Gi, th, x, Q, ef, th_hat):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
+def filter_update(filt, k, T, w, u_prev, u):  # noqa: ANN001, ANN201
+    """w one sample of T later for dw/dt = -(k+1) w + u (controllers.discretize): exact for u
+    linear between samples (FOH), exact for u held (ZOH), or forward Euler."""
+    lam = k + 1.0
+    x = lam * T
+    a = math.exp(-x)
+    if filt == FOH:
+        one_m_a = -math.expm1(-x)
+        c1 = (one_m_a - _f_over_x(x)) / lam
+        c0 = one_m_a / lam - c1
+        return a * w + c0 * u_prev + c1 * u
+    if filt == ZOH:
+        return a * w + (-math.expm1(-x) / lam) * u_prev
+    return w + T * (u_prev - lam * w)
+
+
+@njit(cache=True)
 def ctrl_reset(t0, q1, q2, P, S, Q):  # noqa: ANN001, ANN201
     """BLFRealtime.reset: w = k e, e_f = 0, theta_hat = theta_hat(0). Q is (4, 2) scratch."""
     traj(t0, P, Q)
@@ -290,18 +307,7 @@ def ctrl_step(t, q1, q2, P, S, Q):  # noqa: ANN001, ANN201
         k = P[P_K + i]
         Ke[i] = gain(kind, e[i], P[P_DELTA + i], P[P_KB + i])
         u[i] = (k * k + Ke[i]) * e[i]
-        lam = k + 1.0
-        x = lam * T
-        a = math.exp(-x)
-        if filt == FOH:
-            one_m_a = -math.expm1(-x)
-            c1 = (one_m_a - _f_over_x(x)) / lam
-            c0 = one_m_a / lam - c1
-            w[i] = a * S[S_W + i] + c0 * S[S_U + i] + c1 * u[i]
-        elif filt == ZOH:
-            w[i] = a * S[S_W + i] + (-math.expm1(-x) / lam) * S[S_U + i]
-        else:
-            w[i] = S[S_W + i] + T * (S[S_U + i] - lam * S[S_W + i])
+        w[i] = filter_update(filt, k, T, S[S_W + i], S[S_U + i], u[i])
         ef[i] = w[i] - k * e[i]
     adapt = int(P[P_ADAPT])
     th = np.empty(5)
