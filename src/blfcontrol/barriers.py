@@ -61,6 +61,11 @@ def _validate_delta_and_K(barrier: Barrier) -> None:
     object.__setattr__(barrier, "K", vector("K", barrier.K, d.shape[0], positive=True))  # type: ignore[attr-defined]
 
 
+def _tan_term(e: FloatArray, Delta: FloatArray) -> FloatArray:
+    """``tan(pi/2 * e^2 / Delta^2)``, the common factor of Eqs. (Ketr) and (Vt)."""
+    return np.tan(0.5 * np.pi * (e * e) / (Delta * Delta))
+
+
 class Barrier(ABC):
     """Error-dependent gain with its Lyapunov term, defined for ``|e_i| < Delta_i``."""
 
@@ -146,13 +151,12 @@ class TanBarrier(Barrier):
 
     def gain(self, e: FloatArray) -> FloatArray:
         """Eq. (Ketr)."""
-        tn = np.tan(0.5 * np.pi * (e * e) / (self.Delta * self.Delta))
+        tn = _tan_term(e, self.Delta)
         return 1.0 + tn * tn
 
     def potential(self, e: FloatArray) -> FloatArray:
         """Eq. (Vt)."""
-        d2 = self.Delta * self.Delta
-        return np.sum(d2 / np.pi * np.tan(0.5 * np.pi * (e * e) / d2), axis=-1)
+        return np.sum(self.Delta * self.Delta / np.pi * _tan_term(e, self.Delta), axis=-1)
 
 
 @dataclass(frozen=True)
@@ -173,13 +177,11 @@ class ScaledTanBarrier(Barrier):
         _validate_delta_and_K(self)
 
     def gain(self, e: FloatArray) -> FloatArray:
-        d2 = self.Delta * self.Delta
-        tn = np.tan(0.5 * np.pi * (e * e) / d2)
-        return self.K / d2 * (1.0 + tn * tn)
+        tn = _tan_term(e, self.Delta)
+        return self.K / (self.Delta * self.Delta) * (1.0 + tn * tn)
 
     def potential(self, e: FloatArray) -> FloatArray:
-        d2 = self.Delta * self.Delta
-        return np.sum(self.K / np.pi * np.tan(0.5 * np.pi * (e * e) / d2), axis=-1)
+        return np.sum(self.K / np.pi * _tan_term(e, self.Delta), axis=-1)
 
 
 @dataclass(frozen=True)
