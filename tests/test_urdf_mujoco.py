@@ -169,7 +169,7 @@ def test_septic_waypoints_are_c3() -> None:
     for d in at[1:]:
         np.testing.assert_allclose(d, 0.0, atol=1e-12)
     np.testing.assert_allclose(tr(10.0).q, [0.5, 0.5])
-    with pytest.raises(bc.ConfigurationError, match="increase strictly"):
+    with pytest.raises(bc.ConfigurationError, match="strictly increasing"):
         bc.SepticWaypoints([[0.0], [1.0]], [1.0, 1.0])
 
 

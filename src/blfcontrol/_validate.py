@@ -92,6 +92,25 @@ def vector(
     return arr
 
 
+def bound_vector(name: str, value: ArrayLike, n: int | None = None, *, broadcast: bool = True) -> FloatArray:
+    """Return the joint-error bounds ``Delta`` of Eq. (obj): finite, > 0 and < pi rad.
+
+    A bound of half a turn or more constrains nothing a revolute joint can do, and is almost
+    always a bound in degrees handed over as radians (``Delta = 7`` for 7 deg), so it is refused
+    with the conversion spelled out.
+    """
+    d = vector(name, value, n, positive=True, broadcast=broadcast)
+    bad = np.flatnonzero(d >= np.pi)
+    if bad.size:
+        i = int(bad[0])
+        raise ConfigurationError(
+            f"{name}[{i + 1}] = {d[i]:g} rad is not below pi: a bound of half a turn or more constrains "
+            f"nothing; Delta is in radians (if you meant {d[i]:g} deg, give {np.deg2rad(d[i]):.6g} rad, "
+            "or Delta_deg in a scenario file)"
+        )
+    return d
+
+
 def spd_matrix(name: str, value: ArrayLike, p: int) -> FloatArray:
     """Return a symmetric positive-definite ``(p, p)`` matrix.
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import vector
+from ._validate import bound_vector, vector
 from .errors import ConfigurationError
 
 FloatArray = NDArray[np.float64]
@@ -56,7 +56,7 @@ def check_inside_bound(e0: FloatArray, Delta: FloatArray, *, what: str = "initia
 
 def _validate_delta_and_K(barrier: Barrier) -> None:
     """Store validated ``Delta`` and ``K`` (one gain per bound) on a frozen barrier."""
-    d = vector("Delta", barrier.Delta, broadcast=False, positive=True)
+    d = bound_vector("Delta", barrier.Delta, broadcast=False)
     object.__setattr__(barrier, "Delta", d)
     object.__setattr__(barrier, "K", vector("K", barrier.K, d.shape[0], positive=True))  # type: ignore[attr-defined]
 
@@ -147,7 +147,7 @@ class TanBarrier(Barrier):
     Delta: ArrayLike
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "Delta", vector("Delta", self.Delta, broadcast=False, positive=True))
+        object.__setattr__(self, "Delta", bound_vector("Delta", self.Delta, broadcast=False))
 
     def gain(self, e: FloatArray) -> FloatArray:
         """Eq. (Ketr)."""

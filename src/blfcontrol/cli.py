@@ -143,14 +143,17 @@ def check(scenario: str) -> None:
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="Run on a Dask distributed cluster at ADDRESS (default: local processes).")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Local processes (default: all cores).")
+@click.option("--root", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
+              help="Refuse sweep and scenario files, and paths named in them, outside this folder.")
 @click.option("--quiet", is_flag=True, help="No progress bar and no summary line.")
-def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None, quiet: bool) -> None:
+def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None, root: Path | None,
+          quiet: bool) -> None:
     """Run a sweep (SWEEP.toml, or a bundled sweep's name): runs.csv, summary.json, summary.png.
 
     Started again with the same command, it resumes: runs that finished are not rerun."""
     from .sweeping import load_sweep, resolve_sweep_path, run_sweep
 
-    spec = load_sweep(resolve_sweep_path(sweep_file))
+    spec = load_sweep(resolve_sweep_path(sweep_file), root=root)
     if quiet:
         rows = run_sweep(spec, out, scheduler=scheduler, workers=workers)
     else:
@@ -180,16 +183,25 @@ def list_scenarios() -> None:
         click.echo(name)
 
 
-def main() -> None:
-    """Entry point: one readable line on error (exit 2), a traceback only with --debug."""
-    debug = "--debug" in sys.argv[1:]
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: one readable line on error (exit 2), a traceback only with --debug.
+
+    ``argv`` defaults to ``sys.argv[1:]``; the tests pass it to run the CLI in-process.
+    """
+    args = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in args
     try:
-        cli.main(standalone_mode=False)
+        cli.main(args=args, prog_name="blfcontrol", standalone_mode=False)
     except click.exceptions.Abort:
         click.echo("aborted", err=True)
         sys.exit(130)
+    except click.UsageError as exc:
+        # one line, like every other error: what is wrong and where the help is
+        cmd = exc.ctx.command_path if exc.ctx is not None else "blfcontrol"
+        click.echo(f"error: {exc.format_message()} (see '{cmd} --help')", err=True)
+        sys.exit(exc.exit_code)
     except click.ClickException as exc:
-        exc.show()
+        click.echo(f"error: {exc.format_message()}", err=True)
         sys.exit(exc.exit_code)
     except BlfControlError as exc:
         if debug:

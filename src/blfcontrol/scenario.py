@@ -15,7 +15,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import finite_scalar, vector
+from ._validate import bound_vector, finite_scalar, vector
 from .actuators import IdealActuator, TorqueSaturation
 from .barriers import Barrier, ConstantGain, LogBarrier, ScaledTanBarrier, TanBarrier, check_inside_bound
 from .controllers.baselines import DCALController, PDController
@@ -286,7 +286,7 @@ class Scenario:
             raise ConfigurationError(
                 f"the trajectory has {self.trajectory.n} joints but the robot has {n}"
             )
-        object.__setattr__(self, "Delta", vector("Delta", self.Delta, n, positive=True))
+        object.__setattr__(self, "Delta", bound_vector("Delta", self.Delta, n))
         object.__setattr__(self, "e0", vector("e0", self.e0, n))
         object.__setattr__(self, "dq0", vector("dq0", self.dq0, n))
         if not isinstance(self.controller, (BLFSpec, DCALSpec, PDSpec)):

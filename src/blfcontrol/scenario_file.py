@@ -13,6 +13,7 @@ writes the canonical form (radians) that :func:`scenario_from_dict` reads back e
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -56,6 +57,24 @@ class _Table:
     path: str
     used: set[str] = field(default_factory=set)
     asked: set[str] = field(default_factory=set)  # every key looked up: the table's vocabulary
+    unit_key: dict[str, str] = field(default_factory=dict)  # angle base -> the key the file used
+
+    def key_for(self, msg: str) -> str | None:
+        """The full path of the key that a library error message starts with, if it is in this table.
+
+        Library messages begin with the argument's name (``K[1] must be > 0``, ``theta = [...]``);
+        in a file that argument is a key, perhaps with a unit suffix (``Delta`` -> ``Delta_deg``).
+        """
+        m = re.match(r"[A-Za-z_][A-Za-z0-9_]*", msg)
+        if m is None:
+            return None
+        tok = m.group(0)
+        if tok in self.unit_key:
+            return self._where(self.unit_key[tok])
+        if tok in self.data:
+            return self._where(tok)
+        with_unit = [k for k in self.data if k.startswith(tok + "_")]
+        return self._where(with_unit[0]) if len(with_unit) == 1 else None
 
     def _where(self, key: str) -> str:
         return f"{self.path}.{key}" if self.path else key
@@ -135,9 +154,11 @@ class _Table:
             self.used.update((deg, rad))
             raise self.fail(deg, f"contradictory: both {deg} and {rad} are given; keep one")
         if deg in self.data:
+            self.unit_key[base] = deg
             v = self.numbers(deg)
             return np.deg2rad(v).tolist() if isinstance(v, list) else math.radians(v)
         if rad in self.data:
+            self.unit_key[base] = rad
             return self.numbers(rad)
         if required:
             raise self.fail(base, f"missing: give {deg} or {rad}")
@@ -329,14 +350,20 @@ def _fault(t: _Table) -> Any:
     return f
 
 
-def _with_context(where: str, fn: Callable[[], Any]) -> Any:
-    """Run ``fn``, prefixing any ConfigurationError it raises with the key path ``where``."""
+def _with_context(where: str | _Table, fn: Callable[[], Any]) -> Any:
+    """Run ``fn``, prefixing any ConfigurationError it raises with the key path ``where``.
+
+    Given a table, the path is that of the key the message names, where it is one of the table's
+    keys (``controller.K: K[1] must be > 0``), else the table's.
+    """
     try:
         return fn()
     except _Err:
         raise
     except ConfigurationError as exc:
-        raise _Err(f"{where}: {exc}") from None
+        msg = str(exc)
+        path = where if isinstance(where, str) else (where.key_for(msg) or where.path)
+        raise _Err(f"{path}: {msg}") from None
 
 
 def scenario_from_dict(
@@ -358,11 +385,11 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
     name = top.string("name", "scenario")
     duration = top.number("duration_s", required=True)
     rt = top.table("robot", required=True)
-    robot = _with_context("robot", lambda: _robot(rt, base_dir, root))  # type: ignore[arg-type]
+    robot = _with_context(rt, lambda: _robot(rt, base_dir, root))  # type: ignore[arg-type]
     rt.done()  # type: ignore[union-attr]
     n = robot.n
     tt = top.table("trajectory", required=True)
-    traj = _with_context("trajectory", lambda: _trajectory(tt, n))  # type: ignore[arg-type]
+    traj = _with_context(tt, lambda: _trajectory(tt, n))  # type: ignore[arg-type]
     tt.done()  # type: ignore[union-attr]
     bt = top.table("bound", required=True)
     Delta = bt.angle("Delta", required=True)  # type: ignore[union-attr]
@@ -387,7 +414,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
         rate = at.numbers("rate_limit_Nm_s", None)
         at.done()
         if lim is not None or rate is not None:
-            actuator = _with_context("actuator", lambda: TorqueSaturation(
+            actuator = _with_context(at, lambda: TorqueSaturation(
                 lim if lim is not None else math.inf, rate_limit=rate))
     st = top.table("sensor")
     sensor = Encoder()
@@ -397,11 +424,11 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
         delay = st.integer("delay_samples", 0)
         faults = []
         for ft in st.tables("faults"):
-            faults.append(_with_context(ft.path, lambda ft=ft: _fault(ft)))
+            faults.append(_with_context(ft, lambda ft=ft: _fault(ft)))
         st.done()
-        sensor = _with_context("sensor", lambda: Encoder(counts, noise, delay, tuple(faults)))  # type: ignore[arg-type]
+        sensor = _with_context(st, lambda: Encoder(counts, noise, delay, tuple(faults)))  # type: ignore[arg-type]
     disturbances = tuple(
-        _with_context(dt.path, lambda dt=dt: _disturbance(dt)) for dt in top.tables("disturbances")
+        _with_context(dt, lambda dt=dt: _disturbance(dt)) for dt in top.tables("disturbances")
     )
     sim = top.table("simulation") or _Table({}, "simulation")
     mode = sim.string("mode", "continuous", choices=("continuous", "sampled"))
@@ -414,7 +441,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
     fault_mode = sim.string("fault_mode", "stop", choices=("stop", "safe"))
     sim.done()
     sv = top.table("solver") or _Table({}, "solver")
-    solver = _with_context("solver", lambda: SolverOptions(
+    solver = _with_context(sv, lambda: SolverOptions(
         method=sv.string("method", "DOP853"), rtol=sv.number("rtol", 1e-9),  # type: ignore[arg-type]
         atol=sv.number("atol", 1e-11), max_step=sv.number("max_step_s", math.inf)))  # type: ignore[arg-type]
     sv.done()
@@ -430,7 +457,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
     if not ctables:
         raise top.fail("controller", "missing: give a [controller] table (or [[controllers]])")
     top.done()
-    specs = [_with_context(ct.path, lambda ct=ct: _controller(ct, theta_hat0, robot, traj, duration))  # type: ignore[arg-type]
+    specs = [_with_context(ct, lambda ct=ct: _controller(ct, theta_hat0, robot, traj, duration))  # type: ignore[arg-type]
              for ct in ctables]
 
     scenarios = []
@@ -447,7 +474,11 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
         except _Err:
             raise
         except ConfigurationError as exc:
-            raise _Err(f"{_locate(str(exc), ct.path)}: {exc}") from None
+            where = {"Delta": f"bound.{bt.unit_key.get('Delta', 'Delta')}",  # type: ignore[union-attr]
+                     "initial error": f"initial.{it.unit_key.get('error', 'error_deg')}",
+                     "e0": f"initial.{it.unit_key.get('error', 'error_deg')}"}
+            path = _locate(str(exc), "", where) or ct.key_for(str(exc)) or ct.path
+            raise _Err(f"{path}: {exc}") from None
     return scenarios
 
 
@@ -458,12 +489,14 @@ _FIELD_KEYS: tuple[tuple[str, str], ...] = (
     ("rate_hz", "simulation.rate_hz"), ("substeps", "simulation.substeps"), ("seed", "simulation.seed"),
     ("torque", "actuator"), ("a torque rate_limit", "actuator.rate_limit_Nm_s"), ("sensor", "sensor"),
     ("disturbance", "disturbances"), ("payload", "disturbances"), ("the trajectory", "trajectory"),
-    ("min K_i", "controller.K"),
+    ("min K_i", "controller.K"), ("encoder fault", "sensor.faults"), ("theta_hat0", "initial.theta_hat"),
+    ("sensor quantization", "sensor"),
 )
 
 
-def _locate(msg: str, controller_path: str) -> str:
-    for prefix, key in sorted(_FIELD_KEYS, key=lambda kv: -len(kv[0])):
+def _locate(msg: str, controller_path: str, actual: dict[str, str] | None = None) -> str:
+    keys = dict(_FIELD_KEYS) | (actual or {})
+    for prefix, key in sorted(keys.items(), key=lambda kv: -len(kv[0])):
         if msg.startswith(prefix):
             return key
     return controller_path

@@ -103,9 +103,10 @@ class Encoder:
         """Raise unless ``noise_std`` and the faults fit ``n`` joints."""
         if np.ndim(self.noise_std) == 1:
             vector("sensor noise_std", self.noise_std, n)
-        for f in self.faults:
+        for i, f in enumerate(self.faults):
             if f.joint > n:
-                raise ConfigurationError(f"encoder fault on joint {f.joint}: the robot has joints 1..{n}")
+                raise ConfigurationError(
+                    f"encoder fault {i + 1} is on joint {f.joint}, but the robot has joints 1..{n} (1-based)")
 
     def start(self, q0: FloatArray, seed: int) -> EncoderState:
         """A fresh measurement channel; the delay line is filled with the reading of ``q0``."""

@@ -100,6 +100,7 @@ class SweepSpec:
     timeseries: bool = False
     source: str = "<sweep>"
     name: str = "sweep"
+    root: Path | None = None
 
     @property
     def points(self) -> list[dict[str, Any]]:
@@ -132,20 +133,39 @@ def _del(d: dict[str, Any], dotted: str) -> None:
         node.pop(parts[-1], None)
 
 
-def load_sweep(path: str | os.PathLike[str]) -> SweepSpec:
-    """Parse a sweep file; errors name the file and the key."""
+def _read_toml(p: Path) -> dict[str, Any]:
+    try:
+        return tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"{p}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigurationError(f"{p}: not a text file") from None
+
+
+def _check_root(p: Path, root: Path | None, what: str, bundled_dir: Path) -> None:
+    if root is not None and p.resolve().parent != bundled_dir.resolve() and not p.resolve().is_relative_to(root.resolve()):
+        raise ConfigurationError(f"{what} {str(p)!r} resolves to {str(p.resolve())!r}, outside the allowed root {str(root)!r}")
+
+
+def load_sweep(path: str | os.PathLike[str], *, root: str | os.PathLike[str] | None = None) -> SweepSpec:
+    """Parse a sweep file; errors name the file and the key.
+
+    With ``root``, the sweep file, its base scenario and every path the scenario names must lie
+    inside that folder (bundled sweeps and scenarios are always allowed).
+    """
     p = Path(path)
     if not p.is_file():
         raise ConfigurationError(f"sweep file {str(p)!r} does not exist")
-    try:
-        data = tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigurationError(f"{p}: not valid TOML: {exc}") from None
-    return sweep_from_dict(data, base_dir=p.resolve().parent, source=str(p))
+    r = None if root is None else Path(root)
+    _check_root(p, r, "sweep file", BUNDLED_SWEEPS)
+    return sweep_from_dict(_read_toml(p), base_dir=p.resolve().parent, source=str(p), root=r)
 
 
-def sweep_from_dict(data: dict[str, Any], *, base_dir: Path, source: str = "<sweep>") -> SweepSpec:
-    """A :class:`SweepSpec` from parsed sweep-file data."""
+def sweep_from_dict(
+    data: dict[str, Any], *, base_dir: Path, source: str = "<sweep>", root: Path | None = None
+) -> SweepSpec:
+    """A :class:`SweepSpec` from parsed sweep-file data (``root``: see :func:`load_sweep`)."""
+    from .scenario_file import BUNDLED_DIR
 
     def fail(key: str, msg: str) -> ConfigurationError:
         return ConfigurationError(f"{source}: {key}: {msg}")
@@ -165,8 +185,10 @@ def sweep_from_dict(data: dict[str, Any], *, base_dir: Path, source: str = "<swe
         raise fail("sweep.base", "missing: a bundled scenario name or a .toml path")
     candidate = base_dir / base_name
     base_path = resolve_scenario_path(candidate if candidate.suffix == ".toml" else base_name)
-    base = tomllib.loads(base_path.read_text())
-    scenario_from_dict(copy.deepcopy(base), source=str(base_path), base_dir=base_path.resolve().parent)  # validate
+    _check_root(base_path, root, "sweep.base: scenario file", BUNDLED_DIR)
+    base = _read_toml(base_path)
+    scenario_from_dict(copy.deepcopy(base), source=str(base_path), base_dir=base_path.resolve().parent,
+                       root=root)  # validate
 
     def integer(key: str, default: int, low: int) -> int:
         v = sw.get(key, default)
@@ -203,11 +225,15 @@ def sweep_from_dict(data: dict[str, Any], *, base_dir: Path, source: str = "<swe
         lo, hi = r.get("low"), r.get("high")
         if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (lo, hi)) or not lo <= hi:
             raise fail(where, f"low and high must be numbers with low <= high, got {lo!r}, {hi!r}")
-        random.append({"key": str(r["key"]), "kind": kind, "low": float(lo), "high": float(hi),
-                       "size": int(r.get("size", 1))})
+        if not isinstance(r.get("key"), str) or not r["key"]:
+            raise fail(f"{where}.key", "missing: the scenario key to draw, e.g. \"initial.error\"")
+        size = r.get("size", 1)
+        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+            raise fail(f"{where}.size", f"must be an integer >= 1, got {size!r}")
+        random.append({"key": r["key"], "kind": kind, "low": float(lo), "high": float(hi), "size": size})
     spec = SweepSpec(base=base, base_dir=base_path.resolve().parent, grid=tuple(grid), random=tuple(random),
                      runs=runs, seed=seed, late_after_s=float(late), timeseries=ts, source=source,
-                     name=str(sw.get("name", Path(source).stem)))
+                     name=str(sw.get("name", Path(source).stem)), root=root)
     # build the first run now, so that a bad key fails before any work starts
     _scenario_for(spec, 0)
     return spec
@@ -247,7 +273,7 @@ def _scenario_for(spec: SweepSpec, i: int):  # noqa: ANN202
         _set(data, key, v)
     _set(data, "simulation.seed", spec.seed + i)
     try:
-        sc = scenario_from_dict(data, source=f"{spec.source} run {i}", base_dir=spec.base_dir)
+        sc = scenario_from_dict(data, source=f"{spec.source} run {i}", base_dir=spec.base_dir, root=spec.root)
     except ConfigurationError as exc:
         raise ConfigurationError(f"{exc} (set by the sweep)") from None
     if len(sc) != 1:

@@ -184,9 +184,9 @@ class SepticWaypoints(Trajectory):
             )
         if not np.all(np.isfinite(W)):
             raise ConfigurationError("waypoints must be finite")
-        T = vector("waypoint times", self.times, W.shape[0], broadcast=False)
+        T = vector("times", self.times, W.shape[0], broadcast=False)
         if np.any(np.diff(T) <= 0):
-            raise ConfigurationError(f"waypoint times must increase strictly, got {T.tolist()}")
+            raise ConfigurationError(f"times (of the waypoints) must be strictly increasing, got {T.tolist()}")
         W.setflags(write=False)
         object.__setattr__(self, "waypoints", W)
         object.__setattr__(self, "times", T)
