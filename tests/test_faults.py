@@ -60,3 +60,60 @@ def test_cli_writes_the_partial_result_and_exits_4(tmp_path: Path) -> None:
     assert bc.load_result(tmp_path / "o" / "result.npz").t[-1] < 0.5
     again = bc.load_scenario(tmp_path / "o" / "scenario.toml")
     assert again.sensor.faults == (bc.EncoderFault(1, "dropout", 0.5, 0.6),)
+
+
+# -- continuous time: a solver that stalls or fails, a state that turns non-finite -------------
+class _BrokenArm(bc.TwoLinkArm):
+    """The paper's arm whose dynamics turn NaN once q_1 > 0.5 rad (a model bug, or a plant that
+    blows up): identical to the arm before that."""
+
+    def forward_dynamics(self, q, dq, tau):  # noqa: ANN001, ANN201
+        out = super().forward_dynamics(q, dq, tau)
+        return out * np.nan if q[0] > 0.5 else out
+
+
+def _stiff(duration: float = 1.0) -> bc.Scenario:
+    # k = 1e9: the filter's pole at -(k + 1) makes an explicit solver crawl at ~3e-9 s a step
+    sc = bc.load_scenario("paper").replace(duration=duration)
+    return sc.replace(controller=sc.controller.replace(k=[1e9, 1e9]))
+
+
+def test_a_stalled_solver_stops_with_the_reason_and_a_partial_result() -> None:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bc.GainConditionWarning)
+        sc = _stiff()
+    for fast in (False, None):  # the SciPy reference path and the compiled one
+        r = bc.simulate(sc, fast=fast)
+        assert not r.completed and "the solver stalled" in r.status, r.status
+        # it stopped after stall_steps = 1000 steps averaging < 1e-7 s, so before 1e-4 s
+        assert 0.0 < r.t[-1] < 1e-4 and np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.theta_hat))
+        assert f"t = {r.t[-1]:.6g} s" in r.status
+        assert bc.summarize(r)["status"] == r.status
+
+
+def test_a_non_finite_plant_stops_the_continuous_run_and_keeps_what_came_before() -> None:
+    sc = bc.load_scenario("paper").replace(duration=3.0)
+    clean = bc.simulate(sc, fast=False)
+    r = bc.simulate(sc.replace(robot=_BrokenArm(sc.robot.theta)))  # a subclass: the reference path
+    assert r.meta["solver"]["path"] == "reference"
+    assert not r.completed and "non-finite value" in r.status
+    t_cross = clean.t[np.argmax(clean.q[:, 0] > 0.5)]  # where the clean run's q_1 passes 0.5 rad
+    assert t_cross - 2e-3 < r.t[-1] <= t_cross  # within two output steps before it
+    # before the fault the run is the clean run (same solver, same steps up to the fault)
+    m = r.t.size - 1
+    np.testing.assert_allclose(r.q[:m], clean.q[:m], rtol=0, atol=1e-9)
+    assert np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.tau))
+
+
+def test_cli_exits_4_and_saves_the_stalled_run(tmp_path: Path) -> None:
+    text = (Path(bc.__file__).parent / "scenarios" / "paper.toml").read_text()
+    text = text.replace("k = [80.0, 20.0]", "k = [1e9, 1e9]").replace("duration_s = 60.0", "duration_s = 1.0")
+    (tmp_path / "stiff.toml").write_text(text)
+    res = subprocess.run([sys.executable, "-m", "blfcontrol.cli", "run", str(tmp_path / "stiff.toml"), "--out",
+                          str(tmp_path / "o"), "--quiet"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 4, res.stderr
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert "the solver stalled" in summary["status"]
+    assert bc.load_result(tmp_path / "o" / "result.npz").status == summary["status"]

@@ -62,6 +62,18 @@ class SimResult:
         """Number of adapted parameters."""
         return int(self.theta_hat.shape[1])
 
+    @property
+    def status(self) -> str:
+        """``"completed"``, or ``"stopped at t = ... s: <reason>"`` for a run that ended early
+        (bound reached, rejected measurement, solver failure or stall); the arrays then hold
+        the part that was simulated."""
+        return str(self.meta.get("status", "completed"))
+
+    @property
+    def completed(self) -> bool:
+        """Whether the run reached its full duration."""
+        return self.status == "completed"
+
     def arrays(self) -> dict[str, FloatArray]:
         """The result's arrays by name."""
         return {name: getattr(self, name) for name in _ARRAYS}

@@ -47,6 +47,12 @@ class SolverOptions:
     rtol: float = 1e-9
     atol: float = 1e-11
     max_step: float = np.inf
+    #: The run is stopped as *stalled* (partial result kept, reason in the summary) once the
+    #: last ``stall_steps`` accepted steps averaged less than ``stall_step`` seconds: the solver
+    #: is then crawling (e.g. an explicit method against a stiff barrier gain; at 1e-7 s a step,
+    #: one simulated minute is 6e8 steps) and would not finish in any useful time.
+    stall_step: float = 1e-7
+    stall_steps: int = 1000
 
     def __post_init__(self) -> None:
         if self.method not in _METHODS:
@@ -64,6 +70,10 @@ class SolverOptions:
         if not ms > 0:
             raise ConfigurationError(f"solver max_step must be > 0, got {self.max_step}")
         object.__setattr__(self, "max_step", ms)
+        object.__setattr__(self, "stall_step", finite_scalar("solver stall_step", self.stall_step, positive=True))
+        n = self.stall_steps
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ConfigurationError(f"solver stall_steps must be an integer >= 1, got {n!r}")
 
 
 @dataclass(frozen=True, eq=False)

@@ -443,7 +443,8 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
     sv = top.table("solver") or _Table({}, "solver")
     solver = _with_context(sv, lambda: SolverOptions(
         method=sv.string("method", "DOP853"), rtol=sv.number("rtol", 1e-9),  # type: ignore[arg-type]
-        atol=sv.number("atol", 1e-11), max_step=sv.number("max_step_s", math.inf)))  # type: ignore[arg-type]
+        atol=sv.number("atol", 1e-11), max_step=sv.number("max_step_s", math.inf),  # type: ignore[arg-type]
+        stall_step=sv.number("stall_step_s", 1e-7), stall_steps=sv.integer("stall_steps", 1000)))  # type: ignore[arg-type]
     sv.done()
 
     ctables: list[_Table] = []
@@ -607,7 +608,8 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
         "simulation": {"mode": sc.mode, "plant": sc.plant, "rate_hz": float(sc.rate_hz), "substeps": int(sc.substeps),
                        "seed": int(sc.seed), "strict": bool(sc.strict), "fault_mode": sc.fault_mode},
         "solver": {"method": sc.solver.method, "rtol": sc.solver.rtol, "atol": sc.solver.atol,
-                   "max_step_s": float(sc.solver.max_step)},
+                   "max_step_s": float(sc.solver.max_step), "stall_step_s": sc.solver.stall_step,
+                   "stall_steps": int(sc.solver.stall_steps)},
     }
     if th0 is not None:
         out["initial"]["theta_hat"] = _list(th0)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -79,10 +80,16 @@ def simulate(
         The compiled continuous-time path integrates with Dormand-Prince 5(4) at tolerances
         tightened to at most 1e-11 / 1e-13.
 
+    A run that cannot go on (the bound reached in continuous time, a measurement the controller
+    rejects in ``fault_mode = "stop"``, an integrator that fails, a non-finite state, a solver
+    that stalls, see :class:`~blfcontrol.scenario.SolverOptions`) is not lost: the result holds
+    what was simulated up to there and ``result.status`` (also ``meta["status"]`` and the
+    summary) says where and why; ``result.completed`` is then false.
+
     Raises
     ------
     SimulationError
-        If the integrator fails or the state becomes non-finite.
+        If not even the initial state could be evaluated.
     BoundViolationError
         In strict mode, at the first crossing of the bound.
     """
@@ -138,6 +145,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
     ts: list[FloatArray] = []
     Xs: list[FloatArray] = []
     nfev = 0
+    nonfinite_at = [math.nan]
     status = "completed"
     crossings: list[dict[str, float]] = []
     for a, b in zip(cuts[:-1], cuts[1:]):
@@ -159,8 +167,10 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
                 next_report[0] = t + report_every
                 progress(min(t / T, 1.0))
             dX = np.concatenate([dq, ddq, dxc])
-            if not math.isfinite(dX.sum()):  # a NaN or inf anywhere makes the sum non-finite
-                raise SimulationError(f"the closed loop produced a non-finite value at t = {t:.6g} s")
+            if not math.isfinite(dX.sum()) and math.isnan(nonfinite_at[0]):
+                # a NaN or inf anywhere makes the sum non-finite; the solver rejects such steps
+                # and gives up with its partial solution, which is kept (see below)
+                nonfinite_at[0] = t
             return dX
 
         def make_event(i: int) -> Callable[[float, FloatArray], float]:
@@ -173,16 +183,33 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
 
         seg_grid = t_grid[(t_grid >= a) & (t_grid < b)] if b < T else t_grid[t_grid >= a]
         t_eval = np.unique(np.concatenate([seg_grid, [b]])) if b < T else seg_grid
+        stall = _StallGuard(opts.stall_step, opts.stall_steps)
+        events = [make_event(i) for i in range(n)] if terminal else []
         sol = solve_ivp(
             rhs, (a, b), x, method=opts.method, t_eval=t_eval, rtol=opts.rtol, atol=opts.atol,
-            max_step=opts.max_step, events=[make_event(i) for i in range(n)] if terminal else None,
+            max_step=opts.max_step, events=[*events, stall],
         )
         nfev += int(sol.nfev)
-        if sol.status == -1:
-            raise SimulationError(f"the integrator failed at t = {sol.t[-1] if sol.t.size else a:.6g} s: {sol.message}")
         keep = sol.t < b if b < T else np.ones(sol.t.size, bool)
         ts.append(sol.t[keep])
         Xs.append(sol.y.T[keep])
+        if sol.status == -1 or stall.t_stall is not None:
+            # failed or stalled: keep what was integrated, say why in the status
+            t_end = float(sol.t[-1]) if sol.t.size else a
+            if stall.t_stall is not None:
+                why = (f"the solver stalled: its last {opts.stall_steps} steps averaged less than "
+                       f"{opts.stall_step:g} s (a stiff closed loop for {opts.method}? try method = 'Radau', "
+                       "or lower solver.stall_step_s)")
+                t_end = stall.t_stall
+            elif not math.isnan(nonfinite_at[0]):
+                why = f"the closed loop produced a non-finite value at t = {nonfinite_at[0]:.6g} s"
+            else:
+                why = f"the integrator failed: {sol.message}"
+            status = f"stopped at t = {t_end:.6g} s: {why}"
+            if stall.X_last is not None and stall.times and (not ts[-1].size or stall.times[-1] > ts[-1][-1]):
+                ts.append(np.array([stall.times[-1]]))  # the last accepted state, off the output grid
+                Xs.append(stall.X_last[None, :])
+            break
         if sol.status == 1:
             j = min(range(n), key=lambda i: sol.t_events[i][0] if sol.t_events[i].size else np.inf)
             te, ye = float(sol.t_events[j][0]), sol.y_events[j][0]
@@ -197,6 +224,8 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
         x = sol.y[:, -1]
     t_out = np.concatenate(ts)
     X_out = np.vstack(Xs)
+    if t_out.size == 0:
+        raise SimulationError(f"the run could not start: {status}")
     result = _collect_continuous(scenario, ctrl, t_out, X_out)
     if not terminal:
         crossings = excursions(result.t, result.e, Delta)
@@ -211,6 +240,36 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
     result.meta["solver"] = {"method": opts.method, "rtol": opts.rtol, "atol": opts.atol, "nfev": nfev,
                              "path": "reference"}
     return result
+
+
+class _StallGuard:
+    """A terminal ``solve_ivp`` event that fires once the last ``steps`` accepted steps covered
+    less than ``steps * min_step`` seconds (their mean step is below ``min_step``).
+
+    ``solve_ivp`` evaluates events at every accepted step (times increase) and, when one changes
+    sign, again at earlier times to locate the root; the guard counts only new times and answers
+    the root search with the sign its trigger time implies.
+    """
+
+    terminal = True
+    direction = 0
+
+    def __init__(self, min_step: float, steps: int) -> None:
+        self.min_step, self.steps = min_step, steps
+        self.times: deque[float] = deque(maxlen=steps + 1)
+        self.t_stall: float | None = None
+        self.X_last: FloatArray | None = None
+
+    def __call__(self, t: float, X: FloatArray) -> float:
+        if self.t_stall is not None:
+            return -1.0 if t >= self.t_stall else 1.0
+        if not self.times or t > self.times[-1]:
+            self.times.append(t)
+            self.X_last = X.copy()  # the last accepted state: kept when the run stops early
+            if len(self.times) > self.steps and t - self.times[0] < self.steps * self.min_step:
+                self.t_stall = t
+                return -1.0
+        return 1.0
 
 
 def _collect_continuous(scenario: Scenario, ctrl, t: FloatArray, X: FloatArray) -> SimResult:  # noqa: ANN001

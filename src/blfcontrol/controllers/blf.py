@@ -280,7 +280,7 @@ class BLFController(OutputFeedbackController):
             raise ConfigurationError(f"filter_method must be 'foh', 'zoh' or 'euler', got {filter_method!r}")
         if fast is False:
             return BLFRealtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict)
-        if isinstance(self.model, TwoLinkArm) and isinstance(self.trajectory, SmoothStartSinusoid):
+        if type(self.model) is TwoLinkArm and type(self.trajectory) is SmoothStartSinusoid:  # exact: see fast.two_link.supports_model
             from ..fast.two_link import TwoLinkRealtime
 
             return TwoLinkRealtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict)

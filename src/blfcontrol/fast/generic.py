@@ -152,7 +152,7 @@ class CompiledRealtime:
         self.adaptation, self.filter_method, self.strict = adaptation, filter_method, strict
         self._derivative = adapt == DERIVATIVE
         tr = spec.trajectory
-        self._sine = isinstance(tr, SmoothStartSinusoid)
+        self._sine = type(tr) is SmoothStartSinusoid  # exact: a subclass may change q_d
         amp, freq, c, off = ((np.asarray(tr.amplitude), np.asarray(tr.frequency), tr.ramp_rate, np.asarray(tr.offset))
                              if self._sine else (np.zeros(n), np.zeros(n), 0.0, np.zeros(n)))
         self.Delta = np.asarray(spec.barrier.Delta, float)
@@ -165,7 +165,7 @@ class CompiledRealtime:
         self.Q = np.zeros((4, n))
         self._amp, self._freq, self._c, self._off = np.array(amp, float), np.array(freq, float), float(c), np.array(off, float)
         model = spec.model
-        if isinstance(model, PinocchioArm):
+        if type(model) is PinocchioArm:  # exact: a subclass may change the regressor
             import pinocchio
 
             self._raw = lambda Q, m=model, f=pinocchio.computeJointTorqueRegressor: f(m.model, m.data, Q[0], Q[1], Q[2])

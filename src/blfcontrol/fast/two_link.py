@@ -553,9 +553,10 @@ def supports_model(scenario) -> str | None:  # noqa: ANN001
     from ..scenario import BLFSpec
     from ..trajectories import SmoothStartSinusoid
 
-    if not isinstance(scenario.robot, TwoLinkArm):
+    # exact types: a subclass may override the dynamics or q_d, which the kernels hard-code
+    if type(scenario.robot) is not TwoLinkArm:
         return f"robot {type(scenario.robot).__name__}"
-    if not isinstance(scenario.trajectory, SmoothStartSinusoid):
+    if type(scenario.trajectory) is not SmoothStartSinusoid:
         return f"trajectory {type(scenario.trajectory).__name__}"
     if not isinstance(scenario.controller, BLFSpec):
         return f"controller {scenario.controller.label}"

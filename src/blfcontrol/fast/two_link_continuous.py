@@ -136,10 +136,13 @@ def _dense(x_old, K, h, theta, out):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def integrate(P, x0, cuts, seg_theta, seg_dist, limit, rtol, atol, t_grid, barrier, Delta_ev, X_out):  # noqa: ANN001, ANN201
+def integrate(P, x0, cuts, seg_theta, seg_dist, limit, rtol, atol, t_grid, barrier, Delta_ev, X_out,  # noqa: ANN001, ANN201
+              stall_step, stall_steps):
     """Integrate over the segments [cuts[s], cuts[s+1]] (plant seg_theta[s], external torque
     seg_dist[s]); fill X_out at t_grid. Returns (rows written, nfev, t_stop or NaN, status):
-    status 0 completed, 1 bound reached (the state at t_stop is in X_out[rows - 1]), 2 failure."""
+    status 0 completed, 1 bound reached, 2 step too small, 3 stalled (the last stall_steps
+    accepted steps averaged less than stall_step), 4 step too small after non-finite values;
+    for status >= 1 the state at t_stop is in X_out[rows - 1]."""
     Q = np.empty((4, 2))
     Y = np.empty((2, 5))
     D = np.empty((2, 5))
@@ -152,6 +155,9 @@ def integrate(P, x0, cuts, seg_theta, seg_dist, limit, rtol, atol, t_grid, barri
     gi = 0
     nfev = 0
     n_grid = t_grid.size
+    ring = np.empty(stall_steps + 1)  # the last accepted times, for the stall test
+    n_acc = 0
+    nonfinite = False
     while gi < n_grid and t_grid[gi] <= cuts[0]:
         X_out[gi] = x
         gi += 1
@@ -175,7 +181,8 @@ def integrate(P, x0, cuts, seg_theta, seg_dist, limit, rtol, atol, t_grid, barri
         h = min(h0, tb - ta)
         while t < tb:
             if h < 1e-14 * max(1.0, abs(t)):
-                return gi, nfev, t, 2
+                X_out[gi] = x
+                return gi + 1, nfev, t, 4 if nonfinite else 2
             h = min(h, tb - t)
             for s in range(1, 6):
                 for j in range(NX):
@@ -200,8 +207,10 @@ def integrate(P, x0, cuts, seg_theta, seg_dist, limit, rtol, atol, t_grid, barri
                 err += (h * acc / sc) ** 2
             err = math.sqrt(err / NX)
             if not math.isfinite(err):
+                nonfinite = True
                 h *= 0.2
                 continue
+            nonfinite = False
             if err > 1.0:
                 h *= max(0.2, 0.9 * err ** -0.2)
                 continue
@@ -227,6 +236,11 @@ def integrate(P, x0, cuts, seg_theta, seg_dist, limit, rtol, atol, t_grid, barri
             t = t_new
             x[:] = xn
             K[0, :] = K[6, :]
+            ring[n_acc % (stall_steps + 1)] = t
+            n_acc += 1
+            if n_acc > stall_steps and t - ring[n_acc % (stall_steps + 1)] < stall_steps * stall_step:
+                X_out[gi] = x
+                return gi + 1, nfev, t, 3
             fac = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
             h *= fac
     return gi, nfev, np.nan, 0
@@ -291,14 +305,16 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     rtol = min(sc.solver.rtol, 1e-11)
     atol = min(sc.solver.atol, 1e-13)
     rows, nfev, t_stop, status = integrate(P, x0, cuts, seg_theta, seg_dist, limit, rtol, atol, t_grid,
-                                           barrier, Delta_ev, X)
-    if status == 2:
-        raise SimulationError(f"the compiled integrator could not proceed at t = {t_stop:.6g} s (step too small)")
+                                           barrier, Delta_ev, X, float(sc.solver.stall_step),
+                                           int(sc.solver.stall_steps))
     t = t_grid[:rows].copy()
-    if status == 1:
+    if status >= 1:
         t = np.append(t_grid[: rows - 1], t_stop)
+        if rows >= 2 and t[-2] == t_stop:  # stopped exactly on a grid point: keep one row
+            t, X = t[:-1], np.delete(X, rows - 1, axis=0)
+            rows -= 1
     X = X[:rows]
-    if not np.all(np.isfinite(X)):
+    if rows == 0 or not np.all(np.isfinite(X)):
         raise SimulationError("the closed loop produced a non-finite value")
     changed = np.zeros(t.size, bool)
     for d in sc.disturbances:
@@ -321,6 +337,13 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
             raise BoundViolationError(st + " (strict mode)")
     else:
         st = "completed"
+        if status >= 2:
+            why = {2: "the integrator failed: the step size fell below the spacing of floating-point times",
+                   3: (f"the solver stalled: its last {sc.solver.stall_steps} steps averaged less than "
+                       f"{sc.solver.stall_step:g} s (a stiff closed loop? give the reference path a stiff "
+                       "method, solver.method = 'Radau' with simulate(fast=False), or lower solver.stall_step_s)"),
+                   4: f"the closed loop produced a non-finite value near t = {t_stop:.6g} s"}[status]
+            st = f"stopped at t = {t_stop:.6g} s: {why}"
         crossings = [] if barrier else excursions(result.t, result.e, Delta)
         if crossings and sc.strict:
             raise BoundViolationError(f"|e_{crossings[0]['joint']}| reached the bound Delta at "
