@@ -50,6 +50,23 @@ def test_features_agree(feature: str) -> None:
     assert_same(bc.simulate(sc), bc.simulate(sc, fast=False))
 
 
+@pytest.mark.parametrize("feature", ["encoder_noise_delay", "pulse_and_payload", "crossing"])
+def test_chunked_execution_changes_nothing(feature: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the compiled loop runs in chunks of CHUNK samples, carrying its state across; chunks of 97
+    # samples (not a divisor of anything here) must give bit for bit the one-chunk run, and the
+    # reference loop (which has no chunks) to the usual tolerance
+    from blfcontrol.fast import two_link
+
+    sc = bc.load_scenario("paper_sampled").replace(duration=1.2, **FEATURES[feature])
+    whole = bc.simulate(sc)
+    monkeypatch.setattr(two_link, "CHUNK", 97)
+    chunked = bc.simulate(sc)
+    for name in ("t", "q", "dq", "e_f", "theta_hat", "tau_cmd", "tau", "K_e"):
+        np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name), err_msg=name)
+    assert chunked.meta["crossings"] == whole.meta["crossings"]
+    assert_same(chunked, bc.simulate(sc, fast=False))
+
+
 @pytest.mark.parametrize("barrier", ["log", "tan", "tan_scaled", "none"])
 @pytest.mark.parametrize("adaptation", ["stieltjes", "stieltjes_trapezoid", "derivative"])
 def test_controller_variants_agree(barrier: str, adaptation: str) -> None:

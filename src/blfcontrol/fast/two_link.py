@@ -379,37 +379,40 @@ def rk4(th, x, t1, t2, h, steps):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def run_sampled(P, theta0, x0, Ts, n_samples, substeps, log_every, limit, rate_limit, res, noise,
-                delay, dist, payload, Delta, strict, L_t, L_x, L_ctrl, cross, Gi, lyap):  # noqa: ANN001, ANN201
-    """The sampled-data loop of simulate._simulate_sampled for the two-link arm.
+def run_sampled(P, theta0, x, Ts, j0, j1, n_samples, substeps, log_every, limit, rate_limit, res, noise,  # noqa: ANN001, ANN201
+                noise_base, delay, dist, payload, Delta, strict, L_t, L_x, L_ctrl, cross, Gi, lyap, S, hist, carry):
+    """Samples j0 <= j < j1 (of 0..n_samples) of the sampled-data loop of
+    simulate._simulate_sampled for the two-link arm; called chunk after chunk, so that the working
+    memory does not grow with the duration (only the decimated log does).
 
+    State carried between chunks (mutated): x (4,) plant state, S controller state, hist
+    (delay + 1, 2) ring of encoder readings, carry [tau_prev (2), open_rec (2), n_cross, li].
+    Reading r (r = 0: the reading of q0 that fills the delay line; r = j + 1: the reading at
+    sample j) adds noise[r - noise_base] (standard normals times std, the encoder's draws in order)
+    and goes to hist[r % (delay + 1)]; sample j sees reading max(j + 1 - delay, 0).
     dist: (m, 5) rows [joint (0-based), torque, start, end, 0]; payload: (r, 6) rows [time, theta(5)];
-    noise: (n_samples + 2, 2) standard normals times std (the encoder's draws, in order);
     L_x: (n_log, 4) [q, dq]; L_ctrl: (n_log, 14) [e_f, K_e, theta_hat, tau_cmd, tau, V];
     Gi: Gamma^-1 (5, 5) for V of Eq. (Vl), logged when lyap (NaN after a payload change);
     cross: (max, 4) [joint, t_start, t_end, peak] excursion records of the true error.
-    Returns (logged rows, crossing records, samples done, status): status 0 ok, 1 strict crossing,
-    2 non-finite state.
+    Returns (last sample done, status): status 0 ok, 1 strict crossing, 2 non-finite state.
     """
-    x = x0.copy()
-    S = np.zeros(S_LEN)
     Q = np.empty((4, 2))
-    # encoder readings: hist[0] is the reading of q0 that fills the delay line, hist[j + 1] the
-    # reading at sample j; with a delay of d samples, sample j sees hist[max(j + 1 - d, 0)]
-    hist = np.empty((n_samples + 2, 2))
-    for i in range(2):
-        y = x[i]
-        if res > 0.0:
-            y = np.rint(y / res) * res
-        hist[0, i] = y + noise[0, i]
-    tau_prev = np.zeros(2)
-    open_rec = np.full(2, -1)
-    n_cross = 0
-    li = 0
+    ring = delay + 1
+    if j0 == 0:
+        for i in range(2):
+            y = x[i]
+            if res > 0.0:
+                y = np.rint(y / res) * res
+            hist[0, i] = y + noise[0 - noise_base, i]
+    tau_prev = carry[0:2]
+    open_rec = np.empty(2, np.int64)
+    open_rec[0], open_rec[1] = int(carry[2]), int(carry[3])
+    n_cross = int(carry[4])
+    li = int(carry[5])
     status = 0
-    j_done = 0
+    j_done = j0
     th_cur = theta0
-    for j in range(n_samples + 1):
+    for j in range(j0, j1):
         t = j * Ts
         j_done = j
         # true-error crossings
@@ -419,7 +422,7 @@ def run_sampled(P, theta0, x0, Ts, n_samples, substeps, log_every, limit, rate_l
             if over >= 0.0:
                 if open_rec[i] < 0:
                     if strict:
-                        return li, n_cross, j, 1
+                        return j, 1
                     if n_cross < cross.shape[0]:
                         cross[n_cross, 0] = i
                         cross[n_cross, 1] = t
@@ -440,8 +443,8 @@ def run_sampled(P, theta0, x0, Ts, n_samples, substeps, log_every, limit, rate_l
             y = x[i]
             if res > 0.0:
                 y = np.rint(y / res) * res
-            hist[j + 1, i] = y + noise[j + 1, i]
-        r = max(j + 1 - delay, 0)
+            hist[(j + 1) % ring, i] = y + noise[j + 1 - noise_base, i]
+        r = max(j + 1 - delay, 0) % ring
         m1, m2 = hist[r, 0], hist[r, 1]
         if j == 0:
             ctrl_reset(t, m1, m2, P, S, Q)
@@ -513,7 +516,9 @@ def run_sampled(P, theta0, x0, Ts, n_samples, substeps, log_every, limit, rate_l
         if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2]) and math.isfinite(x[3])):
             status = 2
             break
-    return li, n_cross, j_done, status
+    carry[2], carry[3] = open_rec[0], open_rec[1]
+    carry[4], carry[5] = n_cross, li
+    return j_done, status
 
 
 def pack_params(spec_barrier: str, K, k, Gamma, theta_hat0, Delta, traj_, adaptation: str, filter_method: str,  # noqa: ANN001
@@ -563,6 +568,10 @@ def supports_model(scenario) -> str | None:  # noqa: ANN001
     return None
 
 
+#: Samples per call of the compiled sampled loop: the working memory is a few chunks' noise.
+CHUNK = 1 << 16
+
+
 def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     """Fast equivalent of the reference sampled loop for a :func:`supports`-ed scenario.
 
@@ -589,13 +598,11 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     if isinstance(sc.actuator, TorqueSaturation) and sc.actuator.rate_limit is not None:
         rate = np.broadcast_to(np.asarray(sc.actuator.rate_limit, float), (2,)).copy()
     std = np.broadcast_to(np.asarray(sc.sensor.noise_std, float), (2,))
-    if np.any(std > 0):
-        # the same draws, in the same order, as sensors.EncoderState's one (n,) call per reading:
-        # NumPy's Generator fills a block in the order of successive calls (checked by the tests)
-        rng = np.random.default_rng(sc.seed)
-        noise = std * rng.standard_normal((n_samples + 2, 2))
-    else:
-        noise = np.zeros((n_samples + 2, 2))
+    # the same draws, in the same order, as sensors.EncoderState's one (n,) call per reading:
+    # NumPy's Generator fills blocks in the order of successive calls (checked by the tests), so
+    # drawing them a chunk at a time gives the same stream
+    rng = np.random.default_rng(sc.seed) if np.any(std > 0) else None
+    zeros = np.zeros((CHUNK + 1, 2))
     dist = np.array([[j - 1, tq, d.start, d.end, 0.0] for d in sc.disturbances if isinstance(d, TorqueDisturbance)
                      for j, tq in zip(d.joints, d.torque)], dtype=float).reshape(-1, 5)
     payload = np.array([[d.time, *d.theta] for d in sc.disturbances if isinstance(d, PayloadChange)],
@@ -605,13 +612,26 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     L_c = np.empty((n_log, 14))
     cross = np.zeros((10000, 4))
     Gi = np.linalg.inv(np.asarray(ctrl.Gamma, float))
-    li, nc, j_done, status = run_sampled(
-        P, np.asarray(sc.robot.theta, float), x0, 1.0 / sc.rate_hz, n_samples, int(sc.substeps), log_every,
-        lim.astype(float), rate, float(sc.sensor.resolution), noise, int(sc.sensor.delay_samples), dist, payload,
-        np.asarray(sc.Delta, float), bool(sc.strict), L_t, L_x, L_c, cross, Gi, True)
+    x, S = x0.copy(), np.zeros(S_LEN)
+    delay = int(sc.sensor.delay_samples)
+    hist, carry = np.zeros((delay + 1, 2)), np.array([0.0, 0.0, -1.0, -1.0, 0.0, 0.0])
+    theta, Ts, res = np.asarray(sc.robot.theta, float), 1.0 / sc.rate_hz, float(sc.sensor.resolution)
+    j0, r_next, status, j_done = 0, 0, 0, 0
+    while j0 <= n_samples and status == 0:
+        j1 = min(j0 + CHUNK, n_samples + 1)
+        n_read = j1 + 1 - r_next  # readings r_next .. j1
+        noise = std * rng.standard_normal((n_read, 2)) if rng is not None else zeros[:n_read]
+        j_done, status = run_sampled(
+            P, theta, x, Ts, j0, j1, n_samples, int(sc.substeps), log_every, lim.astype(float), rate, res,
+            noise, r_next, delay, dist, payload, np.asarray(sc.Delta, float), bool(sc.strict), L_t, L_x, L_c,
+            cross, Gi, True, S, hist, carry)
+        r_next, j0 = j1 + 1, j1
+        if progress is not None and status == 0:
+            progress(min(j1 / (n_samples + 1), 1.0))
     if status == 1:
         raise BoundViolationError(
             f"|e| reached the bound Delta at t = {j_done / sc.rate_hz:.6g} s (strict mode)")
+    li, nc = int(carry[5]), int(carry[4])
     if progress is not None:
         progress(1.0)
     from ..simulate import _make_result, _meta
