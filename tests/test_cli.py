@@ -145,4 +145,4 @@ def test_compare_and_check(tmp_path: Path) -> None:
     assert "max|e|/Delta" in res.stdout
     res = run_cli("check", "paper")
     assert res.returncode == 0
-    assert "[met]" in res.stdout and "min K_i >= max Delta_i^2" in res.stdout and "[unchecked]" in res.stdout
+    assert "[met]" in res.stdout and "min K_i >= max Delta_i^2" in res.stdout and "[NOT MET]   k = (1/m1)" in res.stdout

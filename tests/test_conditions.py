@@ -18,7 +18,31 @@ def test_paper_conditions() -> None:
     assert status(rep, "min K_i >= max Delta_i^2") == "met"
     assert status(rep, "|e_i(0)| < Delta_i") == "met"
     assert status(rep, "inertia bounds") == "estimate"
-    assert status(rep, "k = (1/m1)") == "not checked"
+    # with zeta_1, zeta_2 computed in closed form, the paper's k = [80, 20] is far below what
+    # Eq. (k) asks (the theorem is sufficient, not necessary: its run keeps the bound anyway)
+    assert status(rep, "k = (1/m1)") == "not met"
+    k_needed = next(c for c in rep["conditions"] if c["name"].startswith("k = (1/m1)"))["value"]["k"]
+    assert k_needed > 1e6
+
+
+def test_eq_k_met_when_k_is_designed_by_it() -> None:
+    import warnings
+
+    from blfcontrol.conditions import theorem_gain_two_link
+    from blfcontrol.lyapunov import lyapunov_value
+
+    sc = bc.paper_scenario().replace(e0=np.deg2rad([0.5, 0.5]))
+    sc = sc.replace(controller=sc.controller.replace(theta_hat0=np.asarray(sc.robot.theta)))
+    ctrl = sc.build_controller()
+    q0, dq0 = sc.initial_state()
+    e0 = np.asarray(sc.e0)
+    V0 = lyapunov_value(sc.robot, ctrl, q0, e0 - dq0, e0, np.zeros(2), np.asarray(ctrl.theta_hat0))
+    g = theorem_gain_two_link(sc.robot, sc.trajectory, ctrl.barrier, V0, ctrl.Gamma)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", bc.GainConditionWarning)
+        good = sc.replace(controller=sc.controller.replace(k=g["k"]))
+    assert status(gain_conditions(good), "k = (1/m1)") == "met"
+    assert status(gain_conditions(sc), "k = (1/m1)") == "not met"
 
 
 def test_inertia_bounds_match_the_two_link_closed_form() -> None:

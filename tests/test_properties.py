@@ -7,6 +7,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -55,3 +56,103 @@ def test_random_scenario_files_run_or_fail_clearly(edits: list) -> None:
         except bc.BlfControlError:
             continue  # a typed, explained failure (e.g. strict mode at a crossing)
         assert r.t.size >= 1 and np.all(np.isfinite(r.t))
+
+
+# -- Theorem 1 in continuous time ------------------------------------------------------------------
+# The claim tested, with the conditions under which the theorem (as proved) makes it:
+#   two-link arm (no gravity, viscous friction), any physical parameters; the smooth-start
+#   sinusoid of Eq. (expdesiredtraj); bounds Delta_i; initial errors inside them; no torque
+#   saturation; the log barrier with min K_i >= max Delta_i^2 (the theorem's K condition); and
+#   k = (1/m1)(1 + (zeta_1^2 + zeta_2^2) k_n), Eq. (k), with k_n satisfying Eq. (dotVlBound7)
+#   and zeta_1, zeta_2 computed in closed form for the sublevel set {V <= V(0)}
+#   (blfcontrol.conditions.theorem_gain_two_link).
+# Then V of Eq. (Vl) does not increase, so |e_i| stays below Delta_i sqrt(1 - exp(-2 V(0)/K_i))
+# (< Delta_i), and chi obeys Eq. (chiBound) with those zetas along the whole run.
+# Without Eq. (k) the K condition alone does not keep the bound: with theta = [0.075, 0.05, 0, 0, 0],
+# Delta = 1 deg, e(0) = 0, K = Delta^2, k = 1, Gamma = 0.01 the error reaches Delta at t = 1.63 s.
+K_CAP = 3e4  # the test's cost cap: Eq. (k) can ask k ~ 1e6 (legal but slow to integrate explicitly)
+
+
+@st.composite
+def theorem_setting(draw: st.DrawFn) -> dict:
+    f = st.floats
+    p2, a, r = draw(f(0.05, 0.5)), draw(f(0.5, 4.0)), draw(f(0.0, 0.7))
+    theta = np.array([p2 + a, p2, r * np.sqrt(p2 * a), draw(f(0.0, 3.0)), draw(f(0.0, 3.0))])
+    return {
+        "theta": theta,
+        "amplitude": np.array([draw(f(0.1, 0.8)), draw(f(0.1, 0.8))]),
+        "omega": draw(f(0.5, 1.5)),
+        "Delta": np.deg2rad([draw(f(2.0, 20.0)), draw(f(2.0, 20.0))]),
+        "u": np.array([draw(f(-0.6, 0.6)), draw(f(-0.6, 0.6))]),  # e(0) = u * Delta
+        "dq0": np.array([draw(f(-0.05, 0.05)), draw(f(-0.05, 0.05))]),
+        "Gamma": np.array([draw(f(20.0, 200.0)) for _ in range(5)]),
+        "dtheta": np.array([draw(f(-0.03, 0.03)) for _ in range(5)]),  # theta_hat(0) = theta (1 + dtheta)
+        "c": draw(f(1.0, 3.0)),
+    }
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(s=theorem_setting())
+def test_theorem_bound_holds_and_V_does_not_increase(s: dict) -> None:
+    import warnings
+
+    from hypothesis import assume, note
+
+    from blfcontrol.conditions import theorem_gain_two_link
+    from blfcontrol.lyapunov import chi
+
+    robot = bc.TwoLinkArm(s["theta"])
+    traj = bc.SmoothStartSinusoid(amplitude=s["amplitude"], frequency=s["omega"], ramp_rate=0.3)
+    Delta, e0, dq0 = s["Delta"], s["u"] * s["Delta"], s["dq0"]
+    theta_hat0 = s["theta"] * (1.0 + s["dtheta"])
+    # V(0) without its barrier term; K is at least twice it (and >= max Delta_i^2, the theorem's
+    # condition), so that the sublevel set keeps K_e moderate and Eq. (k) asks a k one can integrate
+    q0 = traj(0.0).q - e0
+    eta0 = e0 - dq0  # eta(0) = de(0) + e(0) + e_f(0), with dq_d(0) = 0 and e_f(0) = 0
+    tt0 = s["theta"] - theta_hat0
+    V0_rest = 0.5 * eta0 @ robot.mass_matrix(q0) @ eta0 + 0.5 * tt0 @ (tt0 / s["Gamma"])
+    K = s["c"] * max(float((Delta**2).max()), 2.0 * V0_rest)
+    V0 = V0_rest + float(np.sum(0.5 * K * np.log(1.0 / (1.0 - s["u"] ** 2))))
+    g = theorem_gain_two_link(robot, traj, bc.LogBarrier(Delta=Delta, K=K), V0, s["Gamma"])
+    assume(g["k"] <= K_CAP)
+    note(f"k = {g['k']:.4g}, zeta_1 = {g['zeta_1']:.4g}, k_n = {g['k_n']:.4g}, V(0) = {V0:.4g}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", bc.GainConditionWarning)  # the K condition is met: no warning
+        sc = bc.Scenario(robot=robot, trajectory=traj, Delta=Delta, e0=e0, dq0=dq0, duration=2.0,
+                         controller=bc.BLFSpec(K=K, k=g["k"], Gamma=s["Gamma"], theta_hat0=theta_hat0))
+    r = bc.simulate(sc)
+    assert r.completed, r.status
+    V = r.lyapunov
+    # V(0) of the run is the V(0) the gain was designed for (the same Eq. (Vl), two codes)
+    assert V[0] == pytest.approx(V0, rel=1e-9)
+    # non-increasing: the compiled path integrates at rtol 1e-11 / atol 1e-13, so V carries
+    # relative errors of that order; 1e-9 V(0) leaves a hundredfold margin over them, and the
+    # absolute 1e-18 covers a start at V(0) = 0, where V is rounding noise (~1e-26) on zero
+    assert np.diff(V).max() <= 1e-9 * V0 + 1e-18
+    # the bound the sublevel set implies, up to the integration error (atol 1e-13 on the state)
+    assert np.all(np.abs(r.e) <= g["e_max"] * (1.0 + 1e-9) + 1e-12) and np.all(np.abs(r.e) < Delta)
+    # Eq. (chiBound) with the computed zetas, along the run (checks the closed-form derivation)
+    qd = traj(r.t)
+    eta = (r.dq_d - r.dq) + r.e + r.e_f
+    x = np.sqrt((eta**2).sum(1) + (r.e_f**2).sum(1) + (r.e**2).sum(1))
+    chis = np.array([np.linalg.norm(chi(robot, r.q[j], r.dq[j], qd.q[j], qd.dq[j], qd.ddq[j], r.e[j], r.e_f[j],
+                                        eta[j], r.K_e[j])) for j in range(0, r.t.size, 10)])
+    xs = x[::10]
+    assert np.all(chis <= (g["zeta_1"] * xs + g["zeta_2"] * xs**2) * (1.0 + 1e-9) + 1e-12)
+
+
+def test_the_K_condition_alone_does_not_keep_the_bound() -> None:
+    # the counterexample of the comment above: min K_i = max Delta_i^2 holds, Eq. (k) does not
+    # (k = 1; with V(0) = 0.41 from theta_tilde(0) and K = 3e-4 the sublevel set's bound on K_e,
+    # exp(2 V(0)/K), overflows, and with it the k Eq. (k) asks), and the error reaches the bound
+    import warnings
+
+    Delta = np.deg2rad([1.0, 1.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bc.GainConditionWarning)
+        sc = bc.Scenario(robot=bc.TwoLinkArm([0.075, 0.05, 0.0, 0.0, 0.0]), trajectory=bc.paper_trajectory(),
+                         Delta=Delta, duration=3.0,
+                         controller=bc.BLFSpec(K=float((Delta**2).max()), k=1.0, Gamma=0.01))
+    r = bc.simulate(sc)
+    assert not r.completed and "reached the bound" in r.status
+    assert r.meta["crossings"][0]["joint"] == 2 and r.meta["crossings"][0]["t"] == pytest.approx(1.63, abs=0.01)

@@ -11,8 +11,10 @@ Theorem 1 asks for
 
 ``m1, m2`` are *estimated* here by sampling the reachable region ``{q_d(t) - e : |e_i| <= Delta_i}``
 and refining the extremes locally; ``||z(0)||`` uses the scenario's true ``theta`` (known in
-simulation, not on a real robot). ``zeta_1, zeta_2`` are not computed, so Eq. (k) cannot be
-verified: only its necessary part ``k >= 1/m1`` (``zeta = 0``) is checked.
+simulation, not on a real robot). For the two-link arm with the smooth-start sinusoid and the log
+barrier, Eq. (k) is checked with ``zeta_1, zeta_2`` computed in closed form
+(:func:`theorem_gain_two_link`); otherwise they are not computed and only its necessary part
+``k >= 1/m1`` (``zeta = 0``) is checked.
 """
 
 from __future__ import annotations
@@ -24,9 +26,11 @@ from scipy.optimize import minimize
 
 from .barriers import LogBarrier
 from .controllers.blf import BLFController
+from .models.two_link import TwoLinkArm
 from .scenario import Scenario
+from .trajectories import SmoothStartSinusoid
 
-__all__ = ["format_conditions", "gain_conditions", "inertia_bounds"]
+__all__ = ["format_conditions", "gain_conditions", "inertia_bounds", "theorem_gain_two_link"]
 
 
 def inertia_bounds(scenario: Scenario, *, samples: int = 4000, seed: int = 0) -> dict[str, Any]:
@@ -62,6 +66,72 @@ def inertia_bounds(scenario: Scenario, *, samples: int = 4000, seed: int = 0) ->
         hi_best = max(hi_best, float(-r.fun))
     return {"m1": lo_best, "m2": hi_best, "points": int(Z.shape[0]),
             "method": f"{Z.shape[0]} samples of the reachable region + L-BFGS-B refinement"}
+
+
+def _smooth_start_bounds(traj: SmoothStartSinusoid) -> tuple[float, float]:
+    """Upper bounds of ``sup_t ||dq_d||`` and ``sup_t ||ddq_d||`` for Eq. (expdesiredtraj).
+
+    With ``s = 1 - exp(-c t^3)``: ``dq_d,i = A_i (w_i cos(w_i t) s + sin(w_i t) s')`` and
+    ``ddq_d,i = A_i (-w_i^2 sin s + 2 w_i cos s' + sin s'')``, ``0 <= s < 1``. In ``u = c t^3``,
+    ``s' = 3 c^(1/3) u^(2/3) e^-u <= 3 c^(1/3) (2/3)^(2/3) e^(-2/3)`` and
+    ``|s''| <= (6 c^(2/3) u^(1/3) + 9 c^(2/3) u^(4/3)) e^-u``, each term at its own maximum
+    (``u = 1/3`` and ``u = 4/3``). Closed form, so the bounds hold for every ``t``, not only on a grid.
+    """
+    A = np.abs(np.asarray(traj.amplitude))
+    w = np.asarray(traj.frequency)
+    c = float(traj.ramp_rate)
+    s1 = 3.0 * c ** (1 / 3) * (2 / 3) ** (2 / 3) * np.exp(-2 / 3)
+    s2 = c ** (2 / 3) * (6.0 * (1 / 3) ** (1 / 3) * np.exp(-1 / 3) + 9.0 * (4 / 3) ** (4 / 3) * np.exp(-4 / 3))
+    v = A * (w + s1)
+    a = A * (w * w + 2.0 * w * s1 + s2)
+    return float(np.linalg.norm(v)), float(np.linalg.norm(a))
+
+
+def theorem_gain_two_link(
+    robot: TwoLinkArm, trajectory: SmoothStartSinusoid, barrier: LogBarrier, V0: float, Gamma: Any,
+    *, margin: float = 1.01,
+) -> dict[str, Any]:
+    """The gain ``k`` of Eq. (k) for the two-link arm, with every constant computed, not estimated.
+
+    Inside the sublevel set ``{V <= V0}`` of Eq. (Vl) (where Theorem 1's proof keeps the state):
+    the log term bounds ``K_e,i <= (K_i/Delta_i^2) exp(2 V0 / K_i)``, and with it ``chi`` of
+    Eq. (chi) obeys Eq. (chiBound), ``||chi|| <= zeta_1 ||x|| + zeta_2 ||x||^2``, with
+
+        zeta_1 = sqrt(A_eta^2 + A_f^2 + A_e^2),      zeta_2 = sqrt(6) zeta_c1,
+        A_eta = m2 + zeta_c1 v_d + f,   A_f = 2 m2 + 2 zeta_c1 v_d + f,
+        A_e   = zeta_m a_d + m2 (K_e,max - 1) + zeta_c2 v_d^2 + 2 zeta_c1 v_d + f,
+
+    from writing ``dq = dq_d + e + e_f - eta`` in Eq. (chi) and bounding term by term (spectral
+    norms; ``v_d, a_d`` bound ``||dq_d||, ||ddq_d||``; ``f = max(fd1, fd2)``). For this arm
+    ``M(q) - M(q_d) = p3 (cos q2 - cos q_d2) [[2, 1], [1, 0]]`` gives ``zeta_m = (1 + sqrt 2) p3``,
+    and ``||V_m(q, v)|| <= sqrt 3 p3 |sin q2| ||v||`` gives ``zeta_c1 = zeta_c2 = sqrt 3 p3``;
+    ``m1, m2`` are the extreme eigenvalues of ``M`` at ``cos q2 = +-1`` (``M`` is affine in
+    ``cos q2``, so its smallest eigenvalue is concave and its largest convex in it).
+
+    ``k_n = margin * (1 + V0 / lambda_1) / 4`` satisfies Eq. (dotVlBound7), the condition the proof
+    uses (Eq. (kn) is a more conservative form of it). Returns the constants and ``k``.
+    """
+    p1, p2, p3, fd1, fd2 = (float(x) for x in robot.theta)
+    eig = [np.linalg.eigvalsh(np.array([[p1 + 2 * p3 * c, p2 + p3 * c], [p2 + p3 * c, p2]])) for c in (-1.0, 1.0)]
+    m1, m2 = min(float(e[0]) for e in eig), max(float(e[-1]) for e in eig)
+    zeta_m, zeta_c = (1.0 + np.sqrt(2.0)) * p3, np.sqrt(3.0) * p3
+    f = max(fd1, fd2)
+    v_d, a_d = _smooth_start_bounds(trajectory)
+    K, Delta = np.asarray(barrier.K, float), np.asarray(barrier.Delta, float)
+    Ke_max = float(np.max(K / Delta**2 * np.exp(2.0 * V0 / K)))
+    A_eta = m2 + zeta_c * v_d + f
+    A_f = 2.0 * m2 + 2.0 * zeta_c * v_d + f
+    A_e = zeta_m * a_d + m2 * (Ke_max - 1.0) + zeta_c * v_d**2 + 2.0 * zeta_c * v_d + f
+    zeta1 = float(np.sqrt(A_eta**2 + A_f**2 + A_e**2))
+    zeta2 = float(np.sqrt(6.0) * zeta_c)
+    gi = np.linalg.eigvalsh(np.linalg.inv(np.atleast_2d(np.diag(Gamma) if np.ndim(Gamma) == 1 else Gamma)))
+    lam1 = 0.5 * min(m1, 1.0, float(K.min() / (Delta**2).max()), float(gi[0]))
+    k_n = margin * 0.25 * (1.0 + V0 / lam1)
+    k = (1.0 + (zeta1**2 + zeta2**2) * k_n) / m1
+    e_max = Delta * np.sqrt(1.0 - np.exp(-2.0 * V0 / K))  # |e_i| <= this while V <= V0
+    return {"m1": m1, "m2": m2, "zeta_m": zeta_m, "zeta_c1": zeta_c, "zeta_c2": zeta_c, "v_d": v_d, "a_d": a_d,
+            "K_e_max": Ke_max, "zeta_1": zeta1, "zeta_2": zeta2, "lambda_1": lam1, "k_n": k_n, "k": float(k),
+            "e_max": e_max}
 
 
 def gain_conditions(scenario: Scenario) -> dict[str, Any]:
@@ -137,12 +207,30 @@ def gain_conditions(scenario: Scenario) -> dict[str, Any]:
         "value": {"min_k": float(k.min()), "one_over_m1": 1.0 / m1},
         "detail": f"min k_i = {k.min():.4g} {'>=' if ok else '<'} 1/m1 = {1.0 / m1:.4g}",
     })
-    conds.append({
-        "name": "k = (1/m1)(1 + (zeta_1^2 + zeta_2^2) k_n) (Eq. (k))", "status": "not checked",
-        "detail": ("needs the bounding constants zeta_1, zeta_2 of chi, Eq. (chiBound), which are not "
-                   f"computed; with k_n = {kn_min:.4g} it asks k >= {1.0 / m1:.4g} (1 + {kn_min:.4g} "
-                   "(zeta_1^2 + zeta_2^2))"),
-    })
+    if (type(scenario.robot) is TwoLinkArm and type(scenario.trajectory) is SmoothStartSinusoid
+            and isinstance(barrier, LogBarrier)):
+        from .lyapunov import lyapunov_value
+
+        V0 = lyapunov_value(scenario.robot, ctrl, q0, eta0, e0, np.zeros(scenario.n), np.asarray(ctrl.theta_hat0))
+        g = theorem_gain_two_link(scenario.robot, scenario.trajectory, barrier, V0, Gamma)
+        ok = bool(np.isfinite(g["k"]) and float(k.min()) >= g["k"])
+        conds.append({
+            "name": "k = (1/m1)(1 + (zeta_1^2 + zeta_2^2) k_n) (Eq. (k))", "status": "met" if ok else "not met",
+            "value": {key: (v.tolist() if isinstance(v, np.ndarray) else v) for key, v in g.items()},
+            "detail": (f"closed-form bounds over {{V <= V(0) = {V0:.4g}}}: zeta_1 = {g['zeta_1']:.4g}, "
+                       f"zeta_2 = {g['zeta_2']:.4g}, K_e <= {g['K_e_max']:.4g}, k_n = {g['k_n']:.4g} "
+                       f"(Eq. (dotVlBound7)) -> k >= {g['k']:.4g}; min k_i = {k.min():.4g}"
+                       + ("" if ok else ": the theorem's guarantee does not apply (it is sufficient, "
+                          "not necessary)")),
+        })
+    else:
+        conds.append({
+            "name": "k = (1/m1)(1 + (zeta_1^2 + zeta_2^2) k_n) (Eq. (k))", "status": "not checked",
+            "detail": ("needs the bounding constants zeta_1, zeta_2 of chi, Eq. (chiBound), computed in closed "
+                       "form only for the two-link arm with the smooth-start sinusoid and the log barrier; "
+                       f"with k_n = {kn_min:.4g} it asks k >= {1.0 / m1:.4g} (1 + {kn_min:.4g} "
+                       "(zeta_1^2 + zeta_2^2))"),
+        })
     out["summary"] = {
         "met": [c["name"] for c in conds if c["status"] == "met"],
         "not_met": [c["name"] for c in conds if c["status"] == "not met"],
