@@ -117,3 +117,41 @@ def test_cli_exits_4_and_saves_the_stalled_run(tmp_path: Path) -> None:
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert "the solver stalled" in summary["status"]
     assert bc.load_result(tmp_path / "o" / "result.npz").status == summary["status"]
+
+
+def test_result_file_carries_version_seed_and_the_scenario_that_repeats_it(tmp_path: Path) -> None:
+    import tomllib
+
+    from blfcontrol.scenario_file import scenario_from_dict
+
+    sc = bc.load_scenario("paper_encoder16").replace(duration=0.5, seed=11)
+    r = bc.simulate(sc)
+    back = bc.load_result(r.save(tmp_path / "r.npz"))
+    assert back.meta["package_version"] == bc.__version__ and back.meta["seed"] == 11
+    (again,) = scenario_from_dict(tomllib.loads(back.meta["scenario_toml"]))
+    assert again.seed == 11
+    np.testing.assert_array_equal(bc.simulate(again).q, back.q)  # bit for bit, noise included
+
+
+def test_a_dropout_at_the_first_sample(tmp_path: Path) -> None:
+    from blfcontrol.report import write_report
+
+    f = (bc.EncoderFault(1, "dropout", 0.0, 0.05),)
+    # stop: the run ends before the controller starts; the result keeps the initial state
+    r = bc.simulate(sampled().replace(sensor=bc.Encoder(faults=f)))
+    assert r.status.startswith("stopped at t = 0 s") and r.t.size == 1
+    np.testing.assert_array_equal(r.q[0], sampled().initial_state()[0])
+    assert np.all(r.tau[0] == 0.0) and np.all(np.isfinite(r.K_e))
+    assert write_report(r, tmp_path / "o")["status"] == r.status  # and it can be reported
+    # safe: zero torque until the first reading the controller accepts, which starts it
+    r = bc.simulate(sampled().replace(sensor=bc.Encoder(faults=f), fault_mode="safe"))
+    assert r.completed and len(r.meta["faults"]) == 50
+    before = r.t < 0.05
+    assert np.all(r.tau_cmd[before] == 0.0) and np.any(r.tau_cmd[~before] != 0.0)
+    assert bc.summarize(r)["constraint_held"]
+    # safe, but the dropout lasts 1 s: the unpowered arm falls behind q_d, the first good
+    # reading is outside the bound, where the barrier is undefined: the run stops, saying so
+    long = (bc.EncoderFault(1, "dropout", 0.0, 1.0),)
+    r = bc.simulate(sampled().replace(sensor=bc.Encoder(faults=long), fault_mode="safe"))
+    assert r.status.startswith("stopped at t = 1 s: the controller could not start: initial error of joint")
+    assert r.t.size == 1000 and np.all(r.tau == 0.0)

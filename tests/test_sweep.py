@@ -144,3 +144,18 @@ def test_bad_sweep_files(tmp_path: Path, text: str, match: str) -> None:
     (tmp_path / "s.toml").write_text(text)
     with pytest.raises(bc.ConfigurationError, match=match):
         bc.load_sweep(tmp_path / "s.toml")
+
+
+def test_a_different_sweep_is_not_resumed_into_the_same_folder(tmp_path: Path) -> None:
+    f = write_sweep(tmp_path, runs=2, duration=0.5, grid=False)
+    out = tmp_path / "out"
+    first = bc.run_sweep(bc.load_sweep(f), out, workers=1)
+    assert len(first) == 2 and json.loads((out / "sweep.json").read_text())["total"] == 2
+    # the same sweep again: resumes (nothing to do), same rows
+    assert strip(bc.run_sweep(bc.load_sweep(f), out, workers=1)) == strip(first)
+    # a changed sweep (another seed) into the same folder would mix rows: refused, nothing touched
+    f.write_text(f.read_text().replace("seed = 5", "seed = 6"))
+    before = (out / "runs.jsonl").read_bytes()
+    with pytest.raises(bc.ConfigurationError, match="different sweep.*another --out"):
+        bc.run_sweep(bc.load_sweep(f), out, workers=1)
+    assert (out / "runs.jsonl").read_bytes() == before

@@ -20,6 +20,11 @@ from .results import SimResult  # noqa: E402
 __all__ = ["plot_compare", "plot_parameter_estimates", "plot_run", "plot_sweep", "plot_torque", "plot_tracking_error"]
 
 
+def _time_span(t: np.ndarray) -> tuple[float, float]:
+    """The time axis' limits; a run that stopped at its first sample still gets a visible axis."""
+    return (float(t[0]), float(t[-1])) if t[-1] > t[0] else (float(t[0]) - 0.5, float(t[0]) + 0.5)
+
+
 def plot_tracking_error(
     result: SimResult,
     joint: int,
@@ -41,7 +46,7 @@ def plot_tracking_error(
     ax.plot(t, e, color="C0", lw=1.0, label=f"$e_{joint + 1}$")
     ax.axhline(d, color="C3", ls="--", lw=1.0, label=rf"$\pm\Delta_{joint + 1}$ = $\pm${d:g}°")
     ax.axhline(-d, color="C3", ls="--", lw=1.0)
-    ax.set_xlim(t[0], t[-1])
+    ax.set_xlim(*_time_span(t))
     ax.set_ylim(-1.15 * d, 1.15 * d)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"$e_{joint + 1}$ [deg]")
@@ -88,7 +93,7 @@ def plot_parameter_estimates(result: SimResult, ax: Axes | None = None) -> Axes:
         ax.plot(result.t, result.theta_hat[:, j], color=c, lw=1.0, label=_hat_label(names[j]))
         if j < result.theta.shape[0]:
             ax.axhline(result.theta[j], color=c, ls="--", lw=0.8, alpha=0.8)
-    ax.set_xlim(result.t[0], result.t[-1])
+    ax.set_xlim(*_time_span(result.t))
     ax.set_xlabel("time [s]")
     ax.set_ylabel("estimate [SI]")
     ax.grid(True, alpha=0.3)
@@ -111,7 +116,7 @@ def plot_torque(result: SimResult, joint: int, ax: Axes | None = None) -> Axes:
         ax.axhline(lim, color="C3", ls="--", lw=1.0, label=rf"$\pm${lim:g} N·m limit")
         ax.axhline(-lim, color="C3", ls="--", lw=1.0)
         ax.set_ylim(-1.15 * lim, 1.15 * lim)
-    ax.set_xlim(t[0], t[-1])
+    ax.set_xlim(*_time_span(t))
     ax.set_xlabel("time [s]")
     ax.set_ylabel(rf"$\tau_{joint + 1}$ [N·m]")
     ax.set_title(f"Control torque, link {joint + 1}")

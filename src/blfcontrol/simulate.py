@@ -113,7 +113,22 @@ def simulate(
     if progress is not None:
         progress(1.0)
     result.meta["wall_time_s"] = time.perf_counter() - wall0
+    _stamp(result, scenario)
     return result
+
+
+def _stamp(result: SimResult, scenario: Scenario) -> None:
+    """Make the result self-describing: package version and the resolved scenario (as the TOML
+    that repeats the run, seed included) go into its metadata, hence into result.npz."""
+    from . import __version__
+    from .scenario_file import dump_scenario
+
+    result.meta["package_version"] = __version__
+    try:
+        result.meta["scenario_toml"] = dump_scenario(scenario)
+    except ConfigurationError as exc:  # e.g. a robot class of the user's that has no file form
+        result.meta["scenario_toml"] = None
+        result.meta["scenario_toml_error"] = str(exc)
 
 
 # -- continuous time ----------------------------------------------------------------------------
@@ -344,6 +359,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
     status = "completed"
     li = 0
     last_j = 0
+    started = False
     for j in range(n_samples + 1):
         t = j * Ts
         last_j = j
@@ -353,28 +369,38 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
             any_open = _track_crossings(crossings, open_rec, over, t, scenario.strict, e_true, Delta)
         y = sensor.measure(q, t)
         try:
-            if j == 0:
-                if full_state:
-                    rt.reset(t, y, dq)  # type: ignore[call-arg]
-                else:
-                    rt.reset(t, y)  # type: ignore[call-arg]
+            if not started:  # the controller starts at the first reading it accepts
+                try:
+                    if full_state:
+                        rt.reset(t, y, dq)  # type: ignore[call-arg]
+                    else:
+                        rt.reset(t, y)  # type: ignore[call-arg]
+                except ConfigurationError as exc:  # a reading outside the bound: it cannot start
+                    faults.append({"t": t, "message": str(exc)})
+                    status = f"stopped at t = {t:.6g} s: the controller could not start: {exc}"
+                    if li == 0:
+                        _log_row(L, 0, t, q, dq, _idle_signals(ctrl, scenario.trajectory(t).q - q), np.zeros(n))
+                        li = 1
+                    break
+                started = True
             tau_cmd = rt.step(t, y, dq) if full_state else rt.step(t, y)  # type: ignore[call-arg]
         except MeasurementError as exc:
             # the controller rejected the reading and kept its state as it was
             faults.append({"t": t, "message": str(exc)})
-            if scenario.fault_mode == "stop" or j == 0:
+            if scenario.fault_mode == "stop":
                 status = f"stopped at t = {t:.6g} s: {exc}"
+                if li == 0:  # keep the plant's initial state: a result is never empty
+                    _log_row(L, 0, t, q, dq, _idle_signals(ctrl, scenario.trajectory(t).q - q), np.zeros(n))
+                    li = 1
                 break
-            tau_cmd = tau_cmd_prev  # safe mode: hold the last command for this sample
+            # safe mode: hold the last command for this sample (zero torque before the first one)
+            tau_cmd = tau_cmd_prev
         tau_cmd_prev = tau_cmd
         tau = act.apply_sampled(tau_cmd, tau_prev, Ts if j else 0.0) if j else act.apply_sampled(tau_cmd, tau_cmd, 0.0)
         tau_prev = tau
         if j % log_every == 0:
-            s = rt.signals()
-            L["t"][li] = t
-            L["q"][li], L["dq"][li] = q, dq
-            L["e_f"][li], L["K_e"][li], L["theta_hat"][li] = s["e_f"], s["K_e"], s["theta_hat"]
-            L["tau_cmd"][li], L["tau"][li] = tau_cmd, tau
+            s = rt.signals() if started else _idle_signals(ctrl, scenario.trajectory(t).q - q)
+            _log_row(L, li, t, q, dq, s | {"tau_cmd": tau_cmd}, tau)
             li += 1
         if j == n_samples:
             break
@@ -450,6 +476,26 @@ class MujocoPlantStepper:
             if b - a >= 0.5 * self.h:
                 self.plant.step(tau, b - a, external_torque(dist, 0.5 * (a + b), n))
         return self.plant.q, self.plant.dq
+
+
+def _log_row(L: dict[str, FloatArray], i: int, t: float, q: FloatArray, dq: FloatArray,
+             s: dict[str, FloatArray], tau: FloatArray) -> None:
+    L["t"][i] = t
+    L["q"][i], L["dq"][i] = q, dq
+    L["e_f"][i], L["K_e"][i], L["theta_hat"][i] = s["e_f"], s["K_e"], s["theta_hat"]
+    L["tau_cmd"][i], L["tau"][i] = s["tau_cmd"], tau
+
+
+def _idle_signals(ctrl, e: FloatArray) -> dict[str, FloatArray]:  # noqa: ANN001
+    """What a controller that has not started yet (no reading accepted) shows: its initial
+    estimate, no filter output, no command; the barrier gain of the true error."""
+    n = e.shape[0]
+    K_e = ctrl.barrier.safe_gain(e) if isinstance(ctrl, BLFController) else np.zeros(n)
+    th0 = getattr(ctrl, "theta_hat0", None)
+    if th0 is None:
+        th0 = getattr(getattr(ctrl, "spec", None), "theta_hat0", np.zeros(len(ctrl.parameter_names)))
+    return {"e_f": np.zeros(n), "K_e": np.asarray(K_e, float), "theta_hat": np.asarray(th0, float),
+            "tau_cmd": np.zeros(n)}
 
 
 def mujoco_source(robot: RobotModel):  # noqa: ANN201

@@ -63,7 +63,7 @@ import numpy as np
 from .errors import ConfigurationError
 from .scenario_file import resolve_scenario_path, scenario_from_dict
 
-__all__ = ["SweepSpec", "bundled_sweeps", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep"]
+__all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep"]
 
 BUNDLED_SWEEPS = Path(__file__).parent / "sweeps"
 
@@ -346,6 +346,7 @@ def run_sweep(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     journal = out / "runs.jsonl"
+    _claim(out, spec, resuming=journal.exists())
     done = _journal_rows(journal)
     todo = [i for i in range(spec.total) if i not in done]
     if progress is not None:
@@ -362,6 +363,40 @@ def run_sweep(
     _write_table(out / "runs.csv", rows)
     _write_summary(out, spec, rows)
     return rows
+
+
+def fingerprint(spec: SweepSpec) -> str:
+    """A digest of everything that decides a sweep's rows (base scenario, grid, draws, seed)."""
+    import hashlib
+
+    what = {"base": spec.base, "grid": [[k, list(v)] for k, v in spec.grid], "random": list(spec.random),
+            "runs": spec.runs, "seed": spec.seed, "late_after_s": spec.late_after_s, "timeseries": spec.timeseries}
+    return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _claim(out: Path, spec: SweepSpec, *, resuming: bool) -> None:
+    """Record which sweep ``out`` holds (sweep.json); refuse to resume a different one into it,
+    which would mix its finished rows with the new sweep's."""
+    from .report import atomic_write
+
+    tag = out / "sweep.json"
+    mine = fingerprint(spec)
+    if tag.exists():
+        try:
+            theirs = json.loads(tag.read_text()).get("fingerprint")
+        except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+            theirs = None
+        if theirs != mine:
+            raise ConfigurationError(
+                f"{out} holds the rows of a different sweep (sweep.json does not match {spec.source}); "
+                "resuming would mix the two: give another --out, or delete that folder to start over")
+        return
+    if resuming and (out / "runs.jsonl").stat().st_size > 0:
+        raise ConfigurationError(
+            f"{out} holds a journal runs.jsonl but no sweep.json saying which sweep wrote it; "
+            "give another --out, or delete that folder to start over")
+    info = {"fingerprint": mine, "source": spec.source, "total": spec.total}
+    atomic_write(tag, lambda fh: fh.write(json.dumps(info, indent=2).encode()))
 
 
 def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, workers: int | None
