@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import blfcontrol as bc
 
@@ -155,3 +156,21 @@ def test_a_dropout_at_the_first_sample(tmp_path: Path) -> None:
     r = bc.simulate(sampled().replace(sensor=bc.Encoder(faults=long), fault_mode="safe"))
     assert r.status.startswith("stopped at t = 1 s: the controller could not start: initial error of joint")
     assert r.t.size == 1000 and np.all(r.tau == 0.0)
+
+
+@pytest.mark.parametrize("fast", [None, False])
+def test_ctrl_c_keeps_what_was_simulated(fast: bool | None, monkeypatch: pytest.MonkeyPatch) -> None:
+    from blfcontrol.fast import two_link
+
+    monkeypatch.setattr(two_link, "CHUNK", 500)  # several chunks in 2 s, so Ctrl-C can land between
+
+    def progress(frac: float) -> None:
+        if frac >= 0.5:
+            raise KeyboardInterrupt  # what Ctrl-C raises
+
+    r = bc.simulate(sampled(), progress=progress, fast=fast)
+    assert r.status.endswith("interrupted (Ctrl-C)") and not r.completed
+    assert 0.9 <= r.t[-1] < 2.0 and f"t = {r.t[-1]:.6g} s" in r.status
+    clean = bc.simulate(sampled(1.0), fast=fast)
+    m = min(r.t.size, clean.t.size)
+    np.testing.assert_array_equal(r.q[:m], clean.q[:m])  # what is kept is the run, unaltered

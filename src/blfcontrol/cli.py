@@ -78,7 +78,7 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, qui
         click.echo(f"wrote {out}/figure.png, summary.json, result.npz, crossings.json, scenario.toml")
     if summary["status"] != "completed":
         click.echo(f"run {summary['status']}", err=True)
-        sys.exit(4)
+        sys.exit(130 if summary["status"].endswith("interrupted (Ctrl-C)") else 4)
     if not summary["constraint_held"]:
         sys.exit(3)
 

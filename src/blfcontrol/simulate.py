@@ -110,7 +110,7 @@ def simulate(
         result = _simulate_sampled(scenario, progress)
     else:
         result = _simulate_continuous(scenario, progress)
-    if progress is not None:
+    if progress is not None and not str(result.meta.get("status", "")).endswith("(Ctrl-C)"):
         progress(1.0)
     result.meta["wall_time_s"] = time.perf_counter() - wall0
     _stamp(result, scenario)
@@ -360,57 +360,61 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
     li = 0
     last_j = 0
     started = False
-    for j in range(n_samples + 1):
-        t = j * Ts
-        last_j = j
-        e_true = scenario.trajectory(t).q - q
-        over = np.abs(e_true) - Delta
-        if over.max() >= 0.0 or any_open:
-            any_open = _track_crossings(crossings, open_rec, over, t, scenario.strict, e_true, Delta)
-        y = sensor.measure(q, t)
-        try:
-            if not started:  # the controller starts at the first reading it accepts
-                try:
-                    if full_state:
-                        rt.reset(t, y, dq)  # type: ignore[call-arg]
-                    else:
-                        rt.reset(t, y)  # type: ignore[call-arg]
-                except ConfigurationError as exc:  # a reading outside the bound: it cannot start
-                    faults.append({"t": t, "message": str(exc)})
-                    status = f"stopped at t = {t:.6g} s: the controller could not start: {exc}"
-                    if li == 0:
+    try:
+        for j in range(n_samples + 1):
+            t = j * Ts
+            last_j = j
+            e_true = scenario.trajectory(t).q - q
+            over = np.abs(e_true) - Delta
+            if over.max() >= 0.0 or any_open:
+                any_open = _track_crossings(crossings, open_rec, over, t, scenario.strict, e_true, Delta)
+            y = sensor.measure(q, t)
+            try:
+                if not started:  # the controller starts at the first reading it accepts
+                    try:
+                        if full_state:
+                            rt.reset(t, y, dq)  # type: ignore[call-arg]
+                        else:
+                            rt.reset(t, y)  # type: ignore[call-arg]
+                    except ConfigurationError as exc:  # a reading outside the bound: it cannot start
+                        faults.append({"t": t, "message": str(exc)})
+                        status = f"stopped at t = {t:.6g} s: the controller could not start: {exc}"
+                        if li == 0:
+                            _log_row(L, 0, t, q, dq, _idle_signals(ctrl, scenario.trajectory(t).q - q), np.zeros(n))
+                            li = 1
+                        break
+                    started = True
+                tau_cmd = rt.step(t, y, dq) if full_state else rt.step(t, y)  # type: ignore[call-arg]
+            except MeasurementError as exc:
+                # the controller rejected the reading and kept its state as it was
+                faults.append({"t": t, "message": str(exc)})
+                if scenario.fault_mode == "stop":
+                    status = f"stopped at t = {t:.6g} s: {exc}"
+                    if li == 0:  # keep the plant's initial state: a result is never empty
                         _log_row(L, 0, t, q, dq, _idle_signals(ctrl, scenario.trajectory(t).q - q), np.zeros(n))
                         li = 1
                     break
-                started = True
-            tau_cmd = rt.step(t, y, dq) if full_state else rt.step(t, y)  # type: ignore[call-arg]
-        except MeasurementError as exc:
-            # the controller rejected the reading and kept its state as it was
-            faults.append({"t": t, "message": str(exc)})
-            if scenario.fault_mode == "stop":
-                status = f"stopped at t = {t:.6g} s: {exc}"
-                if li == 0:  # keep the plant's initial state: a result is never empty
-                    _log_row(L, 0, t, q, dq, _idle_signals(ctrl, scenario.trajectory(t).q - q), np.zeros(n))
-                    li = 1
+                # safe mode: hold the last command for this sample (zero torque before the first one)
+                tau_cmd = tau_cmd_prev
+            tau_cmd_prev = tau_cmd
+            tau = act.apply_sampled(tau_cmd, tau_prev, Ts if j else 0.0) if j else act.apply_sampled(tau_cmd, tau_cmd, 0.0)
+            tau_prev = tau
+            if j % log_every == 0:
+                s = rt.signals() if started else _idle_signals(ctrl, scenario.trajectory(t).q - q)
+                _log_row(L, li, t, q, dq, s | {"tau_cmd": tau_cmd}, tau)
+                li += 1
+            if j == n_samples:
                 break
-            # safe mode: hold the last command for this sample (zero torque before the first one)
-            tau_cmd = tau_cmd_prev
-        tau_cmd_prev = tau_cmd
-        tau = act.apply_sampled(tau_cmd, tau_prev, Ts if j else 0.0) if j else act.apply_sampled(tau_cmd, tau_cmd, 0.0)
-        tau_prev = tau
-        if j % log_every == 0:
-            s = rt.signals() if started else _idle_signals(ctrl, scenario.trajectory(t).q - q)
-            _log_row(L, li, t, q, dq, s | {"tau_cmd": tau_cmd}, tau)
-            li += 1
-        if j == n_samples:
-            break
-        # hold tau over [t, t + Ts) (zero-order hold); the plant splits at disturbance switches
-        q, dq = plant.advance(t, Ts, tau)
-        if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
-            status = f"stopped at t = {t + Ts:.6g} s: the plant state became non-finite"
-            break
-        if progress is not None and j % report_every == 0:
-            progress(j / n_samples)
+            # hold tau over [t, t + Ts) (zero-order hold); the plant splits at disturbance switches
+            q, dq = plant.advance(t, Ts, tau)
+            if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
+                status = f"stopped at t = {t + Ts:.6g} s: the plant state became non-finite"
+                break
+            if progress is not None and j % report_every == 0:
+                progress(j / n_samples)
+    except KeyboardInterrupt:
+        # Ctrl-C: keep what was simulated; the caller decides what to do with it
+        status = f"stopped at t = {L['t'][li - 1] if li else 0.0:.6g} s: interrupted (Ctrl-C)"
     n_rec = li
     result = _make_result(
         scenario, ctrl, L["t"][:n_rec], L["q"][:n_rec], L["dq"][:n_rec], L["e_f"][:n_rec], L["K_e"][:n_rec],

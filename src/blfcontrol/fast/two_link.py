@@ -617,22 +617,27 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     hist, carry = np.zeros((delay + 1, 2)), np.array([0.0, 0.0, -1.0, -1.0, 0.0, 0.0])
     theta, Ts, res = np.asarray(sc.robot.theta, float), 1.0 / sc.rate_hz, float(sc.sensor.resolution)
     j0, r_next, status, j_done = 0, 0, 0, 0
+    interrupted = False
     while j0 <= n_samples and status == 0:
         j1 = min(j0 + CHUNK, n_samples + 1)
         n_read = j1 + 1 - r_next  # readings r_next .. j1
         noise = std * rng.standard_normal((n_read, 2)) if rng is not None else zeros[:n_read]
-        j_done, status = run_sampled(
-            P, theta, x, Ts, j0, j1, n_samples, int(sc.substeps), log_every, lim.astype(float), rate, res,
-            noise, r_next, delay, dist, payload, np.asarray(sc.Delta, float), bool(sc.strict), L_t, L_x, L_c,
-            cross, Gi, True, S, hist, carry)
-        r_next, j0 = j1 + 1, j1
-        if progress is not None and status == 0:
-            progress(min(j1 / (n_samples + 1), 1.0))
+        try:
+            j_done, status = run_sampled(
+                P, theta, x, Ts, j0, j1, n_samples, int(sc.substeps), log_every, lim.astype(float), rate, res,
+                noise, r_next, delay, dist, payload, np.asarray(sc.Delta, float), bool(sc.strict), L_t, L_x, L_c,
+                cross, Gi, True, S, hist, carry)
+            r_next, j0 = j1 + 1, j1
+            if progress is not None and status == 0:
+                progress(min(j1 / (n_samples + 1), 1.0))
+        except KeyboardInterrupt:  # Ctrl-C between chunks: keep the chunks done
+            interrupted = True
+            break
     if status == 1:
         raise BoundViolationError(
             f"|e| reached the bound Delta at t = {j_done / sc.rate_hz:.6g} s (strict mode)")
     li, nc = int(carry[5]), int(carry[4])
-    if progress is not None:
+    if progress is not None and not interrupted:
         progress(1.0)
     from ..simulate import _make_result, _meta
 
@@ -642,6 +647,8 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     crossings = [{"joint": int(c[0]) + 1, "t": float(c[1]), "t_end": float(c[2]), "peak_rad": float(c[3]),
                   "peak_deg": float(np.rad2deg(c[3]))} for c in cross[:nc]]
     st = "completed" if status == 0 else f"stopped at t = {(j_done + 1) / sc.rate_hz:.6g} s: the plant state became non-finite"
+    if interrupted:
+        st = f"stopped at t = {L_t[li - 1] if li else 0.0:.6g} s: interrupted (Ctrl-C)"
     result.meta.update(_meta(sc, st, crossings))
     result.meta["sampling"] = {"plant": "model", "rate_hz": sc.rate_hz, "substeps": sc.substeps,
                                "samples": j_done + 1, "adaptation": spec.adaptation,
