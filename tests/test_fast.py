@@ -50,6 +50,30 @@ def test_features_agree(feature: str) -> None:
     assert_same(bc.simulate(sc), bc.simulate(sc, fast=False))
 
 
+FAULTS = {
+    "dropout": (bc.EncoderFault(2, "dropout", 0.3, 0.35),),
+    "stuck": (bc.EncoderFault(1, "stuck", 0.2, 0.5),),
+    "at_start": (bc.EncoderFault(1, "dropout", 0.0, 0.02),),
+    "cannot_start": (bc.EncoderFault(1, "dropout", 0.0, 1.0),),
+    "stuck_after_dropout": (bc.EncoderFault(1, "dropout", 0.2, 0.25), bc.EncoderFault(1, "stuck", 0.24, 0.3)),
+}
+
+
+@pytest.mark.parametrize("mode", ["stop", "safe"])
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_encoder_faults_agree(fault: str, mode: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    # with noise and a delay line, in chunks of 97 samples (faults straddle chunk edges)
+    from blfcontrol.fast import two_link
+
+    monkeypatch.setattr(two_link, "CHUNK", 97)
+    sensor = bc.Encoder(counts_per_rev=4096, noise_std=1e-4, delay_samples=2, faults=FAULTS[fault])
+    sc = bc.load_scenario("paper_sampled").replace(duration=1.2, sensor=sensor, fault_mode=mode, seed=3)
+    fast, ref = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert fast.meta["sampling"]["path"] == "fast" and ref.meta["sampling"]["path"] == "reference"
+    assert_same(fast, ref)
+    assert fast.meta["faults"] == ref.meta["faults"]
+
+
 @pytest.mark.parametrize("feature", ["encoder_noise_delay", "pulse_and_payload", "crossing"])
 def test_chunked_execution_changes_nothing(feature: str, monkeypatch: pytest.MonkeyPatch) -> None:
     # the compiled loop runs in chunks of CHUNK samples, carrying its state across; chunks of 97

@@ -174,3 +174,13 @@ def test_ctrl_c_keeps_what_was_simulated(fast: bool | None, monkeypatch: pytest.
     clean = bc.simulate(sampled(1.0), fast=fast)
     m = min(r.t.size, clean.t.size)
     np.testing.assert_array_equal(r.q[:m], clean.q[:m])  # what is kept is the run, unaltered
+
+
+def test_the_no_barrier_baseline_may_start_outside_the_bound() -> None:
+    # its constant gain is defined everywhere: Delta only scales it, so a start beyond Delta is
+    # a legitimate (if unwise) run, not a fault; both paths run it and record the crossing
+    sc = sampled(1.0)
+    sc = sc.replace(controller=sc.controller.replace(barrier="none"), e0=1.2 * np.asarray(sc.Delta))
+    for fast in (None, False):
+        r = bc.simulate(sc, fast=fast)
+        assert r.completed and r.meta["crossings"][0]["t"] == 0.0

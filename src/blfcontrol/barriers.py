@@ -76,6 +76,17 @@ class Barrier(ABC):
         """Number of joints."""
         return int(self.Delta.shape[0])
 
+    @property
+    def bounded(self) -> bool:
+        """True when the gain is defined only inside ``|e_i| < Delta_i`` (so a start outside is
+        refused); false for :class:`ConstantGain`."""
+        return True
+
+    def check_start(self, e0: FloatArray) -> None:
+        """Raise :class:`ConfigurationError` if a controller cannot start at the error ``e0``."""
+        if self.bounded:
+            check_inside_bound(e0, np.asarray(self.Delta))
+
     @abstractmethod
     def gain(self, e: FloatArray) -> FloatArray:
         """Diagonal of ``K_e(e)``."""
@@ -196,6 +207,10 @@ class ConstantGain(Barrier):
 
     Delta: ArrayLike
     K: ArrayLike
+
+    @property
+    def bounded(self) -> bool:
+        return False
 
     def __post_init__(self) -> None:
         _validate_delta_and_K(self)

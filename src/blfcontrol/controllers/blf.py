@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import spd_matrix, state, vector
-from ..barriers import Barrier, LogBarrier, check_inside_bound
+from ..barriers import Barrier, LogBarrier
 from ..errors import ConfigurationError, GainConditionWarning
 from ..trajectories import Trajectory
 from ..errors import BoundViolationError, MeasurementError
@@ -218,7 +218,7 @@ class BLFController(OutputFeedbackController):
 
     def check_initial_error(self, t0: float, q0: FloatArray) -> None:
         """Raise when ``|e_i(t0)| >= Delta_i``: the barrier is undefined there."""
-        check_inside_bound(self.trajectory(t0).q - q0, np.asarray(self.barrier.Delta))
+        self.barrier.check_start(self.trajectory(t0).q - q0)
 
     def initial_state(self, t0: float, q0: ArrayLike) -> FloatArray:
         """``x(t0) = [w(t0), rho(t0)] = [k e(t0), -Y_d^T(t0) e(t0)]``, Eqs. (wdot), (hattheta)."""
@@ -383,8 +383,8 @@ class BLFRealtime(RealtimeController):
     def reset(self, t0: float, q0: ArrayLike) -> None:
         """Start at ``t0``: ``w = k e(t0)`` (so ``e_f(t0) = 0``), ``theta_hat(t0) = theta_hat(0)``."""
         q0, e0, qd = self._read(t0, q0)
-        check_inside_bound(e0, self._Delta)
         spec = self.spec
+        spec.barrier.check_start(e0)
         self.crossings = []
         Y_d = spec.model.regressor(qd.q, qd.dq, qd.ddq)
         K_e = spec.barrier.safe_gain(e0)

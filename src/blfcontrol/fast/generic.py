@@ -14,7 +14,6 @@ import math
 import numpy as np
 from numba import njit
 
-from ..barriers import check_inside_bound
 from ..errors import BoundViolationError, ConfigurationError, MeasurementError
 from .two_link import DERIVATIVE, EULER, FOH, LOG, NONE, STIELTJES, TAN, TAN_SCALED, ZOH, filter_update, gain, sine_traj  # noqa: F401
 
@@ -217,7 +216,7 @@ class CompiledRealtime:
 
     def reset(self, t0: float, q0) -> None:  # noqa: ANN001
         e0 = self.spec.trajectory(float(t0)).q - np.asarray(q0, dtype=float)
-        check_inside_bound(e0, self.Delta)
+        self.spec.barrier.check_start(e0)
         self.crossings = []
         self._call(float(t0), 0.0, q0, True)
         self.t_last = float(t0)

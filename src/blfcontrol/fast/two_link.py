@@ -380,13 +380,22 @@ def rk4(th, x, t1, t2, h, steps):  # noqa: ANN001, ANN201
 
 @njit(cache=True)
 def run_sampled(P, theta0, x, Ts, j0, j1, n_samples, substeps, log_every, limit, rate_limit, res, noise,  # noqa: ANN001, ANN201
-                noise_base, delay, dist, payload, Delta, strict, L_t, L_x, L_ctrl, cross, Gi, lyap, S, hist, carry):
+                noise_base, delay, dist, payload, Delta, strict, L_t, L_x, L_ctrl, cross, Gi, lyap, S, hist, carry,
+                faults, frozen, last_y, safe, events):
     """Samples j0 <= j < j1 (of 0..n_samples) of the sampled-data loop of
     simulate._simulate_sampled for the two-link arm; called chunk after chunk, so that the working
     memory does not grow with the duration (only the decimated log does).
 
     State carried between chunks (mutated): x (4,) plant state, S controller state, hist
-    (delay + 1, 2) ring of encoder readings, carry [tau_prev (2), open_rec (2), n_cross, li].
+    (delay + 1, 2) ring of encoder readings, carry [tau_prev (2), open_rec (2), n_cross, li,
+    n_events, started, measured e at a failed start (2)], frozen (F, 2) [set, value] of the stuck
+    faults, last_y (2,) the last reading (faults applied).
+    Encoder faults (sensors.EncoderState.measure): faults (F, 4) rows [joint (0-based), kind
+    (0 dropout: NaN, 1 stuck: frozen at the last reading), start, end]. A non-finite reading is
+    rejected by the controller (its state unchanged) and recorded in events (E, 2) [t, joint];
+    with safe the last command is held (zero before the controller has started: it starts at the
+    first reading it accepts), otherwise the run stops (status 3). A first accepted reading outside
+    the bound (barrier other than "none") cannot start the controller (status 4).
     Reading r (r = 0: the reading of q0 that fills the delay line; r = j + 1: the reading at
     sample j) adds noise[r - noise_base] (standard normals times std, the encoder's draws in order)
     and goes to hist[r % (delay + 1)]; sample j sees reading max(j + 1 - delay, 0).
@@ -394,7 +403,8 @@ def run_sampled(P, theta0, x, Ts, j0, j1, n_samples, substeps, log_every, limit,
     L_x: (n_log, 4) [q, dq]; L_ctrl: (n_log, 14) [e_f, K_e, theta_hat, tau_cmd, tau, V];
     Gi: Gamma^-1 (5, 5) for V of Eq. (Vl), logged when lyap (NaN after a payload change);
     cross: (max, 4) [joint, t_start, t_end, peak] excursion records of the true error.
-    Returns (last sample done, status): status 0 ok, 1 strict crossing, 2 non-finite state.
+    Returns (last sample done, status): status 0 ok, 1 strict crossing, 2 non-finite state,
+    3 rejected reading (stop mode), 4 the controller could not start.
     """
     Q = np.empty((4, 2))
     ring = delay + 1
@@ -404,7 +414,11 @@ def run_sampled(P, theta0, x, Ts, j0, j1, n_samples, substeps, log_every, limit,
             if res > 0.0:
                 y = np.rint(y / res) * res
             hist[0, i] = y + noise[0 - noise_base, i]
+            last_y[i] = hist[0, i]
     tau_prev = carry[0:2]
+    n_ev = int(carry[6])
+    started = carry[7] != 0.0
+    kind = int(P[P_BARRIER])
     open_rec = np.empty(2, np.int64)
     open_rec[0], open_rec[1] = int(carry[2]), int(carry[3])
     n_cross = int(carry[4])
@@ -444,11 +458,44 @@ def run_sampled(P, theta0, x, Ts, j0, j1, n_samples, substeps, log_every, limit,
             if res > 0.0:
                 y = np.rint(y / res) * res
             hist[(j + 1) % ring, i] = y + noise[j + 1 - noise_base, i]
+        for f in range(faults.shape[0]):
+            if faults[f, 2] <= t < faults[f, 3]:
+                i = int(faults[f, 0])
+                if faults[f, 1] == 0.0:
+                    hist[(j + 1) % ring, i] = np.nan
+                else:
+                    if frozen[f, 0] == 0.0:
+                        frozen[f, 0] = 1.0
+                        frozen[f, 1] = last_y[i]
+                    hist[(j + 1) % ring, i] = frozen[f, 1]
+        last_y[0], last_y[1] = hist[(j + 1) % ring, 0], hist[(j + 1) % ring, 1]
         r = max(j + 1 - delay, 0) % ring
         m1, m2 = hist[r, 0], hist[r, 1]
-        if j == 0:
-            ctrl_reset(t, m1, m2, P, S, Q)
-        ctrl_step(t, m1, m2, P, S, Q)
+        if m1 - m1 != 0.0 or m2 - m2 != 0.0:  # NaN: the controller rejects it, state unchanged
+            if n_ev < events.shape[0]:
+                events[n_ev, 0] = t
+                events[n_ev, 1] = 0.0 if m1 - m1 != 0.0 else 1.0
+            n_ev += 1
+            if not safe:
+                status = 3
+                if li == 0:
+                    idle_fill(P, S, Q, x)
+                    _log(li, t, x, S, 0.0, 0.0, P, Gi, theta0, Q, lyap, payload, L_t, L_x, L_ctrl)
+                    li += 1
+                break
+        else:
+            if not started:
+                if kind != NONE and (abs(Q[0, 0] - m1) >= P[P_DELTA] or abs(Q[0, 1] - m2) >= P[P_DELTA + 1]):
+                    status = 4
+                    carry[8], carry[9] = Q[0, 0] - m1, Q[0, 1] - m2
+                    if li == 0:
+                        idle_fill(P, S, Q, x)
+                        _log(li, t, x, S, 0.0, 0.0, P, Gi, theta0, Q, lyap, payload, L_t, L_x, L_ctrl)
+                        li += 1
+                    break
+                ctrl_reset(t, m1, m2, P, S, Q)
+                started = True
+            ctrl_step(t, m1, m2, P, S, Q)
         tc1, tc2 = S[S_TAU], S[S_TAU + 1]
         # actuator: rate limit from the previous applied torque, then saturation
         a1, a2 = tc1, tc2
@@ -463,22 +510,9 @@ def run_sampled(P, theta0, x, Ts, j0, j1, n_samples, substeps, log_every, limit,
         tau_prev[0], tau_prev[1] = a1, a2
         if j % log_every == 0:
             traj(t, P, Q)
-            changed = False
-            for r in range(payload.shape[0]):
-                if payload[r, 0] <= t:
-                    changed = True
-            L_ctrl[li, 13] = np.nan
-            if lyap and not changed:
-                L_ctrl[li, 13] = lyapunov(P, Gi, theta0, x, Q, S[S_EF:S_EF + 2], S[S_TH:S_TH + 5])
-            L_t[li] = t
-            for c in range(4):
-                L_x[li, c] = x[c]
-            L_ctrl[li, 0], L_ctrl[li, 1] = S[S_EF], S[S_EF + 1]
-            L_ctrl[li, 2], L_ctrl[li, 3] = S[S_KE], S[S_KE + 1]
-            for c in range(5):
-                L_ctrl[li, 4 + c] = S[S_TH + c]
-            L_ctrl[li, 9], L_ctrl[li, 10] = tc1, tc2
-            L_ctrl[li, 11], L_ctrl[li, 12] = a1, a2
+            if not started:
+                idle_fill(P, S, Q, x)
+            _log(li, t, x, S, a1, a2, P, Gi, theta0, Q, lyap, payload, L_t, L_x, L_ctrl)
             li += 1
         if j == n_samples:
             break
@@ -518,7 +552,43 @@ def run_sampled(P, theta0, x, Ts, j0, j1, n_samples, substeps, log_every, limit,
             break
     carry[2], carry[3] = open_rec[0], open_rec[1]
     carry[4], carry[5] = n_cross, li
+    carry[6], carry[7] = n_ev, 1.0 if started else 0.0
     return j_done, status
+
+
+@njit(cache=True)
+def idle_fill(P, S, Q, x):  # noqa: ANN001, ANN201
+    """The logged signals of a controller that has not started (no reading accepted yet): no
+    filter output, its initial estimate, no command, the barrier gain of the true error (Q: q_d)."""
+    kind = int(P[P_BARRIER])
+    for i in range(2):
+        S[S_EF + i] = 0.0
+        S[S_KE + i] = gain(kind, Q[0, i] - x[i], P[P_DELTA + i], P[P_KB + i])
+        S[S_TAU + i] = 0.0
+    for c in range(5):
+        S[S_TH + c] = P[P_TH0 + c]
+
+
+@njit(cache=True)
+def _log(li, t, x, S, a1, a2, P, Gi, theta0, Q, lyap, payload, L_t, L_x, L_ctrl):  # noqa: ANN001, ANN201
+    """Log row li: the plant state x, the controller's signals in S, the applied torque (a1, a2),
+    V of Eq. (Vl) (Q holds q_d(t); NaN after a payload change)."""
+    changed = False
+    for r in range(payload.shape[0]):
+        if payload[r, 0] <= t:
+            changed = True
+    L_ctrl[li, 13] = np.nan
+    if lyap and not changed:
+        L_ctrl[li, 13] = lyapunov(P, Gi, theta0, x, Q, S[S_EF:S_EF + 2], S[S_TH:S_TH + 5])
+    L_t[li] = t
+    for c in range(4):
+        L_x[li, c] = x[c]
+    L_ctrl[li, 0], L_ctrl[li, 1] = S[S_EF], S[S_EF + 1]
+    L_ctrl[li, 2], L_ctrl[li, 3] = S[S_KE], S[S_KE + 1]
+    for c in range(5):
+        L_ctrl[li, 4 + c] = S[S_TH + c]
+    L_ctrl[li, 9], L_ctrl[li, 10] = S[S_TAU], S[S_TAU + 1]
+    L_ctrl[li, 11], L_ctrl[li, 12] = a1, a2
 
 
 def pack_params(spec_barrier: str, K, k, Gamma, theta_hat0, Delta, traj_, adaptation: str, filter_method: str,  # noqa: ANN001
@@ -547,8 +617,6 @@ def supports(scenario) -> str | None:  # noqa: ANN001
         return "continuous-time mode"
     if scenario.plant != "model":
         return f"plant = {scenario.plant!r}"
-    if scenario.sensor.faults:
-        return "encoder faults (the reference loop injects them)"
     return supports_model(scenario)
 
 
@@ -614,7 +682,15 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     Gi = np.linalg.inv(np.asarray(ctrl.Gamma, float))
     x, S = x0.copy(), np.zeros(S_LEN)
     delay = int(sc.sensor.delay_samples)
-    hist, carry = np.zeros((delay + 1, 2)), np.array([0.0, 0.0, -1.0, -1.0, 0.0, 0.0])
+    hist, carry = np.zeros((delay + 1, 2)), np.array([0.0, 0.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    faults = np.array([[f.joint - 1, 0.0 if f.kind == "dropout" else 1.0, f.start, f.end] for f in sc.sensor.faults],
+                      dtype=float).reshape(-1, 4)
+    frozen, last_y = np.zeros((faults.shape[0], 2)), np.zeros(2)
+    # every rejected reading falls inside a fault's window: that many samples bound the events
+    n_events = sum(int(math.ceil((min(f.end, sc.duration + 1.0 / sc.rate_hz) - f.start) * sc.rate_hz)) + 2
+                   for f in sc.sensor.faults if f.start <= sc.duration)
+    events = np.zeros((max(n_events, 1), 2))
+    safe = sc.fault_mode == "safe"
     theta, Ts, res = np.asarray(sc.robot.theta, float), 1.0 / sc.rate_hz, float(sc.sensor.resolution)
     j0, r_next, status, j_done = 0, 0, 0, 0
     interrupted = False
@@ -626,7 +702,7 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
             j_done, status = run_sampled(
                 P, theta, x, Ts, j0, j1, n_samples, int(sc.substeps), log_every, lim.astype(float), rate, res,
                 noise, r_next, delay, dist, payload, np.asarray(sc.Delta, float), bool(sc.strict), L_t, L_x, L_c,
-                cross, Gi, True, S, hist, carry)
+                cross, Gi, True, S, hist, carry, faults, frozen, last_y, safe, events)
             r_next, j0 = j1 + 1, j1
             if progress is not None and status == 0:
                 progress(min(j1 / (n_samples + 1), 1.0))
@@ -646,10 +722,27 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
                           lyapunov=L_c[:li, 13].copy())
     crossings = [{"joint": int(c[0]) + 1, "t": float(c[1]), "t_end": float(c[2]), "peak_rad": float(c[3]),
                   "peak_deg": float(np.rad2deg(c[3]))} for c in cross[:nc]]
-    st = "completed" if status == 0 else f"stopped at t = {(j_done + 1) / sc.rate_hz:.6g} s: the plant state became non-finite"
+    fault_log = [{"t": float(t_ev), "message": f"non-finite measurement of joint {int(j_ev) + 1} at t = {t_ev:.6g} s: "
+                  "nan; the controller state is unchanged"} for t_ev, j_ev in events[:int(carry[6])]]
+    t_stop = j_done / sc.rate_hz
+    if status == 0:
+        st = "completed"
+    elif status == 3:
+        st = f"stopped at t = {t_stop:.6g} s: {fault_log[-1]['message']}"
+    elif status == 4:
+        try:
+            check_inside_bound(carry[8:10].copy(), np.asarray(sc.Delta))
+            why = "the first accepted reading is outside the bound"  # pragma: no cover
+        except ConfigurationError as exc:
+            why = str(exc)
+        fault_log.append({"t": t_stop, "message": why})
+        st = f"stopped at t = {t_stop:.6g} s: the controller could not start: {why}"
+    else:
+        st = f"stopped at t = {(j_done + 1) / sc.rate_hz:.6g} s: the plant state became non-finite"
     if interrupted:
         st = f"stopped at t = {L_t[li - 1] if li else 0.0:.6g} s: interrupted (Ctrl-C)"
     result.meta.update(_meta(sc, st, crossings))
+    result.meta["faults"] = fault_log
     result.meta["sampling"] = {"plant": "model", "rate_hz": sc.rate_hz, "substeps": sc.substeps,
                                "samples": j_done + 1, "adaptation": spec.adaptation,
                                "filter_method": spec.filter_method, "path": "fast"}
@@ -694,7 +787,7 @@ class TwoLinkRealtime:
 
     def reset(self, t0: float, q0) -> None:  # noqa: ANN001
         q1, q2 = self._check(t0, q0)
-        check_inside_bound(self.spec.trajectory(float(t0)).q - np.array([q1, q2]), self.Delta)
+        self.spec.barrier.check_start(self.spec.trajectory(float(t0)).q - np.array([q1, q2]))
         self.crossings = []
         ctrl_reset(float(t0), q1, q2, self.P, self.S, self.Q)
 
