@@ -99,6 +99,9 @@ def test_a_non_finite_plant_stops_the_continuous_run_and_keeps_what_came_before(
     clean = bc.simulate(sc, fast=False)
     r = bc.simulate(sc.replace(robot=_BrokenArm(sc.robot.theta)))  # a subclass: the reference path
     assert r.meta["solver"]["path"] == "reference"
+    # a robot class of the user's has no file form: the result says so instead of writing the
+    # base class's scenario, which would repeat a different run
+    assert r.meta["scenario_toml"] is None and "_BrokenArm" in r.meta["scenario_toml_error"]
     assert not r.completed and "non-finite value" in r.status
     t_cross = clean.t[np.argmax(clean.q[:, 0] > 0.5)]  # where the clean run's q_1 passes 0.5 rad
     assert t_cross - 2e-3 < r.t[-1] <= t_cross  # within two output steps before it

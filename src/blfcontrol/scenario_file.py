@@ -573,9 +573,11 @@ def _controller_dict(spec: ControllerSpec) -> dict[str, Any]:
 def _robot_dict(robot: RobotModel) -> dict[str, Any]:
     from .models.urdf import BUNDLED_ARMS, PinocchioArm
 
-    if isinstance(robot, TwoLinkArm):
+    # exact types: a subclass (its own dynamics) has no file form, and writing it as its base
+    # class would make a scenario.toml that silently runs something else
+    if type(robot) is TwoLinkArm:
         return {"model": "two_link", "theta": _list(robot.theta)}
-    if isinstance(robot, PinocchioArm):
+    if type(robot) is PinocchioArm:
         base = {"gravity": robot.gravity_on, "damping_Nms": _list(robot.damping)}
         if robot.name in BUNDLED_ARMS and robot.locked_joints == tuple(BUNDLED_ARMS[robot.name]["locked"]):
             return {"model": robot.name, **base}
@@ -584,11 +586,11 @@ def _robot_dict(robot: RobotModel) -> dict[str, Any]:
 
 
 def _trajectory_dict(tr: Trajectory) -> dict[str, Any]:
-    if isinstance(tr, SmoothStartSinusoid):
+    if type(tr) is SmoothStartSinusoid:
         return {"type": "smooth_sine", "amplitude_rad": _list(tr.amplitude),
                 "frequency_rad_s": _list(tr.frequency), "ramp_rate_s3": float(tr.ramp_rate),
                 "offset_rad": _list(tr.offset)}
-    if isinstance(tr, SepticWaypoints):
+    if type(tr) is SepticWaypoints:
         return {"type": "septic", "waypoints_rad": np.asarray(tr.waypoints).tolist(), "times_s": _list(tr.times)}
     raise ConfigurationError(f"a {type(tr).__name__} trajectory cannot be written to a scenario file")
 

@@ -220,10 +220,11 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
                 why = f"the closed loop produced a non-finite value at t = {nonfinite_at[0]:.6g} s"
             else:
                 why = f"the integrator failed: {sol.message}"
-            status = f"stopped at t = {t_end:.6g} s: {why}"
             if stall.X_last is not None and stall.times and (not ts[-1].size or stall.times[-1] > ts[-1][-1]):
                 ts.append(np.array([stall.times[-1]]))  # the last accepted state, off the output grid
                 Xs.append(stall.X_last[None, :])
+                t_end = stall.times[-1]
+            status = f"stopped at t = {t_end:.6g} s: {why}"
             break
         if sol.status == 1:
             j = min(range(n), key=lambda i: sol.t_events[i][0] if sol.t_events[i].size else np.inf)
