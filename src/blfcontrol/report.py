@@ -142,6 +142,10 @@ def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
         first = summary["crossings"][0]
         lines.append(f"crossings of the bound: {summary['n_crossings']} (first: joint {first['joint']} "
                      f"at t = {first['t']:.4g} s)")
+    if summary.get("faults"):
+        f = summary["faults"]
+        lines.append(f"rejected measurements: {len(f)} (first at t = {f[0]['t']:.4g} s, last at t = {f[-1]['t']:.4g} s; "
+                     "every one in summary.json)")
     lines.append(
         f"constraint held: {'yes' if summary['constraint_held'] else 'NO'}   status: {summary['status']}   "
         f"simulated {summary['duration_s']:g} s in {summary['wall_time_s']:.1f} s"
