@@ -159,3 +159,17 @@ def test_a_different_sweep_is_not_resumed_into_the_same_folder(tmp_path: Path) -
     with pytest.raises(bc.ConfigurationError, match="different sweep.*another --out"):
         bc.run_sweep(bc.load_sweep(f), out, workers=1)
     assert (out / "runs.jsonl").read_bytes() == before
+
+
+def test_a_run_that_raises_is_a_row_not_the_end_of_the_sweep(tmp_path: Path) -> None:
+    # strict mode raises at a crossing; with a 0.5 N m torque limit every run crosses: each run
+    # becomes a row saying so, and the sweep finishes with all of them
+    f = write_sweep(tmp_path, runs=3, duration=3.0, grid=False)
+    base = tmp_path / "base.toml"
+    base.write_text(base.read_text().replace("torque_limit_Nm = [10.0, 10.0]", "torque_limit_Nm = 0.5")
+                    .replace('mode = "sampled"', 'mode = "sampled"\nstrict = true'))
+    rows = bc.run_sweep(bc.load_sweep(f), tmp_path / "out", workers=1)
+    assert len(rows) == 3
+    assert all(r["status"].startswith("failed: BoundViolationError") for r in rows)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["runs_failed"] == [0, 1, 2] and (tmp_path / "out" / "summary.png").exists()

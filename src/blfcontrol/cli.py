@@ -167,10 +167,12 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
 
             rows = run_sweep(spec, out, scheduler=scheduler, workers=workers, progress=progress)
     if not quiet:
-        crossed = sum(1 for r in rows if r["crossings"] > 0)
-        peak = max(r["peak_bound_ratio"] for r in rows)
-        click.echo(f"{len(rows)} runs: {crossed} crossed the bound ({100 * crossed / len(rows):.1f} %), "
-                   f"largest peak |e|/Delta = {peak:.4f}")
+        ok = [r for r in rows if not str(r["status"]).startswith("failed")]
+        crossed = sum(1 for r in ok if r["crossings"] > 0)
+        peak = max((r["peak_bound_ratio"] for r in ok), default=float("nan"))
+        click.echo(f"{len(rows)} runs: {crossed} crossed the bound ({100 * crossed / max(len(ok), 1):.1f} %), "
+                   f"largest peak |e|/Delta = {peak:.4f}"
+                   + (f"; {len(rows) - len(ok)} failed (see the status column)" if len(ok) < len(rows) else ""))
         click.echo(f"wrote {out}/runs.csv, summary.json, summary.png")
 
 

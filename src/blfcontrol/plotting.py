@@ -200,7 +200,7 @@ def plot_sweep(rows: list[dict], fig: Figure | None = None, *, title: str | None
         fig = plt.figure(figsize=(11.0, 4.5), layout="constrained")
     ratios = np.array([r["peak_bound_ratio"] for r in rows], dtype=float)
     late = np.array([r["late_error_deg"] for r in rows], dtype=float)
-    crossed = np.array([r["crossings"] > 0 for r in rows])
+    crossed = np.array([r["crossings"] > 0 for r in rows], dtype=bool)
     ax1, ax2 = fig.subplots(1, 2)
     bins = np.linspace(0.0, max(1.05, float(np.nanmax(ratios)) * 1.02 if ratios.size else 1.05), 41)
     ax1.hist(ratios[~crossed], bins=bins, color="C0", label="bound held")

@@ -286,9 +286,21 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
     from .analysis import summarize
     from .simulate import simulate
 
+    from .errors import BlfControlError
+
     sc, values = _scenario_for(spec, i)
     w0 = time.perf_counter()
-    r = simulate(sc)
+    try:
+        r = simulate(sc)
+    except BlfControlError as exc:
+        # a run that raises (a strict-mode crossing, a run that could not start) is a result of
+        # the sweep, not the end of it: its row says what happened and the others go on
+        row = {"run": i, "seed": spec.seed + i, **{f"in.{k}": json.dumps(v) for k, v in values.items()}}
+        row.update({f"bound_ratio_{j + 1}": float("nan") for j in range(sc.n)})
+        row.update(peak_bound_ratio=float("nan"), crossings=-1, constraint_held=False,
+                   late_error_deg=float("nan"), peak_torque=float("nan"),
+                   status=f"failed: {type(exc).__name__}: {exc}", wall_s=time.perf_counter() - w0)
+        return row
     wall = time.perf_counter() - w0
     s = summarize(r, late_after=spec.late_after_s)
     late = s.get(f"max_abs_error_after_{spec.late_after_s:g}s_deg")
@@ -443,17 +455,20 @@ def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> No
     from .plotting import plot_sweep
     from .report import atomic_write, write_json
 
-    ratios = np.array([r["peak_bound_ratio"] for r in rows], dtype=float)
-    crossed = np.array([r["crossings"] > 0 for r in rows])
+    ok = [r for r in rows if not str(r["status"]).startswith("failed")]
+    ratios = np.array([r["peak_bound_ratio"] for r in ok], dtype=float)
+    crossed = np.array([r["crossings"] > 0 for r in ok])
     summary = {
-        "sweep": spec.name, "runs": len(rows), "crossing_rate": float(crossed.mean()) if rows else math.nan,
-        "peak_bound_ratio_max": float(ratios.max()) if rows else math.nan,
-        "peak_bound_ratio_median": float(np.median(ratios)) if rows else math.nan,
-        "runs_with_crossings": [int(r["run"]) for r in rows if r["crossings"] > 0][:1000],
+        "sweep": spec.name, "runs": len(rows), "crossing_rate": float(crossed.mean()) if ok else math.nan,
+        "peak_bound_ratio_max": float(ratios.max()) if ok else math.nan,
+        "peak_bound_ratio_median": float(np.median(ratios)) if ok else math.nan,
+        "runs_with_crossings": [int(r["run"]) for r in ok if r["crossings"] > 0][:1000],
+        "runs_failed": [int(r["run"]) for r in rows if r not in ok][:1000],
         "wall_s_total": float(sum(r["wall_s"] for r in rows)),
     }
     write_json(out / "summary.json", summary)
-    fig = plot_sweep(rows, title=f"{spec.name}: {len(rows)} runs")
+    failed = f", {len(rows) - len(ok)} failed (not shown)" if len(ok) < len(rows) else ""
+    fig = plot_sweep(ok, title=f"{spec.name}: {len(rows)} runs{failed}")
     try:
         atomic_write(out / "summary.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
     finally:
