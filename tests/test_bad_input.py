@@ -22,6 +22,7 @@ import tomli_w
 
 import blfcontrol as bc
 from blfcontrol.cli import main
+from blfcontrol.models.urdf import PinocchioArm
 from blfcontrol.scenario import SolverOptions
 from blfcontrol.scenario_file import BUNDLED_DIR
 
@@ -137,8 +138,7 @@ API_CASES = [
         trajectory=bc.SmoothStartSinusoid(amplitude=[0.1, 0.1, 0.1])), ("trajectory has 3 joints", "robot has 2")),
     Case("encoder resolution", lambda tmp: bc.Encoder(counts_per_rev=1), ("counts_per_rev", "got 1", "65536")),
     Case("torque limit negative", lambda tmp: bc.TorqueSaturation(limit=-1.0), ("torque limit", "-1.0", "> 0")),
-    Case("URDF does not exist", lambda tmp: __import__("blfcontrol.models.urdf").models.urdf.PinocchioArm(
-        tmp / "nope.urdf"), ("URDF file", "nope.urdf", "does not exist")),
+    Case("URDF does not exist", lambda tmp: PinocchioArm(tmp / "nope.urdf"), ("URDF file", "nope.urdf", "does not exist")),
     Case("measurement NaN (compiled)", lambda tmp: _rt_step([np.nan, 0.0]),
          ("joint 1", "nan", "state is unchanged"), bc.MeasurementError),
     Case("measurement NaN (reference)", lambda tmp: _rt_step([0.0, np.inf], fast=False),
