@@ -478,7 +478,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
             where = {"Delta": f"bound.{bt.unit_key.get('Delta', 'Delta')}",  # type: ignore[union-attr]
                      "initial error": f"initial.{it.unit_key.get('error', 'error_deg')}",
                      "e0": f"initial.{it.unit_key.get('error', 'error_deg')}"}
-            path = _locate(str(exc), "", where) or ct.key_for(str(exc)) or ct.path
+            path = _locate(str(exc), where) or ct.key_for(str(exc)) or ct.path
             raise _Err(f"{path}: {exc}") from None
     return scenarios
 
@@ -495,12 +495,13 @@ _FIELD_KEYS: tuple[tuple[str, str], ...] = (
 )
 
 
-def _locate(msg: str, controller_path: str, actual: dict[str, str] | None = None) -> str:
-    keys = dict(_FIELD_KEYS) | (actual or {})
+def _locate(msg: str, actual: dict[str, str]) -> str | None:
+    """The key path of the setting a Scenario error message starts with (None if unknown)."""
+    keys = dict(_FIELD_KEYS) | actual
     for prefix, key in sorted(keys.items(), key=lambda kv: -len(kv[0])):
         if msg.startswith(prefix):
             return key
-    return controller_path
+    return None
 
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
@@ -530,17 +531,29 @@ def load_scenarios(path: str | Path, *, root: str | Path | None = None) -> list[
     With ``root``, the file and every path it names must lie inside that folder.
     """
     p = resolve_scenario_path(path)
-    if root is not None and p.parent != BUNDLED_DIR and not p.resolve().is_relative_to(Path(root).resolve()):
-        raise ConfigurationError(f"scenario file {str(p)!r} is outside the allowed root {str(root)!r}")
+    check_inside_root(p, root, "scenario file", BUNDLED_DIR)
+    return scenario_from_dict(read_toml(p), source=str(p), base_dir=p.resolve().parent,
+                              root=None if root is None else Path(root))
+
+
+def read_toml(p: Path) -> dict[str, Any]:
+    """A TOML file's contents, read as data; errors name the file."""
     try:
         with p.open("rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigurationError(f"{p}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise ConfigurationError(f"{p}: not a text file") from None
-    return scenario_from_dict(data, source=str(p), base_dir=p.resolve().parent,
-                              root=None if root is None else Path(root))
+
+
+def check_inside_root(p: Path, root: str | Path | None, what: str, bundled_dir: Path) -> None:
+    """With ``root``, refuse a file (a ``what``) that resolves outside it; bundled files pass."""
+    if root is None or p.resolve().parent == bundled_dir.resolve():
+        return
+    if not p.resolve().is_relative_to(Path(root).resolve()):
+        raise ConfigurationError(
+            f"{what} {str(p)!r} resolves to {str(p.resolve())!r}, outside the allowed root {str(root)!r}")
 
 
 def load_scenario(path: str | Path, *, root: str | Path | None = None) -> Scenario:

@@ -380,9 +380,6 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
                     except ConfigurationError as exc:  # a reading outside the bound: it cannot start
                         faults.append({"t": t, "message": str(exc)})
                         status = f"stopped at t = {t:.6g} s: the controller could not start: {exc}"
-                        if li == 0:
-                            _log_row(L, 0, t, q, dq, _idle_signals(ctrl, scenario.trajectory(t).q - q), np.zeros(n))
-                            li = 1
                         break
                     started = True
                 tau_cmd = rt.step(t, y, dq) if full_state else rt.step(t, y)  # type: ignore[call-arg]
@@ -391,9 +388,6 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
                 faults.append({"t": t, "message": str(exc)})
                 if scenario.fault_mode == "stop":
                     status = f"stopped at t = {t:.6g} s: {exc}"
-                    if li == 0:  # keep the plant's initial state: a result is never empty
-                        _log_row(L, 0, t, q, dq, _idle_signals(ctrl, scenario.trajectory(t).q - q), np.zeros(n))
-                        li = 1
                     break
                 # safe mode: hold the last command for this sample (zero torque before the first one)
                 tau_cmd = tau_cmd_prev
@@ -416,6 +410,10 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
     except KeyboardInterrupt:
         # Ctrl-C: keep what was simulated; the caller decides what to do with it
         status = f"stopped at t = {L['t'][li - 1] if li else 0.0:.6g} s: interrupted (Ctrl-C)"
+    if li == 0:  # stopped before the first row: keep the plant's initial state, a result is never empty
+        t0 = 0.0
+        _log_row(L, 0, t0, q, dq, _idle_signals(ctrl, scenario.trajectory(t0).q - q), np.zeros(n))
+        li = 1
     n_rec = li
     result = _make_result(
         scenario, ctrl, L["t"][:n_rec], L["q"][:n_rec], L["dq"][:n_rec], L["e_f"][:n_rec], L["K_e"][:n_rec],

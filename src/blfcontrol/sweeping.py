@@ -51,7 +51,6 @@ import json
 import math
 import os
 import time
-import tomllib
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -61,7 +60,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigurationError
-from .scenario_file import resolve_scenario_path, scenario_from_dict
+from .scenario_file import BUNDLED_DIR, check_inside_root, read_toml, resolve_scenario_path, scenario_from_dict
 
 __all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep"]
 
@@ -133,20 +132,6 @@ def _del(d: dict[str, Any], dotted: str) -> None:
         node.pop(parts[-1], None)
 
 
-def _read_toml(p: Path) -> dict[str, Any]:
-    try:
-        return tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigurationError(f"{p}: not valid TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise ConfigurationError(f"{p}: not a text file") from None
-
-
-def _check_root(p: Path, root: Path | None, what: str, bundled_dir: Path) -> None:
-    if root is not None and p.resolve().parent != bundled_dir.resolve() and not p.resolve().is_relative_to(root.resolve()):
-        raise ConfigurationError(f"{what} {str(p)!r} resolves to {str(p.resolve())!r}, outside the allowed root {str(root)!r}")
-
-
 def load_sweep(path: str | os.PathLike[str], *, root: str | os.PathLike[str] | None = None) -> SweepSpec:
     """Parse a sweep file; errors name the file and the key.
 
@@ -157,15 +142,14 @@ def load_sweep(path: str | os.PathLike[str], *, root: str | os.PathLike[str] | N
     if not p.is_file():
         raise ConfigurationError(f"sweep file {str(p)!r} does not exist")
     r = None if root is None else Path(root)
-    _check_root(p, r, "sweep file", BUNDLED_SWEEPS)
-    return sweep_from_dict(_read_toml(p), base_dir=p.resolve().parent, source=str(p), root=r)
+    check_inside_root(p, r, "sweep file", BUNDLED_SWEEPS)
+    return sweep_from_dict(read_toml(p), base_dir=p.resolve().parent, source=str(p), root=r)
 
 
 def sweep_from_dict(
     data: dict[str, Any], *, base_dir: Path, source: str = "<sweep>", root: Path | None = None
 ) -> SweepSpec:
     """A :class:`SweepSpec` from parsed sweep-file data (``root``: see :func:`load_sweep`)."""
-    from .scenario_file import BUNDLED_DIR
 
     def fail(key: str, msg: str) -> ConfigurationError:
         return ConfigurationError(f"{source}: {key}: {msg}")
@@ -185,8 +169,8 @@ def sweep_from_dict(
         raise fail("sweep.base", "missing: a bundled scenario name or a .toml path")
     candidate = base_dir / base_name
     base_path = resolve_scenario_path(candidate if candidate.suffix == ".toml" else base_name)
-    _check_root(base_path, root, "sweep.base: scenario file", BUNDLED_DIR)
-    base = _read_toml(base_path)
+    check_inside_root(base_path, root, "sweep.base: scenario file", BUNDLED_DIR)
+    base = read_toml(base_path)
     scenario_from_dict(copy.deepcopy(base), source=str(base_path), base_dir=base_path.resolve().parent,
                        root=root)  # validate
 

@@ -478,20 +478,12 @@ def run_sampled(P, theta0, x, Ts, j0, j1, n_samples, substeps, log_every, limit,
             n_ev += 1
             if not safe:
                 status = 3
-                if li == 0:
-                    idle_fill(P, S, Q, x)
-                    _log(li, t, x, S, 0.0, 0.0, P, Gi, theta0, Q, lyap, payload, L_t, L_x, L_ctrl)
-                    li += 1
                 break
         else:
             if not started:
                 if kind != NONE and (abs(Q[0, 0] - m1) >= P[P_DELTA] or abs(Q[0, 1] - m2) >= P[P_DELTA + 1]):
                     status = 4
                     carry[8], carry[9] = Q[0, 0] - m1, Q[0, 1] - m2
-                    if li == 0:
-                        idle_fill(P, S, Q, x)
-                        _log(li, t, x, S, 0.0, 0.0, P, Gi, theta0, Q, lyap, payload, L_t, L_x, L_ctrl)
-                        li += 1
                     break
                 ctrl_reset(t, m1, m2, P, S, Q)
                 started = True
@@ -550,6 +542,11 @@ def run_sampled(P, theta0, x, Ts, j0, j1, n_samples, substeps, log_every, limit,
         if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2]) and math.isfinite(x[3])):
             status = 2
             break
+    if li == 0:  # stopped before the first row (at j = 0): keep the initial state, never an empty result
+        traj(0.0, P, Q)
+        idle_fill(P, S, Q, x)
+        _log(li, 0.0, x, S, 0.0, 0.0, P, Gi, theta0, Q, lyap, payload, L_t, L_x, L_ctrl)
+        li = 1
     carry[2], carry[3] = open_rec[0], open_rec[1]
     carry[4], carry[5] = n_cross, li
     carry[6], carry[7] = n_ev, 1.0 if started else 0.0
@@ -692,6 +689,7 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     events = np.zeros((max(n_events, 1), 2))
     safe = sc.fault_mode == "safe"
     theta, Ts, res = np.asarray(sc.robot.theta, float), 1.0 / sc.rate_hz, float(sc.sensor.resolution)
+    lim, Delta = lim.astype(float), np.asarray(sc.Delta, float)
     j0, r_next, status, j_done = 0, 0, 0, 0
     interrupted = False
     while j0 <= n_samples and status == 0:
@@ -700,8 +698,8 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
         noise = std * rng.standard_normal((n_read, 2)) if rng is not None else zeros[:n_read]
         try:
             j_done, status = run_sampled(
-                P, theta, x, Ts, j0, j1, n_samples, int(sc.substeps), log_every, lim.astype(float), rate, res,
-                noise, r_next, delay, dist, payload, np.asarray(sc.Delta, float), bool(sc.strict), L_t, L_x, L_c,
+                P, theta, x, Ts, j0, j1, n_samples, int(sc.substeps), log_every, lim, rate, res,
+                noise, r_next, delay, dist, payload, Delta, bool(sc.strict), L_t, L_x, L_c,
                 cross, Gi, True, S, hist, carry, faults, frozen, last_y, safe, events)
             r_next, j0 = j1 + 1, j1
             if progress is not None and status == 0:
@@ -730,9 +728,8 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     elif status == 3:
         st = f"stopped at t = {t_stop:.6g} s: {fault_log[-1]['message']}"
     elif status == 4:
-        try:
-            check_inside_bound(carry[8:10].copy(), np.asarray(sc.Delta))
-            why = "the first accepted reading is outside the bound"  # pragma: no cover
+        try:  # the reference's message for the same measured error
+            check_inside_bound(carry[8:10].copy(), Delta)
         except ConfigurationError as exc:
             why = str(exc)
         fault_log.append({"t": t_stop, "message": why})
