@@ -63,7 +63,7 @@ FAULTS = {
 @pytest.mark.parametrize("fault", sorted(FAULTS))
 def test_encoder_faults_agree(fault: str, mode: str, monkeypatch: pytest.MonkeyPatch) -> None:
     # with noise and a delay line, in chunks of 97 samples (faults straddle chunk edges)
-    from blfcontrol.fast import two_link
+    from blfcontrol.fast import sampled as two_link
 
     monkeypatch.setattr(two_link, "CHUNK", 97)
     sensor = bc.Encoder(counts_per_rev=4096, noise_std=1e-4, delay_samples=2, faults=FAULTS[fault])
@@ -79,7 +79,7 @@ def test_chunked_execution_changes_nothing(feature: str, monkeypatch: pytest.Mon
     # the compiled loop runs in chunks of CHUNK samples, carrying its state across; chunks of 97
     # samples (not a divisor of anything here) must give bit for bit the one-chunk run, and the
     # reference loop (which has no chunks) to the usual tolerance
-    from blfcontrol.fast import two_link
+    from blfcontrol.fast import sampled as two_link
 
     sc = bc.load_scenario("paper_sampled").replace(duration=1.2, **FEATURES[feature])
     whole = bc.simulate(sc)
@@ -106,7 +106,7 @@ def test_realtime_steps_agree(filter_method: str) -> None:
     sc = bc.paper_scenario()
     ctrl = sc.build_controller()
     fast, ref = ctrl.realtime(filter_method=filter_method), ctrl.realtime(filter_method=filter_method, fast=False)
-    assert type(fast).__name__ == "TwoLinkRealtime" and type(ref).__name__ == "BLFRealtime"
+    assert type(fast).__name__ == "CompiledRealtime" and type(ref).__name__ == "BLFRealtime"
     rng = np.random.default_rng(0)
     t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, 3000))  # variable sampling intervals
     q = sc.trajectory(t).q - np.deg2rad(1.0) * np.sin(t)[:, None]

@@ -163,7 +163,7 @@ def test_a_dropout_at_the_first_sample(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("fast", [None, False])
 def test_ctrl_c_keeps_what_was_simulated(fast: bool | None, monkeypatch: pytest.MonkeyPatch) -> None:
-    from blfcontrol.fast import two_link
+    from blfcontrol.fast import sampled as two_link
 
     monkeypatch.setattr(two_link, "CHUNK", 500)  # several chunks in 2 s, so Ctrl-C can land between
 

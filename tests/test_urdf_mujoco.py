@@ -10,7 +10,7 @@ import pytest
 import blfcontrol as bc
 from blfcontrol.models.mujoco_plant import MujocoPlant
 from blfcontrol.models.urdf import BUNDLED_ARMS, PinocchioArm, bundled_arm, two_link_urdf
-from blfcontrol.simulate import _rk4
+from blfcontrol.integrators import rk4_hold
 
 
 @pytest.fixture(scope="module", params=["ur5", "panda"])
@@ -102,7 +102,7 @@ def test_open_loop_torque_run_agrees_between_plants(name: str) -> None:
     for j in range(1000):
         t = j * 1e-3
         tau = arm.gravity(q) + 0.2 * np.sin(2 * np.pi * (1 + 2 * t) * t) * arm.effort_limit / 20
-        q, dq = _rk4(arm, q, dq, tau, 5e-4, 2)
+        q, dq = rk4_hold(arm.forward_dynamics, q, dq, tau, 5e-4, 2)
         mj.step(tau, 1e-3)
     moved = np.abs(q - q0).max()
     assert moved > 0.01  # the arm really moved

@@ -13,11 +13,10 @@ Quick use::
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
-
+from ._version import __version__
 from .analysis import check_claims, summarize
 from .actuators import IdealActuator, TorqueSaturation
-from .barriers import Barrier, ConstantGain, LogBarrier, ScaledTanBarrier, TanBarrier
+from .barriers import AsymmetricLogBarrier, Barrier, ConstantGain, LogBarrier, ScaledTanBarrier, TanBarrier
 from .controllers import (
     BLFController,
     BLFRealtime,
@@ -42,17 +41,15 @@ from .results import SimResult, load_result
 from .scenario import BLFSpec, DCALSpec, PDSpec, Scenario, SolverOptions
 from .scenario_file import dump_scenario, load_scenario, load_scenarios
 from .scenarios import paper_scenario
+from .paths import realtime
 from .simulate import simulate
 from .sweeping import load_sweep, run_sweep, sweep
 from .trajectories import DesiredMotion, SepticWaypoints, SmoothStartSinusoid, Trajectory, paper_trajectory
 
-try:
-    __version__ = version("blfcontrol")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
 
 __all__ = [
     "PAPER_THETA",
+    "AsymmetricLogBarrier",
     "BLFController",
     "BLFRealtime",
     "BLFSpec",
@@ -98,6 +95,7 @@ __all__ = [
     "load_sweep",
     "paper_scenario",
     "paper_trajectory",
+    "realtime",
     "run_sweep",
     "simulate",
     "summarize",

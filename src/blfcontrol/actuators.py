@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import finite_scalar, vector
@@ -90,3 +91,24 @@ class TorqueSaturation:
         if self.rate_limit is not None:
             vector("torque rate_limit", self.rate_limit, n)
         return vector("torque limit", self.limit, n)
+
+
+@njit(cache=True)
+def apply_sampled_kernel(tau_cmd, tau_prev, dt, limit, rate_limit, out):  # noqa: ANN001, ANN201
+    """Compiled :meth:`TorqueSaturation.apply_sampled` (``rate_limit`` inf: none; ``limit`` inf:
+    no saturation; ``dt = 0``: the first sample, no rate limit) into ``out (n,)``."""
+    for i in range(tau_cmd.shape[0]):
+        tau = tau_cmd[i]
+        if dt > 0.0 and rate_limit[i] < np.inf:
+            step = rate_limit[i] * dt
+            tau = tau_prev[i] + min(max(tau - tau_prev[i], -step), step)
+        out[i] = min(max(tau, -limit[i]), limit[i])
+
+
+def kernel_limits(actuator: IdealActuator | TorqueSaturation, n: int) -> tuple[FloatArray, FloatArray]:
+    """``(limit, rate_limit)`` per joint for :func:`apply_sampled_kernel` (inf where none)."""
+    limit = np.asarray(actuator.limit_for(n), dtype=float)
+    rate = np.full(n, np.inf)
+    if isinstance(actuator, TorqueSaturation) and actuator.rate_limit is not None:
+        rate = np.broadcast_to(np.asarray(actuator.rate_limit, float), (n,)).copy()
+    return limit, rate

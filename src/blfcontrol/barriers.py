@@ -12,10 +12,13 @@ Shapes: ``e: (n,)`` or ``(N, n)``; ``gain`` returns the diagonal of ``K_e`` with
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import bound_vector, vector
@@ -24,32 +27,68 @@ from .errors import ConfigurationError
 FloatArray = NDArray[np.float64]
 
 __all__ = [
+    "AsymmetricLogBarrier",
+    "BARRIER_PARAMS",
     "Barrier",
     "ConstantGain",
     "LogBarrier",
     "ScaledTanBarrier",
     "TanBarrier",
+    "bound_excess",
     "check_inside_bound",
 ]
 
 #: Fraction of ``Delta`` at which :meth:`Barrier.safe_gain` holds the gain (see there).
 SAFE_GAIN_FRACTION = 0.999
 
+#: The packed, named parameters a barrier hands to the compiled kernels: one record per joint.
+#: ``K`` is the gain ``K_i`` (1 where the barrier has none), ``lower``/``upper`` the bound
+#: ``-Delta_lower,i < e_i < Delta_upper,i`` (both ``Delta_i`` for a symmetric barrier).
+BARRIER_PARAMS = np.dtype([("K", np.float64), ("lower", np.float64), ("upper", np.float64)])
 
-def check_inside_bound(e0: FloatArray, Delta: FloatArray, *, what: str = "initial error") -> None:
-    """Raise :class:`ConfigurationError` when some ``|e0_i| >= Delta_i``, naming the joint.
+# Kernel ids of the compiled forms below (``Barrier.kernel``); one table, in this module only.
+LOG, TAN, TAN_SCALED, NONE = 0, 1, 2, 3
 
-    The barrier of Eq. (Vl) is defined only for ``|e_i| < Delta_i``; Theorem 1 needs the initial
-    error inside the bound.
+
+def bound_excess(e: FloatArray, lower: FloatArray, upper: FloatArray) -> FloatArray:
+    """How far each ``e_i`` is past its bound, ``e_i - Delta_upper,i`` for ``e_i >= 0`` and
+    ``-e_i - Delta_lower,i`` below: negative inside ``-Delta_lower < e < Delta_upper``, Eq. (obj).
+    For a symmetric bound it is ``|e_i| - Delta_i``."""
+    e = np.asarray(e, dtype=float)
+    return np.where(e >= 0.0, e - upper, -e - lower)
+
+
+@njit(cache=True)
+def bound_excess_kernel(e, lower, upper):  # noqa: ANN001, ANN201
+    """Compiled :func:`bound_excess` for one joint."""
+    return e - upper if e >= 0.0 else -e - lower
+
+
+def check_inside_bound(
+    e0: FloatArray, Delta: FloatArray, upper: FloatArray | None = None, *, what: str = "initial error"
+) -> None:
+    """Raise :class:`ConfigurationError` when some ``e0_i`` is on or outside its bound, naming the joint.
+
+    ``Delta`` is the symmetric bound, or the lower one ``Delta_lower`` when ``upper`` is given.
+    The barrier of Eq. (Vl) is defined only inside the bound; Theorem 1 needs the initial error
+    inside it.
     """
     e0 = np.asarray(e0, dtype=float)
-    Delta = np.asarray(Delta, dtype=float)
-    bad = np.flatnonzero(np.abs(e0) >= Delta)
+    lower = np.asarray(Delta, dtype=float)
+    up = lower if upper is None else np.asarray(upper, dtype=float)
+    over = bound_excess(e0, lower, up)
+    bad = np.flatnonzero(over >= 0.0)
     if bad.size:
         i = int(bad[0])
+        if upper is None or lower[i] == up[i]:
+            where = f"Delta = {np.rad2deg(lower[i]):.4g} deg"
+        elif e0[i] >= 0:
+            where = f"Delta_upper = {np.rad2deg(up[i]):.4g} deg"
+        else:
+            where = f"-Delta_lower = {-np.rad2deg(lower[i]):.4g} deg"
         raise ConfigurationError(
             f"{what} of joint {i + 1} is {np.rad2deg(e0[i]):.4g} deg, on or outside the bound "
-            f"Delta = {np.rad2deg(Delta[i]):.4g} deg (by {np.rad2deg(abs(e0[i]) - Delta[i]):.3g} deg): "
+            f"{where} (by {np.rad2deg(over[i]):.3g} deg): "
             "the barrier is undefined there; enlarge Delta or start closer to q_d(0)"
         )
 
@@ -66,15 +105,85 @@ def _tan_term(e: FloatArray, Delta: FloatArray) -> FloatArray:
     return np.tan(0.5 * np.pi * (e * e) / (Delta * Delta))
 
 
+# -- compiled forms (Numba) of the gains and potentials below, one joint at a time ---------------
+# Each is the twin of a NumPy method of this module (tests/test_kernels.py holds them equal); the
+# kernels of the closed loops call these and nothing else for K_e and the barrier term of V.
+@njit(cache=True)
+def gain_kernel(kind, prm, e):  # noqa: ANN001, ANN201
+    """``k_e,i(e_i)`` of the barrier ``kind`` with the record ``prm`` (:data:`BARRIER_PARAMS`):
+    Eq. (Keln) (sided for :class:`AsymmetricLogBarrier`), Eq. (Ketr), the scaled tangent, or
+    the constant gain. Undefined (as the NumPy form) on or past the bound."""
+    if kind == NONE:
+        return prm.K / (prm.upper * prm.upper)
+    d = prm.upper if e >= 0.0 else prm.lower
+    d2 = d * d
+    if kind == LOG:
+        return prm.K / (d2 - e * e)
+    tn = math.tan(0.5 * math.pi * e * e / d2)
+    if kind == TAN:
+        return 1.0 + tn * tn
+    return prm.K / d2 * (1.0 + tn * tn)
+
+
+@njit(cache=True)
+def safe_gain_kernel(kind, prm, e):  # noqa: ANN001, ANN201
+    """Compiled :meth:`Barrier.safe_gain`: the gain, held at ``0.999`` of the bound beyond it."""
+    if kind == NONE:
+        return gain_kernel(kind, prm, e)
+    lim = (prm.upper if e >= 0.0 else prm.lower) * SAFE_GAIN_FRACTION
+    if e > lim:
+        e = lim
+    elif e < -lim:
+        e = -lim
+    return gain_kernel(kind, prm, e)
+
+
+@njit(cache=True)
+def potential_kernel(kind, prm, e):  # noqa: ANN001, ANN201
+    """Barrier term of Eq. (Vl) (or Eq. (Vt)) for one joint; NaN on or past the bound."""
+    if kind == NONE:
+        return 0.5 * prm.K / (prm.upper * prm.upper) * e * e
+    d = prm.upper if e >= 0.0 else prm.lower
+    if abs(e) >= d:
+        return np.nan
+    d2 = d * d
+    if kind == LOG:
+        return -0.5 * prm.K * math.log1p(-(e * e) / d2)
+    tn = math.tan(0.5 * math.pi * e * e / d2)
+    if kind == TAN:
+        return d2 / math.pi * tn
+    return prm.K / math.pi * tn
+
+
 class Barrier(ABC):
     """Error-dependent gain with its Lyapunov term, defined for ``|e_i| < Delta_i``."""
 
     Delta: FloatArray
+    #: Id of this barrier's compiled form in :func:`gain_kernel` (``None``: NumPy only, so a run
+    #: with it takes the reference path).
+    kernel: ClassVar[int | None] = None
 
     @property
     def n(self) -> int:
         """Number of joints."""
-        return int(self.Delta.shape[0])
+        return int(np.shape(self.Delta)[0])
+
+    @property
+    def lower(self) -> FloatArray:
+        """``Delta_lower``: the error must stay above ``-Delta_lower``; ``Delta`` unless asymmetric."""
+        return np.asarray(self.Delta, dtype=float)
+
+    @property
+    def upper(self) -> FloatArray:
+        """``Delta_upper``: the error must stay below ``Delta_upper``; ``Delta`` unless asymmetric."""
+        return np.asarray(self.Delta, dtype=float)
+
+    def kernel_params(self) -> NDArray[np.void]:
+        """The packed parameters of the compiled form, one :data:`BARRIER_PARAMS` record per joint."""
+        prm = np.zeros(self.n, dtype=BARRIER_PARAMS)
+        prm["K"] = np.asarray(getattr(self, "K", 1.0), dtype=float)
+        prm["lower"], prm["upper"] = self.lower, self.upper
+        return prm
 
     @property
     def bounded(self) -> bool:
@@ -85,7 +194,7 @@ class Barrier(ABC):
     def check_start(self, e0: FloatArray) -> None:
         """Raise :class:`ConfigurationError` if a controller cannot start at the error ``e0``."""
         if self.bounded:
-            check_inside_bound(e0, np.asarray(self.Delta))
+            check_inside_bound(e0, self.lower, self.upper)
 
     @abstractmethod
     def gain(self, e: FloatArray) -> FloatArray:
@@ -103,8 +212,8 @@ class Barrier(ABC):
         would change sign and the tangent gain of Eq. (Ketr) would wrap around, the gain is held at
         its value at ``|e_i| = 0.999 Delta_i``: never positive feedback, never NaN or inf.
         """
-        lim = self.Delta * SAFE_GAIN_FRACTION
-        return self.gain(np.minimum(np.abs(e), lim))
+        e = np.asarray(e, dtype=float)
+        return self.gain(np.clip(e, -self.lower * SAFE_GAIN_FRACTION, self.upper * SAFE_GAIN_FRACTION))
 
     def gain_at_zero(self) -> FloatArray:
         """Diagonal of ``K_e(0)``: the small-error stiffness of the barrier."""
@@ -128,6 +237,7 @@ class LogBarrier(Barrier):
 
     Delta: ArrayLike
     K: ArrayLike
+    kernel: ClassVar[int | None] = LOG
 
     def __post_init__(self) -> None:
         _validate_delta_and_K(self)
@@ -156,6 +266,7 @@ class TanBarrier(Barrier):
     """
 
     Delta: ArrayLike
+    kernel: ClassVar[int | None] = TAN
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "Delta", bound_vector("Delta", self.Delta, broadcast=False))
@@ -183,6 +294,7 @@ class ScaledTanBarrier(Barrier):
 
     Delta: ArrayLike
     K: ArrayLike
+    kernel: ClassVar[int | None] = TAN_SCALED
 
     def __post_init__(self) -> None:
         _validate_delta_and_K(self)
@@ -207,6 +319,7 @@ class ConstantGain(Barrier):
 
     Delta: ArrayLike
     K: ArrayLike
+    kernel: ClassVar[int | None] = NONE
 
     @property
     def bounded(self) -> bool:
@@ -223,3 +336,65 @@ class ConstantGain(Barrier):
 
     def safe_gain(self, e: FloatArray) -> FloatArray:
         return self.gain(e)
+
+
+@dataclass(frozen=True)
+class AsymmetricLogBarrier(Barrier):
+    """Asymmetric logarithmic barrier (Tee, Ge and Tay, Automatica 2009) for
+    ``-Delta_lower,i < e_i < Delta_upper,i``.
+
+        k_e,i = K_i / (Delta_upper,i^2 - e_i^2)                       for e_i >= 0
+        k_e,i = K_i / (Delta_lower,i^2 - e_i^2)                       for e_i <  0
+        P_i   = K_i / 2 * ln(d_i^2 / (d_i^2 - e_i^2)),  d_i the bound on e_i's side
+
+    Each side is the paper's Eq. (Keln) with its own bound, and ``dP_i/de_i = k_e,i e_i``
+    (Eq. (Keln2)) holds on both sides; ``P_i`` is continuous and continuously differentiable at
+    ``e_i = 0`` (both sides are ``K_i e_i^2 / (2 d_i^2) + O(e_i^4)`` there), so the argument of
+    Theorem 1 goes through with ``max Delta_i^2`` read as the larger of the two bounds. With
+    ``Delta_lower = Delta_upper`` it is :class:`LogBarrier`, and the compiled forms are the same.
+
+    Parameters
+    ----------
+    Delta_lower, Delta_upper : array_like, shape (n,)
+        The two bounds in rad, each ``> 0``.
+    K : float or array_like, shape (n,)
+        Gains ``K_i > 0``.
+    """
+
+    Delta_lower: ArrayLike
+    Delta_upper: ArrayLike
+    K: ArrayLike
+    kernel: ClassVar[int | None] = LOG
+
+    def __post_init__(self) -> None:
+        lo = bound_vector("Delta_lower", self.Delta_lower, broadcast=False)
+        up = bound_vector("Delta_upper", self.Delta_upper, lo.shape[0])
+        object.__setattr__(self, "Delta_lower", lo)
+        object.__setattr__(self, "Delta_upper", up)
+        object.__setattr__(self, "K", vector("K", self.K, lo.shape[0], positive=True))
+
+    @property
+    def Delta(self) -> FloatArray:  # type: ignore[override]
+        """The larger of the two bounds per joint (the envelope ``|e_i| < Delta_i`` of the set)."""
+        return np.maximum(self.Delta_lower, self.Delta_upper)
+
+    @property
+    def lower(self) -> FloatArray:
+        return np.asarray(self.Delta_lower)
+
+    @property
+    def upper(self) -> FloatArray:
+        return np.asarray(self.Delta_upper)
+
+    def _side(self, e: FloatArray) -> FloatArray:
+        return np.where(np.asarray(e) >= 0.0, self.upper, self.lower)
+
+    def gain(self, e: FloatArray) -> FloatArray:
+        """Eq. (Keln) with the bound of ``e``'s side."""
+        d = self._side(e)
+        return self.K / (d * d - e * e)
+
+    def potential(self, e: FloatArray) -> FloatArray:
+        """Third term of Eq. (Vl) with the bound of ``e``'s side."""
+        d = self._side(e)
+        return np.sum(-0.5 * self.K * np.log1p(-(e * e) / (d * d)), axis=-1)

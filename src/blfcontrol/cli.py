@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-from . import __version__
+from ._version import __version__
 from .errors import BlfControlError
 
 OUT_HELP = "Folder for the outputs (created if missing)."

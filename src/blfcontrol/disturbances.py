@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import finite_scalar, vector
@@ -113,3 +114,49 @@ def plant_at(plant: RobotModel, disturbances: Sequence[Disturbance], t: float) -
         if isinstance(d, PayloadChange) and when < d.time <= t:
             current, when = plant.with_theta(d.theta), d.time
     return current
+
+
+# -- compiled forms: the disturbances packed as tables, and the twins of the functions above -----
+def kernel_tables(disturbances: Sequence[Disturbance], n_params: int) -> tuple[FloatArray, FloatArray]:
+    """``(pulses, payloads)``: rows ``[joint (0-based), torque, start, end]`` of the torque
+    disturbances and ``[time, theta (p)]`` of the payload changes."""
+    pulses = np.array([[j - 1, tq, d.start, d.end] for d in disturbances if isinstance(d, TorqueDisturbance)
+                       for j, tq in zip(d.joints, d.torque)], dtype=float).reshape(-1, 4)
+    payloads = np.array([[d.time, *d.theta] for d in disturbances if isinstance(d, PayloadChange)],
+                        dtype=float).reshape(-1, 1 + n_params)
+    return pulses, payloads
+
+
+@njit(cache=True)
+def next_switch_kernel(pulses, payloads, a, b):  # noqa: ANN001, ANN201
+    """The first switching time in ``(a, b)``, else ``b`` (twin of :func:`breakpoints`)."""
+    for r in range(pulses.shape[0]):
+        for edge in (pulses[r, 2], pulses[r, 3]):
+            if a < edge < b:
+                b = edge
+    for r in range(payloads.shape[0]):
+        if a < payloads[r, 0] < b:
+            b = payloads[r, 0]
+    return b
+
+
+@njit(cache=True)
+def external_torque_kernel(pulses, t, out):  # noqa: ANN001, ANN201
+    """Twin of :func:`external_torque` into ``out (n,)``."""
+    out[:] = 0.0
+    for r in range(pulses.shape[0]):
+        if pulses[r, 2] <= t < pulses[r, 3]:
+            out[int(pulses[r, 0])] += pulses[r, 1]
+
+
+@njit(cache=True)
+def theta_at_kernel(payloads, theta0, t, out):  # noqa: ANN001, ANN201
+    """The plant's parameters in force at ``t`` into ``out (p,)`` (twin of :func:`plant_at`)."""
+    best = -np.inf
+    row = -1
+    for r in range(payloads.shape[0]):
+        if best < payloads[r, 0] <= t:
+            best = payloads[r, 0]
+            row = r
+    for c in range(out.shape[0]):
+        out[c] = theta0[c] if row < 0 else payloads[row, 1 + c]

@@ -20,14 +20,17 @@ Eq. (tau) and the identity gains the term ``eta^T (tau_cmd - tau)``
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
+from .barriers import potential_kernel
 from .controllers.blf import BLFController
+from .models import kernels as model_kernels
 from .models.base import RobotModel
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["chi", "eta", "lyapunov_rate", "lyapunov_series", "lyapunov_value"]
+__all__ = ["chi", "eta", "lyapunov_kernel", "lyapunov_rate", "lyapunov_series", "lyapunov_value"]
 
 
 def eta(e: FloatArray, de: FloatArray, e_f: FloatArray) -> FloatArray:
@@ -123,3 +126,26 @@ def lyapunov_series(
             for i in range(q.shape[0])
         ]
     )
+
+
+@njit(cache=True)
+def lyapunov_kernel(model, theta, q, dq, dq_d, e, e_f, theta_hat, Gi, barrier, bprm, M, eta_):  # noqa: ANN001, ANN201
+    """Compiled twin of :func:`lyapunov_value` (with ``eta`` of Eq. (eta) from ``de = dq_d - dq``)
+    for a compiled model (``model``: its kernel id); ``Gi = Gamma^-1``; ``M (n, n)``, ``eta_ (n,)``
+    scratch. NaN on or past the bound."""
+    n = q.shape[0]
+    p = theta.shape[0]
+    model_kernels.mass_matrix(model, theta, q, M)
+    V = 0.0
+    for i in range(n):
+        eta_[i] = (dq_d[i] - dq[i]) + e[i] + e_f[i]
+        V += 0.5 * e_f[i] * e_f[i] + potential_kernel(barrier, bprm[i], e[i])
+    for i in range(n):
+        for j in range(n):
+            V += 0.5 * eta_[i] * M[i, j] * eta_[j]
+    for r in range(p):
+        acc = 0.0
+        for c in range(p):
+            acc += Gi[r, c] * (theta[c] - theta_hat[c])
+        V += 0.5 * (theta[r] - theta_hat[r]) * acc
+    return V

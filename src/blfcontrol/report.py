@@ -15,7 +15,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .analysis import check_claims, summarize
 from .errors import ConfigurationError
 from .results import SimResult

@@ -63,6 +63,24 @@ class SimResult:
         return int(self.theta_hat.shape[1])
 
     @property
+    def Delta_lower(self) -> FloatArray:
+        """``Delta_lower`` of the bound ``-Delta_lower < e < Delta_upper`` (``Delta`` unless asymmetric)."""
+        b = self.meta.get("bound")
+        return np.asarray(b["lower_rad"], dtype=float) if b else self.Delta
+
+    @property
+    def Delta_upper(self) -> FloatArray:
+        """``Delta_upper`` of the bound (``Delta`` unless asymmetric)."""
+        b = self.meta.get("bound")
+        return np.asarray(b["upper_rad"], dtype=float) if b else self.Delta
+
+    @property
+    def bound_ratio(self) -> FloatArray:
+        """``e_i / Delta_upper,i`` where ``e_i >= 0``, ``-e_i / Delta_lower,i`` below, ``(N, n)``:
+        the fraction of the bound in use (``|e_i| / Delta_i`` for a symmetric bound)."""
+        return np.where(self.e >= 0.0, self.e / self.Delta_upper, -self.e / self.Delta_lower)
+
+    @property
     def status(self) -> str:
         """``"completed"``, or ``"stopped at t = ... s: <reason>"`` for a run that ended early
         (bound reached, rejected measurement, solver failure or stall); the arrays then hold
@@ -122,14 +140,17 @@ def load_result(path: str | os.PathLike[str]) -> SimResult:
     )
 
 
-def excursions(t: FloatArray, e: FloatArray, Delta: FloatArray) -> list[dict[str, float]]:
-    """Every interval where some ``|e_i| >= Delta_i`` on the samples ``t``, as records.
+def excursions(t: FloatArray, e: FloatArray, Delta: FloatArray, upper: FloatArray | None = None
+               ) -> list[dict[str, float]]:
+    """Every interval where some ``e_i`` is on or outside its bound on the samples ``t``, as records.
 
+    The bound is ``|e_i| < Delta_i``, or ``-Delta_i < e_i < upper_i`` when ``upper`` is given.
     Each record: ``joint`` (1-based), ``t`` (first sample outside), ``t_end`` (first sample back
-    inside, or the last sample), ``peak_rad`` (largest ``|e_i| - Delta_i``), ``peak_deg``.
+    inside, or the last sample), ``peak_rad`` (largest excess over the bound), ``peak_deg``.
     """
     out: list[dict[str, float]] = []
-    over = np.abs(e) - Delta
+    up = Delta if upper is None else upper
+    over = np.where(e >= 0.0, e - up, -e - Delta)
     for i in range(e.shape[1]):
         outside = over[:, i] >= 0
         if not outside.any():

@@ -17,7 +17,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validate import bound_vector, finite_scalar, vector
 from .actuators import IdealActuator, TorqueSaturation
-from .barriers import Barrier, ConstantGain, LogBarrier, ScaledTanBarrier, TanBarrier, check_inside_bound
+from .barriers import (
+    AsymmetricLogBarrier,
+    Barrier,
+    ConstantGain,
+    LogBarrier,
+    ScaledTanBarrier,
+    TanBarrier,
+    check_inside_bound,
+)
 from .controllers.baselines import DCALController, PDController
 from .controllers.blf import ADAPTATION_FORMS, BLFController
 from .disturbances import PayloadChange, TorqueDisturbance
@@ -31,7 +39,14 @@ FloatArray = NDArray[np.float64]
 __all__ = ["BLFSpec", "ControllerSpec", "DCALSpec", "PDSpec", "Scenario", "SolverOptions"]
 
 _METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
-BARRIERS = ("log", "tan", "tan_scaled", "none")
+#: The barriers a :class:`BLFSpec` names, with their labels (a :class:`Barrier` object of one's
+#: own is accepted too).
+BARRIER_LABELS = {"log": "BLF (log)", "tan": "BLF (tan, Eq. Ketr)", "tan_scaled": "BLF (scaled tan)",
+                  "none": "no barrier"}
+BARRIERS = tuple(BARRIER_LABELS)
+#: Choices of the sampled-data options, declared once (the controller's and the file's).
+FILTER_METHODS = ("foh", "zoh", "euler")
+SOLVER_METHODS = _METHODS
 
 
 @dataclass(frozen=True)
@@ -82,11 +97,14 @@ class BLFSpec:
 
     Parameters
     ----------
-    barrier : {"log", "tan", "tan_scaled", "none"}
-        ``"log"``: Eq. (Keln) with gains ``K`` (the paper's); ``"tan"``: the Remark's Eq. (Ketr)
+    barrier : {"log", "tan", "tan_scaled", "none"} or Barrier
+        ``"log"``: Eq. (Keln) with gains ``K`` (the paper's; with an asymmetric bound,
+        :class:`~blfcontrol.barriers.AsymmetricLogBarrier`); ``"tan"``: the Remark's Eq. (Ketr)
         literally (gain 1 at ``e = 0``, ``K`` unused); ``"tan_scaled"``:
         ``(K_i/Delta_i^2) sec^2(pi e_i^2 / (2 Delta_i^2))``; ``"none"``: the constant gain
-        ``K_i/Delta_i^2`` (the no-barrier baseline).
+        ``K_i/Delta_i^2`` (the no-barrier baseline). A :class:`~blfcontrol.barriers.Barrier`
+        object of one's own is used as it is (its bound must be the scenario's); one without a
+        compiled form runs on the reference path.
     K : float or array_like, shape (n,)
         ``K_i`` of Eq. (Keln) (the simulation section of the paper calls them ``k_e``).
     k : float or array_like, shape (n,)
@@ -103,7 +121,7 @@ class BLFSpec:
         Name in tables and legends.
     """
 
-    barrier: Literal["log", "tan", "tan_scaled", "none"] = "log"
+    barrier: Literal["log", "tan", "tan_scaled", "none"] | Barrier = "log"
     K: ArrayLike = 2.0
     k: ArrayLike = (80.0, 20.0)
     Gamma: ArrayLike = (50.0, 0.5, 1.0, 80.0, 2.5)
@@ -113,31 +131,56 @@ class BLFSpec:
     label: str = ""
 
     def __post_init__(self) -> None:
-        if self.barrier not in BARRIERS:
+        if not isinstance(self.barrier, Barrier) and self.barrier not in BARRIERS:
             raise ConfigurationError(
-                f"barrier must be one of {', '.join(map(repr, BARRIERS))}, got {self.barrier!r}"
+                f"barrier must be one of {', '.join(map(repr, BARRIERS))} or a Barrier, got {self.barrier!r}"
             )
         if self.adaptation not in ADAPTATION_FORMS:
             raise ConfigurationError(
                 f"adaptation must be one of {', '.join(map(repr, ADAPTATION_FORMS))}, "
                 f"got {self.adaptation!r}"
             )
-        if self.filter_method not in ("foh", "zoh", "euler"):
+        if self.filter_method not in FILTER_METHODS:
             raise ConfigurationError(
-                f"filter_method must be 'foh', 'zoh' or 'euler', got {self.filter_method!r}"
+                f"filter_method must be one of {', '.join(map(repr, FILTER_METHODS))}, got {self.filter_method!r}"
             )
         if not self.label:
-            names = {"log": "BLF (log)", "tan": "BLF (tan, Eq. Ketr)", "tan_scaled": "BLF (scaled tan)",
-                     "none": "no barrier"}
-            object.__setattr__(self, "label", names[self.barrier])
+            label = (f"BLF ({type(self.barrier).__name__})" if isinstance(self.barrier, Barrier)
+                     else BARRIER_LABELS[self.barrier])
+            object.__setattr__(self, "label", label)
+
+    @property
+    def bounded(self) -> bool:
+        """Whether the barrier enforces its bound (false for ``"none"``)."""
+        return self.barrier.bounded if isinstance(self.barrier, Barrier) else self.barrier != "none"
 
     @property
     def kind(self) -> str:
         """Controller family: ``"blf"``."""
         return "blf"
 
-    def make_barrier(self, Delta: FloatArray) -> Barrier:
-        """The barrier of this spec for the bound ``Delta``."""
+    def make_barrier(self, Delta: FloatArray, lower: FloatArray | None = None,
+                     upper: FloatArray | None = None) -> Barrier:
+        """The barrier of this spec for the bound ``Delta`` (``-lower < e < upper`` if given)."""
+        lower = np.asarray(Delta if lower is None else lower, dtype=float)
+        upper = np.asarray(Delta if upper is None else upper, dtype=float)
+        asymmetric = not (np.array_equal(lower, Delta) and np.array_equal(upper, Delta))
+        if isinstance(self.barrier, Barrier):
+            if not (np.array_equal(self.barrier.lower, lower) and np.array_equal(self.barrier.upper, upper)):
+                raise ConfigurationError(
+                    f"the barrier's bound (lower {np.rad2deg(self.barrier.lower).tolist()} deg, upper "
+                    f"{np.rad2deg(self.barrier.upper).tolist()} deg) is not the scenario's (lower "
+                    f"{np.rad2deg(lower).tolist()} deg, upper {np.rad2deg(upper).tolist()} deg); give the "
+                    "scenario the barrier's Delta"
+                )
+            return self.barrier
+        if asymmetric:
+            if self.barrier != "log":
+                raise ConfigurationError(
+                    f"an asymmetric bound (Delta_lower, Delta_upper) needs barrier = 'log' (the asymmetric "
+                    f"log barrier); barrier = {self.barrier!r} is symmetric: give one Delta"
+                )
+            return AsymmetricLogBarrier(Delta_lower=lower, Delta_upper=upper, K=self.K)
         if self.barrier == "log":
             return LogBarrier(Delta=Delta, K=self.K)
         if self.barrier == "tan":
@@ -146,12 +189,14 @@ class BLFSpec:
             return ScaledTanBarrier(Delta=Delta, K=self.K)
         return ConstantGain(Delta=Delta, K=self.K)
 
-    def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray) -> BLFController:
-        """The controller for ``model``'s structure, ``trajectory`` and bound ``Delta``."""
+    def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray,
+              lower: FloatArray | None = None, upper: FloatArray | None = None) -> BLFController:
+        """The controller for ``model``'s structure, ``trajectory`` and bound ``Delta`` (or
+        ``-lower < e < upper``)."""
         return BLFController(
             model=model,
             trajectory=trajectory,
-            barrier=self.make_barrier(Delta),
+            barrier=self.make_barrier(Delta, lower, upper),
             k=self.k,
             Gamma=self.Gamma,
             theta_hat0=self.theta_hat0,
@@ -178,7 +223,8 @@ class DCALSpec:
     def kind(self) -> str:
         return "dcal"
 
-    def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray) -> DCALController:
+    def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray,
+              lower: FloatArray | None = None, upper: FloatArray | None = None) -> DCALController:
         return DCALController(model=model, trajectory=trajectory, alpha=self.alpha, K_p=self.K_p,
                               K_v=self.K_v, Gamma=self.Gamma, k_n=self.k_n, theta_hat0=self.theta_hat0)
 
@@ -199,7 +245,8 @@ class PDSpec:
     def kind(self) -> str:
         return "pd"
 
-    def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray) -> PDController:
+    def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray,
+              lower: FloatArray | None = None, upper: FloatArray | None = None) -> PDController:
         return PDController(model=model, trajectory=trajectory, K_p=self.K_p, K_d=self.K_d,
                             theta_0=self.theta_0)
 
@@ -222,6 +269,10 @@ class Scenario:
         Desired motion ``q_d``.
     Delta : float or array_like, shape (n,)
         Bound on ``|e_i|`` in rad, Eq. (obj).
+    Delta_lower, Delta_upper : float or array_like, shape (n,), optional
+        An asymmetric bound ``-Delta_lower,i < e_i < Delta_upper,i`` in rad (each side defaults to
+        ``Delta``); with the log barrier the controller then uses
+        :class:`~blfcontrol.barriers.AsymmetricLogBarrier`.
     controller : BLFSpec, DCALSpec or PDSpec
         Controller kind and gains.
     e0 : float or array_like, shape (n,)
@@ -280,6 +331,8 @@ class Scenario:
     output_dt: float | None = None
     solver: SolverOptions = field(default_factory=SolverOptions)
     seed: int = 0
+    Delta_lower: ArrayLike | None = None
+    Delta_upper: ArrayLike | None = None
     strict: bool = False
     fault_mode: Literal["stop", "safe"] = "stop"
     name: str = "scenario"
@@ -297,14 +350,17 @@ class Scenario:
                 f"the trajectory has {self.trajectory.n} joints but the robot has {n}"
             )
         object.__setattr__(self, "Delta", bound_vector("Delta", self.Delta, n))
+        for side in ("Delta_lower", "Delta_upper"):
+            if getattr(self, side) is not None:
+                object.__setattr__(self, side, bound_vector(side, getattr(self, side), n))
         object.__setattr__(self, "e0", vector("e0", self.e0, n))
         object.__setattr__(self, "dq0", vector("dq0", self.dq0, n))
         if not isinstance(self.controller, (BLFSpec, DCALSpec, PDSpec)):
             raise ConfigurationError(
                 f"controller must be a BLFSpec, DCALSpec or PDSpec, got {type(self.controller).__name__}"
             )
-        if isinstance(self.controller, BLFSpec) and self.controller.barrier != "none":
-            check_inside_bound(np.asarray(self.e0), np.asarray(self.Delta))
+        if isinstance(self.controller, BLFSpec) and self.controller.bounded:
+            check_inside_bound(np.asarray(self.e0), *self.bounds)
         dur = finite_scalar("duration", self.duration, positive=True)
         object.__setattr__(self, "duration", dur)
         if self.fault_mode not in ("stop", "safe"):
@@ -386,6 +442,14 @@ class Scenario:
         return self.robot.n
 
     @property
+    def bounds(self) -> tuple[FloatArray, FloatArray]:
+        """``(Delta_lower, Delta_upper)``: the bound ``-Delta_lower < e < Delta_upper`` per joint."""
+        D = np.asarray(self.Delta, dtype=float)
+        lo = D if self.Delta_lower is None else np.asarray(self.Delta_lower, dtype=float)
+        up = D if self.Delta_upper is None else np.asarray(self.Delta_upper, dtype=float)
+        return lo, up
+
+    @property
     def sample_period(self) -> float:
         """``1 / rate_hz`` in s (sampled mode)."""
         return 1.0 / self.rate_hz
@@ -410,7 +474,7 @@ class Scenario:
 
     def build_controller(self) -> BLFController | DCALController | PDController:
         """The (continuous-time) controller object of this scenario."""
-        return self.controller.build(self.robot, self.trajectory, np.asarray(self.Delta))
+        return self.controller.build(self.robot, self.trajectory, np.asarray(self.Delta), *self.bounds)
 
     def initial_state(self) -> tuple[FloatArray, FloatArray]:
         """Plant state ``(q(0), dq(0))`` with ``q(0) = q_d(0) - e0``."""

@@ -12,6 +12,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import vector
@@ -146,3 +147,38 @@ class EncoderState:
         self._last = y
         self.line.append(y)
         return self.line.popleft()
+
+
+# -- compiled form: the encoder of EncoderState, on arrays the caller keeps ----------------------
+def kernel_faults(spec: Encoder) -> FloatArray:
+    """The faults as rows ``[joint (0-based), kind (0 dropout, 1 stuck), start, end]``."""
+    return np.array([[f.joint - 1, 0.0 if f.kind == "dropout" else 1.0, f.start, f.end] for f in spec.faults],
+                    dtype=float).reshape(-1, 4)
+
+
+@njit(cache=True)
+def read_kernel(q, res, noise, out):  # noqa: ANN001, ANN201
+    """Twin of :meth:`EncoderState._read`: quantized to ``res`` (0: none), plus ``noise`` (the
+    draws times the standard deviation), into ``out (n,)``."""
+    for i in range(q.shape[0]):
+        y = q[i]
+        if res > 0.0:
+            y = np.rint(y / res) * res
+        out[i] = y + noise[i]
+
+
+@njit(cache=True)
+def apply_faults_kernel(faults, frozen, last, t, y):  # noqa: ANN001, ANN201
+    """Twin of the fault part of :meth:`EncoderState.measure`: a dropout reads NaN, a stuck
+    joint the reading before its fault began (``frozen (F, 2)`` rows ``[set, value]``, kept by
+    the caller); ``last`` is the previous delivered-to-the-line reading."""
+    for f in range(faults.shape[0]):
+        if faults[f, 2] <= t < faults[f, 3]:
+            i = int(faults[f, 0])
+            if faults[f, 1] == 0.0:
+                y[i] = np.nan
+            else:
+                if frozen[f, 0] == 0.0:
+                    frozen[f, 0] = 1.0
+                    frozen[f, 1] = last[i]
+                y[i] = frozen[f, 1]

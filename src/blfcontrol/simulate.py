@@ -34,13 +34,27 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from .barriers import ConstantGain
+from .barriers import bound_excess
 from .controllers.base import FullStateController
 from .controllers.blf import BLFController
 from .disturbances import breakpoints, external_torque, plant_at
 from .errors import BoundViolationError, ConfigurationError, MeasurementError, SimulationError
-from .lyapunov import lyapunov_series
+from .fast.continuous import simulate_continuous as compiled_continuous
+from .fast.sampled import simulate_sampled as compiled_sampled
+from .integrators import rk4_hold
 from .models.base import RobotModel
+from .paths import why_not_compiled
+from .records import (
+    BOUND_EVENT_MARGIN,
+    CrossingTracker,
+    make_result,
+    output_grid,
+    run_meta,
+    status_bound_reached,
+    status_interrupted,
+    status_nonfinite_plant,
+    status_stalled,
+)
 from .results import SimResult, excursions
 from .scenario import Scenario
 
@@ -49,18 +63,6 @@ FloatArray = NDArray[np.float64]
 __all__ = ["BOUND_EVENT_MARGIN", "simulate"]
 
 ProgressCallback = Callable[[float], None]
-
-#: Relative margin inside ``Delta`` at which a continuous-time barrier run is stopped as a crossing.
-BOUND_EVENT_MARGIN = 1e-6
-
-
-def _output_grid(t0: float, duration: float, dt: float) -> FloatArray:
-    n_steps = int(np.floor(duration / dt + 1e-9))
-    t = t0 + dt * np.arange(n_steps + 1)
-    if t0 + duration - t[-1] > 1e-9 * dt:
-        t = np.append(t, t0 + duration)
-    return t
-
 
 def simulate(
     scenario: Scenario, *, progress: ProgressCallback | None = None, fast: bool | None = None
@@ -74,11 +76,12 @@ def simulate(
     progress : callable, optional
         Called with the fraction of simulated time done (0..1), at most about 200 times.
     fast : bool, optional
-        Use the compiled path (:mod:`blfcontrol.fast`: two-link arm, smooth-start sinusoid, the
-        paper's controller) where it applies (the default, ``None``), never (``False``: the
+        Use the compiled path (:mod:`blfcontrol.fast`) where every component has a compiled form
+        (:func:`blfcontrol.paths.why_not_compiled`; the default, ``None``), never (``False``: the
         reference implementation), or insist (``True``: an error says why it does not apply).
-        The compiled continuous-time path integrates with Dormand-Prince 5(4) at tolerances
-        tightened to at most 1e-11 / 1e-13.
+        The compiled continuous-time path runs the configured ``solver.method`` (``RK45`` or
+        ``DOP853``, SciPy's pairs) at the configured tolerances. Which path ran, and why, is in
+        ``result.meta["path"]`` and ``result.meta["path_reason"]``.
 
     A run that cannot go on (the bound reached in continuous time, a measurement the controller
     rejects in ``fault_mode = "stop"``, an integrator that fails, a non-finite state, a solver
@@ -94,22 +97,18 @@ def simulate(
         In strict mode, at the first crossing of the bound.
     """
     wall0 = time.perf_counter()
-    from .fast import two_link as fast_sampled
-    from .fast import two_link_continuous as fast_continuous
-
-    kernel = fast_sampled if scenario.mode == "sampled" else fast_continuous
-    why_not = kernel.supports(scenario)
+    why_not = why_not_compiled(scenario)
     if fast and why_not is not None:
         raise ConfigurationError(f"the fast path does not apply to this scenario: {why_not}")
-    if (fast is None or fast) and why_not is None:
-        if scenario.mode == "sampled":
-            result = fast_sampled.simulate_sampled(scenario, progress)
-        else:
-            result = fast_continuous.simulate_continuous(scenario, progress)
+    compiled = (fast is None or fast) and why_not is None
+    if compiled:
+        result = (compiled_sampled if scenario.mode == "sampled" else compiled_continuous)(scenario, progress)
     elif scenario.mode == "sampled":
         result = _simulate_sampled(scenario, progress)
     else:
         result = _simulate_continuous(scenario, progress)
+    result.meta["path"] = "fast" if compiled else "reference"
+    result.meta["path_reason"] = None if compiled else ("fast=False" if fast is False else why_not)
     if progress is not None and not str(result.meta.get("status", "")).endswith("(Ctrl-C)"):
         progress(1.0)
     result.meta["wall_time_s"] = time.perf_counter() - wall0
@@ -120,7 +119,7 @@ def simulate(
 def _stamp(result: SimResult, scenario: Scenario) -> None:
     """Make the result self-describing: package version and the resolved scenario (as the TOML
     that repeats the run, seed included) go into its metadata, hence into result.npz."""
-    from . import __version__
+    from ._version import __version__
     from .scenario_file import dump_scenario
 
     result.meta["package_version"] = __version__
@@ -133,7 +132,7 @@ def _stamp(result: SimResult, scenario: Scenario) -> None:
 
 # -- continuous time ----------------------------------------------------------------------------
 def _has_barrier(ctrl: object) -> bool:
-    return isinstance(ctrl, BLFController) and not isinstance(ctrl.barrier, ConstantGain)
+    return isinstance(ctrl, BLFController) and ctrl.barrier.bounded
 
 
 def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) -> SimResult:
@@ -142,7 +141,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
     traj = scenario.trajectory
     dist = scenario.disturbances
     n = scenario.n
-    Delta = np.asarray(scenario.Delta)
+    lower, upper = scenario.bounds
     T = float(scenario.duration)
     full_state = isinstance(ctrl, FullStateController)
     terminal = _has_barrier(ctrl)
@@ -152,8 +151,8 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
     report_every = T / 200.0
     next_report = [report_every]
     # stop a hair inside the bound: as |e_i| -> Delta_i the barrier gain grows without limit
-    Delta_event = Delta * (1.0 - BOUND_EVENT_MARGIN)
-    t_grid = _output_grid(0.0, T, scenario.effective_output_dt)
+    lower_event, upper_event = lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN)
+    t_grid = output_grid(0.0, T, scenario.effective_output_dt)
     cuts = [0.0, *breakpoints(dist, 0.0, T), T]
     opts = scenario.solver
 
@@ -190,7 +189,8 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
 
         def make_event(i: int) -> Callable[[float, FloatArray], float]:
             def bound_event(t: float, X: FloatArray) -> float:
-                return float(Delta_event[i] - abs(traj(t).q[i] - X[i]))
+                e = traj(t).q[i] - X[i]
+                return float(upper_event[i] - e if e >= 0.0 else lower_event[i] + e)
 
             bound_event.terminal = True  # type: ignore[attr-defined]
             bound_event.direction = -1  # type: ignore[attr-defined]
@@ -212,9 +212,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
             # failed or stalled: keep what was integrated, say why in the status
             t_end = float(sol.t[-1]) if sol.t.size else a
             if stall.t_stall is not None:
-                why = (f"the solver stalled: its last {opts.stall_steps} steps averaged less than "
-                       f"{opts.stall_step:g} s (a stiff closed loop for {opts.method}? try method = 'Radau', "
-                       "or lower solver.stall_step_s)")
+                why = None
                 t_end = stall.t_stall
             elif not math.isnan(nonfinite_at[0]):
                 why = f"the closed loop produced a non-finite value at t = {nonfinite_at[0]:.6g} s"
@@ -224,7 +222,8 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
                 ts.append(np.array([stall.times[-1]]))  # the last accepted state, off the output grid
                 Xs.append(stall.X_last[None, :])
                 t_end = stall.times[-1]
-            status = f"stopped at t = {t_end:.6g} s: {why}"
+            status = (status_stalled(t_end, opts.stall_steps, opts.stall_step, opts.method) if why is None
+                      else f"stopped at t = {t_end:.6g} s: {why}")
             break
         if sol.status == 1:
             j = min(range(n), key=lambda i: sol.t_events[i][0] if sol.t_events[i].size else np.inf)
@@ -232,10 +231,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
             ts.append(np.array([te]))
             Xs.append(ye[None, :])
             crossings.append({"joint": j + 1, "t": te, "t_end": te, "peak_rad": 0.0, "peak_deg": 0.0})
-            status = (
-                f"stopped at t = {te:.6g} s: |e_{j + 1}| reached the bound Delta "
-                f"(to {BOUND_EVENT_MARGIN:g} relative; the barrier is undefined beyond it)"
-            )
+            status = status_bound_reached(te, j + 1)
             break
         x = sol.y[:, -1]
     t_out = np.concatenate(ts)
@@ -244,7 +240,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
         raise SimulationError(f"the run could not start: {status}")
     result = _collect_continuous(scenario, ctrl, t_out, X_out)
     if not terminal:
-        crossings = excursions(result.t, result.e, Delta)
+        crossings = excursions(result.t, result.e, lower, upper)
         if crossings and scenario.strict:
             c = crossings[0]
             raise BoundViolationError(
@@ -252,9 +248,9 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
             )
     elif crossings and scenario.strict:
         raise BoundViolationError(status + " (strict mode)")
-    result.meta.update(_meta(scenario, status, crossings))
-    result.meta["solver"] = {"method": opts.method, "rtol": opts.rtol, "atol": opts.atol, "nfev": nfev,
-                             "path": "reference"}
+    result.meta.update(run_meta(scenario, status, crossings))
+    result.meta["solver"] = {"method": opts.method, "rtol": opts.rtol, "atol": opts.atol,
+                             "max_step": float(opts.max_step), "nfev": nfev, "path": "reference"}
     return result
 
 
@@ -305,27 +301,10 @@ def _collect_continuous(scenario: Scenario, ctrl, t: FloatArray, X: FloatArray) 
     tau = np.array([scenario.actuator.apply(row) for row in sig["tau_cmd"]]).reshape(N, n)
     if not (np.all(np.isfinite(X)) and np.all(np.isfinite(sig["tau_cmd"]))):
         raise SimulationError("the closed loop produced a non-finite value")
-    return _make_result(scenario, ctrl, t, q, dq, sig["e_f"], sig["K_e"], sig["theta_hat"], sig["tau_cmd"], tau)
+    return make_result(scenario, ctrl, t, q, dq, sig["e_f"], sig["K_e"], sig["theta_hat"], sig["tau_cmd"], tau)
 
 
 # -- sampled data -------------------------------------------------------------------------------
-def _rk4(plant: RobotModel, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float, steps: int
-         ) -> tuple[FloatArray, FloatArray]:
-    """``steps`` classical RK4 steps of ``(dq, M^-1 (tau - ...))`` with constant ``tau``."""
-    f = plant.forward_dynamics
-    for _ in range(steps):
-        a1 = f(q, dq, tau)
-        v2 = dq + 0.5 * h * a1
-        a2 = f(q + 0.5 * h * dq, v2, tau)
-        v3 = dq + 0.5 * h * a2
-        a3 = f(q + 0.5 * h * v2, v3, tau)
-        v4 = dq + h * a3
-        a4 = f(q + h * v3, v4, tau)
-        q = q + (h / 6.0) * (dq + 2.0 * v2 + 2.0 * v3 + v4)
-        dq = dq + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    return q, dq
-
-
 def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> SimResult:
     ctrl = scenario.build_controller()
     full_state = isinstance(ctrl, FullStateController)
@@ -339,7 +318,6 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
     Ts = scenario.sample_period
     n_samples = int(math.floor(scenario.duration * scenario.rate_hz + 1e-9))
     log_every = scenario.log_every
-    Delta = np.asarray(scenario.Delta)
     act = scenario.actuator
 
     q, dq = scenario.initial_state()
@@ -350,9 +328,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
     L = {name: np.empty((n_log, n)) for name in ("q", "dq", "e_f", "K_e", "tau_cmd", "tau")}
     L["t"] = np.empty(n_log)
     L["theta_hat"] = np.empty((n_log, len(ctrl.parameter_names)))
-    crossings: list[dict[str, float]] = []
-    open_rec: list[dict[str, float] | None] = [None] * n
-    any_open = False
+    tracker = CrossingTracker(*scenario.bounds, strict=scenario.strict)
     faults: list[dict[str, object]] = []
     tau_cmd_prev = np.zeros(n)
     tau_prev = np.zeros(n)
@@ -365,10 +341,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
         for j in range(n_samples + 1):
             t = j * Ts
             last_j = j
-            e_true = scenario.trajectory(t).q - q
-            over = np.abs(e_true) - Delta
-            if over.max() >= 0.0 or any_open:
-                any_open = _track_crossings(crossings, open_rec, over, t, scenario.strict, e_true, Delta)
+            tracker.update(t, scenario.trajectory(t).q - q)
             y = sensor.measure(q, t)
             try:
                 if not started:  # the controller starts at the first reading it accepts
@@ -403,23 +376,23 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
             # hold tau over [t, t + Ts) (zero-order hold); the plant splits at disturbance switches
             q, dq = plant.advance(t, Ts, tau)
             if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
-                status = f"stopped at t = {t + Ts:.6g} s: the plant state became non-finite"
+                status = status_nonfinite_plant(t + Ts)
                 break
             if progress is not None and j % report_every == 0:
                 progress(j / n_samples)
     except KeyboardInterrupt:
         # Ctrl-C: keep what was simulated; the caller decides what to do with it
-        status = f"stopped at t = {L['t'][li - 1] if li else 0.0:.6g} s: interrupted (Ctrl-C)"
+        status = status_interrupted(L["t"][li - 1] if li else 0.0)
     if li == 0:  # stopped before the first row: keep the plant's initial state, a result is never empty
         t0 = 0.0
         _log_row(L, 0, t0, q, dq, _idle_signals(ctrl, scenario.trajectory(t0).q - q), np.zeros(n))
         li = 1
     n_rec = li
-    result = _make_result(
+    result = make_result(
         scenario, ctrl, L["t"][:n_rec], L["q"][:n_rec], L["dq"][:n_rec], L["e_f"][:n_rec], L["K_e"][:n_rec],
         L["theta_hat"][:n_rec], L["tau_cmd"][:n_rec], L["tau"][:n_rec],
     )
-    result.meta.update(_meta(scenario, status, crossings))
+    result.meta.update(run_meta(scenario, status, tracker.records))
     result.meta["faults"] = faults
     result.meta["sampling"] = {
         "plant": scenario.plant,
@@ -451,7 +424,7 @@ class ModelPlant:
             mid = 0.5 * (a + b)
             model = plant_at(self.sc.robot, dist, mid)
             steps = max(1, math.ceil((b - a) / self.h_max - 1e-9))
-            q, dq = _rk4(model, q, dq, tau + external_torque(dist, mid, n), (b - a) / steps, steps)
+            q, dq = rk4_hold(model.forward_dynamics, q, dq, tau + external_torque(dist, mid, n), (b - a) / steps, steps)
         self.q, self.dq = q, dq
         return q, dq
 
@@ -521,78 +494,3 @@ def mujoco_source(robot: RobotModel):  # noqa: ANN201
 def make_plant(scenario: Scenario) -> ModelPlant | MujocoPlantStepper:
     """The plant of a sampled run: the scenario's model, or MuJoCo."""
     return MujocoPlantStepper(scenario) if scenario.plant == "mujoco" else ModelPlant(scenario)
-
-
-def _track_crossings(
-    crossings: list[dict[str, float]],
-    open_rec: list[dict[str, float] | None],
-    over: FloatArray,
-    t: float,
-    strict: bool,
-    e: FloatArray,
-    Delta: FloatArray,
-) -> bool:
-    """Update the excursion records with the sample ``over = |e| - Delta`` at ``t``.
-
-    A record opens at the first sample outside, its ``peak`` grows while outside, and ``t_end``
-    is the first sample back inside. Returns whether any record is still open.
-    """
-    for i in range(over.shape[0]):
-        rec = open_rec[i]
-        if over[i] >= 0.0:
-            if rec is None:
-                if strict:
-                    raise BoundViolationError(
-                        f"|e_{i + 1}| = {np.rad2deg(abs(e[i])):.4g} deg reached the bound "
-                        f"Delta = {np.rad2deg(Delta[i]):.4g} deg at t = {t:.6g} s (strict mode)"
-                    )
-                rec = {"joint": i + 1, "t": t, "t_end": t, "peak_rad": float(over[i])}
-                crossings.append(rec)
-                open_rec[i] = rec
-            rec["peak_rad"] = max(rec["peak_rad"], float(over[i]))
-            rec["peak_deg"] = float(np.rad2deg(rec["peak_rad"]))
-            rec["t_end"] = t
-        elif rec is not None:
-            rec["t_end"] = t
-            open_rec[i] = None
-    return any(r is not None for r in open_rec)
-
-
-# -- shared -------------------------------------------------------------------------------------
-def _make_result(scenario: Scenario, ctrl, t, q, dq, e_f, K_e, theta_hat, tau_cmd, tau,  # noqa: ANN001
-                 lyapunov: FloatArray | None = None) -> SimResult:
-    qd = scenario.trajectory(t)
-    e = qd.q - q
-    if lyapunov is not None:  # computed by a fast path
-        V = lyapunov
-    elif isinstance(ctrl, BLFController):
-        with np.errstate(invalid="ignore", divide="ignore"):
-            V = lyapunov_series(scenario.robot, ctrl, q, dq, qd.dq, e, e_f, theta_hat)
-        # Eq. (Vl) is defined only inside the bound, and for the plant's parameters in force
-        V[np.any(np.abs(e) >= np.asarray(scenario.Delta), axis=1) | ~np.isfinite(V)] = np.nan
-        for d in scenario.disturbances:
-            if hasattr(d, "theta"):
-                V[t >= d.time] = np.nan  # theta_tilde is relative to the old parameters: not shown
-    else:
-        V = np.full(t.shape[0], np.nan)
-    return SimResult(
-        t=t, q=q, dq=dq, q_d=qd.q, dq_d=qd.dq, e=e, e_f=e_f, theta_hat=theta_hat, tau_cmd=tau_cmd,
-        tau=tau, K_e=K_e, lyapunov=V,
-        Delta=np.asarray(scenario.Delta, dtype=float).copy(),
-        theta=np.asarray(scenario.robot.theta, dtype=float).copy(),
-        torque_limit=scenario.torque_limit().copy(),
-        parameter_names=tuple(ctrl.parameter_names),
-        meta={},
-    )
-
-
-def _meta(scenario: Scenario, status: str, crossings: list[dict[str, float]]) -> dict:
-    return {
-        "scenario": scenario.name,
-        "controller": scenario.controller.label,
-        "mode": scenario.mode,
-        "status": status,
-        "crossings": crossings,
-        "duration_s": float(scenario.duration),
-        "seed": int(scenario.seed),
-    }

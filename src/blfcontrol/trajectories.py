@@ -11,16 +11,17 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import finite_scalar, vector
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["DesiredMotion", "SepticWaypoints", "SmoothStartSinusoid", "Trajectory", "paper_trajectory"]
+__all__ = ["TRAJECTORY_KERNELS", "DesiredMotion", "desired_motion_kernel", "SepticWaypoints", "SmoothStartSinusoid", "Trajectory", "paper_trajectory"]
 
 
 class DesiredMotion(NamedTuple):
@@ -32,8 +33,25 @@ class DesiredMotion(NamedTuple):
     dddq: FloatArray
 
 
+# Kernel ids of the compiled forms (``Trajectory.kernel``); one table, in this module only.
+SINUSOID, SEPTIC = 0, 1
+TRAJECTORY_KERNELS = {"SmoothStartSinusoid": SINUSOID, "SepticWaypoints": SEPTIC}
+
+
 class Trajectory(ABC):
-    """A desired joint motion, sufficiently smooth for the controller (three derivatives)."""
+    """A desired joint motion, sufficiently smooth for the controller (three derivatives).
+
+    A subclass that sets :attr:`kernel` and :meth:`kernel_params` has a compiled form
+    (:func:`desired_motion_kernel`); without one it is still a valid trajectory, and runs with it
+    take the reference path.
+    """
+
+    #: Id of the compiled form in :func:`desired_motion_kernel`; ``None``: NumPy only.
+    kernel: ClassVar[int | None] = None
+
+    def kernel_params(self) -> FloatArray:
+        """The packed parameters of the compiled form (layout: the subclass's docstring)."""
+        raise NotImplementedError(f"{type(self).__name__} has no compiled form")
 
     @property
     @abstractmethod
@@ -71,6 +89,7 @@ class SmoothStartSinusoid(Trajectory):
     frequency: ArrayLike = 1.0
     ramp_rate: float = 0.3
     offset: ArrayLike = 0.0
+    kernel: ClassVar[int | None] = SINUSOID
     _uniform_frequency: float | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -89,6 +108,10 @@ class SmoothStartSinusoid(Trajectory):
     @property
     def n(self) -> int:
         return int(np.shape(self.amplitude)[0])
+
+    def kernel_params(self) -> FloatArray:
+        """``[amplitude (n), frequency (n), offset (n), ramp_rate]``."""
+        return np.concatenate([self.amplitude, self.frequency, self.offset, [self.ramp_rate]]).astype(float)
 
     def __call__(self, t: float | ArrayLike) -> DesiredMotion:
         """Eq. (expdesiredtraj) and its derivatives by the product rule, ``f = sin(w t) g(t)``."""
@@ -173,6 +196,7 @@ class SepticWaypoints(Trajectory):
 
     waypoints: ArrayLike
     times: ArrayLike
+    kernel: ClassVar[int | None] = SEPTIC
 
     def __post_init__(self) -> None:
         from .errors import ConfigurationError
@@ -195,6 +219,11 @@ class SepticWaypoints(Trajectory):
     def n(self) -> int:
         return int(np.shape(self.waypoints)[1])
 
+    def kernel_params(self) -> FloatArray:
+        """``[m, times (m), waypoints (m * n, row-major)]``."""
+        W = np.asarray(self.waypoints, dtype=float)
+        return np.concatenate([[W.shape[0]], self.times, W.ravel()]).astype(float)
+
     def __call__(self, t: float | ArrayLike) -> DesiredMotion:
         scalar = np.ndim(t) == 0
         tt = np.atleast_1d(np.asarray(t, dtype=float))
@@ -213,3 +242,63 @@ class SepticWaypoints(Trajectory):
         q = W[k] + dW * s[:, None]
         out = DesiredMotion(q, dW * s1[:, None], dW * s2[:, None], dW * s3[:, None])
         return DesiredMotion(*(a[0] for a in out)) if scalar else out
+
+
+# -- compiled forms (Numba), twins of the __call__ methods above (tests/test_kernels.py) ---------
+@njit(cache=True)
+def _sinusoid_kernel(prm, t, out):  # noqa: ANN001, ANN201
+    """:meth:`SmoothStartSinusoid._at_scalar`, Eq. (expdesiredtraj), into ``out (4, n)``."""
+    n = out.shape[1]
+    c = prm[3 * n]
+    t2 = t * t
+    ex = math.exp(-c * t2 * t)
+    g0 = 1.0 - ex
+    g1 = 3.0 * c * t2 * ex
+    g2 = (6.0 * c * t - 9.0 * c * c * t2 * t2) * ex
+    g3 = (6.0 * c - 54.0 * c * c * t2 * t + 27.0 * c * c * c * t2 * t2 * t2) * ex
+    for i in range(n):
+        a, w, off = prm[i], prm[n + i], prm[2 * n + i]
+        sn = math.sin(w * t)
+        co = math.cos(w * t)
+        w2 = w * w
+        out[0, i] = off + a * (sn * g0)
+        out[1, i] = a * (w * co * g0 + sn * g1)
+        out[2, i] = a * (-w2 * sn * g0 + 2.0 * w * co * g1 + sn * g2)
+        out[3, i] = a * (-w2 * w * co * g0 - 3.0 * w2 * sn * g1 + 3.0 * w * co * g2 + sn * g3)
+
+
+@njit(cache=True)
+def _septic_kernel(prm, t, out):  # noqa: ANN001, ANN201
+    """:meth:`SepticWaypoints.__call__` at one time, into ``out (4, n)``."""
+    n = out.shape[1]
+    m = int(prm[0])
+    T = prm[1:1 + m]
+    W0 = 1 + m
+    k = 0  # the segment: searchsorted(T, t, side="right") - 1, clipped to [0, m - 2]
+    while k < m - 2 and T[k + 1] <= t:
+        k += 1
+    dur = T[k + 1] - T[k]
+    x = min(max((t - T[k]) / dur, 0.0), 1.0)
+    inside = 1.0 if (t > T[0] and t < T[m - 1]) else 0.0
+    x2, x3 = x * x, x * x * x
+    s = x2 * x2 * (35.0 - 84.0 * x + 70.0 * x2 - 20.0 * x3)
+    s1 = x3 * (140.0 - 420.0 * x + 420.0 * x2 - 140.0 * x3) / dur * inside
+    s2 = x2 * (420.0 - 1680.0 * x + 2100.0 * x2 - 840.0 * x3) / dur ** 2 * inside
+    s3 = x * (840.0 - 5040.0 * x + 8400.0 * x2 - 4200.0 * x3) / dur ** 3 * inside
+    for i in range(n):
+        wk = prm[W0 + k * n + i]
+        dW = prm[W0 + (k + 1) * n + i] - wk
+        out[0, i] = wk + dW * s
+        out[1, i] = dW * s1
+        out[2, i] = dW * s2
+        out[3, i] = dW * s3
+
+
+@njit(cache=True)
+def desired_motion_kernel(kind, prm, t, out):  # noqa: ANN001, ANN201
+    """``q_d`` and its first three derivatives at ``t`` into ``out (4, n)``, for the trajectory
+    ``kind`` (``Trajectory.kernel``) with the packed parameters ``prm``."""
+    if kind == SINUSOID:
+        _sinusoid_kernel(prm, t, out)
+    else:
+        _septic_kernel(prm, t, out)

@@ -9,7 +9,8 @@ from .base import (
     RegressorModel,
 )
 from .baselines import DCALController, PDController
-from .blf import BLFController, BLFRealtime
+from .blf import BLFController
+from .blf_realtime import BLFRealtime
 
 __all__ = [
     "BLFController",

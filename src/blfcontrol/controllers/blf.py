@@ -1,5 +1,8 @@
 """The paper's controller: barrier-Lyapunov, filter-based, adaptive output feedback.
 
+The equations themselves (NumPy and compiled) are in :mod:`blfcontrol.controllers.equations`;
+the sampled-data form is :class:`~blfcontrol.controllers.blf_realtime.BLFRealtime`.
+
 Equations (labels of the paper's source):
 
     e     = q_d - q                                                        Eq. (e)
@@ -30,7 +33,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import Any, Literal, NamedTuple
+from typing import ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -39,20 +42,24 @@ from .._validate import spd_matrix, state, vector
 from ..barriers import Barrier, LogBarrier
 from ..errors import ConfigurationError, GainConditionWarning
 from ..trajectories import Trajectory
-from ..errors import BoundViolationError, MeasurementError
 from .base import ControllerOutput, OutputFeedbackController, RealtimeController, RegressorModel
-from .discretize import foh_weights, zoh_weights
+from .equations import (
+    ADAPTATION_FORMS,
+    adaptation_integrand,
+    control_torque,
+    filter_input,
+    filter_output,
+    filter_rate,
+    parameter_estimate,
+)
 
 FloatArray = NDArray[np.float64]
 
 Adaptation = Literal["stieltjes", "stieltjes_trapezoid", "derivative"]
-#: Sampled-data forms of Eq. (hattheta) offered by :class:`BLFRealtime`.
-ADAPTATION_FORMS: tuple[str, ...] = ("stieltjes", "stieltjes_trapezoid", "derivative")
 
 __all__ = [
     "ADAPTATION_FORMS",
     "BLFController",
-    "BLFRealtime",
     "BLFSignals",
     "adaptation_integrand",
     "control_torque",
@@ -62,47 +69,6 @@ __all__ = [
     "filter_rate",
     "parameter_estimate",
 ]
-
-
-# -- the equations, shared by every implementation (one source of truth) -----------------------
-def filter_output(e: FloatArray, w: FloatArray, k: FloatArray) -> FloatArray:
-    """Velocity surrogate ``e_f = -k e + w``, Eq. (ef)."""
-    return w - k * e
-
-
-def filter_rate(e: FloatArray, e_f: FloatArray, K_e: FloatArray, k: FloatArray) -> FloatArray:
-    """Filter state update ``dw/dt = -(k + 1) e_f - k e + K_e e``, Eq. (wdot)."""
-    return (K_e - k) * e - (k + 1.0) * e_f
-
-
-def filter_input(e: FloatArray, K_e: FloatArray, k: FloatArray) -> FloatArray:
-    """Input ``u = (k^2 + K_e) e`` of Eq. (wdot) written as ``dw/dt = -(k + 1) w + u``.
-
-    Substituting Eq. (ef), ``e_f = w - k e``, into Eq. (wdot) gives
-    ``dw/dt = -(k + 1)(w - k e) - k e + K_e e = -(k + 1) w + (k^2 + K_e) e``.
-    """
-    return (k * k + K_e) * e
-
-
-def control_torque(
-    Y_d: FloatArray, theta_hat: FloatArray, K_e: FloatArray, e: FloatArray, e_f: FloatArray, k: FloatArray
-) -> FloatArray:
-    """Control input ``tau = Y_d theta_hat + K_e e - k e_f``, Eq. (tau)."""
-    return Y_d @ theta_hat + K_e * e - k * e_f
-
-
-def adaptation_integrand(
-    Y_d: FloatArray, dY_d: FloatArray, e: FloatArray, e_f: FloatArray
-) -> FloatArray:
-    """Integrand of Eq. (hattheta): ``d rho/dt = Y_d^T (e_f + e) - (dY_d/dt)^T e``."""
-    return Y_d.T @ (e_f + e) - dY_d.T @ e
-
-
-def parameter_estimate(
-    theta_hat0: FloatArray, Gamma: FloatArray, rho: FloatArray, Y_d: FloatArray, e: FloatArray
-) -> FloatArray:
-    """Velocity-free estimate ``theta_hat = theta_hat(0) + Gamma (rho + Y_d^T e)``, Eq. (hattheta)."""
-    return theta_hat0 + Gamma @ (rho + Y_d.T @ e)
 
 
 def normalized_gamma(
@@ -170,6 +136,9 @@ class BLFController(OutputFeedbackController):
     k: ArrayLike
     Gamma: ArrayLike
     theta_hat0: ArrayLike | None = None
+    #: This class's equations have a compiled form (:mod:`blfcontrol.controllers.blf_core`); a
+    #: subclass that changes them must not inherit it (see :func:`~blfcontrol._struct.own_kernel`).
+    kernel: ClassVar[int | None] = 0
 
     def __post_init__(self) -> None:
         n, p = self.model.n, self.model.p
@@ -261,211 +230,10 @@ class BLFController(OutputFeedbackController):
         strict: bool = False,
         fast: bool | None = None,
     ) -> RealtimeController:
-        """The sampled-data (real-time) form of this controller; see :class:`BLFRealtime`.
+        """The sampled-data (real-time) form of this controller: :func:`blfcontrol.paths.realtime`
+        (the compiled :class:`~blfcontrol.fast.realtime.CompiledRealtime` where it applies, else
+        the NumPy :class:`~blfcontrol.controllers.blf_realtime.BLFRealtime`; ``fast=False``: the
+        NumPy form; ``fast=True``: compiled or an error saying why not)."""
+        from ..paths import realtime
 
-        By default (``fast=None``) a compiled implementation of the same equations and API is
-        returned: :class:`~blfcontrol.fast.two_link.TwoLinkRealtime` for the two-link arm with the
-        smooth-start sinusoid (a few microseconds a step), otherwise
-        :class:`~blfcontrol.fast.generic.CompiledRealtime` (the model computes ``Y_d``, one
-        compiled call does the rest). ``fast=False`` gives the NumPy reference :class:`BLFRealtime`.
-        """
-        from ..models.two_link import TwoLinkArm
-        from ..trajectories import SmoothStartSinusoid
-
-        if adaptation not in ADAPTATION_FORMS:
-            raise ConfigurationError(
-                f"adaptation must be one of {', '.join(map(repr, ADAPTATION_FORMS))}, got {adaptation!r}"
-            )
-        if filter_method not in ("foh", "zoh", "euler"):
-            raise ConfigurationError(f"filter_method must be 'foh', 'zoh' or 'euler', got {filter_method!r}")
-        if fast is False:
-            return BLFRealtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict)
-        if type(self.model) is TwoLinkArm and type(self.trajectory) is SmoothStartSinusoid:  # exact: see fast.two_link.supports_model
-            from ..fast.two_link import TwoLinkRealtime
-
-            return TwoLinkRealtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict)
-        from ..fast.generic import CompiledRealtime
-
-        return CompiledRealtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict)
-
-
-class BLFRealtime(RealtimeController):
-    """Sampled-data implementation of :class:`BLFController` for a fixed- or variable-rate loop.
-
-    Use ``reset(t0, q0)`` once, then ``tau = step(t, q)`` at every sample; the velocity is never
-    needed. The equations are those of the continuous controller (the same functions of this
-    module); only the two integrals are discretized, between samples ``t_j`` and ``t_{j+1}``
-    (``T = t_{j+1} - t_j``, which may vary):
-
-    * **Filter**, Eq. (wdot): exact propagation with the input ``u = (k^2 + K_e) e`` linear between
-      samples (``filter_method="foh"``, second order; see
-      :mod:`blfcontrol.controllers.discretize`). ``"zoh"`` (input held) and ``"euler"`` (forward
-      Euler) are first-order alternatives, kept for comparison only.
-    * **Adaptation**, Eq. (hattheta), ``adaptation="stieltjes"`` (default; needs no third
-      derivative of ``q_d``):
-      ``sigma_{j+1} = sigma_j + T/2 [h_j + h_{j+1}] + Y_d^T(t_j) (e_{j+1} - e_j)`` with
-      ``h = Y_d^T (e_f + e)``, and ``theta_hat = theta_hat(0) + Gamma sigma``: the integrated-by-parts
-      terms ``Y_d^T e - Y_d^T(0) e(0) - int (dY_d^T/ds) e ds = int Y_d^T de`` as a Stieltjes sum.
-      This left-point sum is first order in ``T``. ``adaptation="stieltjes_trapezoid"`` weights
-      each increment by ``(Y_d(t_j) + Y_d(t_{j+1}))/2`` instead: second order, still without
-      ``dY_d/dt``. ``adaptation="derivative"``: ``rho`` of :class:`BLFController` by the
-      trapezoidal rule, with ``dY_d/dt`` from the trajectory's third derivative (second order).
-      Fed the same positions (``examples/sampled_vs_continuous.py --replay``), the estimate's
-      largest error against the continuous law over 10 s of the paper's run is 3.5e-3
-      (left-point) and 4.9e-5 (derivative form) at 1 kHz; in closed loop the zero-order hold of
-      the torque, first order in ``T``, dominates either way.
-
-    Near the bound the gain is :meth:`~blfcontrol.barriers.Barrier.safe_gain` (never positive
-    feedback, never NaN). A measurement with ``|e_i| >= Delta_i`` is recorded in
-    :attr:`crossings` as ``(t, joint, |e_i| - Delta_i)``; with ``strict=True`` it raises
-    :class:`~blfcontrol.errors.BoundViolationError` instead. A non-finite measurement raises
-    :class:`~blfcontrol.errors.MeasurementError` and leaves the state as it was.
-    """
-
-    def __init__(
-        self,
-        spec: BLFController,
-        *,
-        adaptation: Adaptation = "stieltjes",
-        filter_method: Literal["foh", "zoh", "euler"] = "foh",
-        strict: bool = False,
-    ) -> None:
-        if adaptation not in ADAPTATION_FORMS:
-            raise ConfigurationError(
-                f"adaptation must be one of {', '.join(map(repr, ADAPTATION_FORMS))}, got {adaptation!r}"
-            )
-        if filter_method not in ("foh", "zoh", "euler"):
-            raise ConfigurationError(
-                f"filter_method must be 'foh', 'zoh' or 'euler', got {filter_method!r}"
-            )
-        self.spec = spec
-        self.adaptation = adaptation
-        self.filter_method = filter_method
-        self.strict = bool(strict)
-        self.crossings: list[tuple[float, int, float]] = []
-        self._k = np.asarray(spec.k)
-        self._lam = self._k + 1.0
-        self._Delta = np.asarray(spec.barrier.Delta)
-        self._T_cached = -1.0
-        self._weights: tuple[FloatArray, ...] = ()
-        self._state: dict[str, Any] | None = None
-
-    @property
-    def n(self) -> int:
-        return self.spec.n
-
-    def _read(self, t: float, q: ArrayLike) -> tuple[FloatArray, FloatArray, Any]:
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.n,):
-            raise MeasurementError(f"measurement q must have shape ({self.n},), got {q.shape}")
-        if not np.all(np.isfinite(q)):
-            bad = int(np.flatnonzero(~np.isfinite(q))[0])
-            raise MeasurementError(
-                f"non-finite measurement of joint {bad + 1} at t = {t:.6g} s: {q[bad]}; "
-                "the controller state is unchanged"
-            )
-        qd = self.spec.trajectory(float(t))
-        return q, qd.q - q, qd
-
-    def _check_bound(self, t: float, e: FloatArray) -> None:
-        over = np.abs(e) - self._Delta
-        bad = np.flatnonzero(over >= 0)
-        if bad.size:
-            if self.strict:
-                i = int(bad[0])
-                raise BoundViolationError(
-                    f"measured error of joint {i + 1} is {np.rad2deg(e[i]):.4g} deg at t = {t:.6g} s, "
-                    f"on or past the bound Delta = {np.rad2deg(self._Delta[i]):.4g} deg"
-                )
-            for i in bad:
-                self.crossings.append((float(t), int(i) + 1, float(over[i])))
-
-    def reset(self, t0: float, q0: ArrayLike) -> None:
-        """Start at ``t0``: ``w = k e(t0)`` (so ``e_f(t0) = 0``), ``theta_hat(t0) = theta_hat(0)``."""
-        q0, e0, qd = self._read(t0, q0)
-        spec = self.spec
-        spec.barrier.check_start(e0)
-        self.crossings = []
-        Y_d = spec.model.regressor(qd.q, qd.dq, qd.ddq)
-        K_e = spec.barrier.safe_gain(e0)
-        e_f = np.zeros(self.n)
-        theta_hat = np.array(spec.theta_hat0, dtype=float)
-        st: dict[str, Any] = {
-            "t": float(t0), "e": e0, "w": self._k * e0, "u": filter_input(e0, K_e, self._k),
-            "Y_d": Y_d, "theta_hat": theta_hat, "K_e": K_e, "e_f": e_f,
-        }
-        if self.adaptation != "derivative":
-            st["sigma"] = np.zeros(spec.p)
-            st["h"] = Y_d.T @ (e_f + e0)
-        else:
-            dY_d = spec.model.regressor_dot(qd.q, qd.dq, qd.ddq, qd.dddq)
-            st["rho"] = -Y_d.T @ e0
-            st["g"] = adaptation_integrand(Y_d, dY_d, e0, e_f)
-        st["tau"] = control_torque(Y_d, theta_hat, K_e, e0, e_f, self._k)
-        self._state = st
-
-    def _filter_step(self, T: float, w: FloatArray, u_prev: FloatArray, u: FloatArray) -> FloatArray:
-        if T != self._T_cached:
-            if self.filter_method == "foh":
-                self._weights = foh_weights(self._lam, T)
-            elif self.filter_method == "zoh":
-                self._weights = zoh_weights(self._lam, T)
-            self._T_cached = T
-        if self.filter_method == "foh":
-            a, c0, c1 = self._weights
-            return a * w + c0 * u_prev + c1 * u
-        if self.filter_method == "zoh":
-            a, b = self._weights
-            return a * w + b * u_prev
-        return w + T * (u_prev - self._lam * w)
-
-    def step(self, t: float, q: ArrayLike) -> FloatArray:
-        """Torque command for the measurement ``q`` at time ``t`` (>= the previous step's time).
-
-        A step at the previous step's time re-evaluates that sample without advancing the
-        integrals.
-        """
-        st = self._state
-        if st is None:
-            raise ConfigurationError("call reset(t0, q0) before step(t, q)")
-        t = float(t)
-        T = t - st["t"]
-        if not T >= 0.0:
-            raise ConfigurationError(
-                f"step time t = {t:.9g} s is before the previous step's {st['t']:.9g} s; "
-                "time must not decrease"
-            )
-        q, e, qd = self._read(t, q)
-        self._check_bound(t, e)
-        spec, k = self.spec, self._k
-        K_e = spec.barrier.safe_gain(e)
-        Y_d = spec.model.regressor(qd.q, qd.dq, qd.ddq)
-        u = filter_input(e, K_e, k)
-        w = self._filter_step(T, st["w"], st["u"], u)
-        e_f = filter_output(e, w, k)
-        new: dict[str, Any] = {"t": t, "e": e, "w": w, "u": u, "Y_d": Y_d, "K_e": K_e, "e_f": e_f}
-        if self.adaptation != "derivative":
-            h = Y_d.T @ (e_f + e)
-            Y_w = st["Y_d"] if self.adaptation == "stieltjes" else 0.5 * (st["Y_d"] + Y_d)
-            sigma = st["sigma"] + 0.5 * T * (st["h"] + h) + Y_w.T @ (e - st["e"])
-            theta_hat = spec.theta_hat0 + spec.Gamma @ sigma
-            new.update(sigma=sigma, h=h)
-        else:
-            dY_d = spec.model.regressor_dot(qd.q, qd.dq, qd.ddq, qd.dddq)
-            g = adaptation_integrand(Y_d, dY_d, e, e_f)
-            rho = st["rho"] + 0.5 * T * (st["g"] + g)
-            theta_hat = parameter_estimate(spec.theta_hat0, spec.Gamma, rho, Y_d, e)
-            new.update(rho=rho, g=g)
-        tau = control_torque(Y_d, theta_hat, K_e, e, e_f, k)
-        new.update(theta_hat=theta_hat, tau=tau)
-        self._state = new
-        return tau.copy()
-
-    def signals(self) -> dict[str, FloatArray]:
-        st = self._state
-        if st is None:
-            raise ConfigurationError("call reset(t0, q0) first")
-        return {
-            "e": st["e"].copy(), "e_f": st["e_f"].copy(), "K_e": st["K_e"].copy(),
-            "theta_hat": st["theta_hat"].copy(), "tau_cmd": st["tau"].copy(),
-        }
+        return realtime(self, adaptation=adaptation, filter_method=filter_method, strict=strict, fast=fast)

@@ -20,12 +20,19 @@ reduces to the trapezoidal rule as ``lam T -> 0``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["foh_weights", "zoh_weights"]
+__all__ = ["FILTER_METHODS", "filter_step_kernel", "foh_weights", "zoh_weights"]
+
+#: Sampled-data rules for Eq. (wdot), by kernel id (the index).
+FILTER_METHODS: tuple[str, ...] = ("foh", "zoh", "euler")
+FOH, ZOH, EULER = 0, 1, 2
 
 # Coefficients of f(x)/x = (1 - e^{-x}(1 + x))/x = sum_{m>=2} (-1)^m (m - 1)/m! x^(m-1), used
 # where the closed form cancels catastrophically (x < 0.02: eight terms reach 1e-17 relative).
@@ -59,3 +66,33 @@ def zoh_weights(lam: FloatArray, T: float) -> tuple[FloatArray, FloatArray]:
     """``(a, b)`` of the exact zero-order-hold step ``w_{j+1} = a w_j + b u_j`` (first order in u)."""
     x = lam * T
     return np.exp(-x), -np.expm1(-x) / lam
+
+
+# -- compiled twins (tests/test_kernels.py holds them to the NumPy forms above) ------------------
+@njit(cache=True)
+def _f_over_x_kernel(x):  # noqa: ANN001, ANN201
+    """Twin of :func:`_f_over_x` for one value."""
+    if x < 0.02:
+        s = 0.0
+        fact = 1.0
+        for m in range(2, 10):
+            fact *= m
+            sign = 1.0 if m % 2 == 0 else -1.0
+            s += sign * (m - 1) / fact * x ** (m - 1)
+        return s
+    return (-math.expm1(-x) - x * math.exp(-x)) / x
+
+
+@njit(cache=True)
+def filter_step_kernel(method, lam, T, w, u_prev, u):  # noqa: ANN001, ANN201
+    """``w`` one sample of ``T`` later for ``dw/dt = -lam w + u``: exact for ``u`` linear between
+    samples (:func:`foh_weights`), exact for ``u`` held (:func:`zoh_weights`), or forward Euler."""
+    x = lam * T
+    if method == FOH:
+        one_m_a = -math.expm1(-x)
+        c1 = (one_m_a - _f_over_x_kernel(x)) / lam
+        c0 = one_m_a / lam - c1
+        return math.exp(-x) * w + c0 * u_prev + c1 * u
+    if method == ZOH:
+        return math.exp(-x) * w + (-math.expm1(-x) / lam) * u_prev
+    return w + T * (u_prev - lam * w)

@@ -1,8 +1,11 @@
-"""Compiled fast paths (Numba) for the closed-form models.
+"""Compiled closed loops (Numba), made of the components' compiled forms.
 
-:mod:`blfcontrol.fast.two_link` runs the sampled-data closed loop of the two-link arm and a
-real-time controller step in compiled code. They implement the same equations as the reference
-path (:mod:`blfcontrol.controllers.blf`, :mod:`blfcontrol.simulate`); the tests hold the two to
-1e-9 rad on the paper's run. The reference path stays the readable definition; the fast path is
-what runs by default where it applies (see :func:`blfcontrol.fast.two_link.supports`).
+Each component carries its compiled form next to its NumPy form, in its own module (a barrier in
+:mod:`blfcontrol.barriers`, a trajectory in :mod:`blfcontrol.trajectories`, a robot model in its
+module under :mod:`blfcontrol.models`, the controller's equations in
+:mod:`blfcontrol.controllers.equations`, the actuator, encoder and disturbances in theirs). The
+loops here only compose them: :mod:`~blfcontrol.fast.sampled` (the sampled-data loop),
+:mod:`~blfcontrol.fast.continuous` (the continuous-time right-hand side and its integration) and
+:mod:`~blfcontrol.fast.realtime` (the real-time step). :mod:`blfcontrol.paths` decides when they
+run; the tests hold them to the reference path.
 """

@@ -15,6 +15,7 @@ Units: rad, rad/s, rad/s^2, N*m.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,6 +27,10 @@ __all__ = ["RobotModel"]
 
 class RobotModel(ABC):
     """Abstract robot model: dynamics terms of Eq. (model) and the regressor of Eq. (prop5)."""
+
+    #: Id of the model's compiled form in :mod:`blfcontrol.models.kernels` (``None``: NumPy or
+    #: C++ only; runs with it take the reference path).
+    kernel: ClassVar[int | None] = None
 
     @property
     @abstractmethod

@@ -21,10 +21,13 @@ The regressor of Eq. (prop5) with ``a = ddq``, ``v = dq``:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from math import cos, sin
+from typing import ClassVar
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import vector
@@ -52,6 +55,8 @@ class TwoLinkArm(RobotModel):
     """
 
     theta_values: ArrayLike = field(default=PAPER_THETA)
+    #: Id of the compiled form in :mod:`blfcontrol.models.kernels`.
+    kernel: ClassVar[int | None] = 0
 
     def __post_init__(self) -> None:
         th = vector("theta", self.theta_values, 5, broadcast=False)
@@ -145,3 +150,72 @@ class TwoLinkArm(RobotModel):
         r1, r2 = tau[0] - h1, tau[1] - h2
         det = m11 * p2 - m12 * m12
         return np.array([(p2 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det])
+
+
+# -- compiled forms (Numba), twins of the methods above (tests/test_kernels.py) ------------------
+# Plain scalar code for one arm: the compiled closed loops call these through
+# blfcontrol.models.kernels, and nothing else of the two-link dynamics.
+@njit(cache=True)
+def regressor_kernel(q, dq, ddq, Y):  # noqa: ANN001, ANN201
+    """:meth:`TwoLinkArm.regressor`, Eq. (prop5), into ``Y (2, 5)``."""
+    c2 = math.cos(q[1])
+    s2 = math.sin(q[1])
+    v1, v2, a1, a2 = dq[0], dq[1], ddq[0], ddq[1]
+    Y[0, 0] = a1
+    Y[0, 1] = a2
+    Y[0, 2] = c2 * (2.0 * a1 + a2) - s2 * (2.0 * v1 * v2 + v2 * v2)
+    Y[0, 3] = v1
+    Y[0, 4] = 0.0
+    Y[1, 0] = 0.0
+    Y[1, 1] = a1 + a2
+    Y[1, 2] = c2 * a1 + s2 * v1 * v1
+    Y[1, 3] = 0.0
+    Y[1, 4] = v2
+
+
+@njit(cache=True)
+def regressor_dot_kernel(q, dq, ddq, dddq, D):  # noqa: ANN001, ANN201
+    """:meth:`TwoLinkArm.regressor_dot` into ``D (2, 5)``."""
+    c2 = math.cos(q[1])
+    s2 = math.sin(q[1])
+    v1, v2, a1, a2, j1, j2 = dq[0], dq[1], ddq[0], ddq[1], dddq[0], dddq[1]
+    D[0, 0] = j1
+    D[0, 1] = j2
+    D[0, 2] = (-s2 * v2 * (2.0 * a1 + a2) + c2 * (2.0 * j1 + j2) - c2 * v2 * (2.0 * v1 * v2 + v2 * v2)
+               - s2 * (2.0 * a1 * v2 + 2.0 * v1 * a2 + 2.0 * v2 * a2))
+    D[0, 3] = a1
+    D[0, 4] = 0.0
+    D[1, 0] = 0.0
+    D[1, 1] = j1 + j2
+    D[1, 2] = -s2 * v2 * a1 + c2 * j1 + c2 * v2 * v1 * v1 + 2.0 * s2 * v1 * a1
+    D[1, 3] = 0.0
+    D[1, 4] = a2
+
+
+@njit(cache=True)
+def forward_dynamics_kernel(theta, q, dq, tau, ddq):  # noqa: ANN001, ANN201
+    """:meth:`TwoLinkArm.forward_dynamics`, Eq. (model) solved for ``ddq``, into ``ddq (2,)``."""
+    p1, p2, p3, fd1, fd2 = theta[0], theta[1], theta[2], theta[3], theta[4]
+    c2 = math.cos(q[1])
+    s2 = math.sin(q[1])
+    v1, v2 = dq[0], dq[1]
+    h1 = -p3 * s2 * (2.0 * v1 * v2 + v2 * v2) + fd1 * v1
+    h2 = p3 * s2 * v1 * v1 + fd2 * v2
+    m11 = p1 + 2.0 * p3 * c2
+    m12 = p2 + p3 * c2
+    r1 = tau[0] - h1
+    r2 = tau[1] - h2
+    det = m11 * p2 - m12 * m12
+    ddq[0] = (p2 * r1 - m12 * r2) / det
+    ddq[1] = (m11 * r2 - m12 * r1) / det
+
+
+@njit(cache=True)
+def mass_matrix_kernel(theta, q, M):  # noqa: ANN001, ANN201
+    """:meth:`TwoLinkArm.mass_matrix` into ``M (2, 2)``."""
+    c2 = math.cos(q[1])
+    m12 = theta[1] + theta[2] * c2
+    M[0, 0] = theta[0] + 2.0 * theta[2] * c2
+    M[0, 1] = m12
+    M[1, 0] = m12
+    M[1, 1] = theta[1]

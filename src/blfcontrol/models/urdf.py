@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import qr
 
@@ -281,6 +282,19 @@ class PinocchioArm(RobotModel):
         out[self._fric_joint, self._fric_pos] = dq[self._fric_joint]
         return out
 
+    def regressor_parts(self):  # noqa: ANN201
+        """What :meth:`regressor` is made of, for a compiled caller: ``(raw, gather)`` with
+        ``raw(q, dq, ddq)`` Pinocchio's joint-torque regressor and ``gather`` the int64 array
+        ``[len(pos), len(fpos), pos, cols, fpos, fjoint]`` of :func:`gather_regressor_kernel`."""
+        pin, model, data = self._pin, self.model, self.data
+
+        def raw(q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
+            return pin.computeJointTorqueRegressor(model, data, q, dq, ddq)
+
+        gather = np.concatenate([[self._pin_pos.size, self._fric_pos.size], self._pin_pos, self._pin_cols,
+                                 self._fric_pos, self._fric_joint]).astype(np.int64)
+        return raw, gather
+
     def inverse_dynamics(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
         return np.array(self._pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(dq, float),
                                        np.asarray(ddq, float))) + self.damping * dq
@@ -328,3 +342,22 @@ def bundled_arm(name: str, **kwargs: Any) -> PinocchioArm:
         raise ConfigurationError(f"unknown arm {name!r}: bundled arms are {', '.join(BUNDLED_ARMS)}")
     spec = BUNDLED_ARMS[name]
     return PinocchioArm(example_robot_data_path(spec["urdf"]), locked_joints=spec["locked"], name=name, **kwargs)
+
+
+@njit(cache=True)
+def gather_regressor_kernel(Yraw, dq, gather, Y):  # noqa: ANN001, ANN201
+    """Compiled twin of the gather in :meth:`PinocchioArm.regressor`: ``Y[:, pos] = Yraw[:, cols]``
+    and the friction columns ``Y[fjoint, fpos] = dq[fjoint]`` (``gather`` of
+    :meth:`PinocchioArm.regressor_parts`)."""
+    n, p = Y.shape
+    nc, nf = gather[0], gather[1]
+    for i in range(n):
+        for j in range(p):
+            Y[i, j] = 0.0
+    for j in range(nc):
+        pos, col = gather[2 + j], gather[2 + nc + j]
+        for i in range(n):
+            Y[i, pos] = Yraw[i, col]
+    for j in range(nf):
+        pos, joint = gather[2 + 2 * nc + j], gather[2 + 2 * nc + nf + j]
+        Y[joint, pos] = dq[joint]

@@ -1,0 +1,197 @@
+"""The compiled core of the paper's controller, for any ``n`` joints and ``p`` parameters.
+
+One core serves every compiled path: :func:`core_signals` is the continuous-time controller of
+:meth:`BLFController.compute <blfcontrol.controllers.blf.BLFController.compute>` (the right-hand
+side of a continuous run), :func:`core_step` is one sample of
+:class:`~blfcontrol.controllers.blf.BLFRealtime` (the sampled loop and the real-time step). Both
+are compositions of the compiled twins of the equations in :mod:`blfcontrol.controllers.blf`,
+:mod:`blfcontrol.controllers.discretize` and :mod:`blfcontrol.barriers`; nothing here writes an
+equation of the paper a second time. What the core does not know is the robot and the desired
+motion: the caller hands it ``e``, ``Y_d`` and ``dY_d/dt``.
+
+Parameters and state are *named* (NumPy structured records, read by field in the kernels):
+:func:`params_dtype` holds the gains, :func:`state_dtype` the sampled-data controller state,
+:func:`signals_dtype` one evaluation of the continuous controller.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numba import njit
+
+from .._struct import new_record, own_kernel
+from ..barriers import gain_kernel, safe_gain_kernel
+from ..errors import ConfigurationError
+from .equations import (
+    ADAPTATION_FORMS,
+    adaptation_integrand_kernel,
+    check_sampled_options,
+    control_torque_kernel,
+    filter_input_kernel,
+    filter_output_kernel,
+    filter_rate_kernel,
+    parameter_estimate_kernel,
+    stieltjes_estimate_kernel,
+)
+from .discretize import FILTER_METHODS, filter_step_kernel
+
+if TYPE_CHECKING:
+    from .blf import BLFController
+
+__all__ = [
+    "CoreSpec",
+    "core_signals",
+    "core_step",
+    "pack_core",
+    "params_dtype",
+    "signals_dtype",
+    "state_dtype",
+    "why_no_core",
+]
+
+STIELTJES, STIELTJES_TRAPEZOID, DERIVATIVE = (ADAPTATION_FORMS.index(a) for a in
+                                               ("stieltjes", "stieltjes_trapezoid", "derivative"))
+
+
+def params_dtype(n: int, p: int) -> np.dtype:
+    """Gains of :class:`BLFController` and the sampled-data options, as one record."""
+    return np.dtype([
+        ("k", np.float64, (n,)), ("Gamma", np.float64, (p, p)), ("theta_hat0", np.float64, (p,)),
+        ("barrier", np.int64), ("adaptation", np.int64), ("filter", np.int64), ("strict", np.int64),
+    ])
+
+
+def state_dtype(n: int, p: int) -> np.dtype:
+    """State of the sampled-data controller after a sample (see :func:`core_step`)."""
+    return np.dtype([
+        ("t", np.float64), ("e", np.float64, (n,)), ("w", np.float64, (n,)), ("u", np.float64, (n,)),
+        ("Y_d", np.float64, (n, p)), ("acc", np.float64, (p,)), ("h", np.float64, (p,)),
+        ("theta_hat", np.float64, (p,)), ("tau", np.float64, (n,)), ("e_f", np.float64, (n,)),
+        ("K_e", np.float64, (n,)), ("crossings", np.int64), ("ready", np.int64),
+    ])
+
+
+def signals_dtype(n: int, p: int) -> np.dtype:
+    """One evaluation of the continuous-time controller (see :func:`core_signals`)."""
+    return np.dtype([
+        ("tau", np.float64, (n,)), ("dw", np.float64, (n,)), ("drho", np.float64, (p,)),
+        ("e_f", np.float64, (n,)), ("K_e", np.float64, (n,)), ("theta_hat", np.float64, (p,)),
+    ])
+
+
+class CoreSpec:
+    """The packed parameters of one controller: ``prm`` (a :func:`params_dtype` record) and
+    ``barrier`` (the barrier's :data:`~blfcontrol.barriers.BARRIER_PARAMS`, one per joint)."""
+
+    def __init__(self, prm: np.ndarray, barrier: np.ndarray) -> None:
+        self.prm, self.barrier = prm, barrier
+
+
+def why_no_core(ctrl: object) -> str | None:
+    """``None`` if :func:`pack_core` can pack ``ctrl``; otherwise why not (for the path choice)."""
+    if own_kernel(ctrl) is None:  # the class's own: a subclass may change the equations
+        return f"controller {type(ctrl).__name__} has no compiled form"
+    if own_kernel(ctrl.barrier) is None:
+        return f"barrier {type(ctrl.barrier).__name__} has no compiled form (Barrier.kernel is None)"
+    return None
+
+
+def pack_core(ctrl: BLFController, *, adaptation: str = "derivative", filter_method: str = "foh",
+              strict: bool = False) -> CoreSpec:
+    """The named parameters of ``ctrl`` for :func:`core_signals` and :func:`core_step`."""
+    why = why_no_core(ctrl)
+    if why is not None:
+        raise ConfigurationError(why)
+    check_sampled_options(adaptation, filter_method)
+    prm = new_record(params_dtype(ctrl.n, ctrl.p))
+    prm.k, prm.Gamma, prm.theta_hat0 = ctrl.k, ctrl.Gamma, ctrl.theta_hat0
+    prm.barrier = own_kernel(ctrl.barrier)
+    prm.adaptation = ADAPTATION_FORMS.index(adaptation)
+    prm.filter = FILTER_METHODS.index(filter_method)
+    prm.strict = int(bool(strict))
+    return CoreSpec(prm, ctrl.barrier.kernel_params())
+
+
+@njit(cache=True)
+def core_signals(e, w, rho, Y_d, dY_d, prm, bprm, sig):  # noqa: ANN001, ANN201
+    """:meth:`BLFController.compute` at the error ``e``, state ``x = [w, rho]`` and desired
+    regressor ``Y_d`` (with ``dY_d/dt``), into the record ``sig``: Eqs. (Keln)/(Ketr) (the exact
+    gain: a continuous run stops before the bound), (ef), (hattheta), (tau), (wdot) and the
+    integrand of ``rho``."""
+    n = e.shape[0]
+    kind = prm.barrier
+    for i in range(n):
+        sig.K_e[i] = gain_kernel(kind, bprm[i], e[i])
+        sig.e_f[i] = filter_output_kernel(e[i], w[i], prm.k[i])
+    parameter_estimate_kernel(prm.theta_hat0, prm.Gamma, rho, Y_d, e, sig.theta_hat)
+    control_torque_kernel(Y_d, sig.theta_hat, sig.K_e, e, sig.e_f, prm.k, sig.tau)
+    for i in range(n):
+        sig.dw[i] = filter_rate_kernel(e[i], sig.e_f[i], sig.K_e[i], prm.k[i])
+    adaptation_integrand_kernel(Y_d, dY_d, e, sig.e_f, sig.drho)
+
+
+@njit(cache=True)
+def core_step(t, e, Y_d, dY_d, prm, bprm, st, first, zeros):  # noqa: ANN001, ANN201
+    """One sample of :class:`BLFRealtime` at time ``t`` with the measured error ``e``: the reset
+    sample when ``first`` (``w = k e``, ``e_f = 0``, ``theta_hat = theta_hat(0)``), else a step of
+    ``T = t - st.t``. Updates the record ``st`` in place (torque in ``st.tau``). ``dY_d`` is read
+    only by the derivative form; ``zeros`` is an ``(n,)`` array of zeros (scratch).
+
+    Filter, Eq. (wdot): :func:`~blfcontrol.controllers.discretize.filter_step_kernel` of the input
+    :func:`~blfcontrol.controllers.blf.filter_input`. Adaptation, Eq. (hattheta): the Stieltjes sum
+    ``sigma += T/2 (h_j + h_{j+1}) + Y_w^T (e_{j+1} - e_j)``, ``h = Y_d^T (e_f + e)``, with
+    ``Y_w = Y_d(t_j)`` (left point) or the mean of both ends (trapezoid); or ``rho`` by the
+    trapezoidal rule of its integrand (derivative form). Gain: the safe gain (held at 0.999 of the
+    bound beyond it).
+    """
+    n, p = Y_d.shape
+    T = 0.0 if first else t - st.t
+    kind = prm.barrier
+    for i in range(n):
+        k = prm.k[i]
+        Ke = safe_gain_kernel(kind, bprm[i], e[i])
+        u = filter_input_kernel(e[i], Ke, k)
+        st.w[i] = k * e[i] if first else filter_step_kernel(prm.filter, k + 1.0, T, st.w[i], st.u[i], u)
+        st.u[i] = u
+        st.K_e[i] = Ke
+        st.e_f[i] = filter_output_kernel(e[i], st.w[i], k)
+    adapt = prm.adaptation
+    for c in range(p):
+        h = 0.0
+        for i in range(n):
+            h += Y_d[i, c] * (st.e_f[i] + e[i])
+        if adapt == DERIVATIVE:
+            g = h
+            for i in range(n):
+                g -= dY_d[i, c] * e[i]
+            if first:
+                s = 0.0
+                for i in range(n):
+                    s += Y_d[i, c] * e[i]
+                st.acc[c] = -s  # rho(t0) = -Y_d^T(t0) e(t0)
+            else:
+                st.acc[c] += 0.5 * T * (st.h[c] + g)
+            st.h[c] = g
+        else:
+            if first:
+                st.acc[c] = 0.0
+            else:
+                inc = 0.0
+                for i in range(n):
+                    yw = st.Y_d[i, c] if adapt == STIELTJES else 0.5 * (st.Y_d[i, c] + Y_d[i, c])
+                    inc += yw * (e[i] - st.e[i])
+                st.acc[c] += 0.5 * T * (st.h[c] + h) + inc
+            st.h[c] = h
+    if adapt == DERIVATIVE:  # theta_hat(0) + Gamma (rho + Y_d^T e)
+        parameter_estimate_kernel(prm.theta_hat0, prm.Gamma, st.acc, Y_d, e, st.theta_hat)
+    else:  # theta_hat(0) + Gamma sigma
+        stieltjes_estimate_kernel(prm.theta_hat0, prm.Gamma, st.acc, st.theta_hat)
+    control_torque_kernel(Y_d, st.theta_hat, st.K_e, e, st.e_f, prm.k, st.tau)
+    for i in range(n):
+        st.e[i] = e[i]
+        for c in range(p):
+            st.Y_d[i, c] = Y_d[i, c]
+    st.t = t
+    st.ready = 1

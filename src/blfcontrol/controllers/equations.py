@@ -1,0 +1,170 @@
+"""The equations of the paper's controller, each written twice and only here: as NumPy (the
+readable oracle) and, right below it, as its compiled twin (Numba) that the compiled controller
+core (:mod:`blfcontrol.controllers.blf_core`) is made of. ``tests/test_kernels.py`` holds every
+twin to its NumPy form.
+
+    e_f   = -k e + w                                                       Eq. (ef)
+    dw/dt = -(k + 1) e_f - k e + K_e e                                     Eq. (wdot)
+    tau   = Y_d theta_hat + K_e e - k e_f                                  Eq. (tau)
+    theta_hat = theta_hat(0) + Gamma (rho + Y_d^T e),
+    d rho/dt  = Y_d^T (e_f + e) - (dY_d/dt)^T e                            Eq. (hattheta)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: Sampled-data forms of Eq. (hattheta) (see :class:`~blfcontrol.controllers.blf_realtime.BLFRealtime`).
+ADAPTATION_FORMS: tuple[str, ...] = ("stieltjes", "stieltjes_trapezoid", "derivative")
+
+__all__ = [
+    "ADAPTATION_FORMS",
+    "adaptation_integrand",
+    "adaptation_integrand_kernel",
+    "check_sampled_options",
+    "control_torque",
+    "control_torque_kernel",
+    "filter_input",
+    "filter_input_kernel",
+    "filter_output",
+    "filter_output_kernel",
+    "filter_rate",
+    "filter_rate_kernel",
+    "parameter_estimate",
+    "parameter_estimate_kernel",
+    "stieltjes_estimate",
+    "stieltjes_estimate_kernel",
+]
+
+
+def check_sampled_options(adaptation: str, filter_method: str) -> None:
+    """Raise :class:`~blfcontrol.errors.ConfigurationError` for an unknown sampled-data form of
+    Eq. (hattheta) or of Eq. (wdot); the one check of these two settings."""
+    from ..errors import ConfigurationError
+    from .discretize import FILTER_METHODS
+
+    if adaptation not in ADAPTATION_FORMS:
+        raise ConfigurationError(
+            f"adaptation must be one of {', '.join(map(repr, ADAPTATION_FORMS))}, got {adaptation!r}")
+    if filter_method not in FILTER_METHODS:
+        raise ConfigurationError(
+            f"filter_method must be one of {', '.join(map(repr, FILTER_METHODS))}, got {filter_method!r}")
+
+
+def filter_output(e: FloatArray, w: FloatArray, k: FloatArray) -> FloatArray:
+    """Velocity surrogate ``e_f = -k e + w``, Eq. (ef)."""
+    return w - k * e
+
+
+@njit(cache=True)
+def filter_output_kernel(e, w, k):  # noqa: ANN001, ANN201
+    """Eq. (ef) for one joint (twin of :func:`filter_output`)."""
+    return w - k * e
+
+
+def filter_rate(e: FloatArray, e_f: FloatArray, K_e: FloatArray, k: FloatArray) -> FloatArray:
+    """Filter state update ``dw/dt = -(k + 1) e_f - k e + K_e e``, Eq. (wdot)."""
+    return (K_e - k) * e - (k + 1.0) * e_f
+
+
+@njit(cache=True)
+def filter_rate_kernel(e, e_f, K_e, k):  # noqa: ANN001, ANN201
+    """Eq. (wdot) for one joint (twin of :func:`filter_rate`)."""
+    return (K_e - k) * e - (k + 1.0) * e_f
+
+
+def filter_input(e: FloatArray, K_e: FloatArray, k: FloatArray) -> FloatArray:
+    """Input ``u = (k^2 + K_e) e`` of Eq. (wdot) written as ``dw/dt = -(k + 1) w + u``.
+
+    Substituting Eq. (ef), ``e_f = w - k e``, into Eq. (wdot) gives
+    ``dw/dt = -(k + 1)(w - k e) - k e + K_e e = -(k + 1) w + (k^2 + K_e) e``.
+    """
+    return (k * k + K_e) * e
+
+
+@njit(cache=True)
+def filter_input_kernel(e, K_e, k):  # noqa: ANN001, ANN201
+    """Input of Eq. (wdot) for one joint (twin of :func:`filter_input`)."""
+    return (k * k + K_e) * e
+
+
+def control_torque(
+    Y_d: FloatArray, theta_hat: FloatArray, K_e: FloatArray, e: FloatArray, e_f: FloatArray, k: FloatArray
+) -> FloatArray:
+    """Control input ``tau = Y_d theta_hat + K_e e - k e_f``, Eq. (tau)."""
+    return Y_d @ theta_hat + K_e * e - k * e_f
+
+
+@njit(cache=True)
+def control_torque_kernel(Y_d, theta_hat, K_e, e, e_f, k, tau):  # noqa: ANN001, ANN201
+    """Eq. (tau) into ``tau (n,)`` (twin of :func:`control_torque`)."""
+    n, p = Y_d.shape
+    for i in range(n):
+        s = 0.0
+        for c in range(p):
+            s += Y_d[i, c] * theta_hat[c]
+        tau[i] = s + K_e[i] * e[i] - k[i] * e_f[i]
+
+
+def adaptation_integrand(
+    Y_d: FloatArray, dY_d: FloatArray, e: FloatArray, e_f: FloatArray
+) -> FloatArray:
+    """Integrand of Eq. (hattheta): ``d rho/dt = Y_d^T (e_f + e) - (dY_d/dt)^T e``."""
+    return Y_d.T @ (e_f + e) - dY_d.T @ e
+
+
+@njit(cache=True)
+def adaptation_integrand_kernel(Y_d, dY_d, e, e_f, out):  # noqa: ANN001, ANN201
+    """Integrand of Eq. (hattheta) into ``out (p,)`` (twin of :func:`adaptation_integrand`)."""
+    n, p = Y_d.shape
+    for c in range(p):
+        s = 0.0
+        for i in range(n):
+            s += Y_d[i, c] * (e_f[i] + e[i]) - dY_d[i, c] * e[i]
+        out[c] = s
+
+
+def parameter_estimate(
+    theta_hat0: FloatArray, Gamma: FloatArray, rho: FloatArray, Y_d: FloatArray, e: FloatArray
+) -> FloatArray:
+    """Velocity-free estimate ``theta_hat = theta_hat(0) + Gamma (rho + Y_d^T e)``, Eq. (hattheta)."""
+    return theta_hat0 + Gamma @ (rho + Y_d.T @ e)
+
+
+@njit(cache=True)
+def parameter_estimate_kernel(theta_hat0, Gamma, rho, Y_d, e, out):  # noqa: ANN001, ANN201
+    """Eq. (hattheta) into ``out (p,)`` (twin of :func:`parameter_estimate`); ``e`` may be zero
+    to give ``theta_hat(0) + Gamma sigma`` of the Stieltjes form."""
+    n, p = Y_d.shape
+    for r in range(p):
+        s = theta_hat0[r]
+        for c in range(p):
+            z = rho[c]
+            for i in range(n):
+                z += Y_d[i, c] * e[i]
+            s += Gamma[r, c] * z
+        out[r] = s
+
+
+
+
+def stieltjes_estimate(theta_hat0: FloatArray, Gamma: FloatArray, sigma: FloatArray) -> FloatArray:
+    """Eq. (hattheta) in its Stieltjes form, ``theta_hat = theta_hat(0) + Gamma sigma``, with
+    ``sigma = int Y_d^T (e_f + e) ds + int Y_d^T de`` (the integrated-by-parts terms as one
+    Stieltjes integral; see :class:`~blfcontrol.controllers.blf_realtime.BLFRealtime`)."""
+    return theta_hat0 + Gamma @ sigma
+
+
+@njit(cache=True)
+def stieltjes_estimate_kernel(theta_hat0, Gamma, sigma, out):  # noqa: ANN001, ANN201
+    """Twin of :func:`stieltjes_estimate` into ``out (p,)``."""
+    p = sigma.shape[0]
+    for r in range(p):
+        s = theta_hat0[r]
+        for c in range(p):
+            s += Gamma[r, c] * sigma[c]
+        out[r] = s

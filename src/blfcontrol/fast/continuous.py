@@ -1,0 +1,326 @@
+"""The compiled continuous-time closed loop: the right-hand side of
+:func:`blfcontrol.simulate.simulate` made of the components' compiled forms, integrated by
+SciPy's explicit pairs as compiled in :mod:`blfcontrol.integrators`.
+
+State ``x = [q (n), dq (n), w (n), rho (p)]``. The right-hand side (:func:`rhs`) is
+``dq``, Eq. (model) solved for ``ddq`` with the saturated torque plus the disturbance, and the
+controller's ``(dw/dt, drho/dt)`` from :func:`~blfcontrol.controllers.blf_core.core_signals`. The
+driver (:func:`integrate`) does what ``solve_ivp`` does for the reference path: SciPy's step
+control and initial step, output on the grid by the method's dense output, a terminal event a
+relative ``BOUND_EVENT_MARGIN`` inside the bound, and the stall guard; integration restarts at the
+disturbances' switching times (a new ``solve_ivp`` per segment on the reference path).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .._struct import new_record
+from ..actuators import kernel_limits
+from ..barriers import bound_excess_kernel
+from ..controllers.blf_core import core_signals, pack_core, signals_dtype
+from ..disturbances import PayloadChange, breakpoints, external_torque, plant_at
+from ..errors import BoundViolationError, SimulationError
+from ..integrators import (
+    DOP853_ID,
+    MIN_FACTOR,
+    SAFETY,
+    dense_coefficients,
+    dense_eval,
+    error_norm,
+    rms_norm,
+    stage_input,
+    step_factor,
+    tableau,
+)
+from ..lyapunov import lyapunov_kernel
+from ..models import kernels as model_kernels
+from ..records import BOUND_EVENT_MARGIN, make_result, output_grid, run_meta, status_bound_reached, status_stalled
+from ..results import excursions
+from ..trajectories import desired_motion_kernel
+
+__all__ = ["simulate_continuous"]
+
+
+def work_dtype(n: int, p: int) -> np.dtype:
+    """Scratch of one right-hand-side evaluation."""
+    return np.dtype([("Q", np.float64, (4, n)), ("Y", np.float64, (n, p)), ("D", np.float64, (n, p)),
+                     ("e", np.float64, (n,)), ("tau", np.float64, (n,)), ("ddq", np.float64, (n,))])
+
+
+@njit(cache=True)
+def evaluate(t, x, model, tkind, tprm, prm, bprm, wk, sig):  # noqa: ANN001, ANN201
+    """The controller at ``(t, x)``: ``q_d`` into ``wk.Q``, ``Y_d``, ``dY_d/dt``, ``e``, and
+    :func:`core_signals` into ``sig``."""
+    n = wk.e.shape[0]
+    p = wk.Y.shape[1]
+    desired_motion_kernel(tkind, tprm, t, wk.Q)
+    model_kernels.regressor(model, wk.Q[0], wk.Q[1], wk.Q[2], wk.Y)
+    model_kernels.regressor_dot(model, wk.Q[0], wk.Q[1], wk.Q[2], wk.Q[3], wk.D)
+    for i in range(n):
+        wk.e[i] = wk.Q[0, i] - x[i]
+    core_signals(wk.e, x[2 * n:3 * n], x[3 * n:3 * n + p], wk.Y, wk.D, prm, bprm, sig)
+
+
+@njit(cache=True)
+def rhs(t, x, dx, model, theta, dist, limit, tkind, tprm, prm, bprm, wk, sig):  # noqa: ANN001, ANN201
+    """``dx/dt`` of the closed loop (see the module text) into ``dx``."""
+    n = wk.e.shape[0]
+    p = wk.Y.shape[1]
+    evaluate(t, x, model, tkind, tprm, prm, bprm, wk, sig)
+    for i in range(n):
+        wk.tau[i] = min(max(sig.tau[i], -limit[i]), limit[i]) + dist[i]
+    model_kernels.forward_dynamics(model, theta, x[:n], x[n:2 * n], wk.tau, wk.ddq)
+    for i in range(n):
+        dx[i] = x[n + i]
+        dx[n + i] = wk.ddq[i]
+        dx[2 * n + i] = sig.dw[i]
+    for c in range(p):
+        dx[3 * n + c] = sig.drho[c]
+
+
+@njit(cache=True)
+def bound_margin(t, x, tkind, tprm, lower_ev, upper_ev, Q):  # noqa: ANN001, ANN201
+    """The smallest distance of some ``e_i`` to the event bound (positive inside)."""
+    desired_motion_kernel(tkind, tprm, t, Q)
+    m = np.inf
+    for i in range(lower_ev.shape[0]):
+        v = -bound_excess_kernel(Q[0, i] - x[i], lower_ev[i], upper_ev[i])
+        if v < m:
+            m = v
+    return m
+
+
+@njit(cache=True)
+def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201, PLR0913
+              method, n_stages, err_order, A, B, C, E, E3, E5, P, D, A_extra, C_extra,
+              rtol, atol, max_step, barrier, lower_ev, upper_ev, stall_step, stall_steps):
+    """Integrate over the segments ``[cuts[s], cuts[s+1]]`` (plant ``seg_theta[s]``, external
+    torque ``seg_dist[s]``) and fill ``X_out`` at ``t_grid``. Returns ``(rows, nfev, t_stop,
+    status)``: status 0 completed, 1 bound reached, 2 step too small, 3 stalled (the last
+    ``stall_steps`` accepted steps averaged less than ``stall_step``), 4 step too small after
+    non-finite values; for status >= 1 the state at ``t_stop`` is in ``X_out[rows - 1]``."""
+    m = x0.size
+    n_ext = n_stages + 1 + A_extra.shape[0]
+    K = np.empty((n_ext, m))
+    Kst = K[: n_stages + 1]
+    F = np.empty((P.shape[1] if method != DOP853_ID else 3 + D.shape[0], m))
+    x = x0.copy()
+    xn = np.empty(m)
+    xs = np.empty(m)
+    xd = np.empty(m)
+    f = np.empty(m)
+    scratch = np.empty(m)
+    exponent = -1.0 / (err_order + 1)
+    gi = 0
+    nfev = 0
+    n_grid = t_grid.size
+    ring = np.empty(stall_steps + 1)  # the last accepted times, for the stall test
+    n_acc = 0
+    nonfinite = False
+    for sgi in range(cuts.size - 1):
+        ta, tb = cuts[sgi], cuts[sgi + 1]
+        th = seg_theta[sgi]
+        dist = seg_dist[sgi]
+        t = ta
+        rhs(t, x, f, model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
+        nfev += 1
+        # initial step: scipy.integrate._ivp.common.select_initial_step
+        for j in range(m):
+            sc = atol + abs(x[j]) * rtol
+            xs[j] = x[j] / sc
+            scratch[j] = f[j] / sc
+        d0 = rms_norm(xs)
+        d1 = rms_norm(scratch)
+        h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+        h0 = min(h0, tb - ta)
+        for j in range(m):
+            xs[j] = x[j] + h0 * f[j]
+        rhs(ta + h0, xs, K[1], model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
+        nfev += 1
+        for j in range(m):
+            scratch[j] = (K[1, j] - f[j]) / (atol + abs(x[j]) * rtol)
+        d2 = rms_norm(scratch) / h0
+        if d1 <= 1e-15 and d2 <= 1e-15:
+            h1 = max(1e-6, h0 * 1e-3)
+        else:
+            h1 = (0.01 / max(d1, d2)) ** (1.0 / (err_order + 1))
+        h_abs = min(100.0 * h0, h1, tb - ta, max_step)
+        while t < tb:
+            # scipy.integrate._ivp.rk.RungeKutta._step_impl
+            min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+            if h_abs > max_step:
+                h_abs = max_step
+            elif h_abs < min_step:
+                h_abs = min_step
+            rejected = False
+            while True:
+                if h_abs < min_step:
+                    X_out[gi] = x
+                    return gi + 1, nfev, t, 4 if nonfinite else 2
+                t_new = t + h_abs
+                if t_new - tb > 0.0:
+                    t_new = tb
+                h = t_new - t
+                h_abs = abs(h)
+                K[0] = f
+                for s in range(1, n_stages):
+                    stage_input(x, K, A[s], s, h, xs)
+                    rhs(t + C[s] * h, xs, K[s], model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
+                stage_input(x, K, B, n_stages, h, xn)
+                rhs(t + h, xn, K[n_stages], model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
+                nfev += n_stages
+                err = error_norm(method, Kst, h, x, xn, rtol, atol, E, E3, E5, scratch)
+                if err < 1.0:
+                    h_abs *= step_factor(err, exponent, rejected)
+                    nonfinite = False
+                    break
+                if not math.isfinite(err):
+                    nonfinite = True
+                    h_abs *= MIN_FACTOR
+                else:
+                    h_abs *= max(MIN_FACTOR, SAFETY * err ** exponent)
+                rejected = True
+            # the accepted step t -> t_new: the events, then the dense output where it is needed
+            hit = barrier and bound_margin(t_new, xn, tkind, tprm, lower_ev, upper_ev, wk.Q) <= 0.0
+            if hit or (gi < n_grid and t_grid[gi] <= t_new):
+                for s in range(A_extra.shape[0]):  # DOP853's extra stages (as SciPy, only when used)
+                    stage_input(x, K, A_extra[s], n_stages + 1 + s, h, xs)
+                    rhs(t + C_extra[s] * h, xs, K[n_stages + 1 + s], model, th, dist, limit, tkind, tprm, prm,
+                        bprm, wk, sig)
+                    nfev += 1
+                dense_coefficients(method, x, xn, f, K[n_stages], K[:n_ext] if method == DOP853_ID else Kst, h,
+                                   P, D, F)
+            if hit:
+                lo, hi = t, t_new
+                for _ in range(200):  # bisection on the dense output, to a few ulps of t
+                    mid = 0.5 * (lo + hi)
+                    if mid <= lo or mid >= hi:
+                        break
+                    dense_eval(method, t, h, x, F, mid, xd)
+                    if bound_margin(mid, xd, tkind, tprm, lower_ev, upper_ev, wk.Q) > 0.0:
+                        lo = mid
+                    else:
+                        hi = mid
+                while gi < n_grid and t_grid[gi] <= hi:
+                    dense_eval(method, t, h, x, F, t_grid[gi], X_out[gi])
+                    gi += 1
+                dense_eval(method, t, h, x, F, hi, X_out[gi])
+                return gi + 1, nfev, hi, 1
+            while gi < n_grid and t_grid[gi] <= t_new:
+                dense_eval(method, t, h, x, F, t_grid[gi], X_out[gi])
+                gi += 1
+            t = t_new
+            x[:] = xn
+            f[:] = K[n_stages]
+            ring[n_acc % (stall_steps + 1)] = t
+            n_acc += 1
+            if n_acc > stall_steps and t - ring[n_acc % (stall_steps + 1)] < stall_steps * stall_step:
+                X_out[gi] = x
+                return gi + 1, nfev, t, 3
+    return gi, nfev, np.nan, 0
+
+
+@njit(cache=True)
+def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
+            e_f, K_e, theta_hat, tau_cmd, tau, V):
+    """The logged signals and ``V`` of Eq. (Vl) at the output rows ``X (N, m)``."""
+    n = wk.e.shape[0]
+    M = np.empty((n, n))
+    eta = np.empty(n)
+    for j in range(t.size):
+        evaluate(t[j], X[j], model, tkind, tprm, prm, bprm, wk, sig)
+        for i in range(n):
+            e_f[j, i] = sig.e_f[i]
+            K_e[j, i] = sig.K_e[i]
+            tau_cmd[j, i] = sig.tau[i]
+            tau[j, i] = min(max(sig.tau[i], -limit[i]), limit[i])
+        theta_hat[j] = sig.theta_hat
+        if payload_changed[j]:
+            V[j] = np.nan
+        else:
+            V[j] = lyapunov_kernel(model, theta, X[j, :n], X[j, n:2 * n], wk.Q[1], wk.e, sig.e_f, sig.theta_hat,
+                                   Gi, prm.barrier, bprm, M, eta)
+
+
+def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
+    """The compiled continuous-time run of ``scenario`` (see :func:`blfcontrol.paths.why_not_compiled`)."""
+    sc = scenario
+    ctrl = sc.build_controller()
+    core = pack_core(ctrl)
+    n, p = sc.n, sc.robot.p
+    tab = tableau(sc.solver.method)
+    q0, dq0 = sc.initial_state()
+    x0 = np.concatenate([q0, dq0, ctrl.initial_state(0.0, q0)])
+    T = float(sc.duration)
+    cuts = np.array([0.0, *breakpoints(sc.disturbances, 0.0, T), T])
+    mids = 0.5 * (cuts[:-1] + cuts[1:])
+    seg_theta = np.array([plant_at(sc.robot, sc.disturbances, m).theta for m in mids], dtype=float)
+    seg_dist = np.array([external_torque(sc.disturbances, m, n) for m in mids], dtype=float)
+    limit, _ = kernel_limits(sc.actuator, n)
+    t_grid = output_grid(0.0, T, sc.effective_output_dt)
+    X = np.empty((t_grid.size + 1, x0.size))
+    bounded = ctrl.barrier.bounded
+    lower, upper = sc.bounds
+    wk = new_record(work_dtype(n, p))
+    sig = new_record(signals_dtype(n, p))
+    tkind, tprm = type(sc.trajectory).kernel, sc.trajectory.kernel_params()
+    model = type(sc.robot).kernel
+    opts = sc.solver
+    rows, nfev, t_stop, status = integrate(
+        x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core.prm, core.barrier, wk, sig,
+        tab.method, tab.n_stages, tab.error_order, tab.A, tab.B, tab.C, tab.E, tab.E3, tab.E5, tab.P, tab.D,
+        tab.A_extra, tab.C_extra, float(opts.rtol), float(opts.atol), float(opts.max_step), bounded,
+        lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN), float(opts.stall_step),
+        int(opts.stall_steps))
+    t = t_grid[:rows].copy()
+    if status >= 1:
+        t = np.append(t_grid[: rows - 1], t_stop)
+        if rows >= 2 and t[-2] == t_stop:  # stopped exactly on a grid point: keep one row
+            t, X = t[:-1], np.delete(X, rows - 1, axis=0)
+            rows -= 1
+    X = X[:rows]
+    if rows == 0 or not np.all(np.isfinite(X)):
+        raise SimulationError("the closed loop produced a non-finite value")
+    changed = np.zeros(t.size, bool)
+    for d in sc.disturbances:
+        if isinstance(d, PayloadChange):
+            changed |= t >= d.time
+    N = t.size
+    out = {name: np.empty((N, n)) for name in ("e_f", "K_e", "tau_cmd", "tau")}
+    out["theta_hat"], V = np.empty((N, p)), np.empty(N)
+    collect(X, t, model, np.asarray(sc.robot.theta, float), changed, np.linalg.inv(np.asarray(ctrl.Gamma, float)),
+            limit, tkind, tprm, core.prm, core.barrier, wk, sig, out["e_f"], out["K_e"], out["theta_hat"],
+            out["tau_cmd"], out["tau"], V)
+    result = make_result(sc, ctrl, t, X[:, :n].copy(), X[:, n:2 * n].copy(), out["e_f"], out["K_e"],
+                         out["theta_hat"], out["tau_cmd"], out["tau"], lyapunov=V)
+    if status == 1:
+        from ..barriers import bound_excess
+
+        j = int(np.argmax(bound_excess(result.e[-1], lower, upper)))
+        crossings = [{"joint": j + 1, "t": float(t_stop), "t_end": float(t_stop), "peak_rad": 0.0, "peak_deg": 0.0}]
+        st = status_bound_reached(t_stop, j + 1)
+        if sc.strict:
+            raise BoundViolationError(st + " (strict mode)")
+    else:
+        st = "completed"
+        if status == 2:
+            st = (f"stopped at t = {t_stop:.6g} s: the integrator failed: Required step size is less than "
+                  "spacing between numbers.")
+        elif status == 3:
+            st = status_stalled(t_stop, opts.stall_steps, opts.stall_step, opts.method)
+        elif status == 4:
+            st = f"stopped at t = {t_stop:.6g} s: the closed loop produced a non-finite value near t = {t_stop:.6g} s"
+        crossings = [] if bounded else excursions(result.t, result.e, lower, upper)
+        if crossings and sc.strict:
+            raise BoundViolationError(f"|e_{crossings[0]['joint']}| reached the bound Delta at "
+                                      f"t = {crossings[0]['t']:.6g} s (strict mode)")
+    result.meta.update(run_meta(sc, st, crossings))
+    result.meta["solver"] = {"method": opts.method, "rtol": float(opts.rtol), "atol": float(opts.atol),
+                             "max_step": float(opts.max_step), "nfev": int(nfev), "path": "fast"}
+    if progress is not None:
+        progress(1.0)
+    return result

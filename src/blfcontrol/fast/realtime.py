@@ -1,0 +1,210 @@
+"""The compiled real-time controller: :class:`~blfcontrol.controllers.blf.BLFRealtime`'s API
+(``reset``, ``step``, ``signals``, ``crossings``) with one compiled call a step.
+
+The call computes the desired motion (the trajectory's compiled form, else the caller fills it),
+the desired regressor (the model's compiled form; for a URDF arm Pinocchio's C++ regressor
+gathered to the base parameters; else the model's own method), the bound check and
+:func:`~blfcontrol.controllers.blf_core.core_step`. Which one is used is decided once, when the
+controller is made; :func:`blfcontrol.paths.realtime` decides whether it is made at all.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .._struct import new_struct, own_kernel
+from ..barriers import bound_excess, bound_excess_kernel
+from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, state_dtype
+from ..errors import BoundViolationError, ConfigurationError, MeasurementError
+from ..models import kernels as model_kernels
+from ..models.urdf import PinocchioArm, gather_regressor_kernel
+from ..trajectories import desired_motion_kernel
+
+__all__ = ["CompiledRealtime"]
+
+
+def work_dtype(n: int, p: int) -> np.dtype:
+    """Scratch and settings of one compiled real-time controller."""
+    return np.dtype([
+        ("trajectory", np.int64), ("model", np.int64), ("gather", np.int64),
+        ("Q", np.float64, (4, n)), ("Y", np.float64, (n, p)), ("D", np.float64, (n, p)),
+        ("e", np.float64, (n,)), ("zeros", np.float64, (n,)),
+    ])
+
+
+@njit(cache=True)
+def realtime_step(t, q, first, tprm, Yraw, gather, prm_a, bprm, st_a, wk_a):  # noqa: ANN001, ANN201
+    """Measurement to torque (``st.tau``). ``wk.trajectory < 0``: ``wk.Q`` is filled by the
+    caller; ``wk.model < 0``: ``wk.Y`` (and ``wk.D``) too, unless ``wk.gather``, when ``Yraw`` is
+    gathered. Returns 0; 1 a measured crossing (recorded, state advanced); -1 a crossing in strict
+    mode and -3 a non-finite measurement (both: state untouched). The records come as arrays of
+    one (``prm_a[0]``, ...): Numba takes an array from Python several times faster than a record."""
+    prm, st, wk = prm_a[0], st_a[0], wk_a[0]
+    n = q.shape[0]
+    for i in range(n):
+        if not math.isfinite(q[i]):
+            return -3
+    if wk.trajectory >= 0:
+        desired_motion_kernel(wk.trajectory, tprm, t, wk.Q)
+    crossed = False
+    for i in range(n):
+        wk.e[i] = wk.Q[0, i] - q[i]
+        if bound_excess_kernel(wk.e[i], bprm[i].lower, bprm[i].upper) >= 0.0:
+            crossed = True
+    if crossed and prm.strict and not first:
+        return -1
+    if wk.model >= 0:
+        model_kernels.regressor(wk.model, wk.Q[0], wk.Q[1], wk.Q[2], wk.Y)
+        if prm.adaptation == DERIVATIVE:
+            model_kernels.regressor_dot(wk.model, wk.Q[0], wk.Q[1], wk.Q[2], wk.Q[3], wk.D)
+    elif wk.gather:
+        gather_regressor_kernel(Yraw, wk.Q[1], gather, wk.Y)
+    core_step(t, wk.e, wk.Y, wk.D, prm, bprm, st, first, wk.zeros)
+    return 1 if crossed and not first else 0
+
+
+@njit(cache=True)
+def compiled_step(t, q, tprm, prm_a, bprm, st_a, wk_a):  # noqa: ANN001, ANN201
+    """:func:`realtime_step` (not the first sample) when the trajectory and the model have
+    compiled forms: fewer arguments, as it is called once a sample from Python."""
+    return realtime_step(t, q, False, tprm, wk_a[0].Y, wk_a[0].zeros.astype(np.int64), prm_a, bprm, st_a, wk_a)
+
+
+class CompiledRealtime:
+    """Compiled form of :class:`~blfcontrol.controllers.blf.BLFRealtime` for any arm (same API;
+    see the module text). Made by :func:`blfcontrol.paths.realtime`."""
+
+    path = "fast"
+    path_reason: str | None = None
+
+    def __init__(self, spec, *, adaptation: str, filter_method: str, strict: bool) -> None:  # noqa: ANN001
+        self.spec = spec
+        n, p = spec.n, spec.p
+        self.core = pack_core(spec, adaptation=adaptation, filter_method=filter_method, strict=strict)
+        self.adaptation, self.filter_method, self.strict = adaptation, filter_method, bool(strict)
+        self._derivative = adaptation == "derivative"
+        self._st = new_struct(state_dtype(n, p))
+        self._wk = new_struct(work_dtype(n, p))
+        self._prm = np.array([self.core.prm])
+        self.st = self._st.view(np.recarray)[0]
+        wk = self._wk.view(np.recarray)[0]
+        self._Q, self._Y, self._D = self._wk["Q"][0], self._wk["Y"][0], self._wk["D"][0]  # views
+        self._tau = self._st["tau"][0]
+        tk = own_kernel(spec.trajectory)
+        wk.trajectory = -1 if tk is None else tk
+        self._tprm = spec.trajectory.kernel_params() if tk is not None else np.zeros(0)
+        mk = own_kernel(spec.model)
+        wk.model = -1 if mk is None else mk
+        self._python_inputs = tk is None or mk is None
+        self._tk = tk
+        if mk is None:  # Y_d is computed in Python from q_d, so q_d is computed before the kernel runs
+            wk.trajectory = -1
+        self._raw = None
+        self._gather = np.zeros(0, np.int64)
+        if mk is None and type(spec.model) is PinocchioArm:  # exact: a subclass may change the regressor
+            self._raw, self._gather = spec.model.regressor_parts()
+            wk.gather = 1
+        self._Yraw = np.zeros((n, 1))
+        self.lower, self.upper = spec.barrier.lower, spec.barrier.upper
+        self.Delta = np.asarray(spec.barrier.Delta, float)
+        self.t_last = math.nan
+        self.crossings: list[tuple[float, int, float]] = []
+        self._n = n
+        self._shape = (n,)
+
+    @property
+    def n(self) -> int:
+        return self._n
+
+    def _call(self, t: float, q, first: bool) -> int:  # noqa: ANN001
+        if type(q) is not np.ndarray or q.dtype != np.float64:
+            q = np.asarray(q, dtype=float)
+        if q.shape != self._shape:
+            raise MeasurementError(f"measurement q must have shape ({self._n},), got {q.shape}")
+        if self._python_inputs:  # what has no compiled form is computed here, in Python
+            Q = self._Q
+            wk = self._wk[0]
+            if self._tk is not None and wk["trajectory"] < 0:
+                desired_motion_kernel(self._tk, self._tprm, t, Q)
+            elif self._tk is None:
+                m = self.spec.trajectory(t)
+                Q[0], Q[1], Q[2], Q[3] = m.q, m.dq, m.ddq, m.dddq
+            if wk["model"] < 0:
+                model = self.spec.model
+                if self._raw is not None:
+                    self._Yraw = self._raw(Q[0], Q[1], Q[2])
+                else:
+                    self._Y[:] = model.regressor(Q[0], Q[1], Q[2])
+                if self._derivative:
+                    self._D[:] = model.regressor_dot(Q[0], Q[1], Q[2], Q[3])
+        code = realtime_step(t, q, first, self._tprm, self._Yraw, self._gather, self._prm, self.core.barrier,
+                             self._st, self._wk)
+        self._handle(code, t, q)
+        return code
+
+    def _handle(self, code: int, t: float, q: np.ndarray) -> None:
+        """Raise for a rejected step (state untouched), record a measured crossing."""
+        if code == -3:
+            j = int(np.flatnonzero(~np.isfinite(q))[0])
+            raise MeasurementError(f"non-finite measurement of joint {j + 1} at t = {t:.6g} s: {q[j]}; "
+                                   "the controller state is unchanged")
+        if code != 0:
+            e = self._Q[0] - q
+            over = bound_excess(e, self.lower, self.upper)
+            if code == -1:
+                i = int(np.argmax(over))
+                side = self.upper[i] if e[i] >= 0 else self.lower[i]
+                raise BoundViolationError(
+                    f"measured error of joint {i + 1} is {np.rad2deg(e[i]):.4g} deg at t = {t:.6g} s, "
+                    f"on or past the bound Delta = {np.rad2deg(side):.4g} deg")
+            for i in np.flatnonzero(over >= 0):
+                self.crossings.append((t, int(i) + 1, float(over[i])))
+
+    def reset(self, t0: float, q0) -> None:  # noqa: ANN001
+        """Start at ``t0``: ``w = k e(t0)`` (so ``e_f(t0) = 0``), ``theta_hat(t0) = theta_hat(0)``."""
+        t0 = float(t0)
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != self._shape:
+            raise MeasurementError(f"measurement q must have shape ({self._n},), got {q0.shape}")
+        if not np.all(np.isfinite(q0)):
+            j = int(np.flatnonzero(~np.isfinite(q0))[0])
+            raise MeasurementError(f"non-finite measurement of joint {j + 1} at t = {t0:.6g} s: {q0[j]}; "
+                                   "the controller state is unchanged")
+        self.spec.barrier.check_start(self.spec.trajectory(t0).q - q0)
+        self.crossings = []
+        self._call(t0, q0, True)
+        self.t_last = t0
+
+    def step(self, t: float, q) -> np.ndarray:  # noqa: ANN001
+        """Torque command for the measurement ``q`` at time ``t`` (see :class:`BLFRealtime`)."""
+        if not self._python_inputs and type(q) is np.ndarray and q.dtype == np.float64 and q.shape == self._shape:
+            t = float(t)
+            if t >= self.t_last:  # the common case, in one compiled call
+                code = compiled_step(t, q, self._tprm, self._prm, self.core.barrier, self._st, self._wk)
+                if code == 0:
+                    self.t_last = t
+                    return self._tau.copy()
+                self._handle(code, t, q)
+                self.t_last = t
+                return self._tau.copy()
+        T = t - self.t_last
+        if not T >= 0.0:
+            if self.t_last != self.t_last:  # NaN: never reset
+                raise ConfigurationError("call reset(t0, q0) before step(t, q)")
+            raise ConfigurationError(f"step time t = {t:.9g} s is before the previous step's "
+                                     f"{self.t_last:.9g} s; time must not decrease")
+        t = float(t)
+        self._call(t, q, False)
+        self.t_last = t
+        return self._tau.copy()
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """Signals of the last step: ``e``, ``e_f``, ``theta_hat``, ``K_e``, ``tau_cmd`` (copies)."""
+        if self.t_last != self.t_last:
+            raise ConfigurationError("call reset(t0, q0) first")
+        st = self._st[0]
+        return {"e": st["e"].copy(), "e_f": st["e_f"].copy(), "K_e": st["K_e"].copy(),
+                "theta_hat": st["theta_hat"].copy(), "tau_cmd": st["tau"].copy()}

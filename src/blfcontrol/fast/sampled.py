@@ -1,0 +1,320 @@
+"""The compiled sampled-data closed loop: the loop of :func:`blfcontrol.simulate.simulate`
+(``mode = "sampled"``, ``plant = "model"``) made of the components' compiled forms, for any arm
+whose model has one.
+
+At every sample ``t_j = j / rate_hz``: the true error's crossings are recorded
+(:func:`~blfcontrol.records.track_crossings_kernel`), the encoder reads the plant
+(:func:`~blfcontrol.sensors.read_kernel`, delay line, :func:`~blfcontrol.sensors.apply_faults_kernel`),
+the controller takes the reading (:func:`~blfcontrol.controllers.blf_core.core_step`), the actuator
+limits the command (:func:`~blfcontrol.actuators.apply_sampled_kernel`), and the plant is
+integrated over the sample with the torque held (:func:`~blfcontrol.integrators.rk4_hold_kernel`,
+split at the disturbances' switching times). Nothing of the paper's equations is written here.
+
+The loop runs in chunks of :data:`CHUNK` samples with its state carried across in named records
+(:func:`carry_dtype`), so the working memory does not grow with the duration; only the
+(decimated) log does.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .._struct import new_record
+from ..actuators import apply_sampled_kernel, kernel_limits
+from ..barriers import NONE, bound_excess_kernel, check_inside_bound, safe_gain_kernel
+from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, state_dtype
+from ..disturbances import external_torque_kernel, kernel_tables, next_switch_kernel, theta_at_kernel
+from ..errors import BoundViolationError, ConfigurationError
+from ..integrators import rk4_hold_kernel
+from ..lyapunov import lyapunov_kernel
+from ..models import kernels as model_kernels
+from ..records import crossing_records, make_result, run_meta, status_interrupted, status_nonfinite_plant, \
+    track_crossings_kernel
+from ..sensors import apply_faults_kernel, kernel_faults, read_kernel
+from ..trajectories import desired_motion_kernel
+
+__all__ = ["CHUNK", "MAX_CROSSINGS", "simulate_sampled"]
+
+#: Samples per call of the compiled loop: the working memory is a few chunks' noise.
+CHUNK = 1 << 16
+#: Crossing records kept (the count goes on; the result says how many were not kept).
+MAX_CROSSINGS = 10000
+
+
+def loop_dtype(n: int, p: int) -> np.dtype:
+    """The settings of one sampled run, as the loop reads them."""
+    return np.dtype([
+        ("Ts", np.float64), ("n_samples", np.int64), ("substeps", np.int64), ("log_every", np.int64),
+        ("resolution", np.float64), ("delay", np.int64), ("safe", np.int64), ("strict", np.int64),
+        ("model", np.int64), ("trajectory", np.int64), ("theta", np.float64, (p,)),
+        ("limit", np.float64, (n,)), ("rate_limit", np.float64, (n,)),
+        ("lower", np.float64, (n,)), ("upper", np.float64, (n,)),
+    ])
+
+
+def carry_dtype(n: int) -> np.dtype:
+    """What the loop carries from one chunk to the next (besides the controller's state)."""
+    return np.dtype([
+        ("q", np.float64, (n,)), ("dq", np.float64, (n,)), ("tau_prev", np.float64, (n,)),
+        ("last_reading", np.float64, (n,)), ("open_crossing", np.int64, (n,)), ("n_crossings", np.int64),
+        ("n_log", np.int64), ("n_events", np.int64), ("started", np.int64), ("e_at_start", np.float64, (n,)),
+    ])
+
+
+def log_dtype(n: int, p: int) -> np.dtype:
+    """One logged row."""
+    return np.dtype([
+        ("t", np.float64), ("q", np.float64, (n,)), ("dq", np.float64, (n,)), ("e_f", np.float64, (n,)),
+        ("K_e", np.float64, (n,)), ("theta_hat", np.float64, (p,)), ("tau_cmd", np.float64, (n,)),
+        ("tau", np.float64, (n,)), ("V", np.float64),
+    ])
+
+
+@njit(cache=True)
+def _log_row(row, t, cr, st, tau, started, lp, prm, bprm, Q, payloads, Gi, M, eta, e):  # noqa: ANN001, ANN201
+    """Log row: the plant state, the controller's signals (those of a controller that has not
+    started yet: no filter output, its initial estimate, no command, the gain of the true error),
+    the applied torque and V of Eq. (Vl) (NaN after a payload change)."""
+    n = cr.q.shape[0]
+    row.t = t
+    row.q[:] = cr.q
+    row.dq[:] = cr.dq
+    row.tau[:] = tau
+    for i in range(n):
+        e[i] = Q[0, i] - cr.q[i]
+    if started:
+        row.e_f[:] = st.e_f
+        row.K_e[:] = st.K_e
+        row.theta_hat[:] = st.theta_hat
+        row.tau_cmd[:] = st.tau
+    else:
+        for i in range(n):
+            row.e_f[i] = 0.0
+            row.K_e[i] = safe_gain_kernel(prm.barrier, bprm[i], e[i])
+            row.tau_cmd[i] = 0.0
+        row.theta_hat[:] = prm.theta_hat0
+    changed = False
+    for r in range(payloads.shape[0]):
+        if payloads[r, 0] <= t:
+            changed = True
+    row.V = np.nan if changed else lyapunov_kernel(lp.model, lp.theta, cr.q, cr.dq, Q[1], e, row.e_f,
+                                                   row.theta_hat, Gi, prm.barrier, bprm, M, eta)
+
+
+@njit(cache=True)
+def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base, pulses, payloads,  # noqa: ANN001, ANN201
+              faults, Gi, cross, events, log):
+    """Samples ``j0 <= j < j1`` (of ``0 .. lp.n_samples``) of the loop (see the module text).
+
+    Reading ``r`` (``r = 0``: the reading of ``q(0)`` that fills the delay line; ``r = j + 1``:
+    the reading at sample ``j``) adds ``noise[r - noise_base]`` and goes to
+    ``hist[r % (delay + 1)]``; sample ``j`` sees reading ``max(j + 1 - delay, 0)``. A non-finite
+    reading is rejected (the controller's state unchanged) and recorded in ``events`` rows
+    ``[t, joint]``; in safe mode the last command is held (zero before the controller has started:
+    it starts at the first reading it accepts), otherwise the run stops. Returns ``(last sample
+    done, status)``: 0 ok, 1 strict crossing, 2 non-finite plant state, 3 rejected reading (stop
+    mode), 4 a first accepted reading outside the bound (the controller cannot start).
+    """
+    n = cr.q.shape[0]
+    p = prm.theta_hat0.shape[0]
+    Q = np.empty((4, n))
+    Y = np.empty((n, p))
+    D = np.zeros((n, p))
+    e = np.empty(n)
+    y = np.empty(n)
+    zeros = np.zeros(n)
+    applied = np.empty(n)
+    over = np.empty(n)
+    w = np.empty((10, n))
+    tau_ext = np.empty(n)
+    tau_hold = np.empty(n)
+    M = np.empty((n, n))
+    eta = np.empty(n)
+    theta = np.empty(p)
+    ring = lp.delay + 1
+    derivative = prm.adaptation == DERIVATIVE
+    Ts = lp.Ts
+    h_max = Ts / lp.substeps
+    if j0 == 0:
+        read_kernel(cr.q, lp.resolution, noise[0 - noise_base], hist[0])
+        cr.last_reading[:] = hist[0]
+    status = 0
+    j_done = j0
+    for j in range(j0, j1):
+        t = j * Ts
+        j_done = j
+        desired_motion_kernel(lp.trajectory, tprm, t, Q)
+        # crossings of the true error
+        for i in range(n):
+            over[i] = bound_excess_kernel(Q[0, i] - cr.q[i], lp.lower[i], lp.upper[i])
+            if lp.strict and over[i] >= 0.0 and cr.open_crossing[i] < 0:
+                return j, 1
+        cr.n_crossings = track_crossings_kernel(cross, cr.open_crossing, cr.n_crossings, over, t)
+        # the encoder, through the delay line
+        slot = (j + 1) % ring
+        read_kernel(cr.q, lp.resolution, noise[j + 1 - noise_base], hist[slot])
+        apply_faults_kernel(faults, frozen, cr.last_reading, t, hist[slot])
+        cr.last_reading[:] = hist[slot]
+        y[:] = hist[max(j + 1 - lp.delay, 0) % ring]
+        bad = -1
+        for i in range(n):
+            if bad < 0 and not math.isfinite(y[i]):
+                bad = i
+        if bad >= 0:  # the controller rejects it, its state unchanged
+            if cr.n_events < events.shape[0]:
+                events[cr.n_events, 0] = t
+                events[cr.n_events, 1] = bad
+            cr.n_events += 1
+            if not lp.safe:
+                status = 3
+                break
+        else:
+            for i in range(n):
+                e[i] = Q[0, i] - y[i]
+            model_kernels.regressor(lp.model, Q[0], Q[1], Q[2], Y)
+            if derivative:
+                model_kernels.regressor_dot(lp.model, Q[0], Q[1], Q[2], Q[3], D)
+            if not cr.started:
+                outside = False
+                for i in range(n):
+                    if bound_excess_kernel(e[i], bprm[i].lower, bprm[i].upper) >= 0.0:
+                        outside = True
+                if prm.barrier != NONE and outside:
+                    cr.e_at_start[:] = e
+                    status = 4
+                    break
+                core_step(t, e, Y, D, prm, bprm, st, True, zeros)  # reset
+                cr.started = 1
+            for i in range(n):  # measured crossings, one per joint (as BLFRealtime.crossings)
+                if bound_excess_kernel(e[i], bprm[i].lower, bprm[i].upper) >= 0.0:
+                    st.crossings += 1
+            core_step(t, e, Y, D, prm, bprm, st, False, zeros)
+        apply_sampled_kernel(st.tau, cr.tau_prev, Ts if j > 0 else 0.0, lp.limit, lp.rate_limit, applied)
+        cr.tau_prev[:] = applied
+        if j % lp.log_every == 0:
+            _log_row(log[cr.n_log], t, cr, st, applied, cr.started, lp, prm, bprm, Q, payloads, Gi, M, eta, e)
+            cr.n_log += 1
+        if j == lp.n_samples:
+            break
+        # the plant over [t, t + Ts], split at the disturbances' switching times
+        t_end = t + Ts
+        a = t
+        while a < t_end:
+            b = next_switch_kernel(pulses, payloads, a, t_end)
+            mid = 0.5 * (a + b)
+            external_torque_kernel(pulses, mid, tau_ext)
+            for i in range(n):
+                tau_hold[i] = applied[i] + tau_ext[i]
+            steps = max(1, int(math.ceil((b - a) / h_max - 1e-9)))
+            theta_at_kernel(payloads, lp.theta, mid, theta)
+            rk4_hold_kernel(lp.model, theta, cr.q, cr.dq, tau_hold, (b - a) / steps, steps, w)
+            a = b
+        finite = True
+        for i in range(n):
+            if not (math.isfinite(cr.q[i]) and math.isfinite(cr.dq[i])):
+                finite = False
+        if not finite:
+            status = 2
+            break
+    if cr.n_log == 0:  # stopped before the first row (at j = 0): keep the initial state, never an empty result
+        desired_motion_kernel(lp.trajectory, tprm, 0.0, Q)
+        applied[:] = 0.0
+        _log_row(log[0], 0.0, cr, st, applied, False, lp, prm, bprm, Q, payloads, Gi, M, eta, e)
+        cr.n_log = 1
+    return j_done, status
+
+
+def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
+    """The compiled sampled run of ``scenario`` (see :func:`blfcontrol.paths.why_not_compiled`);
+    the same :class:`~blfcontrol.results.SimResult` as the reference loop (the tests hold the two
+    to 1e-9 rad)."""
+    sc = scenario
+    spec = sc.controller
+    ctrl = sc.build_controller()  # validates, and gives the checked gains
+    n, p = sc.n, sc.robot.p
+    core = pack_core(ctrl, adaptation=spec.adaptation, filter_method=spec.filter_method)
+    n_samples = int(math.floor(sc.duration * sc.rate_hz + 1e-9))
+    lp = new_record(loop_dtype(n, p))
+    lp.Ts, lp.n_samples, lp.substeps, lp.log_every = 1.0 / sc.rate_hz, n_samples, int(sc.substeps), sc.log_every
+    lp.resolution, lp.delay = float(sc.sensor.resolution), int(sc.sensor.delay_samples)
+    lp.safe, lp.strict = sc.fault_mode == "safe", bool(sc.strict)
+    lp.model, lp.trajectory = type(sc.robot).kernel, type(sc.trajectory).kernel
+    lp.theta = np.asarray(sc.robot.theta, float)
+    lp.limit, lp.rate_limit = kernel_limits(sc.actuator, n)
+    lp.lower, lp.upper = sc.bounds
+    st = new_record(state_dtype(n, p))
+    cr = new_record(carry_dtype(n))
+    cr.q, cr.dq = sc.initial_state()
+    cr.open_crossing = -1
+    std = np.broadcast_to(np.asarray(sc.sensor.noise_std, float), (n,))
+    # the same draws, in the same order, as sensors.EncoderState's one (n,) call per reading:
+    # NumPy's Generator fills blocks in the order of successive calls (checked by the tests), so
+    # drawing them a chunk at a time gives the same stream
+    rng = np.random.default_rng(sc.seed) if np.any(std > 0) else None
+    zeros = np.zeros((CHUNK + 1, n))
+    pulses, payloads = kernel_tables(sc.disturbances, p)
+    faults = kernel_faults(sc.sensor)
+    hist, frozen = np.zeros((lp.delay + 1, n)), np.zeros((faults.shape[0], 2))
+    # every rejected reading falls inside a fault's window: that many samples bound the events
+    n_events = sum(int(math.ceil((min(f.end, sc.duration + 1.0 / sc.rate_hz) - f.start) * sc.rate_hz)) + 2
+                   for f in sc.sensor.faults if f.start <= sc.duration)
+    events = np.zeros((max(n_events, 1), 2))
+    cross = np.zeros((MAX_CROSSINGS, 4))
+    log = np.zeros(n_samples // sc.log_every + 1, dtype=log_dtype(n, p))
+    Gi = np.linalg.inv(np.asarray(ctrl.Gamma, float))
+    tprm = sc.trajectory.kernel_params()
+    j0, r_next, status, j_done = 0, 0, 0, 0
+    interrupted = False
+    while j0 <= n_samples and status == 0:
+        j1 = min(j0 + CHUNK, n_samples + 1)
+        n_read = j1 + 1 - r_next  # readings r_next .. j1
+        noise = std * rng.standard_normal((n_read, n)) if rng is not None else zeros[:n_read]
+        try:
+            j_done, status = run_chunk(j0, j1, lp, tprm, core.prm, core.barrier, st, cr, hist, frozen, noise,
+                                       r_next, pulses, payloads, faults, Gi, cross, events, log)
+            r_next, j0 = j1 + 1, j1
+            if progress is not None and status == 0:
+                progress(min(j1 / (n_samples + 1), 1.0))
+        except KeyboardInterrupt:  # Ctrl-C between chunks: keep the chunks done
+            interrupted = True
+            break
+    if status == 1:
+        raise BoundViolationError(f"|e| reached the bound Delta at t = {j_done / sc.rate_hz:.6g} s (strict mode)")
+    L = log[: int(cr.n_log)]
+    result = make_result(sc, ctrl, L["t"].copy(), L["q"].copy(), L["dq"].copy(), L["e_f"].copy(), L["K_e"].copy(),
+                         L["theta_hat"].copy(), L["tau_cmd"].copy(), L["tau"].copy(), lyapunov=L["V"].copy())
+    n_cross = int(cr.n_crossings)
+    crossings = crossing_records(cross[: min(n_cross, MAX_CROSSINGS)])
+    fault_log = [{"t": float(t_ev), "message": f"non-finite measurement of joint {int(j_ev) + 1} at t = {t_ev:.6g} s: "
+                  "nan; the controller state is unchanged"} for t_ev, j_ev in events[: int(cr.n_events)]]
+    t_stop = j_done / sc.rate_hz
+    if status == 0:
+        st_msg = "completed"
+    elif status == 3:
+        st_msg = f"stopped at t = {t_stop:.6g} s: {fault_log[-1]['message']}"
+    elif status == 4:
+        try:  # the reference's message for the same measured error
+            check_inside_bound(cr.e_at_start.copy(), *sc.bounds)
+            why = "the first reading is outside the bound"
+        except ConfigurationError as exc:
+            why = str(exc)
+        fault_log.append({"t": t_stop, "message": why})
+        st_msg = f"stopped at t = {t_stop:.6g} s: the controller could not start: {why}"
+    else:
+        st_msg = status_nonfinite_plant((j_done + 1) / sc.rate_hz)
+    if interrupted:
+        st_msg = status_interrupted(float(L["t"][-1]) if L.size else 0.0)
+    result.meta.update(run_meta(sc, st_msg, crossings))
+    if n_cross > MAX_CROSSINGS:
+        result.meta["crossings_not_kept"] = n_cross - MAX_CROSSINGS
+    result.meta["faults"] = fault_log
+    result.meta["sampling"] = {"plant": "model", "rate_hz": sc.rate_hz, "substeps": sc.substeps,
+                               "samples": j_done + 1, "adaptation": spec.adaptation,
+                               "filter_method": spec.filter_method, "measured_crossings": int(st.crossings),
+                               "path": "fast"}
+    if progress is not None and not interrupted:
+        progress(1.0)
+    return result

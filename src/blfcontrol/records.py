@@ -1,0 +1,199 @@
+"""What every simulation path records, in one place: the result, its status, its crossings.
+
+The reference loops (:mod:`blfcontrol.simulate`) and the compiled ones (:mod:`blfcontrol.fast`)
+both build their :class:`~blfcontrol.results.SimResult` here, word their status here and keep
+their crossing records here (a NumPy tracker and its compiled twin), so that the two paths give
+the same result object, the same messages and the same records by construction.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from .barriers import bound_excess
+from .controllers.blf import BLFController
+from .errors import BoundViolationError
+from .lyapunov import lyapunov_series
+from .results import SimResult
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "BOUND_EVENT_MARGIN",
+    "CrossingTracker",
+    "make_result",
+    "output_grid",
+    "run_meta",
+    "status_bound_reached",
+    "status_interrupted",
+    "status_nonfinite_plant",
+    "status_stalled",
+    "track_crossings_kernel",
+]
+
+#: Relative margin inside the bound at which a continuous-time barrier run is stopped as a crossing.
+BOUND_EVENT_MARGIN = 1e-6
+
+
+def output_grid(t0: float, duration: float, dt: float) -> FloatArray:
+    """The result's time grid: ``t0, t0 + dt, ...`` and the end time."""
+    n_steps = int(np.floor(duration / dt + 1e-9))
+    t = t0 + dt * np.arange(n_steps + 1)
+    if t0 + duration - t[-1] > 1e-9 * dt:
+        t = np.append(t, t0 + duration)
+    return t
+
+
+# -- status messages (one wording for both paths) ------------------------------------------------
+def status_bound_reached(t: float, joint: int) -> str:
+    """A continuous run stopped by the bound event; ``joint`` 1-based."""
+    return (f"stopped at t = {t:.6g} s: |e_{joint}| reached the bound Delta "
+            f"(to {BOUND_EVENT_MARGIN:g} relative; the barrier is undefined beyond it)")
+
+
+def status_stalled(t: float, steps: int, min_step: float, method: str) -> str:
+    """A continuous run stopped because the solver crawled."""
+    advice = ("try method = 'Radau'" if method not in ("Radau", "BDF", "LSODA")
+              else "the closed loop may be too stiff even for it")
+    return (f"stopped at t = {t:.6g} s: the solver stalled: its last {steps} steps averaged less than "
+            f"{min_step:g} s (a stiff closed loop for {method}? {advice}, or lower solver.stall_step_s)")
+
+
+def status_nonfinite_plant(t: float) -> str:
+    """A sampled run whose plant state became NaN or inf."""
+    return f"stopped at t = {t:.6g} s: the plant state became non-finite"
+
+
+def status_interrupted(t: float) -> str:
+    """A run stopped by Ctrl-C."""
+    return f"stopped at t = {t:.6g} s: interrupted (Ctrl-C)"
+
+
+# -- crossings of the bound ----------------------------------------------------------------------
+class CrossingTracker:
+    """Excursion records of the true error on successive samples (the reference loops).
+
+    A record opens at the first sample outside ``-Delta_lower < e < Delta_upper``, its peak grows
+    while outside, and ``t_end`` is the first sample back inside. With ``strict`` the first
+    crossing raises :class:`~blfcontrol.errors.BoundViolationError`.
+    """
+
+    def __init__(self, lower: FloatArray, upper: FloatArray, *, strict: bool) -> None:
+        self.lower, self.upper, self.strict = np.asarray(lower), np.asarray(upper), strict
+        self.records: list[dict[str, float]] = []
+        self._open: list[dict[str, float] | None] = [None] * self.lower.shape[0]
+        self._any_open = False
+
+    def update(self, t: float, e: FloatArray) -> None:
+        """Take the sample ``e`` (true error) at ``t``."""
+        over = bound_excess(e, self.lower, self.upper)
+        if not (over.max() >= 0.0 or self._any_open):
+            return
+        for i in range(over.shape[0]):
+            rec = self._open[i]
+            if over[i] >= 0.0:
+                if rec is None:
+                    if self.strict:
+                        side = self.upper[i] if e[i] >= 0 else self.lower[i]
+                        raise BoundViolationError(
+                            f"|e_{i + 1}| = {np.rad2deg(abs(e[i])):.4g} deg reached the bound "
+                            f"Delta = {np.rad2deg(side):.4g} deg at t = {t:.6g} s (strict mode)"
+                        )
+                    rec = {"joint": i + 1, "t": t, "t_end": t, "peak_rad": float(over[i])}
+                    self.records.append(rec)
+                    self._open[i] = rec
+                rec["peak_rad"] = max(rec["peak_rad"], float(over[i]))
+                rec["peak_deg"] = float(np.rad2deg(rec["peak_rad"]))
+                rec["t_end"] = t
+            elif rec is not None:
+                rec["t_end"] = t
+                self._open[i] = None
+        self._any_open = any(r is not None for r in self._open)
+
+
+@njit(cache=True)
+def track_crossings_kernel(cross, open_rec, n_cross, over, t):  # noqa: ANN001, ANN201
+    """Compiled twin of :meth:`CrossingTracker.update` (non-strict) on the excess ``over (n,)``
+    (:func:`~blfcontrol.barriers.bound_excess`): ``cross (max, 4)`` rows ``[joint (0-based),
+    t, t_end, peak]``, ``open_rec (n,)`` the open row per joint (-1: none). Returns the new count,
+    which keeps counting past ``max`` rows (the caller reports what did not fit)."""
+    for i in range(over.shape[0]):
+        r = open_rec[i]
+        if over[i] >= 0.0:
+            if r < 0:
+                if n_cross < cross.shape[0]:
+                    cross[n_cross, 0] = i
+                    cross[n_cross, 1] = t
+                    cross[n_cross, 2] = t
+                    cross[n_cross, 3] = over[i]
+                    open_rec[i] = n_cross
+                n_cross += 1
+            else:
+                if over[i] > cross[r, 3]:
+                    cross[r, 3] = over[i]
+                cross[r, 2] = t
+        elif r >= 0:
+            cross[r, 2] = t
+            open_rec[i] = -1
+    return n_cross
+
+
+def crossing_records(cross: FloatArray) -> list[dict[str, float]]:
+    """The rows of :func:`track_crossings_kernel` as the records of :class:`CrossingTracker`."""
+    return [{"joint": int(c[0]) + 1, "t": float(c[1]), "t_end": float(c[2]), "peak_rad": float(c[3]),
+             "peak_deg": float(np.rad2deg(c[3]))} for c in cross]
+
+
+# -- the result ----------------------------------------------------------------------------------
+def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq: FloatArray, e_f: FloatArray,
+                K_e: FloatArray, theta_hat: FloatArray, tau_cmd: FloatArray, tau: FloatArray,
+                lyapunov: FloatArray | None = None) -> SimResult:
+    """The :class:`SimResult` of a run from its logged signals; ``V`` of Eq. (Vl) is computed
+    here unless a compiled path computed it."""
+    qd = scenario.trajectory(t)
+    e = qd.q - q
+    lower, upper = scenario.bounds
+    if lyapunov is not None:  # computed by a compiled path
+        V = lyapunov
+    elif isinstance(ctrl, BLFController):
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            V = lyapunov_series(scenario.robot, ctrl, q, dq, qd.dq, e, e_f, theta_hat)
+        # Eq. (Vl) is defined only inside the bound, and for the plant's parameters in force
+        V[np.any(bound_excess(e, lower, upper) >= 0.0, axis=1) | ~np.isfinite(V)] = np.nan
+        for d in scenario.disturbances:
+            if hasattr(d, "theta"):
+                V[t >= d.time] = np.nan  # theta_tilde is relative to the old parameters: not shown
+    else:
+        V = np.full(t.shape[0], np.nan)
+    meta: dict[str, Any] = {}
+    if not np.array_equal(lower, upper):
+        meta["bound"] = {"lower_rad": [float(v) for v in lower], "upper_rad": [float(v) for v in upper]}
+    return SimResult(
+        t=t, q=q, dq=dq, q_d=qd.q, dq_d=qd.dq, e=e, e_f=e_f, theta_hat=theta_hat, tau_cmd=tau_cmd,
+        tau=tau, K_e=K_e, lyapunov=V,
+        Delta=np.asarray(scenario.Delta, dtype=float).copy(),
+        theta=np.asarray(scenario.robot.theta, dtype=float).copy(),
+        torque_limit=scenario.torque_limit().copy(),
+        parameter_names=tuple(ctrl.parameter_names),
+        meta=meta,
+    )
+
+
+def run_meta(scenario: Scenario, status: str, crossings: list[dict[str, float]]) -> dict[str, Any]:
+    """The metadata every result carries."""
+    return {
+        "scenario": scenario.name,
+        "controller": scenario.controller.label,
+        "mode": scenario.mode,
+        "status": status,
+        "crossings": crossings,
+        "duration_s": float(scenario.duration),
+        "seed": int(scenario.seed),
+    }
