@@ -28,6 +28,7 @@ from .barriers import (
 )
 from .controllers.baselines import DCALController, PDController
 from .controllers.blf import ADAPTATION_FORMS, BLFController
+from .controllers.discretize import FILTER_METHODS
 from .disturbances import PayloadChange, TorqueDisturbance
 from .errors import ConfigurationError
 from .models.base import RobotModel
@@ -36,7 +37,7 @@ from .trajectories import Trajectory
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["BLFSpec", "ControllerSpec", "DCALSpec", "PDSpec", "Scenario", "SolverOptions"]
+__all__ = ["BLFSpec", "ControllerSpec", "DCALSpec", "PDSpec", "Scenario", "SolverOptions", "default_of"]
 
 _METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 #: The barriers a :class:`BLFSpec` names, with their labels (a :class:`Barrier` object of one's
@@ -44,9 +45,11 @@ _METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 BARRIER_LABELS = {"log": "BLF (log)", "tan": "BLF (tan, Eq. Ketr)", "tan_scaled": "BLF (scaled tan)",
                   "none": "no barrier"}
 BARRIERS = tuple(BARRIER_LABELS)
-#: Choices of the sampled-data options, declared once (the controller's and the file's).
-FILTER_METHODS = ("foh", "zoh", "euler")
+#: Choices declared once, here (the scenario files read them from here too).
 SOLVER_METHODS = _METHODS
+MODES = ("continuous", "sampled")
+PLANTS = ("model", "mujoco")
+FAULT_MODES = ("stop", "safe")
 
 
 @dataclass(frozen=True)
@@ -219,6 +222,10 @@ class DCALSpec:
     theta_hat0: ArrayLike | None = None
     label: str = "DCAL (full state)"
 
+    def __post_init__(self) -> None:
+        if not self.label:
+            object.__setattr__(self, "label", default_of(DCALSpec, "label"))
+
     @property
     def kind(self) -> str:
         return "dcal"
@@ -241,6 +248,10 @@ class PDSpec:
     theta_0: ArrayLike | None = None
     label: str = "PD + fixed compensation (full state)"
 
+    def __post_init__(self) -> None:
+        if not self.label:
+            object.__setattr__(self, "label", default_of(PDSpec, "label"))
+
     @property
     def kind(self) -> str:
         return "pd"
@@ -255,6 +266,16 @@ class PDSpec:
 
 
 ControllerSpec = BLFSpec | DCALSpec | PDSpec
+
+
+def default_of(cls: type, name: str) -> Any:
+    """The default of the dataclass field ``cls.name`` (the one place defaults are declared)."""
+    f = cls.__dataclass_fields__[name]  # type: ignore[attr-defined]
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    raise KeyError(f"{cls.__name__}.{name} has no default")
 
 
 @dataclass(frozen=True, eq=False)
@@ -363,11 +384,11 @@ class Scenario:
             check_inside_bound(np.asarray(self.e0), *self.bounds)
         dur = finite_scalar("duration", self.duration, positive=True)
         object.__setattr__(self, "duration", dur)
-        if self.fault_mode not in ("stop", "safe"):
+        if self.fault_mode not in FAULT_MODES:
             raise ConfigurationError(f"fault_mode must be 'stop' or 'safe', got {self.fault_mode!r}")
-        if self.mode not in ("continuous", "sampled"):
+        if self.mode not in MODES:
             raise ConfigurationError(f"mode must be 'continuous' or 'sampled', got {self.mode!r}")
-        if self.plant not in ("model", "mujoco"):
+        if self.plant not in PLANTS:
             raise ConfigurationError(f"plant must be 'model' or 'mujoco', got {self.plant!r}")
         if self.plant == "mujoco":
             if self.mode != "sampled":

@@ -24,11 +24,24 @@ import numpy as np
 
 from .actuators import IdealActuator, TorqueSaturation
 from .disturbances import PayloadChange, TorqueDisturbance
-from .controllers.blf import ADAPTATION_FORMS
+from .controllers.discretize import FILTER_METHODS
+from .controllers.equations import ADAPTATION_FORMS
 from .errors import ConfigurationError
 from .models.base import RobotModel
 from .models.two_link import PAPER_THETA, TwoLinkArm
-from .scenario import BLFSpec, ControllerSpec, DCALSpec, PDSpec, Scenario, SolverOptions
+from .scenario import (
+    BARRIERS,
+    FAULT_MODES,
+    MODES,
+    PLANTS,
+    BLFSpec,
+    ControllerSpec,
+    DCALSpec,
+    PDSpec,
+    Scenario,
+    SolverOptions,
+    default_of,
+)
 from .sensors import Encoder
 from .trajectories import SepticWaypoints, SmoothStartSinusoid, Trajectory
 
@@ -298,26 +311,44 @@ def _controller(t: _Table, theta_hat0: Any, robot: RobotModel, traj: Trajectory,
     label = t.string("label", "")
     if kind == "blf":
         spec: ControllerSpec = BLFSpec(
-            barrier=t.string("barrier", "log", choices=("log", "tan", "tan_scaled", "none")),  # type: ignore[arg-type]
-            K=t.numbers("K", 2.0),
+            barrier=t.string("barrier", default_of(BLFSpec, "barrier"), choices=BARRIERS),  # type: ignore[arg-type]
+            K=t.numbers("K", default_of(BLFSpec, "K")),
             k=t.numbers("k", required=True),
             Gamma=_gamma(t, robot, traj, horizon),
             theta_hat0=theta_hat0,
-            adaptation=t.string("adaptation", "stieltjes", choices=ADAPTATION_FORMS),  # type: ignore[arg-type]
-            filter_method=t.string("filter", "foh", choices=("foh", "zoh", "euler")),  # type: ignore[arg-type]
+            adaptation=t.string("adaptation", default_of(BLFSpec, "adaptation"), choices=ADAPTATION_FORMS),  # type: ignore[arg-type]
+            filter_method=t.string("filter", default_of(BLFSpec, "filter_method"), choices=FILTER_METHODS),  # type: ignore[arg-type]
             label=label,
         )
     elif kind == "dcal":
         spec = DCALSpec(
             alpha=t.numbers("alpha", required=True), K_p=t.numbers("K_p", required=True),
             K_v=t.numbers("K_v", required=True), Gamma=_gamma(t, robot, traj, horizon),
-            k_n=t.number("k_n", 0.0), theta_hat0=theta_hat0, label=label or "DCAL (full state)",
+            k_n=t.number("k_n", default_of(DCALSpec, "k_n")), theta_hat0=theta_hat0, label=label,
         )
     else:
         spec = PDSpec(K_p=t.numbers("K_p", required=True), K_d=t.numbers("K_d", required=True),
-                      theta_0=theta_hat0, label=label or "PD + fixed compensation (full state)")
+                      theta_0=theta_hat0, label=label)
     t.done()
     return spec
+
+
+def _bound(t: _Table, n: int) -> tuple[Any, Any, Any]:
+    """``[bound]``: ``Delta_deg`` (or ``_rad``), and optionally an asymmetric bound
+    ``Delta_lower_deg`` / ``Delta_upper_deg`` (each side defaults to ``Delta``; with both sides
+    given, ``Delta`` may be left out and is then the larger of the two)."""
+    Delta = t.angle("Delta", None)
+    lower = t.angle("Delta_lower", None)
+    upper = t.angle("Delta_upper", None)
+    if Delta is None:
+        if lower is None or upper is None:
+            raise t.fail("Delta", "missing: give Delta_deg (or both Delta_lower_deg and Delta_upper_deg)")
+        try:
+            Delta = np.maximum(np.broadcast_to(np.asarray(lower, float), (n,)),
+                               np.broadcast_to(np.asarray(upper, float), (n,))).tolist()
+        except (ValueError, TypeError):
+            pass  # the sides are checked, with their keys, when the scenario is made
+    return Delta, lower, upper
 
 
 def _disturbance(t: _Table) -> TorqueDisturbance | PayloadChange:
@@ -392,7 +423,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
     traj = _with_context(tt, lambda: _trajectory(tt, n))  # type: ignore[arg-type]
     tt.done()  # type: ignore[union-attr]
     bt = top.table("bound", required=True)
-    Delta = bt.angle("Delta", required=True)  # type: ignore[union-attr]
+    Delta, Delta_lower, Delta_upper = _bound(bt, n)  # type: ignore[arg-type]
     bt.done()  # type: ignore[union-attr]
 
     it = top.table("initial") or _Table({}, "initial")
@@ -431,20 +462,25 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
         _with_context(dt, lambda dt=dt: _disturbance(dt)) for dt in top.tables("disturbances")
     )
     sim = top.table("simulation") or _Table({}, "simulation")
-    mode = sim.string("mode", "continuous", choices=("continuous", "sampled"))
-    plant = sim.string("plant", "model", choices=("model", "mujoco"))
-    rate_hz = sim.number("rate_hz", 1000.0)
-    substeps = sim.integer("substeps", 1)
-    output_dt = sim.number("output_dt_s", None)
-    seed = sim.integer("seed", 0)
-    strict = sim.boolean("strict", False)
-    fault_mode = sim.string("fault_mode", "stop", choices=("stop", "safe"))
+    mode = sim.string("mode", default_of(Scenario, "mode"), choices=MODES)
+    plant = sim.string("plant", default_of(Scenario, "plant"), choices=PLANTS)
+    rate_hz = sim.number("rate_hz", default_of(Scenario, "rate_hz"))
+    substeps = sim.integer("substeps", default_of(Scenario, "substeps"))
+    output_dt = sim.number("output_dt_s", default_of(Scenario, "output_dt"))
+    seed = sim.integer("seed", default_of(Scenario, "seed"))
+    strict = sim.boolean("strict", default_of(Scenario, "strict"))
+    fault_mode = sim.string("fault_mode", default_of(Scenario, "fault_mode"), choices=FAULT_MODES)
     sim.done()
     sv = top.table("solver") or _Table({}, "solver")
+
+    def solver_default(name: str) -> Any:
+        return default_of(SolverOptions, name)
+
     solver = _with_context(sv, lambda: SolverOptions(
-        method=sv.string("method", "DOP853"), rtol=sv.number("rtol", 1e-9),  # type: ignore[arg-type]
-        atol=sv.number("atol", 1e-11), max_step=sv.number("max_step_s", math.inf),  # type: ignore[arg-type]
-        stall_step=sv.number("stall_step_s", 1e-7), stall_steps=sv.integer("stall_steps", 1000)))  # type: ignore[arg-type]
+        method=sv.string("method", solver_default("method")), rtol=sv.number("rtol", solver_default("rtol")),  # type: ignore[arg-type]
+        atol=sv.number("atol", solver_default("atol")), max_step=sv.number("max_step_s", solver_default("max_step")),  # type: ignore[arg-type]
+        stall_step=sv.number("stall_step_s", solver_default("stall_step")),  # type: ignore[arg-type]
+        stall_steps=sv.integer("stall_steps", solver_default("stall_steps"))))  # type: ignore[arg-type]
     sv.done()
 
     ctables: list[_Table] = []
@@ -465,7 +501,8 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
     for ct, spec in zip(ctables, specs):
         def make(spec: ControllerSpec = spec) -> Scenario:
             return Scenario(
-                robot=robot, trajectory=traj, Delta=Delta, controller=spec, e0=e0, dq0=dq0,
+                robot=robot, trajectory=traj, Delta=Delta, Delta_lower=Delta_lower, Delta_upper=Delta_upper,
+                controller=spec, e0=e0, dq0=dq0,
                 actuator=actuator, sensor=sensor, disturbances=disturbances, mode=mode, plant=plant,  # type: ignore[arg-type]
                 rate_hz=rate_hz, substeps=substeps, duration=duration, output_dt=output_dt,  # type: ignore[arg-type]
                 solver=solver, seed=seed, strict=strict, fault_mode=fault_mode, name=name,  # type: ignore[arg-type]
@@ -475,7 +512,10 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
         except _Err:
             raise
         except ConfigurationError as exc:
-            where = {"Delta": f"bound.{bt.unit_key.get('Delta', 'Delta')}",  # type: ignore[union-attr]
+            where = {"Delta_lower": f"bound.{bt.unit_key.get('Delta_lower', 'Delta_lower_deg')}",  # type: ignore[union-attr]
+                     "Delta_upper": f"bound.{bt.unit_key.get('Delta_upper', 'Delta_upper_deg')}",  # type: ignore[union-attr]
+                     "an asymmetric bound": f"bound.{bt.unit_key.get('Delta_upper', 'Delta_upper_deg')}",  # type: ignore[union-attr]
+                     "Delta": f"bound.{bt.unit_key.get('Delta', 'Delta')}",  # type: ignore[union-attr]
                      "initial error": f"initial.{it.unit_key.get('error', 'error_deg')}",
                      "e0": f"initial.{it.unit_key.get('error', 'error_deg')}"}
             path = _locate(str(exc), where) or ct.key_for(str(exc)) or ct.path
@@ -573,6 +613,10 @@ def _list(x: Any) -> list[float]:
 
 def _controller_dict(spec: ControllerSpec) -> dict[str, Any]:
     if isinstance(spec, BLFSpec):
+        if not isinstance(spec.barrier, str):
+            raise ConfigurationError(
+                f"a controller with a {type(spec.barrier).__name__} barrier object cannot be written to a scenario "
+                "file (its barrier has no file form); name one of " + ", ".join(map(repr, BARRIERS)))
         return {"type": "blf", "label": spec.label, "barrier": spec.barrier, "K": _list(spec.K),
                 "k": _list(spec.k), "Gamma": np.asarray(spec.Gamma, dtype=float).tolist(),
                 "adaptation": spec.adaptation, "filter": spec.filter_method}
@@ -608,6 +652,14 @@ def _trajectory_dict(tr: Trajectory) -> dict[str, Any]:
     raise ConfigurationError(f"a {type(tr).__name__} trajectory cannot be written to a scenario file")
 
 
+def _bound_dict(sc: Scenario) -> dict[str, Any]:
+    out = {"Delta_rad": _list(sc.Delta)}
+    for side in ("Delta_lower", "Delta_upper"):
+        if getattr(sc, side) is not None:
+            out[f"{side}_rad"] = _list(getattr(sc, side))
+    return out
+
+
 def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
     """The canonical file form of ``sc`` (radians), which :func:`scenario_from_dict` reads back."""
     spec = sc.controller
@@ -617,7 +669,7 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
         "duration_s": float(sc.duration),
         "robot": _robot_dict(sc.robot),
         "trajectory": _trajectory_dict(sc.trajectory),
-        "bound": {"Delta_rad": _list(sc.Delta)},
+        "bound": _bound_dict(sc),
         "initial": {"error_rad": _list(sc.e0), "velocity_rad_s": _list(sc.dq0)},
         "controller": _controller_dict(spec),
         "simulation": {"mode": sc.mode, "plant": sc.plant, "rate_hz": float(sc.rate_hz), "substeps": int(sc.substeps),
