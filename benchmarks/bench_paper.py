@@ -148,15 +148,16 @@ def main() -> None:
     sampled = bc.load_scenario("paper_sampled").replace(duration=T)
     continuous = bc.paper_scenario().replace(duration=T)
     bc.simulate(sampled.replace(duration=0.01))  # load the compiled kernels (compiled once per machine)
+    bc.simulate(continuous.replace(duration=0.01))
     rows = []
     t_a = baseline_a(T)
     t_b = baseline_b(T)
     t_s = timed(lambda: bc.simulate(sampled), repeat=3)
-    t_c = timed(lambda: bc.simulate(continuous))
+    t_c = timed(lambda: bc.simulate(continuous), repeat=3)
     rows.append(("(a) plain NumPy RHS + solve_ivp (continuous)", t_a, "", ""))
     rows.append(("(b) plain Python controller + MuJoCo, 1 kHz", t_b, "", ""))
     rows.append(("blfcontrol sampled, 1 kHz (fast path)", t_s, f"{t_a / t_s:.1f}x vs (a)", f"{t_b / t_s:.1f}x vs (b)"))
-    rows.append(("blfcontrol continuous time", t_c, f"{t_a / t_c:.2f}x vs (a)", ""))
+    rows.append((f"blfcontrol continuous time ({continuous.solver.method}, compiled)", t_c, f"{t_a / t_c:.2f}x vs (a)", ""))
     print(f"paper's scenario, {T:g} s simulated, on {__import__('os').cpu_count()} cores")
     print(f"{'run':<48}{'wall [s]':>10}  ratios")
     for name, wall, r1, r2 in rows:

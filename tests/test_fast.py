@@ -119,7 +119,7 @@ def test_realtime_steps_agree(filter_method: str) -> None:
 
 
 def test_paper_continuous_run_agrees_with_the_reference(paper_run: tuple) -> None:
-    """``blfcontrol run paper`` (compiled, Dormand-Prince 5(4)) against the reference path (SciPy's
+    """``blfcontrol run paper`` (compiled DOP853) against the reference path (SciPy's
     DOP853): both are converged far below 1e-9 rad, so they agree to it."""
     summary, a, _ = paper_run
     ref = bc.simulate(bc.paper_scenario(), fast=False)

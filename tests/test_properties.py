@@ -119,13 +119,14 @@ def test_theorem_bound_holds_and_V_does_not_increase(s: dict) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", bc.GainConditionWarning)  # the K condition is met: no warning
         sc = bc.Scenario(robot=robot, trajectory=traj, Delta=Delta, e0=e0, dq0=dq0, duration=2.0,
-                         controller=bc.BLFSpec(K=K, k=g["k"], Gamma=s["Gamma"], theta_hat0=theta_hat0))
+                         controller=bc.BLFSpec(K=K, k=g["k"], Gamma=s["Gamma"], theta_hat0=theta_hat0),
+                         solver=bc.SolverOptions(rtol=1e-11, atol=1e-13))  # the tolerances relied on below
     r = bc.simulate(sc)
     assert r.completed, r.status
     V = r.lyapunov
     # V(0) of the run is the V(0) the gain was designed for (the same Eq. (Vl), two codes)
     assert V[0] == pytest.approx(V0, rel=1e-9)
-    # non-increasing: the compiled path integrates at rtol 1e-11 / atol 1e-13, so V carries
+    # non-increasing: the run integrates at rtol 1e-11 / atol 1e-13 (set above), so V carries
     # relative errors of that order; 1e-9 V(0) leaves a hundredfold margin over them, and the
     # absolute 1e-18 covers a start at V(0) = 0, where V is rounding noise (~1e-26) on zero
     assert np.diff(V).max() <= 1e-9 * V0 + 1e-18

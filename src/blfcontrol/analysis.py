@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from .barriers import bound_excess
 from .results import SimResult
 
 __all__ = ["PAPER_CLAIMS", "check_claims", "compare_metrics", "summarize"]
@@ -50,6 +51,9 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
     abs_e = np.abs(result.e)
     max_e = abs_e.max(axis=0)
     Delta = result.Delta
+    lower, upper = result.Delta_lower, result.Delta_upper
+    # the closest approach to the bound, on the side the error was on (|e| vs Delta if symmetric)
+    margin = -bound_excess(result.e, lower, upper).max(axis=0)
     late = t >= late_after - 1e-12
     late_key = f"max_abs_error_after_{late_after:g}s_deg"
     late_val = _deg(abs_e[late].max(axis=0)) if np.any(late) else None
@@ -71,9 +75,11 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
         "constraint_deg": _deg(Delta),
         "max_abs_error_deg": _deg(max_e),
         late_key: late_val,
-        "bound_ratio": [float(v) for v in max_e / Delta],
-        "min_margin_deg": _deg(Delta - max_e),
-        "constraint_held": bool(completed and not crossings and np.all(max_e < Delta)),
+        **({} if result.meta.get("bound") is None else
+           {"constraint_lower_deg": _deg(lower), "constraint_upper_deg": _deg(upper)}),
+        "bound_ratio": [float(v) for v in result.bound_ratio.max(axis=0)],
+        "min_margin_deg": _deg(margin),
+        "constraint_held": bool(completed and not crossings and np.all(margin > 0)),
         "n_crossings": len(crossings),
         "crossings": crossings,
         "faults": list(result.meta.get("faults", [])),
@@ -114,7 +120,7 @@ def compare_metrics(result: SimResult, *, transient_s: float) -> dict[str, Any]:
         "label": result.meta.get("controller", ""),
         "scenario": result.meta.get("scenario", ""),
         "status": result.meta.get("status", ""),
-        "max_bound_ratio": [float(v) for v in np.abs(result.e).max(axis=0) / result.Delta],
+        "max_bound_ratio": [float(v) for v in result.bound_ratio.max(axis=0)],
         "rms_error_deg": [float(v) for v in np.rad2deg(np.sqrt(np.mean(result.e[late] ** 2, axis=0)))],
         "peak_torque": [float(v) for v in np.abs(result.tau).max(axis=0)],
         "rms_torque": [float(v) for v in np.sqrt(np.mean(result.tau[late] ** 2, axis=0))],

@@ -48,7 +48,11 @@ def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
     from .simulate import simulate
 
     with _progress(f"simulating {sc.name} / {sc.controller.label} ({sc.duration:g} s, {sc.mode})", quiet) as cb:
-        return simulate(sc, progress=cb)
+        result = simulate(sc, progress=cb)
+    if result.meta.get("path") == "reference":  # say so: it can be a hundred times slower
+        click.echo(f"note: {sc.name} / {sc.controller.label} ran on the reference (NumPy) path: "
+                   f"{result.meta.get('path_reason')}", err=True)
+    return result
 
 
 @cli.command()

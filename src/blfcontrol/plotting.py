@@ -43,11 +43,16 @@ def plot_tracking_error(
     t = result.t
     e = np.rad2deg(result.e[:, joint])
     d = float(np.rad2deg(result.Delta[joint]))
+    lo, up = float(np.rad2deg(result.Delta_lower[joint])), float(np.rad2deg(result.Delta_upper[joint]))
     ax.plot(t, e, color="C0", lw=1.0, label=f"$e_{joint + 1}$")
-    ax.axhline(d, color="C3", ls="--", lw=1.0, label=rf"$\pm\Delta_{joint + 1}$ = $\pm${d:g}°")
-    ax.axhline(-d, color="C3", ls="--", lw=1.0)
+    if lo == up:
+        ax.axhline(d, color="C3", ls="--", lw=1.0, label=rf"$\pm\Delta_{joint + 1}$ = $\pm${d:g}°")
+        ax.axhline(-d, color="C3", ls="--", lw=1.0)
+    else:  # an asymmetric bound: each side its own line
+        ax.axhline(up, color="C3", ls="--", lw=1.0, label=rf"$\Delta_{{u,{joint + 1}}}$ = {up:g}°")
+        ax.axhline(-lo, color="C3", ls=":", lw=1.0, label=rf"$-\Delta_{{l,{joint + 1}}}$ = {-lo:g}°")
     ax.set_xlim(*_time_span(t))
-    ax.set_ylim(-1.15 * d, 1.15 * d)
+    ax.set_ylim(-1.15 * lo, 1.15 * up)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"$e_{joint + 1}$ [deg]")
     ax.set_title(f"Tracking error, link {joint + 1}")

@@ -342,7 +342,7 @@ def _bound(t: _Table, n: int) -> tuple[Any, Any, Any]:
     upper = t.angle("Delta_upper", None)
     if Delta is None:
         if lower is None or upper is None:
-            raise t.fail("Delta", "missing: give Delta_deg (or both Delta_lower_deg and Delta_upper_deg)")
+            raise t.fail("Delta", "missing: give Delta_deg or Delta_rad (or, for an asymmetric bound, both Delta_lower_deg and Delta_upper_deg)")
         try:
             Delta = np.maximum(np.broadcast_to(np.asarray(lower, float), (n,)),
                                np.broadcast_to(np.asarray(upper, float), (n,))).tolist()
@@ -611,20 +611,25 @@ def _list(x: Any) -> list[float]:
     return [float(v) for v in np.atleast_1d(np.asarray(x, dtype=float))]
 
 
+def _gains(x: Any) -> float | list[float]:
+    """A gain as given: a scalar stays a scalar (it applies to every joint), a vector a list."""
+    return float(x) if np.ndim(x) == 0 else _list(x)
+
+
 def _controller_dict(spec: ControllerSpec) -> dict[str, Any]:
     if isinstance(spec, BLFSpec):
         if not isinstance(spec.barrier, str):
             raise ConfigurationError(
                 f"a controller with a {type(spec.barrier).__name__} barrier object cannot be written to a scenario "
                 "file (its barrier has no file form); name one of " + ", ".join(map(repr, BARRIERS)))
-        return {"type": "blf", "label": spec.label, "barrier": spec.barrier, "K": _list(spec.K),
-                "k": _list(spec.k), "Gamma": np.asarray(spec.Gamma, dtype=float).tolist(),
+        return {"type": "blf", "label": spec.label, "barrier": spec.barrier, "K": _gains(spec.K),
+                "k": _gains(spec.k), "Gamma": np.asarray(spec.Gamma, dtype=float).tolist(),
                 "adaptation": spec.adaptation, "filter": spec.filter_method}
     if isinstance(spec, DCALSpec):
-        return {"type": "dcal", "label": spec.label, "alpha": _list(spec.alpha), "K_p": _list(spec.K_p),
-                "K_v": _list(spec.K_v), "k_n": float(spec.k_n),
+        return {"type": "dcal", "label": spec.label, "alpha": _gains(spec.alpha), "K_p": _gains(spec.K_p),
+                "K_v": _gains(spec.K_v), "k_n": float(spec.k_n),
                 "Gamma": np.asarray(spec.Gamma, dtype=float).tolist()}
-    return {"type": "pd", "label": spec.label, "K_p": _list(spec.K_p), "K_d": _list(spec.K_d)}
+    return {"type": "pd", "label": spec.label, "K_p": _gains(spec.K_p), "K_d": _gains(spec.K_d)}
 
 
 def _robot_dict(robot: RobotModel) -> dict[str, Any]:

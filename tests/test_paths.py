@@ -1,0 +1,209 @@
+"""Which path runs, and why: compiled where every component has a compiled form, else the
+reference path with the reason recorded; settings honoured or refused; the two new components
+(the asymmetric bound, the septic trajectory on the compiled paths) on every path."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import blfcontrol as bc
+from blfcontrol.cli import cli
+from blfcontrol.scenario_file import dump_scenario, scenario_from_dict
+
+# Continuous runs: both paths integrate with the same pair and step control (the compiled one
+# repeats SciPy's, see test_kernels), so they agree far below the 1e-9 rad of the issue.
+TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class CubicBarrier(bc.Barrier):
+    """A user's barrier with no compiled form: k_e = K / (Delta^2 - e^2)^2 * Delta^2."""
+
+    Delta: np.ndarray
+    K: float = 2.0
+
+    def gain(self, e: np.ndarray) -> np.ndarray:
+        d2 = np.asarray(self.Delta) ** 2
+        return self.K * d2 / (d2 - e * e) ** 2
+
+    def potential(self, e: np.ndarray) -> np.ndarray:
+        d2 = np.asarray(self.Delta) ** 2
+        return np.sum(0.5 * self.K * d2 * (1.0 / (d2 - e * e) - 1.0 / d2), axis=-1)
+
+
+class SoftLog(bc.LogBarrier):
+    """A subclass that changes the gain but declares no compiled form: it must not run on its
+    parent's kernel."""
+
+    def gain(self, e: np.ndarray) -> np.ndarray:
+        return 0.5 * super().gain(e)
+
+
+@pytest.mark.parametrize("barrier", [CubicBarrier(Delta=np.deg2rad([7.0, 7.0])),
+                                     SoftLog(Delta=np.deg2rad([7.0, 7.0]), K=2.0)], ids=["user", "subclass"])
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_a_barrier_without_compiled_form_runs_on_the_reference_path(barrier: bc.Barrier, mode: str) -> None:
+    sc = bc.paper_scenario().replace(duration=0.5, mode=mode)
+    sc = sc.replace(controller=sc.controller.replace(barrier=barrier))
+    r = bc.simulate(sc)
+    assert r.completed and r.meta["path"] == "reference"
+    assert type(barrier).__name__ in r.meta["path_reason"] and "no compiled form" in r.meta["path_reason"]
+    # it is the user's gain that ran, not a kernel's
+    np.testing.assert_allclose(r.K_e, barrier.gain(r.e), rtol=1e-12)
+    with pytest.raises(bc.ConfigurationError, match=f"fast path does not apply.*{type(barrier).__name__}"):
+        bc.simulate(sc, fast=True)
+
+
+def test_a_barrier_without_compiled_form_runs_in_realtime() -> None:
+    sc = bc.paper_scenario()
+    ctrl = bc.BLFController(model=sc.robot, trajectory=sc.trajectory, barrier=CubicBarrier(Delta=np.deg2rad([7.0, 7.0])),
+                            k=[80.0, 20.0], Gamma=[50, 0.5, 1, 80, 2.5])
+    rt = ctrl.realtime()
+    assert type(rt).__name__ == "BLFRealtime" and rt.path == "reference" and "CubicBarrier" in rt.path_reason
+    rt.reset(0.0, sc.initial_state()[0])
+    tau = rt.step(1e-3, sc.initial_state()[0])
+    assert np.all(np.isfinite(tau))
+    with pytest.raises(bc.ConfigurationError, match="CubicBarrier has no compiled form"):
+        ctrl.realtime(fast=True)
+
+
+def test_the_cli_says_which_path_ran(tmp_path) -> None:  # noqa: ANN001
+    sc = bc.paper_scenario().replace(duration=0.2, solver=bc.SolverOptions(method="Radau"))
+    f = tmp_path / "radau.toml"
+    f.write_text(dump_scenario(sc))
+    res = CliRunner().invoke(cli, ["run", str(f), "--out", str(tmp_path / "out"), "--quiet"])
+    assert res.exit_code == 0, res.output
+    notes = [line for line in res.stderr.splitlines() if line.startswith("note:")]
+    assert len(notes) == 1 and "reference (NumPy) path" in notes[0] and "solver.method = 'Radau'" in notes[0]
+    res = CliRunner().invoke(cli, ["run", "paper", "--duration", "0.2", "--out", str(tmp_path / "p"), "--quiet"])
+    assert res.exit_code == 0 and "note:" not in res.stderr  # the compiled path: nothing to say
+
+
+def test_solver_settings_are_honoured_or_refused() -> None:
+    base = bc.paper_scenario().replace(duration=1.0)
+    # a method the compiled path does not implement: the reference path runs it, saying why
+    radau = base.replace(solver=bc.SolverOptions(method="Radau", rtol=1e-8, atol=1e-10))
+    r = bc.simulate(radau)
+    assert r.meta["path"] == "reference" and r.meta["solver"]["method"] == "Radau"
+    assert "solver.method = 'Radau'" in r.meta["path_reason"] and "RK45, DOP853" in r.meta["path_reason"]
+    with pytest.raises(bc.ConfigurationError, match=r"solver.method = 'Radau' has no compiled form \(compiled: RK45, DOP853\)"):
+        bc.simulate(radau, fast=True)
+    # the compiled path runs exactly what the scenario says, and the metadata says what ran
+    for method, rtol, atol in (("RK45", 1e-8, 1e-10), ("DOP853", 1e-7, 1e-9)):
+        sc = base.replace(solver=bc.SolverOptions(method=method, rtol=rtol, atol=atol, max_step=0.01))
+        r = bc.simulate(sc)
+        assert r.meta["path"] == "fast"
+        assert {k: r.meta["solver"][k] for k in ("method", "rtol", "atol", "max_step")} == dict(
+            method=method, rtol=rtol, atol=atol, max_step=0.01)
+        ref = bc.simulate(sc, fast=False)
+        assert r.meta["solver"]["nfev"] == ref.meta["solver"]["nfev"]
+
+
+@pytest.mark.parametrize("barrier", ["tan", "tan_scaled"])
+def test_continuous_compiled_path_agrees_for_the_tangent_barriers(barrier: str) -> None:
+    sc = bc.paper_scenario().replace(duration=3.0)
+    sc = sc.replace(controller=sc.controller.replace(barrier=barrier))
+    a, b = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert a.meta["path"] == "fast" and b.meta["path"] == "reference"
+    for name in ("q", "e", "theta_hat"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=TOL, err_msg=name)
+    np.testing.assert_allclose(a.lyapunov, b.lyapunov, rtol=1e-8)
+
+
+SEPTIC = bc.SepticWaypoints(waypoints=[[0.0, 0.0], [0.6, -0.8], [-0.2, 0.5], [0.3, 0.3]], times=[0.0, 1.5, 3.0, 4.5])
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_septic_trajectory_runs_compiled(mode: str) -> None:
+    # The septic's fourth derivative jumps at the waypoints, so the right-hand side (which uses the
+    # jerk) has kinks there: rounding-level differences between the two paths then change the step
+    # sequence near them, and the paths agree to the integrator's tolerance rather than to
+    # rounding. At rtol 1e-11 that is far inside the 1e-9 rad of the comparison.
+    sc = bc.paper_scenario().replace(trajectory=SEPTIC, duration=6.0, mode=mode,
+                                     solver=bc.SolverOptions(rtol=1e-11, atol=1e-13))
+    a, b = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert a.meta["path"] == "fast" and b.meta["path"] == "reference"
+    atol = TOL if mode == "continuous" else 1e-12  # sampled: the same RK4 steps, so to rounding
+    for name in ("q", "e", "theta_hat", "e_f"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=10 * atol if name == "e_f" else atol,
+                                   err_msg=name)
+    assert a.status == b.status == "completed"
+
+
+def asymmetric(mode: str, lower_deg: list[float], upper_deg: list[float], **changes) -> bc.Scenario:  # noqa: ANN003
+    sc = bc.paper_scenario().replace(duration=4.0, mode=mode, Delta_lower=np.deg2rad(lower_deg),
+                                     Delta_upper=np.deg2rad(upper_deg), e0=np.deg2rad([2.9, -2.9]))
+    return sc.replace(**changes)
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_asymmetric_bound_with_equal_sides_is_the_symmetric_run(mode: str) -> None:
+    """Delta_lower = Delta_upper = Delta gives the paper's controller bit for bit, on both paths."""
+    sym = bc.paper_scenario().replace(duration=2.0, mode=mode)
+    D = np.rad2deg(np.asarray(sym.Delta)).tolist()
+    asym = sym.replace(Delta_lower=np.deg2rad(D), Delta_upper=np.deg2rad(D))
+    # Delta given on both sides equal to Delta: the scenario is symmetric, so build an
+    # AsymmetricLogBarrier explicitly to run that class
+    barrier = bc.AsymmetricLogBarrier(Delta_lower=asym.Delta, Delta_upper=asym.Delta, K=2.0)
+    asym = asym.replace(controller=asym.controller.replace(barrier=barrier))
+    assert type(asym.build_controller().barrier) is bc.AsymmetricLogBarrier
+    for fast in (None, False):
+        a, s = bc.simulate(asym, fast=fast), bc.simulate(sym, fast=fast)
+        for name in ("q", "dq", "e_f", "K_e", "theta_hat", "tau", "lyapunov"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(s, name), err_msg=f"{name}, fast={fast}")
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_asymmetric_bound_is_kept_and_the_paths_agree(mode: str) -> None:
+    # joint 1 starts 2.9 deg above q_d with only 3.2 deg of room above; joint 2 below, 3.2 deg of room below
+    sc = asymmetric(mode, [7.0, 3.2], [3.2, 7.0])
+    a, b = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert type(sc.build_controller().barrier) is bc.AsymmetricLogBarrier
+    assert a.meta["path"] == "fast" and a.completed and b.completed
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=TOL if mode == "continuous" else 1e-12)
+    lower, upper = sc.bounds
+    assert np.all(a.e < upper) and np.all(a.e > -lower)
+    assert a.meta["bound"] == {"lower_rad": list(lower), "upper_rad": list(upper)}
+    np.testing.assert_allclose(bc.summarize(a)["bound_ratio"], a.bound_ratio.max(axis=0))
+    assert bc.summarize(a)["constraint_held"]
+
+
+def test_asymmetric_bound_event_on_the_tight_side() -> None:
+    # a torque too weak to hold the error: the tight upper side of joint 1 is reached first
+    sc = asymmetric("continuous", [7.0, 7.0], [3.0, 7.0], actuator=bc.TorqueSaturation(0.3))
+    a, b = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert a.status.startswith("stopped at t = ") and "|e_1| reached the bound" in a.status
+    assert a.meta["crossings"][0]["t"] == pytest.approx(b.meta["crossings"][0]["t"], abs=1e-9)
+    assert a.e[-1, 0] == pytest.approx(np.deg2rad(3.0) * (1 - 1e-6), rel=1e-9)
+
+
+def test_asymmetric_bound_in_files_round_trips(tmp_path) -> None:  # noqa: ANN001
+    data = {
+        "name": "asym", "duration_s": 1.0, "robot": {"model": "two_link"},
+        "trajectory": {"type": "smooth_sine", "amplitude_rad": [0.7, 1.2]},
+        "bound": {"Delta_lower_deg": [3.5, 7.0], "Delta_upper_deg": [7.0, 3.5]},
+        "initial": {"error_deg": [2.9, -2.9]},
+        "controller": {"k": [80, 20], "Gamma": [50, 0.5, 1, 80, 2.5]},
+    }
+    (sc,) = scenario_from_dict(data)
+    np.testing.assert_allclose(sc.bounds[0], np.deg2rad([3.5, 7.0]))
+    np.testing.assert_allclose(sc.Delta, np.deg2rad([7.0, 7.0]))  # the larger side where Delta is not given
+    f = tmp_path / "s.toml"
+    f.write_text(dump_scenario(sc))
+    again = bc.load_scenario(f)
+    np.testing.assert_array_equal(again.bounds[0], sc.bounds[0])
+    np.testing.assert_array_equal(again.bounds[1], sc.bounds[1])
+    # an initial error outside the tight side is refused, naming the file key
+    bad = {**data, "initial": {"error_deg": [-3.6, 0.0]}}
+    with pytest.raises(bc.ConfigurationError, match=r"initial\.error_deg.*-Delta_lower = -3\.5 deg"):
+        scenario_from_dict(bad)
+    # the tangent barrier is symmetric: an asymmetric bound with it is refused, naming the key
+    tan = {**data, "controller": {**data["controller"], "barrier": "tan"}}
+    with pytest.raises(bc.ConfigurationError, match="bound.Delta_upper_deg.*needs barrier = 'log'"):
+        scenario_from_dict(tan)
+    with pytest.raises(bc.ConfigurationError, match="bound.Delta.*Delta_lower_deg and Delta_upper_deg"):
+        scenario_from_dict({**data, "bound": {"Delta_lower_deg": 3.0}})
