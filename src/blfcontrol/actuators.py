@@ -93,7 +93,7 @@ class TorqueSaturation:
         return vector("torque limit", self.limit, n)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def apply_sampled_kernel(tau_cmd, tau_prev, dt, limit, rate_limit, out):  # noqa: ANN001, ANN201
     """Compiled :meth:`TorqueSaturation.apply_sampled` (``rate_limit`` inf: none; ``limit`` inf:
     no saturation; ``dt = 0``: the first sample, no rate limit) into ``out (n,)``."""

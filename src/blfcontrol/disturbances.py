@@ -127,7 +127,7 @@ def kernel_tables(disturbances: Sequence[Disturbance], n_params: int) -> tuple[F
     return pulses, payloads
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def next_switch_kernel(pulses, payloads, a, b):  # noqa: ANN001, ANN201
     """The first switching time in ``(a, b)``, else ``b`` (twin of :func:`breakpoints`)."""
     for r in range(pulses.shape[0]):
@@ -140,7 +140,7 @@ def next_switch_kernel(pulses, payloads, a, b):  # noqa: ANN001, ANN201
     return b
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def external_torque_kernel(pulses, t, out):  # noqa: ANN001, ANN201
     """Twin of :func:`external_torque` into ``out (n,)``."""
     out[:] = 0.0
@@ -149,7 +149,7 @@ def external_torque_kernel(pulses, t, out):  # noqa: ANN001, ANN201
             out[int(pulses[r, 0])] += pulses[r, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def theta_at_kernel(payloads, theta0, t, out):  # noqa: ANN001, ANN201
     """The plant's parameters in force at ``t`` into ``out (p,)`` (twin of :func:`plant_at`)."""
     best = -np.inf

@@ -58,7 +58,7 @@ def rk4_hold(f: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], q: F
     return q, dq
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rk4_hold_kernel(model, theta, q, dq, tau, h, steps, w):  # noqa: ANN001, ANN201
     """Twin of :func:`rk4_hold` for a compiled model (``model``: its kernel id), in place on
     ``q, dq``; ``w (10, n)`` is scratch."""

@@ -118,7 +118,7 @@ class CrossingTracker:
         self._any_open = any(r is not None for r in self._open)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def track_crossings_kernel(cross, open_rec, n_cross, over, t):  # noqa: ANN001, ANN201
     """Compiled twin of :meth:`CrossingTracker.update` (non-strict) on the excess ``over (n,)``
     (:func:`~blfcontrol.barriers.bound_excess`): ``cross (max, 4)`` rows ``[joint (0-based),

@@ -156,7 +156,7 @@ def kernel_faults(spec: Encoder) -> FloatArray:
                     dtype=float).reshape(-1, 4)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def read_kernel(q, res, noise, out):  # noqa: ANN001, ANN201
     """Twin of :meth:`EncoderState._read`: quantized to ``res`` (0: none), plus ``noise`` (the
     draws times the standard deviation), into ``out (n,)``."""
@@ -167,7 +167,7 @@ def read_kernel(q, res, noise, out):  # noqa: ANN001, ANN201
         out[i] = y + noise[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def apply_faults_kernel(faults, frozen, last, t, y):  # noqa: ANN001, ANN201
     """Twin of the fault part of :meth:`EncoderState.measure`: a dropout reads NaN, a stuck
     joint the reading before its fault began (``frozen (F, 2)`` rows ``[set, value]``, kept by

@@ -245,7 +245,7 @@ class SepticWaypoints(Trajectory):
 
 
 # -- compiled forms (Numba), twins of the __call__ methods above (tests/test_kernels.py) ---------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sinusoid_kernel(prm, t, out):  # noqa: ANN001, ANN201
     """:meth:`SmoothStartSinusoid._at_scalar`, Eq. (expdesiredtraj), into ``out (4, n)``."""
     n = out.shape[1]
@@ -267,7 +267,7 @@ def _sinusoid_kernel(prm, t, out):  # noqa: ANN001, ANN201
         out[3, i] = a * (-w2 * w * co * g0 - 3.0 * w2 * sn * g1 + 3.0 * w * co * g2 + sn * g3)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _septic_kernel(prm, t, out):  # noqa: ANN001, ANN201
     """:meth:`SepticWaypoints.__call__` at one time, into ``out (4, n)``."""
     n = out.shape[1]
@@ -294,7 +294,7 @@ def _septic_kernel(prm, t, out):  # noqa: ANN001, ANN201
         out[3, i] = dW * s3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def desired_motion_kernel(kind, prm, t, out):  # noqa: ANN001, ANN201
     """``q_d`` and its first three derivatives at ``t`` into ``out (4, n)``, for the trajectory
     ``kind`` (``Trajectory.kernel``) with the packed parameters ``prm``."""

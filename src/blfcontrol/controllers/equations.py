@@ -99,7 +99,7 @@ def control_torque(
     return Y_d @ theta_hat + K_e * e - k * e_f
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def control_torque_kernel(Y_d, theta_hat, K_e, e, e_f, k, tau):  # noqa: ANN001, ANN201
     """Eq. (tau) into ``tau (n,)`` (twin of :func:`control_torque`)."""
     n, p = Y_d.shape
@@ -117,7 +117,7 @@ def adaptation_integrand(
     return Y_d.T @ (e_f + e) - dY_d.T @ e
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def adaptation_integrand_kernel(Y_d, dY_d, e, e_f, out):  # noqa: ANN001, ANN201
     """Integrand of Eq. (hattheta) into ``out (p,)`` (twin of :func:`adaptation_integrand`)."""
     n, p = Y_d.shape
@@ -135,7 +135,7 @@ def parameter_estimate(
     return theta_hat0 + Gamma @ (rho + Y_d.T @ e)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def parameter_estimate_kernel(theta_hat0, Gamma, rho, Y_d, e, out):  # noqa: ANN001, ANN201
     """Eq. (hattheta) into ``out (p,)`` (twin of :func:`parameter_estimate`); ``e`` may be zero
     to give ``theta_hat(0) + Gamma sigma`` of the Stieltjes form."""
@@ -159,7 +159,7 @@ def stieltjes_estimate(theta_hat0: FloatArray, Gamma: FloatArray, sigma: FloatAr
     return theta_hat0 + Gamma @ sigma
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stieltjes_estimate_kernel(theta_hat0, Gamma, sigma, out):  # noqa: ANN001, ANN201
     """Twin of :func:`stieltjes_estimate` into ``out (p,)``."""
     p = sigma.shape[0]

@@ -17,7 +17,8 @@ from numba import njit
 
 from .._struct import new_struct, own_kernel
 from ..barriers import bound_excess, bound_excess_kernel
-from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, state_dtype
+from ..barriers import BARRIER_PARAMS
+from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, params_dtype, state_dtype
 from ..errors import BoundViolationError, ConfigurationError, MeasurementError
 from ..models import kernels as model_kernels
 from ..models.urdf import PinocchioArm, gather_regressor_kernel
@@ -35,14 +36,20 @@ def work_dtype(n: int, p: int) -> np.dtype:
     ])
 
 
-@njit(cache=True)
-def realtime_step(t, q, first, tprm, Yraw, gather, prm_a, bprm, st_a, wk_a):  # noqa: ANN001, ANN201
+def realtime_dtype(n: int, p: int) -> np.dtype:
+    """Everything one compiled real-time controller keeps, as one record: its parameters, its
+    barrier's, its state and its scratch (one argument for the call made once a sample: Numba
+    takes one array of records from Python faster than several)."""
+    return np.dtype([("prm", params_dtype(n, p)), ("barrier", BARRIER_PARAMS, (n,)), ("st", state_dtype(n, p)),
+                     ("wk", work_dtype(n, p))])
+
+
+@njit(cache=True, inline="always")
+def realtime_step(t, q, first, tprm, Yraw, gather, prm, bprm, st, wk):  # noqa: ANN001, ANN201
     """Measurement to torque (``st.tau``). ``wk.trajectory < 0``: ``wk.Q`` is filled by the
     caller; ``wk.model < 0``: ``wk.Y`` (and ``wk.D``) too, unless ``wk.gather``, when ``Yraw`` is
     gathered. Returns 0; 1 a measured crossing (recorded, state advanced); -1 a crossing in strict
-    mode and -3 a non-finite measurement (both: state untouched). The records come as arrays of
-    one (``prm_a[0]``, ...): Numba takes an array from Python several times faster than a record."""
-    prm, st, wk = prm_a[0], st_a[0], wk_a[0]
+    mode and -3 a non-finite measurement (both: state untouched)."""
     n = q.shape[0]
     for i in range(n):
         if not math.isfinite(q[i]):
@@ -67,10 +74,18 @@ def realtime_step(t, q, first, tprm, Yraw, gather, prm_a, bprm, st_a, wk_a):  # 
 
 
 @njit(cache=True)
-def compiled_step(t, q, tprm, prm_a, bprm, st_a, wk_a):  # noqa: ANN001, ANN201
+def general_step(t, q, first, tprm, Yraw, gather, rt_a):  # noqa: ANN001, ANN201
+    """:func:`realtime_step` on the record of :func:`realtime_dtype`."""
+    r = rt_a[0]
+    return realtime_step(t, q, first, tprm, Yraw, gather, r.prm, r.barrier, r.st, r.wk)
+
+
+@njit(cache=True)
+def compiled_step(t, q, tprm, rt_a):  # noqa: ANN001, ANN201
     """:func:`realtime_step` (not the first sample) when the trajectory and the model have
-    compiled forms: fewer arguments, as it is called once a sample from Python."""
-    return realtime_step(t, q, False, tprm, wk_a[0].Y, wk_a[0].zeros.astype(np.int64), prm_a, bprm, st_a, wk_a)
+    compiled forms: the fewest arguments, as it is called once a sample from Python."""
+    r = rt_a[0]
+    return realtime_step(t, q, False, tprm, r.wk.Y, np.zeros(0, np.int64), r.prm, r.barrier, r.st, r.wk)
 
 
 class CompiledRealtime:
@@ -86,10 +101,10 @@ class CompiledRealtime:
         self.core = pack_core(spec, adaptation=adaptation, filter_method=filter_method, strict=strict)
         self.adaptation, self.filter_method, self.strict = adaptation, filter_method, bool(strict)
         self._derivative = adaptation == "derivative"
-        self._st = new_struct(state_dtype(n, p))
-        self._wk = new_struct(work_dtype(n, p))
-        self._prm = np.array([self.core.prm])
-        self.st = self._st.view(np.recarray)[0]
+        self._rt = new_struct(realtime_dtype(n, p))
+        self._rt["prm"][0] = self.core.prm
+        self._rt["barrier"][0] = self.core.barrier
+        self._st, self._wk = self._rt["st"], self._rt["wk"]  # views, arrays of one record
         wk = self._wk.view(np.recarray)[0]
         self._Q, self._Y, self._D = self._wk["Q"][0], self._wk["Y"][0], self._wk["D"][0]  # views
         self._tau = self._st["tau"][0]
@@ -140,8 +155,7 @@ class CompiledRealtime:
                     self._Y[:] = model.regressor(Q[0], Q[1], Q[2])
                 if self._derivative:
                     self._D[:] = model.regressor_dot(Q[0], Q[1], Q[2], Q[3])
-        code = realtime_step(t, q, first, self._tprm, self._Yraw, self._gather, self._prm, self.core.barrier,
-                             self._st, self._wk)
+        code = general_step(t, q, first, self._tprm, self._Yraw, self._gather, self._rt)
         self._handle(code, t, q)
         return code
 
@@ -183,7 +197,7 @@ class CompiledRealtime:
         if not self._python_inputs and type(q) is np.ndarray and q.dtype == np.float64 and q.shape == self._shape:
             t = float(t)
             if t >= self.t_last:  # the common case, in one compiled call
-                code = compiled_step(t, q, self._tprm, self._prm, self.core.barrier, self._st, self._wk)
+                code = compiled_step(t, q, self._tprm, self._rt)
                 if code == 0:
                     self.t_last = t
                     return self._tau.copy()

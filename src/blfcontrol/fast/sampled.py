@@ -74,17 +74,17 @@ def log_dtype(n: int, p: int) -> np.dtype:
 
 
 @njit(cache=True)
-def _log_row(row, t, cr, st, tau, started, lp, prm, bprm, Q, payloads, Gi, M, eta, e):  # noqa: ANN001, ANN201
+def _log_row(row, t, q, dq, st, tau, started, model, theta, prm, bprm, Q, payloads, Gi, M, eta, e):  # noqa: ANN001, ANN201
     """Log row: the plant state, the controller's signals (those of a controller that has not
     started yet: no filter output, its initial estimate, no command, the gain of the true error),
     the applied torque and V of Eq. (Vl) (NaN after a payload change)."""
-    n = cr.q.shape[0]
+    n = q.shape[0]
     row.t = t
-    row.q[:] = cr.q
-    row.dq[:] = cr.dq
+    row.q[:] = q
+    row.dq[:] = dq
     row.tau[:] = tau
     for i in range(n):
-        e[i] = Q[0, i] - cr.q[i]
+        e[i] = Q[0, i] - q[i]
     if started:
         row.e_f[:] = st.e_f
         row.K_e[:] = st.K_e
@@ -100,7 +100,7 @@ def _log_row(row, t, cr, st, tau, started, lp, prm, bprm, Q, payloads, Gi, M, et
     for r in range(payloads.shape[0]):
         if payloads[r, 0] <= t:
             changed = True
-    row.V = np.nan if changed else lyapunov_kernel(lp.model, lp.theta, cr.q, cr.dq, Q[1], e, row.e_f,
+    row.V = np.nan if changed else lyapunov_kernel(model, theta, q, dq, Q[1], e, row.e_f,
                                                    row.theta_hat, Gi, prm.barrier, bprm, M, eta)
 
 
@@ -134,70 +134,88 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     M = np.empty((n, n))
     eta = np.empty(n)
     theta = np.empty(p)
-    ring = lp.delay + 1
+    # the settings and the carried state in locals: the loop below touches them every sample
+    q = cr.q.copy()
+    dq = cr.dq.copy()
+    tau_prev = cr.tau_prev.copy()
+    last = cr.last_reading.copy()
+    open_rec = cr.open_crossing.copy()
+    lower, upper, limit, rate_limit = lp.lower.copy(), lp.upper.copy(), lp.limit.copy(), lp.rate_limit.copy()
+    theta0 = lp.theta.copy()
+    model, tkind, res, delay = lp.model, lp.trajectory, lp.resolution, lp.delay
+    strict, safe, log_every, n_samples = lp.strict, lp.safe, lp.log_every, lp.n_samples
+    started = cr.started
+    n_cross, n_events, n_log = cr.n_crossings, cr.n_events, cr.n_log
+    ring = delay + 1
     derivative = prm.adaptation == DERIVATIVE
+    bounded = prm.barrier != NONE
     Ts = lp.Ts
     h_max = Ts / lp.substeps
     if j0 == 0:
-        read_kernel(cr.q, lp.resolution, noise[0 - noise_base], hist[0])
-        cr.last_reading[:] = hist[0]
+        read_kernel(q, res, noise[0 - noise_base], hist[0])
+        last[:] = hist[0]
     status = 0
     j_done = j0
     for j in range(j0, j1):
         t = j * Ts
         j_done = j
-        desired_motion_kernel(lp.trajectory, tprm, t, Q)
+        desired_motion_kernel(tkind, tprm, t, Q)
         # crossings of the true error
         for i in range(n):
-            over[i] = bound_excess_kernel(Q[0, i] - cr.q[i], lp.lower[i], lp.upper[i])
-            if lp.strict and over[i] >= 0.0 and cr.open_crossing[i] < 0:
-                return j, 1
-        cr.n_crossings = track_crossings_kernel(cross, cr.open_crossing, cr.n_crossings, over, t)
+            over[i] = bound_excess_kernel(Q[0, i] - q[i], lower[i], upper[i])
+            if strict and over[i] >= 0.0 and open_rec[i] < 0:
+                status = 1
+                break
+        if status == 1:
+            break
+        n_cross = track_crossings_kernel(cross, open_rec, n_cross, over, t)
         # the encoder, through the delay line
         slot = (j + 1) % ring
-        read_kernel(cr.q, lp.resolution, noise[j + 1 - noise_base], hist[slot])
-        apply_faults_kernel(faults, frozen, cr.last_reading, t, hist[slot])
-        cr.last_reading[:] = hist[slot]
-        y[:] = hist[max(j + 1 - lp.delay, 0) % ring]
+        read_kernel(q, res, noise[j + 1 - noise_base], hist[slot])
+        apply_faults_kernel(faults, frozen, last, t, hist[slot])
         bad = -1
+        r = max(j + 1 - delay, 0) % ring
+        for i in range(n):
+            last[i] = hist[slot, i]
+            y[i] = hist[r, i]
         for i in range(n):
             if bad < 0 and not math.isfinite(y[i]):
                 bad = i
         if bad >= 0:  # the controller rejects it, its state unchanged
-            if cr.n_events < events.shape[0]:
-                events[cr.n_events, 0] = t
-                events[cr.n_events, 1] = bad
-            cr.n_events += 1
-            if not lp.safe:
+            if n_events < events.shape[0]:
+                events[n_events, 0] = t
+                events[n_events, 1] = bad
+            n_events += 1
+            if not safe:
                 status = 3
                 break
         else:
             for i in range(n):
                 e[i] = Q[0, i] - y[i]
-            model_kernels.regressor(lp.model, Q[0], Q[1], Q[2], Y)
+            model_kernels.regressor(model, Q[0], Q[1], Q[2], Y)
             if derivative:
-                model_kernels.regressor_dot(lp.model, Q[0], Q[1], Q[2], Q[3], D)
-            if not cr.started:
+                model_kernels.regressor_dot(model, Q[0], Q[1], Q[2], Q[3], D)
+            if not started:
                 outside = False
                 for i in range(n):
                     if bound_excess_kernel(e[i], bprm[i].lower, bprm[i].upper) >= 0.0:
                         outside = True
-                if prm.barrier != NONE and outside:
+                if bounded and outside:
                     cr.e_at_start[:] = e
                     status = 4
                     break
                 core_step(t, e, Y, D, prm, bprm, st, True, zeros)  # reset
-                cr.started = 1
+                started = 1
             for i in range(n):  # measured crossings, one per joint (as BLFRealtime.crossings)
                 if bound_excess_kernel(e[i], bprm[i].lower, bprm[i].upper) >= 0.0:
                     st.crossings += 1
             core_step(t, e, Y, D, prm, bprm, st, False, zeros)
-        apply_sampled_kernel(st.tau, cr.tau_prev, Ts if j > 0 else 0.0, lp.limit, lp.rate_limit, applied)
-        cr.tau_prev[:] = applied
-        if j % lp.log_every == 0:
-            _log_row(log[cr.n_log], t, cr, st, applied, cr.started, lp, prm, bprm, Q, payloads, Gi, M, eta, e)
-            cr.n_log += 1
-        if j == lp.n_samples:
+        apply_sampled_kernel(st.tau, tau_prev, Ts if j > 0 else 0.0, limit, rate_limit, applied)
+        tau_prev[:] = applied
+        if j % log_every == 0:
+            _log_row(log[n_log], t, q, dq, st, applied, started, model, theta0, prm, bprm, Q, payloads, Gi, M, eta, e)
+            n_log += 1
+        if j == n_samples:
             break
         # the plant over [t, t + Ts], split at the disturbances' switching times
         t_end = t + Ts
@@ -209,21 +227,23 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
             for i in range(n):
                 tau_hold[i] = applied[i] + tau_ext[i]
             steps = max(1, int(math.ceil((b - a) / h_max - 1e-9)))
-            theta_at_kernel(payloads, lp.theta, mid, theta)
-            rk4_hold_kernel(lp.model, theta, cr.q, cr.dq, tau_hold, (b - a) / steps, steps, w)
+            theta_at_kernel(payloads, theta0, mid, theta)
+            rk4_hold_kernel(model, theta, q, dq, tau_hold, (b - a) / steps, steps, w)
             a = b
         finite = True
         for i in range(n):
-            if not (math.isfinite(cr.q[i]) and math.isfinite(cr.dq[i])):
+            if not (math.isfinite(q[i]) and math.isfinite(dq[i])):
                 finite = False
         if not finite:
             status = 2
             break
-    if cr.n_log == 0:  # stopped before the first row (at j = 0): keep the initial state, never an empty result
-        desired_motion_kernel(lp.trajectory, tprm, 0.0, Q)
+    if n_log == 0:  # stopped before the first row (at j = 0): keep the initial state, never an empty result
+        desired_motion_kernel(tkind, tprm, 0.0, Q)
         applied[:] = 0.0
-        _log_row(log[0], 0.0, cr, st, applied, False, lp, prm, bprm, Q, payloads, Gi, M, eta, e)
-        cr.n_log = 1
+        _log_row(log[0], 0.0, q, dq, st, applied, False, model, theta0, prm, bprm, Q, payloads, Gi, M, eta, e)
+        n_log = 1
+    cr.q[:], cr.dq[:], cr.tau_prev[:], cr.last_reading[:], cr.open_crossing[:] = q, dq, tau_prev, last, open_rec
+    cr.started, cr.n_crossings, cr.n_events, cr.n_log = started, n_cross, n_events, n_log
     return j_done, status
 
 

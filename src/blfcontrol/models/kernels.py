@@ -21,25 +21,25 @@ TWO_LINK = 0
 assert two_link.TwoLinkArm.kernel == TWO_LINK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def regressor(kind, q, dq, ddq, Y):  # noqa: ANN001, ANN201
     """``Y(q, dq, ddq)`` of Eq. (prop5) into ``Y (n, p)``."""
     two_link.regressor_kernel(q, dq, ddq, Y)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def regressor_dot(kind, q, dq, ddq, dddq, D):  # noqa: ANN001, ANN201
     """``dY/dt`` along a motion with jerk ``dddq`` into ``D (n, p)``."""
     two_link.regressor_dot_kernel(q, dq, ddq, dddq, D)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def forward_dynamics(kind, theta, q, dq, tau, ddq):  # noqa: ANN001, ANN201
     """``ddq`` of Eq. (model) for the parameters ``theta`` and torque ``tau``."""
     two_link.forward_dynamics_kernel(theta, q, dq, tau, ddq)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def mass_matrix(kind, theta, q, M):  # noqa: ANN001, ANN201
     """``M(q)`` of Eq. (model) into ``M (n, n)``."""
     two_link.mass_matrix_kernel(theta, q, M)

@@ -155,7 +155,7 @@ class TwoLinkArm(RobotModel):
 # -- compiled forms (Numba), twins of the methods above (tests/test_kernels.py) ------------------
 # Plain scalar code for one arm: the compiled closed loops call these through
 # blfcontrol.models.kernels, and nothing else of the two-link dynamics.
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def regressor_kernel(q, dq, ddq, Y):  # noqa: ANN001, ANN201
     """:meth:`TwoLinkArm.regressor`, Eq. (prop5), into ``Y (2, 5)``."""
     c2 = math.cos(q[1])
@@ -173,7 +173,7 @@ def regressor_kernel(q, dq, ddq, Y):  # noqa: ANN001, ANN201
     Y[1, 4] = v2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def regressor_dot_kernel(q, dq, ddq, dddq, D):  # noqa: ANN001, ANN201
     """:meth:`TwoLinkArm.regressor_dot` into ``D (2, 5)``."""
     c2 = math.cos(q[1])
@@ -192,7 +192,7 @@ def regressor_dot_kernel(q, dq, ddq, dddq, D):  # noqa: ANN001, ANN201
     D[1, 4] = a2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def forward_dynamics_kernel(theta, q, dq, tau, ddq):  # noqa: ANN001, ANN201
     """:meth:`TwoLinkArm.forward_dynamics`, Eq. (model) solved for ``ddq``, into ``ddq (2,)``."""
     p1, p2, p3, fd1, fd2 = theta[0], theta[1], theta[2], theta[3], theta[4]
@@ -210,7 +210,7 @@ def forward_dynamics_kernel(theta, q, dq, tau, ddq):  # noqa: ANN001, ANN201
     ddq[1] = (m11 * r2 - m12 * r1) / det
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def mass_matrix_kernel(theta, q, M):  # noqa: ANN001, ANN201
     """:meth:`TwoLinkArm.mass_matrix` into ``M (2, 2)``."""
     c2 = math.cos(q[1])
