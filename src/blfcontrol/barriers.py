@@ -12,6 +12,7 @@ Shapes: ``e: (n,)`` or ``(N, n)``; ``gain`` returns the diagonal of ``K_e`` with
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -55,6 +56,8 @@ def bound_excess(e: FloatArray, lower: FloatArray, upper: FloatArray) -> FloatAr
     ``-e_i - Delta_lower,i`` below: negative inside ``-Delta_lower < e < Delta_upper``, Eq. (obj).
     For a symmetric bound it is ``|e_i| - Delta_i``."""
     e = np.asarray(e, dtype=float)
+    if lower is upper:  # a symmetric bound, given as one array: |e| - Delta
+        return np.abs(e) - upper
     return np.where(e >= 0.0, e - upper, -e - lower)
 
 
@@ -212,8 +215,16 @@ class Barrier(ABC):
         would change sign and the tangent gain of Eq. (Ketr) would wrap around, the gain is held at
         its value at ``|e_i| = 0.999 Delta_i``: never positive feedback, never NaN or inf.
         """
-        e = np.asarray(e, dtype=float)
-        return self.gain(np.clip(e, -self.lower * SAFE_GAIN_FRACTION, self.upper * SAFE_GAIN_FRACTION))
+        lo, up = self._safe_limits
+        if lo is up:  # symmetric: the gain is even in e
+            return self.gain(np.minimum(np.abs(e), up))
+        return self.gain(np.minimum(np.maximum(e, -lo), up))
+
+    @functools.cached_property
+    def _safe_limits(self) -> tuple[FloatArray, FloatArray]:
+        """``0.999 (Delta_lower, Delta_upper)``, one array for both when the bound is symmetric."""
+        lo, up = self.lower * SAFE_GAIN_FRACTION, self.upper * SAFE_GAIN_FRACTION
+        return (up, up) if np.array_equal(lo, up) else (lo, up)
 
     def gain_at_zero(self) -> FloatArray:
         """Diagonal of ``K_e(0)``: the small-error stiffness of the barrier."""

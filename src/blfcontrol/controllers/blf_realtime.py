@@ -89,6 +89,8 @@ class BLFRealtime(RealtimeController):
         self._k = np.asarray(spec.k)
         self._lam = self._k + 1.0
         self._lower, self._upper = spec.barrier.lower, spec.barrier.upper
+        if np.array_equal(self._lower, self._upper):
+            self._lower = self._upper  # one array: bound_excess then takes its |e| - Delta form
         self._T_cached = -1.0
         self._weights: tuple[FloatArray, ...] = ()
         self._state: dict[str, Any] | None = None
