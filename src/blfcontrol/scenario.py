@@ -27,8 +27,8 @@ from .barriers import (
     check_inside_bound,
 )
 from .controllers.baselines import DCALController, PDController
-from .controllers.blf import ADAPTATION_FORMS, BLFController
-from .controllers.discretize import FILTER_METHODS
+from .controllers.blf import BLFController
+from .controllers.equations import check_sampled_options
 from .disturbances import PayloadChange, TorqueDisturbance
 from .errors import ConfigurationError
 from .models.base import RobotModel
@@ -138,15 +138,7 @@ class BLFSpec:
             raise ConfigurationError(
                 f"barrier must be one of {', '.join(map(repr, BARRIERS))} or a Barrier, got {self.barrier!r}"
             )
-        if self.adaptation not in ADAPTATION_FORMS:
-            raise ConfigurationError(
-                f"adaptation must be one of {', '.join(map(repr, ADAPTATION_FORMS))}, "
-                f"got {self.adaptation!r}"
-            )
-        if self.filter_method not in FILTER_METHODS:
-            raise ConfigurationError(
-                f"filter_method must be one of {', '.join(map(repr, FILTER_METHODS))}, got {self.filter_method!r}"
-            )
+        check_sampled_options(self.adaptation, self.filter_method)
         if not self.label:
             label = (f"BLF ({type(self.barrier).__name__})" if isinstance(self.barrier, Barrier)
                      else BARRIER_LABELS[self.barrier])
