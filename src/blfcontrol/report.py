@@ -111,6 +111,9 @@ def write_report(
 
 
 def _bound_text(result: SimResult) -> str:
+    if result.meta.get("bound"):
+        lo, up = np.rad2deg(result.Delta_lower), np.rad2deg(result.Delta_upper)
+        return "bounds " + ", ".join(f"{-a:g}° < e{i + 1} < {b:g}°" for i, (a, b) in enumerate(zip(lo, up)))
     d = np.rad2deg(result.Delta)
     if np.allclose(d, d[0]):
         return f"bound Δ = {d[0]:g}° on every joint"
@@ -121,11 +124,16 @@ def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
     """A short plain-text table of a summary, one column per joint."""
     n = len(summary["constraint_deg"])
     late = summary.get(f"max_abs_error_after_{late_after:g}s_deg")
+    bound_rows = ([("bound Delta [deg]", [f"{v:.4g}" for v in summary["constraint_deg"]])]
+                  if "constraint_lower_deg" not in summary else
+                  [("bound -Delta_lower [deg]", [f"{-v:.4g}" for v in summary["constraint_lower_deg"]]),
+                   ("bound Delta_upper [deg]", [f"{v:.4g}" for v in summary["constraint_upper_deg"]])])
     rows: list[tuple[str, list[str]]] = [
-        ("bound Delta [deg]", [f"{v:.4g}" for v in summary["constraint_deg"]]),
+        *bound_rows,
         ("max |e| [deg]", [f"{v:.4g}" for v in summary["max_abs_error_deg"]]),
         (f"max |e|, t >= {late_after:g} s [deg]", [f"{v:.3g}" for v in late] if late else ["-"] * n),
-        ("max |e| / Delta", [f"{v:.3f}" for v in summary["bound_ratio"]]),
+        ("max |e| / Delta" if "constraint_lower_deg" not in summary else "max share of the bound",
+         [f"{v:.3f}" for v in summary["bound_ratio"]]),
         ("max |tau| applied [N*m]", [f"{v:.4g}" for v in summary["max_abs_torque"]]),
         ("max |tau| commanded [N*m]", [f"{v:.4g}" for v in summary["max_abs_torque_cmd"]]),
         ("time saturated [%]", [f"{100 * v:.2g}" for v in summary["saturated_fraction"]]),
