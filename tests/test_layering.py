@@ -113,5 +113,6 @@ def test_no_import_cycle() -> None:
 def test_no_private_name_is_imported_across_modules() -> None:
     bad = [f"{m}:{line} imports {name} from {target}"
            for m in MODULES for target, name, line in imports_of(m)
-           if target.startswith("blfcontrol") and name.startswith("_") and not name.startswith("__")]
+           if target.startswith("blfcontrol") and name.startswith("_") and not name.startswith("__")
+           and not target.endswith("." + name)]  # a private module itself (blfcontrol._cache) is fine
     assert not bad, "\n".join(bad)

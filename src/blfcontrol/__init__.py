@@ -13,6 +13,7 @@ Quick use::
 
 from __future__ import annotations
 
+from . import _cache  # noqa: F401 -- first: it refreshes the compiled-kernel cache (see there)
 from ._version import __version__
 from .analysis import check_claims, summarize
 from .actuators import IdealActuator, TorqueSaturation

@@ -36,6 +36,8 @@ __all__ = [
     "ScaledTanBarrier",
     "TanBarrier",
     "bound_excess",
+    "bound_name",
+    "crossing_message",
     "check_inside_bound",
 ]
 
@@ -67,6 +69,20 @@ def bound_excess_kernel(e, lower, upper):  # noqa: ANN001, ANN201
     return e - upper if e >= 0.0 else -e - lower
 
 
+def bound_name(e: float, lower: float, upper: float) -> str:
+    """The side of the bound ``e`` is on, with its value: ``"Delta = 7 deg"`` for a symmetric
+    bound, ``"Delta_upper = 3 deg"`` or ``"-Delta_lower = -2 deg"`` for an asymmetric one."""
+    if lower == upper:
+        return f"Delta = {np.rad2deg(upper):.4g} deg"
+    return f"Delta_upper = {np.rad2deg(upper):.4g} deg" if e >= 0 else f"-Delta_lower = {-np.rad2deg(lower):.4g} deg"
+
+
+def crossing_message(what: str, joint: int, e: float, lower: float, upper: float, t: float) -> str:
+    """The message of a crossing in strict mode (``joint`` 1-based); every path uses it."""
+    return (f"{what} of joint {joint} is {np.rad2deg(e):.4g} deg at t = {t:.6g} s, on or past the bound "
+            f"{bound_name(e, lower, upper)} (strict mode)")
+
+
 def check_inside_bound(
     e0: FloatArray, Delta: FloatArray, upper: FloatArray | None = None, *, what: str = "initial error"
 ) -> None:
@@ -83,12 +99,7 @@ def check_inside_bound(
     bad = np.flatnonzero(over >= 0.0)
     if bad.size:
         i = int(bad[0])
-        if upper is None or lower[i] == up[i]:
-            where = f"Delta = {np.rad2deg(lower[i]):.4g} deg"
-        elif e0[i] >= 0:
-            where = f"Delta_upper = {np.rad2deg(up[i]):.4g} deg"
-        else:
-            where = f"-Delta_lower = {-np.rad2deg(lower[i]):.4g} deg"
+        where = bound_name(float(e0[i]), float(lower[i]), float(up[i]))
         raise ConfigurationError(
             f"{what} of joint {i + 1} is {np.rad2deg(e0[i]):.4g} deg, on or outside the bound "
             f"{where} (by {np.rad2deg(over[i]):.3g} deg): "

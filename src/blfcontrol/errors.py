@@ -13,6 +13,7 @@ __all__ = [
     "GainConditionWarning",
     "MeasurementError",
     "SimulationError",
+    "nonfinite_measurement",
 ]
 
 
@@ -38,3 +39,8 @@ class BoundViolationError(BlfControlError):
 
 class GainConditionWarning(UserWarning):
     """A condition of the paper's Theorem 1 is not met; the run proceeds without its guarantee."""
+
+
+def nonfinite_measurement(joint: int, t: float, value: object) -> str:
+    """The message of a rejected non-finite reading (``joint`` 1-based); every path uses it."""
+    return f"non-finite measurement of joint {joint} at t = {t:.6g} s: {value}; the controller state is unchanged"

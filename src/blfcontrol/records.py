@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from .barriers import bound_excess
+from .barriers import bound_excess, crossing_message
 from .controllers.blf import BLFController
 from .errors import BoundViolationError
 from .lyapunov import lyapunov_series
@@ -33,6 +33,7 @@ __all__ = [
     "run_meta",
     "status_bound_reached",
     "status_interrupted",
+    "status_nonfinite_loop",
     "status_nonfinite_plant",
     "status_stalled",
     "track_crossings_kernel",
@@ -64,6 +65,11 @@ def status_stalled(t: float, steps: int, min_step: float, method: str) -> str:
               else "the closed loop may be too stiff even for it")
     return (f"stopped at t = {t:.6g} s: the solver stalled: its last {steps} steps averaged less than "
             f"{min_step:g} s (a stiff closed loop for {method}? {advice}, or lower solver.stall_step_s)")
+
+
+def status_nonfinite_loop(t_stop: float, t_nonfinite: float) -> str:
+    """A continuous run whose right-hand side turned NaN or inf (the solver then gave up)."""
+    return f"stopped at t = {t_stop:.6g} s: the closed loop produced a non-finite value at t = {t_nonfinite:.6g} s"
 
 
 def status_nonfinite_plant(t: float) -> str:
@@ -101,11 +107,8 @@ class CrossingTracker:
             if over[i] >= 0.0:
                 if rec is None:
                     if self.strict:
-                        side = self.upper[i] if e[i] >= 0 else self.lower[i]
                         raise BoundViolationError(
-                            f"|e_{i + 1}| = {np.rad2deg(abs(e[i])):.4g} deg reached the bound "
-                            f"Delta = {np.rad2deg(side):.4g} deg at t = {t:.6g} s (strict mode)"
-                        )
+                            crossing_message("error", i + 1, e[i], self.lower[i], self.upper[i], t))
                     rec = {"joint": i + 1, "t": t, "t_end": t, "peak_rad": float(over[i])}
                     self.records.append(rec)
                     self._open[i] = rec
@@ -160,12 +163,14 @@ def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq:
     qd = scenario.trajectory(t)
     e = qd.q - q
     lower, upper = scenario.bounds
-    if lyapunov is not None:  # computed by a compiled path
-        V = lyapunov
-    elif isinstance(ctrl, BLFController):
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            V = lyapunov_series(scenario.robot, ctrl, q, dq, qd.dq, e, e_f, theta_hat)
+    if lyapunov is not None or isinstance(ctrl, BLFController):
+        if lyapunov is not None:  # computed by a compiled path
+            V = np.array(lyapunov, dtype=float)
+        else:
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                V = lyapunov_series(scenario.robot, ctrl, q, dq, qd.dq, e, e_f, theta_hat)
         # Eq. (Vl) is defined only inside the bound, and for the plant's parameters in force
+        # (the same rows on both paths, whatever each computed there)
         V[np.any(bound_excess(e, lower, upper) >= 0.0, axis=1) | ~np.isfinite(V)] = np.nan
         for d in scenario.disturbances:
             if hasattr(d, "theta"):

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .barriers import bound_excess
 from .errors import ConfigurationError
 
 FloatArray = NDArray[np.float64]
@@ -149,8 +150,7 @@ def excursions(t: FloatArray, e: FloatArray, Delta: FloatArray, upper: FloatArra
     inside, or the last sample), ``peak_rad`` (largest excess over the bound), ``peak_deg``.
     """
     out: list[dict[str, float]] = []
-    up = Delta if upper is None else upper
-    over = np.where(e >= 0.0, e - up, -e - Delta)
+    over = bound_excess(e, Delta, Delta if upper is None else upper)
     for i in range(e.shape[1]):
         outside = over[:, i] >= 0
         if not outside.any():

@@ -52,6 +52,7 @@ from .records import (
     run_meta,
     status_bound_reached,
     status_interrupted,
+    status_nonfinite_loop,
     status_nonfinite_plant,
     status_stalled,
 )
@@ -189,8 +190,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
 
         def make_event(i: int) -> Callable[[float, FloatArray], float]:
             def bound_event(t: float, X: FloatArray) -> float:
-                e = traj(t).q[i] - X[i]
-                return float(upper_event[i] - e if e >= 0.0 else lower_event[i] + e)
+                return float(-bound_excess(traj(t).q[i] - X[i], lower_event[i], upper_event[i]))
 
             bound_event.terminal = True  # type: ignore[attr-defined]
             bound_event.direction = -1  # type: ignore[attr-defined]
@@ -215,7 +215,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
                 why = None
                 t_end = stall.t_stall
             elif not math.isnan(nonfinite_at[0]):
-                why = f"the closed loop produced a non-finite value at t = {nonfinite_at[0]:.6g} s"
+                why = "nonfinite"
             else:
                 why = f"the integrator failed: {sol.message}"
             if stall.X_last is not None and stall.times and (not ts[-1].size or stall.times[-1] > ts[-1][-1]):
@@ -223,6 +223,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
                 Xs.append(stall.X_last[None, :])
                 t_end = stall.times[-1]
             status = (status_stalled(t_end, opts.stall_steps, opts.stall_step, opts.method) if why is None
+                      else status_nonfinite_loop(t_end, nonfinite_at[0]) if why == "nonfinite"
                       else f"stopped at t = {t_end:.6g} s: {why}")
             break
         if sol.status == 1:

@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..barriers import bound_excess
-from ..errors import BoundViolationError, ConfigurationError, MeasurementError
+from ..barriers import bound_excess, crossing_message
+from ..errors import BoundViolationError, ConfigurationError, MeasurementError, nonfinite_measurement
 from .base import RealtimeController
 from .discretize import foh_weights, zoh_weights
 from .equations import (
@@ -105,10 +105,7 @@ class BLFRealtime(RealtimeController):
             raise MeasurementError(f"measurement q must have shape ({self.n},), got {q.shape}")
         if not np.all(np.isfinite(q)):
             bad = int(np.flatnonzero(~np.isfinite(q))[0])
-            raise MeasurementError(
-                f"non-finite measurement of joint {bad + 1} at t = {t:.6g} s: {q[bad]}; "
-                "the controller state is unchanged"
-            )
+            raise MeasurementError(nonfinite_measurement(bad + 1, t, q[bad]))
         qd = self.spec.trajectory(float(t))
         return q, qd.q - q, qd
 
@@ -118,11 +115,8 @@ class BLFRealtime(RealtimeController):
         if bad.size:
             if self.strict:
                 i = int(bad[0])
-                side = self._upper[i] if e[i] >= 0 else self._lower[i]
                 raise BoundViolationError(
-                    f"measured error of joint {i + 1} is {np.rad2deg(e[i]):.4g} deg at t = {t:.6g} s, "
-                    f"on or past the bound Delta = {np.rad2deg(side):.4g} deg"
-                )
+                    crossing_message("measured error", i + 1, e[i], self._lower[i], self._upper[i], t))
             for i in bad:
                 self.crossings.append((float(t), int(i) + 1, float(over[i])))
 

@@ -38,7 +38,15 @@ from ..integrators import (
 )
 from ..lyapunov import lyapunov_kernel
 from ..models import kernels as model_kernels
-from ..records import BOUND_EVENT_MARGIN, make_result, output_grid, run_meta, status_bound_reached, status_stalled
+from ..records import (
+    BOUND_EVENT_MARGIN,
+    make_result,
+    output_grid,
+    run_meta,
+    status_bound_reached,
+    status_nonfinite_loop,
+    status_stalled,
+)
 from ..results import excursions
 from ..trajectories import desired_motion_kernel
 
@@ -83,14 +91,21 @@ def rhs(t, x, dx, model, theta, dist, limit, tkind, tprm, prm, bprm, wk, sig):  
 
 
 @njit(cache=True)
-def bound_margin(t, x, tkind, tprm, lower_ev, upper_ev, Q):  # noqa: ANN001, ANN201
-    """The smallest distance of some ``e_i`` to the event bound (positive inside)."""
+def bound_margins(t, x, tkind, tprm, lower_ev, upper_ev, Q, g):  # noqa: ANN001, ANN201
+    """Each joint's event function into ``g (n,)``: the distance of ``e_i`` to its event bound
+    (positive inside), as the reference path's per-joint ``solve_ivp`` events."""
     desired_motion_kernel(tkind, tprm, t, Q)
-    m = np.inf
     for i in range(lower_ev.shape[0]):
-        v = -bound_excess_kernel(Q[0, i] - x[i], lower_ev[i], upper_ev[i])
-        if v < m:
-            m = v
+        g[i] = -bound_excess_kernel(Q[0, i] - x[i], lower_ev[i], upper_ev[i])
+
+
+@njit(cache=True)
+def active_margin(g_old, g, active):  # noqa: ANN001, ANN201
+    """The smallest event function among the joints whose event fired (``active``)."""
+    m = np.inf
+    for i in range(g.shape[0]):
+        if active[i] and g[i] < m:
+            m = g[i]
     return m
 
 
@@ -102,7 +117,8 @@ def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind,
     torque ``seg_dist[s]``) and fill ``X_out`` at ``t_grid``. Returns ``(rows, nfev, t_stop,
     status)``: status 0 completed, 1 bound reached, 2 step too small, 3 stalled (the last
     ``stall_steps`` accepted steps averaged less than ``stall_step``), 4 step too small after
-    non-finite values; for status >= 1 the state at ``t_stop`` is in ``X_out[rows - 1]``."""
+    non-finite values; for status >= 1 the state at ``t_stop`` is in ``X_out[rows - 1]``. A fifth
+    value is the joint (0-based) whose bound event stopped the run, -1 otherwise."""
     m = x0.size
     n_ext = n_stages + 1 + A_extra.shape[0]
     K = np.empty((n_ext, m))
@@ -121,6 +137,9 @@ def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind,
     ring = np.empty(stall_steps + 1)  # the last accepted times, for the stall test
     n_acc = 0
     nonfinite = False
+    nj = lower_ev.shape[0]
+    g_old, g_new, g_mid = np.empty(nj), np.empty(nj), np.empty(nj)
+    active = np.zeros(nj, np.bool_)
     for sgi in range(cuts.size - 1):
         ta, tb = cuts[sgi], cuts[sgi + 1]
         th = seg_theta[sgi]
@@ -149,6 +168,8 @@ def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind,
         else:
             h1 = (0.01 / max(d1, d2)) ** (1.0 / (err_order + 1))
         h_abs = min(100.0 * h0, h1, tb - ta, max_step)
+        if barrier:
+            bound_margins(t, x, tkind, tprm, lower_ev, upper_ev, wk.Q, g_old)
         while t < tb:
             # scipy.integrate._ivp.rk.RungeKutta._step_impl
             min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
@@ -160,7 +181,7 @@ def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind,
             while True:
                 if h_abs < min_step:
                     X_out[gi] = x
-                    return gi + 1, nfev, t, 4 if nonfinite else 2
+                    return gi + 1, nfev, t, 4 if nonfinite else 2, -1
                 t_new = t + h_abs
                 if t_new - tb > 0.0:
                     t_new = tb
@@ -184,8 +205,14 @@ def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind,
                 else:
                     h_abs *= max(MIN_FACTOR, SAFETY * err ** exponent)
                 rejected = True
-            # the accepted step t -> t_new: the events, then the dense output where it is needed
-            hit = barrier and bound_margin(t_new, xn, tkind, tprm, lower_ev, upper_ev, wk.Q) <= 0.0
+            # the accepted step t -> t_new: the events (a joint's fires where its function goes
+            # from >= 0 to <= 0, SciPy's direction = -1), then the dense output where it is needed
+            hit = False
+            if barrier:
+                bound_margins(t_new, xn, tkind, tprm, lower_ev, upper_ev, wk.Q, g_new)
+                for i in range(nj):
+                    active[i] = g_old[i] >= 0.0 and g_new[i] <= 0.0
+                    hit = hit or active[i]
             if hit or (gi < n_grid and t_grid[gi] <= t_new):
                 for s in range(A_extra.shape[0]):  # DOP853's extra stages (as SciPy, only when used)
                     stage_input(x, K, A_extra[s], n_stages + 1 + s, h, xs)
@@ -201,7 +228,8 @@ def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind,
                     if mid <= lo or mid >= hi:
                         break
                     dense_eval(method, t, h, x, F, mid, xd)
-                    if bound_margin(mid, xd, tkind, tprm, lower_ev, upper_ev, wk.Q) > 0.0:
+                    bound_margins(mid, xd, tkind, tprm, lower_ev, upper_ev, wk.Q, g_mid)
+                    if active_margin(g_old, g_mid, active) > 0.0:
                         lo = mid
                     else:
                         hi = mid
@@ -209,19 +237,26 @@ def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind,
                     dense_eval(method, t, h, x, F, t_grid[gi], X_out[gi])
                     gi += 1
                 dense_eval(method, t, h, x, F, hi, X_out[gi])
-                return gi + 1, nfev, hi, 1
+                bound_margins(hi, X_out[gi], tkind, tprm, lower_ev, upper_ev, wk.Q, g_mid)
+                joint = -1
+                for i in range(nj):  # the joint whose event fired, the first of them at hi
+                    if active[i] and (joint < 0 or g_mid[i] < g_mid[joint]):
+                        joint = i
+                return gi + 1, nfev, hi, 1, joint
             while gi < n_grid and t_grid[gi] <= t_new:
                 dense_eval(method, t, h, x, F, t_grid[gi], X_out[gi])
                 gi += 1
             t = t_new
             x[:] = xn
             f[:] = K[n_stages]
+            if barrier:
+                g_old[:] = g_new
             ring[n_acc % (stall_steps + 1)] = t
             n_acc += 1
             if n_acc > stall_steps and t - ring[n_acc % (stall_steps + 1)] < stall_steps * stall_step:
                 X_out[gi] = x
-                return gi + 1, nfev, t, 3
-    return gi, nfev, np.nan, 0
+                return gi + 1, nfev, t, 3, -1
+    return gi, nfev, np.nan, 0, -1
 
 
 @njit(cache=True)
@@ -262,7 +297,7 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     seg_dist = np.array([external_torque(sc.disturbances, m, n) for m in mids], dtype=float)
     limit, _ = kernel_limits(sc.actuator, n)
     t_grid = output_grid(0.0, T, sc.effective_output_dt)
-    X = np.empty((t_grid.size + 1, x0.size))
+    X = np.empty((t_grid.size + 1, x0.size))  # the grid and the stop state
     bounded = ctrl.barrier.bounded
     lower, upper = sc.bounds
     wk = new_record(work_dtype(n, p))
@@ -270,7 +305,7 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     tkind, tprm = type(sc.trajectory).kernel, sc.trajectory.kernel_params()
     model = type(sc.robot).kernel
     opts = sc.solver
-    rows, nfev, t_stop, status = integrate(
+    rows, nfev, t_stop, status, event_joint = integrate(
         x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core.prm, core.barrier, wk, sig,
         tab.method, tab.n_stages, tab.error_order, tab.A, tab.B, tab.C, tab.E, tab.E3, tab.E5, tab.P, tab.D,
         tab.A_extra, tab.C_extra, float(opts.rtol), float(opts.atol), float(opts.max_step), bounded,
@@ -298,9 +333,7 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     result = make_result(sc, ctrl, t, X[:, :n].copy(), X[:, n:2 * n].copy(), out["e_f"], out["K_e"],
                          out["theta_hat"], out["tau_cmd"], out["tau"], lyapunov=V)
     if status == 1:
-        from ..barriers import bound_excess
-
-        j = int(np.argmax(bound_excess(result.e[-1], lower, upper)))
+        j = event_joint
         crossings = [{"joint": j + 1, "t": float(t_stop), "t_end": float(t_stop), "peak_rad": 0.0, "peak_deg": 0.0}]
         st = status_bound_reached(t_stop, j + 1)
         if sc.strict:
@@ -313,7 +346,7 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
         elif status == 3:
             st = status_stalled(t_stop, opts.stall_steps, opts.stall_step, opts.method)
         elif status == 4:
-            st = f"stopped at t = {t_stop:.6g} s: the closed loop produced a non-finite value near t = {t_stop:.6g} s"
+            st = status_nonfinite_loop(t_stop, t_stop)
         crossings = [] if bounded else excursions(result.t, result.e, lower, upper)
         if crossings and sc.strict:
             raise BoundViolationError(f"|e_{crossings[0]['joint']}| reached the bound Delta at "

@@ -16,10 +16,10 @@ import numpy as np
 from numba import njit
 
 from .._struct import new_struct, own_kernel
-from ..barriers import bound_excess, bound_excess_kernel
+from ..barriers import bound_excess, bound_excess_kernel, crossing_message
 from ..barriers import BARRIER_PARAMS
 from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, params_dtype, state_dtype
-from ..errors import BoundViolationError, ConfigurationError, MeasurementError
+from ..errors import BoundViolationError, ConfigurationError, MeasurementError, nonfinite_measurement
 from ..models import kernels as model_kernels
 from ..models.urdf import PinocchioArm, gather_regressor_kernel
 from ..trajectories import desired_motion_kernel
@@ -163,17 +163,14 @@ class CompiledRealtime:
         """Raise for a rejected step (state untouched), record a measured crossing."""
         if code == -3:
             j = int(np.flatnonzero(~np.isfinite(q))[0])
-            raise MeasurementError(f"non-finite measurement of joint {j + 1} at t = {t:.6g} s: {q[j]}; "
-                                   "the controller state is unchanged")
+            raise MeasurementError(nonfinite_measurement(j + 1, t, q[j]))
         if code != 0:
             e = self._Q[0] - q
             over = bound_excess(e, self.lower, self.upper)
-            if code == -1:
-                i = int(np.argmax(over))
-                side = self.upper[i] if e[i] >= 0 else self.lower[i]
-                raise BoundViolationError(
-                    f"measured error of joint {i + 1} is {np.rad2deg(e[i]):.4g} deg at t = {t:.6g} s, "
-                    f"on or past the bound Delta = {np.rad2deg(side):.4g} deg")
+            if code == -1:  # the first joint on or past its bound, as BLFRealtime says
+                i = int(np.flatnonzero(over >= 0)[0])
+                raise BoundViolationError(crossing_message("measured error", i + 1, e[i], self.lower[i],
+                                                           self.upper[i], t))
             for i in np.flatnonzero(over >= 0):
                 self.crossings.append((t, int(i) + 1, float(over[i])))
 
@@ -185,8 +182,7 @@ class CompiledRealtime:
             raise MeasurementError(f"measurement q must have shape ({self._n},), got {q0.shape}")
         if not np.all(np.isfinite(q0)):
             j = int(np.flatnonzero(~np.isfinite(q0))[0])
-            raise MeasurementError(f"non-finite measurement of joint {j + 1} at t = {t0:.6g} s: {q0[j]}; "
-                                   "the controller state is unchanged")
+            raise MeasurementError(nonfinite_measurement(j + 1, t0, q0[j]))
         self.spec.barrier.check_start(self.spec.trajectory(t0).q - q0)
         self.crossings = []
         self._call(t0, q0, True)

@@ -24,10 +24,10 @@ from numba import njit
 
 from .._struct import new_record
 from ..actuators import apply_sampled_kernel, kernel_limits
-from ..barriers import NONE, bound_excess_kernel, check_inside_bound, safe_gain_kernel
+from ..barriers import NONE, bound_excess, bound_excess_kernel, check_inside_bound, crossing_message, safe_gain_kernel
 from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, state_dtype
 from ..disturbances import external_torque_kernel, kernel_tables, next_switch_kernel, theta_at_kernel
-from ..errors import BoundViolationError, ConfigurationError
+from ..errors import BoundViolationError, ConfigurationError, nonfinite_measurement
 from ..integrators import rk4_hold_kernel
 from ..lyapunov import lyapunov_kernel
 from ..models import kernels as model_kernels
@@ -301,15 +301,20 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
         except KeyboardInterrupt:  # Ctrl-C between chunks: keep the chunks done
             interrupted = True
             break
-    if status == 1:
-        raise BoundViolationError(f"|e| reached the bound Delta at t = {j_done / sc.rate_hz:.6g} s (strict mode)")
+    if status == 1:  # the true error's first new crossing, in the reference's words
+        t_c = j_done / sc.rate_hz
+        e = sc.trajectory(t_c).q - cr.q
+        lower, upper = sc.bounds
+        over = bound_excess(e, lower, upper)
+        i = int(np.flatnonzero((over >= 0) & (cr.open_crossing < 0))[0])
+        raise BoundViolationError(crossing_message("error", i + 1, e[i], lower[i], upper[i], t_c))
     L = log[: int(cr.n_log)]
     result = make_result(sc, ctrl, L["t"].copy(), L["q"].copy(), L["dq"].copy(), L["e_f"].copy(), L["K_e"].copy(),
                          L["theta_hat"].copy(), L["tau_cmd"].copy(), L["tau"].copy(), lyapunov=L["V"].copy())
     n_cross = int(cr.n_crossings)
     crossings = crossing_records(cross[: min(n_cross, MAX_CROSSINGS)])
-    fault_log = [{"t": float(t_ev), "message": f"non-finite measurement of joint {int(j_ev) + 1} at t = {t_ev:.6g} s: "
-                  "nan; the controller state is unchanged"} for t_ev, j_ev in events[: int(cr.n_events)]]
+    fault_log = [{"t": float(t_ev), "message": nonfinite_measurement(int(j_ev) + 1, t_ev, "nan")}
+                 for t_ev, j_ev in events[: int(cr.n_events)]]
     t_stop = j_done / sc.rate_hz
     if status == 0:
         st_msg = "completed"
