@@ -105,8 +105,8 @@ def bound_vector(name: str, value: ArrayLike, n: int | None = None, *, broadcast
         i = int(bad[0])
         raise ConfigurationError(
             f"{name}[{i + 1}] = {d[i]:g} rad is not below pi: a bound of half a turn or more constrains "
-            f"nothing; Delta is in radians (if you meant {d[i]:g} deg, give {np.deg2rad(d[i]):.6g} rad, "
-            "or Delta_deg in a scenario file)"
+            f"nothing; {name} is in radians (if you meant {d[i]:g} deg, give {np.deg2rad(d[i]):.6g} rad, "
+            f"or {name}_deg in a scenario file)"
         )
     return d
 

@@ -107,6 +107,16 @@ def check_inside_bound(
         )
 
 
+def check_barrier(barrier: object) -> None:
+    """Raise :class:`ConfigurationError` unless ``barrier`` is a :class:`Barrier` with its bound."""
+    if not isinstance(barrier, Barrier):
+        raise ConfigurationError(f"barrier must be a Barrier, got {type(barrier).__name__}")
+    if getattr(barrier, "Delta", None) is None:
+        raise ConfigurationError(
+            f"the barrier {type(barrier).__name__} has no bound Delta: a Barrier carries its bound, one "
+            "Delta per joint (an attribute Delta, or Delta_lower and Delta_upper)")
+
+
 def _validate_delta_and_K(barrier: Barrier) -> None:
     """Store validated ``Delta`` and ``K`` (one gain per bound) on a frozen barrier."""
     d = bound_vector("Delta", barrier.Delta, broadcast=False)
@@ -389,8 +399,9 @@ class AsymmetricLogBarrier(Barrier):
     kernel: ClassVar[int | None] = LOG
 
     def __post_init__(self) -> None:
-        lo = bound_vector("Delta_lower", self.Delta_lower, broadcast=False)
-        up = bound_vector("Delta_upper", self.Delta_upper, lo.shape[0])
+        n = max(np.size(self.Delta_lower), np.size(self.Delta_upper))  # a scalar side applies to every joint
+        lo = bound_vector("Delta_lower", self.Delta_lower, n)
+        up = bound_vector("Delta_upper", self.Delta_upper, n)
         object.__setattr__(self, "Delta_lower", lo)
         object.__setattr__(self, "Delta_upper", up)
         object.__setattr__(self, "K", vector("K", self.K, lo.shape[0], positive=True))

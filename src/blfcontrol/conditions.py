@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from .barriers import LogBarrier
+from .barriers import AsymmetricLogBarrier, LogBarrier, bound_excess
 from .controllers.blf import BLFController
 from .models.two_link import TwoLinkArm
 from .scenario import Scenario
@@ -152,7 +152,7 @@ def gain_conditions(scenario: Scenario) -> dict[str, Any]:
         return out
     barrier = ctrl.barrier
     g0 = barrier.gain_at_zero()
-    if isinstance(barrier, LogBarrier):
+    if isinstance(barrier, (LogBarrier, AsymmetricLogBarrier)):  # Delta: the larger side if asymmetric
         K = np.asarray(barrier.K)
         ok = float(K.min()) >= float((Delta**2).max())
         conds.append({
@@ -168,10 +168,11 @@ def gain_conditions(scenario: Scenario) -> dict[str, Any]:
         "detail": "small-error barrier gain per joint: " + ", ".join(f"{v:.4g}" for v in g0)
                   + ("" if ok else " (below 1: Eq. (Bound2) fails near e = 0)"),
     })
-    margin = Delta - np.abs(e0)
+    margin = -bound_excess(e0, *scenario.bounds)  # to the side e_i(0) is on
     ok = bool(np.all(margin > 0))
     conds.append({
-        "name": "|e_i(0)| < Delta_i", "status": "met" if ok else "not met",
+        "name": "|e_i(0)| < Delta_i" if scenario.Delta_lower is None and scenario.Delta_upper is None
+        else "-Delta_lower,i < e_i(0) < Delta_upper,i", "status": "met" if ok else "not met",
         "value": [float(v) for v in np.rad2deg(margin)],
         "detail": "margin per joint [deg]: " + ", ".join(f"{v:.4g}" for v in np.rad2deg(margin)),
     })

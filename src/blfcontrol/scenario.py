@@ -24,6 +24,7 @@ from .barriers import (
     LogBarrier,
     ScaledTanBarrier,
     TanBarrier,
+    check_barrier,
     check_inside_bound,
 )
 from .controllers.baselines import DCALController, PDController
@@ -134,7 +135,7 @@ class BLFSpec:
     label: str = ""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.barrier, Barrier) and self.barrier not in BARRIERS:
+        if not isinstance(self.barrier, Barrier) and (not isinstance(self.barrier, str) or self.barrier not in BARRIERS):
             raise ConfigurationError(
                 f"barrier must be one of {', '.join(map(repr, BARRIERS))} or a Barrier, got {self.barrier!r}"
             )
@@ -159,14 +160,15 @@ class BLFSpec:
         """The barrier of this spec for the bound ``Delta`` (``-lower < e < upper`` if given)."""
         lower = np.asarray(Delta if lower is None else lower, dtype=float)
         upper = np.asarray(Delta if upper is None else upper, dtype=float)
-        asymmetric = not (np.array_equal(lower, Delta) and np.array_equal(upper, Delta))
+        asymmetric = not np.array_equal(lower, upper)
         if isinstance(self.barrier, Barrier):
+            check_barrier(self.barrier)
             if not (np.array_equal(self.barrier.lower, lower) and np.array_equal(self.barrier.upper, upper)):
                 raise ConfigurationError(
                     f"the barrier's bound (lower {np.rad2deg(self.barrier.lower).tolist()} deg, upper "
                     f"{np.rad2deg(self.barrier.upper).tolist()} deg) is not the scenario's (lower "
                     f"{np.rad2deg(lower).tolist()} deg, upper {np.rad2deg(upper).tolist()} deg); give the "
-                    "scenario the barrier's Delta"
+                    "scenario the barrier's bound (Delta, or Delta_lower and Delta_upper)"
                 )
             return self.barrier
         if asymmetric:
@@ -281,7 +283,8 @@ class Scenario:
     trajectory : Trajectory
         Desired motion ``q_d``.
     Delta : float or array_like, shape (n,)
-        Bound on ``|e_i|`` in rad, Eq. (obj).
+        Bound on ``|e_i|`` in rad, Eq. (obj); may be ``None`` when both sides below are given (it
+        is then the larger side).
     Delta_lower, Delta_upper : float or array_like, shape (n,), optional
         An asymmetric bound ``-Delta_lower,i < e_i < Delta_upper,i`` in rad (each side defaults to
         ``Delta``); with the log barrier the controller then uses
@@ -329,7 +332,7 @@ class Scenario:
 
     robot: RobotModel
     trajectory: Trajectory
-    Delta: ArrayLike
+    Delta: ArrayLike | None
     controller: ControllerSpec = field(default_factory=BLFSpec)
     e0: ArrayLike = 0.0
     dq0: ArrayLike = 0.0
@@ -362,10 +365,19 @@ class Scenario:
             raise ConfigurationError(
                 f"the trajectory has {self.trajectory.n} joints but the robot has {n}"
             )
-        object.__setattr__(self, "Delta", bound_vector("Delta", self.Delta, n))
         for side in ("Delta_lower", "Delta_upper"):
             if getattr(self, side) is not None:
                 object.__setattr__(self, side, bound_vector(side, getattr(self, side), n))
+        if self.Delta is None:
+            if self.Delta_lower is None or self.Delta_upper is None:
+                raise ConfigurationError("Delta is missing: give Delta, or both Delta_lower and Delta_upper")
+            object.__setattr__(self, "Delta", np.maximum(self.Delta_lower, self.Delta_upper))
+        object.__setattr__(self, "Delta", bound_vector("Delta", self.Delta, n))
+        lo, up = self.bounds
+        if np.array_equal(lo, up):  # both sides alike: a symmetric bound, whatever Delta said
+            object.__setattr__(self, "Delta", lo)
+            object.__setattr__(self, "Delta_lower", None)
+            object.__setattr__(self, "Delta_upper", None)
         object.__setattr__(self, "e0", vector("e0", self.e0, n))
         object.__setattr__(self, "dq0", vector("dq0", self.dq0, n))
         if not isinstance(self.controller, (BLFSpec, DCALSpec, PDSpec)):

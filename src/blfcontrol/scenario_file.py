@@ -340,15 +340,10 @@ def _bound(t: _Table, n: int) -> tuple[Any, Any, Any]:
     Delta = t.angle("Delta", None)
     lower = t.angle("Delta_lower", None)
     upper = t.angle("Delta_upper", None)
-    if Delta is None:
-        if lower is None or upper is None:
-            raise t.fail("Delta", "missing: give Delta_deg or Delta_rad (or, for an asymmetric bound, both Delta_lower_deg and Delta_upper_deg)")
-        try:
-            Delta = np.maximum(np.broadcast_to(np.asarray(lower, float), (n,)),
-                               np.broadcast_to(np.asarray(upper, float), (n,))).tolist()
-        except (ValueError, TypeError):
-            pass  # the sides are checked, with their keys, when the scenario is made
-    return Delta, lower, upper
+    if Delta is None and (lower is None or upper is None):
+        raise t.fail("Delta", "missing: give Delta_deg or Delta_rad (or, for an asymmetric bound, both "
+                              "Delta_lower_deg and Delta_upper_deg)")
+    return Delta, lower, upper  # without Delta, the scenario takes the larger side
 
 
 def _disturbance(t: _Table) -> TorqueDisturbance | PayloadChange:
@@ -514,7 +509,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
         except ConfigurationError as exc:
             where = {"Delta_lower": f"bound.{bt.unit_key.get('Delta_lower', 'Delta_lower_deg')}",  # type: ignore[union-attr]
                      "Delta_upper": f"bound.{bt.unit_key.get('Delta_upper', 'Delta_upper_deg')}",  # type: ignore[union-attr]
-                     "an asymmetric bound": f"bound.{bt.unit_key.get('Delta_upper', 'Delta_upper_deg')}",  # type: ignore[union-attr]
+                     "an asymmetric bound": f"bound.{bt.unit_key.get('Delta_upper', bt.unit_key.get('Delta_lower', 'Delta_upper_deg'))}",  # type: ignore[union-attr]
                      "Delta": f"bound.{bt.unit_key.get('Delta', 'Delta')}",  # type: ignore[union-attr]
                      "initial error": f"initial.{it.unit_key.get('error', 'error_deg')}",
                      "e0": f"initial.{it.unit_key.get('error', 'error_deg')}"}

@@ -15,7 +15,7 @@ A sweep file (TOML)::
     values = [[1.0, 1.0], [2.0, 2.0]]
 
     [[sweep.random]]
-    key = "initial.error"         # "fraction_of_bound": u * Delta per joint, u ~ U(low, high)
+    key = "initial.error"         # "fraction_of_bound": u * Delta per joint, u ~ U(low, high) (u * Delta_upper or u * Delta_lower by the sign of u for an asymmetric bound)
     kind = "fraction_of_bound"
     low = -0.9
     high = 0.9
@@ -234,7 +234,8 @@ def _run_inputs(spec: SweepSpec, i: int) -> dict[str, Any]:
         for r in spec.random:
             if r["kind"] == "fraction_of_bound":
                 u = rng.uniform(r["low"], r["high"], base_sc.n)
-                values[r["key"] + "_rad"] = (u * np.asarray(base_sc.Delta)).tolist()
+                lower, upper = base_sc.bounds  # a fraction of the side the draw falls on
+                values[r["key"] + "_rad"] = (u * np.where(u >= 0.0, upper, lower)).tolist()
             elif r["kind"] == "relative_to_theta":
                 u = rng.uniform(r["low"], r["high"], base_sc.robot.p)
                 values[r["key"]] = (np.asarray(base_sc.robot.theta) * (1.0 + u)).tolist()

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import spd_matrix, state, vector
-from ..barriers import Barrier, LogBarrier
+from ..barriers import AsymmetricLogBarrier, Barrier, LogBarrier, check_barrier
 from ..errors import ConfigurationError, GainConditionWarning
 from ..trajectories import Trajectory
 from .base import ControllerOutput, OutputFeedbackController, RealtimeController, RegressorModel
@@ -53,6 +53,8 @@ from .equations import (
     parameter_estimate,
 )
 
+from .blf_realtime import BLFRealtime  # noqa: E402,F401 -- re-exported: its home before it had a module
+
 FloatArray = NDArray[np.float64]
 
 Adaptation = Literal["stieltjes", "stieltjes_trapezoid", "derivative"]
@@ -60,6 +62,7 @@ Adaptation = Literal["stieltjes", "stieltjes_trapezoid", "derivative"]
 __all__ = [
     "ADAPTATION_FORMS",
     "BLFController",
+    "BLFRealtime",
     "BLFSignals",
     "adaptation_integrand",
     "control_torque",
@@ -142,6 +145,7 @@ class BLFController(OutputFeedbackController):
 
     def __post_init__(self) -> None:
         n, p = self.model.n, self.model.p
+        check_barrier(self.barrier)
         if self.trajectory.n != n:
             raise ConfigurationError(
                 f"the trajectory has {self.trajectory.n} joints but the robot has {n}; "
@@ -156,8 +160,9 @@ class BLFController(OutputFeedbackController):
         object.__setattr__(self, "Gamma", spd_matrix("Gamma", self.Gamma, p))
         th0 = np.zeros(p) if self.theta_hat0 is None else self.theta_hat0
         object.__setattr__(self, "theta_hat0", vector("theta_hat0", th0, p, broadcast=False))
-        if isinstance(self.barrier, LogBarrier):
+        if isinstance(self.barrier, (LogBarrier, AsymmetricLogBarrier)):
             K = np.asarray(self.barrier.K)
+            # Delta of an asymmetric barrier is the larger side: the condition with it is Theorem 1's
             d2max = float(np.max(np.asarray(self.barrier.Delta) ** 2))
             if float(np.min(K)) < d2max:
                 warnings.warn(
