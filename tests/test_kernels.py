@@ -64,9 +64,11 @@ def test_barrier_kernels(name: str, rng: np.random.Generator) -> None:
 def test_trajectory_kernels(traj: bc.Trajectory, rng: np.random.Generator) -> None:
     out = np.empty((4, traj.n))
     ts = np.concatenate([[0.0], rng.uniform(-1.0, 6.0, 300), [0.5, 2.0, 3.1, 4.0]])  # knots and outside too
-    for t in ts:
+    numpy_form = np.array(traj(ts))  # (4, N, n): the vectorised NumPy form, the oracle
+    for j, t in enumerate(ts):
         trajectories.desired_motion_kernel(traj.kernel, traj.kernel_params(), float(t), out)
-        np.testing.assert_allclose(out, np.array(traj(float(t))), rtol=RTOL, atol=1e-15, err_msg=f"t = {t}")
+        np.testing.assert_allclose(out, numpy_form[:, j], rtol=RTOL, atol=1e-15, err_msg=f"t = {t}")
+        np.testing.assert_array_equal(np.array(traj(float(t))), out)  # one instant goes through the kernel
 
 
 def random_state(rng: np.random.Generator, n: int = 2) -> tuple[np.ndarray, ...]:
@@ -115,6 +117,16 @@ def test_controller_equation_kernels(rng: np.random.Generator) -> None:
         np.testing.assert_allclose(out_p, equations.parameter_estimate(th0, Gamma, rho, Y, e), rtol=1e-12, atol=1e-12)
         equations.stieltjes_estimate_kernel(th0, Gamma, rho, out_p)
         np.testing.assert_allclose(out_p, equations.stieltjes_estimate(th0, Gamma, rho), rtol=1e-12, atol=1e-12)
+        equations.initial_rho_kernel(Y, e, out_p)
+        np.testing.assert_allclose(out_p, equations.initial_rho(Y, e), rtol=1e-12, atol=1e-12)
+        equations.stieltjes_integrand_kernel(Y, e, e_f, out_p)
+        np.testing.assert_allclose(out_p, equations.stieltjes_integrand(Y, e, e_f), rtol=1e-12, atol=1e-12)
+        for trapezoid in (False, True):
+            Y2, e2, T = rng.normal(size=(n, p)), rng.normal(size=n), float(rng.uniform(1e-4, 1e-2))
+            sig = rho.copy()
+            equations.stieltjes_update_kernel(sig, T, th, th0, Y, Y2, e2, e, trapezoid)
+            np.testing.assert_allclose(sig, equations.stieltjes_update(rho, T, th, th0, Y, Y2, e2, e, trapezoid=trapezoid),
+                                       rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("method", discretize.FILTER_METHODS)
@@ -296,3 +308,36 @@ def test_compiled_integrator_takes_scipys_steps(method: str) -> None:
     assert fast.meta["solver"]["method"] == ref.meta["solver"]["method"] == method
     # same steps, same dense output: the states differ only by the order of sums (~1e-15 a step)
     np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-11)
+
+
+@pytest.mark.parametrize("method", integrators.COMPILED_METHODS)
+def test_rk_step_error_norm_and_dense_output_are_scipys(method: str) -> None:
+    """One step of SciPy's solver; the compiled error norm and dense output of the same stages
+    equal SciPy's own (to rounding of the sums)."""
+    from scipy import integrate
+
+    def f(t: float, y: np.ndarray) -> np.ndarray:
+        return np.array([y[1], -np.sin(y[0]) - 0.3 * y[1] + np.cos(2 * t), -y[2] + y[0] * y[1]])
+
+    rtol, atol = 1e-6, 1e-9
+    solver = getattr(integrate, method)(f, 0.0, np.array([1.0, 0.0, 0.5]), 10.0, rtol=rtol, atol=atol)
+    y_old = solver.y.copy()
+    solver.step()
+    tab = integrators.tableau(method)
+    h = solver.t - solver.t_old
+    K = solver.K_extended if method == "DOP853" else solver.K
+    scale = atol + np.maximum(np.abs(y_old), np.abs(solver.y)) * rtol
+    expect = solver._estimate_error_norm(solver.K, h, scale)  # noqa: SLF001 -- SciPy's own, the reference
+    got = integrators.error_norm(tab.method, np.ascontiguousarray(solver.K), h, y_old, solver.y, rtol, atol, tab.E,
+                                 tab.E3, tab.E5, np.empty(3))
+    assert got == pytest.approx(expect, rel=1e-12)
+    dense = solver.dense_output()  # for DOP853 this fills SciPy's extra stages into K_extended
+    F = np.empty((tab.P.shape[1] if method == "RK45" else 3 + tab.D.shape[0], 3))
+    f_old = K[0].copy()
+    integrators.dense_coefficients(tab.method, y_old, solver.y, f_old, solver.f, np.ascontiguousarray(K), h, tab.P,
+                                   tab.D, F)
+    out = np.empty(3)
+    for x in (0.0, 0.3, 0.77, 1.0):
+        t = solver.t_old + x * h
+        integrators.dense_eval(tab.method, solver.t_old, h, y_old, F, t, out)
+        np.testing.assert_allclose(out, dense(t), rtol=1e-13, atol=1e-15)

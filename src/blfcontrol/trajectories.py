@@ -90,7 +90,7 @@ class SmoothStartSinusoid(Trajectory):
     ramp_rate: float = 0.3
     offset: ArrayLike = 0.0
     kernel: ClassVar[int | None] = SINUSOID
-    _uniform_frequency: float | None = field(default=None, init=False, repr=False, compare=False)
+    _packed: FloatArray | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         a = vector("trajectory amplitude", self.amplitude, broadcast=False)
@@ -98,12 +98,10 @@ class SmoothStartSinusoid(Trajectory):
         object.__setattr__(self, "amplitude", a)
         object.__setattr__(self, "frequency", vector("trajectory frequency", self.frequency, n))
         object.__setattr__(self, "offset", vector("trajectory offset", self.offset, n))
-        f = np.asarray(self.frequency)
-        uniform = float(f[0]) if np.all(f == f[0]) else None
-        object.__setattr__(self, "_uniform_frequency", uniform)
         object.__setattr__(
             self, "ramp_rate", finite_scalar("trajectory ramp_rate", self.ramp_rate, positive=True)
         )
+        object.__setattr__(self, "_packed", self.kernel_params())
 
     @property
     def n(self) -> int:
@@ -140,35 +138,10 @@ class SmoothStartSinusoid(Trajectory):
         return DesiredMotion(q, dq, ddq, dddq)
 
     def _at_scalar(self, t: float) -> DesiredMotion:
-        # Same expressions as __call__ for one time instant: the closed loop calls this hundreds of
-        # thousands of times, and scalar math avoids NumPy's per-call overhead on the time factor.
-        c = self.ramp_rate
-        t2 = t * t
-        ex = math.exp(-c * t2 * t)
-        g0 = 1.0 - ex
-        g1 = 3.0 * c * t2 * ex
-        g2 = (6.0 * c * t - 9.0 * c * c * t2 * t2) * ex
-        g3 = (6.0 * c - 54.0 * c * c * t2 * t + 27.0 * c**3 * t2 * t2 * t2) * ex
-        amp = self.amplitude
-        freq = self.frequency
-        w = self._uniform_frequency
-        if w is not None:
-            # common case, one frequency: the per-joint work is four scalings of the amplitude
-            sn, co = math.sin(w * t), math.cos(w * t)
-            w2 = w * w
-            q = self.offset + amp * (sn * g0)  # type: ignore[operator]
-            dq = amp * (w * co * g0 + sn * g1)  # type: ignore[operator]
-            ddq = amp * (-w2 * sn * g0 + 2.0 * w * co * g1 + sn * g2)  # type: ignore[operator]
-            dddq = amp * (-w2 * w * co * g0 - 3.0 * w2 * sn * g1 + 3.0 * w * co * g2 + sn * g3)  # type: ignore[operator]
-            return DesiredMotion(q, dq, ddq, dddq)
-        wt = freq * t
-        sn_a, co_a = amp * np.sin(wt), amp * np.cos(wt)  # type: ignore[operator]
-        f2 = freq * freq
-        q = self.offset + sn_a * g0  # type: ignore[operator]
-        dq = freq * co_a * g0 + sn_a * g1
-        ddq = -f2 * sn_a * g0 + 2.0 * freq * co_a * g1 + sn_a * g2
-        dddq = -f2 * freq * co_a * g0 - 3.0 * f2 * sn_a * g1 + 3.0 * freq * co_a * g2 + sn_a * g3
-        return DesiredMotion(q, dq, ddq, dddq)
+        # one time instant: the closed loop calls this hundreds of thousands of times, and the
+        # compiled twin (held to __call__'s NumPy form by the tests) costs a fraction of NumPy's
+        # per-call overhead
+        return _kernel_at(self, t)
 
 
 def paper_trajectory() -> SmoothStartSinusoid:
@@ -197,6 +170,7 @@ class SepticWaypoints(Trajectory):
     waypoints: ArrayLike
     times: ArrayLike
     kernel: ClassVar[int | None] = SEPTIC
+    _packed: FloatArray | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         from .errors import ConfigurationError
@@ -214,6 +188,7 @@ class SepticWaypoints(Trajectory):
         W.setflags(write=False)
         object.__setattr__(self, "waypoints", W)
         object.__setattr__(self, "times", T)
+        object.__setattr__(self, "_packed", self.kernel_params())
 
     @property
     def n(self) -> int:
@@ -225,6 +200,8 @@ class SepticWaypoints(Trajectory):
         return np.concatenate([[W.shape[0]], self.times, W.ravel()]).astype(float)
 
     def __call__(self, t: float | ArrayLike) -> DesiredMotion:
+        if isinstance(t, (float, int)):
+            return _kernel_at(self, float(t))  # one instant: the compiled twin (see SmoothStartSinusoid)
         scalar = np.ndim(t) == 0
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         W = np.asarray(self.waypoints)
@@ -302,3 +279,10 @@ def desired_motion_kernel(kind, prm, t, out):  # noqa: ANN001, ANN201
         _sinusoid_kernel(prm, t, out)
     else:
         _septic_kernel(prm, t, out)
+
+
+def _kernel_at(traj: Trajectory, t: float) -> DesiredMotion:
+    """``traj`` at one time through its compiled form (its packed parameters cached on it)."""
+    out = np.empty((4, traj.n))
+    desired_motion_kernel(type(traj).kernel, traj._packed, t, out)  # noqa: SLF001 -- its own cache
+    return DesiredMotion(out[0], out[1], out[2], out[3])

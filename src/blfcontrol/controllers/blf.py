@@ -50,6 +50,7 @@ from .equations import (
     filter_input,
     filter_output,
     filter_rate,
+    initial_rho,
     parameter_estimate,
 )
 
@@ -201,7 +202,7 @@ class BLFController(OutputFeedbackController):
         qd = self.trajectory(t0)
         e0 = qd.q - q0
         Y_d0 = self.model.regressor(qd.q, qd.dq, qd.ddq)
-        return np.concatenate([self.k * e0, -Y_d0.T @ e0])
+        return np.concatenate([self.k * e0, initial_rho(Y_d0, e0)])
 
     def compute(self, t: float, q: FloatArray, x: FloatArray) -> BLFSignals:
         """Evaluate every equation once at ``(t, q, x)``; see the module text."""

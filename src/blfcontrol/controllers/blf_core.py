@@ -32,8 +32,11 @@ from .equations import (
     filter_input_kernel,
     filter_output_kernel,
     filter_rate_kernel,
+    initial_rho_kernel,
     parameter_estimate_kernel,
     stieltjes_estimate_kernel,
+    stieltjes_integrand_kernel,
+    stieltjes_update_kernel,
 )
 from .discretize import FILTER_METHODS, filter_step_kernel
 
@@ -64,10 +67,12 @@ def params_dtype(n: int, p: int) -> np.dtype:
 
 
 def state_dtype(n: int, p: int) -> np.dtype:
-    """State of the sampled-data controller after a sample (see :func:`core_step`)."""
+    """State of the sampled-data controller after a sample (see :func:`core_step`): ``acc`` is
+    ``sigma`` (Stieltjes forms) or ``rho`` (derivative form), ``h`` the integrand of the last
+    sample, ``g`` the integrand being computed (scratch)."""
     return np.dtype([
         ("t", np.float64), ("e", np.float64, (n,)), ("w", np.float64, (n,)), ("u", np.float64, (n,)),
-        ("Y_d", np.float64, (n, p)), ("acc", np.float64, (p,)), ("h", np.float64, (p,)),
+        ("Y_d", np.float64, (n, p)), ("acc", np.float64, (p,)), ("h", np.float64, (p,)), ("g", np.float64, (p,)),
         ("theta_hat", np.float64, (p,)), ("tau", np.float64, (n,)), ("e_f", np.float64, (n,)),
         ("K_e", np.float64, (n,)), ("crossings", np.int64), ("ready", np.int64),
     ])
@@ -158,32 +163,20 @@ def core_step(t, e, Y_d, dY_d, prm, bprm, st, first, zeros):  # noqa: ANN001, AN
         st.K_e[i] = Ke
         st.e_f[i] = filter_output_kernel(e[i], st.w[i], k)
     adapt = prm.adaptation
-    for c in range(p):
-        h = 0.0
-        for i in range(n):
-            h += Y_d[i, c] * (st.e_f[i] + e[i])
-        if adapt == DERIVATIVE:
-            g = h
-            for i in range(n):
-                g -= dY_d[i, c] * e[i]
-            if first:
-                s = 0.0
-                for i in range(n):
-                    s += Y_d[i, c] * e[i]
-                st.acc[c] = -s  # rho(t0) = -Y_d^T(t0) e(t0)
-            else:
-                st.acc[c] += 0.5 * T * (st.h[c] + g)
-            st.h[c] = g
+    if adapt == DERIVATIVE:  # rho by the trapezoidal rule of its integrand
+        adaptation_integrand_kernel(Y_d, dY_d, e, st.e_f, st.g)
+        if first:
+            initial_rho_kernel(Y_d, e, st.acc)
         else:
-            if first:
-                st.acc[c] = 0.0
-            else:
-                inc = 0.0
-                for i in range(n):
-                    yw = st.Y_d[i, c] if adapt == STIELTJES else 0.5 * (st.Y_d[i, c] + Y_d[i, c])
-                    inc += yw * (e[i] - st.e[i])
-                st.acc[c] += 0.5 * T * (st.h[c] + h) + inc
-            st.h[c] = h
+            for c in range(p):
+                st.acc[c] += 0.5 * T * (st.h[c] + st.g[c])
+    else:  # sigma, the Stieltjes form
+        stieltjes_integrand_kernel(Y_d, e, st.e_f, st.g)
+        if first:
+            st.acc[:] = 0.0
+        else:
+            stieltjes_update_kernel(st.acc, T, st.h, st.g, st.Y_d, Y_d, e, st.e, adapt == STIELTJES_TRAPEZOID)
+    st.h[:] = st.g
     if adapt == DERIVATIVE:  # theta_hat(0) + Gamma (rho + Y_d^T e)
         parameter_estimate_kernel(prm.theta_hat0, prm.Gamma, st.acc, Y_d, e, st.theta_hat)
     else:  # theta_hat(0) + Gamma sigma

@@ -22,8 +22,11 @@ from .equations import (
     control_torque,
     filter_input,
     filter_output,
+    initial_rho,
     parameter_estimate,
     stieltjes_estimate,
+    stieltjes_integrand,
+    stieltjes_update,
 )
 
 if TYPE_CHECKING:
@@ -136,10 +139,10 @@ class BLFRealtime(RealtimeController):
         }
         if self.adaptation != "derivative":
             st["sigma"] = np.zeros(spec.p)
-            st["h"] = Y_d.T @ (e_f + e0)
+            st["h"] = stieltjes_integrand(Y_d, e0, e_f)
         else:
             dY_d = spec.model.regressor_dot(qd.q, qd.dq, qd.ddq, qd.dddq)
-            st["rho"] = -Y_d.T @ e0
+            st["rho"] = initial_rho(Y_d, e0)
             st["g"] = adaptation_integrand(Y_d, dY_d, e0, e_f)
         st["tau"] = control_torque(Y_d, theta_hat, K_e, e0, e_f, self._k)
         self._state = st
@@ -185,9 +188,9 @@ class BLFRealtime(RealtimeController):
         e_f = filter_output(e, w, k)
         new: dict[str, Any] = {"t": t, "e": e, "w": w, "u": u, "Y_d": Y_d, "K_e": K_e, "e_f": e_f}
         if self.adaptation != "derivative":
-            h = Y_d.T @ (e_f + e)
-            Y_w = st["Y_d"] if self.adaptation == "stieltjes" else 0.5 * (st["Y_d"] + Y_d)
-            sigma = st["sigma"] + 0.5 * T * (st["h"] + h) + Y_w.T @ (e - st["e"])
+            h = stieltjes_integrand(Y_d, e, e_f)
+            sigma = stieltjes_update(st["sigma"], T, st["h"], h, st["Y_d"], Y_d, e, st["e"],
+                                     trapezoid=self.adaptation == "stieltjes_trapezoid")
             theta_hat = stieltjes_estimate(spec.theta_hat0, spec.Gamma, sigma)  # Eq. (hattheta)
             new.update(sigma=sigma, h=h)
         else:

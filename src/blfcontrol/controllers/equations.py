@@ -36,8 +36,14 @@ __all__ = [
     "filter_rate_kernel",
     "parameter_estimate",
     "parameter_estimate_kernel",
+    "initial_rho",
+    "initial_rho_kernel",
     "stieltjes_estimate",
     "stieltjes_estimate_kernel",
+    "stieltjes_integrand",
+    "stieltjes_integrand_kernel",
+    "stieltjes_update",
+    "stieltjes_update_kernel",
 ]
 
 
@@ -168,3 +174,58 @@ def stieltjes_estimate_kernel(theta_hat0, Gamma, sigma, out):  # noqa: ANN001, A
         for c in range(p):
             s += Gamma[r, c] * sigma[c]
         out[r] = s
+
+
+def initial_rho(Y_d0: FloatArray, e0: FloatArray) -> FloatArray:
+    """``rho(t0) = -Y_d^T(t0) e(t0)``: the constant of the general form of Eq. (hattheta), folded
+    into the integral's start so that ``theta_hat(t0) = theta_hat(0)``."""
+    return -(Y_d0.T @ e0)
+
+
+@njit(cache=True, inline="always")
+def initial_rho_kernel(Y_d0, e0, out):  # noqa: ANN001, ANN201
+    """Twin of :func:`initial_rho` into ``out (p,)``."""
+    n, p = Y_d0.shape
+    for c in range(p):
+        s = 0.0
+        for i in range(n):
+            s += Y_d0[i, c] * e0[i]
+        out[c] = -s
+
+
+def stieltjes_integrand(Y_d: FloatArray, e: FloatArray, e_f: FloatArray) -> FloatArray:
+    """``h = Y_d^T (e_f + e)``: the Lebesgue part of Eq. (hattheta)'s Stieltjes form (the part
+    integrated against time)."""
+    return Y_d.T @ (e_f + e)
+
+
+@njit(cache=True, inline="always")
+def stieltjes_integrand_kernel(Y_d, e, e_f, out):  # noqa: ANN001, ANN201
+    """Twin of :func:`stieltjes_integrand` into ``out (p,)``."""
+    n, p = Y_d.shape
+    for c in range(p):
+        s = 0.0
+        for i in range(n):
+            s += Y_d[i, c] * (e_f[i] + e[i])
+        out[c] = s
+
+
+def stieltjes_update(sigma: FloatArray, T: float, h_prev: FloatArray, h: FloatArray, Y_prev: FloatArray,
+                     Y_d: FloatArray, e: FloatArray, e_prev: FloatArray, *, trapezoid: bool) -> FloatArray:
+    """One sample of Eq. (hattheta)'s Stieltjes form over ``[t_j, t_j + T]``:
+    ``sigma + T/2 (h_j + h_{j+1}) + Y_w^T (e_{j+1} - e_j)`` with ``Y_w = Y_d(t_j)`` (left point,
+    first order) or ``(Y_d(t_j) + Y_d(t_{j+1}))/2`` (``trapezoid``, second order)."""
+    Y_w = 0.5 * (Y_prev + Y_d) if trapezoid else Y_prev
+    return sigma + 0.5 * T * (h_prev + h) + Y_w.T @ (e - e_prev)
+
+
+@njit(cache=True, inline="always")
+def stieltjes_update_kernel(sigma, T, h_prev, h, Y_prev, Y_d, e, e_prev, trapezoid):  # noqa: ANN001, ANN201
+    """Twin of :func:`stieltjes_update`, in place on ``sigma``."""
+    n, p = Y_d.shape
+    for c in range(p):
+        inc = 0.0
+        for i in range(n):
+            yw = 0.5 * (Y_prev[i, c] + Y_d[i, c]) if trapezoid else Y_prev[i, c]
+            inc += yw * (e[i] - e_prev[i])
+        sigma[c] += 0.5 * T * (h_prev[c] + h[c]) + inc
