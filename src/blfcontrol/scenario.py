@@ -29,7 +29,7 @@ from .barriers import (
 )
 from .controllers.baselines import DCALController, PDController
 from .controllers.blf import BLFController
-from .controllers.equations import check_sampled_options
+from .controllers.equations import ADAPTATION_FORMS, check_sampled_options  # noqa: F401 -- ADAPTATION_FORMS re-exported
 from .disturbances import PayloadChange, TorqueDisturbance
 from .errors import ConfigurationError
 from .models.base import RobotModel
