@@ -207,3 +207,76 @@ def test_asymmetric_bound_in_files_round_trips(tmp_path) -> None:  # noqa: ANN00
         scenario_from_dict(tan)
     with pytest.raises(bc.ConfigurationError, match="bound.Delta.*Delta_lower_deg and Delta_upper_deg"):
         scenario_from_dict({**data, "bound": {"Delta_lower_deg": 3.0}})
+
+
+# -- joint position limits (issue: real arms, item 3) --------------------------------------------
+def panda_near_limit(duration: float = 1.0) -> bc.Scenario:
+    """The bundled Panda with joint 4's motion shifted to end 1 deg below its upper limit (-4 deg)."""
+    sc = bc.load_scenario("panda").replace(duration=duration)
+    tr = sc.trajectory
+    lo, up = sc.robot.position_limits()
+    qd = tr(np.linspace(0.0, duration, 2001)).q
+    shift = np.zeros(sc.n)
+    shift[3] = up[3] - np.deg2rad(1.0) - qd[:, 3].max()
+    return sc.replace(trajectory=bc.SmoothStartSinusoid(amplitude=tr.amplitude, frequency=tr.frequency,
+                                                        ramp_rate=tr.ramp_rate, offset=np.asarray(tr.offset) + shift))
+
+
+def test_joint_limit_report_says_which_joints_the_bound_guarantees() -> None:
+    from blfcontrol.conditions import joint_limit_report
+
+    rep = joint_limit_report(panda_near_limit())
+    j4 = rep["joints"][3]
+    # q may reach max q_d + Delta_lower = (q_max - 1 deg) + 3 deg: past the limit by 2 deg
+    assert j4["status"] == "not guaranteed"
+    assert j4["upper_margin_deg"] == pytest.approx(-2.0, abs=1e-4)  # sampling slack ~1e-5 deg
+    assert all(j["status"] == "guaranteed" for k, j in enumerate(rep["joints"]) if k != 3)
+    assert all(j["status"] == "no limits" for j in joint_limit_report(bc.paper_scenario())["joints"])
+
+
+def test_bounds_from_joint_limits_tighten_one_side_and_keep_the_joint_inside() -> None:
+    from blfcontrol.conditions import bounds_from_joint_limits, joint_limit_report
+
+    sc = bounds_from_joint_limits(panda_near_limit())
+    lower, upper = sc.bounds
+    # the rule: Delta_lower,4 = min(Delta, min_t (q_max - q_d)) = 1 deg; every other side keeps 3 deg
+    assert np.rad2deg(lower[3]) == pytest.approx(1.0, abs=1e-4)
+    np.testing.assert_allclose(np.rad2deg(np.delete(lower, 3)), 3.0)
+    np.testing.assert_allclose(np.rad2deg(upper), 3.0)
+    assert all(j["status"] == "guaranteed" for j in joint_limit_report(sc)["joints"])
+    # what it guarantees: every q = q_d - e with e inside the new bound is inside the limits, at
+    # every instant (checked on a grid 10x finer than the report's, independently of it)
+    q_min, q_max = sc.robot.position_limits()
+    qd = sc.trajectory(np.linspace(0.0, sc.duration, 10_001)).q
+    assert np.all(qd - upper >= q_min) and np.all(qd + lower <= q_max)
+    assert np.max(qd[:, 3] + lower[3]) == pytest.approx(q_max[3], abs=1e-6)  # tight: not more than needed
+
+
+def test_bounds_from_joint_limits_refuse_a_trajectory_past_a_limit(tmp_path) -> None:  # noqa: ANN001
+    from blfcontrol.conditions import bounds_from_joint_limits
+
+    sc = panda_near_limit()
+    tr = sc.trajectory
+    past = sc.replace(trajectory=bc.SmoothStartSinusoid(amplitude=tr.amplitude, frequency=tr.frequency,
+                                                        ramp_rate=tr.ramp_rate,
+                                                        offset=np.asarray(tr.offset) + np.deg2rad([0, 0, 0, 2, 0, 0, 0])),
+                      e0=0.0)
+    with pytest.raises(bc.ConfigurationError, match="joint 4 reaches .* on or past its upper position limit"):
+        bounds_from_joint_limits(past)
+    # in a file: the key, and what it does
+    from blfcontrol.scenario_file import scenario_to_dict
+
+    data = scenario_to_dict(sc)
+    data["bound"]["from_joint_limits"] = True
+    (derived,) = scenario_from_dict(data)
+    np.testing.assert_allclose(derived.bounds[0], bounds_from_joint_limits(sc).bounds[0])
+    bad = scenario_to_dict(past)
+    bad["bound"]["from_joint_limits"] = True
+    with pytest.raises(bc.ConfigurationError, match=r"bound\.from_joint_limits: the desired motion of joint 4"):
+        scenario_from_dict(bad)
+
+
+def test_check_prints_the_joint_limits(tmp_path) -> None:  # noqa: ANN001
+    res = CliRunner().invoke(cli, ["check", "panda"])
+    assert res.exit_code == 0, res.output
+    assert "Joint position limits for panda" in res.output and "the bound guarantees the limits" in res.output

@@ -133,12 +133,14 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
 @cli.command()
 @click.argument("scenario", metavar="SCENARIO")
 def check(scenario: str) -> None:
-    """Report Theorem 1's gain conditions for SCENARIO: met, not met, estimated, unchecked."""
-    from .conditions import format_conditions, gain_conditions
+    """Report Theorem 1's gain conditions for SCENARIO (met, not met, estimated, unchecked) and,
+    per joint, whether the bound guarantees the robot's position limits."""
+    from .conditions import format_conditions, format_joint_limits, gain_conditions, joint_limit_report
     from .scenario_file import load_scenarios
 
     for sc in load_scenarios(scenario):
         click.echo(format_conditions(gain_conditions(sc)))
+        click.echo(format_joint_limits(joint_limit_report(sc)))
 
 
 @cli.command()

@@ -255,3 +255,104 @@ def format_conditions(report: dict[str, Any]) -> str:
                    else f"{len(s['not_met'])} condition(s) not met: the theorem's guarantee does not apply")
         lines.append(f"  => {verdict}; {len(s['not_checked'])} condition(s) could not be checked.")
     return "\n".join(lines)
+
+
+# -- joint position limits ------------------------------------------------------------------------
+# With e = q_d - q kept inside -Delta_lower < e < Delta_upper, the joint stays inside
+#     q_d(t) - Delta_upper < q(t) < q_d(t) + Delta_lower,
+# so the bound guarantees the position limits q_min <= q <= q_max when, over the run,
+#     min_t q_d - Delta_upper >= q_min   and   max_t q_d + Delta_lower <= q_max.
+def _desired_extremes(scenario: Scenario, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray, float]:
+    """``min_t q_d``, ``max_t q_d`` over ``[0, duration]`` sampled every ``dt`` (at most 200 001
+    samples), made rigorous: between two samples a C^2 function dips at most ``h^2/8 max|ddq_d|``
+    below the smaller one, which is returned as the third value (rad) and widens both extremes."""
+    T = float(scenario.duration)
+    N = int(min(200_000, max(2_000, np.ceil(T / dt)))) + 1
+    t = np.linspace(0.0, T, N)
+    m = scenario.trajectory(t)
+    h = T / (N - 1)
+    slack = float(h * h / 8.0 * np.max(np.abs(m.ddq)))
+    return m.q.min(axis=0) - slack, m.q.max(axis=0) + slack, slack
+
+
+def joint_limit_report(scenario: Scenario) -> dict[str, Any]:
+    """For each joint, whether the bound guarantees the robot's position limits over the run.
+
+    Per joint: ``status`` ``"guaranteed"`` (both margins >= 0), ``"not guaranteed"`` (a margin is
+    negative: the bound allows positions past a limit, by that much), ``"trajectory outside"``
+    (``q_d`` itself leaves the limits) or ``"no limits"``; the margins ``lower_margin_deg`` =
+    ``min q_d - Delta_upper - q_min`` and ``upper_margin_deg`` = ``q_max - (max q_d + Delta_lower)``.
+    """
+    lo_lim, up_lim = scenario.robot.position_limits()
+    lower, upper = scenario.bounds
+    qd_min, qd_max, slack = _desired_extremes(scenario)
+    joints = []
+    for i in range(scenario.n):
+        low_m = float(qd_min[i] - upper[i] - lo_lim[i])
+        up_m = float(up_lim[i] - (qd_max[i] + lower[i]))
+        if not (np.isfinite(lo_lim[i]) or np.isfinite(up_lim[i])):
+            status = "no limits"
+        elif qd_min[i] < lo_lim[i] or qd_max[i] > up_lim[i]:
+            status = "trajectory outside"
+        else:
+            status = "guaranteed" if low_m >= 0.0 and up_m >= 0.0 else "not guaranteed"
+        joints.append({
+            "joint": i + 1, "status": status,
+            "q_min_deg": float(np.rad2deg(lo_lim[i])), "q_max_deg": float(np.rad2deg(up_lim[i])),
+            "q_d_min_deg": float(np.rad2deg(qd_min[i])), "q_d_max_deg": float(np.rad2deg(qd_max[i])),
+            "lower_margin_deg": float(np.rad2deg(low_m)), "upper_margin_deg": float(np.rad2deg(up_m)),
+        })
+    return {"scenario": scenario.name, "sampling_slack_deg": float(np.rad2deg(slack)), "joints": joints}
+
+
+def format_joint_limits(report: dict[str, Any]) -> str:
+    """Plain-text form of :func:`joint_limit_report`."""
+    lines = [f"Joint position limits for {report['scenario']} (q = q_d - e with e inside the bound):",
+             "  joint  limits [deg]          q_d range [deg]       margins below / above [deg]  verdict"]
+    for j in report["joints"]:
+        lim = f"{j['q_min_deg']:8.4g} .. {j['q_max_deg']:<8.4g}"
+        rng = f"{j['q_d_min_deg']:8.4g} .. {j['q_d_max_deg']:<8.4g}"
+        if j["status"] == "no limits":
+            margins, verdict = "-", "no limits in the model"
+        else:
+            margins = f"{j['lower_margin_deg']:9.4g} / {j['upper_margin_deg']:<9.4g}"
+            verdict = {"guaranteed": "the bound guarantees the limits",
+                       "not guaranteed": "NOT guaranteed: the bound allows positions past a limit by "
+                                         f"{-min(j['lower_margin_deg'], j['upper_margin_deg']):.4g} deg",
+                       "trajectory outside": "NOT guaranteed: q_d itself leaves the limits"}[j["status"]]
+        lines.append(f"  {j['joint']:>5}  {lim}  {rng}  {margins:<27}  {verdict}")
+    lines.append(f"  (q_d sampled every 1 ms or finer; extremes widened by {report['sampling_slack_deg']:.2g} deg "
+                 "for what lies between samples)")
+    return "\n".join(lines)
+
+
+def bounds_from_joint_limits(scenario: Scenario) -> Scenario:
+    """``scenario`` with each joint's bound tightened so that it guarantees the position limits.
+
+    The rule (per joint, with ``q_d`` over the run):
+
+        Delta_upper = min(Delta_upper, min_t (q_d - q_min)),
+        Delta_lower = min(Delta_lower, min_t (q_max - q_d)),
+
+    the largest bound inside the one given that keeps ``q = q_d - e`` between the limits for every
+    ``e`` inside it (a joint without limits keeps its bound). Raises
+    :class:`~blfcontrol.errors.ConfigurationError` when ``q_d`` itself reaches a limit (no bound
+    can then keep the joint inside), or when the initial error is outside the tightened bound.
+    """
+    from .errors import ConfigurationError
+
+    lo_lim, up_lim = scenario.robot.position_limits()
+    qd_min, qd_max, _ = _desired_extremes(scenario)
+    lower, upper = scenario.bounds
+    room_below, room_above = qd_min - lo_lim, up_lim - qd_max
+    for i in range(scenario.n):
+        for room, what, lim, qd in ((room_below[i], "lower", lo_lim[i], qd_min[i]),
+                                    (room_above[i], "upper", up_lim[i], qd_max[i])):
+            if room <= 0.0:
+                raise ConfigurationError(
+                    f"the desired motion of joint {i + 1} reaches {np.rad2deg(qd):.4g} deg, on or past its {what} "
+                    f"position limit {np.rad2deg(lim):.4g} deg: no bound can keep the joint inside its limits; "
+                    "change the trajectory (or the limits)")
+    new_upper = np.minimum(upper, room_below)
+    new_lower = np.minimum(lower, room_above)
+    return scenario.replace(Delta_lower=new_lower, Delta_upper=new_upper)

@@ -419,6 +419,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
     tt.done()  # type: ignore[union-attr]
     bt = top.table("bound", required=True)
     Delta, Delta_lower, Delta_upper = _bound(bt, n)  # type: ignore[arg-type]
+    from_limits = bt.boolean("from_joint_limits", False)  # type: ignore[union-attr]
     bt.done()  # type: ignore[union-attr]
 
     it = top.table("initial") or _Table({}, "initial")
@@ -503,11 +504,17 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
                 solver=solver, seed=seed, strict=strict, fault_mode=fault_mode, name=name,  # type: ignore[arg-type]
             )
         try:
-            scenarios.append(make())
+            sc = make()
+            if from_limits:  # each side tightened to keep the joint inside its position limits
+                from .conditions import bounds_from_joint_limits
+
+                sc = bounds_from_joint_limits(sc)
+            scenarios.append(sc)
         except _Err:
             raise
         except ConfigurationError as exc:
-            where = {"Delta_lower": f"bound.{bt.unit_key.get('Delta_lower', 'Delta_lower_deg')}",  # type: ignore[union-attr]
+            where = {"the desired motion of joint": "bound.from_joint_limits",
+                     "Delta_lower": f"bound.{bt.unit_key.get('Delta_lower', 'Delta_lower_deg')}",  # type: ignore[union-attr]
                      "Delta_upper": f"bound.{bt.unit_key.get('Delta_upper', 'Delta_upper_deg')}",  # type: ignore[union-attr]
                      "an asymmetric bound": f"bound.{bt.unit_key.get('Delta_upper', bt.unit_key.get('Delta_lower', 'Delta_upper_deg'))}",  # type: ignore[union-attr]
                      "Delta": f"bound.{bt.unit_key.get('Delta', 'Delta')}",  # type: ignore[union-attr]

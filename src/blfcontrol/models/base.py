@@ -32,6 +32,11 @@ class RobotModel(ABC):
     #: C++ only; runs with it take the reference path).
     kernel: ClassVar[int | None] = None
 
+    def position_limits(self) -> tuple[FloatArray, FloatArray]:
+        """Joint position limits ``(q_min, q_max)`` in rad, ``(n,)`` each; ``-inf``/``inf`` where
+        a joint has none (the default: the model states no limits)."""
+        return np.full(self.n, -np.inf), np.full(self.n, np.inf)
+
     @property
     @abstractmethod
     def n(self) -> int:

@@ -282,6 +282,16 @@ class PinocchioArm(RobotModel):
         out[self._fric_joint, self._fric_pos] = dq[self._fric_joint]
         return out
 
+    def position_limits(self) -> tuple[FloatArray, FloatArray]:
+        """The URDF's joint position limits (``<limit lower upper>``), rad; infinite where none."""
+        lo = np.array(self.model.lowerPositionLimit, dtype=float)[: self.n]
+        up = np.array(self.model.upperPositionLimit, dtype=float)[: self.n]
+        # a URDF without limits gives Pinocchio's +-max-float: no limit
+        big = np.abs(lo) > 1e10
+        lo[big] = -np.inf
+        up[np.abs(up) > 1e10] = np.inf
+        return lo, up
+
     def regressor_parts(self):  # noqa: ANN201
         """What :meth:`regressor` is made of, for a compiled caller: ``(raw, gather)`` with
         ``raw(q, dq, ddq)`` Pinocchio's joint-torque regressor and ``gather`` the int64 array
