@@ -187,3 +187,20 @@ def test_the_no_barrier_baseline_may_start_outside_the_bound() -> None:
     for fast in (None, False):
         r = bc.simulate(sc, fast=fast)
         assert r.completed and r.meta["crossings"][0]["t"] == 0.0
+
+
+def test_ctrl_c_keeps_what_was_simulated_in_continuous_time() -> None:
+    # the compiled continuous path integrates in 200 pieces of simulated time and takes Ctrl-C
+    # between them; a pause falls between two accepted steps, so what is kept is the run itself
+    sc = bc.paper_scenario().replace(duration=4.0)
+
+    def progress(frac: float) -> None:
+        if frac >= 0.5:
+            raise KeyboardInterrupt  # what Ctrl-C raises
+
+    r = bc.simulate(sc, progress=progress)
+    assert r.meta["path"] == "fast" and r.status.endswith("interrupted (Ctrl-C)") and not r.completed
+    assert 1.9 <= r.t[-1] < 4.0 and f"t = {r.t[-1]:.6g} s" in r.status
+    clean = bc.simulate(sc)
+    np.testing.assert_array_equal(r.q, clean.q[: r.t.size])
+    assert clean.meta["solver"]["nfev"] == bc.simulate(sc, progress=lambda f: None).meta["solver"]["nfev"]

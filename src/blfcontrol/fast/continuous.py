@@ -20,7 +20,7 @@ from numba import njit
 
 from .._struct import new_record
 from ..actuators import kernel_limits
-from ..barriers import bound_excess_kernel
+from ..barriers import bound_excess, bound_excess_kernel
 from ..controllers.blf_core import core_signals, pack_core, signals_dtype
 from ..disturbances import PayloadChange, breakpoints, external_torque, plant_at
 from ..errors import BoundViolationError, SimulationError
@@ -44,6 +44,7 @@ from ..records import (
     output_grid,
     run_meta,
     status_bound_reached,
+    status_interrupted,
     status_nonfinite_loop,
     status_stalled,
 )
@@ -109,68 +110,73 @@ def active_margin(g_old, g, active):  # noqa: ANN001, ANN201
     return m
 
 
+def integration_dtype(m: int, n: int) -> np.dtype:
+    """Where a paused integration stands: it resumes from here with the steps it would have taken."""
+    return np.dtype([("segment", np.int64), ("in_segment", np.int64), ("t", np.float64), ("h_abs", np.float64),
+                     ("rows", np.int64), ("nfev", np.int64), ("accepted", np.int64), ("nonfinite", np.int64),
+                     ("status", np.int64), ("x", np.float64, (m,)), ("f", np.float64, (m,)),
+                     ("g_old", np.float64, (n,))])
+
+
 @njit(cache=True)
-def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201, PLR0913
-              method, n_stages, err_order, A, B, C, E, E3, E5, P, D, A_extra, C_extra,
-              rtol, atol, max_step, barrier, lower_ev, upper_ev, stall_step, stall_steps):
+def integrate(ist, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind, tprm, prm, bprm,  # noqa: ANN001, ANN201, PLR0913
+              wk, sig, method, n_stages, err_order, A, B, C, E, E3, E5, P, D, A_extra, C_extra,
+              rtol, atol, max_step, barrier, lower_ev, upper_ev, stall_step):
     """Integrate over the segments ``[cuts[s], cuts[s+1]]`` (plant ``seg_theta[s]``, external
     torque ``seg_dist[s]``) and fill ``X_out`` at ``t_grid``. Returns ``(rows, nfev, t_stop,
     status)``: status 0 completed, 1 bound reached, 2 step too small, 3 stalled (the last
     ``stall_steps`` accepted steps averaged less than ``stall_step``), 4 step too small after
     non-finite values; for status >= 1 the state at ``t_stop`` is in ``X_out[rows - 1]``. A fifth
-    value is the joint (0-based) whose bound event stopped the run, -1 otherwise."""
-    m = x0.size
+    value is the joint (0-based) whose bound event stopped the run, -1 otherwise.
+
+    Status 5: paused at the first accepted step at or past ``t_pause``; ``ist`` (a record of
+    :func:`integration_dtype`, ``ring`` the stall test's times) then holds everything a further call
+    needs to go on exactly as if it had not paused. ``ist.rows``, ``ist.t`` and ``ist.status`` are
+    written on every return, so a caller interrupted right after the call still knows them."""
+    m = ist.x.size
+    stall_steps = ring.size - 1
     n_ext = n_stages + 1 + A_extra.shape[0]
     K = np.empty((n_ext, m))
     Kst = K[: n_stages + 1]
     F = np.empty((P.shape[1] if method != DOP853_ID else 3 + D.shape[0], m))
-    x = x0.copy()
+    x = ist.x.copy()
     xn = np.empty(m)
     xs = np.empty(m)
     xd = np.empty(m)
-    f = np.empty(m)
+    f = ist.f.copy()
     scratch = np.empty(m)
     exponent = -1.0 / (err_order + 1)
-    gi = 0
-    nfev = 0
+    gi = ist.rows
+    nfev = ist.nfev
     n_grid = t_grid.size
-    ring = np.empty(stall_steps + 1)  # the last accepted times, for the stall test
-    n_acc = 0
-    nonfinite = False
+    n_acc = ist.accepted
+    nonfinite = ist.nonfinite != 0
     nj = lower_ev.shape[0]
-    g_old, g_new, g_mid = np.empty(nj), np.empty(nj), np.empty(nj)
+    g_old, g_new, g_mid = ist.g_old.copy(), np.empty(nj), np.empty(nj)
     active = np.zeros(nj, np.bool_)
-    for sgi in range(cuts.size - 1):
+    t = ist.t
+    h_abs = ist.h_abs
+    sgi = ist.segment
+    fresh = ist.in_segment == 0  # else: resuming inside segment sgi, with t, x, f, h_abs, g_old as saved
+    while sgi < cuts.size - 1:
         ta, tb = cuts[sgi], cuts[sgi + 1]
         th = seg_theta[sgi]
         dist = seg_dist[sgi]
-        t = ta
-        rhs(t, x, f, model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
-        nfev += 1
-        # initial step: scipy.integrate._ivp.common.select_initial_step
-        for j in range(m):
-            sc = atol + abs(x[j]) * rtol
-            xs[j] = x[j] / sc
-            scratch[j] = f[j] / sc
-        d0 = rms_norm(xs)
-        d1 = rms_norm(scratch)
-        h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-        h0 = min(h0, tb - ta)
-        for j in range(m):
-            xs[j] = x[j] + h0 * f[j]
-        rhs(ta + h0, xs, K[1], model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
-        nfev += 1
-        for j in range(m):
-            scratch[j] = (K[1, j] - f[j]) / (atol + abs(x[j]) * rtol)
-        d2 = rms_norm(scratch) / h0
-        if d1 <= 1e-15 and d2 <= 1e-15:
-            h1 = max(1e-6, h0 * 1e-3)
-        else:
-            h1 = (0.01 / max(d1, d2)) ** (1.0 / (err_order + 1))
-        h_abs = min(100.0 * h0, h1, tb - ta, max_step)
-        if barrier:
-            bound_margins(t, x, tkind, tprm, lower_ev, upper_ev, wk.Q, g_old)
+        if fresh:
+            nfev, h_abs = _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, tprm, prm,
+                                         bprm, wk, sig, rtol, atol, max_step, err_order, nfev)
+            t = ta
+            if barrier:
+                bound_margins(t, x, tkind, tprm, lower_ev, upper_ev, wk.Q, g_old)
+        fresh = True
         while t < tb:
+            if t >= t_pause:  # pause between two accepted steps: nothing of the step sequence changes
+                ist.segment, ist.in_segment, ist.t, ist.h_abs = sgi, 1, t, h_abs
+                ist.rows, ist.nfev, ist.accepted, ist.nonfinite, ist.status = gi, nfev, n_acc, nonfinite, 5
+                ist.x[:] = x
+                ist.f[:] = f
+                ist.g_old[:] = g_old
+                return gi, nfev, t, 5, -1
             # scipy.integrate._ivp.rk.RungeKutta._step_impl
             min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
             if h_abs > max_step:
@@ -181,7 +187,7 @@ def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind,
             while True:
                 if h_abs < min_step:
                     X_out[gi] = x
-                    return gi + 1, nfev, t, 4 if nonfinite else 2, -1
+                    return _stop(ist, gi + 1, nfev, t, 4 if nonfinite else 2, -1)
                 t_new = t + h_abs
                 if t_new - tb > 0.0:
                     t_new = tb
@@ -242,7 +248,7 @@ def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind,
                 for i in range(nj):  # the joint whose event fired, the first of them at hi
                     if active[i] and (joint < 0 or g_mid[i] < g_mid[joint]):
                         joint = i
-                return gi + 1, nfev, hi, 1, joint
+                return _stop(ist, gi + 1, nfev, hi, 1, joint)
             while gi < n_grid and t_grid[gi] <= t_new:
                 dense_eval(method, t, h, x, F, t_grid[gi], X_out[gi])
                 gi += 1
@@ -255,8 +261,46 @@ def integrate(x0, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind,
             n_acc += 1
             if n_acc > stall_steps and t - ring[n_acc % (stall_steps + 1)] < stall_steps * stall_step:
                 X_out[gi] = x
-                return gi + 1, nfev, t, 3, -1
-    return gi, nfev, np.nan, 0, -1
+                return _stop(ist, gi + 1, nfev, t, 3, -1)
+        sgi += 1
+    return _stop(ist, gi, nfev, np.nan, 0, -1)
+
+
+@njit(cache=True)
+def _stop(ist, rows, nfev, t, status, joint):  # noqa: ANN001, ANN201
+    """Record the end of an integration in ``ist`` and return its result tuple."""
+    ist.rows, ist.nfev, ist.t, ist.status = rows, nfev, t, status
+    return rows, nfev, t, status, joint
+
+
+@njit(cache=True)
+def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
+                   rtol, atol, max_step, err_order, nfev):
+    """A segment's first derivative (into ``f``) and initial step, as
+    ``scipy.integrate._ivp.common.select_initial_step``. Returns ``(nfev, h_abs)``."""
+    m = x.size
+    rhs(ta, x, f, model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
+    nfev += 1
+    for j in range(m):
+        sc = atol + abs(x[j]) * rtol
+        xs[j] = x[j] / sc
+        scratch[j] = f[j] / sc
+    d0 = rms_norm(xs)
+    d1 = rms_norm(scratch)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, tb - ta)
+    for j in range(m):
+        xs[j] = x[j] + h0 * f[j]
+    rhs(ta + h0, xs, K[1], model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
+    nfev += 1
+    for j in range(m):
+        scratch[j] = (K[1, j] - f[j]) / (atol + abs(x[j]) * rtol)
+    d2 = rms_norm(scratch) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / (err_order + 1))
+    return nfev, min(100.0 * h0, h1, tb - ta, max_step)
 
 
 @njit(cache=True)
@@ -305,14 +349,38 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     tkind, tprm = type(sc.trajectory).kernel, sc.trajectory.kernel_params()
     model = type(sc.robot).kernel
     opts = sc.solver
-    rows, nfev, t_stop, status, event_joint = integrate(
-        x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core.prm, core.barrier, wk, sig,
-        tab.method, tab.n_stages, tab.error_order, tab.A, tab.B, tab.C, tab.E, tab.E3, tab.E5, tab.P, tab.D,
-        tab.A_extra, tab.C_extra, float(opts.rtol), float(opts.atol), float(opts.max_step), bounded,
-        lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN), float(opts.stall_step),
-        int(opts.stall_steps))
+    ist = new_record(integration_dtype(x0.size, n))
+    ist.x = x0
+    ring = np.empty(int(opts.stall_steps) + 1)  # the last accepted times, for the stall test
+    args = (cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core.prm, core.barrier, wk, sig,
+            tab.method, tab.n_stages, tab.error_order, tab.A, tab.B, tab.C, tab.E, tab.E3, tab.E5, tab.P, tab.D,
+            tab.A_extra, tab.C_extra, float(opts.rtol), float(opts.atol), float(opts.max_step), bounded,
+            lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN), float(opts.stall_step))
+    # in 200 pieces of simulated time: progress is reported and Ctrl-C is taken between them; a
+    # pause falls between two accepted steps, so the steps are those of one uninterrupted call
+    interrupted = False
+    status, event_joint, k = 5, -1, 0
+    while status == 5:
+        k += 1
+        try:
+            rows, nfev, t_stop, status, event_joint = integrate(ist, ring, T * k / 200.0 if k < 200 else np.inf,
+                                                                *args)
+            if progress is not None and status == 5:
+                progress(min(t_stop / T, 1.0))
+        except KeyboardInterrupt:  # Ctrl-C: keep the rows written so far (ist knows how many)
+            interrupted = True
+            break
+    if interrupted:
+        rows, nfev, t_stop, status = int(ist.rows), int(ist.nfev), float(ist.t), int(ist.status)
+        if status != 5:  # the call had ended the run itself just before Ctrl-C: it is that run
+            interrupted = False
+            if status == 1:  # the joint of the event, from the state it stopped at
+                e_stop = sc.trajectory(t_stop).q - X[rows - 1, :n]
+                event_joint = int(np.argmax(bound_excess(e_stop, lower, upper)))
+        elif rows == 0:  # before the first output row: keep the initial state
+            X[0], rows = x0, 1
     t = t_grid[:rows].copy()
-    if status >= 1:
+    if status in (1, 2, 3, 4):
         t = np.append(t_grid[: rows - 1], t_stop)
         if rows >= 2 and t[-2] == t_stop:  # stopped exactly on a grid point: keep one row
             t, X = t[:-1], np.delete(X, rows - 1, axis=0)
@@ -339,7 +407,7 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
         if sc.strict:
             raise BoundViolationError(st + " (strict mode)")
     else:
-        st = "completed"
+        st = "completed" if status == 0 else status_interrupted(float(t[-1]) if t.size else 0.0)
         if status == 2:
             st = (f"stopped at t = {t_stop:.6g} s: the integrator failed: Required step size is less than "
                   "spacing between numbers.")
@@ -354,6 +422,6 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     result.meta.update(run_meta(sc, st, crossings))
     result.meta["solver"] = {"method": opts.method, "rtol": float(opts.rtol), "atol": float(opts.atol),
                              "max_step": float(opts.max_step), "nfev": int(nfev), "path": "fast"}
-    if progress is not None:
+    if progress is not None and not interrupted:
         progress(1.0)
     return result
