@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from contextlib import contextmanager
 from collections.abc import Iterator
@@ -44,6 +45,29 @@ def _progress(label: str, quiet: bool) -> Iterator:  # noqa: ANN401
         yield update
 
 
+@contextmanager
+def _finish_writing():  # noqa: ANN202
+    """Hold Ctrl-C (and SIGTERM) off while the outputs are written: an interrupt then lands after
+    the write, which is finished or rolled back as a whole, never left half done."""
+    pending: list[int] = []
+
+    def defer(signum, frame) -> None:  # noqa: ANN001
+        pending.append(signum)
+
+    try:
+        old = {sig: signal.signal(sig, defer) for sig in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread: signals go elsewhere, nothing to hold off
+        yield
+        return
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        if pending:
+            raise KeyboardInterrupt
+
+
 def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
     from .simulate import simulate
 
@@ -65,18 +89,20 @@ def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
 def run(scenario: str, out: Path, duration: float | None, root: Path | None, quiet: bool) -> None:
     """Simulate SCENARIO and write figure.png, summary.json, result.npz, crossings.json and
     scenario.toml (the resolved scenario, to repeat the run) into --out."""
-    from .report import format_summary, write_report
+    from .report import check_output_folder, format_summary, output_folder, write_report
     from .scenario_file import load_scenario
 
     sc = load_scenario(scenario, root=root)
     if duration is not None:
         sc = sc.replace(duration=duration)
+    check_output_folder(out)  # before the simulation, not after it
     result = _simulate(sc, quiet)
     is_paper = sc.name.startswith("paper")
     # the paper judges the error after 30 s; a shorter run is judged over its second half
     late = 30.0 if sc.duration > 30.0 else 0.5 * sc.duration
-    summary = write_report(result, out, scenario=sc, late_after=late,
-                           late_band_deg=0.05 if is_paper else None, claims=is_paper and late == 30.0)
+    with _finish_writing(), output_folder(out) as tmp:
+        summary = write_report(result, tmp, scenario=sc, late_after=late,
+                               late_band_deg=0.05 if is_paper else None, claims=is_paper and late == 30.0)
     if not quiet:
         click.echo(format_summary(summary, late_after=late))
         click.echo(f"wrote {out}/figure.png, summary.json, result.npz, crossings.json, scenario.toml")
@@ -102,29 +128,32 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
 
     from .analysis import compare_metrics
     from .plotting import plot_compare
-    from .report import atomic_write, format_compare, write_json, write_report
+    from .report import atomic_write, check_output_folder, format_compare, output_folder, write_json, write_report
     from .scenario_file import load_scenarios
 
     runs = [sc for name in scenarios for sc in load_scenarios(name, root=root)]
+    check_output_folder(out)  # before the simulations, not after them
     results = []
     rows = []
-    used: set[str] = set()
     for sc in runs:
         r = _simulate(sc, quiet)
         tr = transient if transient is not None else min(30.0, 0.5 * sc.duration)
         rows.append(compare_metrics(r, transient_s=tr))
         results.append(r)
-        slug = "".join(ch if ch.isalnum() else "_" for ch in f"{sc.name}_{sc.controller.label}").strip("_")
-        while slug in used:
-            slug += "_"
-        used.add(slug)
-        write_report(r, out / slug, scenario=sc)
-    fig = plot_compare(results, title=" vs ".join(dict.fromkeys(r.meta["scenario"] for r in results)))
-    try:
-        atomic_write(out / "compare.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
-    finally:
-        plt.close(fig)
-    write_json(out / "compare.json", rows)
+    with _finish_writing(), output_folder(out) as tmp:
+        used: set[str] = set()
+        for sc, r in zip(runs, results):
+            slug = "".join(ch if ch.isalnum() else "_" for ch in f"{sc.name}_{sc.controller.label}").strip("_")
+            while slug in used:
+                slug += "_"
+            used.add(slug)
+            write_report(r, tmp / slug, scenario=sc)
+        fig = plot_compare(results, title=" vs ".join(dict.fromkeys(r.meta["scenario"] for r in results)))
+        try:
+            atomic_write(tmp / "compare.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
+        finally:
+            plt.close(fig)
+        write_json(tmp / "compare.json", rows)
     if not quiet:
         click.echo(format_compare(rows))
         click.echo(f"wrote {out}/compare.png, compare.json and one folder per run")

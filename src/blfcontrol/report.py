@@ -1,15 +1,24 @@
 """Writing a run to disk: ``figure.png``, ``summary.json``, ``result.npz``, and a printed table.
 
 Every file is written atomically (to a temporary file in the same folder, then renamed), so an
-interrupted write leaves the previous file or none, never a truncated one.
+interrupted write leaves the previous file or none, never a truncated one; and an output *folder*
+is written as one transaction (:func:`output_folder`): into a hidden sibling folder that takes the
+place of the old one in one atomic exchange, so a reader, a crash or a second writer sees the old
+complete set or the new complete set, never a mix.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import errno
+import fcntl
 import json
 import os
+import shutil
+import stat
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -20,7 +29,115 @@ from .analysis import check_claims, summarize
 from .errors import ConfigurationError
 from .results import SimResult
 
-__all__ = ["atomic_write", "format_compare", "format_summary", "json_safe", "write_json", "write_report"]
+__all__ = [
+    "atomic_write",
+    "check_output_folder",
+    "format_compare",
+    "format_summary",
+    "json_safe",
+    "output_folder",
+    "write_json",
+    "write_report",
+]
+
+#: Files that mark a folder as blfcontrol's output (a folder holding anything else is not replaced).
+OUTPUT_MARKERS = ("summary.json", "compare.json")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def check_output_folder(out: str | os.PathLike[str]) -> Path:
+    """Raise :class:`ConfigurationError` unless ``out`` can receive a run's outputs: a folder that
+    does not exist yet (its parent writable or creatable), or an existing empty folder, or one this
+    package wrote before (it is then replaced as a whole). Called before any simulation."""
+    out = Path(out)
+    if out.exists() or out.is_symlink():
+        st = os.stat(out) if out.exists() else None
+        if st is None or not stat.S_ISDIR(st.st_mode):
+            kind = "a file" if st is not None and stat.S_ISREG(st.st_mode) else "not a folder"
+            raise ConfigurationError(f"--out {str(out)!r} is {kind}; give a folder (new, empty, or an earlier output)")
+        entries = [p.name for p in out.iterdir()]
+        if entries and not any(m in entries for m in OUTPUT_MARKERS):
+            raise ConfigurationError(
+                f"--out {str(out)!r} is a folder that holds other files ({', '.join(sorted(entries)[:3])}"
+                f"{', ...' if len(entries) > 3 else ''}) and no earlier blfcontrol output; its contents would be "
+                "replaced: give a new or empty folder")
+    parent = out.resolve().parent
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigurationError(f"--out {str(out)!r}: cannot write in {str(probe)!r} (permission denied); "
+                                 "give a folder you can write to")
+    return out
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one step (Linux ``renameat2(RENAME_EXCHANGE)``); False where unsupported."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    AT_FDCWD, RENAME_EXCHANGE = -100, 2
+    if fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(a))
+
+
+@contextlib.contextmanager
+def output_folder(out: str | os.PathLike[str]) -> Iterator[Path]:
+    """Write a folder of outputs as one transaction: ``with output_folder(out) as tmp: ...`` writes
+    into ``tmp`` (a hidden sibling of ``out``); on success ``tmp`` takes ``out``'s place in one
+    atomic exchange and the old contents are removed; on any error or interrupt ``tmp`` is removed
+    and ``out`` is as it was. A second writer to the same ``out`` is refused while one is at work.
+    The files get the user's normal permissions (the umask's)."""
+    out = check_output_folder(out)
+    parent = out.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    lock_path = parent / f".{out.name}.lock"
+    lock = open(lock_path, "a+")  # noqa: SIM115 -- held for the whole transaction
+    locked = False
+    try:
+        try:
+            fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ConfigurationError(
+                f"--out {str(out)!r} is being written by another blfcontrol process (lock {str(lock_path)!r}); "
+                "wait for it to finish or choose another folder") from None
+        locked = True
+        check_output_folder(out)  # again, now that it is ours
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+        try:
+            os.chmod(staging, 0o777 & ~_umask())
+            yield staging
+            for f in staging.rglob("*"):  # mkstemp makes 0600 files: give them the umask's permissions
+                os.chmod(f, (0o777 if f.is_dir() else 0o666) & ~_umask())
+            if out.exists():
+                if _exchange(staging, out):
+                    shutil.rmtree(staging)  # the old contents, now at the staging name
+                else:  # no atomic exchange here: the old set steps aside, then the new one arrives
+                    old = parent / f".{out.name}.old-{os.getpid()}"
+                    os.rename(out, old)
+                    os.rename(staging, out)
+                    shutil.rmtree(old)
+            else:
+                os.rename(staging, out)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+    finally:
+        if locked:  # only the holder removes the lock file (a refused writer must not)
+            with contextlib.suppress(OSError):
+                lock_path.unlink()
+        lock.close()
 
 
 def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> Path:

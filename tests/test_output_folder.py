@@ -1,0 +1,89 @@
+"""The output folder as one transaction: the old complete set or the new one, never a mix."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import blfcontrol as bc
+from blfcontrol.report import check_output_folder, output_folder
+
+
+def run_cli(*args: str, **kw) -> subprocess.CompletedProcess[str]:  # noqa: ANN003
+    return subprocess.run([sys.executable, "-m", "blfcontrol.cli", *args], capture_output=True, text=True,
+                          timeout=300, **kw)
+
+
+def listing(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+def test_a_rerun_replaces_the_whole_folder_and_leaves_nothing_beside_it(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    assert run_cli("run", "paper", "--duration", "1", "--out", str(out), "--quiet").returncode == 0
+    (out / "old-extra.txt").write_text("from an earlier version")  # a file the new run does not write
+    assert run_cli("run", "paper", "--duration", "2", "--out", str(out), "--quiet").returncode == 0
+    assert json.loads((out / "summary.json").read_text())["duration_s"] == 2.0
+    assert "old-extra.txt" not in listing(out)  # the new complete set, nothing of the old one
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no lock, temporary or old folder left
+    umask = os.umask(0)
+    os.umask(umask)
+    for f in out.iterdir():  # the user's normal permissions, not mkstemp's 0600
+        assert stat.S_IMODE(f.stat().st_mode) == 0o666 & ~umask
+
+
+def test_a_failed_write_leaves_the_previous_set(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with output_folder(out) as tmp:
+        (tmp / "summary.json").write_text('{"run": 1}')
+        (tmp / "result.npz").write_bytes(b"one")
+    before = listing(out)
+
+    class Boom(Exception):
+        pass
+
+    with pytest.raises(Boom), output_folder(out) as tmp:
+        (tmp / "summary.json").write_text('{"run": 2}')
+        raise Boom  # a disk-full error, a crash of the writer, ...
+    assert listing(out) == before
+    with pytest.raises(KeyboardInterrupt), output_folder(out) as tmp:
+        (tmp / "result.npz").write_bytes(b"two")
+        raise KeyboardInterrupt
+    assert listing(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_a_second_writer_is_refused_while_the_first_writes(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with output_folder(out) as tmp:
+        (tmp / "summary.json").write_text("{}")
+        with pytest.raises(bc.ConfigurationError, match="being written by another blfcontrol process"):
+            with output_folder(out):
+                pass
+        # and from another process, on the command line: one line, exit 2, nothing written
+        res = run_cli("run", "paper", "--duration", "0.5", "--out", str(out), "--quiet")
+        assert res.returncode == 2 and "being written by another" in res.stderr
+    assert json.loads((out / "summary.json").read_text()) == {}
+
+
+def test_bad_out_is_refused_before_the_simulation(tmp_path: Path) -> None:
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("not to be replaced")
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    for out, match in ((foreign, "holds other files"), (a_file, "is a file"), (Path("/dev/null"), "not a folder")):
+        with pytest.raises(bc.ConfigurationError, match=match):
+            check_output_folder(out)
+        w0 = time.perf_counter()
+        res = run_cli("run", "paper", "--out", str(out), "--quiet")  # 60 s of simulation if it ran first
+        assert res.returncode == 2 and match in res.stderr
+        assert time.perf_counter() - w0 < 30.0  # refused at once, not after the run (generous: CI start-up)
+    assert (foreign / "thesis.tex").read_text() == "not to be replaced" and a_file.read_text() == "x"
