@@ -87,3 +87,23 @@ def test_bad_out_is_refused_before_the_simulation(tmp_path: Path) -> None:
         assert res.returncode == 2 and match in res.stderr
         assert time.perf_counter() - w0 < 30.0  # refused at once, not after the run (generous: CI start-up)
     assert (foreign / "thesis.tex").read_text() == "not to be replaced" and a_file.read_text() == "x"
+
+
+def test_a_writer_killed_mid_write_leaves_the_old_set_and_no_trace_after_the_next_run(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with output_folder(out) as tmp:
+        (tmp / "summary.json").write_text('{"run": 1}')
+    # a writer SIGKILLed while writing: its staging folder and lock file stay behind
+    code = ("import os, pathlib, sys\n"
+            "from blfcontrol.report import output_folder\n"
+            f"with output_folder(pathlib.Path({str(out)!r})) as tmp:\n"
+            "    (tmp / 'summary.json').write_text('{\"run\": 2}')\n"
+            "    os.kill(os.getpid(), 9)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == -9
+    assert json.loads((out / "summary.json").read_text()) == {"run": 1}  # the old complete set
+    assert len(list(tmp_path.glob(".out.*.tmp"))) == 1  # what the killed writer left
+    with output_folder(out) as tmp:  # the lock of a dead process is free; its leftovers are removed
+        (tmp / "summary.json").write_text('{"run": 3}')
+    assert json.loads((out / "summary.json").read_text()) == {"run": 3}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

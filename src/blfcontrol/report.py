@@ -114,6 +114,10 @@ def output_folder(out: str | os.PathLike[str]) -> Iterator[Path]:
                 "wait for it to finish or choose another folder") from None
         locked = True
         check_output_folder(out)  # again, now that it is ours
+        # what a writer killed mid-write (SIGKILL, power loss) left beside the folder: with the lock
+        # held, no live writer owns it
+        for stale in (*parent.glob(f".{out.name}.*.tmp"), *parent.glob(f".{out.name}.old-*")):
+            shutil.rmtree(stale, ignore_errors=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
         try:
             os.chmod(staging, 0o777 & ~_umask())
