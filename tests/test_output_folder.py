@@ -107,3 +107,31 @@ def test_a_writer_killed_mid_write_leaves_the_old_set_and_no_trace_after_the_nex
         (tmp / "summary.json").write_text('{"run": 3}')
     assert json.loads((out / "summary.json").read_text()) == {"run": 3}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_load_result_refuses_damaged_and_foreign_files(tmp_path: Path) -> None:
+    """A truncated, foreign or inconsistent .npz gives one ConfigurationError, never a traceback."""
+    import numpy as np
+
+    r = bc.simulate(bc.paper_scenario().replace(duration=0.05))
+    good = r.save(tmp_path / "good.npz")
+    assert bc.load_result(good).t.size == r.t.size
+    data = good.read_bytes()
+    cases = {
+        "truncated": data[: len(data) // 2],
+        "empty": b"",
+        "text": b"not an archive at all",
+    }
+    for name, blob in cases.items():
+        (tmp_path / f"{name}.npz").write_bytes(blob)
+    np.save(tmp_path / "bare.npy", np.zeros(3))
+    np.savez(tmp_path / "foreign.npz", x=np.zeros(3))
+    arrays = {k: np.array(v) for k, v in np.load(good, allow_pickle=False).items()}
+    np.savez(tmp_path / "short_q.npz", **{**arrays, "q": arrays["q"][:-1]})
+    np.savez(tmp_path / "strings.npz", **{**arrays, "t": np.array(["a"] * arrays["t"].size)})
+    expect = {"truncated": "damaged", "empty": "damaged", "text": "damaged", "bare": "bare array",
+              "foreign": "missing arrays", "short_q": "q has shape", "strings": "not numbers"}
+    for name, match in expect.items():
+        f = tmp_path / (f"{name}.npy" if name == "bare" else f"{name}.npz")
+        with pytest.raises(bc.ConfigurationError, match=match):
+            bc.load_result(f)

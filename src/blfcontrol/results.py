@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -122,7 +123,10 @@ def load_result(path: str | os.PathLike[str]) -> SimResult:
     if not path.is_file():
         raise ConfigurationError(f"result file {str(path)!r} does not exist")
     try:
-        with np.load(path, allow_pickle=False) as data:
+        loaded = np.load(path, allow_pickle=False)
+        if not isinstance(loaded, np.lib.npyio.NpzFile):  # a plain .npy array, not an archive of named arrays
+            raise ConfigurationError(f"{str(path)!r} is not a blfcontrol result: one bare array, not an .npz")
+        with loaded as data:
             missing = [name for name in (*_ARRAYS, "info") if name not in data.files]
             if missing:
                 raise ConfigurationError(
@@ -130,15 +134,51 @@ def load_result(path: str | os.PathLike[str]) -> SimResult:
                 )
             arrays = {name: np.array(data[name]) for name in _ARRAYS}
             info = json.loads(str(data["info"]))
-    except (OSError, ValueError) as exc:
-        if isinstance(exc, ConfigurationError):
-            raise
-        raise ConfigurationError(f"cannot read result file {str(path)!r}: {exc}") from None
+    except ConfigurationError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:  # torn, truncated, foreign
+        raise ConfigurationError(f"cannot read result file {str(path)!r} ({type(exc).__name__}: {exc}); "
+                                 "it is damaged or not a blfcontrol result") from None
+    _check_loaded(path, arrays, info)
     names = {f.name for f in fields(SimResult)}
     assert set(_ARRAYS) <= names
     return SimResult(
         **arrays, parameter_names=tuple(info.get("parameter_names", ())), meta=info.get("meta", {})
     )
+
+
+def _check_loaded(path: Path, arrays: dict[str, np.ndarray], info: Any) -> None:
+    """Shapes consistent with ``t`` (the module text), float arrays, and the JSON part a mapping."""
+    def bad(why: str) -> ConfigurationError:
+        return ConfigurationError(f"{str(path)!r} is not a consistent blfcontrol result: {why}")
+
+    for name, a in arrays.items():
+        if a.dtype.kind not in "fi":
+            raise bad(f"array {name!r} holds {a.dtype} values, not numbers")
+    t = arrays["t"]
+    if t.ndim != 1 or t.size == 0:
+        raise bad(f"t has shape {t.shape}, not (N,) with N >= 1")
+    N = t.size
+    q = arrays["q"]
+    if q.ndim != 2 or q.shape[0] != N:
+        raise bad(f"q has shape {q.shape}, not (N, n) with N = {N} rows of t")
+    n = q.shape[1]
+    for name in ("dq", "q_d", "dq_d", "e", "e_f", "tau_cmd", "tau", "K_e"):
+        if arrays[name].shape != (N, n):
+            raise bad(f"{name} has shape {arrays[name].shape}, not ({N}, {n}) like q")
+    th = arrays["theta_hat"]
+    if th.ndim != 2 or th.shape[0] != N:
+        raise bad(f"theta_hat has shape {th.shape}, not ({N}, p)")
+    if arrays["lyapunov"].shape != (N,):
+        raise bad(f"lyapunov has shape {arrays['lyapunov'].shape}, not ({N},)")
+    for name in ("Delta", "torque_limit"):
+        if arrays[name].shape != (n,):
+            raise bad(f"{name} has shape {arrays[name].shape}, not ({n},)")
+    if np.any(np.diff(t) < 0):
+        raise bad("t decreases")
+    if not isinstance(info, dict) or not isinstance(info.get("meta", {}), dict) or not isinstance(
+            info.get("parameter_names", []), list):
+        raise bad("its info record is not the mapping {parameter_names: [...], meta: {...}}")
 
 
 def excursions(t: FloatArray, e: FloatArray, Delta: FloatArray, upper: FloatArray | None = None
