@@ -18,6 +18,7 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import finite_scalar, vector
+from .errors import ConfigurationError
 
 FloatArray = NDArray[np.float64]
 
@@ -101,6 +102,14 @@ class SmoothStartSinusoid(Trajectory):
         object.__setattr__(
             self, "ramp_rate", finite_scalar("trajectory ramp_rate", self.ramp_rate, positive=True)
         )
+        with np.errstate(over="ignore"):  # the controller needs q_d''' = A w^3 (...): it must be a number
+            jerk = np.abs(np.asarray(self.amplitude)) * np.abs(np.asarray(self.frequency)) ** 3
+        if not np.all(np.isfinite(jerk)):
+            i = int(np.flatnonzero(~np.isfinite(jerk))[0])
+            raise ConfigurationError(
+                f"trajectory frequency[{i + 1}] = {np.asarray(self.frequency)[i]:.4g} rad/s is so high that the "
+                "third derivative of q_d (amplitude * frequency^3) is not a finite number; give a frequency a "
+                "robot can follow")
         object.__setattr__(self, "_packed", self.kernel_params())
 
     @property
