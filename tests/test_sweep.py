@@ -173,3 +173,21 @@ def test_a_run_that_raises_is_a_row_not_the_end_of_the_sweep(tmp_path: Path) -> 
     assert all(r["status"].startswith("failed: BoundViolationError") for r in rows)
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["runs_failed"] == [0, 1, 2] and (tmp_path / "out" / "summary.png").exists()
+
+
+def test_workers_are_capped_at_the_runs_and_the_cores(tmp_path) -> None:  # noqa: ANN001
+    import os
+
+    from click.testing import CliRunner
+
+    from blfcontrol.cli import cli
+    from blfcontrol.sweeping import worker_count
+
+    cores = os.cpu_count() or 1
+    assert worker_count(1000, 4) == min(4, cores) and worker_count(None, 10_000) == cores
+    assert worker_count(3, 1) == 1 and worker_count(None, 0) == 1
+    sw = tmp_path / "tiny.toml"
+    sw.write_text('[sweep]\nbase = "paper_sampled"\nname = "tiny"\n[[sweep.grid]]\nkey = "duration_s"\nvalues = [0.02, 0.03]\n')
+    res = CliRunner().invoke(cli, ["sweep", str(sw), "--out", str(tmp_path / "o"), "--workers", "1000", "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert f"note: --workers 1000 reduced to {min(2, cores)}" in res.stderr

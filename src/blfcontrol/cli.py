@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from contextlib import contextmanager
@@ -186,9 +187,12 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
     """Run a sweep (SWEEP.toml, or a bundled sweep's name): runs.csv, summary.json, summary.png.
 
     Started again with the same command, it resumes: runs that finished are not rerun."""
-    from .sweeping import load_sweep, resolve_sweep_path, run_sweep
+    from .sweeping import load_sweep, resolve_sweep_path, run_sweep, worker_count
 
     spec = load_sweep(resolve_sweep_path(sweep_file), root=root)
+    if workers is not None and scheduler is None and worker_count(workers, spec.total) < workers:
+        click.echo(f"note: --workers {workers} reduced to {worker_count(workers, spec.total)} "
+                   f"({spec.total} runs, {os.cpu_count()} cores): more processes would only cost memory", err=True)
     if quiet:
         rows = run_sweep(spec, out, scheduler=scheduler, workers=workers)
     else:

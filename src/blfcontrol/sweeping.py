@@ -396,6 +396,13 @@ def _claim(out: Path, spec: SweepSpec, *, resuming: bool) -> None:
     atomic_write(tag, lambda fh: fh.write(json.dumps(info, indent=2).encode()))
 
 
+def worker_count(requested: int | None, runs: int) -> int:
+    """Local processes for ``runs`` runs: as requested (all cores by default), but no more than the
+    runs or the cores (more would only add processes, each a few hundred MiB, and no speed)."""
+    cores = os.cpu_count() or 1
+    return max(1, min(requested or cores, cores, runs))
+
+
 def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, workers: int | None
              ) -> Iterator[dict[str, Any]]:
     if not todo:
@@ -410,7 +417,7 @@ def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, 
             for fut in dask_completed(futures):
                 yield fut.result()
         return
-    n = workers or os.cpu_count() or 1
+    n = worker_count(workers, len(todo))
     if n == 1:
         for i in todo:
             yield run_one(spec, i, out)
