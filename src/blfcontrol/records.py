@@ -35,6 +35,7 @@ __all__ = [
     "status_interrupted",
     "status_nonfinite_loop",
     "status_nonfinite_plant",
+    "status_solver_failed",
     "status_stalled",
     "track_crossings_kernel",
 ]
@@ -65,6 +66,11 @@ def status_stalled(t: float, steps: int, min_step: float, method: str) -> str:
               else "the closed loop may be too stiff even for it")
     return (f"stopped at t = {t:.6g} s: the solver stalled: its last {steps} steps averaged less than "
             f"{min_step:g} s (a stiff closed loop for {method}? {advice}, or lower solver.stall_step_s)")
+
+
+def status_solver_failed(t: float, message: str) -> str:
+    """A continuous run whose integrator gave up (``message``: the solver's own words)."""
+    return f"stopped at t = {t:.6g} s: the integrator failed: {message}"
 
 
 def status_nonfinite_loop(t_stop: float, t_nonfinite: float) -> str:

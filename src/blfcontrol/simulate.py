@@ -54,6 +54,7 @@ from .records import (
     status_interrupted,
     status_nonfinite_loop,
     status_nonfinite_plant,
+    status_solver_failed,
     status_stalled,
 )
 from .results import SimResult, excursions
@@ -212,19 +213,17 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
             # failed or stalled: keep what was integrated, say why in the status
             t_end = float(sol.t[-1]) if sol.t.size else a
             if stall.t_stall is not None:
-                why = None
                 t_end = stall.t_stall
-            elif not math.isnan(nonfinite_at[0]):
-                why = "nonfinite"
-            else:
-                why = f"the integrator failed: {sol.message}"
             if stall.X_last is not None and stall.times and (not ts[-1].size or stall.times[-1] > ts[-1][-1]):
                 ts.append(np.array([stall.times[-1]]))  # the last accepted state, off the output grid
                 Xs.append(stall.X_last[None, :])
                 t_end = stall.times[-1]
-            status = (status_stalled(t_end, opts.stall_steps, opts.stall_step, opts.method) if why is None
-                      else status_nonfinite_loop(t_end, nonfinite_at[0]) if why == "nonfinite"
-                      else f"stopped at t = {t_end:.6g} s: {why}")
+            if stall.t_stall is not None:
+                status = status_stalled(t_end, opts.stall_steps, opts.stall_step, opts.method)
+            elif not math.isnan(nonfinite_at[0]):
+                status = status_nonfinite_loop(t_end, nonfinite_at[0])
+            else:
+                status = status_solver_failed(t_end, sol.message)
             break
         if sol.status == 1:
             j = min(range(n), key=lambda i: sol.t_events[i][0] if sol.t_events[i].size else np.inf)

@@ -182,8 +182,6 @@ class SepticWaypoints(Trajectory):
     _packed: FloatArray | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        from .errors import ConfigurationError
-
         W = np.asarray(self.waypoints, dtype=float) if not isinstance(self.waypoints, str) else None
         if W is None or W.ndim != 2 or W.shape[0] < 2:
             raise ConfigurationError(

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 from numba import njit
+from scipy.integrate import RK45
 
 from .._struct import new_record
 from ..actuators import kernel_limits
@@ -46,6 +47,7 @@ from ..records import (
     status_bound_reached,
     status_interrupted,
     status_nonfinite_loop,
+    status_solver_failed,
     status_stalled,
 )
 from ..results import excursions
@@ -409,8 +411,7 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     else:
         st = "completed" if status == 0 else status_interrupted(float(t[-1]) if t.size else 0.0)
         if status == 2:
-            st = (f"stopped at t = {t_stop:.6g} s: the integrator failed: Required step size is less than "
-                  "spacing between numbers.")
+            st = status_solver_failed(t_stop, RK45.TOO_SMALL_STEP)  # SciPy's words for the same stop
         elif status == 3:
             st = status_stalled(t_stop, opts.stall_steps, opts.stall_step, opts.method)
         elif status == 4:
