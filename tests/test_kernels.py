@@ -82,9 +82,9 @@ def test_two_link_kernels(rng: np.random.Generator) -> None:
     for _ in range(200):
         q, dq, ddq_in, dddq = random_state(rng)
         tau = rng.uniform(-10, 10, 2)
-        model_kernels.regressor(two_link.TwoLinkArm.kernel, q, dq, ddq_in, Y)
+        model_kernels.regressor(two_link.TwoLinkArm.kernel, th, q, dq, ddq_in, Y)
         np.testing.assert_allclose(Y, arm.regressor(q, dq, ddq_in), rtol=RTOL, atol=1e-15)
-        model_kernels.regressor_dot(0, q, dq, ddq_in, dddq, D)
+        model_kernels.regressor_dot(0, th, q, dq, ddq_in, dddq, D)
         np.testing.assert_allclose(D, arm.regressor_dot(q, dq, ddq_in, dddq), rtol=RTOL, atol=1e-14)
         model_kernels.forward_dynamics(0, th, q, dq, tau, ddq)
         np.testing.assert_allclose(ddq, arm.forward_dynamics(q, dq, tau), rtol=RTOL)
@@ -255,7 +255,7 @@ def test_lyapunov_kernel(rng: np.random.Generator) -> None:
         for e in inside(b, rng, 30):
             q, dq, dq_d = rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
             e_f, th = rng.normal(size=2) * 0.1, rng.normal(size=5)
-            V = lyapunov.lyapunov_kernel(0, np.asarray(sc.robot.theta), q, dq, dq_d, e, e_f, th, Gi, b.kernel,
+            V = lyapunov.lyapunov_kernel(0, np.asarray(sc.robot.theta), np.asarray(sc.robot.theta), q, dq, dq_d, e, e_f, th, Gi, b.kernel,
                                          b.kernel_params(), np.empty((2, 2)), np.empty(2))
             ref = lyapunov.lyapunov_value(sc.robot, ctrl, q, lyapunov.eta(e, dq_d - dq, e_f), e, e_f, th)
             assert V == pytest.approx(ref, rel=1e-12)
@@ -286,16 +286,43 @@ def test_crossing_tracker_kernel(rng: np.random.Generator) -> None:
         assert a.keys() == b.keys() and all(a[k] == pytest.approx(b[k], rel=RTOL) for k in a)
 
 
-def test_urdf_regressor_gather_kernel(rng: np.random.Generator) -> None:
-    from blfcontrol.models.urdf import PinocchioArm, gather_regressor_kernel, two_link_urdf
+URDF_CASES = {
+    "panda": {},
+    "ur5": {},
+    # armature and Coulomb terms (the armature also on joints whose axis is fixed in the base)
+    "panda+terms": {"terms": ("armature", "coulomb"), "armature": [0.3, 0.2, 0.2, 0.1, 0.05, 0.05, 0.02],
+                    "coulomb": [2.0, 1.5, 1.2, 1.0, 0.5, 0.4, 0.3], "coulomb_eps": 0.03},
+}
 
-    arm = PinocchioArm(two_link_urdf(), name="two_link")
-    raw, gather = arm.regressor_parts()
-    Y = np.empty((arm.n, arm.p))
-    for _ in range(50):
-        q, dq, ddq, _ = random_state(rng, arm.n)
-        gather_regressor_kernel(raw(q, dq, ddq), dq, gather, Y)
-        np.testing.assert_array_equal(Y, arm.regressor(q, dq, ddq))
+
+@pytest.fixture(scope="module", params=sorted(URDF_CASES))
+def urdf_arm(request: pytest.FixtureRequest):  # noqa: ANN201
+    from blfcontrol.models.urdf import bundled_arm
+
+    return bundled_arm(request.param.split("+")[0], **URDF_CASES[request.param])
+
+
+def test_tree_kernels_match_pinocchio(urdf_arm, rng: np.random.Generator) -> None:  # noqa: ANN001
+    """The compiled rigid-body algorithms against Pinocchio's (the oracle) on random states:
+    ABA, CRBA, the base regressor and its time derivative. Both sides are exact algorithms in
+    double precision summing O(10) terms of size up to |M ddq| ~ 1e2, so they agree to ~1e-13."""
+    arm = urdf_arm
+    n, p = arm.n, arm.p
+    mprm = arm.kernel_params()
+    Y, D, M, ddq = np.empty((n, p)), np.empty((n, p)), np.empty((n, n)), np.empty(n)
+    for _ in range(30):
+        q, dq, ddq_in, dddq = random_state(rng, n)
+        tau = rng.uniform(-20, 20, n)
+        model_kernels.regressor(model_kernels.URDF, mprm, q, dq, ddq_in, Y)
+        np.testing.assert_allclose(Y, arm.regressor(q, dq, ddq_in), rtol=0, atol=1e-12)
+        model_kernels.forward_dynamics(model_kernels.URDF, mprm, q, dq, tau, ddq)
+        np.testing.assert_allclose(ddq, arm.forward_dynamics(q, dq, tau), rtol=1e-11, atol=1e-11)
+        model_kernels.mass_matrix(model_kernels.URDF, mprm, q, M)
+        np.testing.assert_allclose(M, arm.mass_matrix(q), rtol=0, atol=1e-13)
+    # dY/dt: the same fourth-order difference (step 1e-4) as RobotModel.regressor_dot; the two
+    # differ by the rounding of Y (1e-14) amplified by 1/(12 h) ~ 1e3
+    model_kernels.regressor_dot(model_kernels.URDF, mprm, q, dq, ddq_in, dddq, D)
+    np.testing.assert_allclose(D, arm.regressor_dot(q, dq, ddq_in, dddq), rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("method", integrators.COMPILED_METHODS)

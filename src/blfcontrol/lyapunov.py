@@ -129,13 +129,14 @@ def lyapunov_series(
 
 
 @njit(cache=True)
-def lyapunov_kernel(model, theta, q, dq, dq_d, e, e_f, theta_hat, Gi, barrier, bprm, M, eta_):  # noqa: ANN001, ANN201
+def lyapunov_kernel(model, mprm, theta, q, dq, dq_d, e, e_f, theta_hat, Gi, barrier, bprm, M, eta_):  # noqa: ANN001, ANN201
     """Compiled twin of :func:`lyapunov_value` (with ``eta`` of Eq. (eta) from ``de = dq_d - dq``)
-    for a compiled model (``model``: its kernel id); ``Gi = Gamma^-1``; ``M (n, n)``, ``eta_ (n,)``
+    for a compiled model (``model``: its kernel id, ``mprm``: its packed parameters, ``theta``
+    the true parameters); ``Gi = Gamma^-1``; ``M (n, n)``, ``eta_ (n,)``
     scratch. NaN on or past the bound."""
     n = q.shape[0]
     p = theta.shape[0]
-    model_kernels.mass_matrix(model, theta, q, M)
+    model_kernels.mass_matrix(model, mprm, q, M)
     V = 0.0
     for i in range(n):
         eta_[i] = (dq_d[i] - dq[i]) + e[i] + e_f[i]

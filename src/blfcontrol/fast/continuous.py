@@ -56,10 +56,12 @@ from ..trajectories import desired_motion_kernel
 __all__ = ["simulate_continuous"]
 
 
-def work_dtype(n: int, p: int) -> np.dtype:
-    """Scratch of one right-hand-side evaluation."""
+def work_dtype(n: int, p: int, m: int) -> np.dtype:
+    """Scratch of one right-hand-side evaluation, and the model's packed parameters (``m``) that
+    ``Y_d`` is computed from (the plant's may change with a payload; the model structure does not)."""
     return np.dtype([("Q", np.float64, (4, n)), ("Y", np.float64, (n, p)), ("D", np.float64, (n, p)),
-                     ("e", np.float64, (n,)), ("tau", np.float64, (n,)), ("ddq", np.float64, (n,))])
+                     ("e", np.float64, (n,)), ("tau", np.float64, (n,)), ("ddq", np.float64, (n,)),
+                     ("mprm", np.float64, (m,))])
 
 
 @njit(cache=True)
@@ -69,8 +71,8 @@ def evaluate(t, x, model, tkind, tprm, prm, bprm, wk, sig):  # noqa: ANN001, ANN
     n = wk.e.shape[0]
     p = wk.Y.shape[1]
     desired_motion_kernel(tkind, tprm, t, wk.Q)
-    model_kernels.regressor(model, wk.Q[0], wk.Q[1], wk.Q[2], wk.Y)
-    model_kernels.regressor_dot(model, wk.Q[0], wk.Q[1], wk.Q[2], wk.Q[3], wk.D)
+    model_kernels.regressor(model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Y)
+    model_kernels.regressor_dot(model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Q[3], wk.D)
     for i in range(n):
         wk.e[i] = wk.Q[0, i] - x[i]
     core_signals(wk.e, x[2 * n:3 * n], x[3 * n:3 * n + p], wk.Y, wk.D, prm, bprm, sig)
@@ -323,7 +325,7 @@ def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bp
         if payload_changed[j]:
             V[j] = np.nan
         else:
-            V[j] = lyapunov_kernel(model, theta, X[j, :n], X[j, n:2 * n], wk.Q[1], wk.e, sig.e_f, sig.theta_hat,
+            V[j] = lyapunov_kernel(model, wk.mprm, theta, X[j, :n], X[j, n:2 * n], wk.Q[1], wk.e, sig.e_f, sig.theta_hat,
                                    Gi, prm.barrier, bprm, M, eta)
 
 
@@ -339,14 +341,16 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     T = float(sc.duration)
     cuts = np.array([0.0, *breakpoints(sc.disturbances, 0.0, T), T])
     mids = 0.5 * (cuts[:-1] + cuts[1:])
-    seg_theta = np.array([plant_at(sc.robot, sc.disturbances, m).theta for m in mids], dtype=float)
+    seg_theta = np.array([plant_at(sc.robot, sc.disturbances, m).kernel_params() for m in mids], dtype=float)
     seg_dist = np.array([external_torque(sc.disturbances, m, n) for m in mids], dtype=float)
     limit, _ = kernel_limits(sc.actuator, n)
     t_grid = output_grid(0.0, T, sc.effective_output_dt)
     X = np.empty((t_grid.size + 1, x0.size))  # the grid and the stop state
     bounded = ctrl.barrier.bounded
     lower, upper = sc.bounds
-    wk = new_record(work_dtype(n, p))
+    mprm = sc.robot.kernel_params()
+    wk = new_record(work_dtype(n, p, mprm.size))
+    wk.mprm = mprm
     sig = new_record(signals_dtype(n, p))
     tkind, tprm = type(sc.trajectory).kernel, sc.trajectory.kernel_params()
     model = type(sc.robot).kernel

@@ -2,8 +2,8 @@
 (``reset``, ``step``, ``signals``, ``crossings``) with one compiled call a step.
 
 The call computes the desired motion (the trajectory's compiled form, else the caller fills it),
-the desired regressor (the model's compiled form; for a URDF arm Pinocchio's C++ regressor
-gathered to the base parameters; else the model's own method), the bound check and
+the desired regressor (the model's compiled form, a URDF arm's included; else the model's own
+method), the bound check and
 :func:`~blfcontrol.controllers.blf_core.core_step`. Which one is used is decided once, when the
 controller is made; :func:`blfcontrol.paths.realtime` decides whether it is made at all.
 """
@@ -21,34 +21,33 @@ from ..barriers import BARRIER_PARAMS
 from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, params_dtype, state_dtype
 from ..errors import BoundViolationError, ConfigurationError, MeasurementError, nonfinite_measurement
 from ..models import kernels as model_kernels
-from ..models.urdf import PinocchioArm, gather_regressor_kernel
 from ..trajectories import desired_motion_kernel
 
 __all__ = ["CompiledRealtime"]
 
 
-def work_dtype(n: int, p: int) -> np.dtype:
-    """Scratch and settings of one compiled real-time controller."""
+def work_dtype(n: int, p: int, m: int) -> np.dtype:
+    """Scratch and settings of one compiled real-time controller (``m``: the model's packed
+    parameters)."""
     return np.dtype([
-        ("trajectory", np.int64), ("model", np.int64), ("gather", np.int64),
+        ("trajectory", np.int64), ("model", np.int64),
         ("Q", np.float64, (4, n)), ("Y", np.float64, (n, p)), ("D", np.float64, (n, p)),
-        ("e", np.float64, (n,)), ("zeros", np.float64, (n,)),
+        ("e", np.float64, (n,)), ("zeros", np.float64, (n,)), ("mprm", np.float64, (m,)),
     ])
 
 
-def realtime_dtype(n: int, p: int) -> np.dtype:
+def realtime_dtype(n: int, p: int, m: int) -> np.dtype:
     """Everything one compiled real-time controller keeps, as one record: its parameters, its
     barrier's, its state and its scratch (one argument for the call made once a sample: Numba
     takes one array of records from Python faster than several)."""
     return np.dtype([("prm", params_dtype(n, p)), ("barrier", BARRIER_PARAMS, (n,)), ("st", state_dtype(n, p)),
-                     ("wk", work_dtype(n, p))])
+                     ("wk", work_dtype(n, p, m))])
 
 
 @njit(cache=True, inline="always")
-def realtime_step(t, q, first, tprm, Yraw, gather, prm, bprm, st, wk):  # noqa: ANN001, ANN201
+def realtime_step(t, q, first, tprm, prm, bprm, st, wk):  # noqa: ANN001, ANN201
     """Measurement to torque (``st.tau``). ``wk.trajectory < 0``: ``wk.Q`` is filled by the
-    caller; ``wk.model < 0``: ``wk.Y`` (and ``wk.D``) too, unless ``wk.gather``, when ``Yraw`` is
-    gathered. Returns 0; 1 a measured crossing (recorded, state advanced); -1 a crossing in strict
+    caller; ``wk.model < 0``: ``wk.Y`` (and ``wk.D``) too. Returns 0; 1 a measured crossing (recorded, state advanced); -1 a crossing in strict
     mode and -3 a non-finite measurement (both: state untouched)."""
     n = q.shape[0]
     for i in range(n):
@@ -64,20 +63,18 @@ def realtime_step(t, q, first, tprm, Yraw, gather, prm, bprm, st, wk):  # noqa: 
     if crossed and prm.strict and not first:
         return -1
     if wk.model >= 0:
-        model_kernels.regressor(wk.model, wk.Q[0], wk.Q[1], wk.Q[2], wk.Y)
+        model_kernels.regressor(wk.model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Y)
         if prm.adaptation == DERIVATIVE:
-            model_kernels.regressor_dot(wk.model, wk.Q[0], wk.Q[1], wk.Q[2], wk.Q[3], wk.D)
-    elif wk.gather:
-        gather_regressor_kernel(Yraw, wk.Q[1], gather, wk.Y)
+            model_kernels.regressor_dot(wk.model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Q[3], wk.D)
     core_step(t, wk.e, wk.Y, wk.D, prm, bprm, st, first, wk.zeros)
     return 1 if crossed and not first else 0
 
 
 @njit(cache=True)
-def general_step(t, q, first, tprm, Yraw, gather, rt_a):  # noqa: ANN001, ANN201
+def general_step(t, q, first, tprm, rt_a):  # noqa: ANN001, ANN201
     """:func:`realtime_step` on the record of :func:`realtime_dtype`."""
     r = rt_a[0]
-    return realtime_step(t, q, first, tprm, Yraw, gather, r.prm, r.barrier, r.st, r.wk)
+    return realtime_step(t, q, first, tprm, r.prm, r.barrier, r.st, r.wk)
 
 
 @njit(cache=True)
@@ -85,7 +82,7 @@ def compiled_step(t, q, tprm, rt_a):  # noqa: ANN001, ANN201
     """:func:`realtime_step` (not the first sample) when the trajectory and the model have
     compiled forms: the fewest arguments, as it is called once a sample from Python."""
     r = rt_a[0]
-    return realtime_step(t, q, False, tprm, r.wk.Y, np.zeros(0, np.int64), r.prm, r.barrier, r.st, r.wk)
+    return realtime_step(t, q, False, tprm, r.prm, r.barrier, r.st, r.wk)
 
 
 class CompiledRealtime:
@@ -101,7 +98,10 @@ class CompiledRealtime:
         self.core = pack_core(spec, adaptation=adaptation, filter_method=filter_method, strict=strict)
         self.adaptation, self.filter_method, self.strict = adaptation, filter_method, bool(strict)
         self._derivative = adaptation == "derivative"
-        self._rt = new_struct(realtime_dtype(n, p))
+        mk = own_kernel(spec.model)
+        mprm = spec.model.kernel_params() if mk is not None else np.zeros(0)
+        self._rt = new_struct(realtime_dtype(n, p, mprm.size))
+        self._rt["wk"]["mprm"][0] = mprm
         self._rt["prm"][0] = self.core.prm
         self._rt["barrier"][0] = self.core.barrier
         self._st, self._wk = self._rt["st"], self._rt["wk"]  # views, arrays of one record
@@ -111,18 +111,11 @@ class CompiledRealtime:
         tk = own_kernel(spec.trajectory)
         wk.trajectory = -1 if tk is None else tk
         self._tprm = spec.trajectory.kernel_params() if tk is not None else np.zeros(0)
-        mk = own_kernel(spec.model)
         wk.model = -1 if mk is None else mk
         self._python_inputs = tk is None or mk is None
         self._tk = tk
         if mk is None:  # Y_d is computed in Python from q_d, so q_d is computed before the kernel runs
             wk.trajectory = -1
-        self._raw = None
-        self._gather = np.zeros(0, np.int64)
-        if mk is None and type(spec.model) is PinocchioArm:  # exact: a subclass may change the regressor
-            self._raw, self._gather = spec.model.regressor_parts()
-            wk.gather = 1
-        self._Yraw = np.zeros((n, 1))
         self.lower, self.upper = spec.barrier.lower, spec.barrier.upper
         self.Delta = np.asarray(spec.barrier.Delta, float)
         self.t_last = math.nan
@@ -149,13 +142,10 @@ class CompiledRealtime:
                 Q[0], Q[1], Q[2], Q[3] = m.q, m.dq, m.ddq, m.dddq
             if wk["model"] < 0:
                 model = self.spec.model
-                if self._raw is not None:
-                    self._Yraw = self._raw(Q[0], Q[1], Q[2])
-                else:
-                    self._Y[:] = model.regressor(Q[0], Q[1], Q[2])
+                self._Y[:] = model.regressor(Q[0], Q[1], Q[2])
                 if self._derivative:
                     self._D[:] = model.regressor_dot(Q[0], Q[1], Q[2], Q[3])
-        code = general_step(t, q, first, self._tprm, self._Yraw, self._gather, self._rt)
+        code = general_step(t, q, first, self._tprm, self._rt)
         self._handle(code, t, q)
         return code
 

@@ -44,12 +44,14 @@ CHUNK = 1 << 16
 MAX_CROSSINGS = 10000
 
 
-def loop_dtype(n: int, p: int) -> np.dtype:
-    """The settings of one sampled run, as the loop reads them."""
+def loop_dtype(n: int, p: int, m: int) -> np.dtype:
+    """The settings of one sampled run, as the loop reads them (``m``: the model's packed
+    parameters, ``mprm``; ``theta``: the true parameters, for ``V``)."""
     return np.dtype([
         ("Ts", np.float64), ("n_samples", np.int64), ("substeps", np.int64), ("log_every", np.int64),
         ("resolution", np.float64), ("delay", np.int64), ("safe", np.int64), ("strict", np.int64),
         ("model", np.int64), ("trajectory", np.int64), ("theta", np.float64, (p,)),
+        ("mprm", np.float64, (m,)),
         ("limit", np.float64, (n,)), ("rate_limit", np.float64, (n,)),
         ("lower", np.float64, (n,)), ("upper", np.float64, (n,)),
     ])
@@ -74,7 +76,7 @@ def log_dtype(n: int, p: int) -> np.dtype:
 
 
 @njit(cache=True)
-def _log_row(row, t, q, dq, st, tau, started, model, theta, prm, bprm, Q, payloads, Gi, M, eta, e):  # noqa: ANN001, ANN201
+def _log_row(row, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, payloads, Gi, M, eta, e):  # noqa: ANN001, ANN201
     """Log row: the plant state, the controller's signals (those of a controller that has not
     started yet: no filter output, its initial estimate, no command, the gain of the true error),
     the applied torque and V of Eq. (Vl) (NaN after a payload change)."""
@@ -100,7 +102,7 @@ def _log_row(row, t, q, dq, st, tau, started, model, theta, prm, bprm, Q, payloa
     for r in range(payloads.shape[0]):
         if payloads[r, 0] <= t:
             changed = True
-    row.V = np.nan if changed else lyapunov_kernel(model, theta, q, dq, Q[1], e, row.e_f,
+    row.V = np.nan if changed else lyapunov_kernel(model, mprm, theta, q, dq, Q[1], e, row.e_f,
                                                    row.theta_hat, Gi, prm.barrier, bprm, M, eta)
 
 
@@ -133,7 +135,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     tau_hold = np.empty(n)
     M = np.empty((n, n))
     eta = np.empty(n)
-    theta = np.empty(p)
+    plant = np.empty(lp.mprm.shape[0])
     # the settings and the carried state in locals: the loop below touches them every sample
     q = cr.q.copy()
     dq = cr.dq.copy()
@@ -142,6 +144,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     open_rec = cr.open_crossing.copy()
     lower, upper, limit, rate_limit = lp.lower.copy(), lp.upper.copy(), lp.limit.copy(), lp.rate_limit.copy()
     theta0 = lp.theta.copy()
+    mprm0 = lp.mprm.copy()
     model, tkind, res, delay = lp.model, lp.trajectory, lp.resolution, lp.delay
     strict, safe, log_every, n_samples = lp.strict, lp.safe, lp.log_every, lp.n_samples
     started = cr.started
@@ -192,9 +195,9 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
         else:
             for i in range(n):
                 e[i] = Q[0, i] - y[i]
-            model_kernels.regressor(model, Q[0], Q[1], Q[2], Y)
+            model_kernels.regressor(model, mprm0, Q[0], Q[1], Q[2], Y)
             if derivative:
-                model_kernels.regressor_dot(model, Q[0], Q[1], Q[2], Q[3], D)
+                model_kernels.regressor_dot(model, mprm0, Q[0], Q[1], Q[2], Q[3], D)
             if not started:
                 outside = False
                 for i in range(n):
@@ -213,7 +216,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
         apply_sampled_kernel(st.tau, tau_prev, Ts if j > 0 else 0.0, limit, rate_limit, applied)
         tau_prev[:] = applied
         if j % log_every == 0:
-            _log_row(log[n_log], t, q, dq, st, applied, started, model, theta0, prm, bprm, Q, payloads, Gi, M, eta, e)
+            _log_row(log[n_log], t, q, dq, st, applied, started, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta, e)
             n_log += 1
         if j == n_samples:
             break
@@ -227,8 +230,8 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
             for i in range(n):
                 tau_hold[i] = applied[i] + tau_ext[i]
             steps = max(1, int(math.ceil((b - a) / h_max - 1e-9)))
-            theta_at_kernel(payloads, theta0, mid, theta)
-            rk4_hold_kernel(model, theta, q, dq, tau_hold, (b - a) / steps, steps, w)
+            theta_at_kernel(payloads, mprm0, mid, plant)  # the plant's parameters (a payload's)
+            rk4_hold_kernel(model, plant, q, dq, tau_hold, (b - a) / steps, steps, w)
             a = b
         finite = True
         for i in range(n):
@@ -240,7 +243,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     if n_log == 0:  # stopped before the first row (at j = 0): keep the initial state, never an empty result
         desired_motion_kernel(tkind, tprm, 0.0, Q)
         applied[:] = 0.0
-        _log_row(log[0], 0.0, q, dq, st, applied, False, model, theta0, prm, bprm, Q, payloads, Gi, M, eta, e)
+        _log_row(log[0], 0.0, q, dq, st, applied, False, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta, e)
         n_log = 1
     cr.q[:], cr.dq[:], cr.tau_prev[:], cr.last_reading[:], cr.open_crossing[:] = q, dq, tau_prev, last, open_rec
     cr.started, cr.n_crossings, cr.n_events, cr.n_log = started, n_cross, n_events, n_log
@@ -257,12 +260,14 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     n, p = sc.n, sc.robot.p
     core = pack_core(ctrl, adaptation=spec.adaptation, filter_method=spec.filter_method)
     n_samples = int(math.floor(sc.duration * sc.rate_hz + 1e-9))
-    lp = new_record(loop_dtype(n, p))
+    mprm = sc.robot.kernel_params()
+    lp = new_record(loop_dtype(n, p, mprm.size))
     lp.Ts, lp.n_samples, lp.substeps, lp.log_every = 1.0 / sc.rate_hz, n_samples, int(sc.substeps), sc.log_every
     lp.resolution, lp.delay = float(sc.sensor.resolution), int(sc.sensor.delay_samples)
     lp.safe, lp.strict = sc.fault_mode == "safe", bool(sc.strict)
     lp.model, lp.trajectory = type(sc.robot).kernel, type(sc.trajectory).kernel
     lp.theta = np.asarray(sc.robot.theta, float)
+    lp.mprm = mprm
     lp.limit, lp.rate_limit = kernel_limits(sc.actuator, n)
     lp.lower, lp.upper = sc.bounds
     st = new_record(state_dtype(n, p))

@@ -32,6 +32,11 @@ class RobotModel(ABC):
     #: C++ only; runs with it take the reference path).
     kernel: ClassVar[int | None] = None
 
+    def kernel_params(self) -> FloatArray:
+        """What the compiled form reads (``mprm`` in :mod:`blfcontrol.models.kernels`): by
+        default the parameters ``theta``; a payload change replaces them."""
+        return np.asarray(self.theta, dtype=float)
+
     def position_limits(self) -> tuple[FloatArray, FloatArray]:
         """Joint position limits ``(q_min, q_max)`` in rad, ``(n,)`` each; ``-inf``/``inf`` where
         a joint has none (the default: the model states no limits)."""

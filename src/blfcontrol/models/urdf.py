@@ -2,12 +2,17 @@
 
 :class:`PinocchioArm` computes the terms of Eq. (model) with Pinocchio's rigid-body algorithms
 (``crba`` for ``M``, ``computeCoriolisMatrix`` for ``V_m`` -- Pinocchio's Coriolis matrix satisfies
-Property 2 -- ``computeGeneralizedGravity`` for ``G``, ``aba`` for forward dynamics) plus viscous
-friction ``F_d dq`` per joint.
+Property 2 -- ``computeGeneralizedGravity`` for ``G``, ``aba`` for forward dynamics) plus the joint
+terms a real arm has: viscous friction ``F_d dq``, and, when asked for (``terms``), the armature
+(reflected rotor inertia) ``I_a ddq`` -- on ``M``'s diagonal, Pinocchio's ``model.armature`` --
+and Coulomb friction ``F_c tanh(dq / eps)``, a smooth sign with ``eps`` in rad/s.
 
 **The regressor of Property 5.** Pinocchio's ``computeJointTorqueRegressor`` gives ``Y_phys``
 (``n x 10 N``) with the stacked ``inertias[i].toDynamicParameters()`` as parameters; we append
-``diag(dq)`` for the friction coefficients. Many of those ``10 N + n`` columns are structurally
+``diag(dq)`` for the viscous coefficients and, with the terms, ``diag(ddq)`` for the armatures and
+``diag(tanh(dq / eps))`` for the Coulomb coefficients (linear in them: in ``Y_d`` the desired
+velocity goes into the smooth sign, as the paper's desired-compensation structure requires). Many
+of those columns are structurally
 zero or linearly dependent, so adapting them all would waste gain and excitation. They are
 reduced numerically to **base parameters**: the physical regressor is stacked over random states,
 ``W P = Q R`` (QR with column pivoting), the rank ``r`` is read from ``|R_jj|``, and the first ``r``
@@ -17,31 +22,41 @@ pivoted columns are kept. The dependent columns satisfy ``W_d = W_b beta`` with
     Y_phys theta_phys = Y_b theta_b,     theta_b = theta_phys[b] + beta theta_phys[d] = base_map theta_phys.
 
 Written by hand on top of NumPy/SciPy (``scipy.linalg.qr(pivoting=True)``) because Pinocchio has no
-base-parameter reduction; the tests check ``Y_b theta_b`` against ``rnea + F_d dq`` to 1e-9.
+base-parameter reduction; the tests check ``Y_b theta_b`` against Pinocchio's ``rnea`` plus the
+joint terms to 1e-9 (Property 5). The compiled twin of the Pinocchio calls is
+:mod:`blfcontrol.models.tree` (``kernel``).
+
+**Checks on load.** Beyond Pinocchio's parser: a joint that mimics another (not supported unless
+locked), an ``<inertial>`` whose mass or inertia entries are not numbers (Pinocchio's parser reads
+``"abc"`` as 0), a negative mass, a positive mass with an inertia that is not positive definite,
+or a massless link (mass 0) with a non-zero inertia are refused, naming the file and the element.
 """
 
 from __future__ import annotations
 
 import importlib.metadata
+import math
 import os
+import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import qr
 
 from .._validate import vector
 from ..errors import ConfigurationError
 from .base import RobotModel
+from .tree import ARMATURE, COULOMB, VISCOUS, joint_axis, tree_params
 
 FloatArray = NDArray[np.float64]
 
 __all__ = [
     "BUNDLED_ARMS",
+    "REGRESSOR_TERMS",
     "PinocchioArm",
     "bundled_arm",
     "example_robot_data_path",
@@ -49,16 +64,11 @@ __all__ = [
     "two_link_urdf",
 ]
 
+#: The optional joint terms of the regressor (``PinocchioArm(terms=...)``, ``[robot] terms``).
+REGRESSOR_TERMS: tuple[str, ...] = ("armature", "coulomb")
+
 #: Pinocchio joint types accepted (one revolute degree of freedom each).
 REVOLUTE_JOINTS = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
-
-
-def joint_axis(joint: Any) -> FloatArray:
-    """Unit rotation axis of a revolute Pinocchio joint, in its own frame."""
-    name = joint.shortname()
-    if name == "JointModelRevoluteUnaligned":
-        return np.asarray(joint.extract().axis, dtype=float)
-    return np.eye(3)["XYZ".index(name[-1])]
 
 
 def _pin() -> Any:
@@ -104,6 +114,65 @@ def _reduce(regressor_phys, n: int, P: int, q_range: FloatArray, seed: int) -> _
     return _BaseReduction(columns=b, base_map=K)
 
 
+def check_urdf(path: Path, locked: Sequence[str] = ()) -> None:
+    """What Pinocchio's URDF parser lets through but the dynamics cannot use (see the module text);
+    one :class:`~blfcontrol.errors.ConfigurationError` naming the file and the element."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise ConfigurationError(f"cannot parse URDF {str(path)!r}: {exc}") from None
+    where = path.name
+    for joint in root.iter("joint"):
+        mimic = joint.find("mimic")
+        name = joint.get("name", "?")
+        if mimic is not None and name not in locked:
+            raise ConfigurationError(
+                f"{where}: joint {name!r} mimics {mimic.get('joint', '?')!r} (<mimic>): mimic joints are not "
+                "supported (their torque is not an input); lock it (locked_joints) or remove the <mimic>")
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        lname = link.get("name", "?")
+        mass_el = inertial.find("mass")
+
+        def number(el: ET.Element | None, attr: str, what: str) -> float:
+            raw = None if el is None else el.get(attr)
+            try:
+                value = float(raw)  # type: ignore[arg-type]
+            except (TypeError, ValueError):
+                raise ConfigurationError(
+                    f"{where}: link {lname!r} {what} is {raw!r}, not a number (the URDF parser would read "
+                    "it as 0)") from None
+            if not math.isfinite(value):
+                raise ConfigurationError(f"{where}: link {lname!r} {what} is {raw!r}: it must be finite")
+            return value
+
+        mass = number(mass_el, "value", "<inertial><mass value>")
+        ine = inertial.find("inertia")
+        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        vals = {k: number(ine, k, f"<inertia {k}>") for k in keys}
+        I = np.array([[vals["ixx"], vals["ixy"], vals["ixz"]], [vals["ixy"], vals["iyy"], vals["iyz"]],
+                      [vals["ixz"], vals["iyz"], vals["izz"]]])
+        if mass < 0:
+            raise ConfigurationError(f"{where}: link {lname!r} has a negative mass ({mass!r} kg)")
+        if mass == 0 and np.any(I != 0):
+            raise ConfigurationError(
+                f"{where}: link {lname!r} has mass 0 but a non-zero inertia: give its mass, or zero inertia for "
+                "a massless link")
+        if mass > 0:
+            low = float(np.linalg.eigvalsh(I)[0])
+            if not low > 0:
+                raise ConfigurationError(
+                    f"{where}: link {lname!r} has an inertia that is not positive definite (smallest "
+                    f"eigenvalue {low:.3g} kg m^2): check <inertia> (ixx, iyy, izz > 0 and the products "
+                    "of inertia small enough)")
+
+
+def _term_values(name: str, value: ArrayLike | None, default: FloatArray, n: int) -> FloatArray:
+    return default.copy() if value is None else vector(name, value, n, nonnegative=True)
+
+
 class PinocchioArm(RobotModel):
     """An ``n``-joint arm from a URDF file, through Pinocchio.
 
@@ -116,8 +185,18 @@ class PinocchioArm(RobotModel):
     damping : float or array_like, optional
         Viscous friction ``F_d`` per remaining joint (N*m*s/rad); by default the URDF's
         ``<dynamics damping>`` values.
-    torque_limit : array_like, optional
-        Per-joint limits; by default the URDF's effort limits (see :attr:`effort_limit`).
+    armature : float or array_like, optional
+        True armature (reflected rotor inertia) ``I_a`` per joint (kg*m^2), added to ``M``'s
+        diagonal; by default Pinocchio's ``model.armature`` (0 from a URDF). Non-zero needs the
+        ``"armature"`` term.
+    coulomb : float or array_like, optional
+        True Coulomb friction ``F_c`` per joint (N*m), applied as ``F_c tanh(dq / coulomb_eps)``;
+        default 0. Non-zero needs the ``"coulomb"`` term.
+    coulomb_eps : float
+        Velocity scale of the smooth sign, rad/s (> 0).
+    terms : sequence of {"armature", "coulomb"}
+        Joint terms that get regressor columns (and base parameters) so the controller adapts them.
+        Off by default.
     name : str
         Label.
     gravity : bool
@@ -126,6 +205,9 @@ class PinocchioArm(RobotModel):
         Seed of the random states used for the base-parameter reduction (deterministic).
     """
 
+    #: Id of the compiled form in :mod:`blfcontrol.models.kernels` (:mod:`blfcontrol.models.tree`).
+    kernel: ClassVar[int | None] = 1
+
     def __init__(
         self,
         urdf: str | os.PathLike[str],
@@ -133,6 +215,10 @@ class PinocchioArm(RobotModel):
         locked_joints: Sequence[str] = (),
         locked_positions: Sequence[float] | None = None,
         damping: ArrayLike | None = None,
+        armature: ArrayLike | None = None,
+        coulomb: ArrayLike | None = None,
+        coulomb_eps: float = 0.05,
+        terms: Sequence[str] = (),
         name: str = "",
         gravity: bool = True,
         seed: int = 0,
@@ -142,11 +228,12 @@ class PinocchioArm(RobotModel):
         path = Path(urdf)
         if not path.is_file():
             raise ConfigurationError(f"URDF file {str(path)!r} does not exist")
+        locked = list(locked_joints)
+        check_urdf(path, locked)
         try:
             full = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
             raise ConfigurationError(f"cannot parse URDF {str(path)!r}: {exc}") from None
-        locked = list(locked_joints)
         if locked:
             ids = []
             for jn in locked:
@@ -165,6 +252,8 @@ class PinocchioArm(RobotModel):
             model = pin.buildReducedModel(full, ids, qref)
         else:
             model = full
+        if model.njoints < 2:
+            raise ConfigurationError(f"{path.name} has no movable joint left (after locking {locked})")
         for i in range(1, model.njoints):
             j = model.joints[i]
             if j.shortname() not in REVOLUTE_JOINTS:
@@ -174,8 +263,27 @@ class PinocchioArm(RobotModel):
                 )
         if not gravity:
             model.gravity.linear[:] = 0.0
-        if np.any(np.asarray(model.armature) != 0):
-            raise ConfigurationError("URDF armature/rotor inertia is not supported by the regressor")
+        terms = tuple(terms)
+        unknown = [t for t in terms if t not in REGRESSOR_TERMS]
+        if unknown or len(set(terms)) != len(terms):
+            raise ConfigurationError(
+                f"terms must be distinct names among {', '.join(REGRESSOR_TERMS)}; got {list(terms)}")
+        self.terms = tuple(t for t in REGRESSOR_TERMS if t in terms)  # canonical order
+        n = model.nv
+        self.armature = _term_values("armature (kg m^2)", armature, np.asarray(model.armature, float), n)
+        self.coulomb = _term_values("coulomb (N m)", coulomb, np.zeros(n), n)
+        eps = float(coulomb_eps) if isinstance(coulomb_eps, (int, float)) and not isinstance(coulomb_eps, bool) \
+            else math.nan
+        if not (math.isfinite(eps) and eps > 0):
+            raise ConfigurationError(f"coulomb_eps must be a finite velocity > 0 in rad/s, got {coulomb_eps!r}")
+        self.coulomb_eps = eps
+        for term, values in (("armature", self.armature), ("coulomb", self.coulomb)):
+            if np.any(values != 0) and term not in self.terms:
+                raise ConfigurationError(
+                    f"{term} {values.tolist()} is given but the regressor has no {term} term, so this model "
+                    f"would not satisfy Property 5 (Y theta = its dynamics): add {term!r} to terms, or give the "
+                    f"{term} to an MJCF plant instead (plant = 'mujoco', mjcf = ...) to study the mismatch")
+        model.armature[:] = self.armature
         self._pin = pin
         self.model = model
         self.data = model.createData()
@@ -183,16 +291,19 @@ class PinocchioArm(RobotModel):
         self.locked_joints = tuple(locked)
         self.name = name or path.stem
         self.joint_names = tuple(model.names[i] for i in range(1, model.njoints))
-        n = model.nv
         self._n = n
         Fd = np.asarray(model.damping, dtype=float).copy() if damping is None else vector("damping", damping, n, nonnegative=True)
         self.damping = np.array(Fd, dtype=float)
         self.effort_limit = np.asarray(model.effortLimit, dtype=float).copy()
         self.gravity_on = bool(gravity)
         self.seed = seed
-        theta_phys = np.concatenate(
-            [model.inertias[i].toDynamicParameters() for i in range(1, model.njoints)] + [self.damping]
-        ) if _physical is None else np.asarray(_physical, dtype=float)
+        if _physical is None:
+            blocks = [model.inertias[i].toDynamicParameters() for i in range(1, model.njoints)] + [self.damping]
+            blocks += [self.armature] if "armature" in self.terms else []
+            blocks += [self.coulomb] if "coulomb" in self.terms else []
+            theta_phys = np.concatenate(blocks)
+        else:
+            theta_phys = np.asarray(_physical, dtype=float)
         self.theta_physical = theta_phys
         lim = np.asarray(model.upperPositionLimit) - np.asarray(model.lowerPositionLimit)
         q_range = np.where(np.isfinite(lim) & (lim > 0) & (lim < 20), 0.5 * lim, np.pi)
@@ -202,9 +313,17 @@ class PinocchioArm(RobotModel):
         n_pin = 10 * n
         self._pin_pos = np.flatnonzero(cols < n_pin)  # base columns taken from Pinocchio's regressor
         self._pin_cols = cols[self._pin_pos]
-        fr = np.flatnonzero(cols >= n_pin)  # base columns that are friction coefficients
-        self._fric_pos, self._fric_joint = fr, cols[fr] - n_pin
+        xp = np.flatnonzero(cols >= n_pin)  # base columns of the joint terms
+        kinds = np.array([VISCOUS] + [ARMATURE] * ("armature" in self.terms) + [COULOMB] * ("coulomb" in self.terms))
+        self._x_pos, self._x_joint = xp, (cols[xp] - n_pin) % n
+        self._x_kind = kinds[(cols[xp] - n_pin) // n]
         self._names = tuple(f"b{i + 1}" for i in range(self._theta.size))
+        M = self.mass_matrix(pin.neutral(model))
+        if not np.linalg.eigvalsh(M)[0] > 0:
+            raise ConfigurationError(
+                f"{path.name}: the mass matrix is singular (some joint moves no mass or inertia); check the "
+                "<inertial> of the links after each joint")
+        self._mprm: FloatArray | None = None
 
     # -- protocol ------------------------------------------------------------------------------
     @property
@@ -225,13 +344,26 @@ class PinocchioArm(RobotModel):
 
     @property
     def base_map(self) -> FloatArray:
-        """``(p, 10 n + n)`` matrix with ``theta_b = base_map @ theta_physical``."""
+        """``(p, P)`` matrix with ``theta_b = base_map @ theta_physical`` (``P = 10 n + n`` plus
+        ``n`` per term)."""
         return self._reduction.base_map
 
     @property
     def base_columns(self) -> NDArray[np.int64]:
         """Physical-regressor columns kept as base parameters."""
         return self._reduction.columns
+
+    def base_layout(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Where the base columns come from: link columns ``(pos, col)`` of Pinocchio's regressor,
+        and the joint-term columns ``(pos, joint, kind)`` (kind 0 ``dq``, 1 ``ddq``, 2 Coulomb)."""
+        return (self._pin_pos.astype(float), self._pin_cols.astype(float), self._x_pos.astype(float),
+                self._x_joint.astype(float), self._x_kind.astype(float))
+
+    def kernel_params(self) -> FloatArray:
+        """The packed tree the compiled form reads (:func:`blfcontrol.models.tree.tree_params`)."""
+        if self._mprm is None:
+            self._mprm = tree_params(self)
+        return self._mprm
 
     def with_theta(self, theta: ArrayLike) -> RobotModel:
         raise ConfigurationError(
@@ -240,16 +372,24 @@ class PinocchioArm(RobotModel):
         )
 
     def with_physical_parameters(self, theta_physical: ArrayLike) -> PinocchioArm:
-        """The same arm with other physical parameters (``10`` per link, then ``n`` frictions)."""
+        """The same arm with other physical parameters (``10`` per link, then ``n`` viscous
+        coefficients, then ``n`` per term: armatures, Coulomb coefficients)."""
         th = vector("theta_physical", theta_physical, self.theta_physical.size, broadcast=False)
-        arm = PinocchioArm(self.urdf_path, locked_joints=self.locked_joints, damping=th[-self.n:],
-                           name=self.name, gravity=self.gravity_on, seed=self.seed, _physical=th)
+        n, k = self.n, 10 * self.n
+        blocks = {"damping": th[k:k + n]}
+        for m, term in enumerate(self.terms):
+            blocks[term] = th[k + n * (m + 1): k + n * (m + 2)]
+        arm = PinocchioArm(self.urdf_path, locked_joints=self.locked_joints, damping=blocks["damping"],
+                           armature=blocks.get("armature"), coulomb=blocks.get("coulomb"),
+                           coulomb_eps=self.coulomb_eps, terms=self.terms, name=self.name, gravity=self.gravity_on,
+                           seed=self.seed, _physical=th)
         for i in range(1, arm.model.njoints):
             arm.model.inertias[i] = self._pin.Inertia.FromDynamicParameters(th[10 * (i - 1): 10 * i])
         arm.data = arm.model.createData()
         return arm
 
     def mass_matrix(self, q: FloatArray) -> FloatArray:
+        """``M(q)`` (Pinocchio's ``crba``, the armature on the diagonal)."""
         M = self._pin.crba(self.model, self.data, np.asarray(q, dtype=float))
         return np.triu(M) + np.triu(M, 1).T
 
@@ -260,26 +400,37 @@ class PinocchioArm(RobotModel):
         return np.array(self._pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, float)))
 
     def friction(self, dq: FloatArray) -> FloatArray:
-        return self.damping * dq
+        """Joint friction ``F_d dq + F_c tanh(dq / eps)``."""
+        dq = np.asarray(dq, float)
+        return self.damping * dq + self.coulomb * np.tanh(dq / self.coulomb_eps)
+
+    def _term_columns(self, dq: FloatArray, ddq: FloatArray) -> list[FloatArray]:
+        cols = [np.diag(dq)]
+        if "armature" in self.terms:
+            cols.append(np.diag(ddq))
+        if "coulomb" in self.terms:
+            cols.append(np.diag(np.tanh(dq / self.coulomb_eps)))
+        return cols
 
     def regressor_physical(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
-        """``[Y_pin(q, dq, ddq), diag(dq)]``, shape ``(n, 10 n + n)``: physical parameters."""
-        Y = self._pin.computeJointTorqueRegressor(
-            self.model, self.data, np.asarray(q, float), np.asarray(dq, float), np.asarray(ddq, float))
-        return np.hstack([Y, np.diag(dq)])
+        """``[Y_pin(q, dq, ddq), diag(dq), (diag(ddq)), (diag(tanh(dq / eps)))]``: physical
+        parameters (the last two with the armature and Coulomb terms)."""
+        dq, ddq = np.asarray(dq, float), np.asarray(ddq, float)
+        Y = self._pin.computeJointTorqueRegressor(self.model, self.data, np.asarray(q, float), dq, ddq)
+        return np.hstack([Y, *self._term_columns(dq, ddq)])
 
     def regressor(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
         """Base-parameter regressor ``Y_b``, shape ``(n, p)``, Eq. (prop5).
 
         The columns of ``regressor_physical`` kept as base parameters, gathered without building
-        the full physical regressor (it is called at every controller sample).
+        the full physical regressor.
         """
-        dq = np.asarray(dq, float)
-        Y = self._pin.computeJointTorqueRegressor(self.model, self.data, np.asarray(q, float), dq,
-                                                  np.asarray(ddq, float))
+        dq, ddq = np.asarray(dq, float), np.asarray(ddq, float)
+        Y = self._pin.computeJointTorqueRegressor(self.model, self.data, np.asarray(q, float), dq, ddq)
         out = np.zeros((self._n, self._theta.size))
         out[:, self._pin_pos] = Y[:, self._pin_cols]
-        out[self._fric_joint, self._fric_pos] = dq[self._fric_joint]
+        source = np.stack([dq, ddq, np.tanh(dq / self.coulomb_eps)])
+        out[self._x_joint, self._x_pos] = source[self._x_kind, self._x_joint]
         return out
 
     def position_limits(self) -> tuple[FloatArray, FloatArray]:
@@ -292,26 +443,15 @@ class PinocchioArm(RobotModel):
         up[np.abs(up) > 1e10] = np.inf
         return lo, up
 
-    def regressor_parts(self):  # noqa: ANN201
-        """What :meth:`regressor` is made of, for a compiled caller: ``(raw, gather)`` with
-        ``raw(q, dq, ddq)`` Pinocchio's joint-torque regressor and ``gather`` the int64 array
-        ``[len(pos), len(fpos), pos, cols, fpos, fjoint]`` of :func:`gather_regressor_kernel`."""
-        pin, model, data = self._pin, self.model, self.data
-
-        def raw(q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
-            return pin.computeJointTorqueRegressor(model, data, q, dq, ddq)
-
-        gather = np.concatenate([[self._pin_pos.size, self._fric_pos.size], self._pin_pos, self._pin_cols,
-                                 self._fric_pos, self._fric_joint]).astype(np.int64)
-        return raw, gather
-
     def inverse_dynamics(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
+        """``M ddq + V_m dq + G + F(dq)`` (Pinocchio's ``rnea``, armature included)."""
         return np.array(self._pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(dq, float),
-                                       np.asarray(ddq, float))) + self.damping * dq
+                                       np.asarray(ddq, float))) + self.friction(dq)
 
     def forward_dynamics(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
+        """``ddq`` for ``tau`` (Pinocchio's ``aba``, armature included)."""
         return np.array(self._pin.aba(self.model, self.data, np.asarray(q, float), np.asarray(dq, float),
-                                      np.asarray(tau, float) - self.damping * dq))
+                                      np.asarray(tau, float) - self.friction(dq)))
 
     def __repr__(self) -> str:
         return f"PinocchioArm({self.name!r}, n={self.n}, p={self.p})"
@@ -352,22 +492,3 @@ def bundled_arm(name: str, **kwargs: Any) -> PinocchioArm:
         raise ConfigurationError(f"unknown arm {name!r}: bundled arms are {', '.join(BUNDLED_ARMS)}")
     spec = BUNDLED_ARMS[name]
     return PinocchioArm(example_robot_data_path(spec["urdf"]), locked_joints=spec["locked"], name=name, **kwargs)
-
-
-@njit(cache=True)
-def gather_regressor_kernel(Yraw, dq, gather, Y):  # noqa: ANN001, ANN201
-    """Compiled twin of the gather in :meth:`PinocchioArm.regressor`: ``Y[:, pos] = Yraw[:, cols]``
-    and the friction columns ``Y[fjoint, fpos] = dq[fjoint]`` (``gather`` of
-    :meth:`PinocchioArm.regressor_parts`)."""
-    n, p = Y.shape
-    nc, nf = gather[0], gather[1]
-    for i in range(n):
-        for j in range(p):
-            Y[i, j] = 0.0
-    for j in range(nc):
-        pos, col = gather[2 + j], gather[2 + nc + j]
-        for i in range(n):
-            Y[i, pos] = Yraw[i, col]
-    for j in range(nf):
-        pos, joint = gather[2 + 2 * nc + j], gather[2 + 2 * nc + nf + j]
-        Y[joint, pos] = dq[joint]
