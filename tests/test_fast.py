@@ -152,13 +152,22 @@ def test_continuous_features_agree(feature: str) -> None:
 def test_fast_refuses_what_it_does_not_cover() -> None:
     with pytest.raises(bc.ConfigurationError, match="controller"):
         bc.simulate(bc.paper_scenario().replace(duration=0.1, controller=bc.PDSpec()), fast=True)
-    with pytest.raises(bc.ConfigurationError, match="plant = 'mujoco'"):
-        bc.simulate(bc.load_scenario("ur5_mujoco").replace(duration=0.01), fast=True)
+    with pytest.raises(bc.ConfigurationError, match="solver.method = 'Radau'"):
+        bc.simulate(bc.paper_scenario().replace(duration=0.01, solver=bc.SolverOptions(method="Radau")), fast=True)
+
+
+def test_mujoco_plant_runs_compiled_as_the_reference() -> None:
+    """The generated MJCF of a URDF arm, stepped inside the compiled loop: the same states as the
+    reference loop (same MuJoCo steps; the controllers agree to rounding)."""
+    sc = bc.load_scenario("ur5_mujoco").replace(duration=0.2)
+    fast, ref = bc.simulate(sc, fast=True), bc.simulate(sc, fast=False)
+    assert fast.meta["sampling"]["mujoco"]["stepped"] == "compiled"
+    np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-10)
 
 
 @pytest.mark.parametrize("adaptation", ["stieltjes", "stieltjes_trapezoid", "derivative"])
 def test_compiled_realtime_for_urdf_arms_agrees(adaptation: str) -> None:
-    """The compiled real-time step of a URDF arm (Pinocchio computes Y_d) equals the NumPy one."""
+    """The compiled real-time step of a URDF arm (compiled Y_d) equals the NumPy one (Pinocchio's)."""
     sc = bc.load_scenario("panda")
     ctrl = sc.build_controller()
     fast, ref = ctrl.realtime(adaptation=adaptation), ctrl.realtime(adaptation=adaptation, fast=False)

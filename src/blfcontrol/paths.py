@@ -29,10 +29,7 @@ def why_not_compiled(scenario: Scenario) -> str | None:
     """``None`` if the compiled path runs ``scenario``; otherwise the reason it does not."""
     if scenario.controller.kind != "blf":
         return f"controller {scenario.controller.label!r} has no compiled form"
-    if scenario.mode == "sampled":
-        if scenario.plant != "model":
-            return f"plant = {scenario.plant!r} (MuJoCo steps through its own Python API)"
-    elif scenario.solver.method not in COMPILED_METHODS:
+    if scenario.mode != "sampled" and scenario.solver.method not in COMPILED_METHODS:
         return (f"solver.method = {scenario.solver.method!r} has no compiled form (compiled: "
                 f"{', '.join(COMPILED_METHODS)})")
     why = why_no_core(scenario.build_controller())

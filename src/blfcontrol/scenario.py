@@ -9,7 +9,10 @@ that run. Change one thing with :meth:`Scenario.replace`, e.g.
 from __future__ import annotations
 
 import dataclasses
+import os
+import weakref
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -262,6 +265,23 @@ class PDSpec:
 ControllerSpec = BLFSpec | DCALSpec | PDSpec
 
 
+_MJCF_CHECKED: weakref.WeakKeyDictionary[Any, set[tuple[str, int, int]]] = weakref.WeakKeyDictionary()
+
+
+def _checked_mjcf(robot: Any, path: Path) -> None:
+    """Load and check ``path`` against ``robot`` once per (robot, file, size, mtime)."""
+    from .models.mujoco_plant import MujocoPlant
+
+    if not path.is_file():
+        raise ConfigurationError(f"MJCF file {str(path)!r} does not exist")
+    st = path.stat()
+    key = (str(path), st.st_size, st.st_mtime_ns)
+    done = _MJCF_CHECKED.setdefault(robot, set())
+    if key not in done:
+        MujocoPlant(robot, mjcf=path)
+        done.add(key)
+
+
 def default_of(cls: type, name: str) -> Any:
     """The default of the dataclass field ``cls.name`` (the one place defaults are declared)."""
     f = cls.__dataclass_fields__[name]  # type: ignore[attr-defined]
@@ -326,6 +346,11 @@ class Scenario:
         Sampled mode, when the controller rejects a measurement (e.g. an encoder dropout):
         ``"stop"`` ends the run there (the partial result says why); ``"safe"`` holds the last
         torque command for that sample, records the event and goes on.
+    mjcf : str or Path, optional
+        With ``plant = "mujoco"``: the plant's own MJCF (the real arm; the controller's model
+        still comes from the URDF), checked against the robot on construction (see
+        :class:`~blfcontrol.models.mujoco_plant.MujocoPlant`); by default the MJCF is generated
+        from the robot's URDF.
     name : str
         Label for reports.
     """
@@ -351,6 +376,7 @@ class Scenario:
     Delta_upper: ArrayLike | None = None
     strict: bool = False
     fault_mode: Literal["stop", "safe"] = "stop"
+    mjcf: str | os.PathLike[str] | None = None
     name: str = "scenario"
 
     def __post_init__(self) -> None:
@@ -401,6 +427,8 @@ class Scenario:
                 )
             if any(isinstance(d, PayloadChange) for d in self.disturbances):
                 raise ConfigurationError("payload changes are not supported with plant = 'mujoco'")
+        if self.mjcf is not None:
+            self._check_mjcf()
         rate = finite_scalar("rate_hz", self.rate_hz, positive=True)
         object.__setattr__(self, "rate_hz", rate)
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)) or self.substeps < 1:
@@ -460,6 +488,21 @@ class Scenario:
                 f"solver must be a SolverOptions, got {type(self.solver).__name__}"
             )
         self.build_controller()  # gains are validated (and warned about) when the scenario is made
+
+    def _check_mjcf(self) -> None:
+        """A given MJCF: the plant must be MuJoCo, the robot a URDF arm, and the file must match it
+        (loaded and checked once per file state, so a sweep does not reload it)."""
+        from .models.urdf import PinocchioArm
+
+        if self.plant != "mujoco":
+            raise ConfigurationError(f"mjcf = {str(self.mjcf)!r} describes a MuJoCo plant: set plant = 'mujoco' "
+                                     f"(plant is {self.plant!r})")
+        if not isinstance(self.robot, PinocchioArm):
+            raise ConfigurationError("an MJCF plant needs a URDF robot (its joints are matched to the URDF's by name); "
+                                     f"the robot is a {type(self.robot).__name__}")
+        path = Path(self.mjcf).resolve()
+        object.__setattr__(self, "mjcf", path)
+        _checked_mjcf(self.robot, path)
 
     @property
     def n(self) -> int:

@@ -247,10 +247,18 @@ def _robot(t: _Table, base_dir: Path | None, root: Path | None = None) -> RobotM
         return TwoLinkArm(theta)
     from .models.urdf import PinocchioArm, bundled_arm
 
+    from .models.urdf import REGRESSOR_TERMS
+
     gravity = t.boolean("gravity", True)
     damping = t.numbers("damping_Nms", None)
+    terms = t.raw("terms", [])
+    if not isinstance(terms, list) or not all(isinstance(x, str) for x in terms):
+        raise t.fail("terms", f"expected a list of names among {', '.join(REGRESSOR_TERMS)}, got {terms!r}")
+    joint_terms = {"terms": terms, "armature": t.numbers("armature_kgm2", None),
+                   "coulomb": t.numbers("coulomb_Nm", None),
+                   "coulomb_eps": t.number("coulomb_eps_rad_s", 0.05)}
     if model in ("ur5", "panda"):
-        return bundled_arm(model, gravity=gravity, damping=damping)
+        return bundled_arm(model, gravity=gravity, damping=damping, **joint_terms)
     path = t.string("urdf")
     p = Path(path)
     if not p.is_absolute() and base_dir is not None:
@@ -259,10 +267,29 @@ def _robot(t: _Table, base_dir: Path | None, root: Path | None = None) -> RobotM
     locked = t.raw("locked_joints", [])
     if not isinstance(locked, list) or not all(isinstance(x, str) for x in locked):
         raise t.fail("locked_joints", f"expected a list of joint names, got {locked!r}")
-    return PinocchioArm(p, locked_joints=locked, damping=damping, gravity=gravity, name=p.stem)
+    return PinocchioArm(p, locked_joints=locked, damping=damping, gravity=gravity, name=p.stem, **joint_terms)
 
 
 ROBOT_MODELS: tuple[str, ...] = ("two_link", "ur5", "panda", "urdf")
+
+
+def _mjcf(t: _Table, base_dir: Path | None, root: Path | None) -> Path | None:
+    """``[simulation] mjcf``: a bundled name or a path (relative to the scenario file)."""
+    from .models.mujoco_plant import BUNDLED_MJCF, bundled_mjcf
+
+    if not t.has("mjcf"):
+        return None
+    value = t.string("mjcf")
+    if value in BUNDLED_MJCF:
+        return bundled_mjcf(value)
+    p = Path(value)
+    if not p.is_absolute() and base_dir is not None:
+        p = base_dir / p
+    p = _inside(p, root, "mjcf", t)
+    if not p.is_file():
+        raise t.fail("mjcf", f"{value!r} is neither a file ({str(p)!r} does not exist) nor a bundled MJCF "
+                             f"({', '.join(BUNDLED_MJCF)})")
+    return p
 
 
 def _trajectory(t: _Table, n: int) -> Trajectory:
@@ -466,6 +493,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
     seed = sim.integer("seed", default_of(Scenario, "seed"))
     strict = sim.boolean("strict", default_of(Scenario, "strict"))
     fault_mode = sim.string("fault_mode", default_of(Scenario, "fault_mode"), choices=FAULT_MODES)
+    mjcf = _mjcf(sim, base_dir, root)
     sim.done()
     sv = top.table("solver") or _Table({}, "solver")
 
@@ -501,7 +529,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
                 controller=spec, e0=e0, dq0=dq0,
                 actuator=actuator, sensor=sensor, disturbances=disturbances, mode=mode, plant=plant,  # type: ignore[arg-type]
                 rate_hz=rate_hz, substeps=substeps, duration=duration, output_dt=output_dt,  # type: ignore[arg-type]
-                solver=solver, seed=seed, strict=strict, fault_mode=fault_mode, name=name,  # type: ignore[arg-type]
+                solver=solver, seed=seed, strict=strict, fault_mode=fault_mode, mjcf=mjcf, name=name,  # type: ignore[arg-type]
             )
         try:
             sc = make()
@@ -643,6 +671,9 @@ def _robot_dict(robot: RobotModel) -> dict[str, Any]:
         return {"model": "two_link", "theta": _list(robot.theta)}
     if type(robot) is PinocchioArm:
         base = {"gravity": robot.gravity_on, "damping_Nms": _list(robot.damping)}
+        if robot.terms:
+            base |= {"terms": list(robot.terms), "armature_kgm2": _list(robot.armature),
+                     "coulomb_Nm": _list(robot.coulomb), "coulomb_eps_rad_s": float(robot.coulomb_eps)}
         if robot.name in BUNDLED_ARMS and robot.locked_joints == tuple(BUNDLED_ARMS[robot.name]["locked"]):
             return {"model": robot.name, **base}
         return {"model": "urdf", "urdf": str(robot.urdf_path.resolve()), "locked_joints": list(robot.locked_joints), **base}
@@ -689,6 +720,8 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
         out["initial"]["theta_hat"] = _list(th0)
     if sc.output_dt is not None:
         out["simulation"]["output_dt_s"] = float(sc.output_dt)
+    if sc.mjcf is not None:
+        out["simulation"]["mjcf"] = str(Path(sc.mjcf).resolve())
     if isinstance(sc.actuator, TorqueSaturation):
         out["actuator"] = {"torque_limit_Nm": _list(sc.torque_limit())}
         if sc.actuator.rate_limit is not None:

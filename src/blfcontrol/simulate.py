@@ -38,12 +38,16 @@ from .barriers import bound_excess
 from .controllers.base import FullStateController
 from .controllers.blf import BLFController
 from .disturbances import breakpoints, external_torque, plant_at
-from .errors import BoundViolationError, ConfigurationError, MeasurementError, SimulationError
+from .errors import (
+    BoundViolationError,
+    ConfigurationError,
+    MeasurementError,
+    SimulationError,
+)
 from .fast.continuous import simulate_continuous as compiled_continuous
 from .fast.sampled import simulate_sampled as compiled_sampled
-from .integrators import rk4_hold
-from .models.base import RobotModel
 from .paths import why_not_compiled
+from .plants import make_plant
 from .records import (
     BOUND_EVENT_MARGIN,
     CrossingTracker,
@@ -284,7 +288,7 @@ class _StallGuard:
         return 1.0
 
 
-def _collect_continuous(scenario: Scenario, ctrl, t: FloatArray, X: FloatArray) -> SimResult:  # noqa: ANN001
+def _collect_continuous(scenario: Scenario, ctrl, t: FloatArray, X: FloatArray) -> SimResult:
     """Evaluate every logged signal on the output grid from the integrated state ``X: (N, .)``."""
     n, N = scenario.n, t.shape[0]
     q = np.ascontiguousarray(X[:, :n])
@@ -402,56 +406,9 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
         "measured_crossings": len(getattr(rt, "crossings", [])),
         "path": "reference",
     }
+    if hasattr(plant, "describe"):
+        result.meta["sampling"]["mujoco"] = plant.describe()
     return result
-
-
-class ModelPlant:
-    """The scenario's own model as the plant: classical RK4, ``substeps`` steps per sample."""
-
-    def __init__(self, scenario: Scenario) -> None:
-        self.sc = scenario
-        self.h_max = scenario.sample_period / scenario.substeps
-
-    def reset(self, q: FloatArray, dq: FloatArray) -> None:
-        self.q, self.dq = np.array(q, dtype=float), np.array(dq, dtype=float)
-
-    def advance(self, t: float, T: float, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Integrate over ``[t, t + T]`` with ``tau`` held, split at disturbance switches."""
-        dist, n = self.sc.disturbances, self.sc.n
-        cuts = [t, *breakpoints(dist, t, t + T), t + T]
-        q, dq = self.q, self.dq
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            mid = 0.5 * (a + b)
-            model = plant_at(self.sc.robot, dist, mid)
-            steps = max(1, math.ceil((b - a) / self.h_max - 1e-9))
-            q, dq = rk4_hold(model.forward_dynamics, q, dq, tau + external_torque(dist, mid, n), (b - a) / steps, steps)
-        self.q, self.dq = q, dq
-        return q, dq
-
-
-class MujocoPlantStepper:
-    """MuJoCo as the plant: ``substeps`` MuJoCo steps per sample; disturbances are applied as
-    joint forces and switch at MuJoCo-step resolution."""
-
-    def __init__(self, scenario: Scenario) -> None:
-        from .models.mujoco_plant import MujocoPlant
-
-        self.sc = scenario
-        self.h = scenario.sample_period / scenario.substeps
-        lim = scenario.torque_limit()
-        self.plant = MujocoPlant(mujoco_source(scenario.robot), torque_limit=np.where(np.isfinite(lim), lim, 1e9),
-                                 timestep=self.h)
-
-    def reset(self, q: FloatArray, dq: FloatArray) -> None:
-        self.plant.reset(q, dq)
-
-    def advance(self, t: float, T: float, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
-        dist, n = self.sc.disturbances, self.sc.n
-        cuts = [t, *breakpoints(dist, t, t + T), t + T]
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            if b - a >= 0.5 * self.h:
-                self.plant.step(tau, b - a, external_torque(dist, 0.5 * (a + b), n))
-        return self.plant.q, self.plant.dq
 
 
 def _log_row(L: dict[str, FloatArray], i: int, t: float, q: FloatArray, dq: FloatArray,
@@ -462,7 +419,7 @@ def _log_row(L: dict[str, FloatArray], i: int, t: float, q: FloatArray, dq: Floa
     L["tau_cmd"][i], L["tau"][i] = s["tau_cmd"], tau
 
 
-def _idle_signals(ctrl, e: FloatArray) -> dict[str, FloatArray]:  # noqa: ANN001
+def _idle_signals(ctrl, e: FloatArray) -> dict[str, FloatArray]:
     """What a controller that has not started yet (no reading accepted) shows: its initial
     estimate, no filter output, no command; the barrier gain of the true error."""
     n = e.shape[0]
@@ -472,25 +429,3 @@ def _idle_signals(ctrl, e: FloatArray) -> dict[str, FloatArray]:  # noqa: ANN001
         th0 = getattr(getattr(ctrl, "spec", None), "theta_hat0", np.zeros(len(ctrl.parameter_names)))
     return {"e_f": np.zeros(n), "K_e": np.asarray(K_e, float), "theta_hat": np.asarray(th0, float),
             "tau_cmd": np.zeros(n)}
-
-
-def mujoco_source(robot: RobotModel):  # noqa: ANN201
-    """The Pinocchio description MuJoCo's model is generated from, for ``robot``."""
-    from .models.two_link import PAPER_THETA, TwoLinkArm
-    from .models.urdf import PinocchioArm, two_link_urdf
-
-    if isinstance(robot, PinocchioArm):
-        return robot
-    if isinstance(robot, TwoLinkArm):
-        if not np.array_equal(robot.theta, PAPER_THETA):
-            raise ConfigurationError(
-                "the MuJoCo two-link arm is built from the bundled URDF, which has the paper's parameters "
-                f"{list(PAPER_THETA)}; other parameters need their own URDF (robot.model = 'urdf')"
-            )
-        return PinocchioArm(two_link_urdf(), name="two_link")
-    raise ConfigurationError(f"a {type(robot).__name__} has no MuJoCo model; use a URDF robot")
-
-
-def make_plant(scenario: Scenario) -> ModelPlant | MujocoPlantStepper:
-    """The plant of a sampled run: the scenario's model, or MuJoCo."""
-    return MujocoPlantStepper(scenario) if scenario.plant == "mujoco" else ModelPlant(scenario)

@@ -22,7 +22,6 @@ import math
 import numpy as np
 from numba import njit
 
-from .._struct import new_record
 from ..actuators import apply_sampled_kernel, kernel_limits
 from ..barriers import NONE, bound_excess, bound_excess_kernel, check_inside_bound, crossing_message, safe_gain_kernel
 from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, state_dtype
@@ -31,9 +30,12 @@ from ..errors import BoundViolationError, ConfigurationError, nonfinite_measurem
 from ..integrators import rk4_hold_kernel
 from ..lyapunov import lyapunov_kernel
 from ..models import kernels as model_kernels
+from .._struct import new_struct
 from ..records import crossing_records, make_result, run_meta, status_interrupted, status_nonfinite_plant, \
     track_crossings_kernel
 from ..sensors import apply_faults_kernel, kernel_faults, read_kernel
+from ..models.mujoco_plant import c_step
+from ..plants import make_plant
 from ..trajectories import desired_motion_kernel
 
 __all__ = ["CHUNK", "MAX_CROSSINGS", "simulate_sampled"]
@@ -50,6 +52,7 @@ def loop_dtype(n: int, p: int, m: int) -> np.dtype:
     return np.dtype([
         ("Ts", np.float64), ("n_samples", np.int64), ("substeps", np.int64), ("log_every", np.int64),
         ("resolution", np.float64), ("delay", np.int64), ("safe", np.int64), ("strict", np.int64),
+        ("external", np.int64),
         ("model", np.int64), ("trajectory", np.int64), ("theta", np.float64, (p,)),
         ("mprm", np.float64, (m,)),
         ("limit", np.float64, (n,)), ("rate_limit", np.float64, (n,)),
@@ -108,7 +111,8 @@ def _log_row(row, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, 
 
 @njit(cache=True)
 def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base, pulses, payloads,  # noqa: ANN001, ANN201
-              faults, Gi, cross, events, log):
+              faults, Gi, cross, events, log, mj_step=None, mj_model=0, mj_data=0, mj_ctrl=None, mj_qfrc=None,
+              mj_qpos=None, mj_qvel=None, mj_map=None, mj_scale=None):
     """Samples ``j0 <= j < j1`` (of ``0 .. lp.n_samples``) of the loop (see the module text).
 
     Reading ``r`` (``r = 0``: the reading of ``q(0)`` that fills the delay line; ``r = j + 1``:
@@ -118,7 +122,15 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     ``[t, joint]``; in safe mode the last command is held (zero before the controller has started:
     it starts at the first reading it accepts), otherwise the run stops. Returns ``(last sample
     done, status)``: 0 ok, 1 strict crossing, 2 non-finite plant state, 3 rejected reading (stop
-    mode), 4 a first accepted reading outside the bound (the controller cannot start).
+    mode), 4 a first accepted reading outside the bound (the controller cannot start), 5 (with
+    ``lp.external``) the plant is the caller's: sample ``j0`` is done up to the applied torque
+    (``cr.tau_prev``); the caller advances the plant, writes ``cr.q``, ``cr.dq`` and goes on.
+
+    With ``mj_step`` (MuJoCo's C ``mj_step``, :func:`~blfcontrol.models.mujoco_plant.c_step`) the
+    plant is MuJoCo, stepped here as :class:`~blfcontrol.plants.MujocoPlantStepper` steps it:
+    ``mj_model``, ``mj_data`` its addresses, ``mj_ctrl`` ... ``mj_qvel`` views of its arrays,
+    ``mj_map`` rows ``[qpos address, dof address, motor (-1: torque applied directly)]`` of the
+    joints and ``mj_scale`` the joint torque per unit of ``ctrl``.
     """
     n = cr.q.shape[0]
     p = prm.theta_hat0.shape[0]
@@ -220,10 +232,33 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
             n_log += 1
         if j == n_samples:
             break
-        # the plant over [t, t + Ts], split at the disturbances' switching times
+        if lp.external:
+            status = 5
+            break
         t_end = t + Ts
+        if mj_step is not None:
+            # MuJoCo over [t, t + Ts] in steps of h_max, the torque held, the disturbances switched
+            # at step resolution (segments shorter than half a step are skipped), as the stepper
+            a = t
+            while a < t_end:
+                b = next_switch_kernel(pulses, payloads, a, t_end)
+                if b - a >= 0.5 * h_max:
+                    external_torque_kernel(pulses, 0.5 * (a + b), tau_ext)
+                    mj_qfrc[:] = 0.0
+                    for i in range(n):
+                        if mj_map[2, i] >= 0:
+                            mj_ctrl[mj_map[2, i]] = applied[i] / mj_scale[i]
+                            mj_qfrc[mj_map[1, i]] = tau_ext[i]
+                        else:
+                            mj_qfrc[mj_map[1, i]] = applied[i] + tau_ext[i]
+                    for _ in range(max(1, int(np.rint((b - a) / h_max)))):
+                        mj_step(mj_model, mj_data)
+                a = b
+            for i in range(n):
+                q[i] = mj_qpos[mj_map[0, i]]
+                dq[i] = mj_qvel[mj_map[1, i]]
         a = t
-        while a < t_end:
+        while mj_step is None and a < t_end:  # the model plant, split at the disturbances' switches
             b = next_switch_kernel(pulses, payloads, a, t_end)
             mid = 0.5 * (a + b)
             external_torque_kernel(pulses, mid, tau_ext)
@@ -250,6 +285,21 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     return j_done, status
 
 
+@njit(cache=True)
+def run_sample(j, lp_a, tprm, prm_a, bprm, st_a, cr_a, hist, frozen, noise, noise_base, pulses, payloads,  # noqa: ANN001, ANN201
+               faults, Gi, cross, events, log):
+    """:func:`run_chunk` for the one sample ``j`` of a loop whose plant the caller steps (MuJoCo);
+    the records come as arrays of one (Numba takes those from Python several times faster)."""
+    return run_chunk(j, j + 1, lp_a[0], tprm, prm_a[0], bprm, st_a[0], cr_a[0], hist, frozen, noise, noise_base,
+                     pulses, payloads, faults, Gi, cross, events, log)
+
+
+def _views(dtype: np.dtype) -> tuple[np.ndarray, np.record]:
+    """An array of one zeroed record and the record itself (a view: writes land in the array)."""
+    a = new_struct(dtype)
+    return a, a.view(np.recarray)[0]
+
+
 def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     """The compiled sampled run of ``scenario`` (see :func:`blfcontrol.paths.why_not_compiled`);
     the same :class:`~blfcontrol.results.SimResult` as the reference loop (the tests hold the two
@@ -261,7 +311,7 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     core = pack_core(ctrl, adaptation=spec.adaptation, filter_method=spec.filter_method)
     n_samples = int(math.floor(sc.duration * sc.rate_hz + 1e-9))
     mprm = sc.robot.kernel_params()
-    lp = new_record(loop_dtype(n, p, mprm.size))
+    lp_a, lp = _views(loop_dtype(n, p, mprm.size))
     lp.Ts, lp.n_samples, lp.substeps, lp.log_every = 1.0 / sc.rate_hz, n_samples, int(sc.substeps), sc.log_every
     lp.resolution, lp.delay = float(sc.sensor.resolution), int(sc.sensor.delay_samples)
     lp.safe, lp.strict = sc.fault_mode == "safe", bool(sc.strict)
@@ -270,8 +320,22 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     lp.mprm = mprm
     lp.limit, lp.rate_limit = kernel_limits(sc.actuator, n)
     lp.lower, lp.upper = sc.bounds
-    st = new_record(state_dtype(n, p))
-    cr = new_record(carry_dtype(n))
+    st_a, st = _views(state_dtype(n, p))
+    cr_a, cr = _views(carry_dtype(n))
+    mujoco = make_plant(sc) if sc.plant != "model" else None
+    mj_args: tuple = ()
+    stepper = None  # a plant stepped from Python between compiled samples
+    if mujoco is not None:
+        mujoco.reset(*sc.initial_state())
+        fn = c_step()
+        if fn is not None:  # MuJoCo stepped inside the compiled loop through its C API
+            pl = mujoco.plant
+            jm = pl.joint_map
+            mj_args = (fn, pl.model._address, pl.data._address, pl.data.ctrl, pl.data.qfrc_applied, pl.data.qpos,
+                       pl.data.qvel, np.stack([jm.qpos, jm.dof, jm.actuator]).astype(np.int64), jm.scale.copy())
+        else:
+            stepper = mujoco
+    lp.external = stepper is not None
     cr.q, cr.dq = sc.initial_state()
     cr.open_crossing = -1
     std = np.broadcast_to(np.asarray(sc.sensor.noise_std, float), (n,))
@@ -291,6 +355,7 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     log = np.zeros(n_samples // sc.log_every + 1, dtype=log_dtype(n, p))
     Gi = np.linalg.inv(np.asarray(ctrl.Gamma, float))
     tprm = sc.trajectory.kernel_params()
+    prm_a = np.array([core.prm])
     j0, r_next, status, j_done = 0, 0, 0, 0
     interrupted = False
     while j0 <= n_samples and status == 0:
@@ -298,8 +363,13 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
         n_read = j1 + 1 - r_next  # readings r_next .. j1
         noise = std * rng.standard_normal((n_read, n)) if rng is not None else zeros[:n_read]
         try:
-            j_done, status = run_chunk(j0, j1, lp, tprm, core.prm, core.barrier, st, cr, hist, frozen, noise,
-                                       r_next, pulses, payloads, faults, Gi, cross, events, log)
+            if stepper is None:
+                j_done, status = run_chunk(j0, j1, lp, tprm, core.prm, core.barrier, st, cr, hist, frozen, noise,
+                                           r_next, pulses, payloads, faults, Gi, cross, events, log, *mj_args)
+            else:
+                j_done, status = _external_chunk(sc, stepper, j0, j1, (lp_a, tprm, prm_a, core.barrier, st_a, cr_a,
+                                                 hist, frozen, noise, r_next, pulses, payloads, faults, Gi, cross,
+                                                 events, log), cr)
             r_next, j0 = j1 + 1, j1
             if progress is not None and status == 0:
                 progress(min(j1 / (n_samples + 1), 1.0))
@@ -341,10 +411,30 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     if n_cross > MAX_CROSSINGS:
         result.meta["crossings_not_kept"] = n_cross - MAX_CROSSINGS
     result.meta["faults"] = fault_log
-    result.meta["sampling"] = {"plant": "model", "rate_hz": sc.rate_hz, "substeps": sc.substeps,
+    result.meta["sampling"] = {"plant": sc.plant, "rate_hz": sc.rate_hz, "substeps": sc.substeps,
                                "samples": j_done + 1, "adaptation": spec.adaptation,
                                "filter_method": spec.filter_method, "measured_crossings": int(st.crossings),
                                "path": "fast"}
+    if mujoco is not None:
+        result.meta["sampling"]["mujoco"] = mujoco.describe() | {"stepped": "compiled" if mj_args else "Python"}
     if progress is not None and not interrupted:
         progress(1.0)
     return result
+
+
+def _external_chunk(sc, stepper, j0, j1, args, cr):  # noqa: ANN001, ANN201
+    """Samples ``j0 <= j < j1`` with the caller's plant: one compiled call a sample (the control
+    part of the loop), then the plant (MuJoCo's C calls) over the sample with the torque held."""
+    Ts = 1.0 / sc.rate_hz
+    q_view, dq_view, tau = cr.q, cr.dq, cr.tau_prev  # views into the carried record
+    j_done, status = j0, 0
+    for j in range(j0, j1):
+        j_done, status = run_sample(j, *args)
+        if status != 5:
+            return j_done, status
+        q, dq = stepper.advance(j * Ts, Ts, tau)
+        q_view[:] = q
+        dq_view[:] = dq
+        if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
+            return j, 2
+    return j_done, 0
