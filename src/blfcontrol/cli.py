@@ -10,6 +10,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import click
+import numpy as np
 
 from ._version import __version__
 from .errors import BlfControlError
@@ -163,14 +164,34 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
 @cli.command()
 @click.argument("scenario", metavar="SCENARIO")
 def check(scenario: str) -> None:
-    """Report Theorem 1's gain conditions for SCENARIO (met, not met, estimated, unchecked) and,
-    per joint, whether the bound guarantees the robot's position limits."""
+    """Report Theorem 1's gain conditions for SCENARIO (met, not met, estimated, unchecked), per
+    joint whether the bound guarantees the robot's position limits, and for a MuJoCo plant what
+    the plant is (its MJCF checked against the URDF, its torque limits)."""
     from .conditions import format_conditions, format_joint_limits, gain_conditions, joint_limit_report
     from .scenario_file import load_scenarios
 
     for sc in load_scenarios(scenario):
         click.echo(format_conditions(gain_conditions(sc)))
         click.echo(format_joint_limits(joint_limit_report(sc)))
+        if sc.plant == "mujoco":
+            click.echo(_format_plant(sc))
+
+
+def _format_plant(sc) -> str:  # noqa: ANN001
+    from .plants import make_plant
+
+    plant = make_plant(sc).plant
+    d = plant.describe()
+    lines = [f"plant: MuJoCo, {'MJCF ' + str(sc.mjcf) if sc.mjcf else 'MJCF generated from the URDF'}, "
+             f"step {d['timestep_s']:g} s ({d['integrator']})"]
+    if sc.mjcf is not None:
+        dist, ang = plant.kinematic_error
+        lines.append(f"  kinematics: joint axes within {dist * 1e3:.2g} mm and {np.degrees(ang):.2g} deg of the URDF's "
+                     "at 8 postures")
+    for i, name in enumerate(sc.robot.joint_names if hasattr(sc.robot, "joint_names") else range(sc.n)):
+        lines.append(f"  {name}: torque limit {d['torque_limit_Nm'][i]:g} N m ({d['torque_limit_source'][i]}), "
+                     f"armature {d['armature'][i]:g}, damping {d['damping'][i]:g}, frictionloss {d['frictionloss'][i]:g}")
+    return "\n".join(lines)
 
 
 @cli.command()
