@@ -113,10 +113,12 @@ def test_controller_equation_kernels(rng: np.random.Generator) -> None:
         np.testing.assert_allclose(out_n, equations.control_torque(Y, th, K_e, e, e_f, k), rtol=1e-12, atol=1e-12)
         equations.adaptation_integrand_kernel(Y, dY, e, e_f, out_p)
         np.testing.assert_allclose(out_p, equations.adaptation_integrand(Y, dY, e, e_f), rtol=1e-12, atol=1e-12)
-        equations.parameter_estimate_kernel(th0, Gamma, rho, Y, e, out_p)
-        np.testing.assert_allclose(out_p, equations.parameter_estimate(th0, Gamma, rho, Y, e), rtol=1e-12, atol=1e-12)
-        equations.stieltjes_estimate_kernel(th0, Gamma, rho, out_p)
-        np.testing.assert_allclose(out_p, equations.stieltjes_estimate(th0, Gamma, rho), rtol=1e-12, atol=1e-12)
+        Gd = np.diag(np.diag(Gamma))  # a diagonal Gamma takes the O(p) branch
+        for G, diagonal in ((Gamma, False), (Gd, True), (Gd, False)):
+            equations.parameter_estimate_kernel(th0, G, rho, Y, e, out_p, diagonal)
+            np.testing.assert_allclose(out_p, equations.parameter_estimate(th0, G, rho, Y, e), rtol=1e-12, atol=1e-12)
+            equations.stieltjes_estimate_kernel(th0, G, rho, out_p, diagonal)
+            np.testing.assert_allclose(out_p, equations.stieltjes_estimate(th0, G, rho), rtol=1e-12, atol=1e-12)
         equations.initial_rho_kernel(Y, e, out_p)
         np.testing.assert_allclose(out_p, equations.initial_rho(Y, e), rtol=1e-12, atol=1e-12)
         equations.stieltjes_integrand_kernel(Y, e, e_f, out_p)
@@ -255,10 +257,12 @@ def test_lyapunov_kernel(rng: np.random.Generator) -> None:
         for e in inside(b, rng, 30):
             q, dq, dq_d = rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
             e_f, th = rng.normal(size=2) * 0.1, rng.normal(size=5)
-            V = lyapunov.lyapunov_kernel(0, np.asarray(sc.robot.theta), np.asarray(sc.robot.theta), q, dq, dq_d, e, e_f, th, Gi, b.kernel,
-                                         b.kernel_params(), np.empty((2, 2)), np.empty(2))
+            theta = np.asarray(sc.robot.theta)
             ref = lyapunov.lyapunov_value(sc.robot, ctrl, q, lyapunov.eta(e, dq_d - dq, e_f), e, e_f, th)
-            assert V == pytest.approx(ref, rel=1e-12)
+            for diagonal in (False, True):  # this Gamma is diagonal: both branches give V
+                V = lyapunov.lyapunov_kernel(0, theta, theta, q, dq, dq_d, e, e_f, th, Gi, b.kernel,
+                                             b.kernel_params(), np.empty((2, 2)), np.empty(2), diagonal)
+                assert V == pytest.approx(ref, rel=1e-12)
 
 
 def test_rk4_kernel(rng: np.random.Generator) -> None:

@@ -129,10 +129,11 @@ def lyapunov_series(
 
 
 @njit(cache=True)
-def lyapunov_kernel(model, mprm, theta, q, dq, dq_d, e, e_f, theta_hat, Gi, barrier, bprm, M, eta_):  # noqa: ANN001, ANN201
+def lyapunov_kernel(model, mprm, theta, q, dq, dq_d, e, e_f, theta_hat, Gi, barrier, bprm, M, eta_,  # noqa: ANN001, ANN201
+                    diagonal=False):
     """Compiled twin of :func:`lyapunov_value` (with ``eta`` of Eq. (eta) from ``de = dq_d - dq``)
     for a compiled model (``model``: its kernel id, ``mprm``: its packed parameters, ``theta``
-    the true parameters); ``Gi = Gamma^-1``; ``M (n, n)``, ``eta_ (n,)``
+    the true parameters); ``Gi = Gamma^-1`` (``diagonal``: only its diagonal is non-zero); ``M (n, n)``, ``eta_ (n,)``
     scratch. NaN on or past the bound."""
     n = q.shape[0]
     p = theta.shape[0]
@@ -145,8 +146,11 @@ def lyapunov_kernel(model, mprm, theta, q, dq, dq_d, e, e_f, theta_hat, Gi, barr
         for j in range(n):
             V += 0.5 * eta_[i] * M[i, j] * eta_[j]
     for r in range(p):
-        acc = 0.0
-        for c in range(p):
-            acc += Gi[r, c] * (theta[c] - theta_hat[c])
+        if diagonal:
+            acc = Gi[r, r] * (theta[r] - theta_hat[r])
+        else:
+            acc = 0.0
+            for c in range(p):
+                acc += Gi[r, c] * (theta[c] - theta_hat[c])
         V += 0.5 * (theta[r] - theta_hat[r]) * acc
     return V

@@ -61,7 +61,7 @@ STIELTJES, STIELTJES_TRAPEZOID, DERIVATIVE = (ADAPTATION_FORMS.index(a) for a in
 def params_dtype(n: int, p: int) -> np.dtype:
     """Gains of :class:`BLFController` and the sampled-data options, as one record."""
     return np.dtype([
-        ("k", np.float64, (n,)), ("Gamma", np.float64, (p, p)), ("theta_hat0", np.float64, (p,)),
+        ("k", np.float64, (n,)), ("Gamma", np.float64, (p, p)), ("gamma_diagonal", np.int64), ("theta_hat0", np.float64, (p,)),
         ("barrier", np.int64), ("adaptation", np.int64), ("filter", np.int64), ("strict", np.int64),
     ])
 
@@ -112,6 +112,8 @@ def pack_core(ctrl: BLFController, *, adaptation: str = "derivative", filter_met
     check_sampled_options(adaptation, filter_method)
     prm = new_record(params_dtype(ctrl.n, ctrl.p))
     prm.k, prm.Gamma, prm.theta_hat0 = ctrl.k, ctrl.Gamma, ctrl.theta_hat0
+    G = np.asarray(ctrl.Gamma, float)
+    prm.gamma_diagonal = bool(np.array_equal(G, np.diag(np.diag(G))))  # then theta_hat costs O(p)
     prm.barrier = own_kernel(ctrl.barrier)
     prm.adaptation = ADAPTATION_FORMS.index(adaptation)
     prm.filter = FILTER_METHODS.index(filter_method)
@@ -130,7 +132,7 @@ def core_signals(e, w, rho, Y_d, dY_d, prm, bprm, sig):  # noqa: ANN001, ANN201
     for i in range(n):
         sig.K_e[i] = gain_kernel(kind, bprm[i], e[i])
         sig.e_f[i] = filter_output_kernel(e[i], w[i], prm.k[i])
-    parameter_estimate_kernel(prm.theta_hat0, prm.Gamma, rho, Y_d, e, sig.theta_hat)
+    parameter_estimate_kernel(prm.theta_hat0, prm.Gamma, rho, Y_d, e, sig.theta_hat, prm.gamma_diagonal)
     control_torque_kernel(Y_d, sig.theta_hat, sig.K_e, e, sig.e_f, prm.k, sig.tau)
     for i in range(n):
         sig.dw[i] = filter_rate_kernel(e[i], sig.e_f[i], sig.K_e[i], prm.k[i])
@@ -178,9 +180,9 @@ def core_step(t, e, Y_d, dY_d, prm, bprm, st, first, zeros):  # noqa: ANN001, AN
             stieltjes_update_kernel(st.acc, T, st.h, st.g, st.Y_d, Y_d, e, st.e, adapt == STIELTJES_TRAPEZOID)
     st.h[:] = st.g
     if adapt == DERIVATIVE:  # theta_hat(0) + Gamma (rho + Y_d^T e)
-        parameter_estimate_kernel(prm.theta_hat0, prm.Gamma, st.acc, Y_d, e, st.theta_hat)
+        parameter_estimate_kernel(prm.theta_hat0, prm.Gamma, st.acc, Y_d, e, st.theta_hat, prm.gamma_diagonal)
     else:  # theta_hat(0) + Gamma sigma
-        stieltjes_estimate_kernel(prm.theta_hat0, prm.Gamma, st.acc, st.theta_hat)
+        stieltjes_estimate_kernel(prm.theta_hat0, prm.Gamma, st.acc, st.theta_hat, prm.gamma_diagonal)
     control_torque_kernel(Y_d, st.theta_hat, st.K_e, e, st.e_f, prm.k, st.tau)
     for i in range(n):
         st.e[i] = e[i]

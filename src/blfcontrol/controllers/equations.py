@@ -142,18 +142,31 @@ def parameter_estimate(
 
 
 @njit(cache=True, inline="always")
-def parameter_estimate_kernel(theta_hat0, Gamma, rho, Y_d, e, out):  # noqa: ANN001, ANN201
-    """Eq. (hattheta) into ``out (p,)`` (twin of :func:`parameter_estimate`); ``e`` may be zero
-    to give ``theta_hat(0) + Gamma sigma`` of the Stieltjes form."""
+def parameter_estimate_kernel(theta_hat0, Gamma, rho, Y_d, e, out, diagonal):  # noqa: ANN001, ANN201
+    """Eq. (hattheta) into ``out (p,)`` (twin of :func:`parameter_estimate`); ``diagonal``: only
+    ``Gamma``'s diagonal is non-zero (O(p) instead of O(p^2))."""
     n, p = Y_d.shape
+    z = np.empty(p)
+    for c in range(p):
+        acc = rho[c]
+        for i in range(n):
+            acc += Y_d[i, c] * e[i]
+        z[c] = acc
+    _estimate(theta_hat0, Gamma, z, out, diagonal)
+
+
+@njit(cache=True, inline="always")
+def _estimate(theta_hat0, Gamma, z, out, diagonal):  # noqa: ANN001, ANN201
+    """``out = theta_hat0 + Gamma z``."""
+    p = z.shape[0]
     for r in range(p):
-        s = theta_hat0[r]
-        for c in range(p):
-            z = rho[c]
-            for i in range(n):
-                z += Y_d[i, c] * e[i]
-            s += Gamma[r, c] * z
-        out[r] = s
+        if diagonal:
+            out[r] = theta_hat0[r] + Gamma[r, r] * z[r]
+        else:
+            s = theta_hat0[r]
+            for c in range(p):
+                s += Gamma[r, c] * z[c]
+            out[r] = s
 
 
 
@@ -166,14 +179,10 @@ def stieltjes_estimate(theta_hat0: FloatArray, Gamma: FloatArray, sigma: FloatAr
 
 
 @njit(cache=True, inline="always")
-def stieltjes_estimate_kernel(theta_hat0, Gamma, sigma, out):  # noqa: ANN001, ANN201
-    """Twin of :func:`stieltjes_estimate` into ``out (p,)``."""
-    p = sigma.shape[0]
-    for r in range(p):
-        s = theta_hat0[r]
-        for c in range(p):
-            s += Gamma[r, c] * sigma[c]
-        out[r] = s
+def stieltjes_estimate_kernel(theta_hat0, Gamma, sigma, out, diagonal):  # noqa: ANN001, ANN201
+    """Twin of :func:`stieltjes_estimate` into ``out (p,)`` (``diagonal`` as in
+    :func:`parameter_estimate_kernel`)."""
+    _estimate(theta_hat0, Gamma, sigma, out, diagonal)
 
 
 def initial_rho(Y_d0: FloatArray, e0: FloatArray) -> FloatArray:

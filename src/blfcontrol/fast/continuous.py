@@ -326,7 +326,7 @@ def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bp
             V[j] = np.nan
         else:
             V[j] = lyapunov_kernel(model, wk.mprm, theta, X[j, :n], X[j, n:2 * n], wk.Q[1], wk.e, sig.e_f, sig.theta_hat,
-                                   Gi, prm.barrier, bprm, M, eta)
+                                   Gi, prm.barrier, bprm, M, eta, prm.gamma_diagonal)
 
 
 def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201

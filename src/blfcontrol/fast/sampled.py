@@ -106,7 +106,7 @@ def _log_row(row, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, 
         if payloads[r, 0] <= t:
             changed = True
     row.V = np.nan if changed else lyapunov_kernel(model, mprm, theta, q, dq, Q[1], e, row.e_f,
-                                                   row.theta_hat, Gi, prm.barrier, bprm, M, eta)
+                                                   row.theta_hat, Gi, prm.barrier, bprm, M, eta, prm.gamma_diagonal)
 
 
 @njit(cache=True)
