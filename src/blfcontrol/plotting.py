@@ -159,16 +159,20 @@ def plot_run(
 
 def plot_compare(results: list[SimResult], fig: Figure | None = None, *, title: str | None = None) -> Figure:
     """Controllers side by side: ``e_i / Delta_i`` per joint (top row, bound at +-1) and applied
-    torque per joint (bottom row), one colour per run (labelled by ``meta["controller"]``)."""
+    torque per joint (bottom row), one colour per run (labelled by ``meta["controller"]``, and by
+    ``scenario / controller`` where two runs share a controller label)."""
     n = results[0].n
     if fig is None:
         fig = plt.figure(figsize=(max(10.0, 4.5 * n), 7.5), layout="constrained")
     gs = fig.add_gridspec(2, n)
+    labels = [str(r.meta.get("controller", f"run {c + 1}")) for c, r in enumerate(results)]
+    if len(set(labels)) < len(labels):  # the same controller in different scenarios: say which
+        labels = [f"{r.meta.get('scenario', f'run {c + 1}')} / {lab}" for c, (r, lab) in enumerate(zip(results, labels))]
     for i in range(n):
         ax_e = fig.add_subplot(gs[0, i])
         ax_t = fig.add_subplot(gs[1, i])
         for c, r in enumerate(results):
-            label = r.meta.get("controller", f"run {c + 1}")
+            label = labels[c]
             ax_e.plot(r.t, r.e[:, i] / r.Delta[i], color=f"C{c % 10}", lw=1.0, label=label)
             ax_t.plot(r.t, r.tau[:, i], color=f"C{c % 10}", lw=1.0, label=label)
             for cr in r.meta.get("crossings", []):
