@@ -8,6 +8,10 @@ with ``kernel_params()`` (``mprm`` below: the two-link arm's ``theta``; a URDF a
 reference path, and their real-time step gets ``Y_d`` from the model and runs the rest compiled.
 
 Adding a compiled model: its kernels in its module, one id and one branch per function here.
+
+The arguments reach the tree's kernels as plain arrays (``x[:]``, ``Y[:, 0:]``): a record's field
+has a type of its own shape, and without this every record size would compile the whole
+rigid-body code again.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ def regressor(kind, mprm, q, dq, ddq, Y):  # noqa: ANN001, ANN201
     if kind == TWO_LINK:
         two_link.regressor_kernel(q, dq, ddq, Y)
     else:
-        tree.regressor_kernel(mprm, q, dq, ddq, Y)
+        tree.regressor_kernel(mprm[:], q[:], dq[:], ddq[:], Y[:, 0:])
 
 
 @njit(cache=True, inline="always")
@@ -38,7 +42,7 @@ def regressor_dot(kind, mprm, q, dq, ddq, dddq, D):  # noqa: ANN001, ANN201
     if kind == TWO_LINK:
         two_link.regressor_dot_kernel(q, dq, ddq, dddq, D)
     else:
-        tree.regressor_dot_kernel(mprm, q, dq, ddq, dddq, D)
+        tree.regressor_dot_kernel(mprm[:], q[:], dq[:], ddq[:], dddq[:], D[:, 0:])
 
 
 @njit(cache=True, inline="always")
@@ -47,7 +51,7 @@ def forward_dynamics(kind, mprm, q, dq, tau, ddq):  # noqa: ANN001, ANN201
     if kind == TWO_LINK:
         two_link.forward_dynamics_kernel(mprm, q, dq, tau, ddq)
     else:
-        tree.forward_dynamics_kernel(mprm, q, dq, tau, ddq)
+        tree.forward_dynamics_kernel(mprm[:], q[:], dq[:], tau[:], ddq[:])
 
 
 @njit(cache=True, inline="always")
@@ -56,4 +60,4 @@ def mass_matrix(kind, mprm, q, M):  # noqa: ANN001, ANN201
     if kind == TWO_LINK:
         two_link.mass_matrix_kernel(mprm, q, M)
     else:
-        tree.mass_matrix_kernel(mprm, q, M)
+        tree.mass_matrix_kernel(mprm[:], q[:], M[:, 0:])
