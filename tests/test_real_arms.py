@@ -232,3 +232,17 @@ def test_without_the_terms_the_late_error_is_larger(real_runs: dict[str, bc.SimR
     whose true inertia is mostly armature)."""
     late = {k: np.abs(r.e[r.t >= r.t[-1] / 2]).max(axis=0) for k, r in real_runs.items()}
     assert np.max(late["panda_real_rigid"]) > 1.5 * np.max(late["panda_real"])
+
+
+def test_summary_says_which_torque_limits_the_plant_applied(tmp_path: Path) -> None:
+    """The summary names the MJCF's own limits and their sources, and the joints where they are
+    tighter than the scenario's actuator (MuJoCo then applies less than the logged tau)."""
+    from blfcontrol.analysis import summarize
+
+    path = _mjcf_variant(tmp_path, '<motor name="m1" joint="panda_joint1" gear="1" ctrlrange="-87 87"/>',
+                         '<motor name="m1" joint="panda_joint1" gear="2" ctrlrange="-20 20"/>')
+    sc = bc.load_scenario("panda_real").replace(duration=0.05, mjcf=path)
+    plant = summarize(bc.simulate(sc))["plant"]
+    assert plant["torque_limit_Nm"][0] == 40.0 and plant["torque_limit_source"][0] == "motor m1 ctrlrange"
+    assert plant["limits_tighter_than_actuator_on_joints"] == [1]
+    assert plant["mjcf"] == str(path.resolve())

@@ -96,7 +96,24 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
         "duration_s": float(t[-1] - t[0]),
         "simulated_duration_s": float(result.meta.get("duration_s", t[-1] - t[0])),
         "wall_time_s": float(result.meta.get("wall_time_s", float("nan"))),
+        **_plant_summary(result, lim),
     }
+
+
+def _plant_summary(result: SimResult, lim: Any) -> dict[str, Any]:
+    """A MuJoCo plant: its MJCF, the torque limits it applied and where they came from, the joints
+    where they are tighter than the scenario's actuator (MuJoCo then applies less than the logged
+    ``tau``), and MuJoCo's warnings."""
+    mj = (result.meta.get("sampling") or {}).get("mujoco")
+    if not mj:
+        return {}
+    plant_lim = np.asarray(mj["torque_limit_Nm"], float)
+    tighter = [i + 1 for i in range(plant_lim.size) if plant_lim[i] < np.asarray(lim, float)[i] - 1e-12]
+    return {"plant": {"kind": "mujoco", "mjcf": mj.get("mjcf"), "timestep_s": mj.get("timestep_s"),
+                      "integrator": mj.get("integrator"),
+                      "torque_limit_Nm": [float(v) if np.isfinite(v) else None for v in plant_lim],
+                      "torque_limit_source": mj.get("torque_limit_source"),
+                      "limits_tighter_than_actuator_on_joints": tighter, "warnings": mj.get("warnings", {})}}
 
 
 def _finite_or_none(x: float) -> float | None:
