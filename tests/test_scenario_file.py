@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from pathlib import Path
 
@@ -166,3 +167,33 @@ def test_paths_cannot_escape_a_given_root(tmp_path: Path) -> None:
     with pytest.raises(bc.ConfigurationError, match="outside the allowed root"):
         bc.load_scenario(inside / "s.toml", root=outside)  # the file itself is outside
     assert bc.load_scenario("paper", root=inside).n == 2  # bundled scenarios are always allowed
+
+
+def test_full_matrix_gamma_round_trips(tmp_path: Path) -> None:
+    """A matrix Gamma set from Python is written as rows and read back as the same matrix."""
+    sc = bc.paper_scenario()
+    G = np.diag([50.0, 0.5, 1.0, 80.0, 2.5])
+    G[0, 1] = G[1, 0] = 0.1  # a positive-definite, non-diagonal Gamma
+    sc = sc.replace(controller=dataclasses.replace(sc.controller, Gamma=G))
+    path = tmp_path / "g.toml"
+    path.write_text(bc.dump_scenario(sc))
+    again = bc.load_scenario(path)
+    np.testing.assert_array_equal(np.asarray(again.controller.Gamma), G)
+
+
+def test_user_urdf_named_like_a_bundled_arm_is_written_by_path(tmp_path: Path) -> None:
+    """A user's file that happens to be called ur5.urdf is not the bundled UR5: the written
+    scenario names the file, so the replay runs the same arm."""
+    from blfcontrol.models.urdf import PinocchioArm, two_link_urdf
+
+    own = tmp_path / "ur5.urdf"
+    own.write_text(two_link_urdf().read_text())
+    arm = PinocchioArm(own, name="ur5")
+    sc = bc.paper_scenario().replace(robot=arm, controller=dataclasses.replace(
+        bc.paper_scenario().controller, Gamma=[1.0] * arm.p, theta_hat0=None))
+    text = bc.dump_scenario(sc)
+    assert 'model = "urdf"' in text and str(own.resolve()) in text
+    path = tmp_path / "replay.toml"
+    path.write_text(text)
+    again = bc.load_scenario(path)
+    assert again.robot.urdf_path == own.resolve() and again.robot.n == 2

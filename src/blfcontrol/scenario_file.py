@@ -330,6 +330,11 @@ def _gamma(t: _Table, robot: RobotModel, traj: Trajectory, horizon: float) -> An
         from .controllers.blf import normalized_gamma
 
         return normalized_gamma(robot, traj, g, horizon=horizon).tolist()
+    raw = t.data.get("Gamma")
+    if isinstance(raw, list) and raw and all(isinstance(row, list) for row in raw):  # a full matrix
+        t.raw("Gamma")
+        t.asked.add("Gamma")
+        return [_numbers(row, lambda msg, i=i: t.fail(f"Gamma[{i}]", msg)) for i, row in enumerate(raw)]
     return t.numbers("Gamma", required=True)
 
 
@@ -663,7 +668,7 @@ def _controller_dict(spec: ControllerSpec) -> dict[str, Any]:
 
 
 def _robot_dict(robot: RobotModel) -> dict[str, Any]:
-    from .models.urdf import BUNDLED_ARMS, PinocchioArm
+    from .models.urdf import BUNDLED_ARMS, PinocchioArm, example_robot_data_path
 
     # exact types: a subclass (its own dynamics) has no file form, and writing it as its base
     # class would make a scenario.toml that silently runs something else
@@ -675,7 +680,12 @@ def _robot_dict(robot: RobotModel) -> dict[str, Any]:
             base |= {"terms": list(robot.terms), "armature_kgm2": _list(robot.armature),
                      "coulomb_Nm": _list(robot.coulomb), "coulomb_eps_rad_s": float(robot.coulomb_eps)}
         if robot.name in BUNDLED_ARMS and robot.locked_joints == tuple(BUNDLED_ARMS[robot.name]["locked"]):
-            return {"model": robot.name, **base}
+            try:  # by name only if it is the bundled file: a user's "ur5.urdf" is written by path
+                bundled = example_robot_data_path(BUNDLED_ARMS[robot.name]["urdf"]).resolve()
+            except ConfigurationError:
+                bundled = None
+            if bundled == robot.urdf_path.resolve():
+                return {"model": robot.name, **base}
         return {"model": "urdf", "urdf": str(robot.urdf_path.resolve()), "locked_joints": list(robot.locked_joints), **base}
     raise ConfigurationError(f"a {type(robot).__name__} robot cannot be written to a scenario file")
 
