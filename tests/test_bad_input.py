@@ -22,7 +22,7 @@ import tomli_w
 
 import blfcontrol as bc
 from blfcontrol.cli import main
-from blfcontrol.models.urdf import PinocchioArm
+from blfcontrol.models.urdf import PinocchioArm, two_link_urdf
 from blfcontrol.scenario import SolverOptions
 from blfcontrol.scenario_file import BUNDLED_DIR
 
@@ -148,6 +148,18 @@ API_CASES = [
     Case("time going backwards", lambda tmp: _rt_step([0.0, 0.0], t=-1.0, fast=False),
          ("step time t = -1", "time must not decrease")),
     Case("result file missing", lambda tmp: bc.load_result(tmp / "none.npz"), ("result file", "none.npz", "does not exist")),
+    # sizes, refused before anything is allocated (scenario.SIZE_LIMITS)
+    Case("duration 1e9 s", lambda tmp: _paper().replace(duration=1e9), ("1e+12 rows", "limit of 2e+07", "raise output_dt")),
+    Case("output step 1e-9 s", lambda tmp: _paper().replace(output_dt=1e-9), ("6e+10 rows", "raise output_dt")),
+    Case("sampled run shorter than a sample", lambda tmp: _paper().replace(mode="sampled", duration=2.5, rate_hz=1e-3),
+         ("shorter than one sample period", "1000 s")),
+    Case("encoder delay longer than the run", lambda tmp: _paper().replace(
+        mode="sampled", sensor=bc.Encoder(delay_samples=10**9)), ("delay of 1000000000 samples", "60000 samples")),
+    Case("substeps 1e6", lambda tmp: _paper().replace(mode="sampled", substeps=10**6), ("substeps = 1000000", "10000")),
+    Case("URDF with no movable joint", lambda tmp: PinocchioArm(two_link_urdf(), locked_joints=["joint1", "joint2"]),
+         ("no movable joint",)),
+    Case("coulomb eps zero", lambda tmp: PinocchioArm(two_link_urdf(), terms=["coulomb"], coulomb_eps=0.0),
+         ("coulomb_eps", "> 0")),
 ]
 
 FILE_CASES = [

@@ -80,8 +80,11 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
         "bound_ratio": [float(v) for v in result.bound_ratio.max(axis=0)],
         "min_margin_deg": _deg(margin),
         "constraint_held": bool(completed and not crossings and np.all(margin > 0)),
-        "n_crossings": len(crossings),
+        "n_crossings": len(crossings) + int(result.meta.get("crossings_not_kept", 0)),
         "crossings": crossings,
+        **({"crossings_not_kept": int(result.meta["crossings_not_kept"]),
+            "crossings_note": f"only the first {len(crossings)} crossings are listed"}
+           if result.meta.get("crossings_not_kept") else {}),
         "faults": list(result.meta.get("faults", [])),
         "parameter_names": list(result.parameter_names),
         "theta_hat_final": [float(v) for v in th[-1]],

@@ -41,7 +41,7 @@ from .trajectories import Trajectory
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["BLFSpec", "ControllerSpec", "DCALSpec", "PDSpec", "Scenario", "SolverOptions", "default_of"]
+__all__ = ["SIZE_LIMITS", "BLFSpec", "ControllerSpec", "DCALSpec", "PDSpec", "Scenario", "SolverOptions", "default_of"]
 
 _METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 #: The barriers a :class:`BLFSpec` names, with their labels (a :class:`Barrier` object of one's
@@ -265,6 +265,12 @@ class PDSpec:
 ControllerSpec = BLFSpec | DCALSpec | PDSpec
 
 
+#: Largest sizes a scenario may ask for (checked on construction, before anything is allocated):
+#: result rows (duration / output step), sampled-mode samples, plant steps per sample, torque
+#: pulses (each joint entry counts).
+SIZE_LIMITS: dict[str, int] = {"output_rows": 20_000_000, "samples": 10_000_000_000, "substeps": 10_000,
+                               "pulses": 100_000}
+
 _MJCF_CHECKED: weakref.WeakKeyDictionary[Any, set[tuple[str, int, int]]] = weakref.WeakKeyDictionary()
 
 
@@ -483,11 +489,43 @@ class Scenario:
                     f"disturbances must be TorqueDisturbance or PayloadChange, got {type(d).__name__}"
                 )
         object.__setattr__(self, "disturbances", dist)
+        self._check_sizes()
         if not isinstance(self.solver, SolverOptions):
             raise ConfigurationError(
                 f"solver must be a SolverOptions, got {type(self.solver).__name__}"
             )
         self.build_controller()  # gains are validated (and warned about) when the scenario is made
+
+    def _check_sizes(self) -> None:
+        """Refuse, before anything is allocated, sizes past :data:`SIZE_LIMITS` (with the size the
+        run would need)."""
+        rows = self.duration / self.effective_output_dt + 1
+        if rows > SIZE_LIMITS["output_rows"]:
+            raise ConfigurationError(
+                f"the result would have {rows:.3g} rows (duration {self.duration:g} s / output step "
+                f"{self.effective_output_dt:g} s), more than the limit of {SIZE_LIMITS['output_rows']:.0e} (about "
+                f"{rows * (3 + 6 * self.n + self.robot.p) * 8 / 2**30:.3g} GiB): raise output_dt or shorten the run")
+        if self.mode == "sampled":
+            samples = self.duration * self.rate_hz
+            if samples > SIZE_LIMITS["samples"]:
+                raise ConfigurationError(
+                    f"the run would take {samples:.3g} samples (duration x rate_hz), more than the limit of "
+                    f"{SIZE_LIMITS['samples']:.0e}: shorten the run or lower rate_hz")
+            if samples < 1:
+                raise ConfigurationError(
+                    f"duration = {self.duration:g} s is shorter than one sample period (1/rate_hz = "
+                    f"{1 / self.rate_hz:g} s): the run would have no step")
+            if self.substeps > SIZE_LIMITS["substeps"]:
+                raise ConfigurationError(f"substeps = {self.substeps} is more than the limit of "
+                                         f"{SIZE_LIMITS['substeps']}: use a higher rate_hz instead")
+            if self.sensor.delay_samples > samples:
+                raise ConfigurationError(
+                    f"the encoder delay of {self.sensor.delay_samples} samples is longer than the run "
+                    f"({int(samples)} samples): the controller would never see a reading")
+        pulses = sum(len(getattr(d, "joints", ())) for d in self.disturbances)
+        if pulses > SIZE_LIMITS["pulses"]:
+            raise ConfigurationError(f"{pulses} torque pulses (joint entries) are more than the limit of "
+                                     f"{SIZE_LIMITS['pulses']}")
 
     def _check_mjcf(self) -> None:
         """A given MJCF: the plant must be MuJoCo, the robot a URDF arm, and the file must match it
