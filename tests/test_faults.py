@@ -204,3 +204,67 @@ def test_ctrl_c_keeps_what_was_simulated_in_continuous_time() -> None:
     clean = bc.simulate(sc)
     np.testing.assert_array_equal(r.q, clean.q[: r.t.size])
     assert clean.meta["solver"]["nfev"] == bc.simulate(sc, progress=lambda f: None).meta["solver"]["nfev"]
+
+
+def test_ctrl_c_keeps_what_was_simulated_on_the_reference_continuous_path() -> None:
+    """solve_ivp returns nothing when interrupted; the steps it accepted are kept (at their own
+    times, off the output grid), so the partial result is the run itself."""
+    sc = bc.paper_scenario().replace(duration=4.0)
+
+    def progress(frac: float) -> None:
+        if frac >= 0.5:
+            raise KeyboardInterrupt  # what Ctrl-C raises
+
+    r = bc.simulate(sc, progress=progress, fast=False)
+    assert r.meta["path"] == "reference" and r.status.endswith("interrupted (Ctrl-C)") and not r.completed
+    assert 1.9 <= r.t[-1] < 4.0 and f"t = {r.t[-1]:.6g} s" in r.status
+    assert np.all(np.diff(r.t) > 0)
+    from scipy.interpolate import CubicSpline
+
+    clean = bc.simulate(sc, fast=False)
+    # the kept states lie on the clean run: a cubic spline through its 1 ms grid is accurate to
+    # about h^4/384 max|d4q/dt4| ~ 1e-12 * 1e4 / 384 rad (the start's transient), far below
+    # 1e-8 rad; the integrator's own error is the same in both runs (the same steps)
+    np.testing.assert_allclose(r.q, CubicSpline(clean.t, clean.q)(r.t), rtol=0, atol=1e-8)
+
+
+def test_sigterm_keeps_the_partial_run_and_says_so(tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "blfcontrol.cli", "run", "paper", "--duration", "3000",
+                             "--out", str(out)], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    line = ""
+    while "simulating" not in line and time.monotonic() - t0 < 120:
+        line = proc.stderr.readline()
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"].endswith("interrupted (SIGTERM)") and summary["duration_s"] > 0
+
+
+@pytest.mark.parametrize("where", ["sampled", "continuous"])
+def test_ctrl_c_before_the_first_compiled_call_keeps_the_initial_state(where: str,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """A signal can land before the compiled loop has run at all (while it loads): the result is
+    the initial state, with the status saying so, not an error."""
+    from blfcontrol.fast import continuous, sampled as sampled_loop
+
+    def interrupted(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    if where == "sampled":
+        monkeypatch.setattr(sampled_loop, "run_chunk", interrupted)
+        sc = bc.load_scenario("paper_sampled")
+    else:
+        monkeypatch.setattr(continuous, "integrate", interrupted)
+        sc = bc.paper_scenario()
+    r = bc.simulate(sc)
+    assert r.meta["path"] == "fast" and r.status == "stopped at t = 0 s: interrupted (Ctrl-C)"
+    assert r.t.size == 1 and np.all(np.isfinite(r.q)) and r.t[0] == 0.0

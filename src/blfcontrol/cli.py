@@ -73,8 +73,24 @@ def _finish_writing():  # noqa: ANN202
 def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
     from .simulate import simulate
 
-    with _progress(f"simulating {sc.name} / {sc.controller.label} ({sc.duration:g} s, {sc.mode})", quiet) as cb:
-        result = simulate(sc, progress=cb)
+    terminated: list[bool] = []
+
+    def on_term(signum: int, frame: object) -> None:  # SIGTERM stops the run as Ctrl-C does
+        terminated.append(True)
+        raise KeyboardInterrupt
+
+    try:
+        old = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread
+        old = None
+    try:
+        with _progress(f"simulating {sc.name} / {sc.controller.label} ({sc.duration:g} s, {sc.mode})", quiet) as cb:
+            result = simulate(sc, progress=cb)
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+    if terminated:
+        result.meta["status"] = str(result.meta.get("status", "")).replace("(Ctrl-C)", "(SIGTERM)")
     if result.meta.get("path") == "reference":  # say so: it can be a hundred times slower
         click.echo(f"note: {sc.name} / {sc.controller.label} ran on the reference (NumPy) path: "
                    f"{result.meta.get('path_reason')}", err=True)
@@ -110,7 +126,8 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, qui
         click.echo(f"wrote {out}/figure.png, summary.json, result.npz, crossings.json, scenario.toml")
     if summary["status"] != "completed":
         click.echo(f"run {summary['status']}", err=True)
-        sys.exit(130 if summary["status"].endswith("interrupted (Ctrl-C)") else 4)
+        status = summary["status"]
+        sys.exit(130 if status.endswith("interrupted (Ctrl-C)") else 143 if status.endswith("(SIGTERM)") else 4)
     if not summary["constraint_held"]:
         sys.exit(3)
 

@@ -205,10 +205,20 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
         t_eval = np.unique(np.concatenate([seg_grid, [b]])) if b < T else seg_grid
         stall = _StallGuard(opts.stall_step, opts.stall_steps)
         events = [make_event(i) for i in range(n)] if terminal else []
-        sol = solve_ivp(
-            rhs, (a, b), x, method=opts.method, t_eval=t_eval, rtol=opts.rtol, atol=opts.atol,
-            max_step=opts.max_step, events=[*events, stall],
-        )
+        try:
+            sol = solve_ivp(
+                rhs, (a, b), x, method=opts.method, t_eval=t_eval, rtol=opts.rtol, atol=opts.atol,
+                max_step=opts.max_step, events=[*events, stall],
+            )
+        except KeyboardInterrupt:
+            # Ctrl-C: solve_ivp returns nothing, but the steps it accepted in this segment are in
+            # the guard; they are kept at their own times (off the output grid)
+            if stall.accepted_t:
+                keep_t = np.asarray(stall.accepted_t)
+                ts.append(keep_t)
+                Xs.append(np.asarray(stall.accepted_X))
+            status = status_interrupted(float(ts[-1][-1]) if ts and ts[-1].size else a)
+            break
         nfev += int(sol.nfev)
         keep = sol.t < b if b < T else np.ones(sol.t.size, bool)
         ts.append(sol.t[keep])
@@ -275,6 +285,8 @@ class _StallGuard:
         self.times: deque[float] = deque(maxlen=steps + 1)
         self.t_stall: float | None = None
         self.X_last: FloatArray | None = None
+        self.accepted_t: list[float] = []  # every accepted step (kept if the run is interrupted)
+        self.accepted_X: list[FloatArray] = []
 
     def __call__(self, t: float, X: FloatArray) -> float:
         if self.t_stall is not None:
@@ -282,6 +294,8 @@ class _StallGuard:
         if not self.times or t > self.times[-1]:
             self.times.append(t)
             self.X_last = X.copy()  # the last accepted state: kept when the run stops early
+            self.accepted_t.append(t)
+            self.accepted_X.append(self.X_last)
             if len(self.times) > self.steps and t - self.times[0] < self.steps * self.min_step:
                 self.t_stall = t
                 return -1.0

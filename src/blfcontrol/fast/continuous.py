@@ -357,6 +357,7 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     opts = sc.solver
     ist = new_record(integration_dtype(x0.size, n))
     ist.x = x0
+    ist.status = 5  # "paused": an interrupt before the first call keeps the initial state
     ring = np.empty(int(opts.stall_steps) + 1)  # the last accepted times, for the stall test
     args = (cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core.prm, core.barrier, wk, sig,
             tab.method, tab.n_stages, tab.error_order, tab.A, tab.B, tab.C, tab.E, tab.E3, tab.E5, tab.P, tab.D,

@@ -383,6 +383,13 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
         over = bound_excess(e, lower, upper)
         i = int(np.flatnonzero((over >= 0) & (cr.open_crossing < 0))[0])
         raise BoundViolationError(crossing_message("error", i + 1, e[i], lower[i], upper[i], t_c))
+    if int(cr.n_log) == 0:  # interrupted before the first chunk ran: the initial state, never empty
+        q0, dq0 = sc.initial_state()
+        row = log[0]
+        row["t"], row["q"], row["dq"], row["e_f"], row["tau_cmd"], row["tau"] = 0.0, q0, dq0, 0.0, 0.0, 0.0
+        row["K_e"] = ctrl.barrier.safe_gain(sc.trajectory(0.0).q - q0)
+        row["theta_hat"], row["V"] = np.asarray(ctrl.theta_hat0, float), np.nan
+        cr.n_log = 1
     L = log[: int(cr.n_log)]
     result = make_result(sc, ctrl, L["t"].copy(), L["q"].copy(), L["dq"].copy(), L["e_f"].copy(), L["K_e"].copy(),
                          L["theta_hat"].copy(), L["tau_cmd"].copy(), L["tau"].copy(), lyapunov=L["V"].copy())
