@@ -191,3 +191,70 @@ def test_workers_are_capped_at_the_runs_and_the_cores(tmp_path) -> None:  # noqa
     res = CliRunner().invoke(cli, ["sweep", str(sw), "--out", str(tmp_path / "o"), "--workers", "1000", "--quiet"])
     assert res.exit_code == 0, res.output
     assert f"note: --workers 1000 reduced to {min(2, cores)}" in res.stderr
+
+
+def test_an_invalid_draw_is_a_row_and_the_sweep_goes_on(tmp_path: Path) -> None:
+    """A grid value that one run cannot use (here a negative K) gives that run a row saying why;
+    the runs before and after it are done."""
+    (tmp_path / "base.toml").write_text(BASE.read_text().replace("duration_s = 60.0", "duration_s = 0.2"))
+    f = tmp_path / "sw.toml"
+    f.write_text('[sweep]\nbase = "base.toml"\nlate_after_s = 0.1\n[[sweep.grid]]\nkey = "controller.K"\n'
+                 'values = [[2.0, 2.0], [-1.0, 2.0], [4.0, 4.0]]\n')
+    rows = bc.run_sweep(bc.load_sweep(f), tmp_path / "out", workers=1)
+    assert [r["run"] for r in rows] == [0, 1, 2]
+    assert rows[1]["status"].startswith("failed: invalid scenario:") and "controller.K" in rows[1]["status"]
+    assert rows[0]["status"] == rows[2]["status"] == "completed"
+
+
+def test_journal_is_checked_line_by_line(tmp_path: Path) -> None:
+    """A torn last line is cut and its run done again (the next row starts on its own line); an
+    edited line elsewhere, a run out of range or a run listed twice is refused with its number."""
+    f = write_sweep(tmp_path, runs=2, duration=0.2, grid=False)
+    out = tmp_path / "out"
+    rows = bc.run_sweep(bc.load_sweep(f), out, workers=1)
+    journal = out / "runs.jsonl"
+    lines = journal.read_text().splitlines()
+    journal.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])  # killed while writing row 2
+    again = bc.run_sweep(bc.load_sweep(f), out, workers=1)
+    assert strip(again) == strip(rows)
+    assert sorted(json.loads(x)["run"] for x in journal.read_text().splitlines()) == [0, 1]
+    good = journal.read_text().splitlines()
+    for bad, needle in ((["{not json", good[1]], "line 1 is not a JSON row"),
+                        ([good[0], good[0]], "line 2 repeats run"),
+                        ([good[0], good[1].replace('"run": 1', '"run": 7')], "line 2 is not a row of this sweep")):
+        journal.write_text("\n".join(bad) + "\n")
+        with pytest.raises(bc.ConfigurationError, match=needle):
+            bc.run_sweep(bc.load_sweep(f), out, workers=1)
+
+
+def test_too_many_runs_are_refused_before_any_work(tmp_path: Path) -> None:
+    f = write_sweep(tmp_path, runs=10**9, duration=0.2, grid=True)
+    with pytest.raises(bc.ConfigurationError, match=r"2e\+09 runs \(2 grid points x 1000000000 draws\)"):
+        bc.load_sweep(f)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the parent-death signal is Linux's")
+def test_workers_die_with_the_sweep(tmp_path: Path) -> None:
+    """SIGKILL of the sweep's process takes its worker processes with it (not minutes later)."""
+    sweep = write_sweep(tmp_path, runs=40, duration=20.0, grid=False)
+    proc = subprocess.Popen([sys.executable, "-m", "blfcontrol.cli", "sweep", str(sweep), "--out",
+                             str(tmp_path / "k"), "--workers", "2", "--quiet"])
+    journal = tmp_path / "k" / "runs.jsonl"
+    children: list[int] = []
+    deadline = time.time() + 180
+    while time.time() < deadline and not (journal.exists() and journal.stat().st_size > 0 and len(children) >= 2):
+        try:
+            children = [int(x) for x in Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()]
+        except OSError:
+            children = []
+        time.sleep(0.05)
+    assert len(children) >= 2, "no worker processes seen"
+    proc.kill()
+    proc.wait()
+    alive = children
+    t0 = time.time()
+    while alive and time.time() - t0 < 10:
+        alive = [c for c in alive if Path(f"/proc/{c}").exists()
+                 and "zombie" not in Path(f"/proc/{c}/status").read_text().lower()]
+        time.sleep(0.1)
+    assert not alive, f"workers {alive} outlived the sweep"

@@ -50,6 +50,7 @@ import itertools
 import json
 import math
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -65,6 +66,10 @@ from .scenario_file import BUNDLED_DIR, check_inside_root, read_toml, resolve_sc
 __all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep"]
 
 BUNDLED_SWEEPS = Path(__file__).parent / "sweeps"
+
+
+#: Largest number of runs one sweep may have (its rows and journal are held in memory).
+MAX_RUNS = 1_000_000
 
 
 def bundled_sweeps() -> list[str]:
@@ -215,6 +220,11 @@ def sweep_from_dict(
         if isinstance(size, bool) or not isinstance(size, int) or size < 1:
             raise fail(f"{where}.size", f"must be an integer >= 1, got {size!r}")
         random.append({"key": r["key"], "kind": kind, "low": float(lo), "high": float(hi), "size": size})
+    total = math.prod(len(v) for _, v in grid) * (runs if random else 1)
+    if total > MAX_RUNS:
+        raise fail("sweep", f"{total:.3g} runs ({' x '.join(str(len(v)) for _, v in grid) or '1'} grid points"
+                            f"{f' x {runs} draws' if random else ''}) are more than the limit of {MAX_RUNS:.0e}; "
+                            "split the sweep into several")
     spec = SweepSpec(base=base, base_dir=base_path.resolve().parent, grid=tuple(grid), random=tuple(random),
                      runs=runs, seed=seed, late_after_s=float(late), timeseries=ts, source=source,
                      name=str(sw.get("name", Path(source).stem)), root=root)
@@ -273,8 +283,18 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
 
     from .errors import BlfControlError
 
-    sc, values = _scenario_for(spec, i)
     w0 = time.perf_counter()
+    try:
+        sc, values = _scenario_for(spec, i)
+    except ConfigurationError as exc:
+        # a draw or grid value this run cannot use (a negative gain, a start outside the bound):
+        # a row of the sweep saying so, and the other runs go on
+        values = _run_inputs(spec, i)
+        row = {"run": i, "seed": spec.seed + i, **{f"in.{k}": json.dumps(v) for k, v in values.items()}}
+        row.update(peak_bound_ratio=float("nan"), crossings=-1, constraint_held=False, late_error_deg=float("nan"),
+                   peak_torque=float("nan"), status=f"failed: invalid scenario: {exc}",
+                   wall_s=time.perf_counter() - w0)
+        return row
     try:
         r = simulate(sc)
     except BlfControlError as exc:
@@ -306,18 +326,44 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
     return row
 
 
-def _journal_rows(path: Path) -> dict[int, dict[str, Any]]:
-    """Rows already finished (a torn last line from a crash is ignored)."""
+def _journal_rows(path: Path, total: int) -> dict[int, dict[str, Any]]:
+    """Rows already finished, the journal checked line by line: a torn last line (a run killed
+    while writing it) is cut off, so that run is done again; any other line that is not a row of
+    this sweep (not JSON, not a row, a run out of range, a run listed twice) is refused with its
+    line number, since resuming past it would lose or repeat runs."""
     rows: dict[int, dict[str, Any]] = {}
     if not path.exists():
         return rows
-    with path.open() as fh:
-        for line in fh:
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError:
-                continue  # the half-written line of a killed run: that run is simply redone
-            rows[int(row["run"])] = row
+    data = path.read_bytes()
+    lines = data.split(b"\n")
+    good_end = 0
+    for k, raw in enumerate(lines):
+        last = k == len(lines) - 1
+        if not raw.strip():
+            if not last:
+                good_end += len(raw) + 1
+            continue
+        try:
+            row = json.loads(raw.decode("utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            if last:  # a line is written with its newline: only the last can be torn
+                break  # cut below
+            raise ConfigurationError(
+                f"{path} line {k + 1} is not a JSON row ({exc}); the "
+                "journal was edited or damaged: remove that line (its run is then done again) or start a new "
+                "folder") from None
+        run = row.get("run") if isinstance(row, dict) else None
+        if isinstance(run, bool) or not isinstance(run, int) or not 0 <= run < total or "status" not in row:
+            raise ConfigurationError(
+                f"{path} line {k + 1} is not a row of this sweep (run {run!r} of 0..{total - 1}, with a status); "
+                "remove that line or start a new folder")
+        if run in rows:
+            raise ConfigurationError(f"{path} line {k + 1} repeats run {run}; remove one of the two lines")
+        rows[run] = row
+        good_end += len(raw) + (0 if last else 1)
+    if good_end < len(data):  # a torn tail: cut it, so the next row starts on a line of its own
+        with path.open("r+b") as fh:
+            fh.truncate(good_end)
     return rows
 
 
@@ -344,7 +390,7 @@ def run_sweep(
     out.mkdir(parents=True, exist_ok=True)
     journal = out / "runs.jsonl"
     _claim(out, spec, resuming=journal.exists())
-    done = _journal_rows(journal)
+    done = _journal_rows(journal, spec.total)
     todo = [i for i in range(spec.total) if i not in done]
     if progress is not None:
         progress(len(done), spec.total)
@@ -422,10 +468,25 @@ def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, 
         for i in todo:
             yield run_one(spec, i, out)
         return
-    with ProcessPoolExecutor(max_workers=n) as pool:
+    with ProcessPoolExecutor(max_workers=n, initializer=_die_with_parent) as pool:
         futs = [pool.submit(run_one, spec, i, out) for i in todo]
         for f in as_completed(futs):
             yield f.result()
+
+
+def _die_with_parent() -> None:
+    """In a worker process: be killed when the sweep's process dies (Linux's parent-death signal),
+    rather than run on for minutes with a few hundred MiB each."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: the old behaviour
+            pass
+        if os.getppid() == 1:  # the parent died before the call above: go now
+            os._exit(1)
 
 
 def _write_table(path: Path, rows: list[dict[str, Any]]) -> None:
