@@ -208,6 +208,10 @@ FILE_CASES = [
         {"key": "initial.error", "kind": "fraction_of_bound", "low": 0.5, "high": 0.1}]}), ("sweep.random[0]", "low <= high")),
     Case("sweep: grid value breaks the scenario", lambda tmp: _sweep(tmp, {"base": "paper_sampled", "grid": [
         {"key": "controller.K", "values": [[-1.0, 1.0]]}]}), ("controller.K", "-1.0", "set by the sweep")),
+    Case("rate limit zero names its key", _file(actuator={"rate_limit_Nm_s": 0.0}, simulation={"mode": "sampled"}),
+         ("actuator.rate_limit_Nm_s", "rate_limit must be > 0")),
+    Case("theta_hat_factor NaN names its key", _file(initial={"theta_hat": None, "theta_hat_factor": float("nan")}),
+         ("initial.theta_hat_factor", "finite")),
 ]
 
 

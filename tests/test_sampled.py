@@ -211,3 +211,15 @@ def test_forced_crossing_in_sampled_mode(paper: bc.Scenario) -> None:
     assert bc.summarize(r)["constraint_held"] is False
     with pytest.raises(bc.BoundViolationError, match="strict"):
         bc.simulate(sc.replace(strict=True))
+
+
+def test_a_slew_limit_alone_is_an_actuator() -> None:
+    """A rate limit without a torque limit (a slew-limited but unsaturated drive) is accepted,
+    honoured on both paths and written back to a file that reads it again."""
+    sc = bc.load_scenario("paper_sampled").replace(duration=0.5, actuator=bc.TorqueSaturation(np.inf, rate_limit=100.0))
+    fast, ref = bc.simulate(sc), bc.simulate(sc, fast=False)
+    # the applied torque moves by at most rate_limit * T = 0.1 N m a sample (to rounding)
+    assert np.abs(np.diff(fast.tau, axis=0)).max() <= 0.1 + 1e-12
+    np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-9)
+    again = bc.scenario_file.scenario_from_dict(__import__("tomllib").loads(bc.dump_scenario(sc)))[0]
+    assert np.all(np.isinf(again.torque_limit())) and np.all(np.asarray(again.actuator.rate_limit) == 100.0)

@@ -6,6 +6,8 @@ actuator applies to the plant, Eq. (model)).
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +41,20 @@ class IdealActuator:
         return np.full(n, np.inf)
 
 
-def _limits(name: str, value: ArrayLike) -> float | FloatArray:
+def _limits(name: str, value: ArrayLike, *, unlimited: bool = False) -> float | FloatArray:
+    """Positive, finite limits; with ``unlimited``, ``inf`` entries (no limit) are allowed too."""
+    if unlimited and not isinstance(value, (bool, str)):
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is not None and arr.ndim <= 1 and np.any(np.isposinf(arr)):
+            rest = np.where(np.isposinf(arr), 1.0, arr)  # the other entries are checked as usual
+            if arr.ndim == 0:
+                finite_scalar(name, float(rest), positive=True)
+                return math.inf
+            vector(name, rest, positive=True)
+            return arr
     if np.ndim(value) == 0:
         return finite_scalar(name, value, positive=True)
     return vector(name, value, positive=True)
@@ -64,9 +79,10 @@ class TorqueSaturation:
     rate_limit: ArrayLike | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "limit", _limits("torque limit", self.limit))
+        # no torque limit (inf) is allowed with a rate limit: a slew limit alone is an actuator too
+        object.__setattr__(self, "limit", _limits("torque limit", self.limit, unlimited=self.rate_limit is not None))
         if self.rate_limit is not None:
-            object.__setattr__(self, "rate_limit", _limits("torque rate_limit", self.rate_limit))
+            object.__setattr__(self, "rate_limit", _limits("rate_limit", self.rate_limit))
 
     def apply(self, tau_cmd: FloatArray) -> FloatArray:
         """Applied torque, saturated per joint (the continuous-time actuator)."""
@@ -89,8 +105,13 @@ class TorqueSaturation:
     def limit_for(self, n: int) -> FloatArray:
         """Per-joint torque limit, shape ``(n,)``."""
         if self.rate_limit is not None:
-            vector("torque rate_limit", self.rate_limit, n)
-        return vector("torque limit", self.limit, n)
+            vector("rate_limit", self.rate_limit, n)
+        if np.ndim(self.limit) == 0:
+            return np.full(n, float(self.limit))  # type: ignore[arg-type]
+        lim = np.asarray(self.limit, dtype=float)
+        if lim.shape != (n,):
+            raise ConfigurationError(f"torque limit must have {n} entries, got {lim.shape[0]}")
+        return lim
 
 
 @njit(cache=True, inline="always")

@@ -463,6 +463,8 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
     theta_hat0 = it.numbers("theta_hat", None)
     factor = it.number("theta_hat_factor", None)
     if factor is not None:
+        if not math.isfinite(factor):
+            raise it.fail("theta_hat_factor", f"must be a finite number, got {factor!r}")
         theta_hat0 = (factor * np.asarray(robot.theta)).tolist()
     it.done()
 
