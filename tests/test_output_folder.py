@@ -135,3 +135,40 @@ def test_load_result_refuses_damaged_and_foreign_files(tmp_path: Path) -> None:
         f = tmp_path / (f"{name}.npy" if name == "bare" else f"{name}.npz")
         with pytest.raises(bc.ConfigurationError, match=match):
             bc.load_result(f)
+
+
+def _complete_set(out: Path) -> float:
+    """The duration of the complete result set in ``out``; fails on a missing, damaged or mixed set."""
+    names = {"figure.png", "summary.json", "result.npz", "crossings.json", "scenario.toml"}
+    assert names <= set(p.name for p in out.iterdir()), sorted(p.name for p in out.iterdir())
+    summary = json.loads((out / "summary.json").read_text())
+    result = bc.load_result(out / "result.npz")
+    # one run's files: the summary's duration is the result's, and the scenario file's
+    assert summary["duration_s"] == pytest.approx(float(result.t[-1] - result.t[0]), abs=1e-12)
+    assert f"duration_s = {summary['simulated_duration_s']}" in (out / "scenario.toml").read_text()
+    return float(summary["simulated_duration_s"])
+
+
+def test_sigkill_at_random_moments_leaves_the_old_or_the_new_set(tmp_path: Path) -> None:
+    """A fault campaign: runs into one folder, each SIGKILLed at a random moment (during start-up,
+    the simulation or the write); after each the folder holds one complete set, the previous one
+    or the new one, never a mix; a last clean run leaves nothing beside the folder."""
+    import random
+
+    out = tmp_path / "out"
+    assert run_cli("run", "paper", "--duration", "0.5", "--out", str(out), "--quiet").returncode == 0
+    have = {0.5}
+    rng = random.Random(7)
+    for k in range(5):
+        duration = 1.0 + k
+        proc = subprocess.Popen([sys.executable, "-m", "blfcontrol.cli", "run", "paper", "--duration", str(duration),
+                                 "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(rng.uniform(0.5, 4.0))
+        proc.kill()
+        proc.wait()
+        held = _complete_set(out)
+        assert held in have | {duration}, (held, have, duration)
+        have = {held}
+    assert run_cli("run", "paper", "--duration", "0.7", "--out", str(out), "--quiet").returncode == 0
+    assert _complete_set(out) == 0.7
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
