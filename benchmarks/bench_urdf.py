@@ -28,6 +28,8 @@ import numpy as np
 import pinocchio as pin
 
 import blfcontrol as bc
+from bench_paper import step_median_us, timed  # the same timing as the paper's benchmark
+from blfcontrol.integrators import rk4_hold
 from blfcontrol.plants import make_plant
 
 
@@ -83,28 +85,10 @@ def plain_loop(sc: bc.Scenario) -> float:
         if sc.plant == "mujoco":
             data.ctrl[:] = tau
             mujoco.mj_step(model, data, nstep=sc.substeps)
-        else:
-            for _ in range(sc.substeps):
-                a1 = f(q, dq, tau)
-                v2 = dq + 0.5 * h * a1
-                a2 = f(q + 0.5 * h * dq, v2, tau)
-                v3 = dq + 0.5 * h * a2
-                a3 = f(q + 0.5 * h * v2, v3, tau)
-                v4 = dq + h * a3
-                a4 = f(q + h * v3, v4, tau)
-                q = q + h / 6 * (dq + 2 * v2 + 2 * v3 + v4)
-                dq = dq + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        else:  # classical RK4 in NumPy (the library's reference form) on Pinocchio's aba
+            q, dq = rk4_hold(f, q, dq, tau, h, sc.substeps)
         e_prev, Y_prev, h_prev = e, Yd, hj
     return time.perf_counter() - w0
-
-
-def best(fn, repeat: int) -> float:  # noqa: ANN001
-    out = np.inf
-    for _ in range(repeat):
-        w0 = time.perf_counter()
-        fn()
-        out = min(out, time.perf_counter() - w0)
-    return out
 
 
 def per_call_us(fn, n: int = 20000) -> float:  # noqa: ANN001
@@ -126,8 +110,8 @@ def main() -> None:
     for name, label in (("panda", "Pinocchio model (RK4)"), ("panda_real", "independent MJCF (MuJoCo)")):
         sc = bc.load_scenario(name).replace(duration=args.duration)
         bc.simulate(sc.replace(duration=0.01))  # load the compiled kernels (compiled once per machine)
-        t_fast = best(lambda sc=sc: bc.simulate(sc), 3)
-        t_ref = best(lambda sc=sc: bc.simulate(sc, fast=False), 1)
+        t_fast = timed(lambda sc=sc: bc.simulate(sc), repeat=3)
+        t_ref = timed(lambda sc=sc: bc.simulate(sc, fast=False))
         t_plain = plain_loop(sc)
         print(f"{label:<34}{t_fast:>13.3f}{t_ref:>15.3f}{t_plain:>18.3f}   "
               f"{t_ref / t_fast:.1f}x reference, {t_plain / t_fast:.1f}x plain")
@@ -143,18 +127,8 @@ def main() -> None:
           f"{per_call_us(lambda: pin.computeJointTorqueRegressor(arm.model, arm.data, q, dq, a)):.2f} us, "
           f"mujoco.mj_step x2 (independent MJCF) {per_call_us(lambda: mujoco.mj_step(mm, md, nstep=2), 5000):.2f} us")
     panda = bc.load_scenario("panda")
-    rt = panda.build_controller().realtime()
-    traj = panda.trajectory
-    ts = np.arange(1, 20001) * 1e-3
-    qs = traj(ts).q - 1e-3
-    rt.reset(0.0, traj(0.0).q - 1e-3)
-    clock = time.perf_counter_ns
-    samples = []
-    for t, qj in zip(ts, qs):
-        c0 = clock()
-        rt.step(t, qj)
-        samples.append(clock() - c0)
-    print(f"step(t, q) median per call, Panda (compiled Y_d and step): {statistics.median(samples[100:]) / 1e3:.2f} us "
+    print(f"step(t, q) median per call, Panda (compiled Y_d and step): "
+          f"{step_median_us(panda.build_controller(), panda.trajectory):.2f} us "
           f"(goal: <= 10 us)")
 
 
