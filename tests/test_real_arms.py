@@ -246,3 +246,37 @@ def test_summary_says_which_torque_limits_the_plant_applied(tmp_path: Path) -> N
     assert plant["torque_limit_Nm"][0] == 40.0 and plant["torque_limit_source"][0] == "motor m1 ctrlrange"
     assert plant["limits_tighter_than_actuator_on_joints"] == [1]
     assert plant["mjcf"] == str(path.resolve())
+
+
+def test_an_mjcf_mujoco_cannot_simulate_is_refused(panda: PinocchioArm, tmp_path: Path) -> None:
+    """MuJoCo's own engine errors (here: an arena too small for the model) are one clear error,
+    not a crash."""
+    path = _mjcf_variant(tmp_path, "<option timestep", '<size memory="600"/>\n  <option timestep')
+    with pytest.raises(ConfigurationError, match="MuJoCo cannot (load|simulate) arm.xml: .*out of memory"):
+        MujocoPlant(panda, mjcf=path)
+
+
+def test_one_joint_arm_and_locking_mistakes(tmp_path: Path) -> None:
+    """A URDF arm with one joint left (the other locked) works on every path; a joint locked twice
+    is refused by name."""
+    arm = PinocchioArm(two_link_urdf(), locked_joints=["joint2"])
+    assert arm.n == 1 and arm.regressor(np.zeros(1), np.ones(1), np.ones(1)).shape == (1, arm.p)
+    sc = bc.Scenario(robot=arm, trajectory=bc.SmoothStartSinusoid(amplitude=[0.5]), Delta=0.1,
+                     controller=bc.BLFSpec(k=20.0, K=0.1, Gamma=[1.0] * arm.p), duration=0.5, mode="sampled")
+    fast, ref = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert fast.meta["path"] == "fast" and fast.completed
+    np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-9)
+    with pytest.raises(ConfigurationError, match="locked_joints lists 'joint2' more than once"):
+        PinocchioArm(two_link_urdf(), locked_joints=["joint2", "joint2"])
+
+
+def test_file_paths_that_cannot_be_paths_and_sizes_that_do_not_match(tmp_path: Path) -> None:
+    text = (Path(bc.__file__).parent / "scenarios" / "panda_real.toml").read_text()
+    scen = tmp_path / "s.toml"
+    scen.write_text(text.replace('mjcf = "panda_independent"', 'mjcf = "a\\u0000b"'))
+    with pytest.raises(ConfigurationError, match="simulation.mjcf: .*not a usable path"):
+        bc.load_scenario(scen)
+    scen.write_text(text.replace("amplitude_rad = [0.4, 0.3, 0.3, 0.3, 0.4, 0.4, 0.5]", "amplitude_rad = [0.4, 0.3]")
+                    .replace("offset_rad = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]", "offset_rad = [0.0, -0.785]"))
+    with pytest.raises(ConfigurationError, match="trajectory: it has 2 joints but the robot has 7"):
+        bc.load_scenario(scen)

@@ -533,14 +533,20 @@ class Scenario:
         from .models.urdf import PinocchioArm
 
         if self.plant != "mujoco":
-            raise ConfigurationError(f"mjcf = {str(self.mjcf)!r} describes a MuJoCo plant: set plant = 'mujoco' "
+            raise ConfigurationError(f"mjcf: {str(self.mjcf)!r} describes a MuJoCo plant: set plant = 'mujoco' "
                                      f"(plant is {self.plant!r})")
         if not isinstance(self.robot, PinocchioArm):
-            raise ConfigurationError("an MJCF plant needs a URDF robot (its joints are matched to the URDF's by name); "
+            raise ConfigurationError("mjcf: an MJCF plant needs a URDF robot (its joints are matched to the URDF's by name); "
                                      f"the robot is a {type(self.robot).__name__}")
-        path = Path(self.mjcf).resolve()
+        try:
+            path = Path(self.mjcf).resolve()
+        except (ValueError, OSError) as exc:
+            raise ConfigurationError(f"mjcf: {str(self.mjcf)!r} is not a usable path: {exc}") from None
         object.__setattr__(self, "mjcf", path)
-        _checked_mjcf(self.robot, path)
+        try:
+            _checked_mjcf(self.robot, path)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"mjcf: {exc}") from None  # says which setting, in a file too
 
     @property
     def n(self) -> int:

@@ -232,7 +232,10 @@ def _raise(err: Exception) -> Any:
 # -- robots and trajectories: the names a file may use ------------------------------------------
 def _inside(path: Path, root: Path | None, key: str, t: _Table) -> Path:
     """``path`` resolved; with ``root``, it must lie inside it (no ``..`` or link escapes)."""
-    resolved = path.resolve()
+    try:
+        resolved = path.resolve()
+    except (ValueError, OSError) as exc:  # e.g. an embedded NUL byte, a link loop
+        raise t.fail(key, f"{str(path)!r} is not a usable path: {exc}") from None
     if root is not None and not resolved.is_relative_to(root.resolve()):
         raise t.fail(key, f"{str(path)!r} resolves to {str(resolved)!r}, outside the allowed root {str(root)!r}")
     return resolved
@@ -449,6 +452,8 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
     tt = top.table("trajectory", required=True)
     traj = _with_context(tt, lambda: _trajectory(tt, n))  # type: ignore[arg-type]
     tt.done()  # type: ignore[union-attr]
+    if traj.n != n:  # before anything evaluates the robot along it (Gamma_normalized does)
+        raise _Err(f"trajectory: it has {traj.n} joints but the robot has {n}; give one entry per joint")
     bt = top.table("bound", required=True)
     Delta, Delta_lower, Delta_upper = _bound(bt, n)  # type: ignore[arg-type]
     from_limits = bt.boolean("from_joint_limits", False)  # type: ignore[union-attr]
@@ -556,7 +561,8 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
                      "initial error": f"initial.{it.unit_key.get('error', 'error_deg')}",
                      "e0": f"initial.{it.unit_key.get('error', 'error_deg')}"}
             path = _locate(str(exc), where) or ct.key_for(str(exc)) or ct.path
-            raise _Err(f"{path}: {exc}") from None
+            msg = str(exc).removeprefix("mjcf: ") if path == "simulation.mjcf" else str(exc)
+            raise _Err(f"{path}: {msg}") from None
     return scenarios
 
 
@@ -568,7 +574,7 @@ _FIELD_KEYS: tuple[tuple[str, str], ...] = (
     ("torque", "actuator"), ("a torque rate_limit", "actuator.rate_limit_Nm_s"), ("sensor", "sensor"),
     ("disturbance", "disturbances"), ("payload", "disturbances"), ("the trajectory", "trajectory"),
     ("min K_i", "controller.K"), ("encoder fault", "sensor.faults"), ("theta_hat0", "initial.theta_hat"),
-    ("sensor quantization", "sensor"),
+    ("sensor quantization", "sensor"), ("mjcf", "simulation.mjcf"),
 )
 
 

@@ -327,7 +327,7 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     stepper = None  # a plant stepped from Python between compiled samples
     if mujoco is not None:
         mujoco.reset(*sc.initial_state())
-        fn = c_step()
+        fn = c_step() if mujoco.plant.contact_free else None
         if fn is not None:  # MuJoCo stepped inside the compiled loop through its C API
             pl = mujoco.plant
             jm = pl.joint_map

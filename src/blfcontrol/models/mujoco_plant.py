@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import finite_scalar, vector
-from ..errors import ConfigurationError
+from ..errors import ConfigurationError, SimulationError
 from .urdf import PinocchioArm, joint_axis
 
 FloatArray = NDArray[np.float64]
@@ -301,14 +301,24 @@ class MujocoPlant:
                 raise ConfigurationError(f"MJCF file {str(self.mjcf)!r} does not exist")
             try:
                 self.model = mujoco.MjModel.from_xml_path(str(self.mjcf))
-            except ValueError as exc:
+            except (ValueError, mujoco.FatalError) as exc:
                 raise ConfigurationError(f"MuJoCo cannot load {where}: {exc}") from None
             self.xml = None
             self.model.opt.timestep = self.timestep
         self.joint_map = map_joints(arm, self.model, where)
         if self.mjcf is not None:
             self.kinematic_error = check_kinematics(arm, self.model, self.joint_map, where)
-        self.data = mujoco.MjData(self.model)
+        self.where = where
+        try:
+            self.data = mujoco.MjData(self.model)
+            mujoco.mj_forward(self.model, self.data)  # what cannot be simulated at all fails here
+        except mujoco.FatalError as exc:
+            raise ConfigurationError(f"MuJoCo cannot simulate {where}: {exc}") from None
+        #: Whether the model can make contacts: their number varies during a run, and so MuJoCo's
+        #: memory use; such a model is stepped from Python, where a MuJoCo error is an exception
+        #: (through the C API from compiled code it would end the process)
+        self.contact_free = bool(self.model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT)) or not np.any(
+            (self.model.geom_contype != 0) | (self.model.geom_conaffinity != 0))
         jm = self.joint_map
         self._qpos, self._dof = jm.qpos, jm.dof
         self._direct = bool(np.all(jm.actuator < 0))
@@ -350,7 +360,10 @@ class MujocoPlant:
         self._mj.mj_resetData(self.model, self.data)
         self.data.qpos[self._qpos] = q
         self.data.qvel[self._dof] = dq
-        self._mj.mj_forward(self.model, self.data)
+        try:
+            self._mj.mj_forward(self.model, self.data)
+        except self._mj.FatalError as exc:
+            raise SimulationError(f"MuJoCo stopped on {self.where}: {exc}") from None
 
     @property
     def q(self) -> FloatArray:
@@ -378,7 +391,10 @@ class MujocoPlant:
             if tau_ext is not None:
                 d.qfrc_applied[self._dof] += tau_ext
         steps = max(1, int(round(duration / self.timestep)))
-        self._mj.mj_step(self.model, d, nstep=steps)
+        try:
+            self._mj.mj_step(self.model, d, nstep=steps)
+        except self._mj.FatalError as exc:
+            raise SimulationError(f"MuJoCo stopped on {self.where}: {exc}") from None
 
     def mass_matrix(self, q: ArrayLike) -> FloatArray:
         """MuJoCo's joint-space inertia matrix at ``q`` (for checks), in the URDF's joint order."""

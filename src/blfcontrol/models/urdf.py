@@ -229,6 +229,9 @@ class PinocchioArm(RobotModel):
         if not path.is_file():
             raise ConfigurationError(f"URDF file {str(path)!r} does not exist")
         locked = list(locked_joints)
+        twice = sorted({j for j in locked if locked.count(j) > 1})
+        if twice:
+            raise ConfigurationError(f"locked_joints lists {', '.join(map(repr, twice))} more than once")
         check_urdf(path, locked)
         try:
             full = pin.buildModelFromUrdf(str(path))
@@ -416,8 +419,13 @@ class PinocchioArm(RobotModel):
         """``[Y_pin(q, dq, ddq), diag(dq), (diag(ddq)), (diag(tanh(dq / eps)))]``: physical
         parameters (the last two with the armature and Coulomb terms)."""
         dq, ddq = np.asarray(dq, float), np.asarray(ddq, float)
-        Y = self._pin.computeJointTorqueRegressor(self.model, self.data, np.asarray(q, float), dq, ddq)
+        Y = self._joint_torque_regressor(q, dq, ddq)
         return np.hstack([Y, *self._term_columns(dq, ddq)])
+
+    def _joint_torque_regressor(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
+        """Pinocchio's ``computeJointTorqueRegressor`` as ``(n, 10 n)`` (it returns a vector for one joint)."""
+        Y = self._pin.computeJointTorqueRegressor(self.model, self.data, np.asarray(q, float), dq, ddq)
+        return np.reshape(Y, (self._n, 10 * self._n))
 
     def regressor(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
         """Base-parameter regressor ``Y_b``, shape ``(n, p)``, Eq. (prop5).
@@ -426,7 +434,7 @@ class PinocchioArm(RobotModel):
         the full physical regressor.
         """
         dq, ddq = np.asarray(dq, float), np.asarray(ddq, float)
-        Y = self._pin.computeJointTorqueRegressor(self.model, self.data, np.asarray(q, float), dq, ddq)
+        Y = self._joint_torque_regressor(q, dq, ddq)
         out = np.zeros((self._n, self._theta.size))
         out[:, self._pin_pos] = Y[:, self._pin_cols]
         source = np.stack([dq, ddq, np.tanh(dq / self.coulomb_eps)])
