@@ -82,7 +82,8 @@ def test_desired_regressor_uses_desired_velocity(panda_terms: PinocchioArm) -> N
     ({"terms": ("coulomb",), "coulomb_eps": 0.0}, "coulomb_eps"),
     ({"terms": ("coulomb",), "coulomb_eps": -1e-3}, "coulomb_eps"),
     ({"terms": ("coulomb",), "coulomb_eps": float("inf")}, "coulomb_eps"),
-    ({"terms": ("friction",)}, "armature, coulomb"),
+    ({"terms": ("friction",)}, "'friction' is not a term"),
+    ({"terms": ("armature", "armature")}, "lists a term twice"),
 ])
 def test_bad_terms_are_refused(kwargs: dict, needle: str) -> None:
     with pytest.raises(ConfigurationError, match=re.escape(needle)):
@@ -106,6 +107,13 @@ def _urdf_variant(tmp_path: Path, old: str, new: str) -> Path:
     ('ixx="2.287"', 'ixx="nan"', "must be finite"),
     ('<dynamics damping="1.1" friction="0"/>', '<dynamics damping="1.1"/>\n    <mimic joint="joint1"/>',
      "joint 'joint2' mimics 'joint1'"),
+    ('<origin xyz="0.3 0 0" rpy="0 0 0"/>', '<origin xyz="zz 0 0" rpy="0 0 0"/>',
+     "link 'link1' <inertial><origin xyz> is 'zz 0 0'"),
+    ('ixx="0.08754814814814814"', 'ixx="5.0"', "the largest exceeds the sum of the other two"),
+    ('<limit lower="-6.283185307179586" upper="6.283185307179586"', '<limit lower="1" upper="-1"',
+     "joint 'joint1' has <limit lower=1.0 upper=-1.0>"),
+    ('<dynamics damping="5.3"', '<dynamics damping="-5.3"', "joint 'joint1' has a negative <dynamics damping>"),
+    ('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>', "joint 'joint1' has a zero <axis xyz>"),
 ])
 def test_bad_urdf_names_file_and_element(tmp_path: Path, old: str, new: str, needle: str) -> None:
     path = _urdf_variant(tmp_path, old, new)
@@ -149,6 +157,7 @@ def _mjcf_variant(tmp_path: Path, old: str, new: str, count: int = 1) -> Path:
     ('<motor name="m7" joint="panda_joint7" gear="1" ctrlrange="-12 12"/>', "", "have no motor while others do"),
     ('gravity="0 0 -9.81"', 'gravity="0 0 -9.5"', "gravity"),
     ('armature="0.05" frictionloss="0.4"/>', 'armature="-0.05" frictionloss="0.4"/>', "armature = -0.05"),
+    ('gravity="0 0 -9.81"/>', 'gravity="0 0 -9.81"><flag gravity="disable"/></option>', "gravity [0.0, 0.0, 0.0]"),
 ])
 def test_bad_mjcf_is_refused_clearly(panda: PinocchioArm, tmp_path: Path, old: str, new: str, needle: str) -> None:
     path = _mjcf_variant(tmp_path, old, new, -1 if old == '"panda_joint3"' else 1)  # a rename: motor too
@@ -278,5 +287,43 @@ def test_file_paths_that_cannot_be_paths_and_sizes_that_do_not_match(tmp_path: P
         bc.load_scenario(scen)
     scen.write_text(text.replace("amplitude_rad = [0.4, 0.3, 0.3, 0.3, 0.4, 0.4, 0.5]", "amplitude_rad = [0.4, 0.3]")
                     .replace("offset_rad = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]", "offset_rad = [0.0, -0.785]"))
-    with pytest.raises(ConfigurationError, match="trajectory: it has 2 joints but the robot has 7"):
+    with pytest.raises(ConfigurationError, match="trajectory.amplitude_rad: must have 7 entries .one per joint., got 2"):
         bc.load_scenario(scen)
+
+
+def test_mjcf_includes_stay_inside_root(tmp_path: Path) -> None:
+    """With --root, the files an MJCF makes MuJoCo read (an <include>) must lie inside it too."""
+    root = tmp_path / "root"
+    root.mkdir()
+    (tmp_path / "outside.xml").write_text('<mujoco><worldbody><body name="x" pos="0 5 0"><geom size="0.01" '
+                                          'contype="0" conaffinity="0"/></body></worldbody></mujoco>')
+    arm_xml = PANDA_MJCF.read_text().replace("<worldbody>", '<include file="../outside.xml"/>\n  <worldbody>', 1)
+    (root / "arm.xml").write_text(arm_xml)
+    text = (Path(bc.__file__).parent / "scenarios" / "panda_real.toml").read_text()
+    (root / "s.toml").write_text(text.replace('mjcf = "panda_independent"', 'mjcf = "arm.xml"'))
+    with pytest.raises(ConfigurationError, match="simulation.mjcf: .*outside the allowed root"):
+        bc.load_scenario(root / "s.toml", root=root)
+    bc.load_scenario(root / "s.toml")  # without a root the include is the user's business
+
+
+def test_model_plant_values_are_refused_with_an_mjcf_plant() -> None:
+    sc = bc.load_scenario("panda_real")
+    arm = bundled_arm("panda", terms=("armature", "coulomb"), armature=0.1)
+    with pytest.raises(ConfigurationError, match="mjcf: the robot's true armature is a model plant's"):
+        sc.replace(robot=arm)
+
+
+def test_check_reports_the_mjcf_ranges_and_tighter_limits(tmp_path: Path) -> None:
+    from click.testing import CliRunner
+
+    from blfcontrol.cli import cli
+
+    path = _mjcf_variant(tmp_path, '<joint name="panda_joint4" range="-3.0718 -0.0698"',
+                         '<joint name="panda_joint4" range="-1.0 -0.0698"')
+    path.write_text(path.read_text().replace('ctrlrange="-87 87"/>', 'ctrlrange="-5 5"/>', 1))
+    text = (Path(bc.__file__).parent / "scenarios" / "panda_real.toml").read_text()
+    (tmp_path / "s.toml").write_text(text.replace('mjcf = "panda_independent"', 'mjcf = "arm.xml"'))
+    res = CliRunner().invoke(cli, ["check", str(tmp_path / "s.toml")])
+    assert res.exit_code == 0, res.output
+    assert "panda_joint1: torque limit 5 N m (motor m1 ctrlrange) (tighter than the actuator's" in res.output
+    assert "MJCF range -57.3 .. -3.999 deg: q_d -+ Delta leaves it by" in res.output

@@ -73,6 +73,8 @@ def _finish_writing():  # noqa: ANN202
 def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
     from .simulate import simulate
 
+    if sc.plant == "mujoco":
+        _note_plant_limits(sc)
     terminated: list[bool] = []
 
     def on_term(signum: int, frame: object) -> None:  # SIGTERM stops the run as Ctrl-C does
@@ -194,6 +196,25 @@ def check(scenario: str) -> None:
             click.echo(_format_plant(sc))
 
 
+def _tighter_limits(sc, plant_limit) -> list[int]:  # noqa: ANN001
+    lim = sc.torque_limit()
+    return [i for i in range(sc.n) if plant_limit[i] < lim[i] - 1e-12]
+
+
+def _note_plant_limits(sc) -> None:  # noqa: ANN001
+    """Say when the MuJoCo plant's own torque limits are tighter than the scenario's actuator:
+    MuJoCo then applies less than the logged torque."""
+    from .plants import make_plant
+
+    d = make_plant(sc).plant.describe()
+    tight = _tighter_limits(sc, d["torque_limit_Nm"])
+    if tight:
+        click.echo("note: the plant's own torque limits are tighter than the actuator's on joint(s) "
+                   + ", ".join(f"{i + 1} ({d['torque_limit_Nm'][i]:g} N m, {d['torque_limit_source'][i]})" for i in tight)
+                   + ": MuJoCo applies at most those, less than the logged tau; set [actuator] torque_limit_Nm to "
+                   "them", err=True)
+
+
 def _format_plant(sc) -> str:  # noqa: ANN001
     from .plants import make_plant
 
@@ -205,9 +226,23 @@ def _format_plant(sc) -> str:  # noqa: ANN001
         dist, ang = plant.kinematic_error
         lines.append(f"  kinematics: joint axes within {dist * 1e3:.2g} mm and {np.degrees(ang):.2g} deg of the URDF's "
                      "at 8 postures")
-    for i, name in enumerate(sc.robot.joint_names if hasattr(sc.robot, "joint_names") else range(sc.n)):
-        lines.append(f"  {name}: torque limit {d['torque_limit_Nm'][i]:g} N m ({d['torque_limit_source'][i]}), "
+    tight = _tighter_limits(sc, d["torque_limit_Nm"])
+    ranges = plant.joint_ranges()
+    ts = np.arange(0.0, sc.duration + 1e-12, min(1e-3, sc.duration))
+    qd = sc.trajectory(ts).q
+    lower, upper = sc.bounds
+    names = sc.robot.joint_names if hasattr(sc.robot, "joint_names") else [f"joint {i + 1}" for i in range(sc.n)]
+    for i, name in enumerate(names):
+        extra = " (tighter than the actuator's: MuJoCo applies less than the logged tau)" if i in tight else ""
+        lines.append(f"  {name}: torque limit {d['torque_limit_Nm'][i]:g} N m ({d['torque_limit_source'][i]}){extra}, "
                      f"armature {d['armature'][i]:g}, damping {d['damping'][i]:g}, frictionloss {d['frictionloss'][i]:g}")
+        lo, up = ranges[i]
+        if np.isfinite(lo) or np.isfinite(up):
+            need_lo, need_up = float(qd[:, i].min() - upper[i]), float(qd[:, i].max() + lower[i])
+            miss = max(lo - need_lo, need_up - up, 0.0)
+            verdict = ("q_d -+ Delta stays inside" if miss == 0 else
+                       f"q_d -+ Delta leaves it by {np.degrees(miss):.4g} deg: the plant's joint limit will act")
+            lines.append(f"    MJCF range {np.degrees(lo):.4g} .. {np.degrees(up):.4g} deg: {verdict}")
     return "\n".join(lines)
 
 

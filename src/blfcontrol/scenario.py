@@ -538,6 +538,11 @@ class Scenario:
         if not isinstance(self.robot, PinocchioArm):
             raise ConfigurationError("mjcf: an MJCF plant needs a URDF robot (its joints are matched to the URDF's by name); "
                                      f"the robot is a {type(self.robot).__name__}")
+        for term in ("armature", "coulomb"):
+            if np.any(getattr(self.robot, term) != 0):
+                raise ConfigurationError(
+                    f"mjcf: the robot's true {term} is a model plant's; with an MJCF plant the plant's {term} is "
+                    "the MJCF's: remove it from the robot (armature_kgm2 / coulomb_Nm), keep the term to adapt it")
         try:
             path = Path(self.mjcf).resolve()
         except (ValueError, OSError) as exc:

@@ -257,6 +257,9 @@ def _robot(t: _Table, base_dir: Path | None, root: Path | None = None) -> RobotM
     terms = t.raw("terms", [])
     if not isinstance(terms, list) or not all(isinstance(x, str) for x in terms):
         raise t.fail("terms", f"expected a list of names among {', '.join(REGRESSOR_TERMS)}, got {terms!r}")
+    if t.has("coulomb_eps_rad_s") and "coulomb" not in terms:
+        t.raw("coulomb_eps_rad_s")
+        raise t.fail("coulomb_eps_rad_s", "is set but 'coulomb' is not in terms: add it, or remove this key")
     joint_terms = {"terms": terms, "armature": t.numbers("armature_kgm2", None),
                    "coulomb": t.numbers("coulomb_Nm", None),
                    "coulomb_eps": t.number("coulomb_eps_rad_s", 0.05)}
@@ -276,6 +279,33 @@ def _robot(t: _Table, base_dir: Path | None, root: Path | None = None) -> RobotM
 ROBOT_MODELS: tuple[str, ...] = ("two_link", "ur5", "panda", "urdf")
 
 
+#: MJCF elements whose ``file`` attribute names another file MuJoCo reads.
+_MJCF_FILE_ELEMENTS = ("include", "mesh", "texture", "hfield", "skin", "model")
+
+
+def _mjcf_files_inside(path: Path, root: Path | None, t: _Table, depth: int = 0) -> None:
+    """With ``root``, every file the MJCF makes MuJoCo read (``<include>``, meshes, textures, ...,
+    relative to the MJCF's folder or the ``<compiler>`` asset folders) must lie inside it too."""
+    if root is None or not path.is_file() or depth > 20:
+        return
+    import xml.etree.ElementTree as ET
+
+    try:
+        tree = ET.parse(path).getroot()
+    except (ET.ParseError, OSError):
+        return  # MuJoCo's own parser says what is wrong
+    comp = tree.find("compiler")
+    dirs = {k: (comp.get(k) if comp is not None else None) for k in ("meshdir", "texturedir", "assetdir")}
+    for el in tree.iter():
+        if el.tag in _MJCF_FILE_ELEMENTS and el.get("file"):
+            sub = dirs["meshdir"] if el.tag in ("mesh", "skin") else dirs["texturedir"] if el.tag in (
+                "texture", "hfield") else None
+            base = path.parent / (sub or dirs["assetdir"] or "") if el.tag != "include" else path.parent
+            target = _inside(base / el.get("file"), root, "mjcf", t)
+            if el.tag == "include":
+                _mjcf_files_inside(target, root, t, depth + 1)
+
+
 def _mjcf(t: _Table, base_dir: Path | None, root: Path | None) -> Path | None:
     """``[simulation] mjcf``: a bundled name or a path (relative to the scenario file)."""
     from .models.mujoco_plant import BUNDLED_MJCF, bundled_mjcf
@@ -289,6 +319,9 @@ def _mjcf(t: _Table, base_dir: Path | None, root: Path | None) -> Path | None:
     if not p.is_absolute() and base_dir is not None:
         p = base_dir / p
     p = _inside(p, root, "mjcf", t)
+    if p.is_dir() or not value:
+        raise t.fail("mjcf", f"{value!r} is a folder, not an MJCF file")
+    _mjcf_files_inside(p, root, t)
     if not p.is_file():
         raise t.fail("mjcf", f"{value!r} is neither a file ({str(p)!r} does not exist) nor a bundled MJCF "
                              f"({', '.join(BUNDLED_MJCF)})")
@@ -312,6 +345,9 @@ def _trajectory(t: _Table, n: int) -> Trajectory:
         return SepticWaypoints(W_arr, t.numbers("times_s", required=True))
     if kind == "smooth_sine":
         amp = t.angle("amplitude", required=True)
+        if isinstance(amp, list) and len(amp) != n:
+            raise t.fail(t.unit_key.get("amplitude", "amplitude_rad"), f"must have {n} entries (one per joint), "
+                                                                      f"got {len(amp)}")
         return SmoothStartSinusoid(
             amplitude=amp if isinstance(amp, list) else [amp] * n,
             frequency=t.numbers("frequency_rad_s", 1.0),

@@ -216,6 +216,8 @@ def check_kinematics(arm: PinocchioArm, model: Any, jmap: JointMap, where: str, 
     import pinocchio as pin
 
     g_mj, g_pin = np.asarray(model.opt.gravity, float), np.asarray(arm.model.gravity.linear, float)
+    if model.opt.disableflags & int(mj.mjtDisableBit.mjDSBL_GRAVITY):
+        g_mj = np.zeros(3)  # <flag gravity="disable"/>
     if not np.allclose(g_mj, g_pin, rtol=0, atol=1e-9):
         raise ConfigurationError(f"{where}: gravity {g_mj.tolist()} differs from the controller model's "
                                  f"{g_pin.tolist()} (set <option gravity> or the robot's gravity to agree)")
@@ -331,6 +333,16 @@ class MujocoPlant:
     @property
     def n(self) -> int:
         return self.arm.n
+
+    def joint_ranges(self) -> list[tuple[float, float]]:
+        """Each joint's range in the MJCF (rad; infinite where the joint is not limited)."""
+        out = []
+        for d in self._dof:
+            j = int(np.flatnonzero(self.model.jnt_dofadr == d)[0])
+            limited = bool(self.model.jnt_limited[j])
+            lo, up = (float(x) for x in self.model.jnt_range[j])
+            out.append((lo, up) if limited else (-np.inf, np.inf))
+        return out
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo's warnings since the last reset (e.g. ``BADQACC``: it reset a diverging

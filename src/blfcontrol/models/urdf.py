@@ -114,6 +114,19 @@ def _reduce(regressor_phys, n: int, P: int, q_range: FloatArray, seed: int) -> _
     return _BaseReduction(columns=b, base_map=K)
 
 
+def _numbers(text: str | None, count: int, what: str) -> list[float]:
+    """``count`` finite numbers from an attribute (``"0 0 1"``), or a clear error."""
+    parts = (text or "").split()
+    try:
+        values = [float(x) for x in parts]
+    except ValueError:
+        values = []
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        raise ConfigurationError(f"{what} is {text!r}: expected {count} finite numbers (the URDF parser would "
+                                 "drop or zero what it cannot read)")
+    return values
+
+
 def check_urdf(path: Path, locked: Sequence[str] = ()) -> None:
     """What Pinocchio's URDF parser lets through but the dynamics cannot use (see the module text);
     one :class:`~blfcontrol.errors.ConfigurationError` naming the file and the element."""
@@ -129,12 +142,38 @@ def check_urdf(path: Path, locked: Sequence[str] = ()) -> None:
             raise ConfigurationError(
                 f"{where}: joint {name!r} mimics {mimic.get('joint', '?')!r} (<mimic>): mimic joints are not "
                 "supported (their torque is not an input); lock it (locked_joints) or remove the <mimic>")
+        origin = joint.find("origin")
+        if origin is not None:
+            _numbers(origin.get("xyz", "0 0 0"), 3, f"{where}: joint {name!r} <origin xyz>")
+            _numbers(origin.get("rpy", "0 0 0"), 3, f"{where}: joint {name!r} <origin rpy>")
+        if joint.get("type") in ("revolute", "continuous") and name not in locked:
+            axis = joint.find("axis")
+            if axis is not None:
+                u = _numbers(axis.get("xyz", "1 0 0"), 3, f"{where}: joint {name!r} <axis xyz>")
+                if not math.hypot(*u) > 1e-9:
+                    raise ConfigurationError(f"{where}: joint {name!r} has a zero <axis xyz>: give its rotation axis")
+            limit = joint.find("limit")
+            if limit is not None and joint.get("type") == "revolute":
+                lo, up = (_numbers(limit.get(k, "0"), 1, f"{where}: joint {name!r} <limit {k}>")[0]
+                          for k in ("lower", "upper"))
+                if lo > up:
+                    raise ConfigurationError(f"{where}: joint {name!r} has <limit lower={lo!r} upper={up!r}>: lower "
+                                             "must not exceed upper (swapped?)")
+            dyn = joint.find("dynamics")
+            if dyn is not None and dyn.get("damping") is not None:
+                d = _numbers(dyn.get("damping"), 1, f"{where}: joint {name!r} <dynamics damping>")[0]
+                if d < 0:
+                    raise ConfigurationError(f"{where}: joint {name!r} has a negative <dynamics damping> ({d!r})")
     for link in root.iter("link"):
         inertial = link.find("inertial")
         if inertial is None:
             continue
         lname = link.get("name", "?")
         mass_el = inertial.find("mass")
+        origin = inertial.find("origin")
+        if origin is not None:
+            _numbers(origin.get("xyz", "0 0 0"), 3, f"{where}: link {lname!r} <inertial><origin xyz>")
+            _numbers(origin.get("rpy", "0 0 0"), 3, f"{where}: link {lname!r} <inertial><origin rpy>")
 
         def number(el: ET.Element | None, attr: str, what: str) -> float:
             raw = None if el is None else el.get(attr)
@@ -161,12 +200,16 @@ def check_urdf(path: Path, locked: Sequence[str] = ()) -> None:
                 f"{where}: link {lname!r} has mass 0 but a non-zero inertia: give its mass, or zero inertia for "
                 "a massless link")
         if mass > 0:
-            low = float(np.linalg.eigvalsh(I)[0])
-            if not low > 0:
+            ev = np.linalg.eigvalsh(I)
+            if not ev[0] > 0:
                 raise ConfigurationError(
                     f"{where}: link {lname!r} has an inertia that is not positive definite (smallest "
-                    f"eigenvalue {low:.3g} kg m^2): check <inertia> (ixx, iyy, izz > 0 and the products "
+                    f"eigenvalue {ev[0]:.3g} kg m^2): check <inertia> (ixx, iyy, izz > 0 and the products "
                     "of inertia small enough)")
+            if ev[2] > (ev[0] + ev[1]) * (1 + 1e-6):  # no body has a principal moment above the other two's sum
+                raise ConfigurationError(
+                    f"{where}: link {lname!r} has principal moments {np.round(ev, 6).tolist()} kg m^2: the largest "
+                    "exceeds the sum of the other two, which no physical body has (check <inertia>)")
 
 
 def _term_values(name: str, value: ArrayLike | None, default: FloatArray, n: int) -> FloatArray:
@@ -226,6 +269,8 @@ class PinocchioArm(RobotModel):
     ) -> None:
         pin = _pin()
         path = Path(urdf)
+        if path.is_dir():
+            raise ConfigurationError(f"URDF {str(path)!r} is a folder, not a file")
         if not path.is_file():
             raise ConfigurationError(f"URDF file {str(path)!r} does not exist")
         locked = list(locked_joints)
@@ -268,9 +313,11 @@ class PinocchioArm(RobotModel):
             model.gravity.linear[:] = 0.0
         terms = tuple(terms)
         unknown = [t for t in terms if t not in REGRESSOR_TERMS]
-        if unknown or len(set(terms)) != len(terms):
-            raise ConfigurationError(
-                f"terms must be distinct names among {', '.join(REGRESSOR_TERMS)}; got {list(terms)}")
+        if unknown:
+            raise ConfigurationError(f"terms: {', '.join(map(repr, unknown))} is not a term; the terms are "
+                                     f"{', '.join(REGRESSOR_TERMS)} (viscous friction is always in)")
+        if len(set(terms)) != len(terms):
+            raise ConfigurationError(f"terms lists a term twice: {list(terms)}")
         self.terms = tuple(t for t in REGRESSOR_TERMS if t in terms)  # canonical order
         n = model.nv
         self.armature = _term_values("armature (kg m^2)", armature, np.asarray(model.armature, float), n)
