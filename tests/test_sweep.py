@@ -258,3 +258,27 @@ def test_workers_die_with_the_sweep(tmp_path: Path) -> None:
                  and "zombie" not in Path(f"/proc/{c}/status").read_text().lower()]
         time.sleep(0.1)
     assert not alive, f"workers {alive} outlived the sweep"
+
+
+def test_a_scheduler_address_that_is_not_one_is_said(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """No port, nothing listening, or a port that accepts but never answers as Dask: one clear
+    error each, in bounded time, before any run."""
+    import socket
+
+    from blfcontrol import sweeping
+
+    monkeypatch.setattr(sweeping, "SCHEDULER_TIMEOUT_S", 1.0)
+    sw = tmp_path / "s.toml"
+    sw.write_text('[sweep]\nbase = "paper_sampled"\n[[sweep.grid]]\nkey = "duration_s"\nvalues = [0.02, 0.03]\n')
+    spec = bc.load_sweep(sw)
+    silent = socket.socket()
+    silent.bind(("127.0.0.1", 0))
+    silent.listen(5)
+    port = silent.getsockname()[1]
+    try:
+        for addr, needle in (("localhost", "has no port"), (f"tcp://127.0.0.1:{port}", "no answer")):
+            with pytest.raises(bc.ConfigurationError, match=needle):
+                bc.run_sweep(spec, tmp_path / "out", scheduler=addr)
+    finally:
+        silent.close()
+    assert not (tmp_path / "out" / "runs.jsonl").read_text()  # nothing ran

@@ -68,6 +68,9 @@ __all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_
 BUNDLED_SWEEPS = Path(__file__).parent / "sweeps"
 
 
+#: How long a sweep waits for its Dask scheduler to answer before saying it cannot reach it.
+SCHEDULER_TIMEOUT_S = 10.0
+
 #: Largest number of runs one sweep may have (its rows and journal are held in memory).
 MAX_RUNS = 1_000_000
 
@@ -458,7 +461,11 @@ def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, 
             from dask.distributed import Client, as_completed as dask_completed
         except ImportError:  # pragma: no cover - dask is a dependency
             raise ConfigurationError("--scheduler needs Dask: pip install 'dask[distributed]'") from None
-        with Client(scheduler) as client:
+        if "://" not in scheduler and ":" not in scheduler:
+            raise ConfigurationError(f"--scheduler {scheduler!r} has no port: give the address the scheduler "
+                                     "prints, e.g. tcp://host:8786")
+        client = _connect(Client, scheduler)
+        with client:
             futures = client.map(run_one, [spec] * len(todo), todo, [out] * len(todo), pure=False)
             for fut in dask_completed(futures):
                 yield fut.result()
@@ -472,6 +479,31 @@ def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, 
         futs = [pool.submit(run_one, spec, i, out) for i in todo]
         for f in as_completed(futs):
             yield f.result()
+
+
+def _connect(Client, scheduler: str):  # noqa: ANN001, ANN202
+    """A Dask client of ``scheduler``, or a clear error within :data:`SCHEDULER_TIMEOUT_S`: a port
+    that accepts connections but is not a Dask scheduler never answers the handshake, so the
+    connection is made in a thread that is given up on (it is a daemon: it does not hold the
+    process)."""
+    import threading
+
+    box: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except Exception as exc:  # noqa: BLE001 - reported below, whatever Dask raised
+            box["error"] = exc
+
+    th = threading.Thread(target=connect, daemon=True, name="dask-connect")
+    th.start()
+    th.join(SCHEDULER_TIMEOUT_S + 2.0)
+    if "client" in box:
+        return box["client"]
+    why = f"{type(box['error']).__name__}: {box['error']}" if "error" in box else "no answer"
+    raise ConfigurationError(f"cannot reach a Dask scheduler at {scheduler!r} within {SCHEDULER_TIMEOUT_S:g} s "
+                             f"({why}); start one (dask scheduler) or check the address")
 
 
 def _die_with_parent() -> None:
