@@ -223,3 +223,15 @@ def test_a_slew_limit_alone_is_an_actuator() -> None:
     np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-9)
     again = bc.scenario_file.scenario_from_dict(__import__("tomllib").loads(bc.dump_scenario(sc)))[0]
     assert np.all(np.isinf(again.torque_limit())) and np.all(np.asarray(again.actuator.rate_limit) == 100.0)
+
+
+def test_a_duration_between_samples_is_said() -> None:
+    """A 2.5 s run at 1 Hz ends at its last sample, t = 2 s, and the summary says so."""
+    from blfcontrol.analysis import summarize
+
+    sc = bc.load_scenario("paper_sampled").replace(duration=2.5, rate_hz=1.0)
+    for fast in (None, False):
+        r = bc.simulate(sc, fast=fast)
+        assert r.t[-1] == 2.0
+        assert summarize(r)["note"].startswith("the last sample is at t = 2 s: duration 2.5 s is not a whole")
+    assert "note" not in summarize(bc.simulate(sc.replace(duration=3.0)))

@@ -100,6 +100,7 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
         "simulated_duration_s": float(result.meta.get("duration_s", t[-1] - t[0])),
         "wall_time_s": float(result.meta.get("wall_time_s", float("nan"))),
         **_plant_summary(result, lim),
+        **({"note": result.meta["note"]} if result.meta.get("note") else {}),
     }
 
 

@@ -8,6 +8,8 @@ the same result object, the same messages and the same records by construction.
 
 from __future__ import annotations
 
+import math
+
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -199,7 +201,7 @@ def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq:
 
 def run_meta(scenario: Scenario, status: str, crossings: list[dict[str, float]]) -> dict[str, Any]:
     """The metadata every result carries."""
-    return {
+    meta = {
         "scenario": scenario.name,
         "controller": scenario.controller.label,
         "mode": scenario.mode,
@@ -208,3 +210,9 @@ def run_meta(scenario: Scenario, status: str, crossings: list[dict[str, float]])
         "duration_s": float(scenario.duration),
         "seed": int(scenario.seed),
     }
+    if scenario.mode == "sampled":
+        last = math.floor(scenario.duration * scenario.rate_hz + 1e-9) / scenario.rate_hz
+        if last < scenario.duration * (1 - 1e-12):  # the duration is not a whole number of samples
+            meta["note"] = (f"the last sample is at t = {last:.9g} s: duration {scenario.duration:g} s is not a whole "
+                            f"number of sample periods (1/rate_hz = {1 / scenario.rate_hz:g} s)")
+    return meta

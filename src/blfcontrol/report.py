@@ -279,6 +279,8 @@ def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
         f"constraint held: {'yes' if summary['constraint_held'] else 'NO'}   status: {summary['status']}   "
         f"simulated {summary['duration_s']:g} s in {summary['wall_time_s']:.1f} s"
     )
+    if summary.get("note"):
+        lines.append(f"note: {summary['note']}")
     if "paper_claims" in summary:
         lines.append("paper's claims: " + ", ".join(
             f"{k}: {'n/a' if v is None else 'ok' if v else 'FAILED'}" for k, v in summary["paper_claims"].items()
