@@ -327,3 +327,15 @@ def test_check_reports_the_mjcf_ranges_and_tighter_limits(tmp_path: Path) -> Non
     assert res.exit_code == 0, res.output
     assert "panda_joint1: torque limit 5 N m (motor m1 ctrlrange) (tighter than the actuator's" in res.output
     assert "MJCF range -57.3 .. -3.999 deg: q_d -+ Delta leaves it by" in res.output
+
+
+def test_a_model_that_can_make_contacts_is_stepped_from_python(tmp_path: Path) -> None:
+    """Contacts make MuJoCo's memory use vary, so such a model is stepped from Python between the
+    compiled samples; the run equals the reference loop's all the same."""
+    path = _mjcf_variant(tmp_path, '<inertial pos="-0.005 0 0.04" mass="0.95" diaginertia="0.0013 0.0030 0.0021"/>',
+                         '<inertial pos="-0.005 0 0.04" mass="0.95" diaginertia="0.0013 0.0030 0.0021"/>'
+                         '<geom type="sphere" size="0.01" mass="0"/>')
+    sc = bc.load_scenario("panda_real").replace(duration=0.1, mjcf=path)
+    fast, ref = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert fast.meta["sampling"]["mujoco"]["stepped"] == "Python"
+    np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-9)

@@ -133,3 +133,10 @@ def kernel_limits(actuator: IdealActuator | TorqueSaturation, n: int) -> tuple[F
     if isinstance(actuator, TorqueSaturation) and actuator.rate_limit is not None:
         rate = np.broadcast_to(np.asarray(actuator.rate_limit, float), (n,)).copy()
     return limit, rate
+
+
+def tighter_limits(plant_limit: ArrayLike, actuator_limit: ArrayLike) -> list[int]:
+    """The joints (0-based) where a plant's own torque limit is below the actuator model's: the
+    plant then applies less than the logged torque."""
+    plant, act = np.asarray(plant_limit, float), np.asarray(actuator_limit, float)
+    return [i for i in range(plant.size) if plant[i] < act[i] - 1e-12]

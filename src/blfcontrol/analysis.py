@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from .actuators import tighter_limits
 from .barriers import bound_excess
 from .results import SimResult
 
@@ -112,7 +113,7 @@ def _plant_summary(result: SimResult, lim: Any) -> dict[str, Any]:
     if not mj:
         return {}
     plant_lim = np.asarray(mj["torque_limit_Nm"], float)
-    tighter = [i + 1 for i in range(plant_lim.size) if plant_lim[i] < np.asarray(lim, float)[i] - 1e-12]
+    tighter = [i + 1 for i in tighter_limits(plant_lim, lim)]
     return {"plant": {"kind": "mujoco", "mjcf": mj.get("mjcf"), "timestep_s": mj.get("timestep_s"),
                       "integrator": mj.get("integrator"),
                       "torque_limit_Nm": [float(v) if np.isfinite(v) else None for v in plant_lim],

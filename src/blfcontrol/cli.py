@@ -196,18 +196,15 @@ def check(scenario: str) -> None:
             click.echo(_format_plant(sc))
 
 
-def _tighter_limits(sc, plant_limit) -> list[int]:  # noqa: ANN001
-    lim = sc.torque_limit()
-    return [i for i in range(sc.n) if plant_limit[i] < lim[i] - 1e-12]
-
-
 def _note_plant_limits(sc) -> None:  # noqa: ANN001
     """Say when the MuJoCo plant's own torque limits are tighter than the scenario's actuator:
     MuJoCo then applies less than the logged torque."""
     from .plants import make_plant
 
+    from .actuators import tighter_limits
+
     d = make_plant(sc).plant.describe()
-    tight = _tighter_limits(sc, d["torque_limit_Nm"])
+    tight = tighter_limits(d["torque_limit_Nm"], sc.torque_limit())
     if tight:
         click.echo("note: the plant's own torque limits are tighter than the actuator's on joint(s) "
                    + ", ".join(f"{i + 1} ({d['torque_limit_Nm'][i]:g} N m, {d['torque_limit_source'][i]})" for i in tight)
@@ -216,6 +213,8 @@ def _note_plant_limits(sc) -> None:  # noqa: ANN001
 
 
 def _format_plant(sc) -> str:  # noqa: ANN001
+    from .actuators import tighter_limits
+    from .conditions import joint_limit_report
     from .plants import make_plant
 
     plant = make_plant(sc).plant
@@ -226,23 +225,20 @@ def _format_plant(sc) -> str:  # noqa: ANN001
         dist, ang = plant.kinematic_error
         lines.append(f"  kinematics: joint axes within {dist * 1e3:.2g} mm and {np.degrees(ang):.2g} deg of the URDF's "
                      "at 8 postures")
-    tight = _tighter_limits(sc, d["torque_limit_Nm"])
-    ranges = plant.joint_ranges()
-    ts = np.arange(0.0, sc.duration + 1e-12, min(1e-3, sc.duration))
-    qd = sc.trajectory(ts).q
-    lower, upper = sc.bounds
+    tight = tighter_limits(d["torque_limit_Nm"], sc.torque_limit())
+    ranges = np.array(plant.joint_ranges()).T  # (q_min, q_max) of the MJCF
+    report = joint_limit_report(sc, (ranges[0], ranges[1]))["joints"]
     names = sc.robot.joint_names if hasattr(sc.robot, "joint_names") else [f"joint {i + 1}" for i in range(sc.n)]
     for i, name in enumerate(names):
         extra = " (tighter than the actuator's: MuJoCo applies less than the logged tau)" if i in tight else ""
         lines.append(f"  {name}: torque limit {d['torque_limit_Nm'][i]:g} N m ({d['torque_limit_source'][i]}){extra}, "
                      f"armature {d['armature'][i]:g}, damping {d['damping'][i]:g}, frictionloss {d['frictionloss'][i]:g}")
-        lo, up = ranges[i]
-        if np.isfinite(lo) or np.isfinite(up):
-            need_lo, need_up = float(qd[:, i].min() - upper[i]), float(qd[:, i].max() + lower[i])
-            miss = max(lo - need_lo, need_up - up, 0.0)
-            verdict = ("q_d -+ Delta stays inside" if miss == 0 else
-                       f"q_d -+ Delta leaves it by {np.degrees(miss):.4g} deg: the plant's joint limit will act")
-            lines.append(f"    MJCF range {np.degrees(lo):.4g} .. {np.degrees(up):.4g} deg: {verdict}")
+        j = report[i]
+        if j["status"] != "no limits":
+            miss = max(-j["lower_margin_deg"], -j["upper_margin_deg"], 0.0)
+            verdict = ("q_d -+ Delta stays inside" if j["status"] == "guaranteed" else
+                       f"q_d -+ Delta leaves it by {miss:.4g} deg: the plant's joint limit will act")
+            lines.append(f"    MJCF range {j['q_min_deg']:.4g} .. {j['q_max_deg']:.4g} deg: {verdict}")
     return "\n".join(lines)
 
 

@@ -275,15 +275,16 @@ def _desired_extremes(scenario: Scenario, dt: float = 1e-3) -> tuple[np.ndarray,
     return m.q.min(axis=0) - slack, m.q.max(axis=0) + slack, slack
 
 
-def joint_limit_report(scenario: Scenario) -> dict[str, Any]:
-    """For each joint, whether the bound guarantees the robot's position limits over the run.
+def joint_limit_report(scenario: Scenario, limits: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, Any]:
+    """For each joint, whether the bound guarantees the robot's position limits over the run
+    (``limits``: other ``(q_min, q_max)``, e.g. an MJCF plant's joint ranges).
 
     Per joint: ``status`` ``"guaranteed"`` (both margins >= 0), ``"not guaranteed"`` (a margin is
     negative: the bound allows positions past a limit, by that much), ``"trajectory outside"``
     (``q_d`` itself leaves the limits) or ``"no limits"``; the margins ``lower_margin_deg`` =
     ``min q_d - Delta_upper - q_min`` and ``upper_margin_deg`` = ``q_max - (max q_d + Delta_lower)``.
     """
-    lo_lim, up_lim = scenario.robot.position_limits()
+    lo_lim, up_lim = scenario.robot.position_limits() if limits is None else limits
     lower, upper = scenario.bounds
     qd_min, qd_max, slack = _desired_extremes(scenario)
     joints = []
