@@ -263,17 +263,33 @@ def _robot(t: _Table, base_dir: Path | None, root: Path | None = None) -> RobotM
     joint_terms = {"terms": terms, "armature": t.numbers("armature_kgm2", None),
                    "coulomb": t.numbers("coulomb_Nm", None),
                    "coulomb_eps": t.number("coulomb_eps_rad_s", 0.05)}
+    seed = t.raw("reduction_seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise t.fail("reduction_seed", f"expected an integer >= 0, got {seed!r}")
     if model in ("ur5", "panda"):
-        return bundled_arm(model, gravity=gravity, damping=damping, **joint_terms)
-    path = t.string("urdf")
-    p = Path(path)
-    if not p.is_absolute() and base_dir is not None:
-        p = base_dir / p  # relative to the scenario file
-    p = _inside(p, root, "urdf", t)
-    locked = t.raw("locked_joints", [])
-    if not isinstance(locked, list) or not all(isinstance(x, str) for x in locked):
-        raise t.fail("locked_joints", f"expected a list of joint names, got {locked!r}")
-    return PinocchioArm(p, locked_joints=locked, damping=damping, gravity=gravity, name=p.stem, **joint_terms)
+        arm = bundled_arm(model, gravity=gravity, damping=damping, seed=seed, **joint_terms)
+    else:
+        path = t.string("urdf")
+        p = Path(path)
+        if not p.is_absolute() and base_dir is not None:
+            p = base_dir / p  # relative to the scenario file
+        p = _inside(p, root, "urdf", t)
+        locked = t.raw("locked_joints", [])
+        if not isinstance(locked, list) or not all(isinstance(x, str) for x in locked):
+            raise t.fail("locked_joints", f"expected a list of joint names, got {locked!r}")
+        positions = t.numbers("locked_positions_rad", None)
+        if positions is not None and (not isinstance(positions, list) or len(positions) != len(locked)):
+            raise t.fail("locked_positions_rad", f"expected a list of one angle per locked joint ({len(locked)}), "
+                         f"got {positions!r}")
+        name = t.string("name", p.stem)
+        arm = PinocchioArm(p, locked_joints=locked, locked_positions=positions, damping=damping, gravity=gravity,
+                           name=name, seed=seed, **joint_terms)
+    physical = t.numbers("theta_physical", None)
+    if physical is not None:
+        if not isinstance(physical, list):
+            raise t.fail("theta_physical", f"expected a list of {arm.theta_physical.size} numbers, got {physical!r}")
+        arm = arm.with_physical_parameters(physical)
+    return arm
 
 
 ROBOT_MODELS: tuple[str, ...] = ("two_link", "ur5", "panda", "urdf")
@@ -720,17 +736,29 @@ def _robot_dict(robot: RobotModel) -> dict[str, Any]:
         return {"model": "two_link", "theta": _list(robot.theta)}
     if type(robot) is PinocchioArm:
         base = {"gravity": robot.gravity_on, "damping_Nms": _list(robot.damping)}
-        if robot.terms:
-            base |= {"terms": list(robot.terms), "armature_kgm2": _list(robot.armature),
-                     "coulomb_Nm": _list(robot.coulomb), "coulomb_eps_rad_s": float(robot.coulomb_eps)}
-        if robot.name in BUNDLED_ARMS and robot.locked_joints == tuple(BUNDLED_ARMS[robot.name]["locked"]):
+        if robot.terms:  # each term's values only with that term (a value without its term is refused)
+            base["terms"] = list(robot.terms)
+            if "armature" in robot.terms:
+                base["armature_kgm2"] = _list(robot.armature)
+            if "coulomb" in robot.terms:
+                base |= {"coulomb_Nm": _list(robot.coulomb), "coulomb_eps_rad_s": float(robot.coulomb_eps)}
+        if robot.seed:
+            base["reduction_seed"] = int(robot.seed)
+        if robot.physical_overridden:  # set from Python: the URDF's inertias are not the arm's
+            base["theta_physical"] = _list(robot.theta_physical)
+        if (robot.name in BUNDLED_ARMS and robot.locked_joints == tuple(BUNDLED_ARMS[robot.name]["locked"])
+                and not any(robot.locked_positions)):
             try:  # by name only if it is the bundled file: a user's "ur5.urdf" is written by path
                 bundled = example_robot_data_path(BUNDLED_ARMS[robot.name]["urdf"]).resolve()
             except ConfigurationError:
                 bundled = None
             if bundled == robot.urdf_path.resolve():
                 return {"model": robot.name, **base}
-        return {"model": "urdf", "urdf": str(robot.urdf_path.resolve()), "locked_joints": list(robot.locked_joints), **base}
+        out = {"model": "urdf", "urdf": str(robot.urdf_path.resolve()), "name": robot.name,
+               "locked_joints": list(robot.locked_joints), **base}
+        if any(robot.locked_positions):
+            out["locked_positions_rad"] = list(robot.locked_positions)
+        return out
     raise ConfigurationError(f"a {type(robot).__name__} robot cannot be written to a scenario file")
 
 
@@ -777,11 +805,11 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
     if sc.mjcf is not None:
         out["simulation"]["mjcf"] = str(Path(sc.mjcf).resolve())
     if isinstance(sc.actuator, TorqueSaturation):
-        out["actuator"] = {"torque_limit_Nm": _list(sc.torque_limit())}
+        out["actuator"] = {"torque_limit_Nm": _gains(sc.actuator.limit)}  # a scalar stays a scalar
         if sc.actuator.rate_limit is not None:
-            out["actuator"]["rate_limit_Nm_s"] = _list(np.broadcast_to(sc.actuator.rate_limit, (sc.n,)))
+            out["actuator"]["rate_limit_Nm_s"] = _gains(sc.actuator.rate_limit)
     if not sc.sensor.is_ideal:
-        s: dict[str, Any] = {"noise_std_rad": _list(np.broadcast_to(sc.sensor.noise_std, (sc.n,))),
+        s: dict[str, Any] = {"noise_std_rad": _gains(sc.sensor.noise_std),
                              "delay_samples": int(sc.sensor.delay_samples)}
         if sc.sensor.counts_per_rev is not None:
             s["counts_per_rev"] = int(sc.sensor.counts_per_rev)

@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import qr
 
-from .._validate import vector
+from .._validate import finite_scalar, vector
 from ..errors import ConfigurationError
 from .base import RobotModel
 from .tree import ARMATURE, COULOMB, VISCOUS, joint_axis, tree_params
@@ -225,6 +225,8 @@ class PinocchioArm(RobotModel):
         The robot description. Meshes are not loaded (dynamics only).
     locked_joints : sequence of str
         Joints to remove (held at ``locked_positions`` or 0), e.g. a gripper's fingers.
+    locked_positions : sequence of float, optional
+        The angle (rad) of each locked joint, in the order of ``locked_joints``; 0 by default.
     damping : float or array_like, optional
         Viscous friction ``F_d`` per remaining joint (N*m*s/rad); by default the URDF's
         ``<dynamics damping>`` values.
@@ -294,11 +296,15 @@ class PinocchioArm(RobotModel):
             qref = pin.neutral(full)
             if locked_positions is not None:
                 if len(locked_positions) != len(locked):
-                    raise ConfigurationError("locked_positions must give one value per locked joint")
+                    raise ConfigurationError(
+                        f"locked_positions gives {len(locked_positions)} value(s) for {len(locked)} locked joint(s); "
+                        "give one angle (rad) per locked joint")
                 for jid, val in zip(ids, locked_positions):
-                    qref[full.joints[jid].idx_q] = float(val)
+                    qref[full.joints[jid].idx_q] = finite_scalar("locked_positions", val)
             model = pin.buildReducedModel(full, ids, qref)
         else:
+            if locked_positions is not None and len(locked_positions):
+                raise ConfigurationError("locked_positions is given but no joint is locked: give locked_joints too")
             model = full
         if model.njoints < 2:
             raise ConfigurationError(f"{path.name} has no movable joint left (after locking {locked})")
@@ -339,6 +345,9 @@ class PinocchioArm(RobotModel):
         self.data = model.createData()
         self.urdf_path = path
         self.locked_joints = tuple(locked)
+        #: Angles (rad) the locked joints are held at (0 where not given).
+        self.locked_positions = tuple(0.0 for _ in locked) if locked_positions is None \
+            else tuple(float(v) for v in locked_positions)
         self.name = name or path.stem
         self.joint_names = tuple(model.names[i] for i in range(1, model.njoints))
         self._n = n
@@ -346,7 +355,9 @@ class PinocchioArm(RobotModel):
         self.damping = np.array(Fd, dtype=float)
         self.effort_limit = np.asarray(model.effortLimit, dtype=float).copy()
         self.gravity_on = bool(gravity)
-        self.seed = seed
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ConfigurationError(f"seed (of the base-parameter reduction) must be an integer >= 0, got {seed!r}")
+        self.seed = int(seed)
         if _physical is None:
             blocks = [model.inertias[i].toDynamicParameters() for i in range(1, model.njoints)] + [self.damping]
             blocks += [self.armature] if "armature" in self.terms else []
@@ -355,6 +366,9 @@ class PinocchioArm(RobotModel):
         else:
             theta_phys = np.asarray(_physical, dtype=float)
         self.theta_physical = theta_phys
+        #: Whether the physical parameters were set (``with_physical_parameters``) rather than read
+        #: from the URDF (a scenario file then records them).
+        self.physical_overridden = _physical is not None
         lim = np.asarray(model.upperPositionLimit) - np.asarray(model.lowerPositionLimit)
         q_range = np.where(np.isfinite(lim) & (lim > 0) & (lim < 20), 0.5 * lim, np.pi)
         self._reduction = _reduce(self.regressor_physical, n, theta_phys.size, q_range, seed)
@@ -429,7 +443,8 @@ class PinocchioArm(RobotModel):
         blocks = {"damping": th[k:k + n]}
         for m, term in enumerate(self.terms):
             blocks[term] = th[k + n * (m + 1): k + n * (m + 2)]
-        arm = PinocchioArm(self.urdf_path, locked_joints=self.locked_joints, damping=blocks["damping"],
+        arm = PinocchioArm(self.urdf_path, locked_joints=self.locked_joints, locked_positions=self.locked_positions,
+                           damping=blocks["damping"],
                            armature=blocks.get("armature"), coulomb=blocks.get("coulomb"),
                            coulomb_eps=self.coulomb_eps, terms=self.terms, name=self.name, gravity=self.gravity_on,
                            seed=self.seed, _physical=th)
