@@ -1,29 +1,263 @@
-"""Figures of a run. Functions take ``ax=None`` (or ``fig=None``) and return what they drew on;
-they never call ``plt.show()``.
+"""Figures of a run, of a comparison and of a sweep. Functions take ``ax=None`` (or ``fig=None``)
+and return what they drew on; they never call ``plt.show()``.
+
+What every figure does, so that it can be read as a figure of a control paper:
+
+- the time axis has a small margin at both ends, so a peak at ``t = 0`` or at the end of the run
+  is not drawn on the axis' spine; the peak ``|e_i|`` and ``|tau_i|`` of each joint carry a ring
+  marker and their value is written in the panel's title;
+- legends sit outside the axes, and the late-time inset of a tracking-error panel is placed only
+  where no sample of the panel's curve lies (else it is left out);
+- bound crossings (``e_i`` on or outside its bound, ``meta["crossings"]``) carry an ``x`` at the
+  peak of each excursion; titles, bound lines and torque limits come from each run's own values,
+  its scenario and its controller (``meta["scenario"]``, ``meta["controller"]``,
+  ``meta["scenario_toml"]``);
+- figures are at most ``FIG_WIDTH_IN`` inches wide (1800 px at the 150 dpi the reports save at).
+
+Artists that tests look for carry a ``gid``: ``"peak"`` (ring markers), ``"crossing"`` (x markers),
+``"bound"`` (bound lines), ``"torque_limit"``, ``"late_inset"`` (the inset axes).
 """
 
 from __future__ import annotations
 
+import json
+import math
 import re
+import tomllib
+from collections.abc import Sequence
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg", force=False)  # headless by default; an interactive backend set earlier wins
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
-from .results import SimResult  # noqa: E402
+from .results import SimResult, excursions
 
-__all__ = ["plot_compare", "plot_parameter_estimates", "plot_run", "plot_sweep", "plot_torque", "plot_tracking_error"]
+__all__ = [
+    "FIG_WIDTH_IN", "describe_controller", "plot_bound_ratio", "plot_compare", "plot_joint_positions",
+    "plot_parameter_error", "plot_parameter_estimates", "plot_run", "plot_sweep", "plot_torque",
+    "plot_torque_fraction", "plot_tracking_error", "run_title",
+]
 
+#: Widest figure [in]: 1800 px at 150 dpi, about twice a README column, so fonts stay readable.
+FIG_WIDTH_IN = 12.0
+#: Joints per panel in the many-joint layouts (``n > 2``).
+JOINTS_PER_PANEL = 4
+#: Share of the time span added at each end of the time axis.
+_T_MARGIN = 0.015
+#: Head room above the largest value drawn (and above the bound) on a value axis.
+_HEADROOM = 1.12
+#: A limit line is kept in view when the signal reaches this share of it; else it is off scale
+#: (and the title says so) so that the signal is not drawn flat against far-away limits.
+_LIMIT_IN_VIEW = 0.5
+#: Parameter traces drawn one by one up to this many parameters; beyond, the normalized error.
+_MAX_TRACES = 8
+#: Units of the two-link model's parameters (``models.two_link``: kg m^2 and N m s).
+_UNITS = {"p": "kg·m²", "fd": "N·m·s/rad"}
+
+_PEAK = {"marker": "o", "ms": 6, "mfc": "none", "mew": 1.4, "ls": "none", "zorder": 6, "gid": "peak"}
+_CROSS = {"marker": "x", "ms": 8, "mew": 2.0, "ls": "none", "zorder": 7, "gid": "crossing"}
+
+
+# ---------------------------------------------------------------------------- what a run is
+
+def _controller_data(result: SimResult) -> dict[str, Any]:
+    """The ``[controller]`` table of the run's resolved scenario, ``{}`` if it was not recorded."""
+    text = result.meta.get("scenario_toml")
+    if not text:
+        return {}
+    try:
+        data = tomllib.loads(str(text))
+    except tomllib.TOMLDecodeError:
+        return {}
+    ctrl = data.get("controller")
+    return ctrl if isinstance(ctrl, dict) else {}
+
+
+def _has_barrier(result: SimResult) -> bool | None:
+    """Whether the run's controller has a barrier (None: not recorded)."""
+    c = _controller_data(result)
+    if not c:
+        return None
+    return c.get("type") == "blf" and c.get("barrier") != "none"
+
+
+def describe_controller(result: SimResult) -> str:
+    """What the run's controller is, from its resolved scenario (``""`` when not recorded)."""
+    c = _controller_data(result)
+    kind = c.get("type")
+    if kind == "blf":
+        barrier = c.get("barrier")
+        if barrier == "none":
+            return "adaptive output feedback without a barrier (constant gain K/Δ²)"
+        name = {"log": "log", "tan": "tangent, Eq. (Ketr)", "tan_scaled": "scaled tangent"}.get(barrier, barrier)
+        return f"BLF adaptive output feedback, {name} barrier"
+    if kind == "dcal":
+        return "DCAL, full-state feedback"
+    if kind == "pd":
+        return "PD with fixed desired compensation, full-state feedback"
+    return ""
+
+
+def _deg_list(x: np.ndarray) -> str:
+    d = np.rad2deg(np.asarray(x, float))
+    return f"{d[0]:.3g}°" if np.allclose(d, d[0]) else ", ".join(f"{v:.3g}°" for v in d)
+
+
+def _bound_text(result: SimResult) -> str:
+    if result.meta.get("bound"):
+        lo, up = np.rad2deg(result.Delta_lower), np.rad2deg(result.Delta_upper)
+        return "bounds " + ", ".join(f"{-a:.3g}° < e{i + 1} < {b:.3g}°" for i, (a, b) in enumerate(zip(lo, up)))
+    d = np.rad2deg(result.Delta)
+    if np.allclose(d, d[0]):
+        return f"bound Δ = {d[0]:.3g}° on every joint"
+    return "bounds Δ = " + _deg_list(result.Delta)
+
+
+def run_title(result: SimResult) -> str:
+    """``scenario / controller label: what the controller is; the bound`` (and the crossings)."""
+    scen = str(result.meta.get("scenario", "") or "")
+    label = str(result.meta.get("controller", "") or "")
+    who = " / ".join(s for s in (scen, label) if s)
+    desc = describe_controller(result)
+    n_cross = len(_crossings(result))
+    tail = f"; {n_cross} bound crossing{'s' if n_cross != 1 else ''} (×)" if n_cross else ""
+    second = "; ".join(x for x in (desc, _bound_text(result) + tail) if x)
+    return f"{who}\n{second}" if who else second
+
+
+def _crossings(result: SimResult) -> list[dict[str, Any]]:
+    """The run's crossings (recorded in ``meta``, else found on its samples)."""
+    crs = result.meta.get("crossings")
+    if crs is None:
+        crs = excursions(result.t, result.e, result.Delta_lower, result.Delta_upper)
+    return list(crs)
+
+
+def _crossing_points(result: SimResult, joint: int) -> tuple[np.ndarray, np.ndarray]:
+    """Time and sample index of the peak of each excursion of joint ``joint`` (0-based)."""
+    t = result.t
+    ratio = _signed_ratio(result)[:, joint]
+    ts, ks = [], []
+    for cr in _crossings(result):
+        if int(cr["joint"]) != joint + 1:
+            continue
+        a = int(np.searchsorted(t, float(cr["t"]), side="left"))
+        b = int(np.searchsorted(t, float(cr.get("t_end", cr["t"])), side="right"))
+        a = min(a, t.size - 1)
+        b = max(b, a + 1)
+        k = a + int(np.nanargmax(np.abs(ratio[a:b])))
+        ts.append(t[k])
+        ks.append(k)
+    return np.asarray(ts, float), np.asarray(ks, int)
+
+
+def _signed_ratio(result: SimResult) -> np.ndarray:
+    """``e_i / Delta_i`` with each side's own bound, so the bound is at ``+-1``, ``(N, n)``."""
+    return np.where(result.e >= 0.0, result.e / result.Delta_upper, result.e / result.Delta_lower)
+
+
+# ---------------------------------------------------------------------------- axis helpers
 
 def _time_span(t: np.ndarray) -> tuple[float, float]:
-    """The time axis' limits; a run that stopped at its first sample still gets a visible axis."""
-    return (float(t[0]), float(t[-1])) if t[-1] > t[0] else (float(t[0]) - 0.5, float(t[0]) + 0.5)
+    """The time axis' limits: the run plus a small margin at both ends (so an extreme at ``t = 0``
+    or at the end is not drawn on the spine); a run that stopped at its first sample gets 1 s."""
+    t0, t1 = float(t[0]), float(t[-1])
+    if t1 <= t0:
+        return t0 - 0.5, t0 + 0.5
+    m = _T_MARGIN * (t1 - t0)
+    return t0 - m, t1 + m
 
+
+def _peak_index(y: np.ndarray) -> int | None:
+    a = np.abs(np.asarray(y, float))
+    return None if not np.any(np.isfinite(a)) else int(np.nanargmax(a))
+
+
+def _mark_peak(ax: Axes, t: np.ndarray, y: np.ndarray, color: str) -> int | None:
+    """A ring on the sample of largest ``|y|``; returns its index."""
+    k = _peak_index(y)
+    if k is not None:
+        ax.plot([t[k]], [y[k]], mec=color, **_PEAK)
+    return k
+
+
+def _finite_max(y: np.ndarray) -> float:
+    a = np.abs(np.asarray(y, float))
+    a = a[np.isfinite(a)]
+    return float(a.max()) if a.size else 0.0
+
+
+def _limits_in_view(peak: float, limits: Sequence[float]) -> tuple[list[float], list[float]]:
+    """The finite limits kept in view (the signal reaches ``_LIMIT_IN_VIEW`` of them) and the others."""
+    fin = [float(v) for v in limits if np.isfinite(v) and v > 0]
+    keep = [v for v in fin if peak >= _LIMIT_IN_VIEW * v]
+    return keep, [v for v in fin if v not in keep]
+
+
+def _symmetric_ylim(ax: Axes, peak: float, also: Sequence[float] = ()) -> None:
+    top = _HEADROOM * max([peak, *also]) if max([peak, *also], default=0.0) > 0 else 1.0
+    ax.set_ylim(-top, top)
+
+
+def _style_time_axis(ax: Axes, t: np.ndarray) -> None:
+    ax.set_xlim(*_time_span(t))
+    ax.set_xlabel("time t [s]")
+    ax.grid(True, alpha=0.3)
+
+
+def _late_inset(ax: Axes, t: np.ndarray, y: np.ndarray, late_after: float, band: float | None) -> Axes | None:
+    """An inset zooming on ``t >= late_after``, placed where no sample of ``(t, y)`` lies (its
+    ticks and title included); None where there is no such place."""
+    # candidate boxes in axes fractions (x0, y0, w, h), then the margin its labels take
+    pad_l, pad_b, pad_r, pad_t = 0.09, 0.10, 0.01, 0.08
+    # the largest first; right (late times) before left, top before bottom
+    boxes = [(x0, y0, w, h) for w, h in ((0.46, 0.32), (0.34, 0.32), (0.46, 0.24), (0.34, 0.24), (0.30, 0.20))
+             for x0 in (0.97 - w, 0.02 + pad_l) for y0 in (0.98 - pad_t - h, 0.02 + pad_b)]
+    pts = ax.transLimits.transform(np.column_stack([t, y]))
+    inside_x = (pts[:, 0] >= 0) & (pts[:, 0] <= 1)
+    for x0, y0, w, h in boxes:
+        hit = (inside_x & (pts[:, 0] >= x0 - pad_l) & (pts[:, 0] <= x0 + w + pad_r)
+               & (pts[:, 1] >= y0 - pad_b) & (pts[:, 1] <= y0 + h + pad_t))
+        if not hit.any():
+            break
+    else:
+        return None
+    late = t >= late_after
+    ins = ax.inset_axes((x0, y0, w, h))
+    ins.set_gid("late_inset")
+    ins.plot(t[late], y[late], color="C0", lw=0.8)
+    lim = 1.3 * _finite_max(y[late])
+    if band is not None:
+        for s in (1, -1):
+            ins.axhline(s * band, color="C2", ls=":", lw=1.0)
+        lim = max(lim, 1.3 * band)
+    if lim > 0:
+        ins.set_ylim(-lim, lim)
+    ins.set_xlim(late_after, t[-1])
+    ins.tick_params(labelsize="x-small")
+    ins.set_title(f"t ≥ {late_after:g} s [deg]", fontsize="x-small", pad=2)
+    ins.grid(True, alpha=0.3)
+    return ins
+
+
+def _joint_groups(n: int) -> list[list[int]]:
+    """Joints split into balanced panels of at most ``JOINTS_PER_PANEL``."""
+    k = math.ceil(n / JOINTS_PER_PANEL)
+    return [list(g) for g in np.array_split(np.arange(n), k)]
+
+
+def _joints_text(joints: Sequence[int]) -> str:
+    return f"joint {joints[0] + 1}" if len(joints) == 1 else f"joints {joints[0] + 1}–{joints[-1] + 1}"
+
+
+# ---------------------------------------------------------------------------- panels of a run
 
 def plot_tracking_error(
     result: SimResult,
@@ -33,49 +267,51 @@ def plot_tracking_error(
     late_after: float | None = 30.0,
     late_band_deg: float | None = None,
 ) -> Axes:
-    """Tracking error ``e_i`` of joint ``joint`` (0-based) in degrees, with the bound ``+-Delta_i``.
+    """Tracking error ``e_i`` of joint ``joint`` (0-based) in degrees, with the bound ``+-Delta_i``,
+    the peak ``|e_i|`` (ring, value in the title) and the crossings (x).
 
-    With ``late_after`` an inset zooms on ``t >= late_after``; ``late_band_deg`` draws a
-    reference band there (e.g. the paper's 0.05 deg).
+    With ``late_after`` an inset zooms on ``t >= late_after`` where it covers no data;
+    ``late_band_deg`` draws a reference band there (e.g. the paper's 0.05 deg).
     """
     if ax is None:
         _, ax = plt.subplots()
     t = result.t
     e = np.rad2deg(result.e[:, joint])
-    d = float(np.rad2deg(result.Delta[joint]))
     lo, up = float(np.rad2deg(result.Delta_lower[joint])), float(np.rad2deg(result.Delta_upper[joint]))
-    ax.plot(t, e, color="C0", lw=1.0, label=f"$e_{joint + 1}$")
-    if lo == up:
-        ax.axhline(d, color="C3", ls="--", lw=1.0, label=rf"$\pm\Delta_{joint + 1}$ = $\pm${d:g}°")
-        ax.axhline(-d, color="C3", ls="--", lw=1.0)
-    else:  # an asymmetric bound: each side its own line
-        ax.axhline(up, color="C3", ls="--", lw=1.0, label=rf"$\Delta_{{u,{joint + 1}}}$ = {up:g}°")
-        ax.axhline(-lo, color="C3", ls=":", lw=1.0, label=rf"$-\Delta_{{l,{joint + 1}}}$ = {-lo:g}°")
-    ax.set_xlim(*_time_span(t))
-    ax.set_ylim(-1.15 * lo, 1.15 * up)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"$e_{joint + 1}$ [deg]")
-    ax.set_title(f"Tracking error, link {joint + 1}")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower left", fontsize="small")
+    j = joint + 1
+    ax.plot(t, e, color="C0", lw=1.0, label=rf"$e_{j}$")
+    ax.axhline(up, color="C3", ls="--", lw=1.0, gid="bound")
+    ax.axhline(-lo, color="C3", ls="--", lw=1.0, gid="bound")
+    k = _mark_peak(ax, t, e, "C0")
+    tc, kc = _crossing_points(result, joint)
+    if tc.size:
+        ax.plot(tc, e[kc], color="C3", **_CROSS)
+    peak = _finite_max(e)
+    ax.set_ylim(-_HEADROOM * max(lo, peak), _HEADROOM * max(up, peak))
+    _style_time_axis(ax, t)
+    ax.set_ylabel(rf"$e_{j}$ [deg]")
+    bound = (rf"$\Delta_{j}$ = {up:.3g}°" if lo == up
+             else rf"$-\Delta_{{l,{j}}}$ = {-lo:.3g}°, $\Delta_{{u,{j}}}$ = {up:.3g}°")
+    peak_txt = "" if k is None else rf"; max $|e_{j}|$ = {peak:.3g}° at t = {t[k]:.3g} s"
+    ax.set_title(f"Tracking error, link {j}\n{bound}{peak_txt}", fontsize="medium")
     if late_after is not None and t[-1] > late_after:
-        late = t >= late_after
-        ins = ax.inset_axes((0.5, 0.6, 0.47, 0.34))
-        ins.plot(t[late], e[late], color="C0", lw=0.8)
-        if late_band_deg is not None:
-            ins.axhline(late_band_deg, color="C2", ls=":", lw=1.0)
-            ins.axhline(-late_band_deg, color="C2", ls=":", lw=1.0)
-            ins.text(
-                0.02, 0.97, rf"$\pm${late_band_deg:g}°", transform=ins.transAxes,
-                fontsize="x-small", color="C2", va="top",
-            )
-            lim = 1.3 * max(late_band_deg, float(np.max(np.abs(e[late]))))
-            ins.set_ylim(-lim, lim)
-        ins.set_xlim(late_after, t[-1])
-        ins.tick_params(labelsize="x-small")
-        ins.set_title(f"t ≥ {late_after:g} s [deg]", fontsize="x-small")
-        ins.grid(True, alpha=0.3)
+        _late_inset(ax, t, e, late_after, late_band_deg)
     return ax
+
+
+def _theta_source(result: SimResult) -> str | None:
+    """None when ``result.theta`` is the plant's true value; else what it is (a MuJoCo plant from
+    its own MJCF file: ``theta`` is the controller model's, the plant's is not known)."""
+    mj = (result.meta.get("sampling") or {}).get("mujoco") or {}
+    if mj.get("mjcf"):
+        name = str(mj["mjcf"]).replace("\\", "/").rsplit("/", 1)[-1]
+        return f"the model's θ; the plant ({name}) differs"
+    return None
+
+
+def _param_unit(name: str) -> str | None:
+    m = re.fullmatch(r"([A-Za-z]+?)(\d*)", name)
+    return _UNITS.get(m.group(1)) if m else None
 
 
 def _hat_label(name: str) -> str:
@@ -89,45 +325,164 @@ def _hat_label(name: str) -> str:
 
 
 def plot_parameter_estimates(result: SimResult, ax: Axes | None = None) -> Axes:
-    """Estimates ``theta_hat_j(t)`` (solid) with the true values (dashed, same colour)."""
+    """Estimates ``theta_hat_j(t)`` (solid) with the true values (dashed, same colour), the
+    paper's Figure 1 panel; each legend entry says its unit where the model's units are known."""
     if ax is None:
         _, ax = plt.subplots()
     names = result.parameter_names or tuple(f"θ{j + 1}" for j in range(result.p))
+    units = [_param_unit(nm) for nm in names]
     for j in range(result.p):
         c = f"C{j % 10}"
-        ax.plot(result.t, result.theta_hat[:, j], color=c, lw=1.0, label=_hat_label(names[j]))
+        unit = f" [{units[j]}]" if units[j] else ""
+        ax.plot(result.t, result.theta_hat[:, j], color=c, lw=1.0, label=_hat_label(names[j]) + unit)
         if j < result.theta.shape[0]:
             ax.axhline(result.theta[j], color=c, ls="--", lw=0.8, alpha=0.8)
-    ax.set_xlim(*_time_span(result.t))
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("estimate [SI]")
-    ax.grid(True, alpha=0.3)
-    if result.p <= 12:
-        ax.set_title("Parameter estimates (dashed: true values)")
-        ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
-    else:  # a legend of dozens of base parameters would crowd out the plot
-        ax.set_title(f"{result.p} base-parameter estimates (dashed: true values, same colour)")
+    _style_time_axis(ax, result.t)
+    ax.set_ylabel("estimate (unit in legend)" if all(units) else "estimate [model's parameter units]")
+    src = _theta_source(result)
+    ax.set_title(f"Parameter estimates (dashed: {'true values' if src is None else src})", fontsize="medium")
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small")
+    return ax
+
+
+def plot_parameter_error(result: SimResult, ax: Axes | None = None) -> Axes:
+    """Normalized parameter error ``||theta_hat(t) - theta|| / ||theta||`` (dimensionless), one
+    curve in place of dozens of estimates."""
+    if ax is None:
+        _, ax = plt.subplots()
+    theta = np.asarray(result.theta, float)[: result.p]
+    err = np.linalg.norm(result.theta_hat[:, : theta.size] - theta, axis=1) / max(np.linalg.norm(theta), 1e-300)
+    ax.plot(result.t, err, color="C0", lw=1.2)
+    k = _mark_peak(ax, result.t, err, "C0")
+    top = _finite_max(err)
+    ax.set_ylim(0.0, _HEADROOM * top if top > 0 else 1.0)
+    _style_time_axis(ax, result.t)
+    ax.set_ylabel(r"$\|\hat\theta - \theta\| \,/\, \|\theta\|$  [–]")
+    end = f"; at the end {err[-1]:.3g}" if err.size else ""
+    peak = "" if k is None else f"max {top:.3g} at t = {result.t[k]:.3g} s"
+    src = _theta_source(result)
+    against = "" if src is None else f"; θ here is {src}"
+    ax.set_title(f"Parameter error, {result.p} parameters ({peak}{end}{against})", fontsize="medium")
     return ax
 
 
 def plot_torque(result: SimResult, joint: int, ax: Axes | None = None) -> Axes:
-    """Applied torque of joint ``joint`` (0-based), with the actuator limit when there is one."""
+    """Applied torque of joint ``joint`` (0-based) in N·m, its peak (ring, value in the title)
+    and the actuator limit when there is one (kept in view when the torque comes near it)."""
     if ax is None:
         _, ax = plt.subplots()
     t = result.t
-    ax.plot(t, result.tau[:, joint], color="C0", lw=1.0, label=rf"$\tau_{joint + 1}$")
+    tau = result.tau[:, joint]
+    j = joint + 1
+    ax.plot(t, tau, color="C0", lw=1.0, label=rf"$\tau_{j}$")
+    k = _mark_peak(ax, t, tau, "C0")
+    peak = _finite_max(tau)
     lim = float(result.torque_limit[joint])
+    keep, off = _limits_in_view(peak, [lim])
     if np.isfinite(lim):
-        ax.axhline(lim, color="C3", ls="--", lw=1.0, label=rf"$\pm${lim:g} N·m limit")
-        ax.axhline(-lim, color="C3", ls="--", lw=1.0)
-        ax.set_ylim(-1.15 * lim, 1.15 * lim)
-    ax.set_xlim(*_time_span(t))
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(rf"$\tau_{joint + 1}$ [N·m]")
-    ax.set_title(f"Control torque, link {joint + 1}")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower left", fontsize="small")
+        for s in (1, -1):
+            ax.axhline(s * lim, color="C3", ls="-.", lw=1.0, gid="torque_limit")
+    _symmetric_ylim(ax, peak, keep)
+    _style_time_axis(ax, t)
+    ax.set_ylabel(rf"$\tau_{j}$ [N·m]")
+    lim_txt = "" if not np.isfinite(lim) else f"; limit ±{lim:.3g} N·m" + (" (off scale)" if off else "")
+    peak_txt = "" if k is None else rf"max $|\tau_{j}|$ = {peak:.3g} N·m at t = {t[k]:.3g} s"
+    ax.set_title(f"Control torque, link {j}\n{peak_txt}{lim_txt}", fontsize="medium")
     return ax
+
+
+def plot_joint_positions(result: SimResult, joints: Sequence[int] | None = None, ax: Axes | None = None) -> Axes:
+    """Joint positions ``q_i`` (solid) against the desired ``q_d,i`` (dashed, same colour), deg."""
+    if ax is None:
+        _, ax = plt.subplots()
+    joints = list(range(result.n)) if joints is None else list(joints)
+    for i in joints:
+        c = f"C{i % 10}" if len(joints) > 1 else "C0"
+        ax.plot(result.t, np.rad2deg(result.q_d[:, i]), color=c, ls="--", lw=1.6, alpha=0.7)
+        ax.plot(result.t, np.rad2deg(result.q[:, i]), color=c, lw=0.9)
+    _style_time_axis(ax, result.t)
+    ax.set_ylabel(r"$q_i$, $q_{d,i}$ [deg]")
+    ax.set_title(rf"Position $q_i$ (solid) and desired $q_{{d,i}}$ (dashed), {_joints_text(joints)}",
+                 fontsize="medium")
+    return ax
+
+
+def plot_bound_ratio(result: SimResult, joints: Sequence[int] | None = None, ax: Axes | None = None) -> Axes:
+    """``e_i / Delta_i`` of several joints on one panel (each side of an asymmetric bound its own
+    ``Delta``), the bound at ``+-1``, each joint's peak (ring) and the crossings (x)."""
+    if ax is None:
+        _, ax = plt.subplots()
+    joints = list(range(result.n)) if joints is None else list(joints)
+    ratio = _signed_ratio(result)
+    best = (-1.0, 0, 0.0)
+    for i in joints:
+        c = f"C{i % 10}"
+        ax.plot(result.t, ratio[:, i], color=c, lw=0.9)
+        k = _mark_peak(ax, result.t, ratio[:, i], c)
+        if k is not None and abs(ratio[k, i]) > best[0]:
+            best = (abs(float(ratio[k, i])), i, float(result.t[k]))
+        tc, kc = _crossing_points(result, i)
+        if tc.size:
+            ax.plot(tc, ratio[kc, i], color=c, **_CROSS)
+    for s in (1, -1):
+        ax.axhline(s, color="k", ls="--", lw=1.0, gid="bound")
+    ax.set_ylim(-_HEADROOM * max(1.0, best[0]), _HEADROOM * max(1.0, best[0]))
+    _style_time_axis(ax, result.t)
+    ax.set_ylabel(r"$e_i / \Delta_i$  [–]")
+    ax.set_title(f"Error / bound, {_joints_text(joints)}\nmax {best[0]:.3g} (joint {best[1] + 1}, "
+                 f"t = {best[2]:.3g} s)", fontsize="medium")
+    return ax
+
+
+def plot_torque_fraction(result: SimResult, joints: Sequence[int] | None = None, ax: Axes | None = None) -> Axes:
+    """Applied torque of several joints as a fraction of each joint's limit ``tau_i / tau_max,i``
+    (in N·m where some joint has no limit), each joint's peak (ring)."""
+    if ax is None:
+        _, ax = plt.subplots()
+    joints = list(range(result.n)) if joints is None else list(joints)
+    lim = np.asarray(result.torque_limit, float)[joints]
+    frac = bool(np.all(np.isfinite(lim)) and np.all(lim > 0))
+    best = (-1.0, 0, 0.0)
+    for i in joints:
+        c = f"C{i % 10}"
+        y = result.tau[:, i] / result.torque_limit[i] if frac else result.tau[:, i]
+        ax.plot(result.t, y, color=c, lw=0.9)
+        k = _mark_peak(ax, result.t, y, c)
+        if k is not None and abs(y[k]) > best[0]:
+            best = (abs(float(y[k])), i, float(result.t[k]))
+    unit = "of the limit" if frac else "N·m"
+    if frac:
+        for s in (1, -1):
+            ax.axhline(s, color="C3", ls="-.", lw=1.0, gid="torque_limit")
+        keep, off = _limits_in_view(best[0], [1.0])
+        _symmetric_ylim(ax, best[0], keep)
+        ax.set_ylabel(r"$\tau_i / \tau_{\max,i}$  [–]")
+        lims = f"{lim[0]:.3g}" if np.allclose(lim, lim[0]) else ", ".join(f"{v:.3g}" for v in lim)
+        extra = f"; limit{'s' if len(set(lim)) > 1 else ''} {lims} N·m" + (" (±1: off scale)" if off else " (±1)")
+    else:
+        _symmetric_ylim(ax, best[0])
+        ax.set_ylabel(r"$\tau_i$ [N·m]")
+        extra = ""
+    ax.set_title(f"Applied torque / limit, {_joints_text(joints)}\nmax {best[0]:.3g} {unit} (joint {best[1] + 1}, "
+                 f"t = {best[2]:.3g} s){extra}", fontsize="medium")
+    _style_time_axis(ax, result.t)
+    return ax
+
+
+# ---------------------------------------------------------------------------- figures
+
+def _style_handles(*, bound: str, limit: bool, crossings: bool, band: float | None = None,
+                   bound_color: str = "k", cross_color: str = "C3") -> list[Line2D]:
+    h = [Line2D([], [], color="0.2", ls="none", marker="o", mfc="none", mew=1.4, label="max |·| of each curve")]
+    h.append(Line2D([], [], color=bound_color, ls="--", lw=1.0, label=bound))
+    if limit:
+        h.append(Line2D([], [], color="C3", ls="-.", lw=1.0, label="torque limit"))
+    if crossings:
+        h.append(Line2D([], [], color=cross_color, marker="x", mew=2, ls="none",
+                        label="bound crossing (peak of excursion)"))
+    if band is not None:
+        h.append(Line2D([], [], color="C2", ls=":", lw=1.0, label=f"±{band:g}° (inset)"))
+    return h
 
 
 def plot_run(
@@ -138,97 +493,275 @@ def plot_run(
     late_band_deg: float | None = None,
     title: str | None = None,
 ) -> Figure:
-    """The paper's Figure 1 layout: errors (top row), estimates (middle), torques (bottom row).
+    """A run's figure. Two joints: the paper's Figure 1 layout (errors top, estimates middle,
+    torques bottom), then ``q`` against ``q_d``. More joints: ``q`` against ``q_d``, ``e_i/Delta_i``
+    and ``tau_i/tau_max,i`` on one panel per few joints, and the normalized parameter error.
 
-    For ``n > 2`` joints the top and bottom rows hold one panel per joint.
+    ``title=None`` makes the title from the run (:func:`run_title`); ``""`` leaves it out.
     """
     n = result.n
-    if fig is None:
-        fig = plt.figure(figsize=(max(10.0, 4.2 * n), 10.5), layout="constrained")
-    gs = fig.add_gridspec(3, n)
-    for i in range(n):
-        plot_tracking_error(
-            result, i, fig.add_subplot(gs[0, i]), late_after=late_after, late_band_deg=late_band_deg
-        )
-        plot_torque(result, i, fig.add_subplot(gs[2, i]))
-    plot_parameter_estimates(result, fig.add_subplot(gs[1, :]))
+    crossed = bool(_crossings(result))
+    has_limit = bool(np.any(np.isfinite(result.torque_limit)))
+    if n <= 2:
+        if fig is None:
+            fig = plt.figure(figsize=(min(FIG_WIDTH_IN, 5.2 * max(n, 2)), 13.0), layout="constrained")
+        gs = fig.add_gridspec(4, n)
+        for i in range(n):
+            plot_tracking_error(result, i, fig.add_subplot(gs[0, i]), late_after=late_after,
+                                late_band_deg=late_band_deg)
+            plot_torque(result, i, fig.add_subplot(gs[2, i]))
+            plot_joint_positions(result, [i], fig.add_subplot(gs[3, i]))
+        ax_p = fig.add_subplot(gs[1, :])
+        if result.p <= _MAX_TRACES:
+            plot_parameter_estimates(result, ax_p)
+        else:
+            plot_parameter_error(result, ax_p)
+        handles = [Line2D([], [], color="C0", lw=1.0, label=r"$e_i$, $\tau_i$, $q_i$"),
+                   Line2D([], [], color="C0", ls="--", lw=1.6, alpha=0.7, label=r"$q_{d,i}$"),
+                   *_style_handles(bound=r"$\pm\Delta_i$ (bound)", limit=has_limit, crossings=crossed, bound_color="C3",
+                                   band=late_band_deg if late_after is not None else None)]
+    else:
+        groups = _joint_groups(n)
+        if fig is None:
+            fig = plt.figure(figsize=(FIG_WIDTH_IN, 12.5), layout="constrained")
+        gs = fig.add_gridspec(4, len(groups), height_ratios=(1, 1, 1, 0.8))
+        for g, joints in enumerate(groups):
+            plot_joint_positions(result, joints, fig.add_subplot(gs[0, g]))
+            plot_bound_ratio(result, joints, fig.add_subplot(gs[1, g]))
+            plot_torque_fraction(result, joints, fig.add_subplot(gs[2, g]))
+        plot_parameter_error(result, fig.add_subplot(gs[3, :]))
+        handles = [Line2D([], [], color=f"C{i % 10}", lw=1.5, label=f"joint {i + 1}") for i in range(n)]
+        handles.append(Line2D([], [], color="0.3", ls="--", lw=1.6, alpha=0.7, label=r"$q_{d,i}$ (dashed)"))
+        handles += _style_handles(bound=r"$e_i = \pm\Delta_i$ (bound)", limit=has_limit, crossings=crossed)
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 6), fontsize="small")
+    if title is None:
+        title = run_title(result)
     if title:
         fig.suptitle(title)
     return fig
+
+
+def _run_labels(results: Sequence[SimResult]) -> list[str]:
+    """Distinct legend labels: ``scenario: controller`` (the scenario left out when all runs share
+    it), with each run's ``Delta`` and torque limits where the runs differ in them."""
+    scen = [str(r.meta.get("scenario", "") or "") for r in results]
+    ctrl = [str(r.meta.get("controller", "") or "") or describe_controller(r) or f"run {c + 1}"
+            for c, r in enumerate(results)]
+    labels = ctrl if len(set(scen)) <= 1 else [f"{s}: {c}" if s else c for s, c in zip(scen, ctrl)]
+    n = min(r.n for r in results)
+
+    def differ(arrs: list[np.ndarray]) -> bool:
+        return any(not np.array_equal(a[:n], arrs[0][:n]) for a in arrs)
+
+    if differ([np.concatenate([r.Delta_lower, r.Delta_upper]) for r in results]):
+        labels = [f"{lab} (Δ = {_deg_list(r.Delta)})" for lab, r in zip(labels, results)]
+    if differ([np.asarray(r.torque_limit, float) for r in results]):
+        def lims(r: SimResult) -> str:
+            v = np.asarray(r.torque_limit, float)
+            return f"{v[0]:.3g}" if np.allclose(v, v[0]) or np.all(~np.isfinite(v)) else ", ".join(f"{x:.3g}" for x in v)
+        labels = [f"{lab} (τ_max = {lims(r)} N·m)" for lab, r in zip(labels, results)]
+    seen: dict[str, int] = {}
+    out = []
+    for lab in labels:  # still the same (one scenario, one controller twice): number them
+        seen[lab] = seen.get(lab, 0) + 1
+        out.append(lab if labels.count(lab) == 1 else f"{lab} #{seen[lab]}")
+    return out
 
 
 def plot_compare(results: list[SimResult], fig: Figure | None = None, *, title: str | None = None) -> Figure:
-    """Controllers side by side: ``e_i / Delta_i`` per joint (top row, bound at +-1) and applied
-    torque per joint (bottom row), one colour per run (labelled by ``meta["controller"]``, and by
-    ``scenario / controller`` where two runs share a controller label)."""
-    n = results[0].n
+    """Runs side by side, one colour per run: ``e_i / Delta_i`` per joint (bound at +-1, each run
+    normalized by its own ``Delta``) and applied torque per joint with each run's own limit.
+    Legend labels are distinct (``scenario: controller``, plus ``Delta`` and limits where the runs
+    differ); each run's peaks carry a ring, its crossings an x."""
+    n = min(r.n for r in results)
+    labels = _run_labels(results)
+    ncols = n if n <= 2 else min(n, 3)
+    blocks = math.ceil(n / ncols)
     if fig is None:
-        fig = plt.figure(figsize=(max(10.0, 4.5 * n), 7.5), layout="constrained")
-    gs = fig.add_gridspec(2, n)
-    labels = [str(r.meta.get("controller", f"run {c + 1}")) for c, r in enumerate(results)]
-    if len(set(labels)) < len(labels):  # the same controller in different scenarios: say which
-        labels = [f"{r.meta.get('scenario', f'run {c + 1}')} / {lab}" for c, (r, lab) in enumerate(zip(results, labels))]
+        height = 7.5 if n <= 2 else 4.3 * blocks + 1.2
+        fig = plt.figure(figsize=(min(FIG_WIDTH_IN, 5.5 * max(ncols, 2)), height), layout="constrained")
+    gs = fig.add_gridspec(2 * blocks, ncols)
+    t_all = np.concatenate([[r.t[0], r.t[-1]] for r in results])
+    any_cross = any(_crossings(r) for r in results)
     for i in range(n):
-        ax_e = fig.add_subplot(gs[0, i])
-        ax_t = fig.add_subplot(gs[1, i])
+        row, col = 2 * (i // ncols), i % ncols
+        ax_e = fig.add_subplot(gs[row, col])
+        ax_t = fig.add_subplot(gs[row + 1, col])
+        peak_e, peak_t = 0.0, 0.0
         for c, r in enumerate(results):
-            label = labels[c]
-            ax_e.plot(r.t, r.e[:, i] / r.Delta[i], color=f"C{c % 10}", lw=1.0, label=label)
-            ax_t.plot(r.t, r.tau[:, i], color=f"C{c % 10}", lw=1.0, label=label)
-            for cr in r.meta.get("crossings", []):
-                if cr["joint"] == i + 1:
-                    ax_e.plot([cr["t"]], [np.sign(np.interp(cr["t"], r.t, r.e[:, i])) * 1.0], "x",
-                              color=f"C{c % 10}", ms=7, mew=2)
-        ax_e.axhline(1.0, color="k", ls="--", lw=1.0)
-        ax_e.axhline(-1.0, color="k", ls="--", lw=1.0, label=r"bound $\pm\Delta$")
-        ax_e.plot([], [], "x", color="0.3", ms=7, mew=2, label="crossing")
-        ax_e.set_ylabel(rf"$e_{i + 1} / \Delta_{i + 1}$")
-        ax_e.set_title(f"Joint {i + 1}: error / bound (Δ = {np.rad2deg(results[0].Delta[i]):g}°)")
-        lim = float(results[0].torque_limit[i])
-        if np.isfinite(lim):
-            ax_t.axhline(lim, color="k", ls="--", lw=1.0)
-            ax_t.axhline(-lim, color="k", ls="--", lw=1.0)
+            color = f"C{c % 10}"
+            ratio = _signed_ratio(r)[:, i]
+            ax_e.plot(r.t, ratio, color=color, lw=1.0)
+            ax_t.plot(r.t, r.tau[:, i], color=color, lw=1.0)
+            _mark_peak(ax_e, r.t, ratio, color)
+            _mark_peak(ax_t, r.t, r.tau[:, i], color)
+            tc, kc = _crossing_points(r, i)
+            if tc.size:
+                ax_e.plot(tc, ratio[kc], color=color, **_CROSS)
+            peak_e = max(peak_e, _finite_max(ratio))
+            peak_t = max(peak_t, _finite_max(r.tau[:, i]))
+        for s in (1, -1):
+            ax_e.axhline(s, color="k", ls="--", lw=1.0, gid="bound")
+        _symmetric_ylim(ax_e, peak_e, [1.0])
+        ax_e.set_ylabel(rf"$e_{i + 1} / \Delta_{i + 1}$  [–]")
+        deltas = {(float(r.Delta_lower[i]), float(r.Delta_upper[i])) for r in results}
+        if len(deltas) == 1:
+            lo, up = next(iter(deltas))
+            d = (rf"$\Delta_{{{i + 1}}}$ = {np.rad2deg(up):.3g}°" if lo == up
+                 else rf"$-\Delta_{{l,{i + 1}}}$ = {-np.rad2deg(lo):.3g}°, $\Delta_{{u,{i + 1}}}$ = {np.rad2deg(up):.3g}°")
+        else:
+            d = rf"$\Delta_{{{i + 1}}}$ = " + " | ".join(f"{np.rad2deg(r.Delta[i]):.3g}°" for r in results) + " (run order)"
+        ax_e.set_title(f"Joint {i + 1}: error / bound\n{d}; max {peak_e:.3g}", fontsize="medium")
+        lims = [float(r.torque_limit[i]) for r in results]
+        keep, off = _limits_in_view(peak_t, lims)
+        shared = len(set(lims)) == 1
+        for c, (r, lim) in enumerate(zip(results, lims)):
+            if np.isfinite(lim) and (not shared or c == 0):
+                for s in (1, -1):
+                    ax_t.axhline(s * lim, color="C3" if shared else f"C{c % 10}", ls="-.", lw=1.0,
+                                 gid="torque_limit")
+        _symmetric_ylim(ax_t, peak_t, keep)
         ax_t.set_ylabel(rf"$\tau_{i + 1}$ [N·m]")
-        ax_t.set_title(f"Applied torque, joint {i + 1}")
+        fin = [v for v in lims if np.isfinite(v)]
+        if not fin:
+            lim_txt = "no limit"
+        elif shared:
+            lim_txt = f"limit ±{fin[0]:.3g} N·m" + (" (off scale)" if off else "")
+        else:
+            lim_txt = "limits " + " | ".join(f"±{v:.3g}" for v in lims) + " N·m (run order)" + (
+                ", some off scale" if off else "")
+        ax_t.set_title(f"Joint {i + 1}: applied torque\nmax {peak_t:.3g} N·m; {lim_txt}", fontsize="medium")
         for ax in (ax_e, ax_t):
-            ax.set_xlabel("time [s]")
-            ax.grid(True, alpha=0.3)
-            ax.set_xlim(results[0].t[0], max(r.t[-1] for r in results))
-        if i == 0:
-            handles, labels = ax_e.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 5), fontsize="small")
+            _style_time_axis(ax, np.array([t_all.min(), t_all.max()]))
+    handles = [Line2D([], [], color=f"C{c % 10}", lw=1.5, label=lab) for c, lab in enumerate(labels)]
+    handles += _style_handles(bound=r"bound $e_i = \pm\Delta_i$", limit=bool(np.isfinite(
+        np.concatenate([r.torque_limit for r in results])).any()), crossings=any_cross, cross_color="0.2")
+    if n % ncols:  # the empty cells of the last block hold the legend
+        ax_l = fig.add_subplot(gs[2 * (blocks - 1):, n % ncols:])
+        ax_l.axis("off")
+        ax_l.legend(handles=handles, loc="center", fontsize="small")
+    else:
+        fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 3 if n > 2 else 4),
+                   fontsize="small")
     if title:
         fig.suptitle(title)
     return fig
 
 
-def plot_sweep(rows: list[dict], fig: Figure | None = None, *, title: str | None = None) -> Figure:
-    """Distribution of the peak bound ratio ``max_i max_t |e_i| / Delta_i`` over a sweep's runs
-    (left) and the late error against it (right), crossings marked."""
+def _grid_points(rows: list[dict], grid_keys: Sequence[str] | None) -> tuple[list[str], np.ndarray]:
+    """Each row's grid point as a label, and its index; one point when there is no grid.
+
+    Without ``grid_keys`` the grid is guessed: the ``in.*`` columns whose values repeat (random
+    draws do not repeat; a grid with one run per point then shows as no grid).
+    """
+    if grid_keys is None:
+        cols = sorted({k for r in rows for k in r if k.startswith("in.")})
+        grid_keys = [k[3:] for k in cols if len({str(r.get(k)) for r in rows}) < len(rows)]
+    keys = [k if k.startswith("in.") else f"in.{k}" for k in grid_keys]
+    if not keys:
+        return ["all runs"], np.zeros(len(rows), int)
+    names: list[str] = []
+    idx = []
+    for r in rows:
+        parts = []
+        for k in keys:
+            v = r.get(k)
+            try:
+                v = json.loads(v) if isinstance(v, str) else v
+            except json.JSONDecodeError:
+                pass
+            parts.append(f"{k[3:].rsplit('.', 1)[-1]} = {v}")
+        name = ", ".join(parts)
+        if name not in names:
+            names.append(name)
+        idx.append(names.index(name))
+    return names, np.asarray(idx, int)
+
+
+def plot_sweep(
+    rows: list[dict],
+    fig: Figure | None = None,
+    *,
+    title: str | None = None,
+    grid_keys: Sequence[str] | None = None,
+    late_after_s: float | None = None,
+    claim_deg: float | None = None,
+) -> Figure:
+    """A sweep's runs: the peak bound ratio ``max_i max_t |e_i| / Delta_i`` (left: its
+    distribution, or one column of runs per grid point) and the late error
+    ``max_i max_{t >= late_after_s} |e_i|`` against it (right), one colour per grid point,
+    crossings as x; ``claim_deg`` draws a claimed late-error line (e.g. the paper's 0.05 deg).
+
+    ``grid_keys``: the sweep's grid keys (``None``: guessed from the rows, see ``_grid_points``).
+    """
     if fig is None:
-        fig = plt.figure(figsize=(11.0, 4.5), layout="constrained")
+        fig = plt.figure(figsize=(FIG_WIDTH_IN, 5.0), layout="constrained")
     ratios = np.array([r["peak_bound_ratio"] for r in rows], dtype=float)
     late = np.array([r["late_error_deg"] for r in rows], dtype=float)
     crossed = np.array([r["crossings"] > 0 for r in rows], dtype=bool)
+    names, gi = _grid_points(rows, grid_keys)
     ax1, ax2 = fig.subplots(1, 2)
-    bins = np.linspace(0.0, max(1.05, float(np.nanmax(ratios)) * 1.02 if ratios.size else 1.05), 41)
-    ax1.hist(ratios[~crossed], bins=bins, color="C0", label="bound held")
+    top = max(1.05, _HEADROOM * _finite_max(ratios))
+    handles: list[Any] = []
+    if len(names) == 1:
+        bins = np.linspace(0.0, top, 41)
+        ax1.hist(ratios[~crossed], bins=bins, color="C0")
+        if crossed.any():
+            ax1.hist(ratios[crossed], bins=bins, color="C3")
+        ax1.set_xlabel(r"peak bound ratio $\max_i \max_t |e_i| / \Delta_i$  [–]")
+        ax1.set_ylabel("runs")
+        ax1.axvline(1.0, color="k", ls="--", lw=1.0, gid="bound")
+        handles.append(plt.Rectangle((0, 0), 1, 1, color="C0", label="runs: bound held"))
+        if crossed.any():
+            handles.append(plt.Rectangle((0, 0), 1, 1, color="C3", label="runs: bound crossed"))
+    else:  # one column of runs per grid point, jittered so the runs do not hide each other
+        jitter = np.random.default_rng(0).uniform(-0.25, 0.25, len(rows))
+        for g, name in enumerate(names):
+            sel = gi == g
+            ax1.scatter(g + jitter[sel & ~crossed], ratios[sel & ~crossed], s=8, color=f"C{g % 10}")
+            handles.append(Line2D([], [], color=f"C{g % 10}", marker="o", ls="none", label=name))
+        if crossed.any():
+            ax1.scatter(np.asarray(gi[crossed], float) + jitter[crossed], ratios[crossed], color="C3", s=30, **{
+                k: v for k, v in _CROSS.items() if k in ("marker", "zorder")})
+        ax1.set_xticks(range(len(names)), [f"#{g + 1}" for g in range(len(names))])
+        ax1.set_xlim(-0.6, len(names) - 0.4)
+        ax1.set_xlabel("grid point (see legend)")
+        ax1.set_ylabel(r"peak bound ratio $\max_i \max_t |e_i| / \Delta_i$  [–]")
+        ax1.axhline(1.0, color="k", ls="--", lw=1.0, gid="bound")
+        ax1.set_ylim(0.0, top)
+        handles = [Line2D([], [], color=h.get_color(), marker="o", ls="none", label=f"#{g + 1}: {h.get_label()}")
+                   for g, h in enumerate(handles)]
+    n_cross = int(crossed.sum())
+    ax1.set_title(f"{n_cross} of {len(rows)} runs crossed the bound ({100 * crossed.mean():.1f} %)"
+                  if rows else "no runs", fontsize="medium")
+    ax1.grid(True, alpha=0.3)
+    for g in range(len(names)):
+        sel = (gi == g) & ~crossed
+        ax2.scatter(ratios[sel], late[sel], s=8, color="C0" if len(names) == 1 else f"C{g % 10}")
     if crossed.any():
-        ax1.hist(ratios[crossed], bins=bins, color="C3", label="crossed")
-    ax1.axvline(1.0, color="k", ls="--", lw=1.0, label="bound")
-    ax1.set_xlabel(r"peak bound ratio $\max_i \max_t |e_i| / \Delta_i$")
-    ax1.set_ylabel("runs")
-    ax1.set_title(f"crossing rate {100 * crossed.mean():.1f} % of {len(rows)} runs" if rows else "no runs")
-    ax1.legend(fontsize="small")
-    ax2.scatter(ratios[~crossed], late[~crossed], s=8, color="C0", label="bound held")
-    if crossed.any():
-        ax2.scatter(ratios[crossed], late[crossed], s=10, color="C3", marker="x", label="crossed")
-    ax2.set_xlabel("peak bound ratio")
-    ax2.set_ylabel("late error [deg]")
-    ax2.set_yscale("log")
-    ax2.set_title("late error against peak bound ratio")
+        ax2.scatter(ratios[crossed], late[crossed], s=30, color="C3", marker="x", zorder=7, gid="crossing")
+        handles.append(Line2D([], [], color="C3", marker="x", mew=2, ls="none", label="bound crossed"))
+    ax2.axvline(1.0, color="k", ls="--", lw=1.0, gid="bound")
+    handles.append(Line2D([], [], color="k", ls="--", lw=1.0, label="bound (ratio 1)"))
+    if claim_deg is not None:
+        ax2.axhline(claim_deg, color="C2", ls=":", lw=1.5, gid="claim")
+        above = int(np.sum(late > claim_deg))
+        handles.append(Line2D([], [], color="C2", ls=":", lw=1.5,
+                              label=f"claim: late error < {claim_deg:g}° ({above} of {len(rows)} runs above)"))
+    window = (rf"t \geq {late_after_s:g}\,\mathrm{{s}}" if late_after_s is not None else r"t \geq t_{\mathrm{late}}")
+    ax2.set_ylabel(rf"late error $\max_i \max_{{{window}}} |e_i(t)|$ [deg]")
+    ax2.set_xlabel(r"peak bound ratio $\max_i \max_t |e_i| / \Delta_i$  [–]")
+    pos = late[np.isfinite(late) & (late > 0)]
+    if pos.size:
+        ax2.set_yscale("log")
+        lo_y, hi_y = float(pos.min()), float(pos.max())
+        if claim_deg is not None:
+            lo_y, hi_y = min(lo_y, claim_deg), max(hi_y, claim_deg)
+        ax2.set_ylim(lo_y / 1.5, hi_y * 1.5)
+    ax2.set_xlim(0.0, top)
+    ax2.set_title("late error against peak bound ratio", fontsize="medium")
     ax2.grid(True, alpha=0.3)
-    ax2.legend(fontsize="small")
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 3), fontsize="small")
     if title:
         fig.suptitle(title)
     return fig

@@ -207,8 +207,7 @@ def write_report(
         result,
         late_after=late_after,
         late_band_deg=late_band_deg,
-        title=f"{result.meta.get('scenario', '')}: BLF adaptive output feedback, {_bound_text(result)}",
-    )
+    )  # the title from the run itself: its scenario, controller, bound and crossings
     import matplotlib.pyplot as plt
 
     try:
@@ -229,16 +228,6 @@ def write_report(
     summary["package_version"] = __version__
     write_json(out / "summary.json", summary)
     return summary
-
-
-def _bound_text(result: SimResult) -> str:
-    if result.meta.get("bound"):
-        lo, up = np.rad2deg(result.Delta_lower), np.rad2deg(result.Delta_upper)
-        return "bounds " + ", ".join(f"{-a:g}° < e{i + 1} < {b:g}°" for i, (a, b) in enumerate(zip(lo, up)))
-    d = np.rad2deg(result.Delta)
-    if np.allclose(d, d[0]):
-        return f"bound Δ = {d[0]:g}° on every joint"
-    return "bounds Δ = " + ", ".join(f"{v:g}°" for v in d)
 
 
 def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:

@@ -537,6 +537,7 @@ def _write_table(path: Path, rows: list[dict[str, Any]]) -> None:
 def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> None:
     import matplotlib.pyplot as plt
 
+    from .analysis import PAPER_CLAIMS
     from .plotting import plot_sweep
     from .report import atomic_write, write_json
 
@@ -553,7 +554,11 @@ def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> No
     }
     write_json(out / "summary.json", summary)
     failed = f", {len(rows) - len(ok)} failed (not shown)" if len(ok) < len(rows) else ""
-    fig = plot_sweep(ok, title=f"{spec.name}: {len(rows)} runs{failed}")
+    # the paper's late-error claim applies to the paper's setting judged after its 30 s
+    claim = (PAPER_CLAIMS["late_error_deg"] if str(spec.base.get("name", "")).startswith("paper")
+             and spec.late_after_s == PAPER_CLAIMS["late_after_s"] else None)
+    fig = plot_sweep(ok, title=f"{spec.name}: {len(rows)} runs{failed}", grid_keys=[k for k, _ in spec.grid],
+                     late_after_s=spec.late_after_s, claim_deg=claim)
     try:
         atomic_write(out / "summary.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
     finally:

@@ -1,0 +1,323 @@
+"""The figures, checked as images: size at the saved dpi, extremes inside the drawn axes, time axes
+that do not put the first or last sample on the spine, legends and insets off the data, crossings
+marked, distinct labels in a compare, labels with units.
+
+Runs are short (2-4 s, sampled, reference path: no compile) so the file takes seconds.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from PIL import Image
+
+import blfcontrol as bc
+from blfcontrol.actuators import TorqueSaturation
+from blfcontrol.plotting import FIG_WIDTH_IN, plot_compare, plot_run, plot_sweep
+from blfcontrol.scenario_file import load_scenario, load_scenarios
+
+DPI = 150  # the dpi the reports save at (report.write_report, cli compare, sweeping)
+#: README width: GitHub shows images at most ~900 px wide; twice that keeps fonts legible when
+#: scaled down by 2 and still sharp when opened.
+MAX_WIDTH_PX = 2000
+
+
+@pytest.fixture(scope="module")
+def paper_run() -> bc.SimResult:
+    return bc.simulate(load_scenario("paper_sampled").replace(duration=4.0), fast=False)
+
+
+@pytest.fixture(scope="module")
+def nobarrier_run() -> bc.SimResult:
+    sc = [s for s in load_scenarios("barrier_vs_nobarrier") if s.controller.barrier == "none"][0]
+    return bc.simulate(sc.replace(duration=4.0), fast=False)
+
+
+@pytest.fixture(scope="module")
+def ur5_run() -> bc.SimResult:
+    pytest.importorskip("pinocchio")
+    return bc.simulate(load_scenario("ur5").replace(duration=2.0), fast=False)
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+# ---------------------------------------------------------------------------- helpers
+
+def png_size(fig: Figure) -> tuple[int, int]:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    buf.seek(0)
+    return Image.open(buf).size
+
+
+def main_axes(fig: Figure) -> list[Axes]:
+    """Axes with a time axis (the panels), not insets and not the legend cell."""
+    return [ax for ax in fig.axes if ax.get_xlabel().startswith("time") and ax.get_gid() != "late_inset"]
+
+
+def data_lines(ax: Axes) -> list[Line2D]:
+    """The data curves of ``ax`` (no horizontal reference lines, no markers)."""
+    return [ln for ln in ax.get_lines() if ln.get_gid() is None and len(ln.get_xdata()) > 2]
+
+
+def marker_points(fig: Figure, gid: str) -> list[tuple[Axes, float, float]]:
+    return [(ax, float(x), float(y)) for ax in fig.axes for ln in ax.get_lines() if ln.get_gid() == gid
+            for x, y in zip(ln.get_xdata(), ln.get_ydata())]
+
+
+def in_box(box, pts: np.ndarray) -> np.ndarray:
+    """Which display points lie in the bounding box ``box`` (edges included)."""
+    return ((pts[:, 0] >= box.x0) & (pts[:, 0] <= box.x1) & (pts[:, 1] >= box.y0) & (pts[:, 1] <= box.y1))
+
+
+def check_time_axes(fig: Figure, result: bc.SimResult) -> None:
+    """Every time axis strictly wider than the run: t = 0 and t_end are not on a spine."""
+    axes = main_axes(fig)
+    assert axes
+    for ax in axes:
+        lo, hi = ax.get_xlim()
+        assert lo < result.t[0] and hi > result.t[-1], ax.get_title()
+
+
+def check_inside(ax: Axes, x: float, y: float) -> None:
+    """The point (x, y) lies strictly inside the axes' view limits."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    assert x0 < x < x1 and y0 < y < y1, (ax.get_title(), x, y, (x0, x1), (y0, y1))
+
+
+def check_legends_off_data(fig: Figure) -> None:
+    """No data sample of any panel lies inside a legend's box (display coordinates, after a draw).
+    Stronger than 'not over the extremes near the bound': legends sit off every curve."""
+    fig.canvas.draw()
+    legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    assert legends
+    boxes = [lg.get_window_extent() for lg in legends]
+    for ax in main_axes(fig):
+        for ln in data_lines(ax) + [ln for ln in ax.get_lines() if ln.get_gid() in ("peak", "crossing")]:
+            xy = np.column_stack([ln.get_xdata(), ln.get_ydata()]).astype(float)
+            xy = xy[np.all(np.isfinite(xy), axis=1)]
+            disp = ax.transData.transform(xy)
+            # only what is visible: samples inside the axes' own box
+            in_ax = in_box(ax.get_window_extent(), disp)
+            for box in boxes:
+                assert not np.any(in_box(box, disp[in_ax])), (ax.get_title(), ln.get_label())
+
+
+def check_insets_off_data(fig: Figure) -> None:
+    """No sample of a panel's curve lies inside its inset (the inset's ticks and title included)."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        for child in ax.child_axes:
+            box = child.get_tightbbox(renderer)
+            for ln in data_lines(ax):
+                disp = ax.transData.transform(np.column_stack([ln.get_xdata(), ln.get_ydata()]))
+                assert not np.any(in_box(box, disp)), ax.get_title()
+
+
+def all_text(fig: Figure) -> str:
+    return "\n".join(t.get_text() for t in fig.findobj(matplotlib.text.Text))
+
+
+def legend_labels(fig: Figure) -> list[str]:
+    legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    return [t.get_text() for lg in legends for t in lg.get_texts()]
+
+
+# ---------------------------------------------------------------------------- run figures
+
+def test_paper_layout_extremes_visible_legends_off_data(paper_run: bc.SimResult) -> None:
+    r = paper_run
+    s = bc.summarize(r, late_after=2.0)
+    fig = plot_run(r, late_after=2.0, late_band_deg=0.05)
+    w, _ = png_size(fig)
+    assert w <= MAX_WIDTH_PX and w <= FIG_WIDTH_IN * DPI
+    check_time_axes(fig, r)
+    # the paper's layout: the individual estimates, one trace per parameter
+    est = [ax for ax in main_axes(fig) if "estimate" in ax.get_ylabel()]
+    assert len(est) == 1 and len(data_lines(est[0])) == r.p
+    # the reported peaks: a ring on each, inside its panel's limits, the value in the title
+    peaks = marker_points(fig, "peak")
+    for i in range(r.n):
+        ax_e = next(ax for ax in main_axes(fig) if ax.get_ylabel() == f"$e_{i + 1}$ [deg]")
+        ax_t = next(ax for ax in main_axes(fig) if ax.get_ylabel() == rf"$\tau_{i + 1}$ [N·m]")
+        (_, te, ye), = [(a, x, y) for a, x, y in peaks if a is ax_e]
+        (_, tt, yt), = [(a, x, y) for a, x, y in peaks if a is ax_t]
+        assert abs(ye) == pytest.approx(s["max_abs_error_deg"][i], rel=1e-9)
+        assert abs(yt) == pytest.approx(s["max_abs_torque"][i], rel=1e-9)
+        check_inside(ax_e, te, ye)
+        check_inside(ax_t, tt, yt)
+        assert f"{s['max_abs_torque'][i]:.3g} N·m" in ax_t.get_title()
+    # this run's torque peaks at the first sample: it must not sit on the y-axis
+    assert np.argmax(np.abs(r.tau[:, 0])) == 0
+    check_legends_off_data(fig)
+    check_insets_off_data(fig)
+    insets = [c for ax in fig.axes for c in ax.child_axes if c.get_gid() == "late_inset"]
+    assert insets, "a late-error inset was placed (where it covers no data)"
+    assert not marker_points(fig, "crossing") and s["n_crossings"] == 0
+    title = fig._suptitle.get_text()
+    assert "paper_sampled" in title and "log barrier" in title and "7°" in title
+    text = all_text(fig)
+    assert "[SI]" not in text and "kg·m²" in text and "[deg]" in text
+    # a q against q_d panel per joint, in degrees
+    assert sum(1 for ax in main_axes(fig) if ax.get_ylabel().startswith("$q_i$")) == r.n
+
+
+def test_no_barrier_run_titled_and_crossings_marked(nobarrier_run: bc.SimResult) -> None:
+    r = nobarrier_run
+    crossings = r.meta["crossings"]
+    assert crossings, "the no-barrier run of barrier_vs_nobarrier crosses within 4 s"
+    fig = plot_run(r, late_after=2.0)
+    check_time_axes(fig, r)
+    title = fig._suptitle.get_text()
+    assert "without a barrier" in title and "BLF adaptive" not in title
+    assert f"{len(crossings)} bound crossings" in title
+    # one x per recorded excursion, on its joint's panel, at or beyond the bound
+    marks = marker_points(fig, "crossing")
+    assert len(marks) == len(crossings)
+    for ax, t, y in marks:
+        joint = int(ax.get_ylabel()[3])  # "$e_1$ [deg]"
+        assert abs(y) >= np.rad2deg(r.Delta[joint - 1]) * (1 - 1e-12)
+        check_inside(ax, t, y)
+    assert "bound crossing (peak of excursion)" in legend_labels(fig)
+    check_legends_off_data(fig)
+    check_insets_off_data(fig)
+
+
+def test_many_joint_layout_readable(ur5_run: bc.SimResult) -> None:
+    r = ur5_run
+    s = bc.summarize(r, late_after=1.0)
+    fig = plot_run(r, late_after=1.0)
+    w, _ = png_size(fig)
+    assert w <= MAX_WIDTH_PX  # the old layout was 3780 px wide for the UR5
+    check_time_axes(fig, r)
+    axes = main_axes(fig)
+    err = [ax for ax in axes if ax.get_ylabel().startswith(r"$e_i / \Delta_i$")]
+    tau = [ax for ax in axes if ax.get_ylabel().startswith(r"$\tau_i / \tau_{\max,i}$")]
+    par = [ax for ax in axes if "theta" in ax.get_ylabel()]
+    pos = [ax for ax in axes if ax.get_ylabel().startswith("$q_i$")]
+    # a few joints per panel, and one parameter-error curve instead of p traces
+    assert len(err) == len(tau) == len(pos) >= 2
+    assert sum(len(data_lines(ax)) for ax in err) == r.n and all(len(data_lines(ax)) <= 4 for ax in err)
+    assert len(par) == 1 and len(data_lines(par[0])) == 1 and r.p > 20
+    # the reported peaks (|e_i|/Delta_i, |tau_i|/tau_max,i) are drawn inside the axes
+    ratio_peak = max(s["bound_ratio"])
+    tau_peak = max(a / b for a, b in zip(s["max_abs_torque"], s["torque_limit"]))
+    drawn = {id(ax): [abs(y) for a, _, y in marker_points(fig, "peak") if a is ax] for ax in axes}
+    assert max(max(drawn[id(ax)]) for ax in err) == pytest.approx(ratio_peak, rel=1e-9)
+    assert max(max(drawn[id(ax)]) for ax in tau) == pytest.approx(tau_peak, rel=1e-9)
+    for ax, t, y in marker_points(fig, "peak"):
+        check_inside(ax, t, y)
+    text = all_text(fig)
+    assert "[SI]" not in text
+    for ax in axes:  # every value axis says its unit (or that it is a ratio)
+        assert "[" in ax.get_ylabel(), ax.get_ylabel()
+    check_legends_off_data(fig)
+
+
+# ---------------------------------------------------------------------------- compare
+
+def test_compare_distinct_labels_own_bounds_and_limits(paper_run: bc.SimResult) -> None:
+    base = load_scenario("paper_sampled").replace(duration=3.0)
+    tight = base.replace(name="paper_tight", Delta=np.deg2rad(5.0), actuator=TorqueSaturation(15.0))
+    r_tight = bc.simulate(tight, fast=False)
+    results = [paper_run, r_tight]
+    assert paper_run.meta["controller"] == r_tight.meta["controller"]  # the case that read "BLF (log)" twice
+    fig = plot_compare(results, title="paper_sampled vs paper_tight")
+    w, _ = png_size(fig)
+    assert w <= MAX_WIDTH_PX
+    labels = legend_labels(fig)
+    runs = [lab for lab in labels if lab.startswith("paper")]
+    assert len(runs) == 2 and len(set(runs)) == 2
+    assert "paper_sampled" in runs[0] and "paper_tight" in runs[1]
+    assert not any("bound" in lab and "limit" in lab for lab in labels)
+    # each run's own Delta in the titles, each run's own torque limit drawn
+    titles = [ax.get_title() for ax in main_axes(fig)]
+    assert any("7° | 5°" in t for t in titles)
+    limits = {abs(float(ln.get_ydata()[0])) for ax in fig.axes for ln in ax.get_lines()
+              if ln.get_gid() == "torque_limit"}
+    assert limits == {10.0, 15.0}
+    check_time_axes(fig, r_tight)
+    for ax, t, y in marker_points(fig, "peak"):
+        check_inside(ax, t, y)
+    peaks = [abs(y) for _, _, y in marker_points(fig, "peak")]
+    for r in results:  # every run's reported peak torque is one of the drawn peaks
+        for v in np.abs(r.tau).max(axis=0):
+            assert any(p == pytest.approx(v, rel=1e-12) for p in peaks)
+    check_legends_off_data(fig)
+
+
+def test_compare_marks_crossings(paper_run: bc.SimResult, nobarrier_run: bc.SimResult) -> None:
+    fig = plot_compare([paper_run, nobarrier_run])
+    assert len(marker_points(fig, "crossing")) == len(nobarrier_run.meta["crossings"])
+    labels = legend_labels(fig)
+    assert len(set(labels)) == len(labels)
+    check_legends_off_data(fig)
+
+
+# ---------------------------------------------------------------------------- sweep
+
+def _rows(points: list[float], per_point: int) -> list[dict]:
+    """Sweep rows as ``run_one`` writes them, with a grid over ``controller.K`` and a random
+    ``initial.error``; the last run of each point crossed the bound."""
+    rng = np.random.default_rng(1)
+    rows = []
+    for g, K in enumerate(points):
+        for j in range(per_point):
+            crossed = j == per_point - 1
+            ratio = 1.05 + 0.01 * g if crossed else float(rng.uniform(0.2, 0.9))
+            rows.append({"run": len(rows), "seed": len(rows), "in.controller.K": json.dumps([K, K]),
+                         "in.initial.error_rad": json.dumps(rng.uniform(-0.1, 0.1, 2).tolist()),
+                         "peak_bound_ratio": ratio, "crossings": int(crossed),
+                         "late_error_deg": float(rng.uniform(0.01, 0.2)), "status": "completed"})
+    return rows
+
+
+@pytest.mark.parametrize("grid_keys", [["controller.K"], None])  # given, and guessed from the rows
+def test_sweep_separates_grid_points_claim_line_and_defines_late_error(grid_keys) -> None:
+    rows = _rows([1.0, 2.0, 4.0], per_point=6)
+    fig = plot_sweep(rows, grid_keys=grid_keys, late_after_s=30.0, claim_deg=0.05)
+    w, _ = png_size(fig)
+    assert w <= MAX_WIDTH_PX
+    labels = legend_labels(fig)
+    assert sum(1 for lab in labels if "K = " in lab) == 3  # one entry per grid point
+    assert any("0.05°" in lab for lab in labels)
+    ax_late = next(ax for ax in fig.axes if "late error" in ax.get_ylabel())
+    assert r"t \geq 30" in ax_late.get_ylabel()  # the window is defined on the axis
+    claims = [ln for ln in ax_late.get_lines() if ln.get_gid() == "claim"]
+    assert len(claims) == 1 and claims[0].get_ydata()[0] == 0.05
+    # every run is inside the drawn limits, crossings included
+    late = np.array([r["late_error_deg"] for r in rows])
+    ratio = np.array([r["peak_bound_ratio"] for r in rows])
+    (x0, x1), (y0, y1) = ax_late.get_xlim(), ax_late.get_ylim()
+    assert x0 <= ratio.min() and ratio.max() < x1 and y0 < late.min() and late.max() < y1
+    crossed = [c for c in ax_late.collections if c.get_gid() == "crossing"]
+    assert len(crossed) == 1 and len(crossed[0].get_offsets()) == sum(r["crossings"] > 0 for r in rows)
+    # the grid-point panel: one group of points per grid point
+    ax_grid = next(ax for ax in fig.axes if ax.get_xlabel().startswith("grid point"))
+    assert len(ax_grid.get_xticks()) == 3
+
+
+def test_sweep_without_grid_is_one_distribution() -> None:
+    rows = _rows([1.0], per_point=20)
+    fig = plot_sweep(rows, late_after_s=30.0)
+    labels = legend_labels(fig)
+    assert not any("K = " in lab for lab in labels)  # nothing repeats but the single grid value
+    assert not [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_gid() == "claim"]
+    ax_hist = next(ax for ax in fig.axes if ax.get_ylabel() == "runs")
+    assert sum(p.get_height() for p in ax_hist.patches) == len(rows)
