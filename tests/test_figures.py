@@ -40,7 +40,7 @@ def paper_run() -> bc.SimResult:
 
 @pytest.fixture(scope="module")
 def nobarrier_run() -> bc.SimResult:
-    sc = [s for s in load_scenarios("barrier_vs_nobarrier") if s.controller.barrier == "none"][0]
+    sc = next(s for s in load_scenarios("barrier_vs_nobarrier") if s.controller.barrier == "none")
     return bc.simulate(sc.replace(duration=4.0), fast=False)
 
 
