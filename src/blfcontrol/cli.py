@@ -284,6 +284,15 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
         click.echo(f"wrote {out}/runs.csv, summary.json, summary.png")
 
 
+@cli.command("sweeps")
+def list_sweeps() -> None:
+    """List the bundled sweeps (run one with 'blfcontrol sweep NAME --out DIR')."""
+    from .sweeping import bundled_sweeps
+
+    for name in bundled_sweeps():
+        click.echo(name)
+
+
 @cli.command("scenarios")
 def list_scenarios() -> None:
     """List the bundled scenarios."""

@@ -237,30 +237,39 @@ def sweep_from_dict(
 
 
 def _run_inputs(spec: SweepSpec, i: int) -> dict[str, Any]:
-    """The values run ``i`` changes in the base scenario (keys as in the scenario file)."""
+    """The values run ``i`` changes in the base scenario (keys as in the scenario file).
+
+    A draw relative to the scenario (``fraction_of_bound``, ``relative_to_theta``) is taken
+    relative to the scenario of run ``i`` as it stands before that draw: the base with the run's
+    grid point and the earlier draws applied. So a gridded ``bound.Delta_deg`` scales
+    ``initial.error`` by that grid point's bound, and a gridded ``robot.theta`` (or a drawn one)
+    is what ``initial.theta_hat`` is drawn around. Raises :class:`ConfigurationError` when the
+    grid point itself is not a valid scenario (nothing can then be drawn relative to it).
+    """
     per_point = spec.runs if spec.random else 1
     point = spec.points[i // per_point]
     rng = np.random.default_rng([spec.seed, i])
     values: dict[str, Any] = dict(point)
-    if spec.random:
-        base_sc = scenario_from_dict(copy.deepcopy(spec.base), base_dir=spec.base_dir)[0]
-        for r in spec.random:
-            if r["kind"] == "fraction_of_bound":
-                u = rng.uniform(r["low"], r["high"], base_sc.n)
-                lower, upper = base_sc.bounds  # a fraction of the side the draw falls on
-                values[r["key"] + "_rad"] = (u * np.where(u >= 0.0, upper, lower)).tolist()
-            elif r["kind"] == "relative_to_theta":
-                u = rng.uniform(r["low"], r["high"], base_sc.robot.p)
-                values[r["key"]] = (np.asarray(base_sc.robot.theta) * (1.0 + u)).tolist()
-            else:
-                u = rng.uniform(r["low"], r["high"], r["size"])
-                values[r["key"]] = float(u[0]) if r["size"] == 1 else u.tolist()
+    current = None  # the scenario of `values` so far, built when a relative draw needs it
+    for j, r in enumerate(spec.random):
+        if r["kind"] in ("fraction_of_bound", "relative_to_theta") and current is None:
+            current = _scenario_before_draw(spec, values, i, j)
+        if r["kind"] == "fraction_of_bound":
+            u = rng.uniform(r["low"], r["high"], current.n)
+            lower, upper = current.bounds  # a fraction of the side the draw falls on
+            values[r["key"] + "_rad"] = (u * np.where(u >= 0.0, upper, lower)).tolist()
+        elif r["kind"] == "relative_to_theta":
+            u = rng.uniform(r["low"], r["high"], current.robot.p)
+            values[r["key"]] = (np.asarray(current.robot.theta) * (1.0 + u)).tolist()
+        else:
+            u = rng.uniform(r["low"], r["high"], r["size"])
+            values[r["key"]] = float(u[0]) if r["size"] == 1 else u.tolist()
+        current = None  # this draw may change what the next one is relative to
     return values
 
 
-def _scenario_for(spec: SweepSpec, i: int):  # noqa: ANN202
-    data = copy.deepcopy(spec.base)
-    values = _run_inputs(spec, i)
+def _apply(data: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
+    """``data`` (scenario-file data, changed in place) with the sweep's ``values`` set."""
     for key, v in values.items():
         if key.endswith("_rad") or key.endswith("_deg"):  # an angle: drop the other unit's key
             stem = key.rsplit("_", 1)[0]
@@ -269,6 +278,35 @@ def _scenario_for(spec: SweepSpec, i: int):  # noqa: ANN202
         if key == "initial.theta_hat":
             _del(data, "initial.theta_hat_factor")
         _set(data, key, v)
+    return data
+
+
+def _unset(data: dict[str, Any], key: str) -> None:
+    """Remove a sweep key from scenario data, in either unit (and theta_hat's factor form)."""
+    for k in (key, key + "_deg", key + "_rad"):
+        _del(data, k)
+    if key == "initial.theta_hat":
+        _del(data, "initial.theta_hat_factor")
+
+
+def _scenario_before_draw(spec: SweepSpec, values: dict[str, Any], i: int, j: int):  # noqa: ANN202
+    """The scenario draw ``j`` of run ``i`` is relative to: the base with ``values`` (the grid
+    point, the earlier draws) set. The base's own value of what this and the later draws set is
+    left out where the scenario has a default for it (an ``initial.error`` of the base can lie
+    outside a gridded smaller bound, and is replaced anyway); failing that, only this draw's."""
+    later = [r["key"] for r in spec.random[j:]]
+    try:
+        return _scenario_from_values(spec, values, i, drop=later)
+    except ConfigurationError:
+        return _scenario_from_values(spec, values, i, drop=later[:1])  # its error is the one to see
+
+
+def _scenario_from_values(spec: SweepSpec, values: dict[str, Any], i: int, *,  # noqa: ANN202
+                          drop: list[str] | tuple[str, ...] = ()):
+    data = copy.deepcopy(spec.base)
+    for key in drop:
+        _unset(data, key)
+    data = _apply(data, values)
     _set(data, "simulation.seed", spec.seed + i)
     try:
         sc = scenario_from_dict(data, source=f"{spec.source} run {i}", base_dir=spec.base_dir, root=spec.root)
@@ -276,7 +314,12 @@ def _scenario_for(spec: SweepSpec, i: int):  # noqa: ANN202
         raise ConfigurationError(f"{exc} (set by the sweep)") from None
     if len(sc) != 1:
         raise ConfigurationError(f"{spec.source}: the base scenario lists {len(sc)} controllers; sweep one")
-    return sc[0], values
+    return sc[0]
+
+
+def _scenario_for(spec: SweepSpec, i: int):  # noqa: ANN202
+    values = _run_inputs(spec, i)
+    return _scenario_from_values(spec, values, i), values
 
 
 def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
@@ -292,7 +335,10 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
     except ConfigurationError as exc:
         # a draw or grid value this run cannot use (a negative gain, a start outside the bound):
         # a row of the sweep saying so, and the other runs go on
-        values = _run_inputs(spec, i)
+        try:
+            values = _run_inputs(spec, i)
+        except ConfigurationError:  # the grid point itself is invalid: no draw relative to it exists
+            values = dict(spec.points[i // (spec.runs if spec.random else 1)])
         row = {"run": i, "seed": spec.seed + i, **{f"in.{k}": json.dumps(v) for k, v in values.items()}}
         row.update(peak_bound_ratio=float("nan"), crossings=-1, constraint_held=False, late_error_deg=float("nan"),
                    peak_torque=float("nan"), status=f"failed: invalid scenario: {exc}",

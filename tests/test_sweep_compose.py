@@ -1,0 +1,81 @@
+"""Sweeps compose: a draw relative to the scenario uses the scenario of its own grid point, and
+the bundled sweeps are listed."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+import blfcontrol as bc
+from blfcontrol.cli import main
+
+BASE = Path(bc.__file__).parent / "scenarios" / "paper_sampled.toml"
+
+
+def _sweep(tmp: Path, grid: str, random: str, runs: int = 8) -> Path:
+    (tmp / "base.toml").write_text(BASE.read_text().replace("duration_s = 60.0", "duration_s = 0.05"))
+    f = tmp / "sweep.toml"
+    f.write_text(f'[sweep]\nbase = "base.toml"\nruns = {runs}\nseed = 3\nlate_after_s = 0.02\n{grid}\n{random}\n')
+    return f
+
+
+def test_fraction_of_bound_uses_the_bound_of_its_own_grid_point(tmp_path: Path) -> None:
+    """Delta gridded at 1 and 7 deg (the base has 7 deg and e(0) = 2.9 deg): every drawn e(0) lies
+    inside 0.9 of its own point's Delta and every run completes. Before, the draw took the base's
+    7 deg, and the sweep could not even be loaded (run 0's e(0) up to 6.3 deg, outside 1 deg)."""
+    f = _sweep(tmp_path, '[[sweep.grid]]\nkey = "bound.Delta_deg"\nvalues = [1.0, 7.0]\n',
+               '[[sweep.random]]\nkey = "initial.error"\nkind = "fraction_of_bound"\nlow = -0.9\nhigh = 0.9\n')
+    spec = bc.load_sweep(f)  # raised "outside the bound" when the draw used the base's Delta
+    rows = bc.run_sweep(spec, tmp_path / "out", workers=1)
+    assert len(rows) == 16
+    for r in rows:
+        Delta = np.deg2rad(json.loads(r["in.bound.Delta_deg"]))
+        e0 = np.asarray(json.loads(r["in.initial.error_rad"]))
+        assert np.all(np.abs(e0) <= 0.9 * Delta * (1 + 1e-12)), (r["run"], e0, Delta)  # 1e-12: float rounding
+        assert not str(r["status"]).startswith("failed"), r["status"]
+    small = [r for r in rows if json.loads(r["in.bound.Delta_deg"]) == 1.0]
+    # the draws really are scaled to the point's bound, not merely clipped below it: with 8 runs of
+    # u ~ U(-0.9, 0.9) per joint, the largest |u| is above 0.45 unless 16 draws all fall inside
+    # (-0.45, 0.45), which has probability 0.5^16
+    largest = max(np.max(np.abs(json.loads(r["in.initial.error_rad"]))) for r in small)
+    assert largest > 0.45 * np.deg2rad(1.0)
+
+
+def test_relative_to_theta_uses_a_gridded_theta(tmp_path: Path) -> None:
+    """robot.theta gridded: theta_hat(0) = theta * (1 + u) around the point's own theta, so the
+    ratio theta_hat(0) / theta lies in [1 - 0.2, 1 + 0.2] for the point's theta, and the two
+    points' estimates differ by the factor between their thetas (far outside that band)."""
+    theta_a = [3.473, 0.196, 0.242, 5.3, 1.1]
+    theta_b = [2 * x for x in theta_a]
+    f = _sweep(tmp_path, f'[[sweep.grid]]\nkey = "robot.theta"\nvalues = [{theta_a}, {theta_b}]\n',
+               '[[sweep.random]]\nkey = "initial.theta_hat"\nkind = "relative_to_theta"\nlow = -0.2\nhigh = 0.2\n',
+               runs=3)
+    spec = bc.load_sweep(f)
+    for i in range(spec.total):
+        sc, values = bc.sweeping._scenario_for(spec, i)
+        ratio = np.asarray(values["initial.theta_hat"]) / np.asarray(sc.robot.theta)
+        assert np.all((ratio >= 0.8 - 1e-12) & (ratio <= 1.2 + 1e-12)), (i, ratio)  # 1e-12: float rounding
+        assert np.array_equal(sc.robot.theta, theta_a if i < 3 else theta_b)
+
+
+def test_a_draw_relative_to_an_earlier_draw(tmp_path: Path) -> None:
+    """A drawn Delta (uniform, in deg) and then e(0) as a fraction of it: the fraction is of the
+    drawn Delta, the draw listed first."""
+    f = _sweep(tmp_path, "",
+               '[[sweep.random]]\nkey = "bound.Delta_deg"\nkind = "uniform"\nlow = 0.5\nhigh = 2.0\n\n'
+               '[[sweep.random]]\nkey = "initial.error"\nkind = "fraction_of_bound"\nlow = 0.5\nhigh = 0.9\n',
+               runs=6)
+    spec = bc.load_sweep(f)
+    for i in range(spec.total):
+        sc, values = bc.sweeping._scenario_for(spec, i)
+        frac = np.asarray(values["initial.error_rad"]) / np.deg2rad(values["bound.Delta_deg"])
+        assert np.all((frac >= 0.5 - 1e-12) & (frac <= 0.9 + 1e-12)), (i, frac)  # 1e-12: float rounding
+        assert np.allclose(sc.Delta, np.deg2rad(values["bound.Delta_deg"]))
+
+
+def test_sweeps_lists_the_bundled_sweeps(capsys) -> None:  # noqa: ANN001
+    main(["sweeps"])
+    out = capsys.readouterr().out.split()
+    assert out == bc.sweeping.bundled_sweeps() and "paper_montecarlo" in out
