@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 from contextlib import contextmanager
 from collections.abc import Iterator
 from pathlib import Path
@@ -16,6 +17,10 @@ from ._version import __version__
 from .errors import BlfControlError
 
 OUT_HELP = "Folder for the outputs (created if missing)."
+EXPORT_CHOICES = ["csv", "parquet"]
+EXPORT_HELP = ("Also write the time series as result.csv or result.parquet (repeat for both; Parquet needs "
+               "pyarrow: pip install 'blfcontrol[parquet]'). result.npz is always written. Columns: t_s, q1_rad, "
+               "e1_rad, tau1_Nm, theta_hat1_p1, ... (see SimResult.columns).")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -31,10 +36,42 @@ def cli(ctx: click.Context, debug: bool) -> None:
     ctx.obj = {"debug": debug}
 
 
+#: Seconds between two plain progress lines (written when stderr is not a terminal).
+PROGRESS_EVERY_S = 5.0
+
+
+class _ProgressLines:
+    """Progress for a log file or a pipe (click's bar prints nothing there): one plain line on
+    stderr every :data:`PROGRESS_EVERY_S` seconds and one at the end, e.g.
+    ``sweep paper_montecarlo: 120/1000 runs, 37 s``."""
+
+    def __init__(self, label: str, total: int, unit: str | None) -> None:
+        self.label, self.total, self.unit = label, total, unit
+        self.t0 = self.last = time.monotonic()
+        self.ended = False
+
+    def __call__(self, done: int, *, first: bool = False) -> None:
+        now = time.monotonic()
+        end = done >= self.total
+        if self.ended or not (end or now - self.last >= PROGRESS_EVERY_S or (first and done)):
+            return
+        self.last, self.ended = now, end
+        what = f"{done}/{self.total} {self.unit}" if self.unit else f"{100 * done / self.total:.0f} %"
+        if first and done:
+            what += " finished before (resumed)"
+        click.echo(f"{self.label}: {what}, {now - self.t0:.0f} s", err=True)
+
+
 @contextmanager
 def _progress(label: str, quiet: bool) -> Iterator:  # noqa: ANN401
+    """A callback ``update(fraction)`` showing a run's progress on stderr: click's bar on a
+    terminal, plain lines otherwise, nothing with --quiet."""
     if quiet:
         yield None
+        return
+    if not _is_terminal():
+        lines = _ProgressLines(label, 1000, None)
+        yield lambda frac: lines(int(frac * 1000))
         return
     with click.progressbar(length=1000, label=label, file=sys.stderr) as bar:
         done = [0]
@@ -45,6 +82,13 @@ def _progress(label: str, quiet: bool) -> Iterator:  # noqa: ANN401
             done[0] = k
 
         yield update
+
+
+def _is_terminal() -> bool:
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):  # a closed or replaced stream
+        return False
 
 
 @contextmanager
@@ -105,27 +149,33 @@ def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
 @click.option("--duration", type=float, default=None, help="Override the simulated time [s].")
 @click.option("--root", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
               help="Refuse scenario files, and paths named in them, outside this folder.")
-@click.option("--quiet", is_flag=True, help="No progress bar and no table.")
-def run(scenario: str, out: Path, duration: float | None, root: Path | None, quiet: bool) -> None:
+@click.option("--export", "export", type=click.Choice(EXPORT_CHOICES), multiple=True, help=EXPORT_HELP)
+@click.option("--quiet", is_flag=True, help="No progress (bar or lines) and no table.")
+def run(scenario: str, out: Path, duration: float | None, root: Path | None, export: tuple[str, ...],
+        quiet: bool) -> None:
     """Simulate SCENARIO and write figure.png, summary.json, result.npz, crossings.json and
-    scenario.toml (the resolved scenario, to repeat the run) into --out."""
-    from .report import check_output_folder, format_summary, output_folder, write_report
+    scenario.toml (the resolved scenario, to repeat the run) into --out; with --export, also
+    result.csv and/or result.parquet."""
+    from .report import check_exports, check_output_folder, format_summary, output_folder, write_report
     from .scenario_file import load_scenario
 
     sc = load_scenario(scenario, root=root)
     if duration is not None:
         sc = sc.replace(duration=duration)
     check_output_folder(out)  # before the simulation, not after it
+    check_exports(export)  # a missing pyarrow is said now, not after the run
     result = _simulate(sc, quiet)
     is_paper = sc.name.startswith("paper")
     # the paper judges the error after 30 s; a shorter run is judged over its second half
     late = 30.0 if sc.duration > 30.0 else 0.5 * sc.duration
     with _finish_writing(), output_folder(out) as tmp:
         summary = write_report(result, tmp, scenario=sc, late_after=late,
-                               late_band_deg=0.05 if is_paper else None, claims=is_paper and late == 30.0)
+                               late_band_deg=0.05 if is_paper else None, claims=is_paper and late == 30.0,
+                               exports=export)
     if not quiet:
         click.echo(format_summary(summary, late_after=late))
-        click.echo(f"wrote {out}/figure.png, summary.json, result.npz, crossings.json, scenario.toml")
+        extra = "".join(f", result.{fmt}" for fmt in dict.fromkeys(export))
+        click.echo(f"wrote {out}/figure.png, summary.json, result.npz{extra}, crossings.json, scenario.toml")
     if summary["status"] != "completed":
         click.echo(f"run {summary['status']}", err=True)
         status = summary["status"]
@@ -141,19 +191,23 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, qui
               help="RMS figures are taken over t >= this [s] (default: min(30 s, half the run)).")
 @click.option("--root", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
               help="Refuse scenario files, and paths named in them, outside this folder.")
-@click.option("--quiet", is_flag=True, help="No progress bar and no table.")
-def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root: Path | None, quiet: bool) -> None:
+@click.option("--export", "export", type=click.Choice(EXPORT_CHOICES), multiple=True, help=EXPORT_HELP)
+@click.option("--quiet", is_flag=True, help="No progress (bar or lines) and no table.")
+def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root: Path | None,
+            export: tuple[str, ...], quiet: bool) -> None:
     """Run every controller of every SCENARIO and compare them: compare.png, compare.json, and
     one sub-folder of run outputs per controller."""
     import matplotlib.pyplot as plt
 
     from .analysis import compare_metrics
     from .plotting import plot_compare
-    from .report import atomic_write, check_output_folder, format_compare, output_folder, write_json, write_report
+    from .report import (atomic_write, check_exports, check_output_folder, format_compare, output_folder,
+                         write_json, write_report)
     from .scenario_file import load_scenarios
 
     runs = [sc for name in scenarios for sc in load_scenarios(name, root=root)]
     check_output_folder(out)  # before the simulations, not after them
+    check_exports(export)
     results = []
     rows = []
     for sc in runs:
@@ -168,7 +222,7 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
             while slug in used:
                 slug += "_"
             used.add(slug)
-            write_report(r, tmp / slug, scenario=sc)
+            write_report(r, tmp / slug, scenario=sc, exports=export)
         fig = plot_compare(results, title=" vs ".join(dict.fromkeys(r.meta["scenario"] for r in results)))
         try:
             atomic_write(tmp / "compare.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
@@ -250,20 +304,35 @@ def _format_plant(sc) -> str:  # noqa: ANN001
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Local processes (default: all cores).")
 @click.option("--root", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
               help="Refuse sweep and scenario files, and paths named in them, outside this folder.")
-@click.option("--quiet", is_flag=True, help="No progress bar and no summary line.")
+@click.option("--export", "export", type=click.Choice(["parquet"]), multiple=True,
+              help="Also write the rows as runs.parquet (needs pyarrow: pip install 'blfcontrol[parquet]'); "
+                   "runs.csv is always written.")
+@click.option("--quiet", is_flag=True, help="No progress (bar or lines) and no summary line.")
 def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None, root: Path | None,
-          quiet: bool) -> None:
-    """Run a sweep (SWEEP.toml, or a bundled sweep's name): runs.csv, summary.json, summary.png.
+          export: tuple[str, ...], quiet: bool) -> None:
+    """Run a sweep (SWEEP.toml, or a bundled sweep's name, see 'blfcontrol sweeps'): runs.csv,
+    summary.json, summary.png. The format: docs/sweep-files.md.
 
-    Started again with the same command, it resumes: runs that finished are not rerun."""
-    from .sweeping import load_sweep, resolve_sweep_path, run_sweep, worker_count
+    Started again with the same command, it resumes: runs that finished are not rerun. Progress
+    goes to stderr: a bar on a terminal, else a line every few seconds."""
+    from .sweeping import load_sweep, resolve_sweep_path, worker_count
+    from .sweeping import sweep as sweep_rows
 
     spec = load_sweep(resolve_sweep_path(sweep_file), root=root)
     if workers is not None and scheduler is None and worker_count(workers, spec.total) < workers:
         click.echo(f"note: --workers {workers} reduced to {worker_count(workers, spec.total)} "
                    f"({spec.total} runs, {os.cpu_count()} cores): more processes would only cost memory", err=True)
     if quiet:
-        rows = run_sweep(spec, out, scheduler=scheduler, workers=workers)
+        rows = sweep_rows(spec, out, scheduler=scheduler, workers=workers, exports=export)
+    elif not _is_terminal():
+        lines = _ProgressLines(f"sweep {spec.name}", spec.total, "runs")
+        calls = [0]
+
+        def progress(done: int, total: int) -> None:
+            calls[0] += 1
+            lines(done, first=calls[0] == 1)
+
+        rows = sweep_rows(spec, out, scheduler=scheduler, workers=workers, progress=progress, exports=export)
     else:
         with click.progressbar(length=spec.total, label=f"sweep {spec.name} ({spec.total} runs)",
                                file=sys.stderr, show_pos=True) as bar:
@@ -273,7 +342,7 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
                 bar.update(done - seen[0])
                 seen[0] = done
 
-            rows = run_sweep(spec, out, scheduler=scheduler, workers=workers, progress=progress)
+            rows = sweep_rows(spec, out, scheduler=scheduler, workers=workers, progress=progress, exports=export)
     if not quiet:
         ok = [r for r in rows if not str(r["status"]).startswith("failed")]
         crossed = sum(1 for r in ok if r["crossings"] > 0)
@@ -281,7 +350,7 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
         click.echo(f"{len(rows)} runs: {crossed} crossed the bound ({100 * crossed / max(len(ok), 1):.1f} %), "
                    f"largest peak |e|/Delta = {peak:.4f}"
                    + (f"; {len(rows) - len(ok)} failed (see the status column)" if len(ok) < len(rows) else ""))
-        click.echo(f"wrote {out}/runs.csv, summary.json, summary.png")
+        click.echo(f"wrote {out}/runs.csv, {'runs.parquet, ' if export else ''}summary.json, summary.png")
 
 
 @cli.command("sweeps")

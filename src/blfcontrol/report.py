@@ -30,7 +30,9 @@ from .errors import ConfigurationError
 from .results import SimResult
 
 __all__ = [
+    "EXPORT_FORMATS",
     "atomic_write",
+    "check_exports",
     "check_output_folder",
     "format_compare",
     "format_summary",
@@ -187,14 +189,17 @@ def write_report(
     late_after: float = 30.0,
     late_band_deg: float | None = None,
     claims: bool = False,
+    exports: tuple[str, ...] = (),
 ) -> dict[str, Any]:
     """Write ``figure.png``, ``summary.json``, ``result.npz`` and ``crossings.json`` into ``out_dir``.
 
     With ``scenario`` (a :class:`~blfcontrol.scenario.Scenario`) the resolved scenario is written
     as ``scenario.toml`` too, so the run can be repeated exactly with ``blfcontrol run``. With
     ``claims`` the summary also holds ``paper_claims``: the paper's claims checked one by one (see
-    :func:`blfcontrol.analysis.check_claims`). Returns the summary.
+    :func:`blfcontrol.analysis.check_claims`). ``exports`` (``"csv"``, ``"parquet"``) adds the
+    time series as ``result.csv`` / ``result.parquet`` (:meth:`SimResult.columns`). Returns the summary.
     """
+    check_exports(exports)
     from .plotting import plot_run  # matplotlib is imported only when a figure is written
 
     out = Path(out_dir)
@@ -203,6 +208,8 @@ def write_report(
     if claims:
         summary["paper_claims"] = check_claims(summary, late_after=late_after)
     result.save(out / "result.npz")
+    for fmt in dict.fromkeys(exports):
+        (result.to_csv if fmt == "csv" else result.to_parquet)(out / f"result.{fmt}")
     fig = plot_run(
         result,
         late_after=late_after,
@@ -228,6 +235,22 @@ def write_report(
     summary["package_version"] = __version__
     write_json(out / "summary.json", summary)
     return summary
+
+
+#: Table formats a run's time series (and a sweep's rows) can be written in, besides result.npz.
+EXPORT_FORMATS = ("csv", "parquet")
+
+
+def check_exports(exports: tuple[str, ...] | list[str]) -> None:
+    """Raise :class:`ConfigurationError` for an unknown format, or Parquet without pyarrow (before
+    any work, so nothing is written)."""
+    from .results import require_pyarrow
+
+    for fmt in exports:
+        if fmt not in EXPORT_FORMATS:
+            raise ConfigurationError(f"export format {fmt!r} is not one of {', '.join(EXPORT_FORMATS)}")
+    if "parquet" in exports:
+        require_pyarrow()
 
 
 def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:

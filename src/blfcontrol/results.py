@@ -4,6 +4,10 @@ Shapes (``N`` samples, ``n`` joints, ``p`` parameters): ``t: (N,)``; ``q, dq, q_
 tau_cmd, tau, K_e: (N, n)`` (``K_e`` holds the diagonal of the gain matrix); ``theta_hat: (N, p)``;
 ``lyapunov: (N,)`` (Eq. (Vl), NaN where undefined). Units: s, rad, rad/s, N*m.
 Files hold plain float arrays and one JSON string, so they load with ``allow_pickle=False``.
+
+For spreadsheets, pandas and polars the time series is also a table (:meth:`SimResult.columns`,
+:meth:`SimResult.to_csv`, :meth:`SimResult.to_parquet`, :meth:`SimResult.to_dataframe`): one row
+per sample, one column per signal and joint, the unit in the column name (:data:`COLUMN_UNITS`).
 """
 
 from __future__ import annotations
@@ -24,12 +28,57 @@ from .errors import ConfigurationError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["SimResult", "excursions", "load_result"]
+__all__ = ["COLUMN_UNITS", "SimResult", "excursions", "load_result", "require_pyarrow"]
 
 _ARRAYS = (
     "t", "q", "dq", "q_d", "dq_d", "e", "e_f", "theta_hat", "tau_cmd", "tau", "K_e", "lyapunov",
     "Delta", "theta", "torque_limit",
 )
+
+
+#: The table form's per-joint signals: (array, column stem, unit suffix). Joint ``i`` (1-based) of
+#: ``q`` is the column ``q{i}_rad``; ``theta_hat`` has one column per parameter, ``theta_hat{j}``
+#: followed by the parameter's name (``theta_hat1_p1``); ``V`` is Eq. (Vl), dimensionless.
+COLUMN_UNITS = (
+    ("q", "q", "rad"), ("dq", "dq", "rad_s"), ("q_d", "q_d", "rad"), ("dq_d", "dq_d", "rad_s"),
+    ("e", "e", "rad"), ("e_f", "e_f", "rad"), ("tau_cmd", "tau_cmd", "Nm"), ("tau", "tau", "Nm"),
+    ("K_e", "K_e", ""),
+)
+
+PARQUET_EXTRA = "parquet"
+
+
+def require_pyarrow() -> Any:
+    """``pyarrow`` (for Parquet files), or a :class:`ConfigurationError` naming the optional extra."""
+    try:
+        import pyarrow
+        import pyarrow.parquet  # noqa: F401
+    except ImportError:
+        raise ConfigurationError(
+            f"Parquet output needs pyarrow, which the base install leaves out: pip install 'blfcontrol[{PARQUET_EXTRA}]' "
+            "(or pip install pyarrow); CSV needs nothing extra") from None
+    return pyarrow
+
+
+def _atomic(path: Path, write: Any) -> Path:
+    """Write ``path`` through a temporary file in its folder, then rename: a crash leaves the old
+    file or none, never a torn one."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in name).strip("_")
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,21 +149,69 @@ class SimResult:
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the result to ``path`` (``.npz``) atomically: a crash leaves the old file or none."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         payload = self.arrays()
         extra = {"parameter_names": list(self.parameter_names), "meta": self.meta}
-        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+        return _atomic(Path(path), lambda fh: np.savez_compressed(fh, **payload, info=np.array(json.dumps(extra))))
+
+    def columns(self) -> dict[str, FloatArray]:
+        """The time series as named columns of length ``N``, units in the names (no dependency).
+
+        ``t_s``; per joint ``i`` = 1..n: ``q{i}_rad``, ``dq{i}_rad_s`` (the plant's velocity, for
+        analysis: the controller never sees it), ``q_d{i}_rad``, ``dq_d{i}_rad_s``, ``e{i}_rad``
+        (``e = q_d - q``), ``e_f{i}_rad``, ``tau_cmd{i}_Nm`` (commanded), ``tau{i}_Nm`` (applied,
+        after the actuator), ``K_e{i}`` (the barrier gain's diagonal); per parameter ``j``:
+        ``theta_hat{j}_{name}`` (``theta_hat{j}`` without names; the parameter's own unit);
+        ``V`` (Eq. (Vl), NaN where undefined). ``polars.DataFrame(result.columns())`` and
+        ``pandas.DataFrame(result.columns())`` take it as it is.
+        """
+        cols: dict[str, FloatArray] = {"t_s": self.t}
+        for attr, stem, unit in COLUMN_UNITS:
+            a = getattr(self, attr)
+            for i in range(self.n):
+                cols[f"{stem}{i + 1}" + (f"_{unit}" if unit else "")] = a[:, i]
+        names = self.parameter_names if len(self.parameter_names) == self.p else ()
+        for j in range(self.p):
+            tail = _safe(names[j]) if names else ""
+            cols[f"theta_hat{j + 1}" + (f"_{tail}" if tail else "")] = self.theta_hat[:, j]
+        cols["V"] = self.lyapunov
+        return cols
+
+    def to_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Write :meth:`columns` as CSV (header row, comma-separated, ``%.17g``: the floats read back
+        exactly; NaN as ``nan``), atomically. ``pandas.read_csv(path)`` and ``polars.read_csv(path)``
+        read it as it is."""
+        cols = self.columns()
+        table = np.column_stack(list(cols.values()))
+
+        def write(fh: Any) -> None:
+            fh.write((",".join(cols) + "\n").encode())
+            np.savetxt(fh, table, delimiter=",", fmt="%.17g")
+
+        return _atomic(Path(path), write)
+
+    def to_parquet(self, path: str | os.PathLike[str]) -> Path:
+        """Write :meth:`columns` as a Parquet file (needs the optional extra ``parquet``: pyarrow),
+        atomically. The file's metadata key ``blfcontrol`` holds a JSON record of the rest:
+        ``parameter_names``, ``Delta_rad``, ``theta``, ``torque_limit_Nm`` and ``meta``."""
+        pa = require_pyarrow()
+        import pyarrow.parquet as pq
+
+        info = {"parameter_names": list(self.parameter_names), "Delta_rad": self.Delta.tolist(),
+                "theta": self.theta.tolist(), "torque_limit_Nm": self.torque_limit.tolist(), "meta": self.meta}
+        table = pa.table(self.columns())
+        table = table.replace_schema_metadata({"blfcontrol": json.dumps(info, default=str)})
+        return _atomic(Path(path), lambda fh: pq.write_table(table, fh))
+
+    def to_dataframe(self) -> Any:
+        """:meth:`columns` as a ``pandas.DataFrame`` (pandas is not a dependency: an
+        ``ImportError`` says so; ``columns()`` needs nothing)."""
         try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, **payload, info=np.array(json.dumps(extra)))
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+            import pandas as pd
+        except ImportError:
+            raise ImportError("SimResult.to_dataframe needs pandas (pip install pandas); without it, "
+                              "result.columns() gives the same columns as a dict of arrays "
+                              "(e.g. polars.DataFrame(result.columns()))") from None
+        return pd.DataFrame(self.columns())
 
 
 def load_result(path: str | os.PathLike[str]) -> SimResult:

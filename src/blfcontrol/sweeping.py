@@ -63,7 +63,8 @@ import numpy as np
 from .errors import ConfigurationError
 from .scenario_file import BUNDLED_DIR, check_inside_root, read_toml, resolve_scenario_path, scenario_from_dict
 
-__all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep"]
+__all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep",
+           "write_parquet"]
 
 BUNDLED_SWEEPS = Path(__file__).parent / "sweeps"
 
@@ -341,7 +342,7 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
             values = dict(spec.points[i // (spec.runs if spec.random else 1)])
         row = {"run": i, "seed": spec.seed + i, **{f"in.{k}": json.dumps(v) for k, v in values.items()}}
         row.update(peak_bound_ratio=float("nan"), crossings=-1, constraint_held=False, late_error_deg=float("nan"),
-                   peak_torque=float("nan"), status=f"failed: invalid scenario: {exc}",
+                   peak_torque_Nm=float("nan"), status=f"failed: invalid scenario: {exc}",
                    wall_s=time.perf_counter() - w0)
         return row
     try:
@@ -352,7 +353,7 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
         row = {"run": i, "seed": spec.seed + i, **{f"in.{k}": json.dumps(v) for k, v in values.items()}}
         row.update({f"bound_ratio_{j + 1}": float("nan") for j in range(sc.n)})
         row.update(peak_bound_ratio=float("nan"), crossings=-1, constraint_held=False,
-                   late_error_deg=float("nan"), peak_torque=float("nan"),
+                   late_error_deg=float("nan"), peak_torque_Nm=float("nan"),
                    status=f"failed: {type(exc).__name__}: {exc}", wall_s=time.perf_counter() - w0)
         return row
     wall = time.perf_counter() - w0
@@ -367,7 +368,7 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
     row["crossings"] = s["n_crossings"]
     row["constraint_held"] = s["constraint_held"]
     row["late_error_deg"] = max(late) if late else float("nan")
-    row["peak_torque"] = max(s["max_abs_torque"])
+    row["peak_torque_Nm"] = max(s["max_abs_torque"])
     row["status"] = s["status"]
     row["wall_s"] = wall
     if spec.timeseries and out_dir is not None:
@@ -408,6 +409,8 @@ def _journal_rows(path: Path, total: int) -> dict[int, dict[str, Any]]:
                 "remove that line or start a new folder")
         if run in rows:
             raise ConfigurationError(f"{path} line {k + 1} repeats run {run}; remove one of the two lines")
+        if "peak_torque" in row:  # a journal of version 0.1.0 before the unit was in the name
+            row = {("peak_torque_Nm" if key == "peak_torque" else key): v for key, v in row.items()}
         rows[run] = row
         good_end += len(raw) + (0 if last else 1)
     if good_end < len(data):  # a torn tail: cut it, so the next row starts on a line of its own
@@ -521,10 +524,13 @@ def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, 
         for i in todo:
             yield run_one(spec, i, out)
         return
-    with ProcessPoolExecutor(max_workers=n, initializer=_die_with_parent) as pool:
+    pool = ProcessPoolExecutor(max_workers=n, initializer=_die_with_parent)
+    try:
         futs = [pool.submit(run_one, spec, i, out) for i in todo]
         for f in as_completed(futs):
             yield f.result()
+    finally:  # done, or interrupted / failed: no queued run starts (the running ones end with us)
+        pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _connect(Client, scheduler: str):  # noqa: ANN001, ANN202
@@ -554,10 +560,13 @@ def _connect(Client, scheduler: str):  # noqa: ANN001, ANN202
 
 def _die_with_parent() -> None:
     """In a worker process: be killed when the sweep's process dies (Linux's parent-death signal),
-    rather than run on for minutes with a few hundred MiB each."""
+    rather than run on for minutes with a few hundred MiB each; and leave Ctrl-C to the sweep's
+    process (a terminal sends it to the whole process group: each worker would print a traceback)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         import ctypes
-        import signal
 
         try:
             ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
@@ -578,6 +587,22 @@ def _write_table(path: Path, rows: list[dict[str, Any]]) -> None:
     w.writeheader()
     w.writerows(rows)
     atomic_write(path, lambda fh: fh.write(buf.getvalue().encode()))
+
+
+def write_parquet(path: str | os.PathLike[str], rows: list[dict[str, Any]]) -> Path:
+    """Write a sweep's rows as a Parquet table (needs pyarrow, the extra ``parquet``), atomically:
+    the columns of runs.csv, a missing value (a failed run's per-joint ratios) as null."""
+    import pyarrow.parquet as pq
+
+    from .report import atomic_write
+    from .results import require_pyarrow
+
+    pa = require_pyarrow()
+    keys: list[str] = []
+    for r in rows:
+        keys.extend(k for k in r if k not in keys)
+    table = pa.table({k: [r.get(k) for r in rows] for k in keys})
+    return atomic_write(Path(path), lambda fh: pq.write_table(table, fh))
 
 
 def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> None:
@@ -618,11 +643,20 @@ def sweep(
     scheduler: str | None = None,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    exports: tuple[str, ...] = (),
 ) -> list[dict[str, Any]]:
     """Run a sweep given as a :class:`SweepSpec`, a sweep file, or a bundled sweep's name.
 
     The Python form of ``blfcontrol sweep``; see :func:`run_sweep` for the arguments.
+    ``exports=("parquet",)`` writes the rows as ``runs.parquet`` too (needs pyarrow, the extra
+    ``parquet``; checked before any run); ``runs.csv`` is always written.
     """
+    from .report import check_exports
+
+    check_exports(exports)  # a missing pyarrow is said now, not after the sweep
     if not isinstance(spec, SweepSpec):
         spec = load_sweep(resolve_sweep_path(spec))
-    return run_sweep(spec, out_dir, scheduler=scheduler, workers=workers, progress=progress)
+    rows = run_sweep(spec, out_dir, scheduler=scheduler, workers=workers, progress=progress)
+    if "parquet" in exports:
+        write_parquet(Path(out_dir) / "runs.parquet", rows)
+    return rows

@@ -1,0 +1,164 @@
+"""Tables for spreadsheets, pandas and polars: a run's time series as CSV / Parquet (Python and
+``--export``), a sweep's rows as Parquet, and progress lines when stderr is not a terminal."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import blfcontrol as bc
+from blfcontrol import cli as cli_module
+from blfcontrol.cli import main
+
+BASE = Path(bc.__file__).parent / "scenarios" / "paper_sampled.toml"
+
+HEADER_TWO_LINK = [
+    "t_s", "q1_rad", "q2_rad", "dq1_rad_s", "dq2_rad_s", "q_d1_rad", "q_d2_rad", "dq_d1_rad_s", "dq_d2_rad_s",
+    "e1_rad", "e2_rad", "e_f1_rad", "e_f2_rad", "tau_cmd1_Nm", "tau_cmd2_Nm", "tau1_Nm", "tau2_Nm", "K_e1", "K_e2",
+    "theta_hat1_p1", "theta_hat2_p2", "theta_hat3_p3", "theta_hat4_fd1", "theta_hat5_fd2", "V",
+]
+
+
+@pytest.fixture(scope="module")
+def run() -> bc.SimResult:
+    return bc.simulate(bc.paper_scenario().replace(duration=0.5))
+
+
+def _cli(*args: str) -> int:
+    """Run the command line in this process; its exit code (main returns on success)."""
+    try:
+        main(list(args))
+    except SystemExit as exc:
+        return 0 if exc.code is None else int(exc.code)
+    return 0
+
+
+def _no_module(monkeypatch: pytest.MonkeyPatch, name: str) -> None:
+    """Make ``import name`` fail as it does where the package is not installed."""
+    for mod in [m for m in sys.modules if m == name or m.startswith(name + ".")]:
+        monkeypatch.delitem(sys.modules, mod)
+    monkeypatch.setitem(sys.modules, name, None)
+
+
+def test_columns_csv_and_parquet_hold_the_arrays_exactly(run: bc.SimResult, tmp_path: Path) -> None:
+    cols = run.columns()
+    assert list(cols) == HEADER_TWO_LINK
+    assert np.array_equal(cols["e2_rad"], run.e[:, 1]) and np.array_equal(cols["tau1_Nm"], run.tau[:, 0])
+    assert np.array_equal(cols["theta_hat4_fd1"], run.theta_hat[:, 3])
+    np.testing.assert_array_equal(cols["V"], run.lyapunov)
+    path = run.to_csv(tmp_path / "r.csv")
+    with path.open() as fh:
+        assert next(csv.reader(fh)) == HEADER_TWO_LINK
+    back = np.genfromtxt(path, delimiter=",", names=True)
+    assert back.shape == run.t.shape
+    for name in HEADER_TWO_LINK:  # %.17g: every float reads back bit for bit, so equality, no tolerance
+        np.testing.assert_array_equal(back[name], cols[name], err_msg=name)
+    pq = pytest.importorskip("pyarrow.parquet")
+    table = pq.read_table(run.to_parquet(tmp_path / "r.parquet"))
+    assert table.column_names == HEADER_TWO_LINK
+    for name in HEADER_TWO_LINK:
+        np.testing.assert_array_equal(table[name].to_numpy(), cols[name], err_msg=name)
+    info = json.loads(table.schema.metadata[b"blfcontrol"])
+    assert info["parameter_names"] == ["p1", "p2", "p3", "fd1", "fd2"]
+    assert info["Delta_rad"] == run.Delta.tolist() and info["meta"]["scenario"] == "paper"
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_without_pyarrow_or_pandas_the_error_names_what_to_install(run: bc.SimResult, tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    _no_module(monkeypatch, "pyarrow")
+    with pytest.raises(bc.ConfigurationError, match=r"blfcontrol\[parquet\]"):
+        run.to_parquet(tmp_path / "r.parquet")
+    assert not (tmp_path / "r.parquet").exists()
+    _no_module(monkeypatch, "pandas")
+    with pytest.raises(ImportError, match=r"needs pandas.*columns\(\)"):
+        run.to_dataframe()
+
+
+def test_to_dataframe_with_pandas(run: bc.SimResult) -> None:
+    pytest.importorskip("pandas")
+    df = run.to_dataframe()
+    assert list(df.columns) == HEADER_TWO_LINK
+    np.testing.assert_array_equal(df["q1_rad"].to_numpy(), run.q[:, 0])
+
+
+def test_run_export_writes_the_tables_in_the_output_folder(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    pytest.importorskip("pyarrow")
+    out = tmp_path / "o"
+    assert _cli("run", "paper", "--duration", "0.3", "--out", str(out), "--export", "csv", "--export", "parquet") == 0
+    assert "result.csv, result.parquet" in capsys.readouterr().out
+    with (out / "result.csv").open() as fh:
+        assert next(csv.reader(fh)) == HEADER_TWO_LINK
+    loaded = bc.load_result(out / "result.npz")  # still written, and the tables agree with it
+    back = np.genfromtxt(out / "result.csv", delimiter=",", names=True)
+    np.testing.assert_array_equal(back["e1_rad"], loaded.e[:, 0])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]  # nothing beside the folder (no stray temp)
+
+
+@pytest.mark.parametrize("argv, missing, match", [
+    (["--export", "xlsx"], None, "Invalid value for '--export': 'xlsx' is not one of 'csv', 'parquet'"),
+    (["--export", "parquet"], "pyarrow", r"blfcontrol\[parquet\]"),
+])
+def test_bad_export_is_exit_2_and_nothing_is_written(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                                     monkeypatch: pytest.MonkeyPatch, argv: list[str],
+                                                     missing: str | None, match: str) -> None:
+    if missing:
+        _no_module(monkeypatch, missing)
+    out = tmp_path / "o"
+    assert _cli("run", "paper", "--duration", "0.3", "--out", str(out), *argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and len(err.strip().splitlines()) == 1
+    import re
+    assert re.search(match, err), err
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def _sweep(tmp: Path, runs: int) -> Path:
+    (tmp / "base.toml").write_text(BASE.read_text().replace("duration_s = 60.0", "duration_s = 0.2"))
+    f = tmp / "sweep.toml"
+    f.write_text(f'[sweep]\nbase = "base.toml"\nname = "tiny"\nruns = {runs}\nseed = 1\nlate_after_s = 0.1\n'
+                 '[[sweep.random]]\nkey = "initial.error"\nkind = "fraction_of_bound"\nlow = -0.5\nhigh = 0.5\n')
+    return f
+
+
+def test_sweep_parquet_rows_and_progress_lines_off_a_terminal(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    pq = pytest.importorskip("pyarrow.parquet")
+    monkeypatch.setattr(cli_module, "PROGRESS_EVERY_S", 0.0)  # a line per finished run (default: 5 s)
+    f = _sweep(tmp_path, 4)
+    assert _cli("sweep", str(f), "--out", str(tmp_path / "s"), "--workers", "1", "--export", "parquet") == 0
+    cap = capsys.readouterr()
+    lines = [ln for ln in cap.err.splitlines() if ln.startswith("sweep tiny:")]
+    # with no interval: a line at the start and one per finished run, with the elapsed time (capsys is no tty)
+    assert [ln.split(":")[1].split(",")[0].strip() for ln in lines] == [f"{k}/4 runs" for k in range(5)]
+    assert all(ln.endswith(" s") for ln in lines)
+    table = pq.read_table(tmp_path / "s" / "runs.parquet").to_pylist()
+    with (tmp_path / "s" / "runs.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["run"] for r in table] == [int(r["run"]) for r in rows] == [0, 1, 2, 3]
+    assert "peak_torque_Nm" in rows[0] and "peak_torque" not in rows[0]
+    for a, b in zip(table, rows):
+        assert a["peak_bound_ratio"] == float(b["peak_bound_ratio"])  # CSV holds repr(float): exact
+        assert a["in.initial.error_rad"] == b["in.initial.error_rad"]
+    # resumed (nothing left to run) and --quiet: no progress at all
+    assert _cli("sweep", str(f), "--out", str(tmp_path / "s"), "--workers", "1", "--quiet") == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_a_resumed_old_journal_gets_the_unit_in_the_torque_column(tmp_path: Path) -> None:
+    f = _sweep(tmp_path, 3)
+    out = tmp_path / "s"
+    bc.run_sweep(bc.load_sweep(f), out, workers=1)
+    journal = out / "runs.jsonl"
+    old = [json.loads(x) for x in journal.read_text().splitlines()]
+    old = [{("peak_torque" if k == "peak_torque_Nm" else k): v for k, v in r.items()} for r in old[:2]]
+    journal.write_text("".join(json.dumps(r) + "\n" for r in old))  # as version 0.1.0 wrote it, 2 of 3 runs
+    rows = bc.run_sweep(bc.load_sweep(f), out, workers=1)
+    assert [r["run"] for r in rows] == [0, 1, 2]
+    assert all("peak_torque_Nm" in r and "peak_torque" not in r for r in rows)
+    assert rows[0]["peak_torque_Nm"] == old[0]["peak_torque"]
