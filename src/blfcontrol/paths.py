@@ -12,17 +12,20 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from ._struct import own_kernel
+from .controllers.base import RealtimeController
 from .controllers.blf_core import why_no_core
 from .controllers.blf_realtime import BLFRealtime
 from .errors import ConfigurationError
 from .integrators import COMPILED_METHODS
 
 if TYPE_CHECKING:
-    from .controllers.base import RealtimeController
     from .scenario import Scenario
 
-__all__ = ["realtime", "why_not_compiled"]
+__all__ = ["SaturatedRealtime", "realtime", "why_not_compiled"]
 
 
 def why_not_compiled(scenario: Scenario) -> str | None:
@@ -43,15 +46,38 @@ def why_not_compiled(scenario: Scenario) -> str | None:
 
 
 def realtime(controller: Any, *, adaptation: str = "stieltjes", filter_method: str = "foh", strict: bool = False,
-             fast: bool | None = None) -> RealtimeController:
+             fast: bool | None = None, torque_limit: ArrayLike | None = None) -> RealtimeController:
     """The sampled-data (real-time) form of a :class:`~blfcontrol.controllers.blf.BLFController`.
 
-    By default (``fast=None``) the compiled :class:`~blfcontrol.fast.realtime.CompiledRealtime`
-    where the controller has a compiled form (any robot: one whose model is not compiled computes
-    ``Y_d`` itself, Pinocchio's C++ for a URDF arm), else the NumPy
-    :class:`~blfcontrol.controllers.blf_realtime.BLFRealtime` with the reason in its
-    ``path_reason``. ``fast=False``: always the NumPy form; ``fast=True``: the compiled one or a
-    :class:`~blfcontrol.errors.ConfigurationError` saying why not.
+    Use: ``ctrl.reset(t0, q0)`` once with the first measurement, then ``tau = ctrl.step(t, q)``
+    at every sample (``t`` in s, non-decreasing; ``q: (n,)`` the measured joint positions in rad;
+    the velocity is never needed). The tracking error is ``e = q_d - q`` (desired minus
+    measured, as in the paper), so a joint behind its desired position has ``e > 0``.
+
+    **Saturation.** ``step()`` returns the commanded torque ``tau`` of Eq. (tau), in N*m,
+    **unsaturated**: the controller knows nothing of the motors, and far from the bound or during
+    a transient it can ask for far more than an actuator gives (thousands of N*m with large gains).
+    Clip it to your actuator's limits before applying it, or pass ``torque_limit`` (a number or
+    ``(n,)``, e.g. ``scenario.torque_limit()``): ``step()`` then returns
+    ``clip(tau, -torque_limit, torque_limit)``, what a :class:`~blfcontrol.actuators.TorqueSaturation`
+    applies in :func:`~blfcontrol.simulate`. Either way the adaptation runs on the error alone,
+    as in the paper (saturation is not fed back).
+
+    **Signals.** ``ctrl.signals()`` returns copies of the last step's internal signals:
+    ``e`` (rad, ``q_d - q``), ``e_f`` (rad, the filtered error of Eq. (ef)), ``K_e`` (the
+    barrier gain's diagonal, Eq. (Keln)), ``theta_hat`` (``(p,)``, Eq. (hattheta)),
+    ``tau_cmd`` (N*m, unsaturated); with ``torque_limit`` also ``tau`` (N*m, what ``step()``
+    returned). ``ctrl.crossings`` lists measurements on or past the bound as
+    ``(t, joint, excess_rad)`` (with ``strict=True`` such a step raises instead).
+
+    **Path.** By default (``fast=None``) the compiled
+    :class:`~blfcontrol.fast.realtime.CompiledRealtime` where the controller has a compiled form
+    (any robot: one whose model is not compiled computes ``Y_d`` itself, Pinocchio's C++ for a
+    URDF arm), else the NumPy :class:`~blfcontrol.controllers.blf_realtime.BLFRealtime` with the
+    reason in its ``path_reason``. ``fast=False``: always the NumPy form; ``fast=True``: the
+    compiled one or a :class:`~blfcontrol.errors.ConfigurationError` saying why not.
+
+    ``examples/realtime_loop.py`` runs such a loop against the library's plant and against MuJoCo.
     """
     from .fast.realtime import CompiledRealtime
 
@@ -60,7 +86,51 @@ def realtime(controller: Any, *, adaptation: str = "stieltjes", filter_method: s
     if fast is False or why is not None:
         if fast and why is not None:
             raise ConfigurationError(f"the fast path does not apply to this controller: {why}")
-        rt = BLFRealtime(controller, **options)  # type: ignore[arg-type]
+        rt: Any = BLFRealtime(controller, **options)  # type: ignore[arg-type]
         rt.path_reason = "fast=False" if fast is False else why
+    else:
+        rt = CompiledRealtime(controller, **options)
+    if torque_limit is None:
         return rt
-    return CompiledRealtime(controller, **options)
+    return SaturatedRealtime(rt, torque_limit)
+
+
+class SaturatedRealtime(RealtimeController):
+    """A real-time controller whose ``step()`` returns its torque clipped to ``±torque_limit``
+    (N*m, per joint; ``inf`` leaves a joint unclipped). Made by ``realtime(...,
+    torque_limit=...)``; ``controller`` is the unsaturated one inside, and every other attribute
+    (``crossings``, ``path``, ``path_reason``, ``spec``) is that controller's."""
+
+    def __init__(self, controller: RealtimeController, torque_limit: ArrayLike) -> None:
+        lim = np.broadcast_to(np.asarray(torque_limit, dtype=float), (controller.n,)).copy()
+        if np.any(np.isnan(lim)) or np.any(lim <= 0):
+            raise ConfigurationError(f"torque_limit must be > 0 N*m on every joint (inf: no limit), got {lim.tolist()}")
+        self.controller = controller
+        self.torque_limit = lim
+        self._tau: NDArray[np.float64] | None = None
+
+    @property
+    def n(self) -> int:
+        return self.controller.n
+
+    def __getattr__(self, name: str) -> Any:  # crossings, path, path_reason, spec, ...
+        if name == "controller":  # not set yet (during unpickling): no recursion
+            raise AttributeError(name)
+        return getattr(self.controller, name)
+
+    def reset(self, t0: float, q0: ArrayLike) -> None:
+        self.controller.reset(t0, q0)
+        self._tau = None
+
+    def step(self, t: float, q: ArrayLike) -> NDArray[np.float64]:
+        """The controller's torque for ``(t, q)``, clipped to ``±torque_limit``."""
+        tau = np.clip(self.controller.step(t, q), -self.torque_limit, self.torque_limit)
+        self._tau = tau
+        return tau.copy()
+
+    def signals(self) -> dict[str, NDArray[np.float64]]:
+        """The controller's signals (``tau_cmd`` unsaturated) and ``tau``, the clipped torque."""
+        out = self.controller.signals()
+        out["tau"] = (np.clip(out["tau_cmd"], -self.torque_limit, self.torque_limit) if self._tau is None
+                      else self._tau.copy())
+        return out

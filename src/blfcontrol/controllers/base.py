@@ -105,8 +105,10 @@ class FullStateController(_ControllerBase):
 class RealtimeController(ABC):
     """A controller for a fixed-rate loop: ``reset(t0, q0)`` once, then ``tau = step(t, q)`` per sample.
 
-    It holds its own state and never needs the velocity. ``signals()`` returns the internal
-    signals of the last step (copies).
+    It holds its own state and never needs the velocity. ``step()`` returns the *commanded*
+    torque, unsaturated (clip it to the actuator's limits, or make the controller with
+    ``blfcontrol.realtime(..., torque_limit=...)``). ``signals()`` returns the internal signals
+    of the last step (copies); the error is ``e = q_d - q``. See :func:`blfcontrol.paths.realtime`.
     """
 
     @property
@@ -120,11 +122,13 @@ class RealtimeController(ABC):
 
     @abstractmethod
     def step(self, t: float, q: FloatArray) -> FloatArray:
-        """Torque command for the measurement ``q`` taken at time ``t`` (``t`` non-decreasing)."""
+        """Torque command [N*m, unsaturated] for the measurement ``q`` [rad] taken at time ``t``
+        [s] (``t`` non-decreasing)."""
 
     @abstractmethod
     def signals(self) -> dict[str, FloatArray]:
-        """Signals of the last step: ``e``, ``e_f``, ``theta_hat``, ``K_e``, ``tau_cmd``."""
+        """Signals of the last step: ``e = q_d - q`` [rad], ``e_f`` [rad], ``theta_hat``, ``K_e``,
+        ``tau_cmd`` [N*m, unsaturated]."""
 
 
 class RealtimeFullStateController(ABC):

@@ -163,10 +163,12 @@ class BLFRealtime(RealtimeController):
         return w + T * (u_prev - self._lam * w)
 
     def step(self, t: float, q: ArrayLike) -> FloatArray:
-        """Torque command for the measurement ``q`` at time ``t`` (>= the previous step's time).
+        """Torque command of Eq. (tau) [N*m] for the measurement ``q`` [rad] at time ``t`` [s]
+        (>= the previous step's time), with ``e = q_d(t) - q``.
 
-        A step at the previous step's time re-evaluates that sample without advancing the
-        integrals.
+        The torque is **not saturated**: clip it to the actuator's limits before applying it (or
+        use ``blfcontrol.realtime(..., torque_limit=...)``). A step at the previous step's time
+        re-evaluates that sample without advancing the integrals.
         """
         st = self._state
         if st is None:
@@ -205,6 +207,8 @@ class BLFRealtime(RealtimeController):
         return tau.copy()
 
     def signals(self) -> dict[str, FloatArray]:
+        """The last step's ``e = q_d - q`` [rad], ``e_f`` [rad], ``K_e``, ``theta_hat``, ``tau_cmd``
+        [N*m, unsaturated] (copies)."""
         st = self._state
         if st is None:
             raise ConfigurationError("call reset(t0, q0) first")
