@@ -237,11 +237,9 @@ def test_sigterm_keeps_the_partial_run_and_says_so(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "blfcontrol.cli", "run", "paper", "--duration", "3000",
                              "--out", str(out)], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    t0 = time.monotonic()
-    line = ""
-    while "simulating" not in line and time.monotonic() - t0 < 120:
-        line = proc.stderr.readline()
-    time.sleep(3.0)
+    # ~1.5 s of start-up, then ~3 ms of wall time per simulated second here: 3.5 s lands inside the
+    # run (a cold start lands in the compile: the partial result is then the initial state)
+    time.sleep(3.5)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import stat
 import subprocess
 import sys
@@ -171,4 +172,59 @@ def test_sigkill_at_random_moments_leaves_the_old_or_the_new_set(tmp_path: Path)
         have = {held}
     assert run_cli("run", "paper", "--duration", "0.7", "--out", str(out), "--quiet").returncode == 0
     assert _complete_set(out) == 0.7
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def _wait_until_importing_numpy(pid: int, timeout: float = 60.0) -> None:
+    """Return once process ``pid`` has loaded NumPy's compiled core: it is then inside the
+    package's imports (blfcontrol imports NumPy, SciPy, Numba, Pinocchio, ... in ~1 s)."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:  # the command line first: between fork and exec the child still maps the parent's NumPy
+            if (b"blfcontrol" in Path(f"/proc/{pid}/cmdline").read_bytes()
+                    and "_multiarray_umath" in Path(f"/proc/{pid}/maps").read_text()):
+                return
+        except OSError:
+            pass
+        time.sleep(0.002)
+    raise AssertionError("the process never loaded NumPy")
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc to see the imports")
+def test_ctrl_c_while_starting_ends_as_interrupted_without_a_traceback(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "blfcontrol.cli", "run", "paper", "--duration", "0.5",
+                             "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_until_importing_numpy(proc.pid)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and ("aborted" in err or "interrupted" in err), err
+
+
+def test_sigint_at_random_moments_leaves_the_old_or_the_new_set(tmp_path: Path) -> None:
+    """The Ctrl-C twin of the SIGKILL campaign: each interrupted run ends without a traceback
+    and leaves one complete set, the previous one or its own partial result (status
+    "interrupted"), never a mix."""
+    import random
+
+    out = tmp_path / "out"
+    assert run_cli("run", "paper", "--duration", "0.5", "--out", str(out), "--quiet").returncode == 0
+    rng = random.Random(3)
+    previous = _complete_set(out)
+    for k in range(3):
+        duration = 600.0 + k  # long enough that most interrupts land inside the simulation
+        proc = subprocess.Popen([sys.executable, "-m", "blfcontrol.cli", "run", "paper", "--duration", str(duration),
+                                 "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                text=True)
+        time.sleep(rng.uniform(0.2, 3.0))
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode in (0, 130), err
+        assert "Traceback" not in err, err
+        held = _complete_set(out)
+        status = json.loads((out / "summary.json").read_text())["status"]
+        own = held == duration or (held < duration and "interrupted" in status)
+        assert held == previous or own, (held, previous, status)  # the old set, or this run's whole set
+        previous = held
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

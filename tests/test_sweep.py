@@ -282,3 +282,91 @@ def test_a_scheduler_address_that_is_not_one_is_said(tmp_path: Path, monkeypatch
     finally:
         silent.close()
     assert not (tmp_path / "out" / "runs.jsonl").read_text()  # nothing ran
+
+
+def _journal(path: Path) -> list[dict]:
+    """Every line of the journal, each a whole JSON row (a torn line fails the test)."""
+    text = path.read_text()
+    assert text == "" or text.endswith("\n"), "the journal ends inside a row"
+    return [json.loads(line) for line in text.splitlines()]
+
+
+def test_disk_full_while_writing_the_journal_keeps_whole_rows_and_the_resume_completes(tmp_path: Path) -> None:
+    """A file-size limit (what a full disk looks like to the writer) stops the sweep with one clear
+    error; the journal is cut back to its last whole row, and the same command without the limit
+    finishes the sweep with every run exactly once."""
+    import resource
+
+    limit = 8_000  # bytes: room for a dozen rows of ~500 bytes
+    sweep = write_sweep(tmp_path, runs=30, duration=2.0, grid=False)
+    out = tmp_path / "k"
+    cmd = [sys.executable, "-m", "blfcontrol.cli", "sweep", str(sweep), "--out", str(out), "--workers", "1", "--quiet"]
+
+    def limited() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # the write fails with EFBIG instead of killing
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, preexec_fn=limited)
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr and "cannot append run" in res.stderr and "resume" in res.stderr
+    kept = _journal(out / "runs.jsonl")
+    assert 1 <= len(kept) < 30 and (out / "runs.jsonl").stat().st_size <= limit
+    assert len({r["run"] for r in kept}) == len(kept)
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    rows = _journal(out / "runs.jsonl")
+    assert sorted(r["run"] for r in rows) == list(range(30))
+    assert rows[: len(kept)] == kept  # the rows written before the fault are kept as they were
+
+
+def test_sigint_at_random_moments_of_a_sweep_loses_and_repeats_nothing(tmp_path: Path) -> None:
+    """A fault campaign: Ctrl-C (SIGINT to the whole process group, as a terminal sends it) at
+    random moments of start-up and of the runs; each time the command ends as interrupted without
+    a traceback, the journal holds whole rows only, and the resumed sweep has every run once."""
+    import random
+
+    sweep = write_sweep(tmp_path, runs=150, duration=20.0, grid=False)
+    out = tmp_path / "k"
+    cmd = [sys.executable, "-m", "blfcontrol.cli", "sweep", str(sweep), "--out", str(out), "--workers", "2", "--quiet"]
+    rng = random.Random(11)
+    previous: list[dict] = []
+    for _ in range(4):
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
+        time.sleep(rng.uniform(0.3, 4.0))
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode in (130, 0), err  # 0: it had finished before the interrupt
+        assert "Traceback" not in err, err
+        rows = _journal(out / "runs.jsonl") if (out / "runs.jsonl").exists() else []
+        assert len({r["run"] for r in rows}) == len(rows)
+        assert rows[: len(previous)] == previous  # finished rows stay as they were
+        previous = rows
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    rows = _journal(out / "runs.jsonl")
+    assert sorted(r["run"] for r in rows) == list(range(150))
+
+
+def test_a_second_sweep_into_the_same_folder_is_refused_and_files_get_the_umask(tmp_path: Path) -> None:
+    sweep = write_sweep(tmp_path, runs=200, duration=20.0, grid=False)
+    out = tmp_path / "k"
+    proc = subprocess.Popen([sys.executable, "-m", "blfcontrol.cli", "sweep", str(sweep), "--out", str(out),
+                             "--workers", "1", "--quiet"])
+    try:
+        deadline = time.time() + 180
+        while time.time() < deadline and not ((out / "runs.jsonl").exists() and (out / "runs.jsonl").stat().st_size):
+            time.sleep(0.05)
+        with pytest.raises(bc.ConfigurationError, match="being written by another blfcontrol process"):
+            bc.run_sweep(bc.load_sweep(sweep), out, workers=1)
+    finally:
+        proc.kill()
+        proc.wait()
+    small = write_sweep(tmp_path, runs=2, duration=0.2, grid=False)
+    mask = os.umask(0o022)
+    try:
+        bc.run_sweep(bc.load_sweep(small), tmp_path / "m", workers=1)
+    finally:
+        os.umask(mask)
+    for f in (tmp_path / "m").iterdir():
+        assert f.stat().st_mode & 0o777 == 0o644, f.name

@@ -13,39 +13,51 @@ Quick use::
 
 from __future__ import annotations
 
-from . import _cache  # noqa: F401 -- first: it refreshes the compiled-kernel cache (see there)
-from ._version import __version__
-from .analysis import check_claims, summarize
-from .actuators import IdealActuator, TorqueSaturation
-from .barriers import AsymmetricLogBarrier, Barrier, ConstantGain, LogBarrier, ScaledTanBarrier, TanBarrier
-from .controllers import (
-    BLFController,
-    BLFRealtime,
-    DCALController,
-    FullStateController,
-    OutputFeedbackController,
-    PDController,
-    RealtimeController,
-)
-from .disturbances import PayloadChange, TorqueDisturbance
-from .errors import (
-    BlfControlError,
-    BoundViolationError,
-    ConfigurationError,
-    GainConditionWarning,
-    MeasurementError,
-    SimulationError,
-)
-from .sensors import Encoder, EncoderFault
-from .models import PAPER_THETA, RobotModel, TwoLinkArm
-from .results import SimResult, load_result
-from .scenario import BLFSpec, DCALSpec, PDSpec, Scenario, SolverOptions
-from .scenario_file import dump_scenario, load_scenario, load_scenarios
-from .scenarios import paper_scenario
-from .paths import realtime
-from .simulate import simulate
-from .sweeping import load_sweep, run_sweep, sweep
-from .trajectories import DesiredMotion, SepticWaypoints, SmoothStartSinusoid, Trajectory, paper_trajectory
+import os as _os
+import sys as _sys
+
+try:
+    from . import _cache  # noqa: F401 -- first: it refreshes the compiled-kernel cache (see there)
+    from ._version import __version__
+    from .analysis import check_claims, summarize
+    from .actuators import IdealActuator, TorqueSaturation
+    from .barriers import AsymmetricLogBarrier, Barrier, ConstantGain, LogBarrier, ScaledTanBarrier, TanBarrier
+    from .controllers import (
+        BLFController,
+        BLFRealtime,
+        DCALController,
+        FullStateController,
+        OutputFeedbackController,
+        PDController,
+        RealtimeController,
+    )
+    from .disturbances import PayloadChange, TorqueDisturbance
+    from .errors import (
+        BlfControlError,
+        BoundViolationError,
+        ConfigurationError,
+        GainConditionWarning,
+        MeasurementError,
+        SimulationError,
+    )
+    from .sensors import Encoder, EncoderFault
+    from .models import PAPER_THETA, RobotModel, TwoLinkArm
+    from .results import SimResult, load_result
+    from .scenario import BLFSpec, DCALSpec, PDSpec, Scenario, SolverOptions
+    from .scenario_file import dump_scenario, load_scenario, load_scenarios
+    from .scenarios import paper_scenario
+    from .paths import realtime
+    from .simulate import simulate
+    from .sweeping import load_sweep, run_sweep, sweep
+    from .trajectories import DesiredMotion, SepticWaypoints, SmoothStartSinusoid, Trajectory, paper_trajectory
+except KeyboardInterrupt:
+    # Ctrl-C while the command-line tool is still importing its dependencies: end as an
+    # interrupted command does (exit 130, one line), not with a traceback of the import machinery.
+    # Imported from Python (a session, a script), the interrupt is the caller's as usual.
+    if _os.path.basename(_sys.argv[0]) in ("blfcontrol", "-m"):
+        _sys.stderr.write("aborted (interrupted while starting)\n")
+        raise SystemExit(130) from None
+    raise
 
 
 __all__ = [

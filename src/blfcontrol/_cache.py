@@ -15,7 +15,7 @@ import hashlib
 import os
 from pathlib import Path
 
-__all__ = ["refresh"]
+__all__ = ["refresh", "tolerate_cache_write_errors"]
 
 PACKAGE = Path(__file__).resolve().parent
 STAMP = "blfcontrol-sources.sha256"
@@ -62,4 +62,34 @@ def refresh() -> None:
         return
 
 
+def tolerate_cache_write_errors() -> None:
+    """Make a failed write of this package's Numba cache (disk full, a file-size limit, a
+    read-only folder) a warning instead of an error: the compiled code is in memory and runs; only
+    the next process compiles again. Numba raises such an ``OSError`` from the call that compiled
+    (ending the run) and has no option to tolerate it, hence this wrapper, which leaves every other
+    package's cache as Numba made it."""
+    import warnings
+
+    from numba.core import caching
+
+    original = caching.Cache.save_overload
+    if getattr(original, "_blfcontrol", False):
+        return
+
+    def save_overload(self, sig, data):  # noqa: ANN001, ANN202
+        try:
+            return original(self, sig, data)
+        except OSError as exc:
+            py_file = getattr(getattr(self, "_py_func", None), "__code__", None)
+            if py_file is None or not Path(py_file.co_filename).resolve().is_relative_to(PACKAGE):
+                raise
+            warnings.warn(f"the compiled code could not be cached ({exc.strerror or exc}); it runs, and the "
+                          "next run compiles it again", RuntimeWarning, stacklevel=2)
+            return None
+
+    save_overload._blfcontrol = True  # type: ignore[attr-defined]
+    caching.Cache.save_overload = save_overload
+
+
 refresh()  # on import, before any compiled kernel is loaded
+tolerate_cache_write_errors()

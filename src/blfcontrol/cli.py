@@ -10,8 +10,12 @@ from contextlib import contextmanager
 from collections.abc import Iterator
 from pathlib import Path
 
-import click
-import numpy as np
+try:
+    import click
+    import numpy as np
+except KeyboardInterrupt:  # Ctrl-C while starting (see the package's __init__)
+    sys.stderr.write("aborted (interrupted while starting)\n")
+    raise SystemExit(130) from None
 
 from ._version import __version__
 from .errors import BlfControlError
@@ -114,12 +118,16 @@ def _finish_writing():  # noqa: ANN202
             raise KeyboardInterrupt
 
 
+#: Set when SIGTERM stopped a run (the exit code is then 143, not Ctrl-C's 130).
+_TERMINATED: list[bool] = []
+
+
 def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
     from .simulate import simulate
 
     if sc.plant == "mujoco":
         _note_plant_limits(sc)
-    terminated: list[bool] = []
+    terminated = _TERMINATED
 
     def on_term(signum: int, frame: object) -> None:  # SIGTERM stops the run as Ctrl-C does
         terminated.append(True)
@@ -131,7 +139,13 @@ def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
         old = None
     try:
         with _progress(f"simulating {sc.name} / {sc.controller.label} ({sc.duration:g} s, {sc.mode})", quiet) as cb:
-            result = simulate(sc, progress=cb)
+            try:
+                result = simulate(sc, progress=cb)
+            except KeyboardInterrupt as exc:  # after the integration: the run is whole, write it
+                result = getattr(exc, "result", None)
+                if result is None:
+                    raise
+                result.meta["interrupted_after_the_run"] = "SIGTERM" if terminated else "Ctrl-C"
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
@@ -176,6 +190,10 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
         click.echo(format_summary(summary, late_after=late))
         extra = "".join(f", result.{fmt}" for fmt in dict.fromkeys(export))
         click.echo(f"wrote {out}/figure.png, summary.json, result.npz{extra}, crossings.json, scenario.toml")
+    late_signal = result.meta.get("interrupted_after_the_run")
+    if late_signal:  # the run had finished: it is written whole, and the command ends as interrupted
+        click.echo(f"interrupted ({late_signal}) after the run had finished: its results are written", err=True)
+        sys.exit(143 if late_signal == "SIGTERM" else 130)
     if summary["status"] != "completed":
         click.echo(f"run {summary['status']}", err=True)
         status = summary["status"]
@@ -212,6 +230,8 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
     rows = []
     for sc in runs:
         r = _simulate(sc, quiet)
+        if r.meta.get("interrupted_after_the_run"):  # a compare is written whole or not at all
+            raise KeyboardInterrupt
         tr = transient if transient is not None else min(30.0, 0.5 * sc.duration)
         rows.append(compare_metrics(r, transient_s=tr))
         results.append(r)
@@ -371,6 +391,25 @@ def list_scenarios() -> None:
         click.echo(name)
 
 
+def _quiet_unraisable_interrupts() -> None:
+    """A Ctrl-C that lands inside a callback from C (the compiler's object cache, a ctypes
+    callback) cannot propagate; Python would print it as an "Exception ignored" traceback and go
+    on. Instead the interrupt is delivered again, to land in ordinary code after the callback, so
+    the command ends as interrupted; every other unraisable error is printed as usual."""
+    default = sys.unraisablehook
+
+    def hook(unraisable) -> None:  # noqa: ANN001
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            # again only while Python's own handler is in place (not while it shuts down, when a
+            # raised signal would kill the process without a word)
+            if not sys.is_finalizing() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+                signal.raise_signal(signal.SIGINT)
+        else:
+            default(unraisable)
+
+    sys.unraisablehook = hook
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point: one readable line on error (exit 2), a traceback only with --debug.
 
@@ -378,11 +417,14 @@ def main(argv: list[str] | None = None) -> None:
     """
     args = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in args
+    _TERMINATED.clear()  # a fresh command (the tests run several in one process)
+    if not debug:
+        _quiet_unraisable_interrupts()
     try:
         cli.main(args=args, prog_name="blfcontrol", standalone_mode=False)
     except click.exceptions.Abort:
-        click.echo("aborted", err=True)
-        sys.exit(130)
+        click.echo("aborted" + (" (SIGTERM)" if _TERMINATED else ""), err=True)
+        sys.exit(143 if _TERMINATED else 130)
     except click.UsageError as exc:
         # one line, like every other error: what is wrong and where the help is
         cmd = exc.ctx.command_path if exc.ctx is not None else "blfcontrol"

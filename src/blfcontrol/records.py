@@ -216,3 +216,46 @@ def run_meta(scenario: Scenario, status: str, crossings: list[dict[str, float]])
             meta["note"] = (f"the last sample is at t = {last:.9g} s: duration {scenario.duration:g} s is not a whole "
                             f"number of sample periods (1/rate_hz = {1 / scenario.rate_hz:g} s)")
     return meta
+
+
+class Assembling:
+    """``with Assembling() as asm: ...; asm.result = result`` around the work after a run's
+    integration (logged signals, ``V``, the result): Ctrl-C or SIGTERM there is held until the
+    result exists, then raised as the caller's handler would raise it, as a ``KeyboardInterrupt``
+    that carries the finished run in ``.result`` (the command line writes it; a Python caller
+    stops as usual). Without it, an interrupt in the last moments of a long run lost all of it."""
+
+    SIGNALS = ("SIGINT", "SIGTERM")
+
+    def __init__(self) -> None:
+        self.result: SimResult | None = None
+        self._old: dict[int, Any] = {}
+        self._got: list[int] = []
+
+    def __enter__(self) -> Assembling:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for name in self.SIGNALS:
+                sig = getattr(signal, name)
+                self._old[sig] = signal.signal(sig, lambda signum, frame: self._got.append(signum))
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        import signal
+
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        if not self._got or exc_type is not None or self.result is None:
+            for sig in dict.fromkeys(self._got):
+                signal.raise_signal(sig)  # as if it had come now
+            return
+        handler = self._old.get(self._got[0], signal.default_int_handler)
+        try:
+            if callable(handler):
+                handler(self._got[0], None)  # the caller's own reaction (e.g. the CLI's SIGTERM)
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as interrupt:
+            interrupt.result = self.result  # type: ignore[attr-defined]
+            raise

@@ -95,13 +95,11 @@ def _exchange(a: Path, b: Path) -> bool:
 
 
 @contextlib.contextmanager
-def output_folder(out: str | os.PathLike[str]) -> Iterator[Path]:
-    """Write a folder of outputs as one transaction: ``with output_folder(out) as tmp: ...`` writes
-    into ``tmp`` (a hidden sibling of ``out``); on success ``tmp`` takes ``out``'s place in one
-    atomic exchange and the old contents are removed; on any error or interrupt ``tmp`` is removed
-    and ``out`` is as it was. A second writer to the same ``out`` is refused while one is at work.
-    The files get the user's normal permissions (the umask's)."""
-    out = check_output_folder(out)
+def folder_lock(out: str | os.PathLike[str]) -> Iterator[Path]:
+    """Hold the lock of the output folder ``out`` (a ``.NAME.lock`` file beside it, ``flock``ed):
+    a second blfcontrol process writing to the same folder is refused with a clear error. The
+    lock goes with the process (a killed writer leaves no lock that blocks the next one)."""
+    out = Path(out)
     parent = out.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
     lock_path = parent / f".{out.name}.lock"
@@ -115,6 +113,24 @@ def output_folder(out: str | os.PathLike[str]) -> Iterator[Path]:
                 f"--out {str(out)!r} is being written by another blfcontrol process (lock {str(lock_path)!r}); "
                 "wait for it to finish or choose another folder") from None
         locked = True
+        yield out
+    finally:
+        if locked:  # only the holder removes the lock file (a refused writer must not)
+            with contextlib.suppress(OSError):
+                lock_path.unlink()
+        lock.close()
+
+
+@contextlib.contextmanager
+def output_folder(out: str | os.PathLike[str]) -> Iterator[Path]:
+    """Write a folder of outputs as one transaction: ``with output_folder(out) as tmp: ...`` writes
+    into ``tmp`` (a hidden sibling of ``out``); on success ``tmp`` takes ``out``'s place in one
+    atomic exchange and the old contents are removed; on any error or interrupt ``tmp`` is removed
+    and ``out`` is as it was. A second writer to the same ``out`` is refused while one is at work.
+    The files get the user's normal permissions (the umask's)."""
+    out = check_output_folder(out)
+    parent = out.resolve().parent
+    with folder_lock(out):
         check_output_folder(out)  # again, now that it is ours
         # what a writer killed mid-write (SIGKILL, power loss) left beside the folder: with the lock
         # held, no live writer owns it
@@ -139,11 +155,6 @@ def output_folder(out: str | os.PathLike[str]) -> Iterator[Path]:
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise
-    finally:
-        if locked:  # only the holder removes the lock file (a refused writer must not)
-            with contextlib.suppress(OSError):
-                lock_path.unlink()
-        lock.close()
 
 
 def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> Path:
@@ -154,10 +165,13 @@ def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> Path:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
             fh.flush()
+            os.fchmod(fh.fileno(), 0o666 & ~_umask())  # mkstemp's 0600 -> the user's normal permissions
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is None:  # say which file could not be written
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
         raise
     return path
 

@@ -43,6 +43,7 @@ at the end ``runs.csv`` (sorted by run) and ``summary.png`` are written atomical
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import csv
 import io
@@ -60,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigurationError
+from .errors import BlfControlError, ConfigurationError
 from .scenario_file import BUNDLED_DIR, check_inside_root, read_toml, resolve_scenario_path, scenario_from_dict
 
 __all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep",
@@ -438,25 +439,29 @@ def run_sweep(
     progress : callable, optional
         Called with ``(done, total)`` after each finished run.
     """
+    from .report import folder_lock
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    journal = out / "runs.jsonl"
-    _claim(out, spec, resuming=journal.exists())
-    done = _journal_rows(journal, spec.total)
-    todo = [i for i in range(spec.total) if i not in done]
-    if progress is not None:
-        progress(len(done), spec.total)
-    with journal.open("a") as fh:
-        for row in _execute(spec, todo, str(out), scheduler, workers):
-            fh.write(json.dumps(row, allow_nan=True) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-            done[row["run"]] = row
-            if progress is not None:
-                progress(len(done), spec.total)
-    rows = [done[i] for i in sorted(done)]
-    _write_table(out / "runs.csv", rows)
-    _write_summary(out, spec, rows)
+    with folder_lock(out):  # a second sweep into the same folder would append the same runs again
+        journal = out / "runs.jsonl"
+        _claim(out, spec, resuming=journal.exists())
+        done = _journal_rows(journal, spec.total)
+        todo = [i for i in range(spec.total) if i not in done]
+        if progress is not None:
+            progress(len(done), spec.total)
+        fd = os.open(journal, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)  # 0666 & ~umask
+        try:
+            for row in _execute(spec, todo, str(out), scheduler, workers):
+                _append_row(fd, journal, row, len(done))
+                done[row["run"]] = row
+                if progress is not None:
+                    progress(len(done), spec.total)
+        finally:
+            os.close(fd)
+        rows = [done[i] for i in sorted(done)]
+        _write_table(out / "runs.csv", rows)
+        _write_summary(out, spec, rows)
     return rows
 
 
@@ -525,12 +530,19 @@ def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, 
             yield run_one(spec, i, out)
         return
     pool = ProcessPoolExecutor(max_workers=n, initializer=_die_with_parent)
+    finished = False
     try:
         futs = [pool.submit(run_one, spec, i, out) for i in todo]
         for f in as_completed(futs):
             yield f.result()
-    finally:  # done, or interrupted / failed: no queued run starts (the running ones end with us)
-        pool.shutdown(wait=False, cancel_futures=True)
+        finished = True
+    finally:
+        if not finished:  # interrupted or failed: the runs in progress are lost anyway (the journal
+            # has every finished one), so stop the workers now rather than wait for their runs;
+            # the executor has no public call for that, hence its process table
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+        pool.shutdown(wait=finished, cancel_futures=True)
 
 
 def _connect(Client, scheduler: str):  # noqa: ANN001, ANN202
@@ -574,6 +586,24 @@ def _die_with_parent() -> None:
             pass
         if os.getppid() == 1:  # the parent died before the call above: go now
             os._exit(1)
+
+
+def _append_row(fd: int, journal: Path, row: dict[str, Any], kept: int) -> None:
+    """Append one row to the journal as one whole line: if the write fails (disk full, a file-size
+    limit), the journal is cut back to its last whole row, so it holds only finished runs."""
+    line = memoryview((json.dumps(row, allow_nan=True) + "\n").encode())
+    end = os.lseek(fd, 0, os.SEEK_END)
+    try:
+        while line:  # os.write may write part of the line (a file-size limit, a full disk)
+            line = line[os.write(fd, line):]
+        os.fsync(fd)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            os.ftruncate(fd, end)
+        raise BlfControlError(
+            f"cannot append run {row['run']} to {journal}: {exc.strerror or exc}; the {kept} finished run(s) "
+            "in it are kept: free space (or raise the file-size limit) and run the same command again to "
+            "resume") from None
 
 
 def _write_table(path: Path, rows: list[dict[str, Any]]) -> None:

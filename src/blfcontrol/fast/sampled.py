@@ -31,7 +31,7 @@ from ..integrators import rk4_hold_kernel
 from ..lyapunov import lyapunov_kernel
 from ..models import kernels as model_kernels
 from .._struct import new_struct
-from ..records import crossing_records, make_result, run_meta, status_interrupted, status_nonfinite_plant, \
+from ..records import Assembling, crossing_records, make_result, run_meta, status_interrupted, status_nonfinite_plant, \
     track_crossings_kernel
 from ..sensors import apply_faults_kernel, kernel_faults, read_kernel
 from ..models.mujoco_plant import c_step
@@ -376,54 +376,56 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
         except KeyboardInterrupt:  # Ctrl-C between chunks: keep the chunks done
             interrupted = True
             break
-    if status == 1:  # the true error's first new crossing, in the reference's words
-        t_c = j_done / sc.rate_hz
-        e = sc.trajectory(t_c).q - cr.q
-        lower, upper = sc.bounds
-        over = bound_excess(e, lower, upper)
-        i = int(np.flatnonzero((over >= 0) & (cr.open_crossing < 0))[0])
-        raise BoundViolationError(crossing_message("error", i + 1, e[i], lower[i], upper[i], t_c))
-    if int(cr.n_log) == 0:  # interrupted before the first chunk ran: the initial state, never empty
-        q0, dq0 = sc.initial_state()
-        row = log[0]
-        row["t"], row["q"], row["dq"], row["e_f"], row["tau_cmd"], row["tau"] = 0.0, q0, dq0, 0.0, 0.0, 0.0
-        row["K_e"] = ctrl.barrier.safe_gain(sc.trajectory(0.0).q - q0)
-        row["theta_hat"], row["V"] = np.asarray(ctrl.theta_hat0, float), np.nan
-        cr.n_log = 1
-    L = log[: int(cr.n_log)]
-    result = make_result(sc, ctrl, L["t"].copy(), L["q"].copy(), L["dq"].copy(), L["e_f"].copy(), L["K_e"].copy(),
-                         L["theta_hat"].copy(), L["tau_cmd"].copy(), L["tau"].copy(), lyapunov=L["V"].copy())
-    n_cross = int(cr.n_crossings)
-    crossings = crossing_records(cross[: min(n_cross, MAX_CROSSINGS)])
-    fault_log = [{"t": float(t_ev), "message": nonfinite_measurement(int(j_ev) + 1, t_ev, "nan")}
-                 for t_ev, j_ev in events[: int(cr.n_events)]]
-    t_stop = j_done / sc.rate_hz
-    if status == 0:
-        st_msg = "completed"
-    elif status == 3:
-        st_msg = f"stopped at t = {t_stop:.6g} s: {fault_log[-1]['message']}"
-    elif status == 4:
-        try:  # the reference's message for the same measured error
-            check_inside_bound(cr.e_at_start.copy(), *sc.bounds)
-            why = "the first reading is outside the bound"
-        except ConfigurationError as exc:
-            why = str(exc)
-        fault_log.append({"t": t_stop, "message": why})
-        st_msg = f"stopped at t = {t_stop:.6g} s: the controller could not start: {why}"
-    else:
-        st_msg = status_nonfinite_plant((j_done + 1) / sc.rate_hz)
-    if interrupted:
-        st_msg = status_interrupted(float(L["t"][-1]) if L.size else 0.0)
-    result.meta.update(run_meta(sc, st_msg, crossings))
-    if n_cross > MAX_CROSSINGS:
-        result.meta["crossings_not_kept"] = n_cross - MAX_CROSSINGS
-    result.meta["faults"] = fault_log
-    result.meta["sampling"] = {"plant": sc.plant, "rate_hz": sc.rate_hz, "substeps": sc.substeps,
-                               "samples": j_done + 1, "adaptation": spec.adaptation,
-                               "filter_method": spec.filter_method, "measured_crossings": int(st.crossings),
-                               "path": "fast"}
-    if mujoco is not None:
-        result.meta["sampling"]["mujoco"] = mujoco.describe() | {"stepped": "compiled" if mj_args else "Python"}
+    with Assembling() as asm:  # an interrupt from here on keeps the finished run (see Assembling)
+        if status == 1:  # the true error's first new crossing, in the reference's words
+            t_c = j_done / sc.rate_hz
+            e = sc.trajectory(t_c).q - cr.q
+            lower, upper = sc.bounds
+            over = bound_excess(e, lower, upper)
+            i = int(np.flatnonzero((over >= 0) & (cr.open_crossing < 0))[0])
+            raise BoundViolationError(crossing_message("error", i + 1, e[i], lower[i], upper[i], t_c))
+        if int(cr.n_log) == 0:  # interrupted before the first chunk ran: the initial state, never empty
+            q0, dq0 = sc.initial_state()
+            row = log[0]
+            row["t"], row["q"], row["dq"], row["e_f"], row["tau_cmd"], row["tau"] = 0.0, q0, dq0, 0.0, 0.0, 0.0
+            row["K_e"] = ctrl.barrier.safe_gain(sc.trajectory(0.0).q - q0)
+            row["theta_hat"], row["V"] = np.asarray(ctrl.theta_hat0, float), np.nan
+            cr.n_log = 1
+        L = log[: int(cr.n_log)]
+        result = make_result(sc, ctrl, L["t"].copy(), L["q"].copy(), L["dq"].copy(), L["e_f"].copy(), L["K_e"].copy(),
+                             L["theta_hat"].copy(), L["tau_cmd"].copy(), L["tau"].copy(), lyapunov=L["V"].copy())
+        n_cross = int(cr.n_crossings)
+        crossings = crossing_records(cross[: min(n_cross, MAX_CROSSINGS)])
+        fault_log = [{"t": float(t_ev), "message": nonfinite_measurement(int(j_ev) + 1, t_ev, "nan")}
+                     for t_ev, j_ev in events[: int(cr.n_events)]]
+        t_stop = j_done / sc.rate_hz
+        if status == 0:
+            st_msg = "completed"
+        elif status == 3:
+            st_msg = f"stopped at t = {t_stop:.6g} s: {fault_log[-1]['message']}"
+        elif status == 4:
+            try:  # the reference's message for the same measured error
+                check_inside_bound(cr.e_at_start.copy(), *sc.bounds)
+                why = "the first reading is outside the bound"
+            except ConfigurationError as exc:
+                why = str(exc)
+            fault_log.append({"t": t_stop, "message": why})
+            st_msg = f"stopped at t = {t_stop:.6g} s: the controller could not start: {why}"
+        else:
+            st_msg = status_nonfinite_plant((j_done + 1) / sc.rate_hz)
+        if interrupted:
+            st_msg = status_interrupted(float(L["t"][-1]) if L.size else 0.0)
+        result.meta.update(run_meta(sc, st_msg, crossings))
+        if n_cross > MAX_CROSSINGS:
+            result.meta["crossings_not_kept"] = n_cross - MAX_CROSSINGS
+        result.meta["faults"] = fault_log
+        result.meta["sampling"] = {"plant": sc.plant, "rate_hz": sc.rate_hz, "substeps": sc.substeps,
+                                   "samples": j_done + 1, "adaptation": spec.adaptation,
+                                   "filter_method": spec.filter_method, "measured_crossings": int(st.crossings),
+                                   "path": "fast"}
+        if mujoco is not None:
+            result.meta["sampling"]["mujoco"] = mujoco.describe() | {"stepped": "compiled" if mj_args else "Python"}
+        asm.result = result
     if progress is not None and not interrupted:
         progress(1.0)
     return result
