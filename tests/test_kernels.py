@@ -329,7 +329,7 @@ def test_tree_kernels_match_pinocchio(urdf_arm, rng: np.random.Generator) -> Non
     np.testing.assert_allclose(D, arm.regressor_dot(q, dq, ddq_in, dddq), rtol=0, atol=1e-9)
 
 
-@pytest.mark.parametrize("method", integrators.COMPILED_METHODS)
+@pytest.mark.parametrize("method", integrators.RK_METHODS)
 def test_compiled_integrator_takes_scipys_steps(method: str) -> None:
     """The compiled pairs repeat SciPy's step control: on the same closed loop they make exactly
     as many right-hand-side calls as solve_ivp, and land on the same states to rounding."""
@@ -341,7 +341,7 @@ def test_compiled_integrator_takes_scipys_steps(method: str) -> None:
     np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-11)
 
 
-@pytest.mark.parametrize("method", integrators.COMPILED_METHODS)
+@pytest.mark.parametrize("method", integrators.RK_METHODS)
 def test_rk_step_error_norm_and_dense_output_are_scipys(method: str) -> None:
     """One step of SciPy's solver; the compiled error norm and dense output of the same stages
     equal SciPy's own (to rounding of the sums)."""

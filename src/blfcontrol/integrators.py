@@ -31,10 +31,13 @@ from .models import kernels as model_kernels
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["COMPILED_METHODS", "Tableau", "rk4_hold", "rk4_hold_kernel", "tableau"]
+__all__ = ["COMPILED_METHODS", "RK_METHODS", "Tableau", "rk4_hold", "rk4_hold_kernel", "tableau"]
 
-#: Methods of :class:`~blfcontrol.scenario.SolverOptions` the compiled continuous path implements.
-COMPILED_METHODS: tuple[str, ...] = ("RK45", "DOP853")
+#: Methods of :class:`~blfcontrol.scenario.SolverOptions` the compiled continuous path runs: SciPy's
+#: explicit pairs compiled here, and LSODA (ODEPACK, through ``scipy.integrate.odeint``).
+COMPILED_METHODS: tuple[str, ...] = ("RK45", "DOP853", "LSODA")
+#: Of these, the explicit Runge-Kutta pairs whose tableaus and step control are compiled here.
+RK_METHODS: tuple[str, ...] = ("RK45", "DOP853")
 RK45_ID, DOP853_ID = 0, 1
 
 # scipy.integrate._ivp.rk's step-size constants
@@ -106,7 +109,7 @@ class Tableau(NamedTuple):
 
 
 def tableau(method: str) -> Tableau:
-    """The tableau of SciPy's ``method`` (one of :data:`COMPILED_METHODS`)."""
+    """The tableau of SciPy's ``method`` (one of :data:`RK_METHODS`)."""
     from scipy.integrate import DOP853, RK45
 
     empty = np.zeros(0)
@@ -122,7 +125,7 @@ def tableau(method: str) -> Tableau:
         return Tableau(DOP853_ID, c.n_stages, c.error_estimator_order, np.asarray(c.A, float), np.asarray(c.B, float),
                        np.asarray(c.C, float), empty, np.asarray(c.E3, float), np.asarray(c.E5, float), e2,
                        np.asarray(c.D, float), np.asarray(c.A_EXTRA, float), np.asarray(c.C_EXTRA, float))
-    raise ValueError(f"no compiled form of {method!r}; compiled methods: {', '.join(COMPILED_METHODS)}")
+    raise ValueError(f"no compiled tableau of {method!r}; compiled pairs: {', '.join(RK_METHODS)}")
 
 
 @njit(cache=True)

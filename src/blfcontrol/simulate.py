@@ -86,7 +86,8 @@ def simulate(
         (:func:`blfcontrol.paths.why_not_compiled`; the default, ``None``), never (``False``: the
         reference implementation), or insist (``True``: an error says why it does not apply).
         The compiled continuous-time path runs the configured ``solver.method`` (``RK45`` or
-        ``DOP853``, SciPy's pairs) at the configured tolerances. Which path ran, and why, is in
+        ``DOP853``, SciPy's pairs compiled; ``LSODA`` through SciPy's ``odeint`` fed the compiled
+        right-hand side) at the configured tolerances. Which path ran, and why, is in
         ``result.meta["path"]`` and ``result.meta["path_reason"]``.
 
     A run that cannot go on (the bound reached in continuous time, a measurement the controller

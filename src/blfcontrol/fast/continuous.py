@@ -1,6 +1,8 @@
 """The compiled continuous-time closed loop: the right-hand side of
-:func:`blfcontrol.simulate.simulate` made of the components' compiled forms, integrated by
-SciPy's explicit pairs as compiled in :mod:`blfcontrol.integrators`.
+:func:`blfcontrol.simulate.simulate` made of the components' compiled forms, integrated either by
+ODEPACK's LSODA through SciPy's :func:`~scipy.integrate.odeint` (``method = "LSODA"``: a
+stiff-capable library method, fed the compiled right-hand side), or by SciPy's explicit pairs
+as compiled in :mod:`blfcontrol.integrators` (``"RK45"``, ``"DOP853"``).
 
 State ``x = [q (n), dq (n), w (n), rho (p)]``. The right-hand side (:func:`rhs`) is
 ``dq``, Eq. (model) solved for ``ddq`` with the saturated torque plus the disturbance, and the
@@ -17,7 +19,7 @@ import math
 
 import numpy as np
 from numba import njit
-from scipy.integrate import RK45
+from scipy.integrate import RK45, odeint
 
 from .._struct import new_record
 from ..actuators import kernel_limits
@@ -41,6 +43,7 @@ from ..lyapunov import lyapunov_kernel
 from ..models import kernels as model_kernels
 from ..records import (
     BOUND_EVENT_MARGIN,
+    Assembling,
     make_result,
     output_grid,
     run_meta,
@@ -329,13 +332,267 @@ def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bp
                                    Gi, prm.barrier, bprm, M, eta, prm.gamma_diagonal)
 
 
+@njit(cache=True)
+def first_event_row(t, X, start, stop, tkind, tprm, lower_ev, upper_ev, Q, g_old, g):  # noqa: ANN001, ANN201
+    """The first row ``r`` in ``[start, stop)`` where some joint's event function goes from >= 0
+    (at row ``r - 1``, or ``g_old`` for ``r = start``) to <= 0, as SciPy's direction -1 events; -1
+    if none. ``g_old`` is left holding the functions at the last row examined."""
+    for r in range(start, stop):
+        bound_margins(t[r], X[r], tkind, tprm, lower_ev, upper_ev, Q, g)
+        for i in range(g.shape[0]):
+            if g_old[i] >= 0.0 and g[i] <= 0.0:
+                return r
+        g_old[:] = g
+    return -1
+
+
+@njit(cache=True)
+def rhs_views(t, x, dx, model, theta, dist, limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, stop):  # noqa: ANN001, ANN201
+    """:func:`rhs` with its records passed as one-element arrays (views of the same memory): a
+    call from Python then costs ~1 us instead of ~6 us (Numba unboxes a record argument slowly),
+    which is most of a right-hand-side call from ``odeint``. With ``stop[0]`` set (Ctrl-C) it
+    returns NaN, which ends LSODA's integration within a few steps."""
+    if stop[0] != 0.0:
+        dx[:] = np.nan
+        return
+    rhs(t, x, dx, model, theta, dist, limit, tkind, tprm, prm_a[0], bprm, wk_a[0], sig_a[0])
+
+
+#: Output rows per call of ``odeint`` (progress is reported between calls). Each call restarts
+#: LSODA at order 1, which costs ~1,600 steps in the paper's run, so calls are long: 100,000 rows
+#: are 100 s at the default 1 ms step.
+LSODA_ROWS = 100_000
+
+
+def _view(record):  # noqa: ANN001, ANN202
+    """A one-element array over ``record``'s memory (what the kernels write lands in the record)."""
+    return np.ndarray(1, record.dtype, buffer=record)
+
+
+class _Interrupt:
+    """Ctrl-C (or SIGTERM) during ``odeint``: the handler only sets ``flag[0]``; the right-hand
+    side then returns NaN, so LSODA stops within a few steps and ``odeint`` returns the rows it
+    had (an exception raised from the right-hand side would discard them all). On exit the
+    caller's handlers are back and each signal that came is raised again, so the caller sees it
+    as it would have (a ``KeyboardInterrupt``, the CLI's SIGTERM handler), after the rows are kept."""
+
+    SIGNALS = ("SIGINT", "SIGTERM")
+
+    def __init__(self) -> None:
+        self.flag = np.zeros(1)
+        self._old: dict[int, object] = {}
+        self._got: list[int] = []
+
+    @property
+    def hit(self) -> bool:
+        return bool(self.flag[0])
+
+    def __enter__(self):  # noqa: ANN204
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for name in self.SIGNALS:
+                sig = getattr(signal, name)
+                self._old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def _handler(self, signum, frame) -> None:  # noqa: ANN001
+        self.flag[0] = 1.0
+        self._got.append(signum)
+
+    def __exit__(self, *exc) -> None:  # noqa: ANN002
+        import signal
+
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        for sig in dict.fromkeys(self._got):
+            signal.raise_signal(sig)
+
+
+def _lsoda(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_ev, upper_ev, progress, T):  # noqa: ANN001, ANN202, PLR0913, C901
+    """Integrate with ODEPACK's LSODA (SciPy's ``odeint``, one call per segment between the
+    disturbances' switching times), filling ``X`` at ``t_grid``. Returns ``(rows, nfev, t_stop,
+    status, joint, interrupted, message)``: :func:`integrate`'s results, whether Ctrl-C stopped
+    the run, and ODEPACK's message when it failed.
+
+    One call per segment because every restart of LSODA costs it its order and its stiffness
+    detection (measured: 30 restarts in the paper's run took 9x the steps). ``odeint`` returns
+    the state at the requested times only, so the bound event is found at the output rows and
+    then located to a few ulps by bisection, integrating again from the last row inside (an
+    excursion that enters and leaves between two rows is not seen: keep the output step below
+    the time scale of the closed loop, 1 ms by default). The stall test is the explicit path's,
+    on LSODA's step counts at the rows; LSODA is also allowed no more steps between two rows
+    than the stall rate gives (``mxstep``), so a crawling run ends within one row."""
+    model, limit, tkind, tprm, prm, bprm, wk, sig = args
+    prm_a, wk_a, sig_a = _view(prm), _view(wk), _view(sig)
+    m = x0.size
+    n = lower_ev.shape[0]
+    dx = np.empty(m)
+    rtol, atol = float(opts.rtol), float(opts.atol)
+    hmax = float(opts.max_step) if math.isfinite(opts.max_step) else 0.0  # 0: no limit, in ODEPACK
+    dt_rows = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else T
+    mxstep = int(min(2**31 - 1, max(500, dt_rows / opts.stall_step + opts.stall_steps)))
+    g_old, g = np.empty(n), np.empty(n)
+    X[0] = x0
+    rows, nfev, steps = 1, 0, 0
+    box = [rows, nfev, 0.0]
+    row_steps = np.zeros(t_grid.size, np.int64)  # LSODA's cumulative steps at each row
+    if bounded:
+        bound_margins(0.0, x0, tkind, tprm, lower_ev, upper_ev, wk.Q, g_old)
+    x, t_now = x0.copy(), 0.0
+    try:
+        return _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_theta, seg_dist, t_grid,
+                               X, model, limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, wk, dx, rtol, atol, hmax,
+                               mxstep, opts, bounded, lower_ev, upper_ev, progress, T, box)
+    except KeyboardInterrupt:  # raised again on leaving (see _Interrupt): the rows kept are box's
+        return box[0], box[1], box[2], 5, -1, True, None
+
+
+def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_theta, seg_dist, t_grid, X, model,  # noqa: ANN001, ANN202, PLR0913, C901
+                    limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, wk, dx, rtol, atol, hmax, mxstep, opts, bounded,
+                    lower_ev, upper_ev, progress, T, box):
+    """The segments of :func:`_lsoda`; ``box`` holds ``[rows, nfev, t]`` as they grow."""
+    with _Interrupt() as stop:
+        for s in range(cuts.size - 1):
+            tb = float(cuts[s + 1])
+            th, dist = seg_theta[s], seg_dist[s]
+
+            def f(y, tt, th=th, dist=dist, flag=stop.flag):  # noqa: ANN001, ANN202
+                rhs_views(tt, y, dx, model, th, dist, limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, flag)
+                return dx
+
+            def solve(x_start, times, f=f):  # noqa: ANN001, ANN202
+                return odeint(f, x_start, times, rtol=rtol, atol=atol, tcrit=[tb], hmax=hmax, mxstep=mxstep,
+                              full_output=True, printmessg=False)
+
+            last = int(np.searchsorted(t_grid, tb, side="right"))  # the grid rows up to tb
+            while True:
+                upto = min(last, rows + LSODA_ROWS)
+                times = np.concatenate([[t_now], t_grid[rows:upto]])
+                if upto == last and times[-1] < tb:
+                    times = np.append(times, tb)  # to the segment's end, off the grid
+                if times.size < 2:
+                    break
+                Y, info = solve(x, times)
+                nfe, nst, tcur = info["nfe"], info["nst"], info["tcur"]
+                ok = info["message"] == "Integration successful."
+                nfev += int(nfe[-1]) if nfe.size else 0
+                # the requested times reached: all, or (after a failure) those up to tcur
+                reached = times.size - 1 if ok else int(np.searchsorted(times, np.max(tcur) if tcur.size else t_now,
+                                                                          side="right")) - 1
+                k = min(reached, upto - rows)  # grid rows among them
+                finite = np.all(np.isfinite(Y[1:1 + k]), axis=1)
+                nonfinite = not finite.all()  # LSODA can accept a step of NaN: keep the rows before it
+                if nonfinite:
+                    k, ok = int(np.argmin(finite)), False
+                X[rows:rows + k] = Y[1:1 + k]
+                row_steps[rows:rows + k] = steps + nst[:k]
+                if bounded:
+                    r = first_event_row(t_grid, X, rows, rows + k, tkind, tprm, lower_ev, upper_ev, wk.Q, g_old, g)
+                    if r < 0 and not ok and not stop.hit:  # failed before the next row: an event on the way?
+                        r = rows + k
+                    if r >= 0:
+                        t_a = float(t_grid[r - 1])
+                        t_b = float(t_grid[r]) if r < rows + k else float(np.max(tcur))
+                        found = _locate_event(solve, X[r - 1], t_a, t_b, tkind, tprm, lower_ev, upper_ev, wk.Q, X, r)
+                        if found is not None:
+                            t_stop, joint, extra = found
+                            return r + 1, nfev + extra, t_stop, 1, joint, False, None
+                j = _stall_row(t_grid, row_steps, rows, rows + k, opts.stall_steps, opts.stall_step)
+                if j >= 0:  # stalled at row j: the rows after it are dropped, the stop state is row j's
+                    X[j + 1] = X[j]
+                    return j + 2, nfev, float(t_grid[j]), 3, -1, False, None
+                rows += k
+                box[:] = [rows, nfev, float(t_grid[rows - 1])]
+                if stop.hit:
+                    return rows, nfev, float(t_grid[rows - 1]), 5, -1, True, None
+                if not ok:
+                    t_fail = float(np.max(tcur)) if tcur.size else t_now
+                    X[rows] = X[rows - 1]
+                    if "xcess work" in info["message"]:  # more steps between two rows than the stall rate allows
+                        return rows + 1, nfev, float(t_grid[rows - 1]), 3, -1, False, None
+                    if nonfinite:
+                        return rows + 1, nfev, float(t_grid[rows - 1]), 4, -1, False, None
+                    return rows + 1, nfev, t_fail, 2, -1, False, f"LSODA: {info['message']}"
+                steps += int(nst[-1]) if nst.size else 0
+                x, t_now = Y[-1].copy(), float(times[-1])
+                if progress is not None:
+                    progress(min(t_now / T, 1.0))
+                if upto == last:
+                    break
+    if progress is not None:
+        progress(1.0)
+    return rows, nfev, np.nan, 0, -1, False, None
+
+
+def _stall_row(t_grid, row_steps, start, stop, stall_steps, stall_step):  # noqa: ANN001, ANN202
+    """The first row in ``[start, stop)`` before which the last ``stall_steps`` steps (or more)
+    averaged less than ``stall_step`` seconds, or -1."""
+    if stop <= start:
+        return -1
+    steps = row_steps[:stop]
+    js = np.arange(start, stop)
+    back = np.searchsorted(steps, steps[js] - stall_steps, side="right") - 1  # last row >= stall_steps earlier
+    okb = back >= 0
+    if not okb.any():
+        return -1
+    js, back = js[okb], back[okb]
+    slow = (t_grid[js] - t_grid[back]) < (steps[js] - steps[back]) * stall_step
+    return int(js[np.argmax(slow)]) if slow.any() else -1
+
+
+def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r):  # noqa: ANN001, ANN202, PLR0913
+    """Bisect ``(t_a, t_b)`` for the bound event, integrating from ``x_a`` at ``t_a``, to a few
+    ulps as the explicit path does; the stop state goes to ``X[r]``. Returns ``(t_stop, joint,
+    nfev)``, or None when no joint's event fires in the interval. An integration that fails
+    (the barrier's blow-up lies beyond the event bound) counts as past the event."""
+    n = lower_ev.shape[0]
+    g_a, g = np.empty(n), np.empty(n)
+    bound_margins(t_a, x_a, tkind, tprm, lower_ev, upper_ev, Q, g_a)
+    nfev = [0]
+
+    def state_at(tm):  # noqa: ANN001, ANN202
+        """``(x(tm), fired)``, x None if the integration fails before tm."""
+        Y, info = solve(x_a, np.array([t_a, tm]))
+        nfev[0] += int(info["nfe"][-1]) if info["nfe"].size else 0
+        if info["message"] != "Integration successful." or not np.all(np.isfinite(Y[-1])):
+            return None, True
+        bound_margins(tm, Y[-1], tkind, tprm, lower_ev, upper_ev, Q, g)
+        return Y[-1].copy(), bool(np.any((g_a >= 0.0) & (g <= 0.0)))
+
+    x_hi, fired = state_at(t_b)
+    if not fired:
+        return None
+    lo, hi = t_a, t_b
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        x_mid, fired = state_at(mid)
+        if fired:
+            hi, x_hi = mid, x_mid
+        else:
+            lo = mid
+    if x_hi is None:  # the last fired end failed: the state just inside, a few ulps before
+        x_hi, _ = state_at(lo)
+        hi = lo
+        if x_hi is None:
+            return None
+    X[r] = x_hi
+    bound_margins(hi, x_hi, tkind, tprm, lower_ev, upper_ev, Q, g)
+    joint = int(np.argmin(np.where(g_a >= 0.0, g, np.inf)))
+    return hi, joint, nfev[0]
+
+
 def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     """The compiled continuous-time run of ``scenario`` (see :func:`blfcontrol.paths.why_not_compiled`)."""
     sc = scenario
     ctrl = sc.build_controller()
     core = pack_core(ctrl)
     n, p = sc.n, sc.robot.p
-    tab = tableau(sc.solver.method)
+    lsoda = sc.solver.method == "LSODA"
+    tab = None if lsoda else tableau(sc.solver.method)
     q0, dq0 = sc.initial_state()
     x0 = np.concatenate([q0, dq0, ctrl.initial_state(0.0, q0)])
     T = float(sc.duration)
@@ -355,6 +612,26 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     tkind, tprm = type(sc.trajectory).kernel, sc.trajectory.kernel_params()
     model = type(sc.robot).kernel
     opts = sc.solver
+    if lsoda:
+        rows, nfev, t_stop, status, event_joint, interrupted, message = _lsoda(
+            x0, cuts, seg_theta, seg_dist, t_grid, X, (model, limit, tkind, tprm, core.prm, core.barrier, wk, sig),
+            opts, bounded, lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN), progress, T)
+    else:
+        rows, nfev, t_stop, status, event_joint, interrupted = _explicit(
+            sc, x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core, wk, sig, tab, opts,
+            bounded, lower, upper, progress, T)
+        message = RK45.TOO_SMALL_STEP  # SciPy's words for the same stop
+    with Assembling() as asm:  # an interrupt from here on keeps the finished run (see Assembling)
+        asm.result = _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, interrupted,
+                             message, model, limit, tkind, tprm, wk, sig, lower, upper, bounded, progress)
+    return asm.result
+
+
+def _explicit(sc, x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core, wk, sig, tab, opts,  # noqa: ANN001, ANN202, PLR0913
+              bounded, lower, upper, progress, T):
+    """The explicit pairs' run (:func:`integrate` in 200 pieces). Returns ``(rows, nfev, t_stop,
+    status, joint, interrupted)``."""
+    n = sc.n
     ist = new_record(integration_dtype(x0.size, n))
     ist.x = x0
     ist.status = 5  # "paused": an interrupt before the first call keeps the initial state
@@ -386,6 +663,14 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
                 event_joint = int(np.argmax(bound_excess(e_stop, lower, upper)))
         elif rows == 0:  # before the first output row: keep the initial state
             X[0], rows = x0, 1
+    return rows, nfev, t_stop, status, event_joint, interrupted
+
+
+def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, interrupted, message, model, limit,  # noqa: ANN001, ANN202, PLR0913
+            tkind, tprm, wk, sig, lower, upper, bounded, progress):
+    """The result of an integration: the rows, the logged signals, the status."""
+    n, p = sc.n, sc.robot.p
+    opts = sc.solver
     t = t_grid[:rows].copy()
     if status in (1, 2, 3, 4):
         t = np.append(t_grid[: rows - 1], t_stop)
@@ -416,7 +701,7 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     else:
         st = "completed" if status == 0 else status_interrupted(float(t[-1]) if t.size else 0.0)
         if status == 2:
-            st = status_solver_failed(t_stop, RK45.TOO_SMALL_STEP)  # SciPy's words for the same stop
+            st = status_solver_failed(t_stop, message)
         elif status == 3:
             st = status_stalled(t_stop, opts.stall_steps, opts.stall_step, opts.method)
         elif status == 4:

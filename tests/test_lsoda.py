@@ -1,0 +1,99 @@
+"""The compiled continuous-time path with LSODA (ODEPACK through SciPy's ``odeint``, fed the
+compiled right-hand side): accuracy against a tight Radau run, and every feature of the explicit
+compiled path (saturation, disturbances and payload changes as breakpoints, the bound event,
+stall detection, Ctrl-C keeping the partial result)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+
+import numpy as np
+import pytest
+
+import blfcontrol as bc
+from blfcontrol.records import BOUND_EVENT_MARGIN
+
+LSODA = bc.SolverOptions(method="LSODA")  # the project's tolerances, rtol 1e-9, atol 1e-11
+
+
+@pytest.fixture(scope="module")
+def radau_paper() -> bc.SimResult:
+    """The paper's first 8 s (the transient, saturation included) by Radau at rtol 1e-11."""
+    sc = bc.paper_scenario().replace(duration=8.0, solver=bc.SolverOptions(method="Radau", rtol=1e-11, atol=1e-13))
+    return bc.simulate(sc)
+
+
+def test_lsoda_compiled_and_reference_agree_with_a_tight_radau_run(radau_paper: bc.SimResult) -> None:
+    """Both LSODA paths (compiled odeint, reference solve_ivp) within 1e-6 rad of Radau 1e-11 on
+    e; each is a different driver of the same ODEPACK method at rtol 1e-9, so they are within its
+    global error (measured ~1e-9 rad) of the tight run, far inside the 1e-6 rad criterion."""
+    sc = bc.paper_scenario().replace(duration=8.0, solver=LSODA)
+    fast, ref = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert fast.meta["path"] == "fast" and ref.meta["path"] == "reference"
+    for r in (fast, ref):
+        assert r.meta["status"] == "completed"
+        np.testing.assert_array_equal(r.t, radau_paper.t)
+        assert np.max(np.abs(r.e - radau_paper.e)) < 1e-6
+    assert np.max(np.abs(fast.e - radau_paper.e)) < 1e-7  # what the project's tolerances deliver here
+    # the right-hand-side calls are LSODA's own (a few per step), far fewer than DOP853's
+    dop = bc.simulate(sc.replace(solver=bc.SolverOptions(method="DOP853")))
+    assert fast.meta["solver"]["nfev"] < 0.25 * dop.meta["solver"]["nfev"]
+
+
+def test_disturbances_and_payload_changes_are_breakpoints() -> None:
+    """A torque pulse and a payload change: LSODA (one odeint call per segment) and compiled
+    DOP853 at rtol 1e-11 agree to 1e-7 rad (both converged; the switching times are exact for
+    both)."""
+    base = bc.paper_scenario().replace(duration=4.0, disturbances=(
+        bc.TorqueDisturbance(joints=(1,), torque=[3.0], start=1.0, end=1.5),
+        bc.PayloadChange(time=2.5, theta=[3.9, 0.25, 0.3, 5.3, 1.1])))
+    a = bc.simulate(base.replace(solver=LSODA))
+    b = bc.simulate(base.replace(solver=bc.SolverOptions(method="DOP853", rtol=1e-11, atol=1e-13)))
+    assert a.meta["status"] == b.meta["status"] == "completed"
+    assert np.max(np.abs(a.e - b.e)) < 1e-7
+    assert np.max(np.abs(a.tau - b.tau)) < 1e-5  # N m: the torque amplifies e by the gains (~1e2)
+
+
+def test_the_bound_event_stops_where_the_explicit_path_stops() -> None:
+    """A tight bound with a weak actuator: the barrier cannot hold it, the run stops at the event
+    a relative 1e-6 inside the bound; LSODA's bisection finds the time the explicit path's does,
+    to the accuracy of the two integrations (1e-6 s here)."""
+    sc = bc.paper_scenario().replace(duration=3.0, Delta=np.deg2rad(3.0), e0=np.deg2rad(2.9),
+                                     actuator=bc.TorqueSaturation(limit=1.0))
+    a = bc.simulate(sc.replace(solver=LSODA))
+    b = bc.simulate(sc.replace(solver=bc.SolverOptions(method="DOP853")))
+    assert "reached" in a.meta["status"] and "reached" in b.meta["status"], (a.meta["status"], b.meta["status"])
+    assert a.meta["crossings"][0]["joint"] == b.meta["crossings"][0]["joint"]
+    assert abs(a.t[-1] - b.t[-1]) < 1e-6
+    j = a.meta["crossings"][0]["joint"] - 1
+    # the stop state is on the event bound, to the bisection's few ulps in t times |de/dt| (~1 rad/s)
+    assert abs(abs(a.e[-1, j]) - sc.Delta[j] * (1 - BOUND_EVENT_MARGIN)) < 1e-12
+
+
+def test_a_crawling_run_ends_as_stalled() -> None:
+    """With a stall rate no step of this run reaches (1 s), the run is stopped as stalled after the
+    configured number of steps, with the partial result."""
+    sc = bc.paper_scenario().replace(duration=5.0, solver=bc.SolverOptions(method="LSODA", stall_step=1.0,
+                                                                            stall_steps=50))
+    r = bc.simulate(sc)
+    assert "stalled" in r.meta["status"], r.meta["status"]
+    assert 0 < r.t[-1] < 5.0
+
+
+def test_ctrl_c_keeps_the_rows_so_far() -> None:
+    """SIGINT in the middle of odeint: the partial result, status interrupted; the rows are those
+    of an uninterrupted run."""
+    sc = bc.paper_scenario().replace(duration=3000.0, solver=LSODA)
+    bc.simulate(sc.replace(duration=0.1))  # loaded
+    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        r = bc.simulate(sc)
+    finally:
+        timer.cancel()
+    assert "interrupted" in r.meta["status"], r.meta["status"]
+    assert 0 < r.t[-1] < 3000.0
+    whole = bc.simulate(sc.replace(duration=float(r.t[-1])))
+    np.testing.assert_allclose(r.e, whole.e[: r.t.size], rtol=0, atol=1e-12)  # the same odeint call's rows
