@@ -1,14 +1,21 @@
-"""Speed of the paper's closed loop against the two ways users write it today.
+"""Speed of the paper's closed loop against the strongest ways users write it today.
 
-Prints one table, all measured in this run on this machine:
+Prints, all measured in this run on this machine:
 
 (a) the paper's closed loop as a plain NumPy right-hand side for ``scipy.integrate.solve_ivp``
-    (written below the way a researcher would: states q, dq, w, theta_hat; DOP853 with the
-    project's tolerances; output on the same 1 ms grid);
-(b) the controller in plain Python/NumPy stepping a MuJoCo model of the same arm at 1 kHz.
+    (written below the way a researcher would: states q, dq, w, theta_hat; output on the same
+    1 ms grid), with LSODA (the method a SciPy user picks for this stiff loop) and, for
+    reference, DOP853 (an explicit method), both at the project's tolerances rtol 1e-9,
+    atol 1e-11; each with its accuracy, the max |e| error against a Radau run at rtol 1e-11;
+(b) the controller in plain Python/NumPy stepping a MuJoCo model of the same arm at 1 kHz;
+(c) the limit: the sampled loop's arithmetic (regressor, barrier gain, filter, Stieltjes
+    adaptation, saturation, one RK4 plant step) as one bare compiled loop, without logging,
+    checks or options;
 
-and blfcontrol's sampled (1 kHz) and continuous-time runs of the same scenario, plus the
-real-time ``step(t, q)`` per call. Run: ``python benchmarks/bench_paper.py [--duration 60]``.
+and blfcontrol's continuous-time runs (compiled LSODA and compiled DOP853, each with its
+right-hand-side calls and accuracy against the same Radau run), its sampled 1 kHz run, where a
+run's time goes, and the real-time ``step(t, q)`` per call.
+Run: ``python benchmarks/bench_paper.py [--duration 60]``.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import statistics
 import time
 
 import numpy as np
+from numba import njit
 from scipy.integrate import solve_ivp
 
 import blfcontrol as bc
@@ -46,8 +54,8 @@ def regressor(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
     ])
 
 
-def baseline_a(duration: float) -> float:
-    """(a): plain NumPy RHS for solve_ivp; returns wall seconds."""
+def plain_numpy(duration: float, method: str = "LSODA", rtol: float = 1e-9, atol: float = 1e-11):  # noqa: ANN201
+    """(a): plain NumPy RHS for solve_ivp; returns (wall seconds, the solution, rhs calls)."""
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
         q, dq, w, th = x[:2], x[2:4], x[4:6], x[6:]
@@ -67,10 +75,20 @@ def baseline_a(duration: float) -> float:
     x0 = np.concatenate([-E0, [0, 0], K_GAIN * E0, np.zeros(5)])
     t_eval = np.arange(0.0, duration + 1e-12, 1e-3)
     w0 = time.perf_counter()
-    sol = solve_ivp(rhs, (0, duration), x0, method="DOP853", t_eval=t_eval, rtol=1e-9, atol=1e-11)
+    sol = solve_ivp(rhs, (0, duration), x0, method=method, t_eval=t_eval, rtol=rtol, atol=atol)
     wall = time.perf_counter() - w0
-    assert sol.success
-    return wall
+    assert sol.success, sol.message
+    return wall, sol, sol.nfev
+
+
+def baseline_a(duration: float, method: str = "LSODA") -> float:
+    """(a) with ``method``: wall seconds."""
+    return plain_numpy(duration, method)[0]
+
+
+def error_of(sol) -> np.ndarray:  # noqa: ANN001
+    """e(t) = q_d - q of a plain solution on its grid."""
+    return np.array([qd(t)[0] for t in sol.t]) - sol.y[:2].T
 
 
 def baseline_b(duration: float) -> float:
@@ -116,6 +134,88 @@ def baseline_b(duration: float) -> float:
     return time.perf_counter() - w0
 
 
+@njit(cache=True)
+def _ddq(q2: float, dq0: float, dq1: float, tau0: float, tau1: float) -> tuple[float, float]:
+    """The two-link arm's joint accelerations, M(q)^-1 (tau - V_m dq - F_d dq), written out."""
+    c2, s2 = np.cos(q2), np.sin(q2)
+    m11, m12, m22 = P1 + 2 * P3 * c2, P2 + P3 * c2, P2
+    r0 = tau0 + P3 * s2 * dq1 * dq0 + P3 * s2 * (dq0 + dq1) * dq1 - FD1 * dq0
+    r1 = tau1 - P3 * s2 * dq0 * dq0 - FD2 * dq1
+    det = m11 * m22 - m12 * m12
+    return (m22 * r0 - m12 * r1) / det, (-m12 * r0 + m11 * r1) / det
+
+
+@njit(cache=True)
+def _regressor_into(Y: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+    c2, s2 = np.cos(q[1]), np.sin(q[1])
+    Y[0, 0], Y[0, 1], Y[0, 2], Y[0, 3], Y[0, 4] = a[0], a[1], c2 * (2 * a[0] + a[1]) - s2 * (2 * v[0] * v[1] + v[1] ** 2), v[0], 0.0
+    Y[1, 0], Y[1, 1], Y[1, 2], Y[1, 3], Y[1, 4] = 0.0, a[0] + a[1], c2 * a[0] + s2 * v[0] ** 2, 0.0, v[1]
+
+
+@njit(cache=True)
+def bare_loop(duration: float) -> tuple[np.ndarray, float]:  # noqa: PLR0915
+    """(c) the limit: the arithmetic of (b) at 1 kHz with the plant as one RK4 step of the model
+    per sample, in one compiled loop with nothing else. Returns (theta_hat(T), peak |e|)."""
+    T = 1e-3
+    N = int(round(duration / T)) + 1
+    lam = K_GAIN + 1.0
+    a = np.exp(-lam * T)
+    q, dq = -E0.copy(), np.zeros(2)
+    e, e_prev, w, e_f = np.empty(2), E0.copy(), K_GAIN * E0, np.empty(2)
+    Q = np.empty((3, 2))
+    Y, Y_prev = np.empty((2, 5)), np.empty((2, 5))
+    h, h_prev, sigma, th = np.empty(5), np.empty(5), np.zeros(5), np.zeros(5)
+    tau = np.empty(2)
+    peak = 0.0
+    for j in range(N):
+        t = j * T
+        ex = np.exp(-0.3 * t**3)
+        g, g1, g2 = 1 - ex, 0.9 * t**2 * ex, (1.8 * t - 0.81 * t**4) * ex
+        st, ct = np.sin(t), np.cos(t)
+        for i in range(2):
+            Q[0, i] = AMP[i] * st * g
+            Q[1, i] = AMP[i] * (ct * g + st * g1)
+            Q[2, i] = AMP[i] * (-st * g + 2 * ct * g1 + st * g2)
+            e[i] = Q[0, i] - q[i]
+            peak = max(peak, abs(e[i]))
+        _regressor_into(Y, Q[0], Q[1], Q[2])
+        if j == 0:
+            Y_prev[:] = Y
+        for i in range(2):
+            Ke = KB[i] / (D2 - e[i] ** 2)
+            if j:
+                w[i] = a[i] * w[i] + (1 - a[i]) / lam[i] * (K_GAIN[i] ** 2 + Ke) * e[i]
+            e_f[i] = w[i] - K_GAIN[i] * e[i]
+        for c in range(5):
+            h[c] = Y[0, c] * (e_f[0] + e[0]) + Y[1, c] * (e_f[1] + e[1])
+            if j == 0:
+                h_prev[c] = Y[0, c] * E0[0] + Y[1, c] * E0[1]
+            sigma[c] += 0.5 * T * (h_prev[c] + h[c]) + Y_prev[0, c] * (e[0] - e_prev[0]) + Y_prev[1, c] * (e[1] - e_prev[1])
+            th[c] = GAMMA[c] * sigma[c]
+        for i in range(2):
+            Ke = KB[i] / (D2 - e[i] ** 2)
+            u = Y[i, 0] * th[0] + Y[i, 1] * th[1] + Y[i, 2] * th[2] + Y[i, 3] * th[3] + Y[i, 4] * th[4]
+            tau[i] = min(max(u + Ke * e[i] - K_GAIN[i] * e_f[i], -10.0), 10.0)
+        # one RK4 step of the plant over T, the torque held
+        k1a, k1b = _ddq(q[1], dq[0], dq[1], tau[0], tau[1])
+        k2a, k2b = _ddq(q[1] + 0.5 * T * dq[1], dq[0] + 0.5 * T * k1a, dq[1] + 0.5 * T * k1b, tau[0], tau[1])
+        k3a, k3b = _ddq(q[1] + 0.5 * T * (dq[1] + 0.5 * T * k1b), dq[0] + 0.5 * T * k2a, dq[1] + 0.5 * T * k2b,
+                        tau[0], tau[1])
+        k4a, k4b = _ddq(q[1] + T * (dq[1] + 0.5 * T * k2b), dq[0] + T * k3a, dq[1] + T * k3b, tau[0], tau[1])
+        v1a, v1b = dq[0], dq[1]
+        v2a, v2b = dq[0] + 0.5 * T * k1a, dq[1] + 0.5 * T * k1b
+        v3a, v3b = dq[0] + 0.5 * T * k2a, dq[1] + 0.5 * T * k2b
+        v4a, v4b = dq[0] + T * k3a, dq[1] + T * k3b
+        q[0] += T / 6 * (v1a + 2 * v2a + 2 * v3a + v4a)
+        q[1] += T / 6 * (v1b + 2 * v2b + 2 * v3b + v4b)
+        dq[0] += T / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
+        dq[1] += T / 6 * (k1b + 2 * k2b + 2 * k3b + k4b)
+        e_prev[:] = e
+        Y_prev[:] = Y
+        h_prev[:] = h
+    return th, peak
+
+
 def timed(fn, repeat: int = 1) -> float:  # noqa: ANN001
     best = np.inf
     for _ in range(repeat):
@@ -140,30 +240,86 @@ def step_median_us(ctrl, traj, n: int = 20000) -> float:  # noqa: ANN001
     return statistics.median(samples[100:]) / 1e3
 
 
-def main() -> None:
+def main() -> None:  # noqa: PLR0915
+    import os
+    import platform
+
+    import blfcontrol.fast.continuous as fc
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0)
     args = ap.parse_args()
     T = args.duration
     sampled = bc.load_scenario("paper_sampled").replace(duration=T)
-    continuous = bc.paper_scenario().replace(duration=T)
-    bc.simulate(sampled.replace(duration=0.01))  # load the compiled kernels (compiled once per machine)
-    bc.simulate(continuous.replace(duration=0.01))
+    lsoda = bc.paper_scenario().replace(duration=T, solver=bc.SolverOptions(method="LSODA"))
+    dop = bc.paper_scenario().replace(duration=T, solver=bc.SolverOptions(method="DOP853"))
+    for sc in (sampled, lsoda, dop):  # load the compiled kernels (compiled once per machine)
+        bc.simulate(sc.replace(duration=0.01))
+    bare_loop(0.01)
+    print(f"paper's scenario, {T:g} s simulated, on {os.cpu_count()} cores ({platform.machine()}, "
+          f"{platform.processor() or 'unknown CPU'}); wall times are the best of 3 unless said")
+    _, radau, nfev_radau = plain_numpy(T, "Radau", 1e-11, 1e-13)
+    e_ref = error_of(radau)
+
+    def acc(e: np.ndarray) -> float:  # max |e| error against the Radau run, rad
+        m = min(len(e), len(e_ref))
+        return float(np.max(np.abs(e[:m] - e_ref[:m])))
+
     rows = []
-    t_a = baseline_a(T)
+    t_l, sol_l, nfev_l = min((plain_numpy(T, "LSODA") for _ in range(3)), key=lambda r: r[0])
+    t_d, sol_d, nfev_d = plain_numpy(T, "DOP853")
     t_b = baseline_b(T)
+    t_bare = timed(lambda: bare_loop(T), repeat=3)
+    th_bare, peak_bare = bare_loop(T)
+    t_cl = timed(lambda: bc.simulate(lsoda), repeat=3)
+    t_cd = timed(lambda: bc.simulate(dop), repeat=3)
     t_s = timed(lambda: bc.simulate(sampled), repeat=3)
-    t_c = timed(lambda: bc.simulate(continuous), repeat=3)
-    rows.append(("(a) plain NumPy RHS + solve_ivp (continuous)", t_a, "", ""))
-    rows.append(("(b) plain Python controller + MuJoCo, 1 kHz", t_b, "", ""))
-    rows.append(("blfcontrol sampled, 1 kHz (fast path)", t_s, f"{t_a / t_s:.1f}x vs (a)", f"{t_b / t_s:.1f}x vs (b)"))
-    rows.append((f"blfcontrol continuous time ({continuous.solver.method}, compiled)", t_c, f"{t_a / t_c:.2f}x vs (a)", ""))
-    print(f"paper's scenario, {T:g} s simulated, on {__import__('os').cpu_count()} cores")
-    print(f"{'run':<48}{'wall [s]':>10}  ratios")
-    for name, wall, r1, r2 in rows:
-        print(f"{name:<48}{wall:>10.3f}  {r1} {r2}")
+    r_l, r_d, r_s = bc.simulate(lsoda), bc.simulate(dop), bc.simulate(sampled)
+    rows.append(("(a) plain NumPy RHS + solve_ivp LSODA", t_l, nfev_l, acc(error_of(sol_l)), "1x"))
+    rows.append(("(a') plain NumPy RHS + solve_ivp DOP853", t_d, nfev_d, acc(error_of(sol_d)), f"{t_l / t_d:.2f}x"))
+    rows.append(("blfcontrol continuous, LSODA (compiled RHS)", t_cl, r_l.meta["solver"]["nfev"], acc(r_l.e),
+                 f"{t_l / t_cl:.1f}x"))
+    rows.append(("blfcontrol continuous, DOP853 (compiled)", t_cd, r_d.meta["solver"]["nfev"], acc(r_d.e),
+                 f"{t_l / t_cd:.1f}x"))
+    print(f"\ncontinuous time (accuracy: max |e| error against solve_ivp Radau at rtol 1e-11, atol 1e-13, "
+          f"{nfev_radau} calls; ratio: speed against (a))")
+    print(f"{'run':<46}{'wall [s]':>10}{'rhs calls':>11}{'accuracy [rad]':>16}{'ratio':>8}")
+    for name, wall, nfev, err, ratio in rows:
+        print(f"{name:<46}{wall:>10.4f}{nfev:>11}{err:>16.2e}{ratio:>8}")
+    print(f"\nsampled, 1 kHz ({int(round(T * 1000)) + 1} samples)")
+    print(f"{'run':<46}{'wall [s]':>10}{'per sample':>12}  ratios")
+    n_s = int(round(T * 1000)) + 1
+    for name, wall, ratio in (
+            ("(b) plain Python controller + MuJoCo", t_b, ""),
+            ("(c) limit: the arithmetic as one bare loop", t_bare, ""),
+            ("blfcontrol sampled (compiled, logging)", t_s,
+             f"{t_l / t_s:.1f}x vs (a), {t_b / t_s:.1f}x vs (b), {t_s / t_bare:.2f}x the limit (c)")):
+        print(f"{name:<46}{wall:>10.4f}{wall / n_s * 1e9:>9.0f} ns  {ratio}")
+    print(f"  (c) theta_hat(T) = {np.round(th_bare, 4).tolist()}, peak |e| = {np.rad2deg(peak_bare):.4f} deg; "
+          f"blfcontrol sampled: {np.round(r_s.theta_hat[-1], 4).tolist()}, "
+          f"{np.rad2deg(np.abs(r_s.e).max()):.4f} deg (its filter is the first-order hold, (c)'s that of (b))")
+    # where a continuous run's time goes: the integration (odeint and the compiled RHS) and the rest
+    spent: list[float] = []
+    inner = fc._lsoda
+
+    def timed_lsoda(*a, **k):  # noqa: ANN002, ANN003, ANN202
+        w0 = time.perf_counter()
+        out = inner(*a, **k)
+        spent.append(time.perf_counter() - w0)
+        return out
+
+    fc._lsoda = timed_lsoda
+    try:
+        total = timed(lambda: bc.simulate(lsoda), repeat=3)
+    finally:
+        fc._lsoda = inner
+    integ = min(spent)
+    print(f"\nwhere the LSODA run's {total:.4f} s go: integration {integ:.4f} s "
+          f"({r_l.meta['solver']['nfev']} RHS calls, {integ / r_l.meta['solver']['nfev'] * 1e6:.2f} us each, "
+          f"odeint's own work included), the rest {total - integ:.4f} s (the logged signals and V of Eq. (Vl) at "
+          f"{r_l.t.size} rows, the result, crossings)")
     two = bc.paper_scenario()
-    print(f"step(t, q) median per call, two-link: {step_median_us(two.build_controller(), two.trajectory):.2f} us")
+    print(f"\nstep(t, q) median per call, two-link: {step_median_us(two.build_controller(), two.trajectory):.2f} us")
     ref = two.build_controller().realtime(fast=False)
     ref.reset(0.0, two.initial_state()[0])
     w0 = time.perf_counter()

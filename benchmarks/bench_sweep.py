@@ -1,7 +1,8 @@
 """Monte Carlo of the paper's scenario: blfcontrol's sweep against running (a) many times.
 
-(a) is the plain NumPy + solve_ivp closed loop of ``bench_paper.py`` (continuous time, 60 s);
-its cost for N runs is extrapolated from ``--baseline-runs`` runs. The sweep is the bundled
+(a) is the plain NumPy + solve_ivp LSODA closed loop of ``bench_paper.py`` (continuous time,
+60 s), run ``--baseline-runs`` times on the same cores (one process per core); its cost for N
+runs is extrapolated from those. The sweep is the bundled
 ``paper_montecarlo`` (sampled 1 kHz, initial errors inside 0.9 Delta, parameter errors up to
 +-50 %), with ``--runs`` runs on all local cores. Peak memory (max RSS of the worker processes
 and of this process) is printed for two sweep sizes, to show it does not grow with the runs.
@@ -44,18 +45,23 @@ def sweep_child(runs: int, out: str) -> tuple[float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=1000)
-    ap.add_argument("--baseline-runs", type=int, default=20)
+    ap.add_argument("--baseline-runs", type=int, default=40)
     args = ap.parse_args()
-    w0 = time.perf_counter()
-    for _ in range(args.baseline_runs):
-        baseline_a(60.0)
-    per_a = (time.perf_counter() - w0) / args.baseline_runs
+    from concurrent.futures import ProcessPoolExecutor
+
+    cores = os.cpu_count() or 1
+    with ProcessPoolExecutor(cores) as pool:
+        list(pool.map(baseline_a, [1.0] * cores))  # the workers started and warm
+        w0 = time.perf_counter()
+        list(pool.map(baseline_a, [60.0] * args.baseline_runs))
+        per_a = (time.perf_counter() - w0) / args.baseline_runs  # wall per run, all cores busy
     with tempfile.TemporaryDirectory() as d:
         small_wall, small_mib = sweep_child(max(args.runs // 10, 10), os.path.join(d, "small"))
         wall, mib = sweep_child(args.runs, os.path.join(d, "big"))
     est_a = per_a * args.runs
     print(f"{args.runs}-run Monte Carlo of the paper's scenario on {os.cpu_count()} cores")
-    print(f"(a) plain NumPy + solve_ivp: {per_a:.2f} s a run (mean of {args.baseline_runs}), "
+    print(f"(a) plain NumPy + solve_ivp LSODA on {cores} processes: {per_a:.3f} s of wall time a run "
+          f"({args.baseline_runs} runs), "
           f"{args.runs} runs ~ {est_a:.0f} s")
     print(f"blfcontrol sweep: {wall:.1f} s  -> {est_a / wall:.0f}x faster")
     print(f"peak memory: {small_mib:.0f} MiB for {max(args.runs // 10, 10)} runs, {mib:.0f} MiB for {args.runs} runs")

@@ -62,3 +62,20 @@ def test_starts_at_rest() -> None:
 def test_bad_trajectory_input(kwargs: dict, match: str) -> None:
     with pytest.raises(bc.ConfigurationError, match=match):
         bc.SmoothStartSinusoid(**kwargs)
+
+
+def test_compiled_rows_equal_the_numpy_form() -> None:
+    """The compiled paths' q_d rows (desired_motion_rows) are the NumPy form's, for both kinds
+    (rounding of the same formulas in another order: a few ulps, relative to the value, which
+    before t = 0 grows with exp(c |t|^3))."""
+    import numpy as np
+
+    import blfcontrol as bc
+    from blfcontrol.trajectories import desired_motion_rows
+
+    t = np.linspace(-1.0, 12.0, 3001)
+    for traj in (bc.paper_trajectory(), bc.SmoothStartSinusoid(amplitude=[0.3, -1.0, 2.0], frequency=[0.5, 2.0, 1.0],
+                                                               ramp_rate=1.5, offset=[0.1, 0.0, -0.2]),
+                 bc.SepticWaypoints(waypoints=[[0.0, 0.0], [1.0, 1.0], [0.5, -1.0]], times=[0.0, 2.0, 5.0])):
+        for a, b in zip(traj(t), desired_motion_rows(traj, t)):
+            np.testing.assert_allclose(b, a, rtol=1e-13, atol=1e-13)

@@ -46,7 +46,7 @@ try:
     from .scenario import BLFSpec, DCALSpec, PDSpec, Scenario, SolverOptions
     from .scenario_file import dump_scenario, load_scenario, load_scenarios
     from .scenarios import paper_scenario
-    from .paths import realtime
+    from .paths import SaturatedRealtime, realtime
     from .simulate import simulate
     from .sweeping import load_sweep, run_sweep, sweep
     from .trajectories import DesiredMotion, SepticWaypoints, SmoothStartSinusoid, Trajectory, paper_trajectory
@@ -88,6 +88,7 @@ __all__ = [
     "RealtimeController",
     "RobotModel",
     "ScaledTanBarrier",
+    "SaturatedRealtime",
     "Scenario",
     "SimResult",
     "SepticWaypoints",

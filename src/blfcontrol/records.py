@@ -21,6 +21,7 @@ from .controllers.blf import BLFController
 from .errors import BoundViolationError
 from .lyapunov import lyapunov_series
 from .results import SimResult
+from .trajectories import desired_motion_rows
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -168,7 +169,8 @@ def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq:
                 lyapunov: FloatArray | None = None) -> SimResult:
     """The :class:`SimResult` of a run from its logged signals; ``V`` of Eq. (Vl) is computed
     here unless a compiled path computed it."""
-    qd = scenario.trajectory(t)
+    # a compiled path (it computed V) gets q_d from the trajectory's compiled form as well
+    qd = desired_motion_rows(scenario.trajectory, t) if lyapunov is not None else scenario.trajectory(t)
     e = qd.q - q
     lower, upper = scenario.bounds
     if lyapunov is not None or isinstance(ctrl, BLFController):

@@ -293,3 +293,26 @@ def _kernel_at(traj: Trajectory, t: float) -> DesiredMotion:
     out = np.empty((4, traj.n))
     desired_motion_kernel(type(traj).kernel, traj._packed, t, out)  # noqa: SLF001 -- its own cache
     return DesiredMotion(out[0], out[1], out[2], out[3])
+
+
+@njit(cache=True)
+def _rows_kernel(kind, prm, t, out):  # noqa: ANN001, ANN201
+    """:func:`desired_motion_kernel` at every ``t[j]`` into ``out (4, N, n)``."""
+    Q = np.empty((4, out.shape[2]))
+    for j in range(t.shape[0]):
+        desired_motion_kernel(kind, prm, t[j], Q)
+        for d in range(4):
+            out[d, j] = Q[d]
+
+
+def desired_motion_rows(traj: Trajectory, t: FloatArray) -> DesiredMotion:
+    """``traj`` at the times ``t`` through its compiled form (for the compiled paths' results:
+    ~10x less time than the NumPy form at 60,000 rows); the NumPy form for a trajectory without
+    one."""
+    from ._struct import own_kernel
+
+    if own_kernel(traj) is None:
+        return traj(t)
+    out = np.empty((4, t.size, traj.n))
+    _rows_kernel(type(traj).kernel, traj.kernel_params(), np.ascontiguousarray(t, dtype=float), out)
+    return DesiredMotion(out[0], out[1], out[2], out[3])
