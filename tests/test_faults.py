@@ -266,3 +266,35 @@ def test_ctrl_c_before_the_first_compiled_call_keeps_the_initial_state(where: st
     r = bc.simulate(sc)
     assert r.meta["path"] == "fast" and r.status == "stopped at t = 0 s: interrupted (Ctrl-C)"
     assert r.t.size == 1 and np.all(np.isfinite(r.q)) and r.t[0] == 0.0
+
+
+@pytest.mark.parametrize("fast", [True, False])
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_an_interrupt_after_the_integration_keeps_the_finished_run(mode: str, fast: bool,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C while the result is being assembled (here: sent from inside make_result) is held
+    until the result exists, then raised as a KeyboardInterrupt that carries the whole run."""
+    import os
+    import signal
+
+    import importlib
+
+    from blfcontrol import records
+    from blfcontrol.fast import continuous, sampled
+
+    simulate_module = importlib.import_module("blfcontrol.simulate")  # the module (bc.simulate is the function)
+
+    original = records.make_result
+
+    def interrupted(*args: object, **kwargs: object) -> object:
+        os.kill(os.getpid(), signal.SIGINT)  # lands while the result is assembled
+        return original(*args, **kwargs)
+
+    for module in (continuous, sampled, simulate_module):
+        monkeypatch.setattr(module, "make_result", interrupted)
+    sc = (bc.paper_scenario() if mode == "continuous" else bc.load_scenario("paper_sampled")).replace(duration=0.3)
+    with pytest.raises(KeyboardInterrupt) as info:
+        bc.simulate(sc, fast=fast)
+    result = info.value.result
+    assert result.meta["status"] == "completed" and result.t[-1] == pytest.approx(0.3)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the caller's handler is back

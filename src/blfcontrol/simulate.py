@@ -50,6 +50,7 @@ from .paths import why_not_compiled
 from .plants import make_plant
 from .records import (
     BOUND_EVENT_MARGIN,
+    Assembling,
     CrossingTracker,
     make_result,
     output_grid,
@@ -249,24 +250,26 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) 
             status = status_bound_reached(te, j + 1)
             break
         x = sol.y[:, -1]
-    t_out = np.concatenate(ts)
-    X_out = np.vstack(Xs)
-    if t_out.size == 0:
-        raise SimulationError(f"the run could not start: {status}")
-    result = _collect_continuous(scenario, ctrl, t_out, X_out)
-    if not terminal:
-        crossings = excursions(result.t, result.e, lower, upper)
-        if crossings and scenario.strict:
-            c = crossings[0]
-            raise BoundViolationError(
-                f"|e_{c['joint']}| reached the bound Delta at t = {c['t']:.6g} s (strict mode)"
-            )
-    elif crossings and scenario.strict:
-        raise BoundViolationError(status + " (strict mode)")
-    result.meta.update(run_meta(scenario, status, crossings))
-    result.meta["solver"] = {"method": opts.method, "rtol": opts.rtol, "atol": opts.atol,
-                             "max_step": float(opts.max_step), "nfev": nfev, "path": "reference"}
-    return result
+    with Assembling() as asm:  # an interrupt from here on keeps the finished run (see Assembling)
+        t_out = np.concatenate(ts)
+        X_out = np.vstack(Xs)
+        if t_out.size == 0:
+            raise SimulationError(f"the run could not start: {status}")
+        result = _collect_continuous(scenario, ctrl, t_out, X_out)
+        if not terminal:
+            crossings = excursions(result.t, result.e, lower, upper)
+            if crossings and scenario.strict:
+                c = crossings[0]
+                raise BoundViolationError(
+                    f"|e_{c['joint']}| reached the bound Delta at t = {c['t']:.6g} s (strict mode)"
+                )
+        elif crossings and scenario.strict:
+            raise BoundViolationError(status + " (strict mode)")
+        result.meta.update(run_meta(scenario, status, crossings))
+        result.meta["solver"] = {"method": opts.method, "rtol": opts.rtol, "atol": opts.atol,
+                                 "max_step": float(opts.max_step), "nfev": nfev, "path": "reference"}
+        asm.result = result
+    return asm.result
 
 
 class _StallGuard:
@@ -402,28 +405,30 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> 
     except KeyboardInterrupt:
         # Ctrl-C: keep what was simulated; the caller decides what to do with it
         status = status_interrupted(L["t"][li - 1] if li else 0.0)
-    if li == 0:  # stopped before the first row: keep the plant's initial state, a result is never empty
-        t0 = 0.0
-        _log_row(L, 0, t0, q, dq, _idle_signals(ctrl, scenario.trajectory(t0).q - q), np.zeros(n))
-        li = 1
-    n_rec = li
-    result = make_result(
-        scenario, ctrl, L["t"][:n_rec], L["q"][:n_rec], L["dq"][:n_rec], L["e_f"][:n_rec], L["K_e"][:n_rec],
-        L["theta_hat"][:n_rec], L["tau_cmd"][:n_rec], L["tau"][:n_rec],
-    )
-    result.meta.update(run_meta(scenario, status, tracker.records))
-    result.meta["faults"] = faults
-    result.meta["sampling"] = {
-        "plant": scenario.plant,
-        "rate_hz": scenario.rate_hz, "substeps": scenario.substeps, "samples": last_j + 1,
-        "adaptation": getattr(scenario.controller, "adaptation", None),
-        "filter_method": getattr(scenario.controller, "filter_method", None),
-        "measured_crossings": len(getattr(rt, "crossings", [])),
-        "path": "reference",
-    }
-    if hasattr(plant, "describe"):
-        result.meta["sampling"]["mujoco"] = plant.describe()
-    return result
+    with Assembling() as asm:  # an interrupt from here on keeps the finished run (see Assembling)
+        if li == 0:  # stopped before the first row: keep the plant's initial state, a result is never empty
+            t0 = 0.0
+            _log_row(L, 0, t0, q, dq, _idle_signals(ctrl, scenario.trajectory(t0).q - q), np.zeros(n))
+            li = 1
+        n_rec = li
+        result = make_result(
+            scenario, ctrl, L["t"][:n_rec], L["q"][:n_rec], L["dq"][:n_rec], L["e_f"][:n_rec], L["K_e"][:n_rec],
+            L["theta_hat"][:n_rec], L["tau_cmd"][:n_rec], L["tau"][:n_rec],
+        )
+        result.meta.update(run_meta(scenario, status, tracker.records))
+        result.meta["faults"] = faults
+        result.meta["sampling"] = {
+            "plant": scenario.plant,
+            "rate_hz": scenario.rate_hz, "substeps": scenario.substeps, "samples": last_j + 1,
+            "adaptation": getattr(scenario.controller, "adaptation", None),
+            "filter_method": getattr(scenario.controller, "filter_method", None),
+            "measured_crossings": len(getattr(rt, "crossings", [])),
+            "path": "reference",
+        }
+        if hasattr(plant, "describe"):
+            result.meta["sampling"]["mujoco"] = plant.describe()
+        asm.result = result
+    return asm.result
 
 
 def _log_row(L: dict[str, FloatArray], i: int, t: float, q: FloatArray, dq: FloatArray,

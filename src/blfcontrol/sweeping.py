@@ -452,11 +452,14 @@ def run_sweep(
             progress(len(done), spec.total)
         fd = os.open(journal, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)  # 0666 & ~umask
         try:
-            for row in _execute(spec, todo, str(out), scheduler, workers):
-                _append_row(fd, journal, row, len(done))
-                done[row["run"]] = row
-                if progress is not None:
-                    progress(len(done), spec.total)
+            with contextlib.closing(_execute(spec, todo, str(out), scheduler, workers)) as produced:
+                # closing: an interrupt while a row is written stops the workers at once (the
+                # generator's finally), not when the traceback holding it is freed at exit
+                for row in produced:
+                    _append_row(fd, journal, row, len(done))
+                    done[row["run"]] = row
+                    if progress is not None:
+                        progress(len(done), spec.total)
         finally:
             os.close(fd)
         rows = [done[i] for i in sorted(done)]
