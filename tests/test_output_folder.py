@@ -220,7 +220,7 @@ def test_sigint_at_random_moments_leaves_the_old_or_the_new_set(tmp_path: Path) 
         time.sleep(rng.uniform(0.2, 3.0))
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=120)
-        assert proc.returncode in (0, 130), err
+        assert proc.returncode in (0, 130, -signal.SIGINT), err  # -SIGINT: see the sweep campaign's test
         assert "Traceback" not in err, err
         held = _complete_set(out)
         status = json.loads((out / "summary.json").read_text())["status"]

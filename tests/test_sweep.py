@@ -336,7 +336,9 @@ def test_sigint_at_random_moments_of_a_sweep_loses_and_repeats_nothing(tmp_path:
         time.sleep(rng.uniform(0.3, 4.0))
         os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=120)
-        assert proc.returncode in (130, 0), err  # 0: it had finished before the interrupt
+        # 130: the CLI's interrupted exit; -SIGINT: ended by the signal itself, as Python ends on a
+        # Ctrl-C during interpreter exit (a shell reports both as 130); 0: finished before it
+        assert proc.returncode in (130, -signal.SIGINT, 0), err
         assert "Traceback" not in err, err
         rows = _journal(out / "runs.jsonl") if (out / "runs.jsonl").exists() else []
         assert len({r["run"] for r in rows}) == len(rows)
