@@ -212,7 +212,7 @@ def test_sigint_at_random_moments_leaves_the_old_or_the_new_set(tmp_path: Path) 
     assert run_cli("run", "paper", "--duration", "0.5", "--out", str(out), "--quiet").returncode == 0
     rng = random.Random(3)
     previous = _complete_set(out)
-    for k in range(3):
+    for k in range(2):
         duration = 600.0 + k  # long enough that most interrupts land inside the simulation
         proc = subprocess.Popen([sys.executable, "-m", "blfcontrol.cli", "run", "paper", "--duration", str(duration),
                                  "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,

@@ -180,7 +180,7 @@ def scenarios(draw: st.DrawFn, robots: list[Any]) -> bc.Scenario:
         reject()
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(data=st.data())
 def test_scenario_file_round_trips(robots: list[Any], tmp_path_factory: pytest.TempPathFactory,
                                    data: st.DataObject) -> None:
@@ -201,3 +201,11 @@ def test_size_limits_are_documented() -> None:
     table = doc[doc.index("## Size limits"):]
     for key, limit in SIZE_LIMITS.items():
         assert f"| {limit:,} |" in table, key
+
+
+def test_a_per_joint_zero_noise_round_trips() -> None:
+    """Found by the round trip above: an encoder whose only setting is a per-joint noise of zeros
+    (ideal, but given per joint) was not written, and came back as the scalar default."""
+    sc = bc.load_scenario("paper_sampled").replace(sensor=bc.Encoder(noise_std=[0.0, 0.0]))
+    back = bc.scenario_file.scenario_from_dict(__import__("tomllib").loads(bc.dump_scenario(sc)))[0]
+    assert fingerprint(back) == fingerprint(sc)

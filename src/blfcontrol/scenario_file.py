@@ -808,7 +808,7 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
         out["actuator"] = {"torque_limit_Nm": _gains(sc.actuator.limit)}  # a scalar stays a scalar
         if sc.actuator.rate_limit is not None:
             out["actuator"]["rate_limit_Nm_s"] = _gains(sc.actuator.rate_limit)
-    if not sc.sensor.is_ideal:
+    if not sc.sensor.is_ideal or np.ndim(sc.sensor.noise_std) != 0:  # a per-joint zero noise is kept as given
         s: dict[str, Any] = {"noise_std_rad": _gains(sc.sensor.noise_std),
                              "delay_samples": int(sc.sensor.delay_samples)}
         if sc.sensor.counts_per_rev is not None:
