@@ -96,4 +96,6 @@ def test_ctrl_c_keeps_the_rows_so_far() -> None:
     assert "interrupted" in r.meta["status"], r.meta["status"]
     assert 0 < r.t[-1] < 3000.0
     whole = bc.simulate(sc.replace(duration=float(r.t[-1])))
-    np.testing.assert_allclose(r.e, whole.e[: r.t.size], rtol=0, atol=1e-12)  # the same odeint call's rows
+    # the same odeint calls' rows, except near the end: the shorter run's last call ends at its own
+    # duration (tcrit), so its last steps differ, within LSODA's tolerance (rtol 1e-9 of ~1e-5 rad)
+    np.testing.assert_allclose(r.e, whole.e[: r.t.size], rtol=0, atol=1e-11)

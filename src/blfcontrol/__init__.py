@@ -16,6 +16,22 @@ from __future__ import annotations
 import os as _os
 import sys as _sys
 
+# Launched as the command-line tool: a Ctrl-C while the dependencies import is noted here, since
+# some of them turn an interrupt inside their C initialisation into an ImportError.
+_CLI = _os.path.basename(_sys.argv[0]) in ("blfcontrol", "-m")
+_INTERRUPTED: list[int] = []
+if _CLI:
+    import signal as _signal
+
+    def _on_interrupt(signum: int, frame: object) -> None:
+        _INTERRUPTED.append(signum)
+        raise KeyboardInterrupt
+
+    try:
+        _PREVIOUS_HANDLER = _signal.signal(_signal.SIGINT, _on_interrupt)
+    except ValueError:  # not the main thread
+        _CLI = False
+
 try:
     from . import _cache  # noqa: F401 -- first: it refreshes the compiled-kernel cache (see there)
     from ._version import __version__
@@ -50,14 +66,17 @@ try:
     from .simulate import simulate
     from .sweeping import load_sweep, run_sweep, sweep
     from .trajectories import DesiredMotion, SepticWaypoints, SmoothStartSinusoid, Trajectory, paper_trajectory
-except KeyboardInterrupt:
+except (KeyboardInterrupt, ImportError) as _exc:
     # Ctrl-C while the command-line tool is still importing its dependencies: end as an
     # interrupted command does (exit 130, one line), not with a traceback of the import machinery.
     # Imported from Python (a session, a script), the interrupt is the caller's as usual.
-    if _os.path.basename(_sys.argv[0]) in ("blfcontrol", "-m"):
+    if _CLI and (isinstance(_exc, KeyboardInterrupt) or _INTERRUPTED):
         _sys.stderr.write("aborted (interrupted while starting)\n")
         raise SystemExit(130) from None
     raise
+finally:
+    if _CLI:
+        _signal.signal(_signal.SIGINT, _PREVIOUS_HANDLER)
 
 
 __all__ = [
