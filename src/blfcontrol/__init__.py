@@ -17,7 +17,8 @@ import os as _os
 import sys as _sys
 
 # Launched as the command-line tool: a Ctrl-C while the dependencies import is noted here, since
-# some of them turn an interrupt inside their C initialisation into an ImportError.
+# an interrupt can come out of an import as another error (NumPy's C initialisation gives an
+# ImportError, a class body's __set_name__ a RuntimeError).
 _CLI = _os.path.basename(_sys.argv[0]) in ("blfcontrol", "-m")
 _INTERRUPTED: list[int] = []
 if _CLI:
@@ -66,7 +67,7 @@ try:
     from .simulate import simulate
     from .sweeping import load_sweep, run_sweep, sweep
     from .trajectories import DesiredMotion, SepticWaypoints, SmoothStartSinusoid, Trajectory, paper_trajectory
-except (KeyboardInterrupt, ImportError) as _exc:
+except (KeyboardInterrupt, Exception) as _exc:  # an interrupt can come out as another error
     # Ctrl-C while the command-line tool is still importing its dependencies: end as an
     # interrupted command does (exit 130, one line), not with a traceback of the import machinery.
     # Imported from Python (a session, a script), the interrupt is the caller's as usual.
