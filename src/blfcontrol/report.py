@@ -18,16 +18,16 @@ import os
 import shutil
 import stat
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
 from ._version import __version__
 from .analysis import check_claims, summarize
 from .errors import ConfigurationError
-from .results import SimResult
+from .results import SimResult, atomic_write, umask
 
 __all__ = [
     "EXPORT_FORMATS",
@@ -44,12 +44,6 @@ __all__ = [
 
 #: Files that mark a folder as blfcontrol's output (a folder holding anything else is not replaced).
 OUTPUT_MARKERS = ("summary.json", "compare.json")
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def check_output_folder(out: str | os.PathLike[str]) -> Path:
@@ -138,10 +132,10 @@ def output_folder(out: str | os.PathLike[str]) -> Iterator[Path]:
             shutil.rmtree(stale, ignore_errors=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
         try:
-            os.chmod(staging, 0o777 & ~_umask())
+            os.chmod(staging, 0o777 & ~umask())
             yield staging
             for f in staging.rglob("*"):  # mkstemp makes 0600 files: give them the umask's permissions
-                os.chmod(f, (0o777 if f.is_dir() else 0o666) & ~_umask())
+                os.chmod(f, (0o777 if f.is_dir() else 0o666) & ~umask())
             if out.exists():
                 if _exchange(staging, out):
                     shutil.rmtree(staging)  # the old contents, now at the staging name
@@ -155,25 +149,6 @@ def output_folder(out: str | os.PathLike[str]) -> Iterator[Path]:
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise
-
-
-def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> Path:
-    """Call ``write(fh)`` on a temporary file next to ``path``, fsync it, then rename it over ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fchmod(fh.fileno(), 0o666 & ~_umask())  # mkstemp's 0600 -> the user's normal permissions
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, OSError) and exc.filename is None:  # say which file could not be written
-            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
-        raise
-    return path
 
 
 def json_safe(obj: Any) -> Any:
@@ -214,7 +189,9 @@ def write_report(
     time series as ``result.csv`` / ``result.parquet`` (:meth:`SimResult.columns`). Returns the summary.
     """
     check_exports(exports)
-    from .plotting import plot_run  # matplotlib is imported only when a figure is written
+    from .plotting import (
+        plot_run,  # matplotlib is imported only when a figure is written
+    )
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -16,9 +16,10 @@ import json
 import os
 import tempfile
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,19 +61,30 @@ def require_pyarrow() -> Any:
     return pyarrow
 
 
-def _atomic(path: Path, write: Any) -> Path:
-    """Write ``path`` through a temporary file in its folder, then rename: a crash leaves the old
-    file or none, never a torn one."""
+def umask() -> int:
+    """The process's umask (read without changing it for good)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> Path:
+    """Call ``write(fh)`` on a temporary file next to ``path``, fsync it, then rename it over
+    ``path``: a crash leaves the old file or none, never a torn one; the file gets the user's
+    normal permissions (the umask's), and an error names the file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
             fh.flush()
+            os.fchmod(fh.fileno(), 0o666 & ~umask())  # mkstemp's 0600 -> the user's normal permissions
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is None:  # say which file could not be written
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
         raise
     return path
 
@@ -151,7 +163,7 @@ class SimResult:
         """Write the result to ``path`` (``.npz``) atomically: a crash leaves the old file or none."""
         payload = self.arrays()
         extra = {"parameter_names": list(self.parameter_names), "meta": self.meta}
-        return _atomic(Path(path), lambda fh: np.savez_compressed(fh, **payload, info=np.array(json.dumps(extra))))
+        return atomic_write(Path(path), lambda fh: np.savez_compressed(fh, **payload, info=np.array(json.dumps(extra))))
 
     def columns(self) -> dict[str, FloatArray]:
         """The time series as named columns of length ``N``, units in the names (no dependency).
@@ -187,7 +199,7 @@ class SimResult:
             fh.write((",".join(cols) + "\n").encode())
             np.savetxt(fh, table, delimiter=",", fmt="%.17g")
 
-        return _atomic(Path(path), write)
+        return atomic_write(Path(path), write)
 
     def to_parquet(self, path: str | os.PathLike[str]) -> Path:
         """Write :meth:`columns` as a Parquet file (needs the optional extra ``parquet``: pyarrow),
@@ -200,7 +212,7 @@ class SimResult:
                 "theta": self.theta.tolist(), "torque_limit_Nm": self.torque_limit.tolist(), "meta": self.meta}
         table = pa.table(self.columns())
         table = table.replace_schema_metadata({"blfcontrol": json.dumps(info, default=str)})
-        return _atomic(Path(path), lambda fh: pq.write_table(table, fh))
+        return atomic_write(Path(path), lambda fh: pq.write_table(table, fh))
 
     def to_dataframe(self) -> Any:
         """:meth:`columns` as a ``pandas.DataFrame`` (pandas is not a dependency: an
