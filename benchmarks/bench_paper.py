@@ -12,9 +12,10 @@ Prints, all measured in this run on this machine:
     adaptation, saturation, one RK4 plant step) as one bare compiled loop, without logging,
     checks or options;
 
-and blfcontrol's continuous-time runs (compiled LSODA and compiled DOP853, each with its
-right-hand-side calls and accuracy against the same Radau run), its sampled 1 kHz run, where a
-run's time goes, and the real-time ``step(t, q)`` per call.
+and blfcontrol's continuous-time runs (CVODE and LSODA fed the compiled right-hand side, and
+compiled DOP853, each with its right-hand-side calls and accuracy against the same Radau run), its
+sampled 1 kHz run, where a run's time goes (the integration, then the logged signals, V and the
+result: (a) computes none of these), and the real-time ``step(t, q)`` per call.
 Run: ``python benchmarks/bench_paper.py [--duration 60]``.
 """
 
@@ -253,7 +254,8 @@ def main() -> None:  # noqa: PLR0915
     sampled = bc.load_scenario("paper_sampled").replace(duration=T)
     lsoda = bc.paper_scenario().replace(duration=T, solver=bc.SolverOptions(method="LSODA"))
     dop = bc.paper_scenario().replace(duration=T, solver=bc.SolverOptions(method="DOP853"))
-    for sc in (sampled, lsoda, dop):  # load the compiled kernels (compiled once per machine)
+    cvode = bc.paper_scenario().replace(duration=T, solver=bc.SolverOptions(method="CVODE"))
+    for sc in (sampled, lsoda, dop, cvode):  # load the compiled kernels (compiled once per machine)
         bc.simulate(sc.replace(duration=0.01))
     bare_loop(0.01)
     print(f"paper's scenario, {T:g} s simulated, on {os.cpu_count()} cores ({platform.machine()}, "
@@ -271,12 +273,15 @@ def main() -> None:  # noqa: PLR0915
     t_b = baseline_b(T)
     t_bare = timed(lambda: bare_loop(T), repeat=3)
     th_bare, peak_bare = bare_loop(T)
+    t_cc = timed(lambda: bc.simulate(cvode), repeat=3)
     t_cl = timed(lambda: bc.simulate(lsoda), repeat=3)
     t_cd = timed(lambda: bc.simulate(dop), repeat=3)
     t_s = timed(lambda: bc.simulate(sampled), repeat=3)
-    r_l, r_d, r_s = bc.simulate(lsoda), bc.simulate(dop), bc.simulate(sampled)
+    r_c, r_l, r_d, r_s = bc.simulate(cvode), bc.simulate(lsoda), bc.simulate(dop), bc.simulate(sampled)
     rows.append(("(a) plain NumPy RHS + solve_ivp LSODA", t_l, nfev_l, acc(error_of(sol_l)), "1x"))
     rows.append(("(a') plain NumPy RHS + solve_ivp DOP853", t_d, nfev_d, acc(error_of(sol_d)), f"{t_l / t_d:.2f}x"))
+    rows.append(("blfcontrol continuous, CVODE (compiled RHS)", t_cc, r_c.meta["solver"]["nfev"], acc(r_c.e),
+                 f"{t_l / t_cc:.1f}x"))
     rows.append(("blfcontrol continuous, LSODA (compiled RHS)", t_cl, r_l.meta["solver"]["nfev"], acc(r_l.e),
                  f"{t_l / t_cl:.1f}x"))
     rows.append(("blfcontrol continuous, DOP853 (compiled)", t_cd, r_d.meta["solver"]["nfev"], acc(r_d.e),
@@ -298,26 +303,30 @@ def main() -> None:  # noqa: PLR0915
     print(f"  (c) theta_hat(T) = {np.round(th_bare, 4).tolist()}, peak |e| = {np.rad2deg(peak_bare):.4f} deg; "
           f"blfcontrol sampled: {np.round(r_s.theta_hat[-1], 4).tolist()}, "
           f"{np.rad2deg(np.abs(r_s.e).max()):.4f} deg (its filter is the first-order hold, (c)'s that of (b))")
-    # where a continuous run's time goes: the integration (odeint and the compiled RHS) and the rest
-    spent: list[float] = []
-    inner = fc._lsoda
+    # where a continuous run's time goes: the integration (the library's and the compiled RHS) and
+    # the rest (the logged signals and V at every row, the result), for both library methods
+    print()
+    for name, attr, sc, r in (("CVODE", "_cvode", cvode, r_c), ("LSODA", "_lsoda", lsoda, r_l)):
+        spent: list[float] = []
+        inner = getattr(fc, attr)
 
-    def timed_lsoda(*a, **k):  # noqa: ANN002, ANN003, ANN202
-        w0 = time.perf_counter()
-        out = inner(*a, **k)
-        spent.append(time.perf_counter() - w0)
-        return out
+        def timed_inner(*a, inner=inner, spent=spent, **k):  # noqa: ANN002, ANN003, ANN202
+            w0 = time.perf_counter()
+            out = inner(*a, **k)
+            spent.append(time.perf_counter() - w0)
+            return out
 
-    fc._lsoda = timed_lsoda
-    try:
-        total = timed(lambda: bc.simulate(lsoda), repeat=3)
-    finally:
-        fc._lsoda = inner
-    integ = min(spent)
-    print(f"\nwhere the LSODA run's {total:.4f} s go: integration {integ:.4f} s "
-          f"({r_l.meta['solver']['nfev']} RHS calls, {integ / r_l.meta['solver']['nfev'] * 1e6:.2f} us each, "
-          f"odeint's own work included), the rest {total - integ:.4f} s (the logged signals and V of Eq. (Vl) at "
-          f"{r_l.t.size} rows, the result, crossings)")
+        setattr(fc, attr, timed_inner)
+        try:
+            total = timed(lambda sc=sc: bc.simulate(sc), repeat=3)
+        finally:
+            setattr(fc, attr, inner)
+        integ = min(spent)
+        nfev = r.meta["solver"]["nfev"]
+        print(f"where the {name} run's {total:.4f} s go: integration to the {r.t.size} rows {integ:.4f} s "
+              f"({t_l / integ:.1f}x (a), which does only this; {nfev} RHS calls, {integ / nfev * 1e6:.2f} us each, "
+              f"the integrator's own work included), the rest {total - integ:.4f} s (the logged signals and V of "
+              f"Eq. (Vl) at every row, the result, crossings)")
     two = bc.paper_scenario()
     print(f"\nstep(t, q) median per call, two-link: {step_median_us(two.build_controller(), two.trajectory):.2f} us")
     ref = two.build_controller().realtime(fast=False)

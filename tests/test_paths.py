@@ -89,8 +89,8 @@ def test_solver_settings_are_honoured_or_refused() -> None:
     radau = base.replace(solver=bc.SolverOptions(method="Radau", rtol=1e-8, atol=1e-10))
     r = bc.simulate(radau)
     assert r.meta["path"] == "reference" and r.meta["solver"]["method"] == "Radau"
-    assert "solver.method = 'Radau'" in r.meta["path_reason"] and "RK45, DOP853, LSODA" in r.meta["path_reason"]
-    with pytest.raises(bc.ConfigurationError, match=r"solver.method = 'Radau' has no compiled form \(compiled: RK45, DOP853, LSODA\)"):
+    assert "solver.method = 'Radau'" in r.meta["path_reason"] and "RK45, DOP853, LSODA, CVODE" in r.meta["path_reason"]
+    with pytest.raises(bc.ConfigurationError, match=r"solver.method = 'Radau' has no compiled form \(compiled: RK45, DOP853, LSODA, CVODE\)"):
         bc.simulate(radau, fast=True)
     # the compiled path runs exactly what the scenario says, and the metadata says what ran
     for method, rtol, atol in (("RK45", 1e-8, 1e-10), ("DOP853", 1e-7, 1e-9)):

@@ -36,7 +36,7 @@ __all__ = ["COMPILED_METHODS", "RK_METHODS", "Tableau", "rk4_hold", "rk4_hold_ke
 
 #: Methods of :class:`~blfcontrol.scenario.SolverOptions` the compiled continuous path runs: SciPy's
 #: explicit pairs compiled here, and LSODA (ODEPACK, through ``scipy.integrate.odeint``).
-COMPILED_METHODS: tuple[str, ...] = ("RK45", "DOP853", "LSODA")
+COMPILED_METHODS: tuple[str, ...] = ("RK45", "DOP853", "LSODA", "CVODE")
 #: Of these, the explicit Runge-Kutta pairs whose tableaus and step control are compiled here.
 RK_METHODS: tuple[str, ...] = ("RK45", "DOP853")
 RK45_ID, DOP853_ID = 0, 1

@@ -65,7 +65,7 @@ def status_bound_reached(t: float, joint: int) -> str:
 
 def status_stalled(t: float, steps: int, min_step: float, method: str) -> str:
     """A continuous run stopped because the solver crawled."""
-    advice = ("try method = 'Radau'" if method not in ("Radau", "BDF", "LSODA")
+    advice = ("try method = 'Radau'" if method not in ("Radau", "BDF", "LSODA", "CVODE")
               else "the closed loop may be too stiff even for it")
     return (f"stopped at t = {t:.6g} s: the solver stalled: its last {steps} steps averaged less than "
             f"{min_step:g} s (a stiff closed loop for {method}? {advice}, or lower solver.stall_step_s)")
@@ -166,19 +166,23 @@ def crossing_records(cross: FloatArray) -> list[dict[str, float]]:
 # -- the result ----------------------------------------------------------------------------------
 def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq: FloatArray, e_f: FloatArray,
                 K_e: FloatArray, theta_hat: FloatArray, tau_cmd: FloatArray, tau: FloatArray,
-                lyapunov: FloatArray | None = None) -> SimResult:
+                lyapunov: FloatArray | None = None,
+                desired: tuple[FloatArray, FloatArray] | None = None) -> SimResult:
     """The :class:`SimResult` of a run from its logged signals; ``V`` of Eq. (Vl) is computed
-    here unless a compiled path computed it."""
-    # a compiled path (it computed V) gets q_d from the trajectory's compiled form as well
-    qd = desired_motion_rows(scenario.trajectory, t) if lyapunov is not None else scenario.trajectory(t)
-    e = qd.q - q
+    here unless a compiled path computed it, and ``(q_d, dq_d)`` at ``t`` unless given."""
+    if desired is not None:
+        q_d, dq_d = desired
+    else:  # a compiled path (it computed V) gets q_d from the trajectory's compiled form as well
+        qd = desired_motion_rows(scenario.trajectory, t) if lyapunov is not None else scenario.trajectory(t)
+        q_d, dq_d = qd.q, qd.dq
+    e = q_d - q
     lower, upper = scenario.bounds
     if lyapunov is not None or isinstance(ctrl, BLFController):
         if lyapunov is not None:  # computed by a compiled path
             V = np.array(lyapunov, dtype=float)
         else:
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                V = lyapunov_series(scenario.robot, ctrl, q, dq, qd.dq, e, e_f, theta_hat)
+                V = lyapunov_series(scenario.robot, ctrl, q, dq, dq_d, e, e_f, theta_hat)
         # Eq. (Vl) is defined only inside the bound, and for the plant's parameters in force
         # (the same rows on both paths, whatever each computed there)
         V[np.any(bound_excess(e, lower, upper) >= 0.0, axis=1) | ~np.isfinite(V)] = np.nan
@@ -191,7 +195,7 @@ def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq:
     if not np.array_equal(lower, upper):
         meta["bound"] = {"lower_rad": [float(v) for v in lower], "upper_rad": [float(v) for v in upper]}
     return SimResult(
-        t=t, q=q, dq=dq, q_d=qd.q, dq_d=qd.dq, e=e, e_f=e_f, theta_hat=theta_hat, tau_cmd=tau_cmd,
+        t=t, q=q, dq=dq, q_d=q_d, dq_d=dq_d, e=e, e_f=e_f, theta_hat=theta_hat, tau_cmd=tau_cmd,
         tau=tau, K_e=K_e, lyapunov=V,
         Delta=np.asarray(scenario.Delta, dtype=float).copy(),
         theta=np.asarray(scenario.robot.theta, dtype=float).copy(),

@@ -43,7 +43,7 @@ FloatArray = NDArray[np.float64]
 
 __all__ = ["SIZE_LIMITS", "BLFSpec", "ControllerSpec", "DCALSpec", "PDSpec", "Scenario", "SolverOptions", "default_of"]
 
-_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA", "CVODE")
 #: The barriers a :class:`BLFSpec` names, with their labels (a :class:`Barrier` object of one's
 #: own is accepted too).
 BARRIER_LABELS = {"log": "BLF (log)", "tan": "BLF (tan, Eq. Ketr)", "tan_scaled": "BLF (scaled tan)",

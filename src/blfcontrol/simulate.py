@@ -88,7 +88,9 @@ def simulate(
         reference implementation), or insist (``True``: an error says why it does not apply).
         The compiled continuous-time path runs the configured ``solver.method`` (``RK45`` or
         ``DOP853``, SciPy's pairs compiled; ``LSODA`` through SciPy's ``odeint`` fed the compiled
-        right-hand side) at the configured tolerances. Which path ran, and why, is in
+        right-hand side; ``CVODE``, SUNDIALS' BDF integrator calling the compiled right-hand side
+        with no Python in between, :mod:`blfcontrol.fast.sundials`, the fastest) at the configured
+        tolerances. ``CVODE`` exists on the compiled path only. Which path ran, and why, is in
         ``result.meta["path"]`` and ``result.meta["path_reason"]``.
 
     A run that cannot go on (the bound reached in continuous time, a measurement the controller
@@ -109,6 +111,11 @@ def simulate(
     if fast and why_not is not None:
         raise ConfigurationError(f"the fast path does not apply to this scenario: {why_not}")
     compiled = (fast is None or fast) and why_not is None
+    if not compiled and scenario.mode != "sampled" and scenario.solver.method == "CVODE":
+        raise ConfigurationError(
+            "solver.method = 'CVODE' runs on the compiled path only (SUNDIALS' CVODE fed the compiled right-hand "
+            f"side), and this run takes the reference path ({'fast=False' if fast is False else why_not}): choose "
+            "'LSODA' (also stiff-capable) or 'BDF' for it")
     if compiled:
         result = (compiled_sampled if scenario.mode == "sampled" else compiled_continuous)(scenario, progress)
     elif scenario.mode == "sampled":

@@ -122,11 +122,12 @@ def pack_core(ctrl: BLFController, *, adaptation: str = "derivative", filter_met
 
 
 @njit(cache=True)
-def core_signals(e, w, rho, Y_d, dY_d, prm, bprm, sig):  # noqa: ANN001, ANN201
+def core_signals(e, w, rho, Y_d, dY_d, prm, bprm, sig, rates=True):  # noqa: ANN001, ANN201
     """:meth:`BLFController.compute` at the error ``e``, state ``x = [w, rho]`` and desired
     regressor ``Y_d`` (with ``dY_d/dt``), into the record ``sig``: Eqs. (Keln)/(Ketr) (the exact
-    gain: a continuous run stops before the bound), (ef), (hattheta), (tau), (wdot) and the
-    integrand of ``rho``."""
+    gain: a continuous run stops before the bound), (ef), (hattheta), (tau), and with ``rates``
+    the state's rates, (wdot) and the integrand of ``rho`` (the logged signals do not need
+    them, nor ``dY_d``)."""
     n = e.shape[0]
     kind = prm.barrier
     for i in range(n):
@@ -134,9 +135,10 @@ def core_signals(e, w, rho, Y_d, dY_d, prm, bprm, sig):  # noqa: ANN001, ANN201
         sig.e_f[i] = filter_output_kernel(e[i], w[i], prm.k[i])
     parameter_estimate_kernel(prm.theta_hat0, prm.Gamma, rho, Y_d, e, sig.theta_hat, prm.gamma_diagonal)
     control_torque_kernel(Y_d, sig.theta_hat, sig.K_e, e, sig.e_f, prm.k, sig.tau)
-    for i in range(n):
-        sig.dw[i] = filter_rate_kernel(e[i], sig.e_f[i], sig.K_e[i], prm.k[i])
-    adaptation_integrand_kernel(Y_d, dY_d, e, sig.e_f, sig.drho)
+    if rates:
+        for i in range(n):
+            sig.dw[i] = filter_rate_kernel(e[i], sig.e_f[i], sig.K_e[i], prm.k[i])
+        adaptation_integrand_kernel(Y_d, dY_d, e, sig.e_f, sig.drho)
 
 
 @njit(cache=True)

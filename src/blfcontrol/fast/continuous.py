@@ -16,9 +16,10 @@ disturbances' switching times (a new ``solve_ivp`` per segment on the reference 
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
-from numba import njit
+from numba import carray, cfunc, njit, types
 from scipy.integrate import RK45, odeint
 
 from .._struct import new_record
@@ -55,6 +56,7 @@ from ..records import (
 )
 from ..results import excursions
 from ..trajectories import desired_motion_kernel
+from . import sundials
 
 __all__ = ["simulate_continuous"]
 
@@ -68,17 +70,18 @@ def work_dtype(n: int, p: int, m: int) -> np.dtype:
 
 
 @njit(cache=True)
-def evaluate(t, x, model, tkind, tprm, prm, bprm, wk, sig):  # noqa: ANN001, ANN201
-    """The controller at ``(t, x)``: ``q_d`` into ``wk.Q``, ``Y_d``, ``dY_d/dt``, ``e``, and
-    :func:`core_signals` into ``sig``."""
+def evaluate(t, x, model, tkind, tprm, prm, bprm, wk, sig, rates=True):  # noqa: ANN001, ANN201
+    """The controller at ``(t, x)``: ``q_d`` into ``wk.Q``, ``Y_d``, ``e``, and
+    :func:`core_signals` into ``sig``; with ``rates`` also ``dY_d/dt`` and the state's rates."""
     n = wk.e.shape[0]
     p = wk.Y.shape[1]
     desired_motion_kernel(tkind, tprm, t, wk.Q)
     model_kernels.regressor(model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Y)
-    model_kernels.regressor_dot(model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Q[3], wk.D)
+    if rates:
+        model_kernels.regressor_dot(model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Q[3], wk.D)
     for i in range(n):
         wk.e[i] = wk.Q[0, i] - x[i]
-    core_signals(wk.e, x[2 * n:3 * n], x[3 * n:3 * n + p], wk.Y, wk.D, prm, bprm, sig)
+    core_signals(wk.e, x[2 * n:3 * n], x[3 * n:3 * n + p], wk.Y, wk.D, prm, bprm, sig, rates)
 
 
 @njit(cache=True)
@@ -312,14 +315,16 @@ def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, 
 
 @njit(cache=True)
 def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
-            e_f, K_e, theta_hat, tau_cmd, tau, V):
-    """The logged signals and ``V`` of Eq. (Vl) at the output rows ``X (N, m)``."""
+            e_f, K_e, theta_hat, tau_cmd, tau, V, q_d, dq_d):
+    """The logged signals, ``q_d``, ``dq_d`` and ``V`` of Eq. (Vl) at the output rows ``X (N, m)``."""
     n = wk.e.shape[0]
     M = np.empty((n, n))
     eta = np.empty(n)
     for j in range(t.size):
-        evaluate(t[j], X[j], model, tkind, tprm, prm, bprm, wk, sig)
+        evaluate(t[j], X[j], model, tkind, tprm, prm, bprm, wk, sig, False)
         for i in range(n):
+            q_d[j, i] = wk.Q[0, i]
+            dq_d[j, i] = wk.Q[1, i]
             e_f[j, i] = sig.e_f[i]
             K_e[j, i] = sig.K_e[i]
             tau_cmd[j, i] = sig.tau[i]
@@ -526,20 +531,17 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
     return rows, nfev, np.nan, 0, -1, False, None
 
 
+@njit(cache=True)
 def _stall_row(t_grid, row_steps, start, stop, stall_steps, stall_step):  # noqa: ANN001, ANN202
     """The first row in ``[start, stop)`` before which the last ``stall_steps`` steps (or more)
-    averaged less than ``stall_step`` seconds, or -1."""
-    if stop <= start:
-        return -1
+    averaged less than ``stall_step`` seconds, or -1 (``row_steps``: the cumulative steps at
+    each row, non-decreasing)."""
     steps = row_steps[:stop]
-    js = np.arange(start, stop)
-    back = np.searchsorted(steps, steps[js] - stall_steps, side="right") - 1  # last row >= stall_steps earlier
-    okb = back >= 0
-    if not okb.any():
-        return -1
-    js, back = js[okb], back[okb]
-    slow = (t_grid[js] - t_grid[back]) < (steps[js] - steps[back]) * stall_step
-    return int(js[np.argmax(slow)]) if slow.any() else -1
+    for j in range(start, stop):
+        back = np.searchsorted(steps, steps[j] - stall_steps, side="right") - 1  # last row >= stall_steps earlier
+        if back >= 0 and (t_grid[j] - t_grid[back]) < (steps[j] - steps[back]) * stall_step:
+            return j
+    return -1
 
 
 def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r):  # noqa: ANN001, ANN202, PLR0913
@@ -585,13 +587,158 @@ def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r
     return hi, joint, nfev[0]
 
 
+# -- CVODE (SUNDIALS, through blfcontrol.fast.sundials) --------------------------------------------
+#: The user data CVODE hands the compiled right-hand side and root functions: an int64 table of
+#: the addresses (and sizes) of the arrays and records :func:`rhs` and :func:`bound_margins` read.
+(_U_GET, _U_M, _U_N, _U_MODEL, _U_TKIND, _U_THETA, _U_NTHETA, _U_DIST, _U_LIMIT, _U_TPRM, _U_NTPRM, _U_PRM,
+ _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q, _U_SIZE) = range(19)
+_CV_SIG = types.intc(types.float64, types.voidptr, types.voidptr, types.voidptr)
+
+
+@njit(cache=True, inline="always")
+def _floats(address, size):  # noqa: ANN001, ANN202
+    return carray(sundials.voidptr(address), size, np.float64)
+
+
+@cache
+def _cvode_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_dt: np.dtype) -> tuple[int, int]:
+    """The addresses of :func:`rhs` and :func:`bound_margins` as C functions of CVODE's
+    signatures (``CVRhsFn``, ``CVRootFn``) for records of these dtypes (compiled once per
+    size of arm; Numba's cache keeps them). A non-finite derivative is reported to CVODE as a
+    recoverable failure: it retries with smaller steps, then stops with ``CV_REPTD_RHSFUNC_ERR``."""
+
+    @cfunc(_CV_SIG, cache=True)
+    def cv_rhs(t, y, ydot, user_data):  # noqa: ANN001, ANN202
+        u = carray(user_data, _U_SIZE, np.int64)
+        m, n = u[_U_M], u[_U_N]
+        x = sundials.vector_data(u[_U_GET], y, m)
+        dx = sundials.vector_data(u[_U_GET], ydot, m)
+        rhs(t, x, dx, u[_U_MODEL], _floats(u[_U_THETA], u[_U_NTHETA]), _floats(u[_U_DIST], n),
+            _floats(u[_U_LIMIT], n), u[_U_TKIND], _floats(u[_U_TPRM], u[_U_NTPRM]),
+            carray(sundials.voidptr(u[_U_PRM]), 1, prm_dt)[0], carray(sundials.voidptr(u[_U_BPRM]), n, b_dt),
+            carray(sundials.voidptr(u[_U_WK]), 1, wk_dt)[0], carray(sundials.voidptr(u[_U_SIG]), 1, sig_dt)[0])
+        for j in range(m):
+            if not math.isfinite(dx[j]):
+                return 1
+        return 0
+
+    @cfunc(_CV_SIG, cache=True)
+    def cv_roots(t, y, gout, user_data):  # noqa: ANN001, ANN202
+        u = carray(user_data, _U_SIZE, np.int64)
+        n = u[_U_N]
+        x = sundials.vector_data(u[_U_GET], y, u[_U_M])
+        bound_margins(t, x, u[_U_TKIND], _floats(u[_U_TPRM], u[_U_NTPRM]), _floats(u[_U_LOWER], n),
+                      _floats(u[_U_UPPER], n), carray(sundials.voidptr(u[_U_Q]), (4, n), np.float64),
+                      carray(gout, n, np.float64))
+        return 0
+
+    return cv_rhs.address, cv_roots.address
+
+
+def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_ev, upper_ev, progress, T):  # noqa: ANN001, ANN202, PLR0913, C901
+    """Integrate with SUNDIALS' CVODE (BDF), filling ``X`` at ``t_grid``; returns what
+    :func:`_lsoda` returns. CVODE keeps its order and step across the calls that fill the rows
+    (200 pieces of the run: progress and Ctrl-C between them), and restarts only at the
+    disturbances' switching times (its stop time: no step crosses one), as the reference path's
+    ``solve_ivp`` does. The bound event is CVODE's root finding on :func:`bound_margins` (in each
+    step, as ``solve_ivp``'s events; located to ~100 ulps of t); the stall test and the
+    per-row step limit are :func:`_lsoda`'s."""
+    model, limit, tkind, tprm, prm, bprm, wk, sig = args
+    m, n = x0.size, lower_ev.shape[0]
+    prm_a, wk_a, sig_a = _view(prm), _view(wk), _view(sig)
+    bprm = np.ascontiguousarray(bprm)
+    tprm, limit = np.ascontiguousarray(tprm, float), np.ascontiguousarray(limit, float)
+    lower_ev, upper_ev = np.ascontiguousarray(lower_ev, float), np.ascontiguousarray(upper_ev, float)
+    Q = np.zeros((4, n))
+    seg_theta, seg_dist = np.ascontiguousarray(seg_theta, float), np.ascontiguousarray(seg_dist, float)
+    f_rhs, f_roots = _cvode_functions(prm.dtype, bprm.dtype, wk.dtype, sig.dtype)
+    u = np.zeros(_U_SIZE, np.int64)
+    u[[_U_M, _U_N, _U_MODEL, _U_TKIND, _U_NTHETA, _U_NTPRM]] = m, n, model, tkind, seg_theta.shape[1], tprm.size
+    u[[_U_LIMIT, _U_TPRM, _U_PRM, _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q]] = [
+        a.ctypes.data for a in (limit, tprm, prm_a, bprm, wk_a, sig_a, lower_ev, upper_ev, Q)]
+    dt_rows = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else T
+    mxstep = int(min(2**31 - 1, max(500, dt_rows / opts.stall_step + opts.stall_steps)))
+    row_steps = np.zeros(t_grid.size, np.int64)
+    state = np.array([0.0, 0.0, 0.0, mxstep])  # see sundials.advance
+    X[0] = x0
+    piece = max(1, t_grid.size // 200)
+    integrator = sundials.Cvode(m, f_rhs, u.ctypes.data, rtol=float(opts.rtol), atol=float(opts.atol),
+                                max_step=float(opts.max_step), max_steps=mxstep,
+                                roots=f_roots if bounded else None, n_roots=n if bounded else 0)
+    g = np.empty(n)
+
+    def event(t_root, x_root):  # noqa: ANN001, ANN202
+        bound_margins(t_root, x_root, tkind, tprm, lower_ev, upper_ev, Q, g)
+        return int(np.argmin(np.where(cv.roots_found(), g, np.inf)))
+
+    box = [None]  # what the run returns; set before a held signal is raised again on leaving
+
+    def run(cv, stop):  # noqa: ANN001, ANN202, C901, PLR0911
+        rows, nfev = 1, 0
+        u[_U_GET] = cv.fn[1]
+        x = x0.copy()
+        for s in range(cuts.size - 1):
+            tb = float(cuts[s + 1])
+            u[_U_THETA], u[_U_DIST] = seg_theta[s].ctypes.data, seg_dist[s].ctypes.data
+            cv.start(float(state[0]), x, tb)
+            last = int(np.searchsorted(t_grid, tb, side="right"))  # the grid rows up to tb
+            while rows < last:
+                upto = min(last, rows + piece)
+                r, flag = sundials.advance(cv.fn, cv.mem, cv.y, cv.dky, t_grid, rows, upto, tb, X, row_steps, state)
+                j = _stall_row(t_grid, row_steps, rows, r, opts.stall_steps, opts.stall_step)
+                if j >= 0:  # stalled at row j: the rows after it are dropped, the stop state is row j's
+                    X[j + 1] = X[j]
+                    return j + 2, nfev + cv.counts()[1], float(t_grid[j]), 3, -1, False, None
+                if flag == sundials.CV_ROOT_RETURN:
+                    return r + 1, nfev + cv.counts()[1], float(state[0]), 1, event(state[0], X[r]), False, None
+                if flag < 0:
+                    X[r] = cv.x  # CVODE leaves the state of the last step it reached
+                    total = nfev + cv.counts()[1]
+                    if flag == sundials.CV_TOO_MUCH_WORK:  # more steps between two rows than the stall rate allows
+                        return r + 1, total, float(state[0]), 3, -1, False, None
+                    name = cv.flag_name(flag)
+                    if "RHSFUNC" in name or not np.all(np.isfinite(cv.x)):
+                        return r + 1, total, float(state[0]), 4, -1, False, None
+                    return r + 1, total, float(state[0]), 2, -1, False, f"CVODE: {name}"
+                rows = r
+                if stop.hit:
+                    return rows, nfev + cv.counts()[1], float(t_grid[rows - 1]), 5, -1, True, None
+                if progress is not None:
+                    progress(min(float(t_grid[rows - 1]) / T, 1.0))
+            if state[0] < tb:  # to the segment's end, off the grid
+                flag, t_reached = cv.integrate_to(tb)
+                state[0] = t_reached
+                if flag == sundials.CV_ROOT_RETURN:
+                    X[rows] = cv.x
+                    return rows + 1, nfev + cv.counts()[1], t_reached, 1, event(t_reached, cv.x), False, None
+                if flag < 0:
+                    X[rows] = cv.x
+                    return rows + 1, nfev + cv.counts()[1], t_reached, 2, -1, False, f"CVODE: {cv.flag_name(flag)}"
+            x = cv.x.copy()  # the state at tb (CVODE's stop time)
+            nfev += cv.counts()[1]
+        if progress is not None:
+            progress(1.0)
+        return rows, nfev, np.nan, 0, -1, False, None
+
+    try:
+        with integrator as cv, _Interrupt() as stop:
+            box[0] = run(cv, stop)
+    except KeyboardInterrupt:  # raised again on leaving (see _Interrupt): the rows are kept
+        if box[0] is None:
+            raise
+        rows, nfev, _, status, _, _, _ = box[0]
+        if status == 0:  # the run had just finished: it is interrupted at its end
+            return rows, nfev, float(t_grid[rows - 1]), 5, -1, True, None
+    return box[0]
+
+
 def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     """The compiled continuous-time run of ``scenario`` (see :func:`blfcontrol.paths.why_not_compiled`)."""
     sc = scenario
     ctrl = sc.build_controller()
     core = pack_core(ctrl)
     n, p = sc.n, sc.robot.p
-    lsoda = sc.solver.method == "LSODA"
+    lsoda = sc.solver.method in ("LSODA", "CVODE")  # library methods, fed the compiled right-hand side
     tab = None if lsoda else tableau(sc.solver.method)
     q0, dq0 = sc.initial_state()
     x0 = np.concatenate([q0, dq0, ctrl.initial_state(0.0, q0)])
@@ -613,7 +760,7 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
     model = type(sc.robot).kernel
     opts = sc.solver
     if lsoda:
-        rows, nfev, t_stop, status, event_joint, interrupted, message = _lsoda(
+        rows, nfev, t_stop, status, event_joint, interrupted, message = (_cvode if opts.method == "CVODE" else _lsoda)(
             x0, cuts, seg_theta, seg_dist, t_grid, X, (model, limit, tkind, tprm, core.prm, core.barrier, wk, sig),
             opts, bounded, lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN), progress, T)
     else:
@@ -685,13 +832,13 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
         if isinstance(d, PayloadChange):
             changed |= t >= d.time
     N = t.size
-    out = {name: np.empty((N, n)) for name in ("e_f", "K_e", "tau_cmd", "tau")}
+    out = {name: np.empty((N, n)) for name in ("e_f", "K_e", "tau_cmd", "tau", "q_d", "dq_d")}
     out["theta_hat"], V = np.empty((N, p)), np.empty(N)
     collect(X, t, model, np.asarray(sc.robot.theta, float), changed, np.linalg.inv(np.asarray(ctrl.Gamma, float)),
             limit, tkind, tprm, core.prm, core.barrier, wk, sig, out["e_f"], out["K_e"], out["theta_hat"],
-            out["tau_cmd"], out["tau"], V)
+            out["tau_cmd"], out["tau"], V, out["q_d"], out["dq_d"])
     result = make_result(sc, ctrl, t, X[:, :n].copy(), X[:, n:2 * n].copy(), out["e_f"], out["K_e"],
-                         out["theta_hat"], out["tau_cmd"], out["tau"], lyapunov=V)
+                         out["theta_hat"], out["tau_cmd"], out["tau"], lyapunov=V, desired=(out["q_d"], out["dq_d"]))
     if status == 1:
         j = event_joint
         crossings = [{"joint": j + 1, "t": float(t_stop), "t_end": float(t_stop), "peak_rad": 0.0, "peak_deg": 0.0}]

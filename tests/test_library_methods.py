@@ -1,0 +1,152 @@
+"""The compiled continuous-time path with the library methods fed the compiled right-hand side:
+LSODA (ODEPACK through SciPy's ``odeint``) and CVODE (SUNDIALS' BDF, called from compiled code):
+accuracy against a tight Radau run, and every feature of the explicit compiled path (saturation,
+disturbances and payload changes as breakpoints, the bound event, stall detection, Ctrl-C keeping
+the partial result)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+
+import numpy as np
+import pytest
+
+import blfcontrol as bc
+from blfcontrol.records import BOUND_EVENT_MARGIN
+
+LSODA = bc.SolverOptions(method="LSODA")  # the project's tolerances, rtol 1e-9, atol 1e-11
+CVODE = bc.SolverOptions(method="CVODE")
+METHODS = pytest.mark.parametrize("opts", [LSODA, CVODE], ids=["LSODA", "CVODE"])
+
+
+@pytest.fixture(scope="module")
+def radau_paper() -> bc.SimResult:
+    """The paper's first 4 s (the transient) by Radau at rtol 1e-11."""
+    sc = bc.paper_scenario().replace(duration=4.0, solver=bc.SolverOptions(method="Radau", rtol=1e-11, atol=1e-13))
+    return bc.simulate(sc)
+
+
+def test_lsoda_compiled_and_reference_agree_with_a_tight_radau_run(radau_paper: bc.SimResult) -> None:
+    """Both LSODA paths (compiled odeint, reference solve_ivp) within 1e-6 rad of Radau 1e-11 on
+    e; each is a different driver of the same ODEPACK method at rtol 1e-9, so they are within its
+    global error (measured ~1e-9 rad) of the tight run, far inside the 1e-6 rad criterion."""
+    sc = bc.paper_scenario().replace(duration=4.0, solver=LSODA)
+    fast, ref = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert fast.meta["path"] == "fast" and ref.meta["path"] == "reference"
+    for r in (fast, ref):
+        assert r.meta["status"] == "completed"
+        np.testing.assert_array_equal(r.t, radau_paper.t)
+        assert np.max(np.abs(r.e - radau_paper.e)) < 1e-6
+    assert np.max(np.abs(fast.e - radau_paper.e)) < 1e-7  # what the project's tolerances deliver here
+    # the right-hand-side calls are LSODA's own (a few per step), far fewer than DOP853's
+    dop = bc.simulate(sc.replace(solver=bc.SolverOptions(method="DOP853")))
+    assert fast.meta["solver"]["nfev"] < 0.25 * dop.meta["solver"]["nfev"]
+
+
+def test_cvode_agrees_with_a_tight_radau_run_and_with_lsoda(radau_paper: bc.SimResult) -> None:
+    """CVODE (BDF, rtol 1e-9) within 1e-7 rad of Radau at rtol 1e-11 on e over the transient, as
+    LSODA is (its global error at these tolerances, measured ~1e-9 rad), with fewer
+    right-hand-side calls than LSODA (its Jacobian's included). CVODE has no reference-path
+    driver: asking for one is a clear error, not a silent other method."""
+    sc = bc.paper_scenario().replace(duration=4.0, solver=CVODE)
+    r = bc.simulate(sc)
+    assert r.meta["path"] == "fast" and r.meta["status"] == "completed"
+    np.testing.assert_array_equal(r.t, radau_paper.t)
+    assert np.max(np.abs(r.e - radau_paper.e)) < 1e-7
+    lsoda = bc.simulate(sc.replace(solver=LSODA))
+    assert r.meta["solver"]["nfev"] < lsoda.meta["solver"]["nfev"]
+    with pytest.raises(bc.ConfigurationError, match="CVODE' runs on the compiled path only.*LSODA"):
+        bc.simulate(sc, fast=False)
+
+
+def test_cvode_runs_an_urdf_arm_as_lsoda_does() -> None:
+    """The UR5 (a tree model, another record size: its own compiled right-hand side) by CVODE and
+    by LSODA: within 1e-7 rad on e (two integrators at rtol 1e-9, each within ~1e-8 rad of the
+    solution over 1 s)."""
+    sc = bc.load_scenario("ur5").replace(mode="continuous", duration=1.0)
+    a, b = bc.simulate(sc.replace(solver=CVODE)), bc.simulate(sc.replace(solver=LSODA))
+    assert a.meta["path"] == "fast" and a.meta["status"] == b.meta["status"] == "completed"
+    assert np.max(np.abs(a.e - b.e)) < 1e-7
+
+
+@METHODS
+def test_disturbances_and_payload_changes_are_breakpoints(opts: bc.SolverOptions) -> None:
+    """A torque pulse and a payload change: LSODA (one odeint call per segment) or CVODE (a
+    restart at each switching time, its stop time) and compiled DOP853 at rtol 1e-11 agree to
+    1e-7 rad (both converged; the switching times are exact for both)."""
+    base = bc.paper_scenario().replace(duration=4.0, disturbances=(
+        bc.TorqueDisturbance(joints=(1,), torque=[3.0], start=1.0, end=1.5),
+        bc.PayloadChange(time=2.5, theta=[3.9, 0.25, 0.3, 5.3, 1.1])))
+    a = bc.simulate(base.replace(solver=opts))
+    b = bc.simulate(base.replace(solver=bc.SolverOptions(method="DOP853", rtol=1e-11, atol=1e-13)))
+    assert a.meta["status"] == b.meta["status"] == "completed"
+    assert np.max(np.abs(a.e - b.e)) < 1e-7
+    assert np.max(np.abs(a.tau - b.tau)) < 1e-5  # N m: the torque amplifies e by the gains (~1e2)
+
+
+@METHODS
+def test_the_bound_event_stops_where_the_explicit_path_stops(opts: bc.SolverOptions) -> None:
+    """A tight bound with a weak actuator: the barrier cannot hold it, the run stops at the event
+    a relative 1e-6 inside the bound; LSODA's bisection and CVODE's root finding find the time the
+    explicit path's does, to the accuracy of the two integrations (1e-6 s here)."""
+    sc = bc.paper_scenario().replace(duration=3.0, Delta=np.deg2rad(3.0), e0=np.deg2rad(2.9),
+                                     actuator=bc.TorqueSaturation(limit=1.0))
+    a = bc.simulate(sc.replace(solver=opts))
+    b = bc.simulate(sc.replace(solver=bc.SolverOptions(method="DOP853")))
+    assert "reached" in a.meta["status"] and "reached" in b.meta["status"], (a.meta["status"], b.meta["status"])
+    assert a.meta["crossings"][0]["joint"] == b.meta["crossings"][0]["joint"]
+    assert abs(a.t[-1] - b.t[-1]) < 1e-6
+    j = a.meta["crossings"][0]["joint"] - 1
+    # the stop state is on the event bound, to the bisection's few ulps (CVODE's root: ~100 ulps)
+    # in t times |de/dt| (~1 rad/s)
+    assert abs(abs(a.e[-1, j]) - sc.Delta[j] * (1 - BOUND_EVENT_MARGIN)) < 1e-12
+
+
+@METHODS
+def test_a_crawling_run_ends_as_stalled(opts: bc.SolverOptions) -> None:
+    """With a stall rate no step of this run reaches (1 s), the run is stopped as stalled after the
+    configured number of steps, with the partial result."""
+    sc = bc.paper_scenario().replace(duration=5.0, solver=bc.SolverOptions(method=opts.method, stall_step=1.0,
+                                                                            stall_steps=50))
+    r = bc.simulate(sc)
+    assert "stalled" in r.meta["status"], r.meta["status"]
+    assert 0 < r.t[-1] < 5.0
+
+
+@METHODS
+def test_ctrl_c_keeps_the_rows_so_far(opts: bc.SolverOptions) -> None:
+    """SIGINT in the middle of the integration: the partial result, status interrupted; the rows
+    are those of an uninterrupted run."""
+    sc = bc.paper_scenario().replace(duration=3000.0, solver=opts)
+    if opts.method == "CVODE":  # ~20x faster: a longer run with fewer rows, so 1 s falls in its integration
+        sc = sc.replace(duration=40000.0, output_dt=0.02)
+    bc.simulate(sc.replace(duration=0.1))  # loaded
+    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        r = bc.simulate(sc)
+    finally:
+        timer.cancel()
+    assert "interrupted" in r.meta["status"], r.meta["status"]
+    assert 0 < r.t[-1] < sc.duration
+    whole = bc.simulate(sc.replace(duration=float(r.t[-1])))
+    # the same steps' rows, except near the end: the shorter run ends at its own duration (LSODA's
+    # tcrit, CVODE's stop time), so its last steps differ, within the tolerance (rtol 1e-9 of ~1e-5 rad)
+    np.testing.assert_allclose(r.e, whole.e[: r.t.size], rtol=0, atol=1e-11)
+
+
+def test_cvode_without_the_sundials_libraries_is_a_clear_error(monkeypatch: pytest.MonkeyPatch, tmp_path) -> None:  # noqa: ANN001
+    """Where scikit-sundae's libraries are missing, a CVODE run says what is missing and what to
+    do (install it, or choose LSODA) before anything runs."""
+    from blfcontrol.fast import sundials
+
+    monkeypatch.setattr(sundials, "_library_dirs", lambda: [str(tmp_path)])
+    sundials._libraries.cache_clear()
+    try:
+        assert "scikit-sundae" in sundials.available()
+        with pytest.raises(bc.ConfigurationError, match="no libsundials_core.*pip install 'scikit-sundae.*LSODA"):
+            bc.simulate(bc.paper_scenario().replace(duration=0.1, solver=CVODE))
+    finally:
+        sundials._libraries.cache_clear()
