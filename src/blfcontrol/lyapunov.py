@@ -128,7 +128,7 @@ def lyapunov_series(
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lyapunov_kernel(model, mprm, theta, q, dq, dq_d, e, e_f, theta_hat, Gi, barrier, bprm, M, eta_,  # noqa: ANN001, ANN201
                     diagonal=False):
     """Compiled twin of :func:`lyapunov_value` (with ``eta`` of Eq. (eta) from ``de = dq_d - dq``)

@@ -121,7 +121,7 @@ def pack_core(ctrl: BLFController, *, adaptation: str = "derivative", filter_met
     return CoreSpec(prm, ctrl.barrier.kernel_params())
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def core_signals(e, w, rho, Y_d, dY_d, prm, bprm, sig, rates=True):  # noqa: ANN001, ANN201
     """:meth:`BLFController.compute` at the error ``e``, state ``x = [w, rho]`` and desired
     regressor ``Y_d`` (with ``dY_d/dt``), into the record ``sig``: Eqs. (Keln)/(Ketr) (the exact
@@ -141,7 +141,7 @@ def core_signals(e, w, rho, Y_d, dY_d, prm, bprm, sig, rates=True):  # noqa: ANN
         adaptation_integrand_kernel(Y_d, dY_d, e, sig.e_f, sig.drho)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def core_step(t, e, Y_d, dY_d, prm, bprm, st, first, zeros):  # noqa: ANN001, ANN201
     """One sample of :class:`BLFRealtime` at time ``t`` with the measured error ``e``: the reset
     sample when ``first`` (``w = k e``, ``e_f = 0``, ``theta_hat = theta_hat(0)``), else a step of

@@ -146,6 +146,13 @@ def parameter_estimate_kernel(theta_hat0, Gamma, rho, Y_d, e, out, diagonal):  #
     """Eq. (hattheta) into ``out (p,)`` (twin of :func:`parameter_estimate`); ``diagonal``: only
     ``Gamma``'s diagonal is non-zero (O(p) instead of O(p^2))."""
     n, p = Y_d.shape
+    if diagonal:  # each z_c is used once: no scratch (an allocation would cost more than the sums)
+        for c in range(p):
+            acc = rho[c]
+            for i in range(n):
+                acc += Y_d[i, c] * e[i]
+            out[c] = theta_hat0[c] + Gamma[c, c] * acc
+        return
     z = np.empty(p)
     for c in range(p):
         acc = rho[c]

@@ -69,7 +69,7 @@ def work_dtype(n: int, p: int, m: int) -> np.dtype:
                      ("mprm", np.float64, (m,))])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def evaluate(t, x, model, tkind, tprm, prm, bprm, wk, sig, rates=True):  # noqa: ANN001, ANN201
     """The controller at ``(t, x)``: ``q_d`` into ``wk.Q``, ``Y_d``, ``e``, and
     :func:`core_signals` into ``sig``; with ``rates`` also ``dY_d/dt`` and the state's rates."""

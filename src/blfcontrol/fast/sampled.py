@@ -78,7 +78,7 @@ def log_dtype(n: int, p: int) -> np.dtype:
     ])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _log_row(row, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, payloads, Gi, M, eta, e):  # noqa: ANN001, ANN201
     """Log row: the plant state, the controller's signals (those of a controller that has not
     started yet: no filter output, its initial estimate, no command, the gain of the true error),
