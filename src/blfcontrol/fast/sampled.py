@@ -60,12 +60,21 @@ def loop_dtype(n: int, p: int, m: int) -> np.dtype:
     ])
 
 
-def carry_dtype(n: int) -> np.dtype:
-    """What the loop carries from one chunk to the next (besides the controller's state)."""
+def carry_dtype(n: int, p: int, m: int) -> np.dtype:
+    """What the loop carries from one chunk to the next (besides the controller's state), and its
+    scratch (``w_*``). The scratch lives in this record rather than in arrays the loop allocates:
+    a view of a record's field has no reference count, while every view of an allocated array
+    (``Q[0]``, a row of the RK4's stages) is counted with atomic operations, which took ~40 % of
+    the loop's time (a profile of the loop)."""
     return np.dtype([
         ("q", np.float64, (n,)), ("dq", np.float64, (n,)), ("tau_prev", np.float64, (n,)),
         ("last_reading", np.float64, (n,)), ("open_crossing", np.int64, (n,)), ("n_crossings", np.int64),
         ("n_log", np.int64), ("n_events", np.int64), ("started", np.int64), ("e_at_start", np.float64, (n,)),
+        ("w_Q", np.float64, (4, n)), ("w_Y", np.float64, (n, p)), ("w_D", np.float64, (n, p)),
+        ("w_e", np.float64, (n,)), ("w_y", np.float64, (n,)), ("w_zeros", np.float64, (n,)),
+        ("w_applied", np.float64, (n,)), ("w_over", np.float64, (n,)), ("w_rk4", np.float64, (10, n)),
+        ("w_tau_ext", np.float64, (n,)), ("w_tau_hold", np.float64, (n,)), ("w_M", np.float64, (n, n)),
+        ("w_eta", np.float64, (n,)), ("w_plant", np.float64, (m,)),
     ])
 
 
@@ -74,19 +83,43 @@ def log_dtype(n: int, p: int) -> np.dtype:
     return np.dtype([
         ("t", np.float64), ("q", np.float64, (n,)), ("dq", np.float64, (n,)), ("e_f", np.float64, (n,)),
         ("K_e", np.float64, (n,)), ("theta_hat", np.float64, (p,)), ("tau_cmd", np.float64, (n,)),
-        ("tau", np.float64, (n,)), ("V", np.float64),
+        ("tau", np.float64, (n,)), ("V", np.float64), ("q_d", np.float64, (n,)), ("dq_d", np.float64, (n,)),
     ])
+
+
+@njit(cache=True)
+def log_columns(L, t, q, dq, q_d, dq_d, e_f, K_e, theta_hat, tau_cmd, tau, V):  # noqa: ANN001, ANN201, PLR0913
+    """The logged rows ``L`` (records) as contiguous columns, in one pass (NumPy's copy of each
+    field alone, a strided gather, cost ~9 ms at 60 001 rows)."""
+    n, p = q.shape[1], theta_hat.shape[1]
+    for j in range(L.shape[0]):
+        r = L[j]
+        t[j] = r.t
+        V[j] = r.V
+        for i in range(n):
+            q[j, i] = r.q[i]
+            dq[j, i] = r.dq[i]
+            q_d[j, i] = r.q_d[i]
+            dq_d[j, i] = r.dq_d[i]
+            e_f[j, i] = r.e_f[i]
+            K_e[j, i] = r.K_e[i]
+            tau_cmd[j, i] = r.tau_cmd[i]
+            tau[j, i] = r.tau[i]
+        for c in range(p):
+            theta_hat[j, c] = r.theta_hat[c]
 
 
 @njit(cache=True, inline="always")
 def _log_row(row, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, payloads, Gi, M, eta, e):  # noqa: ANN001, ANN201
-    """Log row: the plant state, the controller's signals (those of a controller that has not
-    started yet: no filter output, its initial estimate, no command, the gain of the true error),
-    the applied torque and V of Eq. (Vl) (NaN after a payload change)."""
+    """Log row: the plant state, ``q_d`` and ``dq_d`` (from ``Q``), the controller's signals (those
+    of a controller that has not started yet: no filter output, its initial estimate, no command,
+    the gain of the true error), the applied torque and V of Eq. (Vl) (NaN after a payload change)."""
     n = q.shape[0]
     row.t = t
     row.q[:] = q
     row.dq[:] = dq
+    row.q_d[:] = Q[0]
+    row.dq_d[:] = Q[1]
     row.tau[:] = tau
     for i in range(n):
         e[i] = Q[0, i] - q[i]
@@ -134,29 +167,15 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     """
     n = cr.q.shape[0]
     p = prm.theta_hat0.shape[0]
-    Q = np.empty((4, n))
-    Y = np.empty((n, p))
-    D = np.zeros((n, p))
-    e = np.empty(n)
-    y = np.empty(n)
-    zeros = np.zeros(n)
-    applied = np.empty(n)
-    over = np.empty(n)
-    w = np.empty((10, n))
-    tau_ext = np.empty(n)
-    tau_hold = np.empty(n)
-    M = np.empty((n, n))
-    eta = np.empty(n)
-    plant = np.empty(lp.mprm.shape[0])
-    # the settings and the carried state in locals: the loop below touches them every sample
-    q = cr.q.copy()
-    dq = cr.dq.copy()
-    tau_prev = cr.tau_prev.copy()
-    last = cr.last_reading.copy()
-    open_rec = cr.open_crossing.copy()
-    lower, upper, limit, rate_limit = lp.lower.copy(), lp.upper.copy(), lp.limit.copy(), lp.rate_limit.copy()
-    theta0 = lp.theta.copy()
-    mprm0 = lp.mprm.copy()
+    # the scratch and the carried state are the record's fields (see carry_dtype)
+    Q, Y, D, e, y, zeros = cr.w_Q, cr.w_Y, cr.w_D, cr.w_e, cr.w_y, cr.w_zeros
+    applied, over, w, tau_ext, tau_hold = cr.w_applied, cr.w_over, cr.w_rk4, cr.w_tau_ext, cr.w_tau_hold
+    M, eta, plant = cr.w_M, cr.w_eta, cr.w_plant
+    D[:] = 0.0
+    zeros[:] = 0.0
+    q, dq, tau_prev, last, open_rec = cr.q, cr.dq, cr.tau_prev, cr.last_reading, cr.open_crossing
+    lower, upper, limit, rate_limit = lp.lower, lp.upper, lp.limit, lp.rate_limit
+    theta0, mprm0 = lp.theta, lp.mprm
     model, tkind, res, delay = lp.model, lp.trajectory, lp.resolution, lp.delay
     strict, safe, log_every, n_samples = lp.strict, lp.safe, lp.log_every, lp.n_samples
     started = cr.started
@@ -280,7 +299,6 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
         applied[:] = 0.0
         _log_row(log[0], 0.0, q, dq, st, applied, False, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta, e)
         n_log = 1
-    cr.q[:], cr.dq[:], cr.tau_prev[:], cr.last_reading[:], cr.open_crossing[:] = q, dq, tau_prev, last, open_rec
     cr.started, cr.n_crossings, cr.n_events, cr.n_log = started, n_cross, n_events, n_log
     return j_done, status
 
@@ -321,7 +339,7 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     lp.limit, lp.rate_limit = kernel_limits(sc.actuator, n)
     lp.lower, lp.upper = sc.bounds
     st_a, st = _views(state_dtype(n, p))
-    cr_a, cr = _views(carry_dtype(n))
+    cr_a, cr = _views(carry_dtype(n, p, mprm.size))
     mujoco = make_plant(sc) if sc.plant != "model" else None
     mj_args: tuple = ()
     stepper = None  # a plant stepped from Python between compiled samples
@@ -388,12 +406,18 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
             q0, dq0 = sc.initial_state()
             row = log[0]
             row["t"], row["q"], row["dq"], row["e_f"], row["tau_cmd"], row["tau"] = 0.0, q0, dq0, 0.0, 0.0, 0.0
+            row["q_d"], row["dq_d"] = sc.trajectory(0.0).q, sc.trajectory(0.0).dq
             row["K_e"] = ctrl.barrier.safe_gain(sc.trajectory(0.0).q - q0)
             row["theta_hat"], row["V"] = np.asarray(ctrl.theta_hat0, float), np.nan
             cr.n_log = 1
         L = log[: int(cr.n_log)]
-        result = make_result(sc, ctrl, L["t"].copy(), L["q"].copy(), L["dq"].copy(), L["e_f"].copy(), L["K_e"].copy(),
-                             L["theta_hat"].copy(), L["tau_cmd"].copy(), L["tau"].copy(), lyapunov=L["V"].copy())
+        N = L.shape[0]
+        c = {name: np.empty((N, n)) for name in ("q", "dq", "q_d", "dq_d", "e_f", "K_e", "tau_cmd", "tau")}
+        c["t"], c["theta_hat"], c["V"] = np.empty(N), np.empty((N, p)), np.empty(N)
+        log_columns(L, c["t"], c["q"], c["dq"], c["q_d"], c["dq_d"], c["e_f"], c["K_e"], c["theta_hat"], c["tau_cmd"],
+                    c["tau"], c["V"])
+        result = make_result(sc, ctrl, c["t"], c["q"], c["dq"], c["e_f"], c["K_e"], c["theta_hat"], c["tau_cmd"],
+                             c["tau"], lyapunov=c["V"], desired=(c["q_d"], c["dq_d"]))
         n_cross = int(cr.n_crossings)
         crossings = crossing_records(cross[: min(n_cross, MAX_CROSSINGS)])
         fault_log = [{"t": float(t_ev), "message": nonfinite_measurement(int(j_ev) + 1, t_ev, "nan")}
