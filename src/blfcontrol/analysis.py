@@ -27,6 +27,15 @@ def _deg(x: np.ndarray) -> list[float]:
     return [float(v) for v in np.rad2deg(x)]
 
 
+
+def column_max(a: Any) -> np.ndarray:
+    """``a.max(axis=0)`` of an ``(N, k)`` array, one column at a time: NumPy's reduction over the
+    first axis of a narrow row-major array is ~15x slower (1.4 ms against 85 us for 60 001 x 2
+    here), and a summary takes several."""
+    a = np.asarray(a)
+    return np.array([a[:, i].max() for i in range(a.shape[1])], dtype=a.dtype)
+
+
 def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
     """Summary figures of a run, JSON-ready.
 
@@ -50,17 +59,17 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
     """
     t = result.t
     abs_e = np.abs(result.e)
-    max_e = abs_e.max(axis=0)
+    max_e = column_max(abs_e)
     Delta = result.Delta
     lower, upper = result.Delta_lower, result.Delta_upper
     # the closest approach to the bound, on the side the error was on (|e| vs Delta if symmetric)
-    margin = -bound_excess(result.e, lower, upper).max(axis=0)
+    margin = -column_max(bound_excess(result.e, lower, upper))
     late = t >= late_after - 1e-12
     late_key = f"max_abs_error_after_{late_after:g}s_deg"
-    late_val = _deg(abs_e[late].max(axis=0)) if np.any(late) else None
+    late_val = _deg(column_max(abs_e[late])) if np.any(late) else None
     tail = t >= t[-1] - (t[-1] - t[0]) / 6.0
     th = result.theta_hat
-    settling = np.abs(th[tail] - th[-1]).max(axis=0)
+    settling = column_max(np.abs(th[tail] - th[-1]))
     lim = result.torque_limit
     sat = np.abs(result.tau_cmd) > lim
     V = result.lyapunov
@@ -78,7 +87,7 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
         late_key: late_val,
         **({} if result.meta.get("bound") is None else
            {"constraint_lower_deg": _deg(lower), "constraint_upper_deg": _deg(upper)}),
-        "bound_ratio": [float(v) for v in result.bound_ratio.max(axis=0)],
+        "bound_ratio": [float(v) for v in column_max(result.bound_ratio)],
         "min_margin_deg": _deg(margin),
         "constraint_held": bool(completed and not crossings and np.all(margin > 0)),
         "n_crossings": len(crossings) + int(result.meta.get("crossings_not_kept", 0)),
@@ -91,10 +100,10 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
         "theta_hat_final": [float(v) for v in th[-1]],
         "theta_true": [float(v) for v in result.theta],
         "theta_hat_settling": [float(v) for v in settling],
-        "max_abs_torque": [float(v) for v in np.abs(result.tau).max(axis=0)],
-        "max_abs_torque_cmd": [float(v) for v in np.abs(result.tau_cmd).max(axis=0)],
+        "max_abs_torque": [float(v) for v in column_max(np.abs(result.tau))],
+        "max_abs_torque_cmd": [float(v) for v in column_max(np.abs(result.tau_cmd))],
         "torque_limit": [float(v) if np.isfinite(v) else None for v in lim],
-        "saturated_fraction": [float(v) for v in sat.mean(axis=0)],
+        "saturated_fraction": [float(np.count_nonzero(sat[:, i])) / sat.shape[0] for i in range(sat.shape[1])],
         "lyapunov_initial": _finite_or_none(V[0]),
         "lyapunov_final": _finite_or_none(V[-1]),
         "duration_s": float(t[-1] - t[0]),
@@ -142,9 +151,9 @@ def compare_metrics(result: SimResult, *, transient_s: float) -> dict[str, Any]:
         "label": result.meta.get("controller", ""),
         "scenario": result.meta.get("scenario", ""),
         "status": result.meta.get("status", ""),
-        "max_bound_ratio": [float(v) for v in result.bound_ratio.max(axis=0)],
+        "max_bound_ratio": [float(v) for v in column_max(result.bound_ratio)],
         "rms_error_deg": [float(v) for v in np.rad2deg(np.sqrt(np.mean(result.e[late] ** 2, axis=0)))],
-        "peak_torque": [float(v) for v in np.abs(result.tau).max(axis=0)],
+        "peak_torque": [float(v) for v in column_max(np.abs(result.tau))],
         "rms_torque": [float(v) for v in np.sqrt(np.mean(result.tau[late] ** 2, axis=0))],
         "n_crossings": len(crossings),
         "crossings": list(crossings),

@@ -185,7 +185,11 @@ def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq:
                 V = lyapunov_series(scenario.robot, ctrl, q, dq, dq_d, e, e_f, theta_hat)
         # Eq. (Vl) is defined only inside the bound, and for the plant's parameters in force
         # (the same rows on both paths, whatever each computed there)
-        V[np.any(bound_excess(e, lower, upper) >= 0.0, axis=1) | ~np.isfinite(V)] = np.nan
+        outside = ~np.isfinite(V)
+        excess = bound_excess(e, lower, upper)
+        for i in range(excess.shape[1]):  # a column at a time (np.any(axis=1) of a narrow array is slow)
+            outside |= excess[:, i] >= 0.0
+        V[outside] = np.nan
         for d in scenario.disturbances:
             if hasattr(d, "theta"):
                 V[t >= d.time] = np.nan  # theta_tilde is relative to the old parameters: not shown

@@ -141,7 +141,11 @@ class SimResult:
     def bound_ratio(self) -> FloatArray:
         """``e_i / Delta_upper,i`` where ``e_i >= 0``, ``-e_i / Delta_lower,i`` below, ``(N, n)``:
         the fraction of the bound in use (``|e_i| / Delta_i`` for a symmetric bound)."""
-        return np.where(self.e >= 0.0, self.e / self.Delta_upper, -self.e / self.Delta_lower)
+        e, upper, lower = self.e, self.Delta_upper, self.Delta_lower
+        out = np.empty(e.shape)
+        for i in range(e.shape[1]):  # a column at a time: NumPy broadcasts an (n,) row over (N, n) slowly
+            out[:, i] = np.where(e[:, i] >= 0.0, e[:, i] / upper[i], -e[:, i] / lower[i])
+        return out
 
     @property
     def status(self) -> str:

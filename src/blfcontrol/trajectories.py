@@ -240,10 +240,12 @@ def _sinusoid_kernel(prm, t, out):  # noqa: ANN001, ANN201
     g1 = 3.0 * c * t2 * ex
     g2 = (6.0 * c * t - 9.0 * c * c * t2 * t2) * ex
     g3 = (6.0 * c - 54.0 * c * c * t2 * t + 27.0 * c * c * c * t2 * t2 * t2) * ex
+    sn = co = 0.0
     for i in range(n):
         a, w, off = prm[i], prm[n + i], prm[2 * n + i]
-        sn = math.sin(w * t)
-        co = math.cos(w * t)
+        if i == 0 or w != prm[n + i - 1]:  # joints that share a frequency share its sine and cosine
+            sn = math.sin(w * t)
+            co = math.cos(w * t)
         w2 = w * w
         out[0, i] = off + a * (sn * g0)
         out[1, i] = a * (w * co * g0 + sn * g1)
