@@ -78,68 +78,53 @@ def carry_dtype(n: int, p: int, m: int) -> np.dtype:
     ])
 
 
-def log_dtype(n: int, p: int) -> np.dtype:
-    """One logged row."""
-    return np.dtype([
-        ("t", np.float64), ("q", np.float64, (n,)), ("dq", np.float64, (n,)), ("e_f", np.float64, (n,)),
-        ("K_e", np.float64, (n,)), ("theta_hat", np.float64, (p,)), ("tau_cmd", np.float64, (n,)),
-        ("tau", np.float64, (n,)), ("V", np.float64), ("q_d", np.float64, (n,)), ("dq_d", np.float64, (n,)),
-    ])
+#: The logged signals, one array each (rows: the logged samples): written in place by the loop,
+#: they are the result's arrays (no copy; a log of records would need one, and a strided one).
+LOG_COLUMNS = ("t", "q", "dq", "q_d", "dq_d", "e_f", "K_e", "theta_hat", "tau_cmd", "tau", "V")
 
 
-@njit(cache=True)
-def log_columns(L, t, q, dq, q_d, dq_d, e_f, K_e, theta_hat, tau_cmd, tau, V):  # noqa: ANN001, ANN201, PLR0913
-    """The logged rows ``L`` (records) as contiguous columns, in one pass (NumPy's copy of each
-    field alone, a strided gather, cost ~9 ms at 60 001 rows)."""
-    n, p = q.shape[1], theta_hat.shape[1]
-    for j in range(L.shape[0]):
-        r = L[j]
-        t[j] = r.t
-        V[j] = r.V
-        for i in range(n):
-            q[j, i] = r.q[i]
-            dq[j, i] = r.dq[i]
-            q_d[j, i] = r.q_d[i]
-            dq_d[j, i] = r.dq_d[i]
-            e_f[j, i] = r.e_f[i]
-            K_e[j, i] = r.K_e[i]
-            tau_cmd[j, i] = r.tau_cmd[i]
-            tau[j, i] = r.tau[i]
-        for c in range(p):
-            theta_hat[j, c] = r.theta_hat[c]
+def new_log(rows: int, n: int, p: int) -> tuple[np.ndarray, ...]:
+    """Empty columns of :data:`LOG_COLUMNS` for ``rows`` logged samples."""
+    width = {"t": 0, "V": 0, "theta_hat": p}
+    return tuple(np.empty(rows) if width.get(c, n) == 0 else np.empty((rows, width.get(c, n))) for c in LOG_COLUMNS)
 
 
 @njit(cache=True, inline="always")
-def _log_row(row, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, payloads, Gi, M, eta, e):  # noqa: ANN001, ANN201
-    """Log row: the plant state, ``q_d`` and ``dq_d`` (from ``Q``), the controller's signals (those
-    of a controller that has not started yet: no filter output, its initial estimate, no command,
-    the gain of the true error), the applied torque and V of Eq. (Vl) (NaN after a payload change)."""
+def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, payloads, Gi, M, eta, e):  # noqa: ANN001, ANN201
+    """Log row ``k`` (of the columns ``log``, :data:`LOG_COLUMNS`): the plant state, ``q_d`` and
+    ``dq_d`` (from ``Q``), the controller's signals (those of a controller that has not started
+    yet: no filter output, its initial estimate, no command, the gain of the true error), the
+    applied torque and V of Eq. (Vl) (NaN after a payload change)."""
+    lt, lq, ldq, lqd, ldqd, lef, lke, lth, ltc, ltau, lV = log
     n = q.shape[0]
-    row.t = t
-    row.q[:] = q
-    row.dq[:] = dq
-    row.q_d[:] = Q[0]
-    row.dq_d[:] = Q[1]
-    row.tau[:] = tau
+    lt[k] = t
     for i in range(n):
+        lq[k, i] = q[i]
+        ldq[k, i] = dq[i]
+        lqd[k, i] = Q[0, i]
+        ldqd[k, i] = Q[1, i]
+        ltau[k, i] = tau[i]
         e[i] = Q[0, i] - q[i]
     if started:
-        row.e_f[:] = st.e_f
-        row.K_e[:] = st.K_e
-        row.theta_hat[:] = st.theta_hat
-        row.tau_cmd[:] = st.tau
+        for i in range(n):
+            lef[k, i] = st.e_f[i]
+            lke[k, i] = st.K_e[i]
+            ltc[k, i] = st.tau[i]
+        for c in range(lth.shape[1]):
+            lth[k, c] = st.theta_hat[c]
     else:
         for i in range(n):
-            row.e_f[i] = 0.0
-            row.K_e[i] = safe_gain_kernel(prm.barrier, bprm[i], e[i])
-            row.tau_cmd[i] = 0.0
-        row.theta_hat[:] = prm.theta_hat0
+            lef[k, i] = 0.0
+            lke[k, i] = safe_gain_kernel(prm.barrier, bprm[i], e[i])
+            ltc[k, i] = 0.0
+        for c in range(lth.shape[1]):
+            lth[k, c] = prm.theta_hat0[c]
     changed = False
     for r in range(payloads.shape[0]):
         if payloads[r, 0] <= t:
             changed = True
-    row.V = np.nan if changed else lyapunov_kernel(model, mprm, theta, q, dq, Q[1], e, row.e_f,
-                                                   row.theta_hat, Gi, prm.barrier, bprm, M, eta, prm.gamma_diagonal)
+    lV[k] = np.nan if changed else lyapunov_kernel(model, mprm, theta, q, dq, Q[1], e, lef[k], lth[k], Gi, prm.barrier,
+                                                   bprm, M, eta, prm.gamma_diagonal)
 
 
 @njit(cache=True)
@@ -247,7 +232,8 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
         apply_sampled_kernel(st.tau, tau_prev, Ts if j > 0 else 0.0, limit, rate_limit, applied)
         tau_prev[:] = applied
         if j % log_every == 0:
-            _log_row(log[n_log], t, q, dq, st, applied, started, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta, e)
+            _log_row(log, n_log, t, q, dq, st, applied, started, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta,
+                     e)
             n_log += 1
         if j == n_samples:
             break
@@ -297,7 +283,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     if n_log == 0:  # stopped before the first row (at j = 0): keep the initial state, never an empty result
         desired_motion_kernel(tkind, tprm, 0.0, Q)
         applied[:] = 0.0
-        _log_row(log[0], 0.0, q, dq, st, applied, False, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta, e)
+        _log_row(log, 0, 0.0, q, dq, st, applied, False, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta, e)
         n_log = 1
     cr.started, cr.n_crossings, cr.n_events, cr.n_log = started, n_cross, n_events, n_log
     return j_done, status
@@ -370,7 +356,7 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
                    for f in sc.sensor.faults if f.start <= sc.duration)
     events = np.zeros((max(n_events, 1), 2))
     cross = np.zeros((MAX_CROSSINGS, 4))
-    log = np.zeros(n_samples // sc.log_every + 1, dtype=log_dtype(n, p))
+    log = new_log(n_samples // sc.log_every + 1, n, p)
     Gi = np.linalg.inv(np.asarray(ctrl.Gamma, float))
     tprm = sc.trajectory.kernel_params()
     prm_a = np.array([core.prm])
@@ -404,18 +390,14 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
             raise BoundViolationError(crossing_message("error", i + 1, e[i], lower[i], upper[i], t_c))
         if int(cr.n_log) == 0:  # interrupted before the first chunk ran: the initial state, never empty
             q0, dq0 = sc.initial_state()
-            row = log[0]
-            row["t"], row["q"], row["dq"], row["e_f"], row["tau_cmd"], row["tau"] = 0.0, q0, dq0, 0.0, 0.0, 0.0
-            row["q_d"], row["dq_d"] = sc.trajectory(0.0).q, sc.trajectory(0.0).dq
-            row["K_e"] = ctrl.barrier.safe_gain(sc.trajectory(0.0).q - q0)
-            row["theta_hat"], row["V"] = np.asarray(ctrl.theta_hat0, float), np.nan
+            qd0 = sc.trajectory(0.0)
+            first = {"t": 0.0, "q": q0, "dq": dq0, "q_d": qd0.q, "dq_d": qd0.dq, "e_f": 0.0, "tau_cmd": 0.0, "tau": 0.0,
+                     "K_e": ctrl.barrier.safe_gain(qd0.q - q0), "theta_hat": np.asarray(ctrl.theta_hat0, float),
+                     "V": np.nan}
+            for name, col in zip(LOG_COLUMNS, log):
+                col[0] = first[name]
             cr.n_log = 1
-        L = log[: int(cr.n_log)]
-        N = L.shape[0]
-        c = {name: np.empty((N, n)) for name in ("q", "dq", "q_d", "dq_d", "e_f", "K_e", "tau_cmd", "tau")}
-        c["t"], c["theta_hat"], c["V"] = np.empty(N), np.empty((N, p)), np.empty(N)
-        log_columns(L, c["t"], c["q"], c["dq"], c["q_d"], c["dq_d"], c["e_f"], c["K_e"], c["theta_hat"], c["tau_cmd"],
-                    c["tau"], c["V"])
+        c = {name: col[: int(cr.n_log)] for name, col in zip(LOG_COLUMNS, log)}
         result = make_result(sc, ctrl, c["t"], c["q"], c["dq"], c["e_f"], c["K_e"], c["theta_hat"], c["tau_cmd"],
                              c["tau"], lyapunov=c["V"], desired=(c["q_d"], c["dq_d"]))
         n_cross = int(cr.n_crossings)
@@ -438,7 +420,7 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
         else:
             st_msg = status_nonfinite_plant((j_done + 1) / sc.rate_hz)
         if interrupted:
-            st_msg = status_interrupted(float(L["t"][-1]) if L.size else 0.0)
+            st_msg = status_interrupted(float(c["t"][-1]) if c["t"].size else 0.0)
         result.meta.update(run_meta(sc, st_msg, crossings))
         if n_cross > MAX_CROSSINGS:
             result.meta["crossings_not_kept"] = n_cross - MAX_CROSSINGS
