@@ -90,7 +90,8 @@ def new_log(rows: int, n: int, p: int) -> tuple[np.ndarray, ...]:
 
 
 @njit(cache=True, inline="always")
-def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, payloads, Gi, M, eta, e):  # noqa: ANN001, ANN201
+def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, payloads, Gi, M, eta, e,  # noqa: PLR0913
+             zeros):  # noqa: ANN001, ANN201
     """Log row ``k`` (of the columns ``log``, :data:`LOG_COLUMNS`): the plant state, ``q_d`` and
     ``dq_d`` (from ``Q``), the controller's signals (those of a controller that has not started
     yet: no filter output, its initial estimate, no command, the gain of the true error), the
@@ -105,25 +106,21 @@ def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, 
         ldqd[k, i] = Q[1, i]
         ltau[k, i] = tau[i]
         e[i] = Q[0, i] - q[i]
-    if started:
-        for i in range(n):
-            lef[k, i] = st.e_f[i]
-            lke[k, i] = st.K_e[i]
-            ltc[k, i] = st.tau[i]
-        for c in range(lth.shape[1]):
-            lth[k, c] = st.theta_hat[c]
-    else:
-        for i in range(n):
-            lef[k, i] = 0.0
-            lke[k, i] = safe_gain_kernel(prm.barrier, bprm[i], e[i])
-            ltc[k, i] = 0.0
-        for c in range(lth.shape[1]):
-            lth[k, c] = prm.theta_hat0[c]
+    # the filter output and estimate as record fields (views without a reference count, see
+    # carry_dtype): the controller's, or before it starts none and its initial estimate
+    e_f = st.e_f if started else zeros
+    theta_hat = st.theta_hat if started else prm.theta_hat0
+    for i in range(n):
+        lef[k, i] = e_f[i]
+        lke[k, i] = st.K_e[i] if started else safe_gain_kernel(prm.barrier, bprm[i], e[i])
+        ltc[k, i] = st.tau[i] if started else 0.0
+    for c in range(lth.shape[1]):
+        lth[k, c] = theta_hat[c]
     changed = False
     for r in range(payloads.shape[0]):
         if payloads[r, 0] <= t:
             changed = True
-    lV[k] = np.nan if changed else lyapunov_kernel(model, mprm, theta, q, dq, Q[1], e, lef[k], lth[k], Gi, prm.barrier,
+    lV[k] = np.nan if changed else lyapunov_kernel(model, mprm, theta, q, dq, Q[1], e, e_f, theta_hat, Gi, prm.barrier,
                                                    bprm, M, eta, prm.gamma_diagonal)
 
 
@@ -233,7 +230,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
         tau_prev[:] = applied
         if j % log_every == 0:
             _log_row(log, n_log, t, q, dq, st, applied, started, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta,
-                     e)
+                     e, zeros)
             n_log += 1
         if j == n_samples:
             break
@@ -283,7 +280,8 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     if n_log == 0:  # stopped before the first row (at j = 0): keep the initial state, never an empty result
         desired_motion_kernel(tkind, tprm, 0.0, Q)
         applied[:] = 0.0
-        _log_row(log, 0, 0.0, q, dq, st, applied, False, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta, e)
+        _log_row(log, 0, 0.0, q, dq, st, applied, False, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta, e,
+                 zeros)
         n_log = 1
     cr.started, cr.n_crossings, cr.n_events, cr.n_log = started, n_cross, n_events, n_log
     return j_done, status
