@@ -58,8 +58,14 @@ def bound_excess(e: FloatArray, lower: FloatArray, upper: FloatArray) -> FloatAr
     ``-e_i - Delta_lower,i`` below: negative inside ``-Delta_lower < e < Delta_upper``, Eq. (obj).
     For a symmetric bound it is ``|e_i| - Delta_i``."""
     e = np.asarray(e, dtype=float)
-    if lower is upper:  # a symmetric bound, given as one array: |e| - Delta
+    if lower is upper or np.array_equal(lower, upper):  # a symmetric bound: |e| - Delta (the same values)
         return np.abs(e) - upper
+    if e.ndim == 2:  # a column at a time: NumPy broadcasts an (n,) row over (N, n) slowly
+        lower, upper = np.broadcast_to(lower, e.shape[1:]), np.broadcast_to(upper, e.shape[1:])
+        out = np.empty(e.shape)
+        for i in range(e.shape[1]):
+            out[:, i] = np.where(e[:, i] >= 0.0, e[:, i] - upper[i], -e[:, i] - lower[i])
+        return out
     return np.where(e >= 0.0, e - upper, -e - lower)
 
 
