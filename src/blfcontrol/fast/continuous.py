@@ -66,7 +66,8 @@ def work_dtype(n: int, p: int, m: int) -> np.dtype:
     ``Y_d`` is computed from (the plant's may change with a payload; the model structure does not)."""
     return np.dtype([("Q", np.float64, (4, n)), ("Y", np.float64, (n, p)), ("D", np.float64, (n, p)),
                      ("e", np.float64, (n,)), ("tau", np.float64, (n,)), ("ddq", np.float64, (n,)),
-                     ("mprm", np.float64, (m,))])
+                     ("mprm", np.float64, (m,)), ("x", np.float64, (3 * n + p,)), ("M", np.float64, (n, n)),
+                     ("eta", np.float64, (n,))])
 
 
 @njit(cache=True, inline="always")
@@ -316,12 +317,15 @@ def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, 
 @njit(cache=True)
 def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
             e_f, K_e, theta_hat, tau_cmd, tau, V, q_d, dq_d):
-    """The logged signals, ``q_d``, ``dq_d`` and ``V`` of Eq. (Vl) at the output rows ``X (N, m)``."""
+    """The logged signals, ``q_d``, ``dq_d`` and ``V`` of Eq. (Vl) at the output rows ``X (N, m)``.
+    Each row is read into the record ``wk`` first, and the scratch is its fields: views of a
+    record's fields carry no reference count, views of ``X``'s rows would (atomically, per view)."""
     n = wk.e.shape[0]
-    M = np.empty((n, n))
-    eta = np.empty(n)
+    x, M, eta = wk.x, wk.M, wk.eta
     for j in range(t.size):
-        evaluate(t[j], X[j], model, tkind, tprm, prm, bprm, wk, sig, False)
+        for k in range(x.shape[0]):
+            x[k] = X[j, k]
+        evaluate(t[j], x, model, tkind, tprm, prm, bprm, wk, sig, False)
         for i in range(n):
             q_d[j, i] = wk.Q[0, i]
             dq_d[j, i] = wk.Q[1, i]
@@ -329,11 +333,12 @@ def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bp
             K_e[j, i] = sig.K_e[i]
             tau_cmd[j, i] = sig.tau[i]
             tau[j, i] = min(max(sig.tau[i], -limit[i]), limit[i])
-        theta_hat[j] = sig.theta_hat
+        for c in range(theta_hat.shape[1]):
+            theta_hat[j, c] = sig.theta_hat[c]
         if payload_changed[j]:
             V[j] = np.nan
         else:
-            V[j] = lyapunov_kernel(model, wk.mprm, theta, X[j, :n], X[j, n:2 * n], wk.Q[1], wk.e, sig.e_f, sig.theta_hat,
+            V[j] = lyapunov_kernel(model, wk.mprm, theta, x[:n], x[n:2 * n], wk.Q[1], wk.e, sig.e_f, sig.theta_hat,
                                    Gi, prm.barrier, bprm, M, eta, prm.gamma_diagonal)
 
 
