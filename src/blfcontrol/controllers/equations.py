@@ -145,21 +145,25 @@ def parameter_estimate(
 def parameter_estimate_kernel(theta_hat0, Gamma, rho, Y_d, e, out, diagonal):  # noqa: ANN001, ANN201
     """Eq. (hattheta) into ``out (p,)`` (twin of :func:`parameter_estimate`); ``diagonal``: only
     ``Gamma``'s diagonal is non-zero (O(p) instead of O(p^2))."""
+    if diagonal:  # z in out itself (each z_c is read once, before out_c is written): no scratch,
+        # whose allocation would cost more than the sums
+        _rho_plus_Yte(rho, Y_d, e, out)
+        _estimate(theta_hat0, Gamma, out, out, True)
+    else:
+        z = np.empty(Y_d.shape[1])
+        _rho_plus_Yte(rho, Y_d, e, z)
+        _estimate(theta_hat0, Gamma, z, out, False)
+
+
+@njit(cache=True, inline="always")
+def _rho_plus_Yte(rho, Y_d, e, z):  # noqa: ANN001, ANN202, N802
+    """``z = rho + Y_d^T e``, the vector Eq. (hattheta) multiplies by ``Gamma``."""
     n, p = Y_d.shape
-    if diagonal:  # each z_c is used once: no scratch (an allocation would cost more than the sums)
-        for c in range(p):
-            acc = rho[c]
-            for i in range(n):
-                acc += Y_d[i, c] * e[i]
-            out[c] = theta_hat0[c] + Gamma[c, c] * acc
-        return
-    z = np.empty(p)
     for c in range(p):
         acc = rho[c]
         for i in range(n):
             acc += Y_d[i, c] * e[i]
         z[c] = acc
-    _estimate(theta_hat0, Gamma, z, out, diagonal)
 
 
 @njit(cache=True, inline="always")

@@ -672,9 +672,23 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
                                 roots=f_roots if bounded else None, n_roots=n if bounded else 0)
     g = np.empty(n)
 
-    def event(t_root, x_root):  # noqa: ANN001, ANN202
-        bound_margins(t_root, x_root, tkind, tprm, lower_ev, upper_ev, Q, g)
-        return int(np.argmin(np.where(cv.roots_found(), g, np.inf)))
+    def stopped(cv, r, flag, t_reached, nfev):  # noqa: ANN001, ANN202
+        """The run's result if CVODE stopped at a root (its state in ``X[r]``) or failed (the
+        state it reached goes to ``X[r]``), else None."""
+        if flag == sundials.CV_ROOT_RETURN:
+            bound_margins(t_reached, X[r], tkind, tprm, lower_ev, upper_ev, Q, g)
+            joint = int(np.argmin(np.where(cv.roots_found(), g, np.inf)))
+            return r + 1, nfev + cv.counts()[1], t_reached, 1, joint, False, None
+        if flag >= 0:
+            return None
+        X[r] = cv.x  # CVODE leaves the state of the last step it reached
+        total = nfev + cv.counts()[1]
+        if flag == sundials.CV_TOO_MUCH_WORK:  # more steps between two rows than the stall rate allows
+            return r + 1, total, t_reached, 3, -1, False, None
+        name = cv.flag_name(flag)
+        if "RHSFUNC" in name or not np.all(np.isfinite(cv.x)):
+            return r + 1, total, t_reached, 4, -1, False, None
+        return r + 1, total, t_reached, 2, -1, False, f"CVODE: {name}"
 
     box = [None]  # what the run returns; set before a held signal is raised again on leaving
 
@@ -694,17 +708,9 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
                 if j >= 0:  # stalled at row j: the rows after it are dropped, the stop state is row j's
                     X[j + 1] = X[j]
                     return j + 2, nfev + cv.counts()[1], float(t_grid[j]), 3, -1, False, None
-                if flag == sundials.CV_ROOT_RETURN:
-                    return r + 1, nfev + cv.counts()[1], float(state[0]), 1, event(state[0], X[r]), False, None
-                if flag < 0:
-                    X[r] = cv.x  # CVODE leaves the state of the last step it reached
-                    total = nfev + cv.counts()[1]
-                    if flag == sundials.CV_TOO_MUCH_WORK:  # more steps between two rows than the stall rate allows
-                        return r + 1, total, float(state[0]), 3, -1, False, None
-                    name = cv.flag_name(flag)
-                    if "RHSFUNC" in name or not np.all(np.isfinite(cv.x)):
-                        return r + 1, total, float(state[0]), 4, -1, False, None
-                    return r + 1, total, float(state[0]), 2, -1, False, f"CVODE: {name}"
+                end = stopped(cv, r, flag, float(state[0]), nfev)
+                if end is not None:
+                    return end
                 rows = r
                 if stop.hit:
                     return rows, nfev + cv.counts()[1], float(t_grid[rows - 1]), 5, -1, True, None
@@ -713,12 +719,10 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
             if state[0] < tb:  # to the segment's end, off the grid
                 flag, t_reached = cv.integrate_to(tb)
                 state[0] = t_reached
-                if flag == sundials.CV_ROOT_RETURN:
-                    X[rows] = cv.x
-                    return rows + 1, nfev + cv.counts()[1], t_reached, 1, event(t_reached, cv.x), False, None
-                if flag < 0:
-                    X[rows] = cv.x
-                    return rows + 1, nfev + cv.counts()[1], t_reached, 2, -1, False, f"CVODE: {cv.flag_name(flag)}"
+                X[rows] = cv.x  # the state at tb, or at a root or a failure on the way
+                end = stopped(cv, rows, flag, t_reached, nfev)
+                if end is not None:
+                    return end
             x = cv.x.copy()  # the state at tb (CVODE's stop time)
             nfev += cv.counts()[1]
         if progress is not None:

@@ -148,7 +148,6 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     joints and ``mj_scale`` the joint torque per unit of ``ctrl``.
     """
     n = cr.q.shape[0]
-    p = prm.theta_hat0.shape[0]
     # the scratch and the carried state are the record's fields (see carry_dtype)
     Q, Y, D, e, y, zeros = cr.w_Q, cr.w_Y, cr.w_D, cr.w_e, cr.w_y, cr.w_zeros
     applied, over, w, tau_ext, tau_hold = cr.w_applied, cr.w_over, cr.w_rk4, cr.w_tau_ext, cr.w_tau_hold

@@ -35,9 +35,9 @@ __all__ = ["CV_ROOT_RETURN", "CV_TOO_MUCH_WORK", "Cvode", "address_of", "advance
            "vector_data"]
 
 # cvode.h
-CV_ADAMS, CV_BDF = 1, 2
+CV_BDF = 2
 CV_NORMAL, CV_ONE_STEP = 1, 2
-CV_SUCCESS, CV_TSTOP_RETURN, CV_ROOT_RETURN = 0, 1, 2
+CV_ROOT_RETURN = 2
 CV_TOO_MUCH_WORK = -1
 
 _P = ctypes.c_void_p
