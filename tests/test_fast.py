@@ -183,3 +183,33 @@ def test_compiled_realtime_for_urdf_arms_agrees(adaptation: str) -> None:
         np.testing.assert_allclose(fast.signals()[k], v, rtol=1e-11, atol=1e-12, err_msg=k)
     with pytest.raises(bc.MeasurementError, match="joint 3"):
         fast.step(1.0, np.where(np.arange(7) == 2, np.nan, 0.0))
+
+
+def test_borrowed_arrays_are_the_same_memory_without_a_count() -> None:
+    """`borrowed` (how the compiled loops hold their arrays): the same data, shape and strides,
+    writes land in the caller's array, and no reference is left behind however often it runs."""
+    import sys
+
+    from numba import njit
+
+    from blfcontrol._struct import borrowed
+
+    @njit
+    def fill(a, b):  # noqa: ANN001, ANN202
+        a, b = borrowed(a), borrowed(b)
+        s = 0.0
+        for i in range(a.shape[0]):
+            for j in range(a.shape[1]):
+                a[i, j] += b[j, i]
+                s += a[i, j]
+        return s, a.shape[0], a.strides[0], b.strides[0]
+
+    a, base = np.zeros((3, 4)), np.arange(24.0).reshape(8, 3)
+    b = base[::2]  # a strided view (4, 3)
+    refs = sys.getrefcount(a), sys.getrefcount(b)
+    for _ in range(1000):
+        s, rows, sa, sb = fill(a, b)
+    assert (rows, sa, sb) == (3, a.strides[0], b.strides[0])
+    np.testing.assert_array_equal(a, 1000 * b.T)  # exact: integers in floating point
+    assert s == float((1000 * b).sum())
+    assert (sys.getrefcount(a), sys.getrefcount(b)) == refs

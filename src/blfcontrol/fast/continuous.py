@@ -22,7 +22,7 @@ import numpy as np
 from numba import carray, cfunc, njit, types
 from scipy.integrate import RK45, odeint
 
-from .._struct import new_record
+from .._struct import borrowed, new_record
 from ..actuators import kernel_limits
 from ..barriers import bound_excess, bound_excess_kernel
 from ..controllers.blf_core import core_signals, pack_core, signals_dtype
@@ -121,6 +121,16 @@ def active_margin(g_old, g, active):  # noqa: ANN001, ANN201
     return m
 
 
+def explicit_work_dtype(n_ext: int, n_dense: int, m: int, n: int) -> np.dtype:
+    """The scratch of :func:`integrate`: ``K`` its ``n_ext`` stages, ``F`` the ``n_dense``
+    coefficients of the dense output, states, and the joints' event functions. Fields of a record,
+    not arrays the loop allocates (see :func:`~blfcontrol._struct.borrowed`)."""
+    return np.dtype([("K", np.float64, (n_ext, m)), ("F", np.float64, (n_dense, m)), ("x", np.float64, (m,)),
+                     ("xn", np.float64, (m,)), ("xs", np.float64, (m,)), ("xd", np.float64, (m,)),
+                     ("f", np.float64, (m,)), ("scratch", np.float64, (m,)), ("g_old", np.float64, (n,)),
+                     ("g_new", np.float64, (n,)), ("g_mid", np.float64, (n,)), ("active", np.int8, (n,))])
+
+
 def integration_dtype(m: int, n: int) -> np.dtype:
     """Where a paused integration stands: it resumes from here with the steps it would have taken."""
     return np.dtype([("segment", np.int64), ("in_segment", np.int64), ("t", np.float64), ("h_abs", np.float64),
@@ -130,7 +140,7 @@ def integration_dtype(m: int, n: int) -> np.dtype:
 
 
 @njit(cache=True)
-def integrate(ist, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind, tprm, prm, bprm,  # noqa: ANN001, ANN201, PLR0913
+def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind, tprm, prm, bprm,  # noqa: ANN001, ANN201, PLR0913
               wk, sig, method, n_stages, err_order, A, B, C, E, E3, E5, P, D, A_extra, C_extra,
               rtol, atol, max_step, barrier, lower_ev, upper_ev, stall_step):
     """Integrate over the segments ``[cuts[s], cuts[s+1]]`` (plant ``seg_theta[s]``, external
@@ -144,18 +154,21 @@ def integrate(ist, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, mode
     :func:`integration_dtype`, ``ring`` the stall test's times) then holds everything a further call
     needs to go on exactly as if it had not paused. ``ist.rows``, ``ist.t`` and ``ist.status`` are
     written on every return, so a caller interrupted right after the call still knows them."""
+    # the arrays without reference counts (see borrowed: the caller holds them), the scratch as
+    # the fields of the record ew (explicit_work_dtype), which have none
+    ring, cuts, seg_theta, seg_dist, t_grid, X_out, limit, tprm, bprm = (
+        borrowed(ring), borrowed(cuts), borrowed(seg_theta), borrowed(seg_dist), borrowed(t_grid), borrowed(X_out),
+        borrowed(limit), borrowed(tprm), borrowed(bprm))
+    A, B, C, E, E3, E5, P, D, A_extra, C_extra, lower_ev, upper_ev = (
+        borrowed(A), borrowed(B), borrowed(C), borrowed(E), borrowed(E3), borrowed(E5), borrowed(P), borrowed(D),
+        borrowed(A_extra), borrowed(C_extra), borrowed(lower_ev), borrowed(upper_ev))
     m = ist.x.size
     stall_steps = ring.size - 1
     n_ext = n_stages + 1 + A_extra.shape[0]
-    K = np.empty((n_ext, m))
+    K, F, x, xn, xs, xd, f, scratch = ew.K, ew.F, ew.x, ew.xn, ew.xs, ew.xd, ew.f, ew.scratch
     Kst = K[: n_stages + 1]
-    F = np.empty((P.shape[1] if method != DOP853_ID else 3 + D.shape[0], m))
-    x = ist.x.copy()
-    xn = np.empty(m)
-    xs = np.empty(m)
-    xd = np.empty(m)
-    f = ist.f.copy()
-    scratch = np.empty(m)
+    x[:] = ist.x
+    f[:] = ist.f
     exponent = -1.0 / (err_order + 1)
     gi = ist.rows
     nfev = ist.nfev
@@ -163,8 +176,9 @@ def integrate(ist, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, mode
     n_acc = ist.accepted
     nonfinite = ist.nonfinite != 0
     nj = lower_ev.shape[0]
-    g_old, g_new, g_mid = ist.g_old.copy(), np.empty(nj), np.empty(nj)
-    active = np.zeros(nj, np.bool_)
+    g_old, g_new, g_mid, active = ew.g_old, ew.g_new, ew.g_mid, ew.active
+    g_old[:] = ist.g_old
+    active[:] = 0
     t = ist.t
     h_abs = ist.h_abs
     sgi = ist.segment
@@ -320,6 +334,9 @@ def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bp
     """The logged signals, ``q_d``, ``dq_d`` and ``V`` of Eq. (Vl) at the output rows ``X (N, m)``.
     Each row is read into the record ``wk`` first, and the scratch is its fields: views of a
     record's fields carry no reference count, views of ``X``'s rows would (atomically, per view)."""
+    X, t, theta, payload_changed, Gi, limit, tprm, bprm = (borrowed(X), borrowed(t), borrowed(theta),
+                                                           borrowed(payload_changed), borrowed(Gi), borrowed(limit),
+                                                           borrowed(tprm), borrowed(bprm))
     n = wk.e.shape[0]
     x, M, eta = wk.x, wk.M, wk.eta
     for j in range(t.size):
@@ -347,6 +364,8 @@ def first_event_row(t, X, start, stop, tkind, tprm, lower_ev, upper_ev, Q, g_old
     """The first row ``r`` in ``[start, stop)`` where some joint's event function goes from >= 0
     (at row ``r - 1``, or ``g_old`` for ``r = start``) to <= 0, as SciPy's direction -1 events; -1
     if none. ``g_old`` is left holding the functions at the last row examined."""
+    t, X, tprm, lower_ev, upper_ev, Q, g_old, g = (borrowed(t), borrowed(X), borrowed(tprm), borrowed(lower_ev),
+                                                   borrowed(upper_ev), borrowed(Q), borrowed(g_old), borrowed(g))
     for r in range(start, stop):
         bound_margins(t[r], X[r], tkind, tprm, lower_ev, upper_ev, Q, g)
         for i in range(g.shape[0]):
@@ -365,7 +384,8 @@ def rhs_views(t, x, dx, model, theta, dist, limit, tkind, tprm, prm_a, bprm, wk_
     if stop[0] != 0.0:
         dx[:] = np.nan
         return
-    rhs(t, x, dx, model, theta, dist, limit, tkind, tprm, prm_a[0], bprm, wk_a[0], sig_a[0])
+    rhs(t, borrowed(x), borrowed(dx), model, borrowed(theta), borrowed(dist), borrowed(limit), tkind, borrowed(tprm),
+        prm_a[0], borrowed(bprm), wk_a[0], sig_a[0])
 
 
 #: Output rows per call of ``odeint`` (progress is reported between calls). Each call restarts
@@ -792,6 +812,8 @@ def _explicit(sc, x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind,
     ist.x = x0
     ist.status = 5  # "paused": an interrupt before the first call keeps the initial state
     ring = np.empty(int(opts.stall_steps) + 1)  # the last accepted times, for the stall test
+    ew = new_record(explicit_work_dtype(tab.n_stages + 1 + tab.A_extra.shape[0],
+                                        tab.P.shape[1] if tab.method != DOP853_ID else 3 + tab.D.shape[0], x0.size, n))
     args = (cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core.prm, core.barrier, wk, sig,
             tab.method, tab.n_stages, tab.error_order, tab.A, tab.B, tab.C, tab.E, tab.E3, tab.E5, tab.P, tab.D,
             tab.A_extra, tab.C_extra, float(opts.rtol), float(opts.atol), float(opts.max_step), bounded,
@@ -803,7 +825,7 @@ def _explicit(sc, x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind,
     while status == 5:
         k += 1
         try:
-            rows, nfev, t_stop, status, event_joint = integrate(ist, ring, T * k / 200.0 if k < 200 else np.inf,
+            rows, nfev, t_stop, status, event_joint = integrate(ist, ew, ring, T * k / 200.0 if k < 200 else np.inf,
                                                                 *args)
             if progress is not None and status == 5:
                 progress(min(t_stop / T, 1.0))

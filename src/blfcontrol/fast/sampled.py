@@ -30,7 +30,7 @@ from ..errors import BoundViolationError, ConfigurationError, nonfinite_measurem
 from ..integrators import rk4_hold_kernel
 from ..lyapunov import lyapunov_kernel
 from ..models import kernels as model_kernels
-from .._struct import new_struct
+from .._struct import borrowed, new_struct
 from ..records import Assembling, crossing_records, make_result, run_meta, status_interrupted, status_nonfinite_plant, \
     track_crossings_kernel
 from ..sensors import apply_faults_kernel, kernel_faults, read_kernel
@@ -147,6 +147,13 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     ``mj_map`` rows ``[qpos address, dof address, motor (-1: torque applied directly)]`` of the
     joints and ``mj_scale`` the joint torque per unit of ``ctrl``.
     """
+    # the arrays without reference counts (see borrowed; the caller holds them); the records'
+    # fields have none
+    tprm, bprm, hist, frozen, noise, pulses, payloads, faults, Gi, cross, events = (
+        borrowed(tprm), borrowed(bprm), borrowed(hist), borrowed(frozen), borrowed(noise), borrowed(pulses),
+        borrowed(payloads), borrowed(faults), borrowed(Gi), borrowed(cross), borrowed(events))
+    log = (borrowed(log[0]), borrowed(log[1]), borrowed(log[2]), borrowed(log[3]), borrowed(log[4]),
+           borrowed(log[5]), borrowed(log[6]), borrowed(log[7]), borrowed(log[8]), borrowed(log[9]), borrowed(log[10]))
     n = cr.q.shape[0]
     # the scratch and the carried state are the record's fields (see carry_dtype)
     Q, Y, D, e, y, zeros = cr.w_Q, cr.w_Y, cr.w_D, cr.w_e, cr.w_y, cr.w_zeros
