@@ -45,6 +45,7 @@ from ..models import kernels as model_kernels
 from ..records import (
     BOUND_EVENT_MARGIN,
     Assembling,
+    column_block,
     make_result,
     output_grid,
     run_meta,
@@ -863,8 +864,9 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
         if isinstance(d, PayloadChange):
             changed |= t >= d.time
     N = t.size
-    out = {name: np.empty((N, n)) for name in ("e_f", "K_e", "tau_cmd", "tau", "q_d", "dq_d")}
-    out["theta_hat"], V = np.empty((N, p)), np.empty(N)
+    names = ("e_f", "K_e", "tau_cmd", "tau", "q_d", "dq_d", "theta_hat", "V")
+    out = dict(zip(names, column_block(N, (n, n, n, n, n, n, p, 0))))
+    V = out["V"]
     collect(X, t, model, np.asarray(sc.robot.theta, float), changed, np.linalg.inv(np.asarray(ctrl.Gamma, float)),
             limit, tkind, tprm, core.prm, core.barrier, wk, sig, out["e_f"], out["K_e"], out["theta_hat"],
             out["tau_cmd"], out["tau"], V, out["q_d"], out["dq_d"])

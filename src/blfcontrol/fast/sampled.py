@@ -31,7 +31,7 @@ from ..integrators import rk4_hold_kernel
 from ..lyapunov import lyapunov_kernel
 from ..models import kernels as model_kernels
 from .._struct import borrowed, new_struct
-from ..records import Assembling, crossing_records, make_result, run_meta, status_interrupted, status_nonfinite_plant, \
+from ..records import Assembling, column_block, crossing_records, make_result, run_meta, status_interrupted, status_nonfinite_plant, \
     track_crossings_kernel
 from ..sensors import apply_faults_kernel, kernel_faults, read_kernel
 from ..models.mujoco_plant import c_step
@@ -86,7 +86,7 @@ LOG_COLUMNS = ("t", "q", "dq", "q_d", "dq_d", "e_f", "K_e", "theta_hat", "tau_cm
 def new_log(rows: int, n: int, p: int) -> tuple[np.ndarray, ...]:
     """Empty columns of :data:`LOG_COLUMNS` for ``rows`` logged samples."""
     width = {"t": 0, "V": 0, "theta_hat": p}
-    return tuple(np.empty(rows) if width.get(c, n) == 0 else np.empty((rows, width.get(c, n))) for c in LOG_COLUMNS)
+    return tuple(column_block(rows, tuple(width.get(c, n) for c in LOG_COLUMNS)))
 
 
 @njit(cache=True, inline="always")
