@@ -149,6 +149,32 @@ def test_filter_step_kernel(method: str, rng: np.random.Generator) -> None:
         assert got == pytest.approx(float(expect[0]), rel=1e-12, abs=1e-15)
 
 
+@pytest.mark.parametrize("method", ["foh", "zoh"])
+def test_cached_filter_weights_are_those_of_their_period(method: str) -> None:
+    """The two-entry cache of the filter weights (the compiled sampled loop's): whatever the order
+    of the periods (alternating, a third value, a repeat after eviction, T = 0), the weights used
+    are exactly those computed for that period."""
+    from numba import njit
+
+    m = discretize.FILTER_METHODS.index(method)
+    k = np.array([80.0, 20.0, 3.0])
+
+    @njit
+    def lookup(Ts, out):  # noqa: ANN001, ANN202
+        keys, W, fill = np.full(2, np.nan), np.zeros((2, k.size, 3)), np.zeros(1, np.int64)
+        for j in range(Ts.size):
+            r = discretize.cached_weights_kernel(m, k, Ts[j], keys, W, fill)
+            out[j] = W[r]
+
+    base = [1e-3, 1e-3 + 2.2e-19, 1e-3 - 2.2e-19]  # periods one ulp apart, as t_{j+1} - t_j gives
+    Ts = np.array([base[i] for i in (0, 1, 0, 1, 1, 2, 0, 2, 2, 1, 0)] + [0.0, 0.0, 5e-4, 1e-3])
+    out = np.empty((Ts.size, k.size, 3))
+    lookup(Ts, out)
+    for j, T in enumerate(Ts):
+        for i in range(k.size):
+            assert tuple(out[j, i]) == discretize.filter_weights_kernel(m, k[i] + 1.0, T)  # bit for bit
+
+
 def test_actuator_kernel(rng: np.random.Generator) -> None:
     act = bc.TorqueSaturation([10.0, 3.0], rate_limit=[300.0, 100.0])
     limit, rate = actuators.kernel_limits(act, 2)

@@ -38,7 +38,7 @@ from .equations import (
     stieltjes_integrand_kernel,
     stieltjes_update_kernel,
 )
-from .discretize import FILTER_METHODS, filter_step_kernel
+from .discretize import FILTER_METHODS, cached_weights_kernel, weighted_step_kernel
 
 if TYPE_CHECKING:
     from .blf import BLFController
@@ -75,6 +75,7 @@ def state_dtype(n: int, p: int) -> np.dtype:
         ("Y_d", np.float64, (n, p)), ("acc", np.float64, (p,)), ("h", np.float64, (p,)), ("g", np.float64, (p,)),
         ("theta_hat", np.float64, (p,)), ("tau", np.float64, (n,)), ("e_f", np.float64, (n,)),
         ("K_e", np.float64, (n,)), ("crossings", np.int64), ("ready", np.int64),
+        ("f_T", np.float64, (2,)), ("f_W", np.float64, (2, n, 3)), ("f_fill", np.int64, (1,)),
     ])
 
 
@@ -148,7 +149,8 @@ def core_step(t, e, Y_d, dY_d, prm, bprm, st, first, zeros):  # noqa: ANN001, AN
     ``T = t - st.t``. Updates the record ``st`` in place (torque in ``st.tau``). ``dY_d`` is read
     only by the derivative form; ``zeros`` is an ``(n,)`` array of zeros (scratch).
 
-    Filter, Eq. (wdot): :func:`~blfcontrol.controllers.discretize.filter_step_kernel` of the input
+    Filter, Eq. (wdot): :func:`~blfcontrol.controllers.discretize.weighted_step_kernel` (weights from
+    :func:`~blfcontrol.controllers.discretize.cached_weights_kernel`) of the input
     :func:`~blfcontrol.controllers.blf.filter_input`. Adaptation, Eq. (hattheta): the Stieltjes sum
     ``sigma += T/2 (h_j + h_{j+1}) + Y_w^T (e_{j+1} - e_j)``, ``h = Y_d^T (e_f + e)``, with
     ``Y_w = Y_d(t_j)`` (left point) or the mean of both ends (trapezoid); or ``rho`` by the
@@ -158,11 +160,18 @@ def core_step(t, e, Y_d, dY_d, prm, bprm, st, first, zeros):  # noqa: ANN001, AN
     n, p = Y_d.shape
     T = 0.0 if first else t - st.t
     kind = prm.barrier
+    if first:
+        st.f_T[:] = np.nan  # the filter weights' cache: empty
+        r = 0
+    else:
+        r = cached_weights_kernel(prm.filter, prm.k, T, st.f_T, st.f_W, st.f_fill)
+    W = st.f_W[r]
     for i in range(n):
         k = prm.k[i]
         Ke = safe_gain_kernel(kind, bprm[i], e[i])
         u = filter_input_kernel(e[i], Ke, k)
-        st.w[i] = k * e[i] if first else filter_step_kernel(prm.filter, k + 1.0, T, st.w[i], st.u[i], u)
+        st.w[i] = k * e[i] if first else weighted_step_kernel(prm.filter, W[i, 0], W[i, 1], W[i, 2], k + 1.0, T,
+                                                              st.w[i], st.u[i], u)
         st.u[i] = u
         st.K_e[i] = Ke
         st.e_f[i] = filter_output_kernel(e[i], st.w[i], k)

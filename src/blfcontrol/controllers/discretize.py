@@ -28,7 +28,8 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["FILTER_METHODS", "filter_step_kernel", "foh_weights", "zoh_weights"]
+__all__ = ["FILTER_METHODS", "cached_weights_kernel", "filter_step_kernel", "filter_weights_kernel", "foh_weights",
+           "weighted_step_kernel", "zoh_weights"]
 
 #: Sampled-data rules for Eq. (wdot), by kernel id (the index).
 FILTER_METHODS: tuple[str, ...] = ("foh", "zoh", "euler")
@@ -83,16 +84,56 @@ def _f_over_x_kernel(x):  # noqa: ANN001, ANN201
     return (-math.expm1(-x) - x * math.exp(-x)) / x
 
 
-@njit(cache=True)
-def filter_step_kernel(method, lam, T, w, u_prev, u):  # noqa: ANN001, ANN201
-    """``w`` one sample of ``T`` later for ``dw/dt = -lam w + u``: exact for ``u`` linear between
-    samples (:func:`foh_weights`), exact for ``u`` held (:func:`zoh_weights`), or forward Euler."""
+@njit(cache=True, inline="always")
+def filter_weights_kernel(method, lam, T):  # noqa: ANN001, ANN201
+    """``(a, c0, c1)`` of :func:`foh_weights` (FOH) or ``(a, b, 0)`` of :func:`zoh_weights`
+    (ZOH) for one joint; forward Euler has none (``(nan, nan, nan)``)."""
     x = lam * T
     if method == FOH:
         one_m_a = -math.expm1(-x)
         c1 = (one_m_a - _f_over_x_kernel(x)) / lam
         c0 = one_m_a / lam - c1
-        return math.exp(-x) * w + c0 * u_prev + c1 * u
+        return math.exp(-x), c0, c1
     if method == ZOH:
-        return math.exp(-x) * w + (-math.expm1(-x) / lam) * u_prev
+        return math.exp(-x), -math.expm1(-x) / lam, 0.0
+    return np.nan, np.nan, np.nan
+
+
+@njit(cache=True, inline="always")
+def weighted_step_kernel(method, a, c0, c1, lam, T, w, u_prev, u):  # noqa: ANN001, ANN201
+    """``w`` one sample of ``T`` later for ``dw/dt = -lam w + u`` with the weights of
+    :func:`filter_weights_kernel`: exact for ``u`` linear between samples (FOH), exact for ``u``
+    held (ZOH), or forward Euler (no weights)."""
+    if method == FOH:
+        return a * w + c0 * u_prev + c1 * u
+    if method == ZOH:
+        return a * w + c0 * u_prev
     return w + T * (u_prev - lam * w)
+
+
+@njit(cache=True)
+def filter_step_kernel(method, lam, T, w, u_prev, u):  # noqa: ANN001, ANN201
+    """``w`` one sample of ``T`` later for ``dw/dt = -lam w + u`` (:func:`weighted_step_kernel`
+    with the weights computed for this ``T``)."""
+    a, c0, c1 = filter_weights_kernel(method, lam, T)
+    return weighted_step_kernel(method, a, c0, c1, lam, T, w, u_prev, u)
+
+
+@njit(cache=True, inline="always")
+def cached_weights_kernel(method, k, T, keys, W, fill):  # noqa: ANN001, ANN201
+    """The row of ``W (2, n, 3)`` that holds :func:`filter_weights_kernel` of every joint
+    (``lam_i = k_i + 1``) for the period ``T``: a two-entry cache keyed on ``T`` exactly
+    (``keys (2,)``, NaN: empty; ``fill (1,)`` the entry a miss overwrites next), so the values are
+    those computed for this ``T``, bit for bit. The periods of a sampled loop, ``t_{j+1} - t_j`` in
+    floating point, alternate between two values (a one-entry cache missed 2 samples in 3, this
+    one 3 in 10 000), and the weights' four exponentials were a tenth of a sample's time."""
+    if keys[0] == T:
+        return 0
+    if keys[1] == T:
+        return 1
+    r = fill[0]
+    fill[0] = 1 - r
+    keys[r] = T
+    for i in range(k.shape[0]):
+        W[r, i, 0], W[r, i, 1], W[r, i, 2] = filter_weights_kernel(method, k[i] + 1.0, T)
+    return r
