@@ -372,3 +372,56 @@ def test_a_second_sweep_into_the_same_folder_is_refused_and_files_get_the_umask(
         os.umask(mask)
     for f in (tmp_path / "m").iterdir():
         assert f.stat().st_mode & 0o777 == 0o644, f.name
+
+
+FIGURE_CASES = {
+    "paper": {},
+    "logged_every_10": dict(output_dt=0.01),
+    "noise_delay_quantized": dict(sensor=bc.Encoder(counts_per_rev=4096, noise_std=[1e-4, 2e-4], delay_samples=2),
+                                  seed=7),
+    "rate_limited": dict(actuator=bc.TorqueSaturation([10.0, 3.0], rate_limit=[300.0, 100.0])),
+    "pulse_and_payload": dict(disturbances=(
+        bc.TorqueDisturbance(joints=(1, 2), torque=[2.0, -1.0], start=0.3005, end=0.6),
+        bc.PayloadChange(time=0.4, theta=[3.8, 0.25, 0.3, 5.3, 1.1]))),
+    "crossing": dict(actuator=bc.TorqueSaturation(0.5)),
+    "asymmetric_crossing": dict(Delta_lower=np.deg2rad([7.0, 7.0]), Delta_upper=np.deg2rad([3.0, 7.0]),
+                                e0=np.deg2rad([2.9, -2.9]), actuator=bc.TorqueSaturation(0.3)),
+    "reading_rejected": dict(sensor=bc.Encoder(faults=(bc.EncoderFault(2, "dropout", 0.3, 0.35),)),
+                             fault_mode="stop"),
+    "cannot_start": dict(sensor=bc.Encoder(faults=(bc.EncoderFault(1, "dropout", 0.0, 1.0),)), fault_mode="stop"),
+}
+
+
+@pytest.mark.parametrize("late_after", [0.5, 1.0, 30.0])
+@pytest.mark.parametrize("case", sorted(FIGURE_CASES))
+def test_run_figures_are_the_summary_of_the_whole_run(case: str, late_after: float) -> None:
+    """A sweep row's figures, computed inside the compiled sampled loop without its log, are
+    exactly (==) those of summarize(simulate(...)): the same rows, the same floating-point
+    operations; completed, crossing, stopped and not-started runs, a late window inside, at the
+    end of and after the run."""
+    from blfcontrol.analysis import figure_keys
+    from blfcontrol.simulate import run_figures
+
+    sc = bc.load_scenario("paper_sampled").replace(duration=1.0, **FIGURE_CASES[case])
+    got = run_figures(sc, late_after=late_after)
+    s = bc.summarize(bc.simulate(sc), late_after=late_after)
+    assert list(got) == list(figure_keys(late_after))
+    assert got == {k: s[k] for k in figure_keys(late_after)}
+    # and the cases are what they are named for
+    if case.endswith("crossing"):
+        assert got["n_crossings"] > 0 and not got["constraint_held"]
+    elif case in ("reading_rejected", "cannot_start"):
+        assert got["status"].startswith("stopped at t = ") and not got["constraint_held"]
+    else:
+        assert got["status"] == "completed" and got["constraint_held"]
+
+
+def test_run_figures_raise_in_strict_mode_as_the_run_does() -> None:
+    from blfcontrol.simulate import run_figures
+
+    sc = bc.load_scenario("paper_sampled").replace(duration=1.0, strict=True, actuator=bc.TorqueSaturation(0.5))
+    with pytest.raises(bc.BoundViolationError) as whole:
+        bc.simulate(sc)
+    with pytest.raises(bc.BoundViolationError) as figures:
+        run_figures(sc)
+    assert str(figures.value) == str(whole.value)

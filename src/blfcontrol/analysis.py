@@ -13,7 +13,7 @@ from .actuators import tighter_limits
 from .barriers import bound_excess
 from .results import SimResult
 
-__all__ = ["PAPER_CLAIMS", "check_claims", "compare_metrics", "summarize"]
+__all__ = ["PAPER_CLAIMS", "check_claims", "compare_metrics", "constraint_figures", "figure_keys", "summarize"]
 
 #: The paper's simulation claims: ``|e_i| < 7 deg`` throughout, ``|e_i| < 0.05 deg`` after
 #: about 30 s, ``|tau_i| <= 10 N*m`` (the saturation), and parameter estimates that settle.
@@ -34,6 +34,35 @@ def column_max(a: Any) -> np.ndarray:
     here), and a summary takes several."""
     a = np.asarray(a)
     return np.array([a[:, i].max() for i in range(a.shape[1])], dtype=a.dtype)
+
+
+def figure_keys(late_after: float) -> tuple[str, ...]:
+    """The keys of :func:`constraint_figures`, in its order."""
+    return ("status", "max_abs_error_deg", f"max_abs_error_after_{late_after:g}s_deg", "bound_ratio", "min_margin_deg",
+            "constraint_held", "n_crossings", "max_abs_torque")
+
+
+def constraint_figures(status: str, crossings: list[dict[str, float]], crossings_not_kept: int, max_abs_error: Any,
+                       margin: Any, bound_ratio: Any, late_max_abs_error: Any, max_abs_torque: Any,
+                       late_after: float) -> dict[str, Any]:
+    """The figures of :func:`summarize` on the bound, the error and the torque, from the run's
+    status, crossing records and per-joint extremes (rad, N*m): ``max |e_i|``, the margin
+    ``-max bound_excess`` (:func:`~blfcontrol.barriers.bound_excess`), ``max`` of
+    :attr:`~blfcontrol.results.SimResult.bound_ratio`, ``max |e_i|`` from ``late_after`` on
+    (``None``: no rows there) and ``max |tau_i|`` applied. A sweep's row is these; the compiled
+    sampled loop can compute the extremes without keeping its log
+    (:func:`blfcontrol.simulate.run_figures`)."""
+    margin = np.asarray(margin, dtype=float)
+    return {
+        "status": status,
+        "max_abs_error_deg": _deg(max_abs_error),
+        f"max_abs_error_after_{late_after:g}s_deg": None if late_max_abs_error is None else _deg(late_max_abs_error),
+        "bound_ratio": [float(v) for v in bound_ratio],
+        "min_margin_deg": _deg(margin),
+        "constraint_held": bool(status == "completed" and not crossings and np.all(margin > 0)),
+        "n_crossings": len(crossings) + int(crossings_not_kept),
+        "max_abs_torque": [float(v) for v in max_abs_torque],
+    }
 
 
 def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
@@ -59,14 +88,10 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
     """
     t = result.t
     abs_e = np.abs(result.e)
-    max_e = column_max(abs_e)
     Delta = result.Delta
     lower, upper = result.Delta_lower, result.Delta_upper
-    # the closest approach to the bound, on the side the error was on (|e| vs Delta if symmetric)
-    margin = -column_max(bound_excess(result.e, lower, upper))
     late = t >= late_after - 1e-12
     late_key = f"max_abs_error_after_{late_after:g}s_deg"
-    late_val = _deg(column_max(abs_e[late])) if np.any(late) else None
     tail = t >= t[-1] - (t[-1] - t[0]) / 6.0
     th = result.theta_hat
     settling = column_max(np.abs(th[tail] - th[-1]))
@@ -74,8 +99,12 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
     sat = np.abs(result.tau_cmd) > lim
     V = result.lyapunov
     status = result.meta.get("status", "completed")
-    completed = status == "completed"
     crossings = list(result.meta.get("crossings", []))
+    # margin: the closest approach to the bound, on the side the error was on (|e| vs Delta if symmetric)
+    fig = constraint_figures(status, crossings, int(result.meta.get("crossings_not_kept", 0)), column_max(abs_e),
+                             -column_max(bound_excess(result.e, lower, upper)), column_max(result.bound_ratio),
+                             column_max(abs_e[late]) if np.any(late) else None, column_max(np.abs(result.tau)),
+                             late_after)
     return {
         "scenario": result.meta.get("scenario", ""),
         "controller": result.meta.get("controller", ""),
@@ -83,14 +112,14 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
         "status": status,
         "seed": result.meta.get("seed"),
         "constraint_deg": _deg(Delta),
-        "max_abs_error_deg": _deg(max_e),
-        late_key: late_val,
+        "max_abs_error_deg": fig["max_abs_error_deg"],
+        late_key: fig[late_key],
         **({} if result.meta.get("bound") is None else
            {"constraint_lower_deg": _deg(lower), "constraint_upper_deg": _deg(upper)}),
-        "bound_ratio": [float(v) for v in column_max(result.bound_ratio)],
-        "min_margin_deg": _deg(margin),
-        "constraint_held": bool(completed and not crossings and np.all(margin > 0)),
-        "n_crossings": len(crossings) + int(result.meta.get("crossings_not_kept", 0)),
+        "bound_ratio": fig["bound_ratio"],
+        "min_margin_deg": fig["min_margin_deg"],
+        "constraint_held": fig["constraint_held"],
+        "n_crossings": fig["n_crossings"],
         "crossings": crossings,
         **({"crossings_not_kept": int(result.meta["crossings_not_kept"]),
             "crossings_note": f"only the first {len(crossings)} crossings are listed"}
@@ -100,7 +129,7 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
         "theta_hat_final": [float(v) for v in th[-1]],
         "theta_true": [float(v) for v in result.theta],
         "theta_hat_settling": [float(v) for v in settling],
-        "max_abs_torque": [float(v) for v in column_max(np.abs(result.tau))],
+        "max_abs_torque": fig["max_abs_torque"],
         "max_abs_torque_cmd": [float(v) for v in column_max(np.abs(result.tau_cmd))],
         "torque_limit": [float(v) if np.isfinite(v) else None for v in lim],
         "saturated_fraction": [float(np.count_nonzero(sat[:, i])) / sat.shape[0] for i in range(sat.shape[1])],

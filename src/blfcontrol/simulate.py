@@ -29,11 +29,13 @@ import math
 import time
 from collections import deque
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
+from .analysis import figure_keys, summarize
 from .barriers import bound_excess
 from .controllers.base import FullStateController
 from .controllers.blf import BLFController
@@ -45,6 +47,7 @@ from .errors import (
     SimulationError,
 )
 from .fast.continuous import simulate_continuous as compiled_continuous
+from .fast.sampled import sampled_figures
 from .fast.sampled import simulate_sampled as compiled_sampled
 from .paths import why_not_compiled
 from .plants import make_plant
@@ -67,7 +70,7 @@ from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["BOUND_EVENT_MARGIN", "simulate"]
+__all__ = ["BOUND_EVENT_MARGIN", "run_figures", "simulate"]
 
 ProgressCallback = Callable[[float], None]
 
@@ -129,6 +132,22 @@ def simulate(
     result.meta["wall_time_s"] = time.perf_counter() - wall0
     _stamp(result, scenario)
     return result
+
+
+def run_figures(scenario: Scenario, *, late_after: float = 30.0) -> dict[str, Any]:
+    """The figures of :func:`blfcontrol.analysis.constraint_figures` (status, per-joint bound
+    ratio, margin, largest error, late error, largest torque, crossings) of ``scenario``'s run, as
+    :func:`~blfcontrol.analysis.summarize` of :func:`simulate` gives them, the same values: what a
+    sweep's row holds. On the compiled sampled path they are computed inside the loop at the rows
+    it would log, and the log (and V of Eq. (Vl)) is never made; otherwise from the whole run.
+    Ctrl-C raises ``KeyboardInterrupt``: a partial run has no figures."""
+    if scenario.mode == "sampled" and why_not_compiled(scenario) is None:
+        return sampled_figures(scenario, late_after)
+    result = simulate(scenario)
+    if str(result.meta.get("status", "")).endswith("(Ctrl-C)"):
+        raise KeyboardInterrupt
+    s = summarize(result, late_after=late_after)
+    return {k: s[k] for k in figure_keys(late_after)}
 
 
 def _stamp(result: SimResult, scenario: Scenario) -> None:

@@ -327,7 +327,7 @@ def _scenario_for(spec: SweepSpec, i: int):  # noqa: ANN202
 def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
     """Simulate run ``i`` and return its table row (inputs, figures, seed, wall time)."""
     from .analysis import summarize
-    from .simulate import simulate
+    from .simulate import run_figures, simulate
 
     from .errors import BlfControlError
 
@@ -347,7 +347,13 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
                    wall_s=time.perf_counter() - w0)
         return row
     try:
-        r = simulate(sc)
+        if spec.timeseries:  # the whole run, kept
+            r = simulate(sc)
+            if str(r.meta.get("status", "")).endswith("(Ctrl-C)"):
+                raise KeyboardInterrupt  # (serial sweeps) a partial run is no row: the sweep stops, resumable
+            s = summarize(r, late_after=spec.late_after_s)
+        else:  # only the row's figures (the compiled sampled loop computes them without a log)
+            s = run_figures(sc, late_after=spec.late_after_s)
     except BlfControlError as exc:
         # a run that raises (a strict-mode crossing, a run that could not start) is a result of
         # the sweep, not the end of it: its row says what happened and the others go on
@@ -358,7 +364,6 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
                    status=f"failed: {type(exc).__name__}: {exc}", wall_s=time.perf_counter() - w0)
         return row
     wall = time.perf_counter() - w0
-    s = summarize(r, late_after=spec.late_after_s)
     late = s.get(f"max_abs_error_after_{spec.late_after_s:g}s_deg")
     row: dict[str, Any] = {"run": i, "seed": spec.seed + i}
     for k, v in values.items():

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from ..actuators import apply_sampled_kernel, kernel_limits
+from ..analysis import constraint_figures
 from ..barriers import NONE, bound_excess, bound_excess_kernel, check_inside_bound, crossing_message, safe_gain_kernel
 from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, state_dtype
 from ..disturbances import external_torque_kernel, kernel_tables, next_switch_kernel, theta_at_kernel
@@ -38,7 +39,7 @@ from ..models.mujoco_plant import c_step
 from ..plants import make_plant
 from ..trajectories import desired_motion_kernel
 
-__all__ = ["CHUNK", "MAX_CROSSINGS", "simulate_sampled"]
+__all__ = ["CHUNK", "MAX_CROSSINGS", "sampled_figures", "simulate_sampled"]
 
 #: Samples per call of the compiled loop: the working memory is a few chunks' noise.
 CHUNK = 1 << 16
@@ -48,11 +49,13 @@ MAX_CROSSINGS = 10000
 
 def loop_dtype(n: int, p: int, m: int) -> np.dtype:
     """The settings of one sampled run, as the loop reads them (``m``: the model's packed
-    parameters, ``mprm``; ``theta``: the true parameters, for ``V``)."""
+    parameters, ``mprm``; ``theta``: the true parameters, for ``V``; ``figures``: at the rows it
+    would log, the loop updates the figures of :func:`sampled_figures` instead, from
+    ``late_after`` on for the late error)."""
     return np.dtype([
         ("Ts", np.float64), ("n_samples", np.int64), ("substeps", np.int64), ("log_every", np.int64),
         ("resolution", np.float64), ("delay", np.int64), ("safe", np.int64), ("strict", np.int64),
-        ("external", np.int64),
+        ("external", np.int64), ("figures", np.int64), ("late_after", np.float64),
         ("model", np.int64), ("trajectory", np.int64), ("theta", np.float64, (p,)),
         ("mprm", np.float64, (m,)),
         ("limit", np.float64, (n,)), ("rate_limit", np.float64, (n,)),
@@ -75,6 +78,8 @@ def carry_dtype(n: int, p: int, m: int) -> np.dtype:
         ("w_applied", np.float64, (n,)), ("w_over", np.float64, (n,)), ("w_rk4", np.float64, (10, n)),
         ("w_tau_ext", np.float64, (n,)), ("w_tau_hold", np.float64, (n,)), ("w_M", np.float64, (n, n)),
         ("w_eta", np.float64, (n,)), ("w_plant", np.float64, (m,)),
+        ("f_e", np.float64, (n,)), ("f_over", np.float64, (n,)), ("f_ratio", np.float64, (n,)),
+        ("f_late", np.float64, (n,)), ("f_tau", np.float64, (n,)), ("f_late_rows", np.int64),
     ])
 
 
@@ -124,6 +129,33 @@ def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, 
                                                    bprm, M, eta, prm.gamma_diagonal)
 
 
+@njit(cache=True, inline="always")
+def _max(m, v):  # noqa: ANN001, ANN201
+    """``max(m, v)`` as NumPy's ``max`` over rows takes it: NaN from the first NaN on."""
+    return m if m != m or v <= m else v
+
+
+@njit(cache=True, inline="always")
+def _figures_row(cr, t, Q, q, tau, lower, upper, late_after):  # noqa: ANN001, ANN201
+    """The figures of :func:`sampled_figures` updated with one row (what :func:`_log_row` would
+    log at ``t``): per joint the largest ``|e|``, bound excess
+    (:func:`~blfcontrol.barriers.bound_excess_kernel`), share of the bound used (as
+    :attr:`SimResult.bound_ratio`), ``|e|`` from ``late_after`` on, and ``|tau|`` applied; with
+    ``e = q_d - q`` as the result computes it, so the figures are those of the logged rows."""
+    late = t >= late_after - 1e-12  # as summarize's window
+    for i in range(q.shape[0]):
+        e = Q[0, i] - q[i]
+        a = abs(e)
+        cr.f_e[i] = _max(cr.f_e[i], a)
+        cr.f_over[i] = _max(cr.f_over[i], bound_excess_kernel(e, lower[i], upper[i]))
+        cr.f_ratio[i] = _max(cr.f_ratio[i], e / upper[i] if e >= 0.0 else -e / lower[i])
+        cr.f_tau[i] = _max(cr.f_tau[i], abs(tau[i]))
+        if late:
+            cr.f_late[i] = _max(cr.f_late[i], a)
+    if late:
+        cr.f_late_rows += 1
+
+
 @njit(cache=True)
 def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base, pulses, payloads,  # noqa: ANN001, ANN201
               faults, Gi, cross, events, log, mj_step=None, mj_model=0, mj_data=0, mj_ctrl=None, mj_qfrc=None,
@@ -166,6 +198,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     theta0, mprm0 = lp.theta, lp.mprm
     model, tkind, res, delay = lp.model, lp.trajectory, lp.resolution, lp.delay
     strict, safe, log_every, n_samples = lp.strict, lp.safe, lp.log_every, lp.n_samples
+    figures, late_after = lp.figures != 0, lp.late_after
     started = cr.started
     n_cross, n_events, n_log = cr.n_crossings, cr.n_events, cr.n_log
     ring = delay + 1
@@ -235,8 +268,11 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
         apply_sampled_kernel(st.tau, tau_prev, Ts if j > 0 else 0.0, limit, rate_limit, applied)
         tau_prev[:] = applied
         if j % log_every == 0:
-            _log_row(log, n_log, t, q, dq, st, applied, started, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta,
-                     e, zeros)
+            if figures:
+                _figures_row(cr, t, Q, q, applied, lower, upper, late_after)
+            else:
+                _log_row(log, n_log, t, q, dq, st, applied, started, model, mprm0, theta0, prm, bprm, Q, payloads, Gi,
+                         M, eta, e, zeros)
             n_log += 1
         if j == n_samples:
             break
@@ -286,8 +322,11 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     if n_log == 0:  # stopped before the first row (at j = 0): keep the initial state, never an empty result
         desired_motion_kernel(tkind, tprm, 0.0, Q)
         applied[:] = 0.0
-        _log_row(log, 0, 0.0, q, dq, st, applied, False, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta, e,
-                 zeros)
+        if figures:
+            _figures_row(cr, 0.0, Q, q, applied, lower, upper, late_after)
+        else:
+            _log_row(log, 0, 0.0, q, dq, st, applied, False, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta,
+                     e, zeros)
         n_log = 1
     cr.started, cr.n_crossings, cr.n_events, cr.n_log = started, n_cross, n_events, n_log
     return j_done, status
@@ -312,7 +351,68 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     """The compiled sampled run of ``scenario`` (see :func:`blfcontrol.paths.why_not_compiled`);
     the same :class:`~blfcontrol.results.SimResult` as the reference loop (the tests hold the two
     to 1e-9 rad)."""
-    sc = scenario
+    run = _run(scenario, progress, None)
+    sc, ctrl, cr, log = run.sc, run.ctrl, run.cr, run.log
+    with Assembling() as asm:  # an interrupt from here on keeps the finished run (see Assembling)
+        _raise_strict_crossing(run)
+        if int(cr.n_log) == 0:  # interrupted before the first chunk ran: the initial state, never empty
+            q0, dq0 = sc.initial_state()
+            qd0 = sc.trajectory(0.0)
+            first = {"t": 0.0, "q": q0, "dq": dq0, "q_d": qd0.q, "dq_d": qd0.dq, "e_f": 0.0, "tau_cmd": 0.0, "tau": 0.0,
+                     "K_e": ctrl.barrier.safe_gain(qd0.q - q0), "theta_hat": np.asarray(ctrl.theta_hat0, float),
+                     "V": np.nan}
+            for name, col in zip(LOG_COLUMNS, log):
+                col[0] = first[name]
+            cr.n_log = 1
+        c = {name: col[: int(cr.n_log)] for name, col in zip(LOG_COLUMNS, log)}
+        result = make_result(sc, ctrl, c["t"], c["q"], c["dq"], c["e_f"], c["K_e"], c["theta_hat"], c["tau_cmd"],
+                             c["tau"], lyapunov=c["V"], desired=(c["q_d"], c["dq_d"]))
+        st_msg, crossings, fault_log = _outcome(run, float(c["t"][-1]))
+        result.meta.update(run_meta(sc, st_msg, crossings))
+        if int(cr.n_crossings) > MAX_CROSSINGS:
+            result.meta["crossings_not_kept"] = int(cr.n_crossings) - MAX_CROSSINGS
+        result.meta["faults"] = fault_log
+        spec = sc.controller
+        result.meta["sampling"] = {"plant": sc.plant, "rate_hz": sc.rate_hz, "substeps": sc.substeps,
+                                   "samples": run.j_done + 1, "adaptation": spec.adaptation,
+                                   "filter_method": spec.filter_method, "measured_crossings": int(run.st.crossings),
+                                   "path": "fast"}
+        if run.mujoco is not None:
+            result.meta["sampling"]["mujoco"] = run.mujoco.describe() | {"stepped": "compiled" if run.mj_args else
+                                                                         "Python"}
+        asm.result = result
+    if progress is not None and not run.interrupted:
+        progress(1.0)
+    return result
+
+
+def sampled_figures(scenario, late_after: float):  # noqa: ANN001, ANN201
+    """What :func:`blfcontrol.analysis.constraint_figures` gives for the :func:`simulate_sampled`
+    run of ``scenario`` summarized with ``late_after``, the same values, computed inside the loop
+    at the rows the run would log, without logging them (no V, no result): a sweep's row needs
+    only these. Ctrl-C raises ``KeyboardInterrupt`` (no partial figures)."""
+    run = _run(scenario, None, float(late_after))
+    if run.interrupted:
+        raise KeyboardInterrupt
+    _raise_strict_crossing(run)
+    cr = run.cr
+    st_msg, crossings, _ = _outcome(run, 0.0)
+    n_cross = int(cr.n_crossings)
+    return constraint_figures(st_msg, crossings, max(n_cross - MAX_CROSSINGS, 0), cr.f_e.copy(), -cr.f_over,
+                              cr.f_ratio.copy(), cr.f_late.copy() if cr.f_late_rows > 0 else None, cr.f_tau.copy(),
+                              late_after)
+
+
+class _Run:
+    """What a compiled sampled run leaves: its scenario, controller, records, log and outcome."""
+
+    def __init__(self, **kw) -> None:  # noqa: ANN003
+        self.__dict__.update(kw)
+
+
+def _run(sc, progress, late_after):  # noqa: ANN001, ANN202, PLR0915
+    """The loop of ``sc`` in chunks: logging its rows, or (``late_after`` given) the figures of
+    :func:`sampled_figures` in their place (a log of one row)."""
     spec = sc.controller
     ctrl = sc.build_controller()  # validates, and gives the checked gains
     n, p = sc.n, sc.robot.p
@@ -328,8 +428,11 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     lp.mprm = mprm
     lp.limit, lp.rate_limit = kernel_limits(sc.actuator, n)
     lp.lower, lp.upper = sc.bounds
+    lp.figures, lp.late_after = late_after is not None, np.nan if late_after is None else late_after
     st_a, st = _views(state_dtype(n, p))
     cr_a, cr = _views(carry_dtype(n, p, mprm.size))
+    for name in ("f_e", "f_over", "f_ratio", "f_late", "f_tau"):
+        setattr(cr, name, -np.inf)
     mujoco = make_plant(sc) if sc.plant != "model" else None
     mj_args: tuple = ()
     stepper = None  # a plant stepped from Python between compiled samples
@@ -360,7 +463,7 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
                    for f in sc.sensor.faults if f.start <= sc.duration)
     events = np.zeros((max(n_events, 1), 2))
     cross = np.zeros((MAX_CROSSINGS, 4))
-    log = new_log(n_samples // sc.log_every + 1, n, p)
+    log = new_log(1 if late_after is not None else n_samples // sc.log_every + 1, n, p)
     Gi = np.linalg.inv(np.asarray(ctrl.Gamma, float))
     tprm = sc.trajectory.kernel_params()
     prm_a = np.array([core.prm])
@@ -384,61 +487,48 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
         except KeyboardInterrupt:  # Ctrl-C between chunks: keep the chunks done
             interrupted = True
             break
-    with Assembling() as asm:  # an interrupt from here on keeps the finished run (see Assembling)
-        if status == 1:  # the true error's first new crossing, in the reference's words
-            t_c = j_done / sc.rate_hz
-            e = sc.trajectory(t_c).q - cr.q
-            lower, upper = sc.bounds
-            over = bound_excess(e, lower, upper)
-            i = int(np.flatnonzero((over >= 0) & (cr.open_crossing < 0))[0])
-            raise BoundViolationError(crossing_message("error", i + 1, e[i], lower[i], upper[i], t_c))
-        if int(cr.n_log) == 0:  # interrupted before the first chunk ran: the initial state, never empty
-            q0, dq0 = sc.initial_state()
-            qd0 = sc.trajectory(0.0)
-            first = {"t": 0.0, "q": q0, "dq": dq0, "q_d": qd0.q, "dq_d": qd0.dq, "e_f": 0.0, "tau_cmd": 0.0, "tau": 0.0,
-                     "K_e": ctrl.barrier.safe_gain(qd0.q - q0), "theta_hat": np.asarray(ctrl.theta_hat0, float),
-                     "V": np.nan}
-            for name, col in zip(LOG_COLUMNS, log):
-                col[0] = first[name]
-            cr.n_log = 1
-        c = {name: col[: int(cr.n_log)] for name, col in zip(LOG_COLUMNS, log)}
-        result = make_result(sc, ctrl, c["t"], c["q"], c["dq"], c["e_f"], c["K_e"], c["theta_hat"], c["tau_cmd"],
-                             c["tau"], lyapunov=c["V"], desired=(c["q_d"], c["dq_d"]))
-        n_cross = int(cr.n_crossings)
-        crossings = crossing_records(cross[: min(n_cross, MAX_CROSSINGS)])
-        fault_log = [{"t": float(t_ev), "message": nonfinite_measurement(int(j_ev) + 1, t_ev, "nan")}
-                     for t_ev, j_ev in events[: int(cr.n_events)]]
-        t_stop = j_done / sc.rate_hz
-        if status == 0:
-            st_msg = "completed"
-        elif status == 3:
-            st_msg = f"stopped at t = {t_stop:.6g} s: {fault_log[-1]['message']}"
-        elif status == 4:
-            try:  # the reference's message for the same measured error
-                check_inside_bound(cr.e_at_start.copy(), *sc.bounds)
-                why = "the first reading is outside the bound"
-            except ConfigurationError as exc:
-                why = str(exc)
-            fault_log.append({"t": t_stop, "message": why})
-            st_msg = f"stopped at t = {t_stop:.6g} s: the controller could not start: {why}"
-        else:
-            st_msg = status_nonfinite_plant((j_done + 1) / sc.rate_hz)
-        if interrupted:
-            st_msg = status_interrupted(float(c["t"][-1]) if c["t"].size else 0.0)
-        result.meta.update(run_meta(sc, st_msg, crossings))
-        if n_cross > MAX_CROSSINGS:
-            result.meta["crossings_not_kept"] = n_cross - MAX_CROSSINGS
-        result.meta["faults"] = fault_log
-        result.meta["sampling"] = {"plant": sc.plant, "rate_hz": sc.rate_hz, "substeps": sc.substeps,
-                                   "samples": j_done + 1, "adaptation": spec.adaptation,
-                                   "filter_method": spec.filter_method, "measured_crossings": int(st.crossings),
-                                   "path": "fast"}
-        if mujoco is not None:
-            result.meta["sampling"]["mujoco"] = mujoco.describe() | {"stepped": "compiled" if mj_args else "Python"}
-        asm.result = result
-    if progress is not None and not interrupted:
-        progress(1.0)
-    return result
+    return _Run(sc=sc, ctrl=ctrl, st=st, cr=cr, log=log, cross=cross, events=events, status=status, j_done=j_done,
+                interrupted=interrupted, mujoco=mujoco, mj_args=mj_args)
+
+
+def _raise_strict_crossing(run: _Run) -> None:
+    """Strict mode's stop (status 1): the true error's first new crossing, in the reference's words."""
+    if run.status != 1:
+        return
+    sc, cr = run.sc, run.cr
+    t_c = run.j_done / sc.rate_hz
+    e = sc.trajectory(t_c).q - cr.q
+    lower, upper = sc.bounds
+    over = bound_excess(e, lower, upper)
+    i = int(np.flatnonzero((over >= 0) & (cr.open_crossing < 0))[0])
+    raise BoundViolationError(crossing_message("error", i + 1, e[i], lower[i], upper[i], t_c))
+
+
+def _outcome(run: _Run, t_last: float) -> tuple[str, list, list]:
+    """The run's status message, its crossing records and its fault log (``t_last``: the last
+    logged time, for an interrupted run)."""
+    sc, cr, j_done, status = run.sc, run.cr, run.j_done, run.status
+    crossings = crossing_records(run.cross[: min(int(cr.n_crossings), MAX_CROSSINGS)])
+    fault_log = [{"t": float(t_ev), "message": nonfinite_measurement(int(j_ev) + 1, t_ev, "nan")}
+                 for t_ev, j_ev in run.events[: int(cr.n_events)]]
+    t_stop = j_done / sc.rate_hz
+    if status == 0:
+        st_msg = "completed"
+    elif status == 3:
+        st_msg = f"stopped at t = {t_stop:.6g} s: {fault_log[-1]['message']}"
+    elif status == 4:
+        try:  # the reference's message for the same measured error
+            check_inside_bound(cr.e_at_start.copy(), *sc.bounds)
+            why = "the first reading is outside the bound"
+        except ConfigurationError as exc:
+            why = str(exc)
+        fault_log.append({"t": t_stop, "message": why})
+        st_msg = f"stopped at t = {t_stop:.6g} s: the controller could not start: {why}"
+    else:
+        st_msg = status_nonfinite_plant((j_done + 1) / sc.rate_hz)
+    if run.interrupted:
+        st_msg = status_interrupted(t_last)
+    return st_msg, crossings, fault_log
 
 
 def _external_chunk(sc, stepper, j0, j1, args, cr):  # noqa: ANN001, ANN201
