@@ -217,6 +217,21 @@ def bare_loop(duration: float) -> tuple[np.ndarray, float]:  # noqa: PLR0915
     return th, peak
 
 
+#: Rounds of the interleaved timing (each contender's best round is reported).
+REPEAT = 5
+
+
+def interleaved(contenders: dict, rounds: int) -> dict[str, float]:  # noqa: ANN001
+    """Each contender's best wall time over ``rounds`` rounds that run all of them in turn."""
+    best = dict.fromkeys(contenders, np.inf)
+    for _ in range(rounds):
+        for name, fn in contenders.items():
+            w0 = time.perf_counter()
+            fn()
+            best[name] = min(best[name], time.perf_counter() - w0)
+    return best
+
+
 def timed(fn, repeat: int = 1) -> float:  # noqa: ANN001
     best = np.inf
     for _ in range(repeat):
@@ -241,6 +256,20 @@ def step_median_us(ctrl, traj, n: int = 20000) -> float:  # noqa: ANN001
     return statistics.median(samples[100:]) / 1e3
 
 
+def cpu_name() -> str:
+    """The processor's model name (Linux's /proc/cpuinfo), else what the platform module says."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
 def main() -> None:  # noqa: PLR0915
     import os
     import platform
@@ -259,7 +288,8 @@ def main() -> None:  # noqa: PLR0915
         bc.simulate(sc.replace(duration=0.01))
     bare_loop(0.01)
     print(f"paper's scenario, {T:g} s simulated, on {os.cpu_count()} cores ({platform.machine()}, "
-          f"{platform.processor() or 'unknown CPU'}); wall times are the best of 3 unless said")
+          f"{cpu_name()}); wall times: each run's best of {REPEAT} rounds that run "
+          "all of them in turn")
     _, radau, nfev_radau = plain_numpy(T, "Radau", 1e-11, 1e-13)
     e_ref = error_of(radau)
 
@@ -268,15 +298,16 @@ def main() -> None:  # noqa: PLR0915
         return float(np.max(np.abs(e[:m] - e_ref[:m])))
 
     rows = []
-    t_l, sol_l, nfev_l = min((plain_numpy(T, "LSODA") for _ in range(3)), key=lambda r: r[0])
+    _, sol_l, nfev_l = plain_numpy(T, "LSODA")
     t_d, sol_d, nfev_d = plain_numpy(T, "DOP853")
-    t_b = baseline_b(T)
-    t_bare = timed(lambda: bare_loop(T), repeat=3)
     th_bare, peak_bare = bare_loop(T)
-    t_cc = timed(lambda: bc.simulate(cvode), repeat=3)
-    t_cl = timed(lambda: bc.simulate(lsoda), repeat=3)
-    t_cd = timed(lambda: bc.simulate(dop), repeat=3)
-    t_s = timed(lambda: bc.simulate(sampled), repeat=3)
+    # the contenders in turn, REPEAT rounds, each its best round: a slow phase of the machine
+    # (this VM's speed moves by tens of percent over seconds) then falls on all of them alike
+    best = interleaved({
+        "a": lambda: plain_numpy(T, "LSODA"), "b": lambda: baseline_b(T), "bare": lambda: bare_loop(T),
+        "cvode": lambda: bc.simulate(cvode), "lsoda": lambda: bc.simulate(lsoda), "dop": lambda: bc.simulate(dop),
+        "sampled": lambda: bc.simulate(sampled)}, REPEAT)
+    t_l, t_b, t_bare, t_cc, t_cl, t_cd, t_s = (best[k] for k in ("a", "b", "bare", "cvode", "lsoda", "dop", "sampled"))
     r_c, r_l, r_d, r_s = bc.simulate(cvode), bc.simulate(lsoda), bc.simulate(dop), bc.simulate(sampled)
     rows.append(("(a) plain NumPy RHS + solve_ivp LSODA", t_l, nfev_l, acc(error_of(sol_l)), "1x"))
     rows.append(("(a') plain NumPy RHS + solve_ivp DOP853", t_d, nfev_d, acc(error_of(sol_d)), f"{t_l / t_d:.2f}x"))

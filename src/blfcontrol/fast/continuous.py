@@ -331,8 +331,9 @@ def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, 
 
 @njit(cache=True)
 def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
-            e_f, K_e, theta_hat, tau_cmd, tau, V, q_d, dq_d):
-    """The logged signals, ``q_d``, ``dq_d`` and ``V`` of Eq. (Vl) at the output rows ``X (N, m)``.
+            e_f, K_e, theta_hat, tau_cmd, tau, V, q_d, dq_d, q, dq):
+    """The logged signals, ``q_d``, ``dq_d`` and ``V`` of Eq. (Vl) at the output rows ``X (N, m)``,
+    and their ``q``, ``dq`` (columns of their own: ``X``'s are strided).
     Each row is read into the record ``wk`` first, and the scratch is its fields: views of a
     record's fields carry no reference count, views of ``X``'s rows would (atomically, per view)."""
     X, t, theta, payload_changed, Gi, limit, tprm, bprm = (borrowed(X), borrowed(t), borrowed(theta),
@@ -345,6 +346,8 @@ def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bp
             x[k] = X[j, k]
         evaluate(t[j], x, model, tkind, tprm, prm, bprm, wk, sig, False)
         for i in range(n):
+            q[j, i] = x[i]
+            dq[j, i] = x[n + i]
             q_d[j, i] = wk.Q[0, i]
             dq_d[j, i] = wk.Q[1, i]
             e_f[j, i] = sig.e_f[i]
@@ -562,9 +565,15 @@ def _stall_row(t_grid, row_steps, start, stop, stall_steps, stall_step):  # noqa
     """The first row in ``[start, stop)`` before which the last ``stall_steps`` steps (or more)
     averaged less than ``stall_step`` seconds, or -1 (``row_steps``: the cumulative steps at
     each row, non-decreasing)."""
+    if start >= stop:
+        return -1
     steps = row_steps[:stop]
+    # back: the last row at least stall_steps steps before row j (searchsorted's side="right",
+    # minus one), found once and then moved forward with j: the counts do not decrease
+    back = np.searchsorted(steps, steps[start] - stall_steps, side="right") - 1
     for j in range(start, stop):
-        back = np.searchsorted(steps, steps[j] - stall_steps, side="right") - 1  # last row >= stall_steps earlier
+        while back + 1 < stop and steps[back + 1] <= steps[j] - stall_steps:
+            back += 1
         if back >= 0 and (t_grid[j] - t_grid[back]) < (steps[j] - steps[back]) * stall_step:
             return j
     return -1
@@ -864,13 +873,13 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
         if isinstance(d, PayloadChange):
             changed |= t >= d.time
     N = t.size
-    names = ("e_f", "K_e", "tau_cmd", "tau", "q_d", "dq_d", "theta_hat", "V")
-    out = dict(zip(names, column_block(N, (n, n, n, n, n, n, p, 0))))
+    names = ("e_f", "K_e", "tau_cmd", "tau", "q_d", "dq_d", "q", "dq", "theta_hat", "V")
+    out = dict(zip(names, column_block(N, (n, n, n, n, n, n, n, n, p, 0))))
     V = out["V"]
     collect(X, t, model, np.asarray(sc.robot.theta, float), changed, np.linalg.inv(np.asarray(ctrl.Gamma, float)),
             limit, tkind, tprm, core.prm, core.barrier, wk, sig, out["e_f"], out["K_e"], out["theta_hat"],
-            out["tau_cmd"], out["tau"], V, out["q_d"], out["dq_d"])
-    result = make_result(sc, ctrl, t, X[:, :n].copy(), X[:, n:2 * n].copy(), out["e_f"], out["K_e"],
+            out["tau_cmd"], out["tau"], V, out["q_d"], out["dq_d"], out["q"], out["dq"])
+    result = make_result(sc, ctrl, t, out["q"], out["dq"], out["e_f"], out["K_e"],
                          out["theta_hat"], out["tau_cmd"], out["tau"], lyapunov=V, desired=(out["q_d"], out["dq_d"]))
     if status == 1:
         j = event_joint
