@@ -241,6 +241,36 @@ def timed(fn, repeat: int = 1) -> float:  # noqa: ANN001
     return best
 
 
+def time_inside(run, pieces, repeat: int = 3) -> tuple[float, list[float]]:  # noqa: ANN001
+    """``run()``'s best wall time over ``repeat`` runs and, for each ``(module, name)`` in
+    ``pieces``, the best of the time spent in that function during a run (its calls summed)."""
+    best_total, best = np.inf, [np.inf] * len(pieces)
+    originals = [getattr(mod, name) for mod, name in pieces]
+    for _ in range(repeat):
+        spent = [0.0] * len(pieces)
+
+        def wrap(k, fn):  # noqa: ANN001, ANN202
+            def timed_fn(*a, **kw):  # noqa: ANN002, ANN003, ANN202
+                w0 = time.perf_counter()
+                try:
+                    return fn(*a, **kw)
+                finally:
+                    spent[k] += time.perf_counter() - w0
+            return timed_fn
+
+        for k, ((mod, name), fn) in enumerate(zip(pieces, originals)):
+            setattr(mod, name, wrap(k, fn))
+        try:
+            w0 = time.perf_counter()
+            run()
+            best_total = min(best_total, time.perf_counter() - w0)
+        finally:
+            for (mod, name), fn in zip(pieces, originals):
+                setattr(mod, name, fn)
+        best = [min(b, x) for b, x in zip(best, spent)]
+    return best_total, best
+
+
 def step_median_us(ctrl, traj, n: int = 20000) -> float:  # noqa: ANN001
     rt = ctrl.realtime()
     ts = np.arange(1, n + 1) * 1e-3
@@ -334,30 +364,25 @@ def main() -> None:  # noqa: PLR0915
     print(f"  (c) theta_hat(T) = {np.round(th_bare, 4).tolist()}, peak |e| = {np.rad2deg(peak_bare):.4f} deg; "
           f"blfcontrol sampled: {np.round(r_s.theta_hat[-1], 4).tolist()}, "
           f"{np.rad2deg(np.abs(r_s.e).max()):.4f} deg (its filter is the first-order hold, (c)'s that of (b))")
-    # where a continuous run's time goes: the integration (the library's and the compiled RHS) and
-    # the rest (the logged signals and V at every row, the result), for both library methods
+    # where a run's time goes: each piece timed inside the run (best of 3 runs)
+    import blfcontrol.fast.sampled as fs
+    from blfcontrol.simulate import run_figures
+
     print()
-    for name, attr, sc, r in (("CVODE", "_cvode", cvode, r_c), ("LSODA", "_lsoda", lsoda, r_l)):
-        spent: list[float] = []
-        inner = getattr(fc, attr)
-
-        def timed_inner(*a, inner=inner, spent=spent, **k):  # noqa: ANN002, ANN003, ANN202
-            w0 = time.perf_counter()
-            out = inner(*a, **k)
-            spent.append(time.perf_counter() - w0)
-            return out
-
-        setattr(fc, attr, timed_inner)
-        try:
-            total = timed(lambda sc=sc: bc.simulate(sc), repeat=3)
-        finally:
-            setattr(fc, attr, inner)
-        integ = min(spent)
+    for name, sc, r in (("CVODE", cvode, r_c), ("LSODA", lsoda, r_l)):
+        total, (integ, logged) = time_inside(lambda sc=sc: bc.simulate(sc), [(fc, "_" + name.lower()), (fc, "collect")])
         nfev = r.meta["solver"]["nfev"]
         print(f"where the {name} run's {total:.4f} s go: integration to the {r.t.size} rows {integ:.4f} s "
               f"({t_l / integ:.1f}x (a), which does only this; {nfev} RHS calls, {integ / nfev * 1e6:.2f} us each, "
-              f"the integrator's own work included), the rest {total - integ:.4f} s (the logged signals and V of "
-              f"Eq. (Vl) at every row, the result, crossings)")
+              f"the integrator's own work included), the logged signals and V of Eq. (Vl) at every row "
+              f"{logged:.4f} s, the rest (set-up, result, metadata) {total - integ - logged:.4f} s")
+    total, (loop,) = time_inside(lambda: bc.simulate(sampled), [(fs, "run_chunk")])
+    fig_total, (fig_loop,) = time_inside(lambda: run_figures(sampled), [(fs, "run_chunk")])
+    print(f"where the sampled run's {total:.4f} s go: the compiled loop {loop:.4f} s ({loop / n_s * 1e9:.0f} ns a "
+          f"sample, logging every one with its V), the rest (set-up, result, metadata) {total - loop:.4f} s; the "
+          f"same run for a sweep's row (run_figures: the figures inside the loop, no log, no V, no result) "
+          f"{fig_total:.4f} s, its loop {fig_loop:.4f} s ({fig_loop / n_s * 1e9:.0f} ns a sample): logging costs "
+          f"{(loop - fig_loop) / n_s * 1e9:.0f} ns a sample")
     two = bc.paper_scenario()
     print(f"\nstep(t, q) median per call, two-link: {step_median_us(two.build_controller(), two.trajectory):.2f} us")
     ref = two.build_controller().realtime(fast=False)

@@ -59,12 +59,51 @@ def main() -> None:
         small_wall, small_mib = sweep_child(max(args.runs // 10, 10), os.path.join(d, "small"))
         wall, mib = sweep_child(args.runs, os.path.join(d, "big"))
     est_a = per_a * args.runs
+    split = per_run_split()
+    with tempfile.TemporaryDirectory() as d:
+        fixed, _ = sweep_child(cores, os.path.join(d, "tiny"))
     print(f"{args.runs}-run Monte Carlo of the paper's scenario on {os.cpu_count()} cores")
     print(f"(a) plain NumPy + solve_ivp LSODA on {cores} processes: {per_a:.3f} s of wall time a run "
           f"({args.baseline_runs} runs), "
           f"{args.runs} runs ~ {est_a:.0f} s")
     print(f"blfcontrol sweep: {wall:.1f} s  -> {est_a / wall:.0f}x faster")
     print(f"peak memory: {small_mib:.0f} MiB for {max(args.runs // 10, 10)} runs, {mib:.0f} MiB for {args.runs} runs")
+    print(f"where a sweep's time goes: a run in one process (no other load) {split['run']:.2f} ms = the scenario "
+          f"from the sweep's values {split['scenario']:.2f} ms + the compiled loop computing the row's figures "
+          f"{split['loop']:.2f} ms + the rest (set-up, row) {split['run'] - split['scenario'] - split['loop']:.2f} ms; "
+          f"a sweep of {cores} runs (start-up: worker processes, loading the compiled code, output files) "
+          f"{fixed:.2f} s")
+
+
+def per_run_split(runs: int = 100) -> dict[str, float]:
+    """Mean ms a run in this process: the whole row (``run_one``), its scenario, its loop."""
+    import blfcontrol.fast.sampled as fs
+    from blfcontrol.sweeping import _scenario_for, load_sweep, resolve_sweep_path, run_one
+
+    spec = load_sweep(resolve_sweep_path("paper_montecarlo"))
+    run_one(spec, 0, None)  # the compiled code loaded
+    w0 = time.perf_counter()
+    for i in range(runs):
+        _scenario_for(spec, i)
+    scenario = (time.perf_counter() - w0) / runs
+    spent = []
+    inner = fs.run_chunk
+
+    def timed_chunk(*a):  # noqa: ANN002, ANN202
+        t0 = time.perf_counter()
+        out = inner(*a)
+        spent.append(time.perf_counter() - t0)
+        return out
+
+    fs.run_chunk = timed_chunk
+    try:
+        w0 = time.perf_counter()
+        for i in range(runs):
+            run_one(spec, i, None)
+        run = (time.perf_counter() - w0) / runs
+    finally:
+        fs.run_chunk = inner
+    return {"run": run * 1e3, "scenario": scenario * 1e3, "loop": sum(spent) / runs * 1e3}
 
 
 if __name__ == "__main__":
