@@ -150,3 +150,23 @@ def test_cvode_without_the_sundials_libraries_is_a_clear_error(monkeypatch: pyte
             bc.simulate(bc.paper_scenario().replace(duration=0.1, solver=CVODE))
     finally:
         sundials._libraries.cache_clear()
+
+
+def test_cvode_names_its_return_flags() -> None:
+    """The names in a failed CVODE run's status are CVODE's own (cvode.h), read from the string
+    CVODE allocates (and freed: many calls leave the process's memory where it was)."""
+    import resource
+
+    from blfcontrol.fast import sundials
+
+    cv = sundials.Cvode(2, 0, 0, rtol=1e-6, atol=1e-9, max_step=np.inf, max_steps=10)  # no C objects made yet
+    assert cv.flag_name(sundials.CV_TOO_MUCH_WORK) == "CV_TOO_MUCH_WORK"
+    assert cv.flag_name(-4) == "CV_CONV_FAILURE"
+    assert cv.flag_name(-10) == "CV_REPTD_RHSFUNC_ERR"
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    for _ in range(500_000):
+        cv.flag_name(-3)
+    # a 24-byte string not freed keeps a 32-byte chunk of malloc's: 500 000 of them are ~15 MiB
+    # (measured: 13 MiB of maxrss); freed, each call reuses the last one's (measured: none).
+    # maxrss is in KiB on Linux.
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 5 * 1024

@@ -75,7 +75,7 @@ _SIGNATURES = {  # library stem -> {function: (restype, argtypes)}, as in SUNDIA
         "CVodeGetNumRhsEvals": (ctypes.c_int, [_P, _P]),
         "CVodeGetNumLinRhsEvals": (ctypes.c_int, [_P, _P]),
         "CVodeGetRootInfo": (ctypes.c_int, [_P, _P]),
-        "CVodeGetReturnFlagName": (ctypes.c_char_p, [ctypes.c_long]),
+        "CVodeGetReturnFlagName": (_P, [ctypes.c_long]),  # a malloc'ed string: see Cvode.flag_name
         "CVode": (ctypes.c_int, [_P, ctypes.c_double, _P, _P, ctypes.c_int]),
         "CVodeGetDky": (ctypes.c_int, [_P, ctypes.c_double, ctypes.c_int, _P]),
         "CVodeFree": (None, [_P]),
@@ -246,6 +246,14 @@ def advance(fn, mem, y, dky, t_grid, start, stop, t_end, X, row_steps, state):  
         state[2] += 1
 
 
+@cache
+def _libc_free():  # noqa: ANN202
+    """The C library's ``free`` (POSIX: the process's, which SUNDIALS' libraries use too)."""
+    free = ctypes.CDLL(None).free
+    free.argtypes, free.restype = [_P], None
+    return free
+
+
 class Cvode:
     """One CVODE integrator (BDF, dense Newton) of ``m`` states, as a context manager that frees
     it. ``rhs`` and ``roots`` are ``cfunc`` addresses with CVODE's signatures; ``user_data`` the
@@ -284,7 +292,14 @@ class Cvode:
             raise RuntimeError(f"CVODE: {what} failed ({self.flag_name(flag)})")
 
     def flag_name(self, flag: int) -> str:
-        return self.lib["cvode"].CVodeGetReturnFlagName(flag).decode()
+        """CVODE's name of a return flag (``CV_TOO_MUCH_WORK``, ...)."""
+        ptr = self.lib["cvode"].CVodeGetReturnFlagName(flag)
+        if not ptr:
+            return f"flag {flag}"
+        name = ctypes.string_at(ptr).decode()
+        if os.name == "posix":  # the string is CVODE's malloc: freed by the C library both share
+            _libc_free()(ptr)
+        return name
 
     def start(self, t0: float, x0: np.ndarray, t_stop: float) -> None:
         """(Re)start at ``(t0, x0)`` (at order 1, as a new integration), not stepping past ``t_stop``."""
