@@ -155,10 +155,9 @@ def test_cvode_without_the_sundials_libraries_is_a_clear_error(monkeypatch: pyte
 def test_cvode_names_its_return_flags() -> None:
     """The names in a failed CVODE run's status are CVODE's own (cvode.h), read from the string
     CVODE allocates (and freed: many calls leave the process's memory where it was)."""
-    import resource
-
     from blfcontrol.fast import sundials
 
+    resource = pytest.importorskip("resource")  # POSIX (where the string is freed)
     cv = sundials.Cvode(2, 0, 0, rtol=1e-6, atol=1e-9, max_step=np.inf, max_steps=10)  # no C objects made yet
     assert cv.flag_name(sundials.CV_TOO_MUCH_WORK) == "CV_TOO_MUCH_WORK"
     assert cv.flag_name(-4) == "CV_CONV_FAILURE"
