@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import threading
 
 import numpy as np
@@ -157,7 +158,9 @@ def test_cvode_names_its_return_flags() -> None:
     CVODE allocates (and freed: many calls leave the process's memory where it was)."""
     from blfcontrol.fast import sundials
 
-    resource = pytest.importorskip("resource")  # POSIX (where the string is freed)
+    if not sys.platform.startswith("linux"):
+        pytest.skip("measured with Linux's maxrss (KiB)")
+    import resource
     cv = sundials.Cvode(2, 0, 0, rtol=1e-6, atol=1e-9, max_step=np.inf, max_steps=10)  # no C objects made yet
     assert cv.flag_name(sundials.CV_TOO_MUCH_WORK) == "CV_TOO_MUCH_WORK"
     assert cv.flag_name(-4) == "CV_CONV_FAILURE"

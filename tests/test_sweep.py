@@ -425,3 +425,15 @@ def test_run_figures_raise_in_strict_mode_as_the_run_does() -> None:
     with pytest.raises(bc.BoundViolationError) as figures:
         run_figures(sc)
     assert str(figures.value) == str(whole.value)
+
+
+def test_run_figures_on_a_mujoco_plant_stepped_in_the_loop() -> None:
+    from blfcontrol.analysis import figure_keys
+    from blfcontrol.simulate import run_figures
+
+    sc = bc.load_scenario("ur5_mujoco").replace(duration=0.2)
+    got = run_figures(sc, late_after=0.1)
+    r = bc.simulate(sc)
+    assert r.meta["sampling"]["mujoco"]["stepped"] == "compiled"
+    s = bc.summarize(r, late_after=0.1)
+    assert got == {k: s[k] for k in figure_keys(0.1)}

@@ -164,26 +164,26 @@ def crossing_records(cross: FloatArray) -> list[dict[str, float]]:
 
 
 # -- the result ----------------------------------------------------------------------------------
-def column_block(rows: int, widths: tuple[int, ...]) -> list[FloatArray]:
-    """Empty columns for ``rows`` logged rows: ``(rows,)`` for a width 0, ``(rows, w)`` else, as
-    views of one allocation. A compiled run's log is ~10 MB of fresh memory written once: as one
+def column_block(rows: int, widths: tuple[int | None, ...]) -> list[FloatArray]:
+    """Empty columns for ``rows`` logged rows: ``(rows,)`` for a width ``None``, ``(rows, w)``
+    else (``w = 0`` included), as views of one allocation. A compiled run's log is ~10 MB of fresh memory written once: as one
     block of 4 MiB or more it gets transparent huge pages from NumPy, and writing it costs a few
     page faults instead of thousands (~3 ms of a 20 ms run when each column was allocated alone)."""
-    block = np.empty(rows * sum(max(w, 1) for w in widths))
+    block = np.empty(rows * sum(1 if w is None else w for w in widths))
     out, at = [], 0
     for w in widths:
-        size = rows * max(w, 1)
-        out.append(block[at:at + size] if w == 0 else block[at:at + size].reshape(rows, w))
+        size = rows * (1 if w is None else w)
+        out.append(block[at:at + size] if w is None else block[at:at + size].reshape(rows, w))
         at += size
     return out
-
 
 
 @njit(cache=True)
 def _mask_outside_kernel(V, e, lower, upper):  # noqa: ANN001, ANN201
     """``V[r] = NaN`` where ``V[r]`` is not finite or some ``e[r, i]`` is on or past its bound
-    (:func:`~blfcontrol.barriers.bound_excess_kernel` >= 0). Compiled: the NumPy form of this
-    over ``(N, n)`` rows took ~1 ms of a run (NumPy broadcasts an ``(n,)`` row slowly)."""
+    (:func:`~blfcontrol.barriers.bound_excess_kernel` >= 0): the compiled paths' twin of the
+    reference path's NumPy mask in :func:`make_result` (which took ~1 ms of a compiled run: NumPy
+    broadcasts an ``(n,)`` row slowly)."""
     for r in range(V.shape[0]):
         outside = not math.isfinite(V[r])
         for i in range(e.shape[1]):
@@ -207,14 +207,19 @@ def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq:
     e = q_d - q
     lower, upper = scenario.bounds
     if lyapunov is not None or isinstance(ctrl, BLFController):
-        if lyapunov is not None:  # computed by a compiled path (its own array: masked in place)
-            V = np.asarray(lyapunov, dtype=float)
-        else:
-            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                V = lyapunov_series(scenario.robot, ctrl, q, dq, dq_d, e, e_f, theta_hat)
         # Eq. (Vl) is defined only inside the bound, and for the plant's parameters in force
         # (the same rows on both paths, whatever each computed there)
-        _mask_outside_kernel(V, e, np.asarray(lower, float), np.asarray(upper, float))
+        if lyapunov is not None:  # computed by a compiled path (its own array: masked in place)
+            V = np.asarray(lyapunov, dtype=float)
+            _mask_outside_kernel(V, e, np.asarray(lower, float), np.asarray(upper, float))
+        else:  # the reference path: NumPy only
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                V = lyapunov_series(scenario.robot, ctrl, q, dq, dq_d, e, e_f, theta_hat)
+            outside = ~np.isfinite(V)
+            excess = bound_excess(e, lower, upper)
+            for i in range(excess.shape[1]):  # a column at a time (np.any(axis=1) of a narrow array is slow)
+                outside |= excess[:, i] >= 0.0
+            V[outside] = np.nan
         for d in scenario.disturbances:
             if hasattr(d, "theta"):
                 V[t >= d.time] = np.nan  # theta_tilde is relative to the old parameters: not shown

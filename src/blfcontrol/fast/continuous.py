@@ -16,7 +16,6 @@ disturbances' switching times (a new ``solve_ivp`` per segment on the reference 
 from __future__ import annotations
 
 import math
-import time
 from functools import cache
 
 import numpy as np
@@ -393,11 +392,6 @@ def rhs_views(t, x, dx, model, theta, dist, limit, tkind, tprm, prm_a, bprm, wk_
         prm_a[0], borrowed(bprm), wk_a[0], sig_a[0])
 
 
-#: Wall seconds below which the next piece of a CVODE or explicit run (progress and Ctrl-C between
-#: pieces) is made twice as long: a piece costs a few microseconds of Python, which a short run
-#: need not pay 200 times, while Ctrl-C still waits at most a few pieces of this length.
-PIECE_S = 0.005
-
 #: Output rows per call of ``odeint`` (progress is reported between calls). Each call restarts
 #: LSODA at order 1, which costs ~1,600 steps in the paper's run, so calls are long: 100,000 rows
 #: are 100 s at the default 1 ms step.
@@ -680,7 +674,7 @@ def _cvode_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_dt: 
 def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_ev, upper_ev, progress, T):  # noqa: ANN001, ANN202, PLR0913, C901
     """Integrate with SUNDIALS' CVODE (BDF), filling ``X`` at ``t_grid``; returns what
     :func:`_lsoda` returns. CVODE keeps its order and step across the calls that fill the rows
-    (pieces of the run: progress and Ctrl-C between them), and restarts only at the
+    (200 pieces of the run: progress and Ctrl-C between them), and restarts only at the
     disturbances' switching times (its stop time: no step crosses one), as the reference path's
     ``solve_ivp`` does. The bound event is CVODE's root finding on :func:`bound_margins` (in each
     step, as ``solve_ivp``'s events; located to ~100 ulps of t); the stall test and the
@@ -703,8 +697,6 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     row_steps = np.zeros(t_grid.size, np.int64)
     state = np.array([0.0, 0.0, 0.0, mxstep])  # see sundials.advance
     X[0] = x0
-    # pieces of rows, progress and Ctrl-C between them: 1/200 of the run at first, doubled while a
-    # piece takes less than PIECE_S (each costs ~6 us of Python: a short run needs few of them)
     piece = max(1, t_grid.size // 200)
     integrator = sundials.Cvode(m, f_rhs, u.ctypes.data, rtol=float(opts.rtol), atol=float(opts.atol),
                                 max_step=float(opts.max_step), max_steps=mxstep,
@@ -732,7 +724,6 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     box = [None]  # what the run returns; set before a held signal is raised again on leaving
 
     def run(cv, stop):  # noqa: ANN001, ANN202, C901, PLR0911
-        nonlocal piece
         rows, nfev = 1, 0
         u[_U_GET] = cv.fn[1]
         x = x0.copy()
@@ -743,10 +734,7 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
             last = int(np.searchsorted(t_grid, tb, side="right"))  # the grid rows up to tb
             while rows < last:
                 upto = min(last, rows + piece)
-                w0 = time.perf_counter()
                 r, flag = sundials.advance(cv.fn, cv.mem, cv.y, cv.dky, t_grid, rows, upto, tb, X, row_steps, state)
-                if time.perf_counter() - w0 < PIECE_S:
-                    piece *= 2
                 j = _stall_row(t_grid, row_steps, rows, r, opts.stall_steps, opts.stall_step)
                 if j >= 0:  # stalled at row j: the rows after it are dropped, the stop state is row j's
                     X[j + 1] = X[j]
@@ -828,7 +816,7 @@ def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
 
 def _explicit(sc, x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core, wk, sig, tab, opts,  # noqa: ANN001, ANN202, PLR0913
               bounded, lower, upper, progress, T):
-    """The explicit pairs' run (:func:`integrate` in pieces). Returns ``(rows, nfev, t_stop,
+    """The explicit pairs' run (:func:`integrate` in 200 pieces). Returns ``(rows, nfev, t_stop,
     status, joint, interrupted)``."""
     n = sc.n
     ist = new_record(integration_dtype(x0.size, n))
@@ -841,19 +829,15 @@ def _explicit(sc, x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind,
             tab.method, tab.n_stages, tab.error_order, tab.A, tab.B, tab.C, tab.E, tab.E3, tab.E5, tab.P, tab.D,
             tab.A_extra, tab.C_extra, float(opts.rtol), float(opts.atol), float(opts.max_step), bounded,
             lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN), float(opts.stall_step))
-    # in pieces of simulated time (1/200 of the run, doubled while a piece takes less than
-    # PIECE_S): progress is reported and Ctrl-C is taken between them; a pause falls between two
-    # accepted steps, so the steps are those of one uninterrupted call
+    # in 200 pieces of simulated time: progress is reported and Ctrl-C is taken between them; a
+    # pause falls between two accepted steps, so the steps are those of one uninterrupted call
     interrupted = False
-    status, event_joint, k, inc = 5, -1, 0, 1
+    status, event_joint, k = 5, -1, 0
     while status == 5:
-        k += inc
+        k += 1
         try:
-            w0 = time.perf_counter()
             rows, nfev, t_stop, status, event_joint = integrate(ist, ew, ring, T * k / 200.0 if k < 200 else np.inf,
                                                                 *args)
-            if time.perf_counter() - w0 < PIECE_S:
-                inc *= 2
             if progress is not None and status == 5:
                 progress(min(t_stop / T, 1.0))
         except KeyboardInterrupt:  # Ctrl-C: keep the rows written so far (ist knows how many)
@@ -891,7 +875,7 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
             changed |= t >= d.time
     N = t.size
     names = ("e_f", "K_e", "tau_cmd", "tau", "q_d", "dq_d", "q", "dq", "theta_hat", "V")
-    out = dict(zip(names, column_block(N, (n, n, n, n, n, n, n, n, p, 0))))
+    out = dict(zip(names, column_block(N, (n, n, n, n, n, n, n, n, p, None))))
     V = out["V"]
     collect(X, t, model, np.asarray(sc.robot.theta, float), changed, np.linalg.inv(np.asarray(ctrl.Gamma, float)),
             limit, tkind, tprm, core.prm, core.barrier, wk, sig, out["e_f"], out["K_e"], out["theta_hat"],

@@ -32,8 +32,16 @@ from ..integrators import rk4_hold_kernel
 from ..lyapunov import lyapunov_kernel
 from ..models import kernels as model_kernels
 from .._struct import borrowed, new_struct
-from ..records import Assembling, column_block, crossing_records, make_result, run_meta, status_interrupted, status_nonfinite_plant, \
-    track_crossings_kernel
+from ..records import (
+    Assembling,
+    column_block,
+    crossing_records,
+    make_result,
+    run_meta,
+    status_interrupted,
+    status_nonfinite_plant,
+    track_crossings_kernel,
+)
 from ..sensors import apply_faults_kernel, kernel_faults, read_kernel
 from ..models.mujoco_plant import c_step
 from ..plants import make_plant
@@ -86,11 +94,13 @@ def carry_dtype(n: int, p: int, m: int) -> np.dtype:
 #: The logged signals, one array each (rows: the logged samples): written in place by the loop,
 #: they are the result's arrays (no copy; a log of records would need one, and a strided one).
 LOG_COLUMNS = ("t", "q", "dq", "q_d", "dq_d", "e_f", "K_e", "theta_hat", "tau_cmd", "tau", "V")
+if len(LOG_COLUMNS) != 11:  # run_chunk borrows the columns one by one, and _log_row unpacks eleven
+    raise ImportError("LOG_COLUMNS changed: update run_chunk and _log_row")
 
 
 def new_log(rows: int, n: int, p: int) -> tuple[np.ndarray, ...]:
     """Empty columns of :data:`LOG_COLUMNS` for ``rows`` logged samples."""
-    width = {"t": 0, "V": 0, "theta_hat": p}
+    width = {"t": None, "V": None, "theta_hat": p}
     return tuple(column_block(rows, tuple(width.get(c, n) for c in LOG_COLUMNS)))
 
 
@@ -184,7 +194,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     tprm, bprm, hist, frozen, noise, pulses, payloads, faults, Gi, cross, events = (
         borrowed(tprm), borrowed(bprm), borrowed(hist), borrowed(frozen), borrowed(noise), borrowed(pulses),
         borrowed(payloads), borrowed(faults), borrowed(Gi), borrowed(cross), borrowed(events))
-    log = (borrowed(log[0]), borrowed(log[1]), borrowed(log[2]), borrowed(log[3]), borrowed(log[4]),
+    log = (borrowed(log[0]), borrowed(log[1]), borrowed(log[2]), borrowed(log[3]), borrowed(log[4]),  # LOG_COLUMNS
            borrowed(log[5]), borrowed(log[6]), borrowed(log[7]), borrowed(log[8]), borrowed(log[9]), borrowed(log[10]))
     n = cr.q.shape[0]
     # the scratch and the carried state are the record's fields (see carry_dtype)
