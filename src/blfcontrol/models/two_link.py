@@ -196,9 +196,8 @@ def regressor_dot_kernel(q, dq, ddq, dddq, D):  # noqa: ANN001, ANN201
 def forward_dynamics_kernel(theta, q, dq, tau, ddq):  # noqa: ANN001, ANN201
     """:meth:`TwoLinkArm.forward_dynamics`, Eq. (model) solved for ``ddq``, into ``ddq (2,)``."""
     p1, p2, p3, fd1, fd2 = theta[0], theta[1], theta[2], theta[3], theta[4]
-    q2 = q[1]  # read once: the compiler then computes cos and sin in one call (sincos)
-    c2 = math.cos(q2)
-    s2 = math.sin(q2)
+    c2 = math.cos(q[1])
+    s2 = math.sin(q[1])
     v1, v2 = dq[0], dq[1]
     h1 = -p3 * s2 * (2.0 * v1 * v2 + v2 * v2) + fd1 * v1
     h2 = p3 * s2 * v1 * v1 + fd2 * v2
