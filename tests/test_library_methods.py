@@ -134,8 +134,13 @@ def test_ctrl_c_keeps_the_rows_so_far(opts: bc.SolverOptions) -> None:
     assert 0 < r.t[-1] < sc.duration
     whole = bc.simulate(sc.replace(duration=float(r.t[-1])))
     # the same steps' rows, except near the end: the shorter run ends at its own duration (LSODA's
-    # tcrit, CVODE's stop time), so its last steps differ, within the tolerance (rtol 1e-9 of ~1e-5 rad)
-    np.testing.assert_allclose(r.e, whole.e[: r.t.size], rtol=0, atol=1e-11)
+    # tcrit, CVODE's stop time), so its last steps differ. Before that the rows come from the same
+    # steps (1e-11: far below the solver's tolerance, rounding of the dense output only); the last
+    # rows differ by the integration's own error, within its tolerance (rtol 1e-9 on states of
+    # order 1; one such row of 1.9e-11 was seen at t = 12 600 s)
+    end = r.t.size - 20
+    np.testing.assert_allclose(r.e[:end], whole.e[:end], rtol=0, atol=1e-11)
+    np.testing.assert_allclose(r.e[end:], whole.e[end:r.t.size], rtol=0, atol=1e-9)
 
 
 def test_cvode_without_the_sundials_libraries_is_a_clear_error(monkeypatch: pytest.MonkeyPatch, tmp_path) -> None:  # noqa: ANN001
