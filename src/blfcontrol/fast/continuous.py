@@ -392,6 +392,9 @@ def rhs_views(t, x, dx, model, theta, dist, limit, tkind, tprm, prm_a, bprm, wk_
         prm_a[0], borrowed(bprm), wk_a[0], sig_a[0])
 
 
+#: Fewest output rows in a piece of a CVODE run (a short run needs no 200 of them).
+CVODE_PIECE = 1000
+
 #: Output rows per call of ``odeint`` (progress is reported between calls). Each call restarts
 #: LSODA at order 1, which costs ~1,600 steps in the paper's run, so calls are long: 100,000 rows
 #: are 100 s at the default 1 ms step.
@@ -674,7 +677,7 @@ def _cvode_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_dt: 
 def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_ev, upper_ev, progress, T):  # noqa: ANN001, ANN202, PLR0913, C901
     """Integrate with SUNDIALS' CVODE (BDF), filling ``X`` at ``t_grid``; returns what
     :func:`_lsoda` returns. CVODE keeps its order and step across the calls that fill the rows
-    (200 pieces of the run: progress and Ctrl-C between them), and restarts only at the
+    (pieces of the run: progress and Ctrl-C between them), and restarts only at the
     disturbances' switching times (its stop time: no step crosses one), as the reference path's
     ``solve_ivp`` does. The bound event is CVODE's root finding on :func:`bound_margins` (in each
     step, as ``solve_ivp``'s events; located to ~100 ulps of t); the stall test and the
@@ -697,7 +700,9 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     row_steps = np.zeros(t_grid.size, np.int64)
     state = np.array([0.0, 0.0, 0.0, mxstep])  # see sundials.advance
     X[0] = x0
-    piece = max(1, t_grid.size // 200)
+    # pieces of rows, progress and Ctrl-C between them: 1/200 of the run, and at least CVODE_PIECE
+    # rows (each piece costs ~6 us of Python; the stall test runs after each, see _stall_row)
+    piece = max(1, t_grid.size // 200, CVODE_PIECE)
     integrator = sundials.Cvode(m, f_rhs, u.ctypes.data, rtol=float(opts.rtol), atol=float(opts.atol),
                                 max_step=float(opts.max_step), max_steps=mxstep,
                                 roots=f_roots if bounded else None, n_roots=n if bounded else 0)
