@@ -437,3 +437,23 @@ def test_run_figures_on_a_mujoco_plant_stepped_in_the_loop() -> None:
     assert r.meta["sampling"]["mujoco"]["stepped"] == "compiled"
     s = bc.summarize(r, late_after=0.1)
     assert got == {k: s[k] for k in figure_keys(0.1)}
+
+
+def test_interrupts_are_held_while_a_finished_sweep_writes_its_table_and_summary() -> None:
+    """Ctrl-C or SIGTERM during the last writes (a first import of matplotlib's C extensions
+    there aborted the process) lands after them, at the handler that was in place."""
+    from blfcontrol.report import held_interrupts
+
+    got: list[int] = []
+    old = signal.signal(signal.SIGTERM, lambda signum, frame: got.append(signum))
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with held_interrupts():
+                os.kill(os.getpid(), signal.SIGINT)
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)  # a signal is handled between bytecodes: none may reach here
+                assert got == []
+                done = True
+        assert done and got == [signal.SIGTERM]
+    finally:
+        signal.signal(signal.SIGTERM, old)

@@ -444,7 +444,7 @@ def run_sweep(
     progress : callable, optional
         Called with ``(done, total)`` after each finished run.
     """
-    from .report import folder_lock
+    from .report import folder_lock, held_interrupts
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -468,8 +468,9 @@ def run_sweep(
         finally:
             os.close(fd)
         rows = [done[i] for i in sorted(done)]
-        _write_table(out / "runs.csv", rows)
-        _write_summary(out, spec, rows)
+        with held_interrupts():  # every run is done: the table and the summary are written whole
+            _write_table(out / "runs.csv", rows)
+            _write_summary(out, spec, rows)
     return rows
 
 
