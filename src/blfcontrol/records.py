@@ -36,6 +36,7 @@ __all__ = [
     "run_meta",
     "status_bound_reached",
     "status_interrupted",
+    "was_interrupted",
     "status_nonfinite_loop",
     "status_nonfinite_plant",
     "status_solver_failed",
@@ -89,6 +90,11 @@ def status_nonfinite_plant(t: float) -> str:
 def status_interrupted(t: float) -> str:
     """A run stopped by Ctrl-C."""
     return f"stopped at t = {t:.6g} s: interrupted (Ctrl-C)"
+
+
+def was_interrupted(result: Any) -> bool:
+    """Whether ``result`` is a run that Ctrl-C stopped (its status of :func:`status_interrupted`)."""
+    return str(result.meta.get("status", "")).endswith("interrupted (Ctrl-C)")
 
 
 # -- crossings of the bound ----------------------------------------------------------------------

@@ -60,6 +60,7 @@ from .records import (
     run_meta,
     status_bound_reached,
     status_interrupted,
+    was_interrupted,
     status_nonfinite_loop,
     status_nonfinite_plant,
     status_solver_failed,
@@ -127,7 +128,7 @@ def simulate(
         result = _simulate_continuous(scenario, progress)
     result.meta["path"] = "fast" if compiled else "reference"
     result.meta["path_reason"] = None if compiled else ("fast=False" if fast is False else why_not)
-    if progress is not None and not str(result.meta.get("status", "")).endswith("(Ctrl-C)"):
+    if progress is not None and not was_interrupted(result):
         progress(1.0)
     result.meta["wall_time_s"] = time.perf_counter() - wall0
     _stamp(result, scenario)
@@ -144,7 +145,7 @@ def run_figures(scenario: Scenario, *, late_after: float = 30.0) -> dict[str, An
     if scenario.mode == "sampled" and why_not_compiled(scenario) is None:
         return sampled_figures(scenario, late_after)
     result = simulate(scenario)
-    if str(result.meta.get("status", "")).endswith("(Ctrl-C)"):
+    if was_interrupted(result):
         raise KeyboardInterrupt
     s = summarize(result, late_after=late_after)
     return {k: s[k] for k in figure_keys(late_after)}

@@ -327,6 +327,7 @@ def _scenario_for(spec: SweepSpec, i: int):  # noqa: ANN202
 def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
     """Simulate run ``i`` and return its table row (inputs, figures, seed, wall time)."""
     from .analysis import summarize
+    from .records import was_interrupted
     from .simulate import run_figures, simulate
 
     from .errors import BlfControlError
@@ -349,7 +350,7 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
     try:
         if spec.timeseries:  # the whole run, kept
             r = simulate(sc)
-            if str(r.meta.get("status", "")).endswith("(Ctrl-C)"):
+            if was_interrupted(r):
                 raise KeyboardInterrupt  # (serial sweeps) a partial run is no row: the sweep stops, resumable
             s = summarize(r, late_after=spec.late_after_s)
         else:  # only the row's figures (the compiled sampled loop computes them without a log)
