@@ -184,19 +184,17 @@ def column_block(rows: int, widths: tuple[int | None, ...]) -> list[FloatArray]:
     return out
 
 
-@njit(cache=True)
-def _mask_outside_kernel(V, e, lower, upper):  # noqa: ANN001, ANN201
-    """``V[r] = NaN`` where ``V[r]`` is not finite or some ``e[r, i]`` is on or past its bound
-    (:func:`~blfcontrol.barriers.bound_excess_kernel` >= 0): the compiled paths' twin of the
-    reference path's NumPy mask in :func:`make_result` (which took ~1 ms of a compiled run: NumPy
-    broadcasts an ``(n,)`` row slowly)."""
-    for r in range(V.shape[0]):
-        outside = not math.isfinite(V[r])
-        for i in range(e.shape[1]):
-            if bound_excess_kernel(e[r, i], lower[i], upper[i]) >= 0.0:
-                outside = True
-        if outside:
-            V[r] = np.nan
+@njit(cache=True, inline="always")
+def inside_bound_value_kernel(V, e, lower, upper):  # noqa: ANN001, ANN201
+    """``V`` of one logged row, or NaN if it is not finite or some ``e[i]`` is on or past its
+    bound (:func:`~blfcontrol.barriers.bound_excess_kernel` >= 0): the compiled paths' twin of the
+    reference path's NumPy mask in :func:`make_result`, applied in their loops as each row is
+    logged (a pass over the rows afterwards took ~0.2 ms of a compiled run)."""
+    outside = not math.isfinite(V)
+    for i in range(e.shape[0]):
+        if bound_excess_kernel(e[i], lower[i], upper[i]) >= 0.0:
+            outside = True
+    return np.nan if outside else V
 
 
 def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq: FloatArray, e_f: FloatArray,
@@ -204,7 +202,8 @@ def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq:
                 lyapunov: FloatArray | None = None,
                 desired: tuple[FloatArray, FloatArray] | None = None) -> SimResult:
     """The :class:`SimResult` of a run from its logged signals; ``V`` of Eq. (Vl) is computed
-    here unless a compiled path computed it, and ``(q_d, dq_d)`` at ``t`` unless given."""
+    here unless a compiled path computed it (``lyapunov``: NaN already where
+    :func:`inside_bound_value_kernel` puts it), and ``(q_d, dq_d)`` at ``t`` unless given."""
     if desired is not None:
         q_d, dq_d = desired
     else:  # a compiled path (it computed V) gets q_d from the trajectory's compiled form as well
@@ -215,9 +214,8 @@ def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq:
     if lyapunov is not None or isinstance(ctrl, BLFController):
         # Eq. (Vl) is defined only inside the bound, and for the plant's parameters in force
         # (the same rows on both paths, whatever each computed there)
-        if lyapunov is not None:  # computed by a compiled path (its own array: masked in place)
-            V = np.asarray(lyapunov, dtype=float)
-            _mask_outside_kernel(V, e, np.asarray(lower, float), np.asarray(upper, float))
+        if lyapunov is not None:  # computed by a compiled path, each row masked as it was logged
+            V = np.asarray(lyapunov, dtype=float)  # (inside_bound_value_kernel)
         else:  # the reference path: NumPy only
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
                 V = lyapunov_series(scenario.robot, ctrl, q, dq, dq_d, e, e_f, theta_hat)

@@ -46,6 +46,7 @@ from ..records import (
     BOUND_EVENT_MARGIN,
     Assembling,
     column_block,
+    inside_bound_value_kernel,
     make_result,
     output_grid,
     run_meta,
@@ -330,20 +331,25 @@ def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, 
 
 
 @njit(cache=True)
-def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
+def collect(X, t, model, theta, payload_changed, Gi, limit, lower, upper, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
             e_f, K_e, theta_hat, tau_cmd, tau, V, q_d, dq_d, q, dq):
-    """The logged signals, ``q_d``, ``dq_d`` and ``V`` of Eq. (Vl) at the output rows ``X (N, m)``,
-    and their ``q``, ``dq`` (columns of their own: ``X``'s are strided).
+    """The logged signals, ``q_d``, ``dq_d`` and ``V`` of Eq. (Vl) (NaN outside the bound
+    ``(lower, upper)``, see :func:`~blfcontrol.records.inside_bound_value_kernel`) at the output
+    rows ``X (N, m)``, and their ``q``, ``dq`` (columns of their own: ``X``'s are strided). Returns
+    whether every row of ``X`` is finite.
     Each row is read into the record ``wk`` first, and the scratch is its fields: views of a
     record's fields carry no reference count, views of ``X``'s rows would (atomically, per view)."""
-    X, t, theta, payload_changed, Gi, limit, tprm, bprm = (borrowed(X), borrowed(t), borrowed(theta),
-                                                           borrowed(payload_changed), borrowed(Gi), borrowed(limit),
-                                                           borrowed(tprm), borrowed(bprm))
+    X, t, theta, payload_changed, Gi, limit, lower, upper, tprm, bprm = (
+        borrowed(X), borrowed(t), borrowed(theta), borrowed(payload_changed), borrowed(Gi), borrowed(limit),
+        borrowed(lower), borrowed(upper), borrowed(tprm), borrowed(bprm))
     n = wk.e.shape[0]
     x, M, eta = wk.x, wk.M, wk.eta
+    finite = True
     for j in range(t.size):
         for k in range(x.shape[0]):
             x[k] = X[j, k]
+            if not math.isfinite(x[k]):
+                finite = False
         evaluate(t[j], x, model, tkind, tprm, prm, bprm, wk, sig, False)
         for i in range(n):
             q[j, i] = x[i]
@@ -359,8 +365,10 @@ def collect(X, t, model, theta, payload_changed, Gi, limit, tkind, tprm, prm, bp
         if payload_changed[j]:
             V[j] = np.nan
         else:
-            V[j] = lyapunov_kernel(model, wk.mprm, theta, x[:n], x[n:2 * n], wk.Q[1], wk.e, sig.e_f, sig.theta_hat,
-                                   Gi, prm.barrier, bprm, M, eta, prm.gamma_diagonal)
+            V[j] = inside_bound_value_kernel(
+                lyapunov_kernel(model, wk.mprm, theta, x[:n], x[n:2 * n], wk.Q[1], wk.e, sig.e_f, sig.theta_hat, Gi,
+                                prm.barrier, bprm, M, eta, prm.gamma_diagonal), wk.e, lower, upper)
+    return finite
 
 
 @njit(cache=True)
@@ -872,7 +880,7 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
             t, X = t[:-1], np.delete(X, rows - 1, axis=0)
             rows -= 1
     X = X[:rows]
-    if rows == 0 or not np.all(np.isfinite(X)):
+    if rows == 0:
         raise SimulationError("the closed loop produced a non-finite value")
     changed = np.zeros(t.size, bool)
     for d in sc.disturbances:
@@ -882,9 +890,11 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
     names = ("e_f", "K_e", "tau_cmd", "tau", "q_d", "dq_d", "q", "dq", "theta_hat", "V")
     out = dict(zip(names, column_block(N, (n, n, n, n, n, n, n, n, p, None))))
     V = out["V"]
-    collect(X, t, model, np.asarray(sc.robot.theta, float), changed, np.linalg.inv(np.asarray(ctrl.Gamma, float)),
-            limit, tkind, tprm, core.prm, core.barrier, wk, sig, out["e_f"], out["K_e"], out["theta_hat"],
-            out["tau_cmd"], out["tau"], V, out["q_d"], out["dq_d"], out["q"], out["dq"])
+    if not collect(X, t, model, np.asarray(sc.robot.theta, float), changed, np.linalg.inv(np.asarray(ctrl.Gamma, float)),
+                   limit, np.asarray(lower, float), np.asarray(upper, float), tkind, tprm, core.prm, core.barrier, wk,
+                   sig, out["e_f"], out["K_e"], out["theta_hat"], out["tau_cmd"], out["tau"], V, out["q_d"],
+                   out["dq_d"], out["q"], out["dq"]):
+        raise SimulationError("the closed loop produced a non-finite value")
     result = make_result(sc, ctrl, t, out["q"], out["dq"], out["e_f"], out["K_e"],
                          out["theta_hat"], out["tau_cmd"], out["tau"], lyapunov=V, desired=(out["q_d"], out["dq_d"]))
     if status == 1:

@@ -36,6 +36,7 @@ from ..records import (
     Assembling,
     column_block,
     crossing_records,
+    inside_bound_value_kernel,
     make_result,
     run_meta,
     status_interrupted,
@@ -106,11 +107,12 @@ def new_log(rows: int, n: int, p: int) -> tuple[np.ndarray, ...]:
 
 @njit(cache=True, inline="always")
 def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, payloads, Gi, M, eta, e,  # noqa: PLR0913
-             zeros):  # noqa: ANN001, ANN201
+             zeros, lower, upper):  # noqa: ANN001, ANN201
     """Log row ``k`` (of the columns ``log``, :data:`LOG_COLUMNS`): the plant state, ``q_d`` and
     ``dq_d`` (from ``Q``), the controller's signals (those of a controller that has not started
     yet: no filter output, its initial estimate, no command, the gain of the true error), the
-    applied torque and V of Eq. (Vl) (NaN after a payload change)."""
+    applied torque and V of Eq. (Vl) (NaN after a payload change, and outside the bound ``(lower,
+    upper)``: :func:`~blfcontrol.records.inside_bound_value_kernel`)."""
     lt, lq, ldq, lqd, ldqd, lef, lke, lth, ltc, ltau, lV = log
     n = q.shape[0]
     lt[k] = t
@@ -135,8 +137,9 @@ def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, 
     for r in range(payloads.shape[0]):
         if payloads[r, 0] <= t:
             changed = True
-    lV[k] = np.nan if changed else lyapunov_kernel(model, mprm, theta, q, dq, Q[1], e, e_f, theta_hat, Gi, prm.barrier,
-                                                   bprm, M, eta, prm.gamma_diagonal)
+    lV[k] = np.nan if changed else inside_bound_value_kernel(
+        lyapunov_kernel(model, mprm, theta, q, dq, Q[1], e, e_f, theta_hat, Gi, prm.barrier, bprm, M, eta,
+                        prm.gamma_diagonal), e, lower, upper)
 
 
 @njit(cache=True, inline="always")
@@ -282,7 +285,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
                 _figures_row(cr, t, Q, q, applied, lower, upper, late_after)
             else:
                 _log_row(log, n_log, t, q, dq, st, applied, started, model, mprm0, theta0, prm, bprm, Q, payloads, Gi,
-                         M, eta, e, zeros)
+                         M, eta, e, zeros, lower, upper)
             n_log += 1
         if j == n_samples:
             break
@@ -336,7 +339,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
             _figures_row(cr, 0.0, Q, q, applied, lower, upper, late_after)
         else:
             _log_row(log, 0, 0.0, q, dq, st, applied, False, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta,
-                     e, zeros)
+                     e, zeros, lower, upper)
         n_log = 1
     cr.started, cr.n_crossings, cr.n_events, cr.n_log = started, n_cross, n_events, n_log
     return j_done, status
