@@ -22,6 +22,7 @@ Run: ``python benchmarks/bench_paper.py [--duration 60]``.
 from __future__ import annotations
 
 import argparse
+import gc
 import statistics
 import time
 
@@ -218,18 +219,26 @@ def bare_loop(duration: float) -> tuple[np.ndarray, float]:  # noqa: PLR0915
 
 
 #: Rounds of the interleaved timing (each contender's best round is reported).
-REPEAT = 5
+REPEAT = 7
 
 
-def interleaved(contenders: dict, rounds: int) -> dict[str, float]:  # noqa: ANN001
-    """Each contender's best wall time over ``rounds`` rounds that run all of them in turn."""
-    best = dict.fromkeys(contenders, np.inf)
+def interleaved(contenders: dict, rounds: int) -> tuple[dict[str, float], dict[str, list[float]]]:  # noqa: ANN001
+    """Each contender's best wall time over ``rounds`` rounds that run all of them in turn, and
+    every round's times (for ratios within a round: contenders timed seconds apart)."""
+    times: dict[str, list[float]] = {name: [] for name in contenders}
     for _ in range(rounds):
         for name, fn in contenders.items():
+            gc.collect()  # each starts with no collection pending (a full one takes ~1 ms here)
             w0 = time.perf_counter()
             fn()
-            best[name] = min(best[name], time.perf_counter() - w0)
-    return best
+            times[name].append(time.perf_counter() - w0)
+    return {name: min(ts) for name, ts in times.items()}, times
+
+
+def round_ratios(times: dict[str, list[float]], base: str, name: str) -> str:
+    """``base``'s time over ``name``'s within each round: median (lowest-highest)."""
+    r = np.array(times[base]) / np.array(times[name])
+    return f"{np.median(r):.1f}x ({r.min():.1f}-{r.max():.1f}x)"
 
 
 def timed(fn, repeat: int = 1) -> float:  # noqa: ANN001
@@ -261,6 +270,7 @@ def time_inside(run, pieces, repeat: int = 3) -> tuple[float, list[float]]:  # n
         for k, ((mod, name), fn) in enumerate(zip(pieces, originals)):
             setattr(mod, name, wrap(k, fn))
         try:
+            gc.collect()
             w0 = time.perf_counter()
             run()
             best_total = min(best_total, time.perf_counter() - w0)
@@ -333,7 +343,7 @@ def main() -> None:  # noqa: PLR0915
     th_bare, peak_bare = bare_loop(T)
     # the contenders in turn, REPEAT rounds, each its best round: a slow phase of the machine
     # (this VM's speed moves by tens of percent over seconds) then falls on all of them alike
-    best = interleaved({
+    best, rounds = interleaved({
         "a": lambda: plain_numpy(T, "LSODA"), "b": lambda: baseline_b(T), "bare": lambda: bare_loop(T),
         "cvode": lambda: bc.simulate(cvode), "lsoda": lambda: bc.simulate(lsoda), "dop": lambda: bc.simulate(dop),
         "sampled": lambda: bc.simulate(sampled)}, REPEAT)
@@ -364,6 +374,9 @@ def main() -> None:  # noqa: PLR0915
     print(f"  (c) theta_hat(T) = {np.round(th_bare, 4).tolist()}, peak |e| = {np.rad2deg(peak_bare):.4f} deg; "
           f"blfcontrol sampled: {np.round(r_s.theta_hat[-1], 4).tolist()}, "
           f"{np.rad2deg(np.abs(r_s.e).max()):.4f} deg (its filter is the first-order hold, (c)'s that of (b))")
+    print(f"  ratios within each of the {REPEAT} rounds (median, lowest-highest): CVODE "
+          f"{round_ratios(rounds, 'a', 'cvode')} (a); sampled {round_ratios(rounds, 'a', 'sampled')} (a), "
+          f"{round_ratios(rounds, 'b', 'sampled')} (b)")
     # where a run's time goes: each piece timed inside the run (best of 3 runs)
     import blfcontrol.fast.sampled as fs
     from blfcontrol.simulate import run_figures
