@@ -127,8 +127,10 @@ def apply_sampled_kernel(tau_cmd, tau_prev, dt, limit, rate_limit, out):  # noqa
 
 
 def kernel_limits(actuator: IdealActuator | TorqueSaturation, n: int) -> tuple[FloatArray, FloatArray]:
-    """``(limit, rate_limit)`` per joint for :func:`apply_sampled_kernel` (inf where none)."""
-    limit = np.asarray(actuator.limit_for(n), dtype=float)
+    """``(limit, rate_limit)`` per joint for :func:`apply_sampled_kernel` (inf where none), as
+    new writable arrays: a saturation's own limits are read-only, and Numba compiles a kernel
+    again for a read-only array argument (one copy of each kernel serves both actuators)."""
+    limit = np.array(actuator.limit_for(n), dtype=float)
     rate = np.full(n, np.inf)
     if isinstance(actuator, TorqueSaturation) and actuator.rate_limit is not None:
         rate = np.broadcast_to(np.asarray(actuator.rate_limit, float), (n,)).copy()

@@ -890,7 +890,7 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
     names = ("e_f", "K_e", "tau_cmd", "tau", "q_d", "dq_d", "q", "dq", "theta_hat", "V")
     out = dict(zip(names, column_block(N, (n, n, n, n, n, n, n, n, p, None))))
     V = out["V"]
-    if not collect(X, t, model, np.asarray(sc.robot.theta, float), changed, np.linalg.inv(np.asarray(ctrl.Gamma, float)),
+    if not collect(X, t, model, np.array(sc.robot.theta, float), changed, np.linalg.inv(np.asarray(ctrl.Gamma, float)),
                    limit, np.asarray(lower, float), np.asarray(upper, float), tkind, tprm, core.prm, core.barrier, wk,
                    sig, out["e_f"], out["K_e"], out["theta_hat"], out["tau_cmd"], out["tau"], V, out["q_d"],
                    out["dq_d"], out["q"], out["dq"]):
