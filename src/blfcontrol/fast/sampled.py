@@ -17,6 +17,7 @@ The loop runs in chunks of :data:`CHUNK` samples with its state carried across i
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
@@ -186,11 +187,13 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     ``lp.external``) the plant is the caller's: sample ``j0`` is done up to the applied torque
     (``cr.tau_prev``); the caller advances the plant, writes ``cr.q``, ``cr.dq`` and goes on.
 
-    With ``mj_step`` (MuJoCo's C ``mj_step``, :func:`~blfcontrol.models.mujoco_plant.c_step`) the
-    plant is MuJoCo, stepped here as :class:`~blfcontrol.plants.MujocoPlantStepper` steps it:
-    ``mj_model``, ``mj_data`` its addresses, ``mj_ctrl`` ... ``mj_qvel`` views of its arrays,
-    ``mj_map`` rows ``[qpos address, dof address, motor (-1: torque applied directly)]`` of the
-    joints and ``mj_scale`` the joint torque per unit of ``ctrl``.
+    With ``mj_model`` not 0 the plant is MuJoCo, stepped here by ``mj_step`` (MuJoCo's C
+    ``mj_step``, :func:`~blfcontrol.models.mujoco_plant.c_step`) as
+    :class:`~blfcontrol.plants.MujocoPlantStepper` steps it: ``mj_model``, ``mj_data`` its
+    addresses, ``mj_ctrl`` ... ``mj_qvel`` views of its arrays, ``mj_map`` rows ``[qpos address,
+    dof address, motor (-1: torque applied directly)]`` of the joints and ``mj_scale`` the joint
+    torque per unit of ``ctrl``. The model plant's runs pass the same arguments with ``mj_model =
+    0`` (:func:`_no_mujoco`): one compiled loop for both plants, not one each (~25 s of compiling).
     """
     # the arrays without reference counts (see borrowed; the caller holds them); the records'
     # fields have none
@@ -293,7 +296,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
             status = 5
             break
         t_end = t + Ts
-        if mj_step is not None:
+        if mj_model != 0:
             # MuJoCo over [t, t + Ts] in steps of h_max, the torque held, the disturbances switched
             # at step resolution (segments shorter than half a step are skipped), as the stepper
             a = t
@@ -315,7 +318,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
                 q[i] = mj_qpos[mj_map[0, i]]
                 dq[i] = mj_qvel[mj_map[1, i]]
         a = t
-        while mj_step is None and a < t_end:  # the model plant, split at the disturbances' switches
+        while mj_model == 0 and a < t_end:  # the model plant, split at the disturbances' switches
             b = next_switch_kernel(pulses, payloads, a, t_end)
             mid = 0.5 * (a + b)
             external_torque_kernel(pulses, mid, tau_ext)
@@ -347,11 +350,27 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
 
 @njit(cache=True)
 def run_sample(j, lp_a, tprm, prm_a, bprm, st_a, cr_a, hist, frozen, noise, noise_base, pulses, payloads,  # noqa: ANN001, ANN201
-               faults, Gi, cross, events, log):
+               faults, Gi, cross, events, log, mj_step=None, mj_model=0, mj_data=0, mj_ctrl=None, mj_qfrc=None,
+               mj_qpos=None, mj_qvel=None, mj_map=None, mj_scale=None):
     """:func:`run_chunk` for the one sample ``j`` of a loop whose plant the caller steps (MuJoCo);
-    the records come as arrays of one (Numba takes those from Python several times faster)."""
+    the records come as arrays of one (Numba takes those from Python several times faster). The
+    ``mj_`` arguments are :func:`_no_mujoco`'s (the plant is stepped by the caller)."""
     return run_chunk(j, j + 1, lp_a[0], tprm, prm_a[0], bprm, st_a[0], cr_a[0], hist, frozen, noise, noise_base,
-                     pulses, payloads, faults, Gi, cross, events, log)
+                     pulses, payloads, faults, Gi, cross, events, log, mj_step, mj_model, mj_data, mj_ctrl, mj_qfrc,
+                     mj_qpos, mj_qvel, mj_map, mj_scale)
+
+
+#: A C function of ``mj_step``'s type (``void (*)(void *, void *)``) that :func:`run_chunk` never
+#: calls (``mj_model = 0``): what the model plant's runs pass for it, without loading MuJoCo.
+_NO_MJ_STEP = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(lambda model, data: None)
+
+
+def _no_mujoco(n: int) -> tuple:
+    """The ``mj_`` arguments of :func:`run_chunk` for a plant it does not step in MuJoCo:
+    ``mj_model = 0``, :data:`_NO_MJ_STEP` and empty arrays of the types MuJoCo's have, so that
+    both plants run the same compiled loop."""
+    empty = np.zeros(0)
+    return _NO_MJ_STEP, 0, 0, empty, empty, empty, empty, np.zeros((3, n), np.int64), empty
 
 
 def _views(dtype: np.dtype) -> tuple[np.ndarray, np.record]:
@@ -391,7 +410,7 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
                                    "filter_method": spec.filter_method, "measured_crossings": int(run.st.crossings),
                                    "path": "fast"}
         if run.mujoco is not None:
-            result.meta["sampling"]["mujoco"] = run.mujoco.describe() | {"stepped": "compiled" if run.mj_args else
+            result.meta["sampling"]["mujoco"] = run.mujoco.describe() | {"stepped": "compiled" if run.mj_compiled else
                                                                          "Python"}
         asm.result = result
     if progress is not None and not run.interrupted:
@@ -447,12 +466,14 @@ def _run(sc, progress, late_after):  # noqa: ANN001, ANN202, PLR0915
     for name in ("f_e", "f_over", "f_ratio", "f_late", "f_tau"):
         setattr(cr, name, -np.inf)
     mujoco = make_plant(sc) if sc.plant != "model" else None
-    mj_args: tuple = ()
+    mj_args = _no_mujoco(n)
+    mj_compiled = False  # MuJoCo stepped inside the compiled loop
     stepper = None  # a plant stepped from Python between compiled samples
     if mujoco is not None:
         mujoco.reset(*sc.initial_state())
         fn = c_step() if mujoco.plant.contact_free else None
         if fn is not None:  # MuJoCo stepped inside the compiled loop through its C API
+            mj_compiled = True
             pl = mujoco.plant
             jm = pl.joint_map
             mj_args = (fn, pl.model._address, pl.data._address, pl.data.ctrl, pl.data.qfrc_applied, pl.data.qpos,
@@ -493,7 +514,7 @@ def _run(sc, progress, late_after):  # noqa: ANN001, ANN202, PLR0915
             else:
                 j_done, status = _external_chunk(sc, stepper, j0, j1, (lp_a, tprm, prm_a, core.barrier, st_a, cr_a,
                                                  hist, frozen, noise, r_next, pulses, payloads, faults, Gi, cross,
-                                                 events, log), cr)
+                                                 events, log, *mj_args), cr)
             r_next, j0 = j1 + 1, j1
             if progress is not None and status == 0:
                 progress(min(j1 / (n_samples + 1), 1.0))
@@ -501,7 +522,7 @@ def _run(sc, progress, late_after):  # noqa: ANN001, ANN202, PLR0915
             interrupted = True
             break
     return _Run(sc=sc, ctrl=ctrl, st=st, cr=cr, log=log, cross=cross, events=events, status=status, j_done=j_done,
-                interrupted=interrupted, mujoco=mujoco, mj_args=mj_args)
+                interrupted=interrupted, mujoco=mujoco, mj_compiled=mj_compiled)
 
 
 def _raise_strict_crossing(run: _Run) -> None:
