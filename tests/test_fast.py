@@ -185,6 +185,50 @@ def test_compiled_realtime_for_urdf_arms_agrees(adaptation: str) -> None:
         fast.step(1.0, np.where(np.arange(7) == 2, np.nan, 0.0))
 
 
+def _argument_types(monkeypatch: pytest.MonkeyPatch, module: object, name: str, run) -> tuple:  # noqa: ANN001
+    """The Numba types of the arguments ``module.name`` (a compiled function) gets during ``run()``:
+    equal types are one compiled specialization, different ones a compile each."""
+    import numba
+
+    seen = []
+    compiled = getattr(module, name)
+
+    def spy(*args):  # noqa: ANN002, ANN202
+        seen.append(tuple(numba.typeof(a) for a in args))
+        return compiled(*args)
+
+    monkeypatch.setattr(module, name, spy)
+    run()
+    monkeypatch.setattr(module, name, compiled)
+    assert seen, f"{name} was not called"
+    return seen[0]
+
+
+def test_one_compiled_loop_for_the_model_and_the_mujoco_plant(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The model plant passes the sampled loop MuJoCo's arguments with mj_model = 0: the same
+    types as a MuJoCo plant's, so both run one compiled loop (each had its own: ~25 s of
+    compiling on a 2-core machine)."""
+    import blfcontrol.fast.sampled as fs
+
+    sc = bc.load_scenario("paper_sampled").replace(duration=0.01)
+    model = _argument_types(monkeypatch, fs, "run_chunk", lambda: bc.simulate(sc))
+    mujoco = _argument_types(monkeypatch, fs, "run_chunk", lambda: bc.simulate(sc.replace(plant="mujoco")))
+    assert len(model) == len(mujoco) == 28  # every argument given, none left to its default
+    assert model == mujoco
+
+
+def test_one_compiled_integrator_with_and_without_saturation(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A saturation's limits are read-only arrays; the kernels get writable copies, so saturated
+    and unsaturated runs share one compiled integrator (a read-only argument is a compile of its own)."""
+    import blfcontrol.fast.continuous as fc
+
+    sc = bc.paper_scenario().replace(duration=0.01)
+    assert not sc.actuator.limit_for(sc.n).flags.writeable  # what the kernels must not be given
+    saturated = _argument_types(monkeypatch, fc, "integrate", lambda: bc.simulate(sc))
+    ideal = _argument_types(monkeypatch, fc, "integrate", lambda: bc.simulate(sc.replace(actuator=bc.IdealActuator())))
+    assert saturated == ideal
+
+
 def test_borrowed_arrays_are_the_same_memory_without_a_count() -> None:
     """`borrowed` (how the compiled loops hold their arrays): the same data, shape and strides,
     writes land in the caller's array, and no reference is left behind however often it runs."""
