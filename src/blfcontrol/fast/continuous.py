@@ -167,7 +167,11 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
     m = ist.x.size
     stall_steps = ring.size - 1
     n_ext = n_stages + 1 + A_extra.shape[0]
-    K, F, x, xn, xs, xd, f, scratch = ew.K, ew.F, ew.x, ew.xn, ew.xs, ew.xd, ew.f, ew.scratch
+    # the state vectors as arrays over the record's fields ([:]: the same memory, still without a
+    # count), not the fields' own types, whose length is part of the type: so rhs and the helpers
+    # below are compiled once for every caller (rhs_views, CVODE's) and every size of arm
+    K, F = ew.K, ew.F
+    x, xn, xs, xd, f, scratch = ew.x[:], ew.xn[:], ew.xs[:], ew.xd[:], ew.f[:], ew.scratch[:]
     Kst = K[: n_stages + 1]
     x[:] = ist.x
     f[:] = ist.f
@@ -178,7 +182,7 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
     n_acc = ist.accepted
     nonfinite = ist.nonfinite != 0
     nj = lower_ev.shape[0]
-    g_old, g_new, g_mid, active = ew.g_old, ew.g_new, ew.g_mid, ew.active
+    g_old, g_new, g_mid, active = ew.g_old[:], ew.g_new[:], ew.g_mid[:], ew.active[:]
     g_old[:] = ist.g_old
     active[:] = 0
     t = ist.t
