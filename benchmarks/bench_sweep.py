@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_paper import baseline_a  # noqa: E402
+from bench_paper import baseline_a, time_inside  # noqa: E402
 
 
 def sweep_child(runs: int, out: str) -> tuple[float, float]:
@@ -86,24 +86,10 @@ def per_run_split(runs: int = 100) -> dict[str, float]:
     for i in range(runs):
         _scenario_for(spec, i)
     scenario = (time.perf_counter() - w0) / runs
-    spent = []
-    inner = fs.run_chunk
-
-    def timed_chunk(*a):  # noqa: ANN002, ANN202
-        t0 = time.perf_counter()
-        out = inner(*a)
-        spent.append(time.perf_counter() - t0)
-        return out
-
-    fs.run_chunk = timed_chunk
-    try:
-        w0 = time.perf_counter()
-        for i in range(runs):
-            run_one(spec, i, None)
-        run = (time.perf_counter() - w0) / runs
-    finally:
-        fs.run_chunk = inner
-    return {"run": run * 1e3, "scenario": scenario * 1e3, "loop": sum(spent) / runs * 1e3}
+    total, (loop,) = time_inside(lambda: [run_one(spec, i, None) for i in range(runs)], [(fs, "run_chunk")],
+                                 repeat=1)
+    run, loop = total / runs, loop / runs
+    return {"run": run * 1e3, "scenario": scenario * 1e3, "loop": loop * 1e3}
 
 
 if __name__ == "__main__":
