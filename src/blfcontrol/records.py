@@ -36,12 +36,12 @@ __all__ = [
     "run_meta",
     "status_bound_reached",
     "status_interrupted",
-    "was_interrupted",
     "status_nonfinite_loop",
     "status_nonfinite_plant",
     "status_solver_failed",
     "status_stalled",
     "track_crossings_kernel",
+    "was_interrupted",
 ]
 
 #: Relative margin inside the bound at which a continuous-time barrier run is stopped as a crossing.

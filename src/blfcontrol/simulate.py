@@ -60,11 +60,11 @@ from .records import (
     run_meta,
     status_bound_reached,
     status_interrupted,
-    was_interrupted,
     status_nonfinite_loop,
     status_nonfinite_plant,
     status_solver_failed,
     status_stalled,
+    was_interrupted,
 )
 from .results import SimResult, excursions
 from .scenario import Scenario

@@ -638,7 +638,6 @@ def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r
 
 
 # -- CVODE (SUNDIALS, through blfcontrol.fast.sundials) --------------------------------------------
-
 #: The user data CVODE hands the compiled right-hand side and root functions: an int64 table of
 #: the addresses (and sizes) of the arrays and records :func:`rhs` and :func:`bound_margins` read.
 (_U_GET, _U_M, _U_N, _U_MODEL, _U_TKIND, _U_THETA, _U_NTHETA, _U_DIST, _U_LIMIT, _U_TPRM, _U_NTPRM, _U_PRM,
