@@ -206,6 +206,35 @@ def test_ctrl_c_keeps_what_was_simulated_in_continuous_time() -> None:
     assert clean.meta["solver"]["nfev"] == bc.simulate(sc, progress=lambda f: None).meta["solver"]["nfev"]
 
 
+@pytest.mark.parametrize("loop", ["sampled", "DOP853"])
+def test_a_real_sigint_without_progress_keeps_the_partial_run(loop: str) -> None:
+    """A real SIGINT in the middle of a compiled loop, with no progress callback: Python raises it
+    after the compiled call returns, at the loop's own test (not inside the call's try, as a
+    KeyboardInterrupt raised from a callback is); the partial run is still returned, status
+    interrupted, and its rows are those of the uninterrupted run."""
+    import os
+    import signal
+    import threading
+
+    if loop == "sampled":  # ~4 s of wall time, one row in 100 kept
+        sc = bc.load_scenario("paper_sampled").replace(duration=20000.0, output_dt=0.1)
+    else:  # ~2 s
+        sc = bc.paper_scenario().replace(duration=3000.0, output_dt=0.01)
+    bc.simulate(sc.replace(duration=0.1))  # loaded
+    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        r = bc.simulate(sc)
+    finally:
+        timer.cancel()
+    assert r.status.endswith("interrupted (Ctrl-C)") and not r.completed, r.status
+    assert 0 < r.t[-1] < sc.duration
+    whole = bc.simulate(sc)
+    # the same samples (sampled) or the same accepted steps (a pause falls between two) as far as
+    # the interrupted run went: equal, not close
+    np.testing.assert_array_equal(r.q, whole.q[: r.t.size])
+
+
 def test_ctrl_c_keeps_what_was_simulated_on_the_reference_continuous_path() -> None:
     """solve_ivp returns nothing when interrupted; the steps it accepted are kept (at their own
     times, off the output grid), so the partial result is the run itself."""

@@ -849,16 +849,18 @@ def _explicit(sc, x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind,
     # pause falls between two accepted steps, so the steps are those of one uninterrupted call
     interrupted = False
     status, event_joint, k = 5, -1, 0
-    while status == 5:
-        k += 1
-        try:
+    # Ctrl-C: keep the rows written so far (ist knows how many). The try holds the whole loop: a
+    # signal that came during a compiled call is raised where Python next looks for one, which
+    # without a progress callback is the loop's own test, after the call
+    try:
+        while status == 5:
+            k += 1
             rows, nfev, t_stop, status, event_joint = integrate(ist, ew, ring, T * k / 200.0 if k < 200 else np.inf,
                                                                 *args)
             if progress is not None and status == 5:
                 progress(min(t_stop / T, 1.0))
-        except KeyboardInterrupt:  # Ctrl-C: keep the rows written so far (ist knows how many)
-            interrupted = True
-            break
+    except KeyboardInterrupt:
+        interrupted = True
     if interrupted:
         rows, nfev, t_stop, status = int(ist.rows), int(ist.nfev), float(ist.t), int(ist.status)
         if status != 5:  # the call had ended the run itself just before Ctrl-C: it is that run

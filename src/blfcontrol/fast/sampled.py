@@ -503,11 +503,14 @@ def _run(sc, progress, late_after):  # noqa: ANN001, ANN202, PLR0915
     prm_a = np.array([core.prm])
     j0, r_next, status, j_done = 0, 0, 0, 0
     interrupted = False
-    while j0 <= n_samples and status == 0:
-        j1 = min(j0 + CHUNK, n_samples + 1)
-        n_read = j1 + 1 - r_next  # readings r_next .. j1
-        noise = std * rng.standard_normal((n_read, n)) if rng is not None else zeros[:n_read]
-        try:
+    # Ctrl-C: keep the chunks done. The try holds the whole loop, not each call: a signal that came
+    # during a compiled call is raised where Python next looks for one, which without a progress
+    # callback is the loop's own test, after the call (a try around the call alone missed it)
+    try:
+        while j0 <= n_samples and status == 0:
+            j1 = min(j0 + CHUNK, n_samples + 1)
+            n_read = j1 + 1 - r_next  # readings r_next .. j1
+            noise = std * rng.standard_normal((n_read, n)) if rng is not None else zeros[:n_read]
             if stepper is None:
                 j_done, status = run_chunk(j0, j1, lp, tprm, core.prm, core.barrier, st, cr, hist, frozen, noise,
                                            r_next, pulses, payloads, faults, Gi, cross, events, log, *mj_args)
@@ -518,9 +521,8 @@ def _run(sc, progress, late_after):  # noqa: ANN001, ANN202, PLR0915
             r_next, j0 = j1 + 1, j1
             if progress is not None and status == 0:
                 progress(min(j1 / (n_samples + 1), 1.0))
-        except KeyboardInterrupt:  # Ctrl-C between chunks: keep the chunks done
-            interrupted = True
-            break
+    except KeyboardInterrupt:
+        interrupted = True
     return _Run(sc=sc, ctrl=ctrl, st=st, cr=cr, log=log, cross=cross, events=events, status=status, j_done=j_done,
                 interrupted=interrupted, mujoco=mujoco, mj_compiled=mj_compiled)
 
