@@ -235,7 +235,11 @@ def _sinusoid_kernel(prm, t, out):  # noqa: ANN001, ANN201
     n = out.shape[1]
     c = prm[3 * n]
     t2 = t * t
-    ex = math.exp(-c * t2 * t)
+    x = c * t2 * t
+    # exp(-x) rounds to 0.0 for x > 745.14 (below half the least subnormal), so the value is
+    # libm's; but libm takes its slow underflow path (errno) there, ~7x the time of the test: from
+    # t = 13.5 s on in the paper's run (c = 0.3), 78 % of the samples of a 60 s run
+    ex = 0.0 if x > 746.0 else math.exp(-x)
     g0 = 1.0 - ex
     g1 = 3.0 * c * t2 * ex
     g2 = (6.0 * c * t - 9.0 * c * c * t2 * t2) * ex
