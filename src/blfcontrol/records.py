@@ -200,16 +200,18 @@ def inside_bound_value_kernel(V, e, lower, upper):  # noqa: ANN001, ANN201
 def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq: FloatArray, e_f: FloatArray,
                 K_e: FloatArray, theta_hat: FloatArray, tau_cmd: FloatArray, tau: FloatArray,
                 lyapunov: FloatArray | None = None,
-                desired: tuple[FloatArray, FloatArray] | None = None) -> SimResult:
+                desired: tuple[FloatArray, FloatArray] | None = None, error: FloatArray | None = None) -> SimResult:
     """The :class:`SimResult` of a run from its logged signals; ``V`` of Eq. (Vl) is computed
     here unless a compiled path computed it (``lyapunov``: NaN already where
-    :func:`inside_bound_value_kernel` puts it), and ``(q_d, dq_d)`` at ``t`` unless given."""
+    :func:`inside_bound_value_kernel` puts it), ``(q_d, dq_d)`` at ``t`` unless given, and
+    ``e = q_d - q`` unless given (``error``: the compiled paths log it as they log ``q``, which
+    spares ~0.5 ms of a 60 000-row run here, most of it page faults of a fresh array)."""
     if desired is not None:
         q_d, dq_d = desired
     else:  # a compiled path (it computed V) gets q_d from the trajectory's compiled form as well
         qd = desired_motion_rows(scenario.trajectory, t) if lyapunov is not None else scenario.trajectory(t)
         q_d, dq_d = qd.q, qd.dq
-    e = q_d - q
+    e = q_d - q if error is None else error
     lower, upper = scenario.bounds
     if lyapunov is not None or isinstance(ctrl, BLFController):
         # Eq. (Vl) is defined only inside the bound, and for the plant's parameters in force

@@ -111,7 +111,8 @@ def simulate(
         In strict mode, at the first crossing of the bound.
     """
     wall0 = time.perf_counter()
-    why_not = why_not_compiled(scenario)
+    ctrl = scenario.build_controller()  # validates; every path runs this one object
+    why_not = why_not_compiled(scenario, ctrl)
     if fast and why_not is not None:
         raise ConfigurationError(f"the fast path does not apply to this scenario: {why_not}")
     compiled = (fast is None or fast) and why_not is None
@@ -121,11 +122,11 @@ def simulate(
             f"side), and this run takes the reference path ({'fast=False' if fast is False else why_not}): choose "
             "'LSODA' (also stiff-capable) or 'BDF' for it")
     if compiled:
-        result = (compiled_sampled if scenario.mode == "sampled" else compiled_continuous)(scenario, progress)
+        result = (compiled_sampled if scenario.mode == "sampled" else compiled_continuous)(scenario, progress, ctrl)
     elif scenario.mode == "sampled":
-        result = _simulate_sampled(scenario, progress)
+        result = _simulate_sampled(scenario, progress, ctrl)
     else:
-        result = _simulate_continuous(scenario, progress)
+        result = _simulate_continuous(scenario, progress, ctrl)
     result.meta["path"] = "fast" if compiled else "reference"
     result.meta["path_reason"] = None if compiled else ("fast=False" if fast is False else why_not)
     if progress is not None and not was_interrupted(result):
@@ -142,8 +143,10 @@ def run_figures(scenario: Scenario, *, late_after: float = 30.0) -> dict[str, An
     sweep's row holds. On the compiled sampled path they are computed inside the loop at the rows
     it would log, and the log (and V of Eq. (Vl)) is never made; otherwise from the whole run.
     Ctrl-C raises ``KeyboardInterrupt``: a partial run has no figures."""
-    if scenario.mode == "sampled" and why_not_compiled(scenario) is None:
-        return sampled_figures(scenario, late_after)
+    if scenario.mode == "sampled":
+        ctrl = scenario.build_controller()
+        if why_not_compiled(scenario, ctrl) is None:
+            return sampled_figures(scenario, late_after, ctrl)
     result = simulate(scenario)
     if was_interrupted(result):
         raise KeyboardInterrupt
@@ -170,8 +173,7 @@ def _has_barrier(ctrl: object) -> bool:
     return isinstance(ctrl, BLFController) and ctrl.barrier.bounded
 
 
-def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None) -> SimResult:
-    ctrl = scenario.build_controller()
+def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, ctrl: Any) -> SimResult:
     actuator = scenario.actuator
     traj = scenario.trajectory
     dist = scenario.disturbances
@@ -354,8 +356,7 @@ def _collect_continuous(scenario: Scenario, ctrl, t: FloatArray, X: FloatArray) 
 
 
 # -- sampled data -------------------------------------------------------------------------------
-def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None) -> SimResult:
-    ctrl = scenario.build_controller()
+def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctrl: Any) -> SimResult:
     full_state = isinstance(ctrl, FullStateController)
     if isinstance(ctrl, BLFController):
         spec = scenario.controller

@@ -336,8 +336,8 @@ def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, 
 
 @njit(cache=True)
 def collect(X, t, model, theta, payload_changed, Gi, limit, lower, upper, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
-            e_f, K_e, theta_hat, tau_cmd, tau, V, q_d, dq_d, q, dq):
-    """The logged signals, ``q_d``, ``dq_d`` and ``V`` of Eq. (Vl) (NaN outside the bound
+            e_f, K_e, theta_hat, tau_cmd, tau, V, q_d, dq_d, q, dq, e):
+    """The logged signals, ``q_d``, ``dq_d``, ``e = q_d - q`` and ``V`` of Eq. (Vl) (NaN outside the bound
     ``(lower, upper)``, see :func:`~blfcontrol.records.inside_bound_value_kernel`) at the output
     rows ``X (N, m)``, and their ``q``, ``dq`` (columns of their own: ``X``'s are strided). Returns
     whether every row of ``X`` is finite.
@@ -360,6 +360,7 @@ def collect(X, t, model, theta, payload_changed, Gi, limit, lower, upper, tkind,
             dq[j, i] = x[n + i]
             q_d[j, i] = wk.Q[0, i]
             dq_d[j, i] = wk.Q[1, i]
+            e[j, i] = wk.e[i]
             e_f[j, i] = sig.e_f[i]
             K_e[j, i] = sig.K_e[i]
             tau_cmd[j, i] = sig.tau[i]
@@ -788,10 +789,11 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     return box[0]
 
 
-def simulate_continuous(scenario, progress=None):  # noqa: ANN001, ANN201
-    """The compiled continuous-time run of ``scenario`` (see :func:`blfcontrol.paths.why_not_compiled`)."""
+def simulate_continuous(scenario, progress=None, ctrl=None):  # noqa: ANN001, ANN201
+    """The compiled continuous-time run of ``scenario`` (see :func:`blfcontrol.paths.why_not_compiled`);
+    ``ctrl``: ``scenario.build_controller()`` if the caller has it."""
     sc = scenario
-    ctrl = sc.build_controller()
+    ctrl = sc.build_controller() if ctrl is None else ctrl
     core = pack_core(ctrl)
     n, p = sc.n, sc.robot.p
     lsoda = sc.solver.method in ("LSODA", "CVODE")  # library methods, fed the compiled right-hand side
@@ -892,16 +894,17 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
         if isinstance(d, PayloadChange):
             changed |= t >= d.time
     N = t.size
-    names = ("e_f", "K_e", "tau_cmd", "tau", "q_d", "dq_d", "q", "dq", "theta_hat", "V")
-    out = dict(zip(names, column_block(N, (n, n, n, n, n, n, n, n, p, None))))
+    names = ("e_f", "K_e", "tau_cmd", "tau", "q_d", "dq_d", "q", "dq", "e", "theta_hat", "V")
+    out = dict(zip(names, column_block(N, (n, n, n, n, n, n, n, n, n, p, None))))
     V = out["V"]
     if not collect(X, t, model, np.array(sc.robot.theta, float), changed, np.linalg.inv(np.asarray(ctrl.Gamma, float)),
                    limit, np.asarray(lower, float), np.asarray(upper, float), tkind, tprm, core.prm, core.barrier, wk,
                    sig, out["e_f"], out["K_e"], out["theta_hat"], out["tau_cmd"], out["tau"], V, out["q_d"],
-                   out["dq_d"], out["q"], out["dq"]):
+                   out["dq_d"], out["q"], out["dq"], out["e"]):
         raise SimulationError("the closed loop produced a non-finite value")
     result = make_result(sc, ctrl, t, out["q"], out["dq"], out["e_f"], out["K_e"],
-                         out["theta_hat"], out["tau_cmd"], out["tau"], lyapunov=V, desired=(out["q_d"], out["dq_d"]))
+                         out["theta_hat"], out["tau_cmd"], out["tau"], lyapunov=V, desired=(out["q_d"], out["dq_d"]),
+                         error=out["e"])
     if status == 1:
         j = event_joint
         crossings = [{"joint": j + 1, "t": float(t_stop), "t_end": float(t_stop), "peak_rad": 0.0, "peak_deg": 0.0}]

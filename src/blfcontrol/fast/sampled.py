@@ -95,8 +95,8 @@ def carry_dtype(n: int, p: int, m: int) -> np.dtype:
 
 #: The logged signals, one array each (rows: the logged samples): written in place by the loop,
 #: they are the result's arrays (no copy; a log of records would need one, and a strided one).
-LOG_COLUMNS = ("t", "q", "dq", "q_d", "dq_d", "e_f", "K_e", "theta_hat", "tau_cmd", "tau", "V")
-if len(LOG_COLUMNS) != 11:  # run_chunk borrows the columns one by one, and _log_row unpacks eleven
+LOG_COLUMNS = ("t", "q", "dq", "q_d", "dq_d", "e", "e_f", "K_e", "theta_hat", "tau_cmd", "tau", "V")
+if len(LOG_COLUMNS) != 12:  # run_chunk borrows the columns one by one, and _log_row unpacks twelve
     raise ImportError("LOG_COLUMNS changed: update run_chunk and _log_row")
 
 
@@ -110,11 +110,11 @@ def new_log(rows: int, n: int, p: int) -> tuple[np.ndarray, ...]:
 def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, payloads, Gi, M, eta, e,  # noqa: PLR0913
              zeros, lower, upper):  # noqa: ANN001, ANN201
     """Log row ``k`` (of the columns ``log``, :data:`LOG_COLUMNS`): the plant state, ``q_d`` and
-    ``dq_d`` (from ``Q``), the controller's signals (those of a controller that has not started
+    ``dq_d`` (from ``Q``), ``e = q_d - q`` (into ``e`` as well), the controller's signals (those of a controller that has not started
     yet: no filter output, its initial estimate, no command, the gain of the true error), the
     applied torque and V of Eq. (Vl) (NaN after a payload change, and outside the bound ``(lower,
     upper)``: :func:`~blfcontrol.records.inside_bound_value_kernel`)."""
-    lt, lq, ldq, lqd, ldqd, lef, lke, lth, ltc, ltau, lV = log
+    lt, lq, ldq, lqd, ldqd, le, lef, lke, lth, ltc, ltau, lV = log
     n = q.shape[0]
     lt[k] = t
     for i in range(n):
@@ -124,6 +124,7 @@ def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, 
         ldqd[k, i] = Q[1, i]
         ltau[k, i] = tau[i]
         e[i] = Q[0, i] - q[i]
+        le[k, i] = e[i]
     # the filter output and estimate as record fields (views without a reference count, see
     # carry_dtype): the controller's, or before it starts none and its initial estimate
     e_f = st.e_f if started else zeros
@@ -177,7 +178,8 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     """Samples ``j0 <= j < j1`` (of ``0 .. lp.n_samples``) of the loop (see the module text).
 
     Reading ``r`` (``r = 0``: the reading of ``q(0)`` that fills the delay line; ``r = j + 1``:
-    the reading at sample ``j``) adds ``noise[r - noise_base]`` and goes to
+    the reading at sample ``j``) adds ``noise[r - noise_base]`` (a ``noise`` of one row: that row
+    at every reading, zeros for a run without noise) and goes to
     ``hist[r % (delay + 1)]``; sample ``j`` sees reading ``max(j + 1 - delay, 0)``. A non-finite
     reading is rejected (the controller's state unchanged) and recorded in ``events`` rows
     ``[t, joint]``; in safe mode the last command is held (zero before the controller has started:
@@ -201,7 +203,8 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
         borrowed(tprm), borrowed(bprm), borrowed(hist), borrowed(frozen), borrowed(noise), borrowed(pulses),
         borrowed(payloads), borrowed(faults), borrowed(Gi), borrowed(cross), borrowed(events))
     log = (borrowed(log[0]), borrowed(log[1]), borrowed(log[2]), borrowed(log[3]), borrowed(log[4]),  # LOG_COLUMNS
-           borrowed(log[5]), borrowed(log[6]), borrowed(log[7]), borrowed(log[8]), borrowed(log[9]), borrowed(log[10]))
+           borrowed(log[5]), borrowed(log[6]), borrowed(log[7]), borrowed(log[8]), borrowed(log[9]), borrowed(log[10]),
+           borrowed(log[11]))
     n = cr.q.shape[0]
     # the scratch and the carried state are the record's fields (see carry_dtype)
     Q, Y, D, e, y, zeros = cr.w_Q, cr.w_Y, cr.w_D, cr.w_e, cr.w_y, cr.w_zeros
@@ -242,7 +245,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
         n_cross = track_crossings_kernel(cross, open_rec, n_cross, over, t)
         # the encoder, through the delay line
         slot = (j + 1) % ring
-        read_kernel(q, res, noise[j + 1 - noise_base], hist[slot])
+        read_kernel(q, res, noise[min(j + 1 - noise_base, noise.shape[0] - 1)], hist[slot])
         apply_faults_kernel(faults, frozen, last, t, hist[slot])
         bad = -1
         r = max(j + 1 - delay, 0) % ring
@@ -379,18 +382,19 @@ def _views(dtype: np.dtype) -> tuple[np.ndarray, np.record]:
     return a, a.view(np.recarray)[0]
 
 
-def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
+def simulate_sampled(scenario, progress=None, ctrl=None):  # noqa: ANN001, ANN201
     """The compiled sampled run of ``scenario`` (see :func:`blfcontrol.paths.why_not_compiled`);
     the same :class:`~blfcontrol.results.SimResult` as the reference loop (the tests hold the two
-    to 1e-9 rad)."""
-    run = _run(scenario, progress, None)
+    to 1e-9 rad). ``ctrl``: ``scenario.build_controller()`` if the caller has it."""
+    run = _run(scenario, progress, None, ctrl)
     sc, ctrl, cr, log = run.sc, run.ctrl, run.cr, run.log
     with Assembling() as asm:  # an interrupt from here on keeps the finished run (see Assembling)
         _raise_strict_crossing(run)
         if int(cr.n_log) == 0:  # interrupted before the first chunk ran: the initial state, never empty
             q0, dq0 = sc.initial_state()
             qd0 = sc.trajectory(0.0)
-            first = {"t": 0.0, "q": q0, "dq": dq0, "q_d": qd0.q, "dq_d": qd0.dq, "e_f": 0.0, "tau_cmd": 0.0, "tau": 0.0,
+            first = {"t": 0.0, "q": q0, "dq": dq0, "q_d": qd0.q, "dq_d": qd0.dq, "e": qd0.q - q0, "e_f": 0.0,
+                     "tau_cmd": 0.0, "tau": 0.0,
                      "K_e": ctrl.barrier.safe_gain(qd0.q - q0), "theta_hat": np.asarray(ctrl.theta_hat0, float),
                      "V": np.nan}
             for name, col in zip(LOG_COLUMNS, log):
@@ -398,7 +402,7 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
             cr.n_log = 1
         c = {name: col[: int(cr.n_log)] for name, col in zip(LOG_COLUMNS, log)}
         result = make_result(sc, ctrl, c["t"], c["q"], c["dq"], c["e_f"], c["K_e"], c["theta_hat"], c["tau_cmd"],
-                             c["tau"], lyapunov=c["V"], desired=(c["q_d"], c["dq_d"]))
+                             c["tau"], lyapunov=c["V"], desired=(c["q_d"], c["dq_d"]), error=c["e"])
         st_msg, crossings, fault_log = _outcome(run, float(c["t"][-1]))
         result.meta.update(run_meta(sc, st_msg, crossings))
         if int(cr.n_crossings) > MAX_CROSSINGS:
@@ -418,12 +422,13 @@ def simulate_sampled(scenario, progress=None):  # noqa: ANN001, ANN201
     return result
 
 
-def sampled_figures(scenario, late_after: float):  # noqa: ANN001, ANN201
+def sampled_figures(scenario, late_after: float, ctrl=None):  # noqa: ANN001, ANN201
     """What :func:`blfcontrol.analysis.constraint_figures` gives for the :func:`simulate_sampled`
     run of ``scenario`` summarized with ``late_after``, the same values, computed inside the loop
     at the rows the run would log, without logging them (no V, no result): a sweep's row needs
-    only these. Ctrl-C raises ``KeyboardInterrupt`` (no partial figures)."""
-    run = _run(scenario, None, float(late_after))
+    only these. Ctrl-C raises ``KeyboardInterrupt`` (no partial figures). ``ctrl``:
+    ``scenario.build_controller()`` if the caller has it."""
+    run = _run(scenario, None, float(late_after), ctrl)
     if run.interrupted:
         raise KeyboardInterrupt
     _raise_strict_crossing(run)
@@ -442,11 +447,12 @@ class _Run:
         self.__dict__.update(kw)
 
 
-def _run(sc, progress, late_after):  # noqa: ANN001, ANN202, PLR0915
+def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
     """The loop of ``sc`` in chunks: logging its rows, or (``late_after`` given) the figures of
-    :func:`sampled_figures` in their place (a log of one row)."""
+    :func:`sampled_figures` in their place (a log of one row); ``ctrl``: ``sc``'s controller, or
+    ``None`` to build it."""
     spec = sc.controller
-    ctrl = sc.build_controller()  # validates, and gives the checked gains
+    ctrl = sc.build_controller() if ctrl is None else ctrl  # validates, and gives the checked gains
     n, p = sc.n, sc.robot.p
     core = pack_core(ctrl, adaptation=spec.adaptation, filter_method=spec.filter_method)
     n_samples = int(math.floor(sc.duration * sc.rate_hz + 1e-9))
@@ -488,7 +494,7 @@ def _run(sc, progress, late_after):  # noqa: ANN001, ANN202, PLR0915
     # NumPy's Generator fills blocks in the order of successive calls (checked by the tests), so
     # drawing them a chunk at a time gives the same stream
     rng = np.random.default_rng(sc.seed) if np.any(std > 0) else None
-    zeros = np.zeros((CHUNK + 1, n))
+    no_noise = np.zeros((1, n))  # one row of zeros for every reading (a chunk's worth cost ~0.3 ms a run)
     pulses, payloads = kernel_tables(sc.disturbances, p)
     faults = kernel_faults(sc.sensor)
     hist, frozen = np.zeros((lp.delay + 1, n)), np.zeros((faults.shape[0], 2))
@@ -510,7 +516,7 @@ def _run(sc, progress, late_after):  # noqa: ANN001, ANN202, PLR0915
         while j0 <= n_samples and status == 0:
             j1 = min(j0 + CHUNK, n_samples + 1)
             n_read = j1 + 1 - r_next  # readings r_next .. j1
-            noise = std * rng.standard_normal((n_read, n)) if rng is not None else zeros[:n_read]
+            noise = std * rng.standard_normal((n_read, n)) if rng is not None else no_noise
             if stepper is None:
                 j_done, status = run_chunk(j0, j1, lp, tprm, core.prm, core.barrier, st, cr, hist, frozen, noise,
                                            r_next, pulses, payloads, faults, Gi, cross, events, log, *mj_args)
