@@ -73,20 +73,17 @@ def vector(
         )
     if arr.shape[0] == 0:
         raise ConfigurationError(f"{name} must not be empty")
-    bad = np.flatnonzero(~np.isfinite(arr))
-    if bad.size:
-        i = int(bad[0])
+    # each check a test of the whole vector first: the index of the first bad entry is looked for
+    # only when there is one (a controller's build checks many small vectors; ~2x faster)
+    if not np.isfinite(arr).all():
+        i = int(np.flatnonzero(~np.isfinite(arr))[0])
         raise ConfigurationError(f"{name}[{i + 1}] must be finite, got {arr[i]}")
-    if positive:
-        bad = np.flatnonzero(arr <= 0)
-        if bad.size:
-            i = int(bad[0])
-            raise ConfigurationError(f"{name}[{i + 1}] must be > 0, got {arr[i]}")
-    if nonnegative:
-        bad = np.flatnonzero(arr < 0)
-        if bad.size:
-            i = int(bad[0])
-            raise ConfigurationError(f"{name}[{i + 1}] must be >= 0, got {arr[i]}")
+    if positive and not (arr > 0).all():
+        i = int(np.flatnonzero(arr <= 0)[0])
+        raise ConfigurationError(f"{name}[{i + 1}] must be > 0, got {arr[i]}")
+    if nonnegative and not (arr >= 0).all():
+        i = int(np.flatnonzero(arr < 0)[0])
+        raise ConfigurationError(f"{name}[{i + 1}] must be >= 0, got {arr[i]}")
     arr = arr.copy()
     arr.setflags(write=False)
     return arr

@@ -16,6 +16,7 @@ Parameters and state are *named* (NumPy structured records, read by field in the
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -58,6 +59,7 @@ STIELTJES, STIELTJES_TRAPEZOID, DERIVATIVE = (ADAPTATION_FORMS.index(a) for a in
                                                ("stieltjes", "stieltjes_trapezoid", "derivative"))
 
 
+@lru_cache(maxsize=64)  # one per arm size: building a dtype of many fields took ~10 us a run
 def params_dtype(n: int, p: int) -> np.dtype:
     """Gains of :class:`BLFController` and the sampled-data options, as one record."""
     return np.dtype([
@@ -66,6 +68,7 @@ def params_dtype(n: int, p: int) -> np.dtype:
     ])
 
 
+@lru_cache(maxsize=64)
 def state_dtype(n: int, p: int) -> np.dtype:
     """State of the sampled-data controller after a sample (see :func:`core_step`): ``acc`` is
     ``sigma`` (Stieltjes forms) or ``rho`` (derivative form), ``h`` the integrand of the last

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -57,6 +58,7 @@ CHUNK = 1 << 16
 MAX_CROSSINGS = 10000
 
 
+@lru_cache(maxsize=64)  # one per arm size: building a dtype of many fields took ~10 us a run
 def loop_dtype(n: int, p: int, m: int) -> np.dtype:
     """The settings of one sampled run, as the loop reads them (``m``: the model's packed
     parameters, ``mprm``; ``theta``: the true parameters, for ``V``; ``figures``: at the rows it
@@ -73,6 +75,7 @@ def loop_dtype(n: int, p: int, m: int) -> np.dtype:
     ])
 
 
+@lru_cache(maxsize=64)
 def carry_dtype(n: int, p: int, m: int) -> np.dtype:
     """What the loop carries from one chunk to the next (besides the controller's state), and its
     scratch (``w_*``). The scratch lives in this record rather than in arrays the loop allocates:
