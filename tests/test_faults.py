@@ -111,6 +111,32 @@ def test_a_non_finite_plant_stops_the_continuous_run_and_keeps_what_came_before(
     assert np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.tau))
 
 
+@pytest.mark.parametrize(("method", "fast"), [("DOP853", None), ("DOP853", False), ("RK45", None),
+                                            ("LSODA", None), ("LSODA", False), ("CVODE", None), ("BDF", False)])
+def test_a_finite_but_huge_initial_velocity_stops_at_the_start_with_the_reason(method: str, fast: bool | None) -> None:
+    # dq0 = 1e300 is accepted (finite), but the closed loop's derivative at t = 0 overflows: no
+    # step can start. Every method stops there with the same status and the initial state as its
+    # one row (it was: ZeroDivisionError in the compiled pairs, a math domain error in the
+    # reference ones, a flaky ValueError from compiled LSODA and no return at all from reference LSODA)
+    sc = bc.paper_scenario().replace(dq0=[1e300, 0.0], duration=1.0, solver=bc.SolverOptions(method=method))
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = bc.simulate(sc, fast=fast)
+    assert r.status == "stopped at t = 0 s: the closed loop produced a non-finite value at t = 0 s"
+    assert r.t.tolist() == [0.0] and r.dq[0, 0] == 1e300 and not r.completed
+    assert r.meta["path"] == ("reference" if fast is False else "fast")
+
+
+@pytest.mark.parametrize("fast", [None, False])
+def test_a_finite_but_huge_initial_velocity_stops_the_sampled_run_after_its_first_step(fast: bool | None) -> None:
+    # the reference plant's RK4 met cos(inf) in a stage (a math domain error); both loops now stop
+    # on the non-finite plant state, with the first sample kept
+    sc = sampled(1.0).replace(dq0=[1e300, 0.0])
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = bc.simulate(sc, fast=fast)
+    assert r.status == "stopped at t = 0.001 s: the plant state became non-finite"
+    assert r.t.tolist() == [0.0] and not r.completed
+
+
 def test_cli_exits_4_and_saves_the_stalled_run(tmp_path: Path) -> None:
     text = (Path(bc.__file__).parent / "scenarios" / "paper.toml").read_text()
     text = text.replace("k = [80.0, 20.0]", "k = [1e9, 1e9]").replace("duration_s = 60.0", "duration_s = 1.0")

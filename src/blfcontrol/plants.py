@@ -9,6 +9,7 @@ steps are MuJoCo's C calls between the compiled control samples).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,19 @@ from .scenario import Scenario
 FloatArray = NDArray[np.float64]
 
 __all__ = ["ModelPlant", "MujocoPlantStepper", "make_plant", "mujoco_source"]
+
+
+def _nan_outside_reals(forward: Callable[[FloatArray, FloatArray, FloatArray], FloatArray]) -> Callable:
+    """``forward`` for RK4's stages, NaN at a stage whose state is not finite: a model's scalar
+    math raises there (``math.cos(inf)``), while the sampled loop stops on a non-finite state with
+    a status, as the compiled loop (whose math gives NaN) does."""
+
+    def f(q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
+        if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
+            return np.full(q.shape, np.nan)
+        return forward(q, dq, tau)
+
+    return f
 
 
 class ModelPlant:
@@ -44,7 +58,8 @@ class ModelPlant:
             mid = 0.5 * (a + b)
             model = plant_at(self.sc.robot, dist, mid)
             steps = max(1, math.ceil((b - a) / self.h_max - 1e-9))
-            q, dq = rk4_hold(model.forward_dynamics, q, dq, tau + external_torque(dist, mid, n), (b - a) / steps, steps)
+            q, dq = rk4_hold(_nan_outside_reals(model.forward_dynamics), q, dq, tau + external_torque(dist, mid, n),
+                             (b - a) / steps, steps)
         self.q, self.dq = q, dq
         return q, dq
 

@@ -207,6 +207,10 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
         apply = actuator.apply
 
         def rhs(t: float, X: FloatArray, forward=forward, tau_ext=tau_ext) -> FloatArray:
+            if not math.isfinite(X.sum()):  # a trial state that left the reals: the model's math
+                if math.isnan(nonfinite_at[0]):  # would raise (cos(inf)); the solver rejects NaN
+                    nonfinite_at[0] = t
+                return np.full(X.shape, np.nan)
             q = X[:n]
             dq = X[n : 2 * n]
             if full_state:
@@ -232,6 +236,14 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
             bound_event.direction = -1  # type: ignore[attr-defined]
             return bound_event
 
+        nfev += 1
+        if not math.isfinite(rhs(a, x).sum()):
+            # no step can start from a non-finite derivative (e.g. dq0 = 1e300: SciPy's initial
+            # step divides by its norm, LSODA then never returns): stop here, as the compiled paths do
+            ts.append(np.array([a]))
+            Xs.append(x[None, :])
+            status = status_nonfinite_loop(a, a)
+            break
         seg_grid = t_grid[(t_grid >= a) & (t_grid < b)] if b < T else t_grid[t_grid >= a]
         t_eval = np.unique(np.concatenate([seg_grid, [b]])) if b < T else seg_grid
         stall = _StallGuard(opts.stall_step, opts.stall_steps)

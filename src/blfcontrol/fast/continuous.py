@@ -197,6 +197,9 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
             nfev, h_abs = _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, tprm, prm,
                                          bprm, wk, sig, rtol, atol, max_step, err_order, nfev)
             t = ta
+            if h_abs < 0.0:  # a non-finite derivative at the start: stop there, as the library methods do
+                X_out[gi] = x
+                return _stop(ist, gi + 1, nfev, t, 4, -1)
             if barrier:
                 bound_margins(t, x, tkind, tprm, lower_ev, upper_ev, wk.Q, g_old)
         fresh = True
@@ -308,10 +311,15 @@ def _stop(ist, rows, nfev, t, status, joint):  # noqa: ANN001, ANN201
 def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
                    rtol, atol, max_step, err_order, nfev):
     """A segment's first derivative (into ``f``) and initial step, as
-    ``scipy.integrate._ivp.common.select_initial_step``. Returns ``(nfev, h_abs)``."""
+    ``scipy.integrate._ivp.common.select_initial_step``. Returns ``(nfev, h_abs)``, ``h_abs = -1``
+    if the derivative at ``ta`` is not finite (no step can start: SciPy's selection divides by its
+    norm and fails inside the step, e.g. from ``dq0 = 1e300``)."""
     m = x.size
     rhs(ta, x, f, model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
     nfev += 1
+    for j in range(m):
+        if not math.isfinite(f[j]):
+            return nfev, -1.0
     for j in range(m):
         sc = atol + abs(x[j]) * rtol
         xs[j] = x[j] / sc
@@ -516,6 +524,10 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                 return odeint(f, x_start, times, rtol=rtol, atol=atol, tcrit=[tb], hmax=hmax, mxstep=mxstep,
                               full_output=True, printmessg=False)
 
+            nfev += 1
+            if not np.isfinite(f(x, t_now)).all():  # no step can start (e.g. dq0 = 1e300; odeint's failure
+                X[rows] = x  # then leaves nothing to locate an event in): stop here, as the other methods do
+                return rows + 1, nfev, t_now, 4, -1, False, None
             last = int(np.searchsorted(t_grid, tb, side="right"))  # the grid rows up to tb
             while True:
                 upto = min(last, rows + LSODA_ROWS)
