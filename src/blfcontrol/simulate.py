@@ -169,6 +169,10 @@ def _stamp(result: SimResult, scenario: Scenario) -> None:
 
 
 # -- continuous time ----------------------------------------------------------------------------
+class _NoStart(Exception):  # noqa: N818 -- a signal inside _simulate_continuous, never seen outside
+    """The right-hand side is not finite at a segment's start: no step can start from there."""
+
+
 def _has_barrier(ctrl: object) -> bool:
     return isinstance(ctrl, BLFController) and ctrl.barrier.bounded
 
@@ -222,6 +226,8 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
                 next_report[0] = t + report_every
                 progress(min(t / T, 1.0))
             dX = np.concatenate([dq, ddq, dxc])
+            if not math.isfinite(dX.sum()) and t == a and np.array_equal(X, x):
+                raise _NoStart  # the derivative at the segment's start (see below)
             if not math.isfinite(dX.sum()) and math.isnan(nonfinite_at[0]):
                 # a NaN or inf anywhere makes the sum non-finite; the solver rejects such steps
                 # and gives up with its partial solution, which is kept (see below)
@@ -236,14 +242,6 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
             bound_event.direction = -1  # type: ignore[attr-defined]
             return bound_event
 
-        nfev += 1
-        if not math.isfinite(rhs(a, x).sum()):
-            # no step can start from a non-finite derivative (e.g. dq0 = 1e300: SciPy's initial
-            # step divides by its norm, LSODA then never returns): stop here, as the compiled paths do
-            ts.append(np.array([a]))
-            Xs.append(x[None, :])
-            status = status_nonfinite_loop(a, a)
-            break
         seg_grid = t_grid[(t_grid >= a) & (t_grid < b)] if b < T else t_grid[t_grid >= a]
         t_eval = np.unique(np.concatenate([seg_grid, [b]])) if b < T else seg_grid
         stall = _StallGuard(opts.stall_step, opts.stall_steps)
@@ -253,6 +251,14 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
                 rhs, (a, b), x, method=opts.method, t_eval=t_eval, rtol=opts.rtol, atol=opts.atol,
                 max_step=opts.max_step, events=[*events, stall],
             )
+        except _NoStart:
+            # no step can start from a non-finite derivative (e.g. dq0 = 1e300: SciPy's initial
+            # step divides by its norm; LSODA then never returned): stop here, as the compiled paths do
+            nfev += 1
+            ts.append(np.array([a]))
+            Xs.append(x[None, :])
+            status = status_nonfinite_loop(a, a)
+            break
         except KeyboardInterrupt:
             # Ctrl-C: solve_ivp returns nothing, but the steps it accepted in this segment are in
             # the guard; they are kept at their own times (off the output grid)
