@@ -127,6 +127,13 @@ API_CASES = [
     Case("theta_hat0 wrong length", lambda tmp: _blf(theta_hat0=[1.0, 2.0]), ("theta_hat0", "5 entries", "got 2")),
     Case("duration zero", lambda tmp: _paper().replace(duration=0.0), ("duration", "0.0", "> 0")),
     Case("rtol below double precision", lambda tmp: SolverOptions(rtol=1e-20), ("rtol", "1e-20", ">= 1e-13")),
+    # rtol = 1e300 ended in lu_factor's or brentq's ValueError; atol = 1e-300 in a ZeroDivisionError
+    # of the compiled pairs and a reference LSODA that never returned
+    Case("rtol of 100 % or more", lambda tmp: SolverOptions(rtol=1e300, atol=1e300), ("rtol", "1e+300", "< 1")),
+    Case("atol below what the step control can use", lambda tmp: SolverOptions(rtol=1e-13, atol=1e-300),
+         ("atol", "1e-300", ">= 1e-20")),
+    Case("Delta so small its barrier gain overflows", lambda tmp: _paper().replace(Delta=1e-300, e0=0.0),
+         ("Delta[1]", "1e-300", "too small", "radians")),
     Case("unknown solver", lambda tmp: SolverOptions(method="euler"), ("method", "'euler'", "DOP853")),
     Case("output_dt not a multiple of the period",
          lambda tmp: _paper().replace(mode="sampled", output_dt=0.0015), ("output_dt", "0.0015", "multiple")),

@@ -137,6 +137,27 @@ def test_a_finite_but_huge_initial_velocity_stops_the_sampled_run_after_its_firs
     assert r.t.tolist() == [0.0] and not r.completed
 
 
+def test_a_trial_state_on_the_bound_stops_compiled_lsoda_at_the_bound() -> None:
+    # dq0 = 1e8 rad/s: one of LSODA's trial states lands exactly on the bound, where the compiled
+    # barrier's 1/(Delta^2 - e^2) divided by zero (a ZeroDivisionError out of odeint); now that
+    # derivative is NaN, LSODA rejects it and the bound event stops the run, as on the reference path
+    sc = bc.paper_scenario().replace(duration=1.0, dq0=[1e8, 1e8], solver=bc.SolverOptions(method="LSODA"))
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = bc.simulate(sc)
+    assert r.meta["path"] == "fast" and "reached the bound" in r.status
+    # the stop state is on the bound to the event's margin (1e-6 relative)
+    assert abs(abs(r.e[-1, 0]) - np.deg2rad(7.0)) < 1e-5 * np.deg2rad(7.0)
+
+
+def test_a_sampled_run_of_one_sample_at_a_huge_rate() -> None:
+    # duration 1e-300 s at 1e300 Hz: one sample; its log_every did not fit the compiled loop's
+    # integers (OverflowError); both loops give the one row
+    sc = sampled().replace(duration=1e-300, rate_hz=1e300)
+    for fast in (None, False):
+        r = bc.simulate(sc, fast=fast)
+        assert r.completed and r.t.tolist() == [0.0], fast
+
+
 def test_cli_exits_4_and_saves_the_stalled_run(tmp_path: Path) -> None:
     text = (Path(bc.__file__).parent / "scenarios" / "paper.toml").read_text()
     text = text.replace("k = [80.0, 20.0]", "k = [1e9, 1e9]").replace("duration_s = 60.0", "duration_s = 1.0")

@@ -97,6 +97,11 @@ def bound_vector(name: str, value: ArrayLike, n: int | None = None, *, broadcast
     with the conversion spelled out.
     """
     d = vector(name, value, n, positive=True, broadcast=broadcast)
+    if not (d >= 1e-150).all():  # the barrier's 1 / Delta^2 overflows below ~1e-154
+        i = int(np.flatnonzero(d < 1e-150)[0])
+        raise ConfigurationError(
+            f"{name}[{i + 1}] = {d[i]:g} rad is too small: the barrier gain K / Delta^2 overflows; {name} is in "
+            f"radians (e.g. {np.deg2rad(1.0):.6g} for 1 deg)")
     bad = np.flatnonzero(d >= np.pi)
     if bad.size:
         i = int(bad[0])

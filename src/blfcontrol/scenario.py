@@ -88,6 +88,14 @@ class SolverOptions:
             raise ConfigurationError(
                 f"solver rtol = {self.rtol:g} is below what double precision can deliver; use >= 1e-13"
             )
+        if self.rtol >= 1.0:
+            raise ConfigurationError(
+                f"solver rtol = {self.rtol:g} controls nothing (a relative error of 100 % or more); use < 1, "
+                "e.g. 1e-6 for a quick run")
+        if self.atol < 1e-20:  # the error scale of a state at 0 is atol: below this the step-size
+            raise ConfigurationError(  # selection's norms overflow (1e-300 gave divisions by zero)
+                f"solver atol = {self.atol:g} is below what the step control can use; use >= 1e-20 (the "
+                "states are angles, rates and parameter estimates of order 1e-3 .. 1e2)")
         ms = float(self.max_step)
         if not ms > 0:
             raise ConfigurationError(f"solver max_step must be > 0, got {self.max_step}")

@@ -517,7 +517,10 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
             th, dist = seg_theta[s], seg_dist[s]
 
             def f(y, tt, th=th, dist=dist, flag=stop.flag):  # noqa: ANN001, ANN202
-                rhs_views(tt, y, dx, model, th, dist, limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, flag)
+                try:
+                    rhs_views(tt, y, dx, model, th, dist, limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, flag)
+                except ZeroDivisionError:  # a trial state exactly on the bound (the barrier's 1/(Delta^2 - e^2)):
+                    dx[:] = np.nan  # not finite, as NumPy's inf there: LSODA rejects it (dq0 = 1e8 gave a traceback)
                 return dx
 
             def solve(x_start, times, f=f):  # noqa: ANN001, ANN202

@@ -461,7 +461,10 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
     n_samples = int(math.floor(sc.duration * sc.rate_hz + 1e-9))
     mprm = sc.robot.kernel_params()
     lp_a, lp = _views(loop_dtype(n, p, mprm.size))
-    lp.Ts, lp.n_samples, lp.substeps, lp.log_every = 1.0 / sc.rate_hz, n_samples, int(sc.substeps), sc.log_every
+    # logging every k > n_samples samples logs sample 0 alone, as every n_samples + 1 does (a
+    # log_every of a huge rate's short run does not fit the loop's integers)
+    lp.Ts, lp.n_samples, lp.substeps = 1.0 / sc.rate_hz, n_samples, int(sc.substeps)
+    lp.log_every = min(sc.log_every, n_samples + 1)
     lp.resolution, lp.delay = float(sc.sensor.resolution), int(sc.sensor.delay_samples)
     lp.safe, lp.strict = sc.fault_mode == "safe", bool(sc.strict)
     lp.model, lp.trajectory = type(sc.robot).kernel, type(sc.trajectory).kernel
