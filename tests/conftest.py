@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
+import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +15,22 @@ from click.testing import CliRunner
 
 import blfcontrol as bc
 from blfcontrol.cli import cli
+
+
+def simulate_with_sigint(sc: bc.Scenario, after_s: float = 1.0) -> bc.SimResult:
+    """``bc.simulate(sc)`` with a real SIGINT sent to this process ``after_s`` seconds in."""
+    timer = threading.Timer(after_s, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        return bc.simulate(sc)
+    finally:
+        timer.cancel()
+
+
+@pytest.fixture()
+def sigint_run() -> Callable[..., bc.SimResult]:
+    """:func:`simulate_with_sigint`, for tests of Ctrl-C mid-run."""
+    return simulate_with_sigint
 
 
 @pytest.fixture(scope="session")

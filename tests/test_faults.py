@@ -254,26 +254,17 @@ def test_ctrl_c_keeps_what_was_simulated_in_continuous_time() -> None:
 
 
 @pytest.mark.parametrize("loop", ["sampled", "DOP853"])
-def test_a_real_sigint_without_progress_keeps_the_partial_run(loop: str) -> None:
+def test_a_real_sigint_without_progress_keeps_the_partial_run(loop: str, sigint_run) -> None:
     """A real SIGINT in the middle of a compiled loop, with no progress callback: Python raises it
     after the compiled call returns, at the loop's own test (not inside the call's try, as a
     KeyboardInterrupt raised from a callback is); the partial run is still returned, status
     interrupted, and its rows are those of the uninterrupted run."""
-    import os
-    import signal
-    import threading
-
     if loop == "sampled":  # ~4 s of wall time, one row in 100 kept
         sc = bc.load_scenario("paper_sampled").replace(duration=20000.0, output_dt=0.1)
     else:  # ~2 s
         sc = bc.paper_scenario().replace(duration=3000.0, output_dt=0.01)
     bc.simulate(sc.replace(duration=0.1))  # loaded
-    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
-    try:
-        r = bc.simulate(sc)
-    finally:
-        timer.cancel()
+    r = sigint_run(sc, 1.0)
     assert r.status.endswith("interrupted (Ctrl-C)") and not r.completed, r.status
     assert 0 < r.t[-1] < sc.duration
     whole = bc.simulate(sc)

@@ -6,10 +6,7 @@ the partial result)."""
 
 from __future__ import annotations
 
-import os
-import signal
 import sys
-import threading
 
 import numpy as np
 import pytest
@@ -117,19 +114,14 @@ def test_a_crawling_run_ends_as_stalled(opts: bc.SolverOptions) -> None:
 
 
 @METHODS
-def test_ctrl_c_keeps_the_rows_so_far(opts: bc.SolverOptions) -> None:
+def test_ctrl_c_keeps_the_rows_so_far(opts: bc.SolverOptions, sigint_run) -> None:
     """SIGINT in the middle of the integration: the partial result, status interrupted; the rows
     are those of an uninterrupted run."""
     sc = bc.paper_scenario().replace(duration=3000.0, solver=opts)
     if opts.method == "CVODE":  # ~20x faster: a longer run with fewer rows, so 1 s falls in its integration
         sc = sc.replace(duration=40000.0, output_dt=0.02)
     bc.simulate(sc.replace(duration=0.1))  # loaded
-    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
-    try:
-        r = bc.simulate(sc)
-    finally:
-        timer.cancel()
+    r = sigint_run(sc, 1.0)
     assert "interrupted" in r.meta["status"], r.meta["status"]
     assert 0 < r.t[-1] < sc.duration
     whole = bc.simulate(sc.replace(duration=float(r.t[-1])))

@@ -226,12 +226,13 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
                 next_report[0] = t + report_every
                 progress(min(t / T, 1.0))
             dX = np.concatenate([dq, ddq, dxc])
-            if not math.isfinite(dX.sum()) and t == a and np.array_equal(X, x):
-                raise _NoStart  # the derivative at the segment's start (see below)
-            if not math.isfinite(dX.sum()) and math.isnan(nonfinite_at[0]):
-                # a NaN or inf anywhere makes the sum non-finite; the solver rejects such steps
-                # and gives up with its partial solution, which is kept (see below)
-                nonfinite_at[0] = t
+            if not math.isfinite(dX.sum()):  # a NaN or inf anywhere makes the sum non-finite
+                if t == a and np.array_equal(X, x):
+                    raise _NoStart  # the derivative at the segment's start (see below)
+                if math.isnan(nonfinite_at[0]):
+                    # the solver rejects such steps and gives up with its partial solution, which
+                    # is kept (see below)
+                    nonfinite_at[0] = t
             return dX
 
         def make_event(i: int) -> Callable[[float, FloatArray], float]:
