@@ -614,9 +614,7 @@ def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r
     """Bisect ``(t_a, t_b)`` for the bound event, integrating from ``x_a`` at ``t_a``, to a few
     ulps as the explicit path does; the stop state goes to ``X[r]``. Returns ``(t_stop, joint,
     nfev)``, or None when no joint's event fires in the interval. An integration that fails
-    (the barrier's blow-up lies beyond the event bound) counts as past the event; one that runs
-    out of steps (LSODA's "excess work", e.g. a tiny max_step) says nothing of the bound and does
-    not (it made a stop "at the bound" with |e| = 2.9 deg of a 7 deg bound)."""
+    (the barrier's blow-up lies beyond the event bound) counts as past the event."""
     n = lower_ev.shape[0]
     g_a, g = np.empty(n), np.empty(n)
     bound_margins(t_a, x_a, tkind, tprm, lower_ev, upper_ev, Q, g_a)
@@ -626,8 +624,6 @@ def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r
         """``(x(tm), fired)``, x None if the integration fails before tm."""
         Y, info = solve(x_a, np.array([t_a, tm]))
         nfev[0] += int(info["nfe"][-1]) if info["nfe"].size else 0
-        if "xcess work" in info["message"]:
-            return None, False
         if info["message"] != "Integration successful." or not np.all(np.isfinite(Y[-1])):
             return None, True
         bound_margins(tm, Y[-1], tkind, tprm, lower_ev, upper_ev, Q, g)
