@@ -134,6 +134,11 @@ API_CASES = [
          ("atol", "1e-300", ">= 1e-20")),
     Case("Delta so small its barrier gain overflows", lambda tmp: _paper().replace(Delta=1e-300, e0=0.0),
          ("Delta[1]", "1e-300", "too small", "radians")),
+    # max_step = 5e-324 ended in lu_factor's ValueError (BDF, Radau) or a run that never returned (LSODA)
+    Case("max_step not above the stall step", lambda tmp: SolverOptions(max_step=1e-9),
+         ("max_step", "1e-09", "stall_step", "1e-07")),
+    Case("stall step too small to fire", lambda tmp: SolverOptions(max_step=1e-3, stall_step=1e-300),
+         ("stall_step", "1e-300", ">= 1e-15")),
     Case("unknown solver", lambda tmp: SolverOptions(method="euler"), ("method", "'euler'", "DOP853")),
     Case("output_dt not a multiple of the period",
          lambda tmp: _paper().replace(mode="sampled", output_dt=0.0015), ("output_dt", "0.0015", "multiple")),

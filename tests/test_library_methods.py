@@ -114,6 +114,45 @@ def test_a_crawling_run_ends_as_stalled(opts: bc.SolverOptions) -> None:
 
 
 @METHODS
+def test_a_crawl_far_inside_the_bound_is_a_stall_not_the_bound_event(opts: bc.SolverOptions) -> None:
+    """Rows 10 s apart and a stall rate of 1 s: LSODA runs out of steps (``mxstep``) before the
+    first row, with |e| far inside its bound. That is a stall: the run used to bisect the failed
+    row for a bound event and report "reached the bound" at |e_1| = 2.05 deg of 7."""
+    sc = bc.paper_scenario().replace(duration=20.0, output_dt=10.0, solver=bc.SolverOptions(
+        method=opts.method, stall_step=1.0, stall_steps=50))
+    r = bc.simulate(sc)
+    assert "stalled" in r.meta["status"], r.meta["status"]
+    assert not r.meta["crossings"]
+    assert np.all(np.abs(r.e) < 0.5 * sc.Delta)
+
+
+def test_a_failed_odeint_call_is_read_only_where_lsoda_wrote() -> None:
+    """``odeint`` leaves its info arrays uninitialized after the call that failed;
+    :func:`~blfcontrol.fast.continuous.failed_call` finds that call from the entries before it.
+    Checked on a real failure (y' = y^2, y(0) = 1 blows up at t = 1, so the call to t = 1.0 is the
+    one that fails) and with the entries after it overwritten by values that would mislead a
+    maximum (1e300, NaN, times already passed)."""
+    import warnings
+
+    from scipy.integrate import odeint
+
+    from blfcontrol.fast.continuous import failed_call
+
+    times = np.linspace(0.0, 2.0, 21)  # times[10] == 1.0 exactly
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        Y, info = odeint(lambda y, t: y * y, [1.0], times, full_output=True, mxstep=5000)
+    assert info["message"] != "Integration successful."
+    j, t = failed_call(times, info)
+    assert j == 10
+    assert 0.9 <= t < 1.0  # LSODA got past the last time it reached, short of the singularity
+    np.testing.assert_allclose(Y[1:j, 0], 1.0 / (1.0 - times[1:j]), rtol=1e-5)  # odeint's default tolerances
+    for junk in (1e300, np.nan, 0.5):
+        info["tcur"][j:] = junk
+        assert failed_call(times, info) == (j, t)
+
+
+@METHODS
 def test_ctrl_c_keeps_the_rows_so_far(opts: bc.SolverOptions, sigint_run) -> None:
     """SIGINT in the middle of the integration: the partial result, status interrupted; the rows
     are those of an uninterrupted run."""

@@ -100,7 +100,17 @@ class SolverOptions:
         if not ms > 0:
             raise ConfigurationError(f"solver max_step must be > 0, got {self.max_step}")
         object.__setattr__(self, "max_step", ms)
-        object.__setattr__(self, "stall_step", finite_scalar("solver stall_step", self.stall_step, positive=True))
+        stall = finite_scalar("solver stall_step", self.stall_step, positive=True)
+        if stall < 1e-15:  # a step this small no longer moves t (double spacing at t = 60 s: 7e-15 s): a
+            raise ConfigurationError(  # guard below it never fires (max_step 5e-324 hung LSODA)
+                f"solver stall_step = {stall:g} s is below 1e-15 s, where steps no longer move the time "
+                "of a run of seconds: the stall guard would never fire; use >= 1e-15 (default 1e-7)")
+        if ms <= stall:  # every step <= max_step: the run would crawl at the stall rate or below it
+            raise ConfigurationError(
+                f"solver max_step = {ms:g} s is not above stall_step = {stall:g} s: every step would be "
+                "at most the stall step, so the run would stop as stalled (or crawl); raise max_step or "
+                "lower stall_step")
+        object.__setattr__(self, "stall_step", stall)
         n = self.stall_steps
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ConfigurationError(f"solver stall_steps must be an integer >= 1, got {n!r}")

@@ -16,11 +16,17 @@ disturbances' switching times (a new ``solve_ivp`` per segment on the reference 
 from __future__ import annotations
 
 import math
+import warnings
 from functools import cache
 
 import numpy as np
 from numba import carray, cfunc, njit, types
 from scipy.integrate import RK45, odeint
+
+try:
+    from scipy.integrate import ODEintWarning
+except ImportError:  # exported from SciPy 1.12 on; before, it is only in a private module
+    ODEintWarning = Warning
 
 from .._struct import borrowed, new_record
 from ..actuators import kernel_limits
@@ -524,8 +530,10 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                 return dx
 
             def solve(x_start, times, f=f):  # noqa: ANN001, ANN202
-                return odeint(f, x_start, times, rtol=rtol, atol=atol, tcrit=[tb], hmax=hmax, mxstep=mxstep,
-                              full_output=True, printmessg=False)
+                with warnings.catch_warnings():  # a failure is the run's status, with its reason: odeint's
+                    warnings.simplefilter("ignore", ODEintWarning)  # "Run with full_output = 1" would mislead
+                    return odeint(f, x_start, times, rtol=rtol, atol=atol, tcrit=[tb], hmax=hmax, mxstep=mxstep,
+                                  full_output=True, printmessg=False)
 
             nfev += 1
             if not np.isfinite(f(x, t_now)).all():  # no step can start (e.g. dq0 = 1e300; odeint's failure
@@ -540,12 +548,12 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                 if times.size < 2:
                     break
                 Y, info = solve(x, times)
-                nfe, nst, tcur = info["nfe"], info["nst"], info["tcur"]
+                nst = info["nst"]
                 ok = info["message"] == "Integration successful."
-                nfev += int(nfe[-1]) if nfe.size else 0
-                # the requested times reached: all, or (after a failure) those up to tcur
-                reached = times.size - 1 if ok else int(np.searchsorted(times, np.max(tcur) if tcur.size else t_now,
-                                                                          side="right")) - 1
+                # the requested times reached: all, or (after a failure) those before the one it failed on
+                j_fail, t_fail = (times.size - 1, np.nan) if ok else failed_call(times, info)
+                nfev += int(info["nfe"][j_fail - 1])  # the calls' counts are cumulative
+                reached = times.size - 1 if ok else j_fail - 1
                 k = min(reached, upto - rows)  # grid rows among them
                 finite = np.all(np.isfinite(Y[1:1 + k]), axis=1)
                 nonfinite = not finite.all()  # LSODA can accept a step of NaN: keep the rows before it
@@ -555,11 +563,15 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                 row_steps[rows:rows + k] = steps + nst[:k]
                 if bounded:
                     r = first_event_row(t_grid, X, rows, rows + k, tkind, tprm, lower_ev, upper_ev, wk.Q, g_old, g)
-                    if r < 0 and not ok and not stop.hit:  # failed before the next row: an event on the way?
+                    # failed before the next row: an event on the way? Not if LSODA failed far inside
+                    # the bounds (out of steps, say, with a tiny max_step): nothing to bisect for then
+                    if r < 0 and not ok and not stop.hit and (
+                            nonfinite or not np.all(np.isfinite(Y[j_fail]))
+                            or at_event_bound(t_fail, Y[j_fail], tkind, tprm, lower_ev, upper_ev, wk.Q, g)):
                         r = rows + k
                     if r >= 0:
-                        t_a = float(t_grid[r - 1])
-                        t_b = float(t_grid[r]) if r < rows + k else float(np.max(tcur))
+                        # the interval ending at row r, or at the requested time LSODA failed on its way to
+                        t_a, t_b = float(t_grid[r - 1]), float(times[r - rows + 1])
                         found = _locate_event(solve, X[r - 1], t_a, t_b, tkind, tprm, lower_ev, upper_ev, wk.Q, X, r)
                         if found is not None:
                             t_stop, joint, extra = found
@@ -573,13 +585,12 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                 if stop.hit:
                     return rows, nfev, float(t_grid[rows - 1]), 5, -1, True, None
                 if not ok:
-                    t_fail = float(np.max(tcur)) if tcur.size else t_now
                     X[rows] = X[rows - 1]
                     if "xcess work" in info["message"]:  # more steps between two rows than the stall rate allows
                         return rows + 1, nfev, float(t_grid[rows - 1]), 3, -1, False, None
                     if nonfinite:
                         return rows + 1, nfev, float(t_grid[rows - 1]), 4, -1, False, None
-                    return rows + 1, nfev, t_fail, 2, -1, False, f"LSODA: {info['message']}"
+                    return rows + 1, nfev, float(t_fail), 2, -1, False, f"LSODA: {info['message']}"
                 steps += int(nst[-1]) if nst.size else 0
                 x, t_now = Y[-1].copy(), float(times[-1])
                 if progress is not None:
@@ -589,6 +600,32 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
     if progress is not None:
         progress(1.0)
     return rows, nfev, np.nan, 0, -1, False, None
+
+
+def at_event_bound(t, x, tkind, tprm, lower_ev, upper_ev, Q, g):  # noqa: ANN001, ANN201
+    """Whether some joint's ``e`` at ``(t, x)`` is past its event bound or within the event's own
+    margin inside it (``BOUND_EVENT_MARGIN`` of the bound): where LSODA fails when the barrier
+    blows up, as opposed to a failure far inside (out of steps with a tiny max_step, say)."""
+    bound_margins(t, x, tkind, tprm, lower_ev, upper_ev, Q, g)
+    return bool(np.any(g <= BOUND_EVENT_MARGIN * np.minimum(lower_ev, upper_ev)))
+
+
+def failed_call(times, info):  # noqa: ANN001, ANN201
+    """For an ``odeint(..., times, full_output=True)`` that failed: ``(j, t)``, the index of the
+    requested time LSODA failed on its way to (``1 <= j < times.size``; the output rows ``1 ..
+    j - 1`` are states at those times, row ``j`` the state it reached) and the time it reached.
+
+    ``odeint`` fills ``info``'s arrays only up to the failing call (entry ``j - 1``) and leaves the
+    rest as it was allocated (uninitialized memory: taking their maximum gave stop times that
+    differed between identical runs). So they are read in order: every call that succeeds ends
+    at or past its requested time (``tcur[i - 1] >= times[i]``), the failing one short of it;
+    the first entry short of its time is the failing call's, and every entry before it is one
+    that LSODA wrote."""
+    short = info["tcur"] < times[1:]  # entries after the failing one may be anything: only the first True counts
+    j = int(np.argmax(short)) + 1
+    if not short[j - 1]:  # cannot happen (a call that fails stops short of its time): trust no row
+        return 1, float(times[0])
+    return j, float(info["tcur"][j - 1])
 
 
 @njit(cache=True)
@@ -646,6 +683,8 @@ def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r
         x_hi, _ = state_at(lo)
         hi = lo
         if x_hi is None:
+            return None
+        if not at_event_bound(hi, x_hi, tkind, tprm, lower_ev, upper_ev, Q, g):  # LSODA failed far inside
             return None
     X[r] = x_hi
     bound_margins(hi, x_hi, tkind, tprm, lower_ev, upper_ev, Q, g)
