@@ -126,6 +126,9 @@ API_CASES = [
     Case("Gamma wrong size", lambda tmp: _blf(Gamma=np.eye(2)), ("Gamma", "(5, 5)", "(2, 2)")),
     Case("theta_hat0 wrong length", lambda tmp: _blf(theta_hat0=[1.0, 2.0]), ("theta_hat0", "5 entries", "got 2")),
     Case("duration zero", lambda tmp: _paper().replace(duration=0.0), ("duration", "0.0", "> 0")),
+    # 1e300 s with 10 output rows: the solver ran on for ever
+    Case("continuous run too long", lambda tmp: _paper().replace(duration=1e300, output_dt=1e299),
+         ("duration", "1e+300", "1e+07")),
     Case("rtol below double precision", lambda tmp: SolverOptions(rtol=1e-20), ("rtol", "1e-20", ">= 1e-13")),
     # rtol = 1e300 ended in lu_factor's or brentq's ValueError; atol = 1e-300 in a ZeroDivisionError
     # of the compiled pairs and a reference LSODA that never returned

@@ -285,9 +285,10 @@ ControllerSpec = BLFSpec | DCALSpec | PDSpec
 
 #: Largest sizes a scenario may ask for (checked on construction, before anything is allocated):
 #: result rows (duration / output step), sampled-mode samples, plant steps per sample, torque
-#: pulses (each joint entry counts).
+#: pulses (each joint entry counts), and a continuous run's simulated seconds (the sampled limit
+#: at 1 kHz: a solver takes ~200 steps a simulated second on the paper's run, so 1e7 s is hours).
 SIZE_LIMITS: dict[str, int] = {"output_rows": 20_000_000, "samples": 10_000_000_000, "substeps": 10_000,
-                               "pulses": 100_000}
+                               "pulses": 100_000, "continuous_seconds": 10_000_000}
 
 _MJCF_CHECKED: weakref.WeakKeyDictionary[Any, set[tuple[str, int, int]]] = weakref.WeakKeyDictionary()
 
@@ -523,6 +524,10 @@ class Scenario:
                 f"the result would have {rows:.3g} rows (duration {self.duration:g} s / output step "
                 f"{self.effective_output_dt:g} s), more than the limit of {SIZE_LIMITS['output_rows']:.0e} (about "
                 f"{rows * (3 + 6 * self.n + self.robot.p) * 8 / 2**30:.3g} GiB): raise output_dt or shorten the run")
+        if self.mode == "continuous" and self.duration > SIZE_LIMITS["continuous_seconds"]:
+            raise ConfigurationError(  # duration = 1e300 with 10 rows: the solver never finished
+                f"duration = {self.duration:g} s is more than the limit of {SIZE_LIMITS['continuous_seconds']:.0e} s "
+                "for a continuous run (~200 solver steps a simulated second: 1e7 s is hours); shorten the run")
         if self.mode == "sampled":
             samples = self.duration * self.rate_hz
             if samples > SIZE_LIMITS["samples"]:
