@@ -193,17 +193,47 @@ def test_workers_are_capped_at_the_runs_and_the_cores(tmp_path) -> None:  # noqa
     assert f"note: --workers 1000 reduced to {min(2, cores)}" in res.stderr
 
 
-def test_an_invalid_draw_is_a_row_and_the_sweep_goes_on(tmp_path: Path) -> None:
+@pytest.mark.parametrize("bad", [0, 1])
+def test_an_invalid_draw_is_a_row_and_the_sweep_goes_on(tmp_path: Path, bad: int) -> None:
     """A grid value that one run cannot use (here a negative K) gives that run a row saying why;
-    the runs before and after it are done."""
+    the other runs are done. Also as the first run, which used to make the sweep fail to load."""
     (tmp_path / "base.toml").write_text(BASE.read_text().replace("duration_s = 60.0", "duration_s = 0.2"))
+    values = [[2.0, 2.0], [4.0, 4.0]]
+    values.insert(bad, [-1.0, 2.0])
     f = tmp_path / "sw.toml"
     f.write_text('[sweep]\nbase = "base.toml"\nlate_after_s = 0.1\n[[sweep.grid]]\nkey = "controller.K"\n'
-                 'values = [[2.0, 2.0], [-1.0, 2.0], [4.0, 4.0]]\n')
+                 f'values = {values}\n')
     rows = bc.run_sweep(bc.load_sweep(f), tmp_path / "out", workers=1)
     assert [r["run"] for r in rows] == [0, 1, 2]
-    assert rows[1]["status"].startswith("failed: invalid scenario:") and "controller.K" in rows[1]["status"]
-    assert rows[0]["status"] == rows[2]["status"] == "completed"
+    assert rows[bad]["status"].startswith("failed: invalid scenario:") and "controller.K" in rows[bad]["status"]
+    assert [r["status"] for r in rows if r["run"] != bad] == ["completed", "completed"]
+
+
+def test_a_sweep_none_of_whose_runs_builds_is_refused_on_loading(tmp_path: Path) -> None:
+    f = tmp_path / "sw.toml"
+    f.write_text('[sweep]\nbase = "paper"\n[[sweep.grid]]\nkey = "controller.K"\nvalues = [[-1.0, 2.0], [-2.0, 2.0]]\n')
+    with pytest.raises(bc.ConfigurationError, match=r"controller\.K.*no other run of the sweep builds"):
+        bc.load_sweep(f)
+
+
+def test_a_run_that_fails_inside_the_library_is_a_row_asking_for_a_report(tmp_path: Path,
+                                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """An error that is not the library's own (a fault of the library) in one run: that run's row
+    says so, the other runs are done (one such run stopped the whole sweep, with no table)."""
+    sim = sys.modules["blfcontrol.simulate"]  # the module (the package's attribute is the function)
+    f = write_sweep(tmp_path, runs=3, duration=0.05, grid=False)
+    real = sim.run_figures
+
+    def flaky(sc, **kw):  # noqa: ANN001, ANN003, ANN202
+        if sc.seed == 6:  # run 1 (the sweep's seed 5, plus the run)
+            raise ValueError("a fault of the library")
+        return real(sc, **kw)
+
+    monkeypatch.setattr(sim, "run_figures", flaky)
+    rows = bc.run_sweep(bc.load_sweep(f), tmp_path / "out", workers=1)
+    assert [r["status"].startswith("failed: internal error") for r in rows] == [False, True, False]
+    assert "ValueError: a fault of the library" in rows[1]["status"]
+    assert (tmp_path / "out" / "runs.csv").exists()
 
 
 def test_journal_is_checked_line_by_line(tmp_path: Path) -> None:

@@ -233,9 +233,29 @@ def sweep_from_dict(
     spec = SweepSpec(base=base, base_dir=base_path.resolve().parent, grid=tuple(grid), random=tuple(random),
                      runs=runs, seed=seed, late_after_s=float(late), timeseries=ts, source=source,
                      name=str(sw.get("name", Path(source).stem)), root=root)
-    # build the first run now, so that a bad key fails before any work starts
-    _scenario_for(spec, 0)
+    # build a run now, so that a bad key fails before any work starts; a run whose value is bad
+    # (a negative gain drawn or gridded) is a "failed: invalid scenario" row, wherever it falls,
+    # so the first run that builds will do (run 0 alone made such a sweep fail at its first point)
+    try:
+        _scenario_for(spec, 0)
+    except ConfigurationError as exc:
+        tried = min(spec.total, SCENARIO_TRIES)
+        if not any(_builds(spec, i) for i in range(1, tried)):
+            others = "no other run of the sweep builds" if tried == spec.total else f"nor do runs 1..{tried - 1}"
+            raise ConfigurationError(f"{exc}; {others}") from None
     return spec
+
+
+#: Runs :func:`sweep_from_dict` tries to build before it calls a sweep's scenario invalid.
+SCENARIO_TRIES = 100
+
+
+def _builds(spec: SweepSpec, i: int) -> bool:
+    try:
+        _scenario_for(spec, i)
+    except ConfigurationError:
+        return False
+    return True
 
 
 def _run_inputs(spec: SweepSpec, i: int) -> dict[str, Any]:
@@ -355,14 +375,17 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
             s = summarize(r, late_after=spec.late_after_s)
         else:  # only the row's figures (the compiled sampled loop computes them without a log)
             s = run_figures(sc, late_after=spec.late_after_s)
-    except BlfControlError as exc:
+    except Exception as exc:  # noqa: BLE001 - every error of one run is that run's row
         # a run that raises (a strict-mode crossing, a run that could not start) is a result of
-        # the sweep, not the end of it: its row says what happened and the others go on
+        # the sweep, not the end of it: its row says what happened and the others go on. An error
+        # that is not the library's own is a fault of the library: the row says to report it
+        # (one such run stopped the whole sweep, and a resumed sweep met it again)
+        what = "" if isinstance(exc, BlfControlError) else "internal error (please report it, with this run's inputs): "
         row = {"run": i, "seed": spec.seed + i, **{f"in.{k}": json.dumps(v) for k, v in values.items()}}
         row.update({f"bound_ratio_{j + 1}": float("nan") for j in range(sc.n)})
         row.update(peak_bound_ratio=float("nan"), crossings=-1, constraint_held=False,
                    late_error_deg=float("nan"), peak_torque_Nm=float("nan"),
-                   status=f"failed: {type(exc).__name__}: {exc}", wall_s=time.perf_counter() - w0)
+                   status=f"failed: {what}{type(exc).__name__}: {exc}", wall_s=time.perf_counter() - w0)
         return row
     wall = time.perf_counter() - w0
     late = s.get(f"max_abs_error_after_{spec.late_after_s:g}s_deg")
