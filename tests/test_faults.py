@@ -150,12 +150,12 @@ def test_a_trial_state_on_the_bound_stops_compiled_lsoda_at_the_bound() -> None:
 
 
 def test_a_sampled_run_of_one_sample_at_a_huge_rate() -> None:
-    # duration 1e-300 s at 1e300 Hz: one sample; its log_every did not fit the compiled loop's
-    # integers (OverflowError); both loops give the one row
+    # duration 1e-300 s at 1e300 Hz: one sample period; its log_every did not fit the compiled
+    # loop's integers (OverflowError); both loops give the two rows, the start and the last sample
     sc = sampled().replace(duration=1e-300, rate_hz=1e300)
     for fast in (None, False):
         r = bc.simulate(sc, fast=fast)
-        assert r.completed and r.t.tolist() == [0.0], fast
+        assert r.completed and r.t.tolist() == [0.0, 1e-300], fast
 
 
 def test_cli_exits_4_and_saves_the_stalled_run(tmp_path: Path) -> None:

@@ -235,3 +235,25 @@ def test_a_duration_between_samples_is_said() -> None:
         assert r.t[-1] == 2.0
         assert summarize(r)["note"].startswith("the last sample is at t = 2 s: duration 2.5 s is not a whole")
     assert "note" not in summarize(bc.simulate(sc.replace(duration=3.0)))
+
+
+def test_a_run_ends_at_its_last_sample_when_that_is_no_logged_one() -> None:
+    """1.0005 s at 10 kHz, logged every 1 ms: the rows are every tenth sample and the last one
+    (t = 1.0005 s), as the continuous grid ends at the duration; both paths alike, and the
+    figures a sweep computes without a log are those of these rows. A run on the logging grid
+    keeps its rows."""
+    from blfcontrol.analysis import summarize
+    from blfcontrol.simulate import run_figures
+
+    sc = bc.load_scenario("paper_sampled").replace(duration=1.0005, rate_hz=1e4, output_dt=1e-3)
+    assert sc.log_rows == 1002
+    fast, ref = bc.simulate(sc), bc.simulate(sc, fast=False)
+    for r in (fast, ref):
+        assert r.t.size == 1002 and r.t[-2] == 1.0 and r.t[-1] == 1.0005
+    # the two paths' loops do the same arithmetic in a different order: they agree to rounding
+    # (~1e-15 rad measured over these 10^4 samples; the bounds leave a factor of 1000)
+    np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.theta_hat[-1], ref.theta_hat[-1], rtol=1e-10)
+    figures, whole = run_figures(sc, late_after=0.5), summarize(fast, late_after=0.5)
+    assert figures["max_abs_error_deg"] == whole["max_abs_error_deg"]
+    assert bc.simulate(sc.replace(duration=1.0)).t.size == 1001

@@ -49,10 +49,11 @@ BOUND_EVENT_MARGIN = 1e-6
 
 
 def output_grid(t0: float, duration: float, dt: float) -> FloatArray:
-    """The result's time grid: ``t0, t0 + dt, ...`` and the end time."""
+    """The result's time grid: ``t0, t0 + dt, ...`` and the end time (also of a run shorter than
+    ``dt``: a duration of 1e-12 s gave the grid ``[0]``)."""
     n_steps = int(np.floor(duration / dt + 1e-9))
     t = t0 + dt * np.arange(n_steps + 1)
-    if t0 + duration - t[-1] > 1e-9 * dt:
+    if t0 + duration - t[-1] > 1e-9 * min(dt, duration):
         t = np.append(t, t0 + duration)
     return t
 
@@ -257,7 +258,7 @@ def run_meta(scenario: Scenario, status: str, crossings: list[dict[str, float]])
         "seed": int(scenario.seed),
     }
     if scenario.mode == "sampled":
-        last = math.floor(scenario.duration * scenario.rate_hz + 1e-9) / scenario.rate_hz
+        last = scenario.n_samples / scenario.rate_hz
         if last < scenario.duration * (1 - 1e-12):  # the duration is not a whole number of samples
             meta["note"] = (f"the last sample is at t = {last:.9g} s: duration {scenario.duration:g} s is not a whole "
                             f"number of sample periods (1/rate_hz = {1 / scenario.rate_hz:g} s)")

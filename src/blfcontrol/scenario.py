@@ -9,6 +9,7 @@ that run. Change one thing with :meth:`Scenario.replace`, e.g.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import weakref
 from dataclasses import dataclass, field
@@ -593,6 +594,19 @@ class Scenario:
     def sample_period(self) -> float:
         """``1 / rate_hz`` in s (sampled mode)."""
         return 1.0 / self.rate_hz
+
+    @property
+    def n_samples(self) -> int:
+        """Sampled mode: the samples after the first (``j = 0 .. n_samples``, at ``t = j / rate_hz``)."""
+        return int(math.floor(self.duration * self.rate_hz + 1e-9))
+
+    @property
+    def log_rows(self) -> int:
+        """Sampled mode: the result's rows: every :attr:`log_every`-th sample from ``j = 0``, and
+        the last sample (``t = n_samples / rate_hz``) when it is not one of them, so that a run
+        ends at its duration as the continuous grid does."""
+        n, k = self.n_samples, self.log_every
+        return n // k + 1 + (n % k != 0)
 
     @property
     def log_every(self) -> int:

@@ -385,7 +385,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctr
         rt = ctrl.realtime()
     n = scenario.n
     Ts = scenario.sample_period
-    n_samples = int(math.floor(scenario.duration * scenario.rate_hz + 1e-9))
+    n_samples = scenario.n_samples
     log_every = scenario.log_every
     act = scenario.actuator
 
@@ -393,7 +393,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctr
     plant = make_plant(scenario)
     plant.reset(q, dq)
     sensor = scenario.sensor.start(q, scenario.seed)
-    n_log = n_samples // log_every + 1
+    n_log = scenario.log_rows
     L = {name: np.empty((n_log, n)) for name in ("q", "dq", "e_f", "K_e", "tau_cmd", "tau")}
     L["t"] = np.empty(n_log)
     L["theta_hat"] = np.empty((n_log, len(ctrl.parameter_names)))
@@ -436,7 +436,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctr
             tau_cmd_prev = tau_cmd
             tau = act.apply_sampled(tau_cmd, tau_prev, Ts if j else 0.0) if j else act.apply_sampled(tau_cmd, tau_cmd, 0.0)
             tau_prev = tau
-            if j % log_every == 0:
+            if j % log_every == 0 or j == n_samples:  # the scenario's log_rows
                 s = rt.signals() if started else _idle_signals(ctrl, scenario.trajectory(t).q - q)
                 _log_row(L, li, t, q, dq, s | {"tau_cmd": tau_cmd}, tau)
                 li += 1

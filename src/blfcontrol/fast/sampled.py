@@ -289,7 +289,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
             core_step(t, e, Y, D, prm, bprm, st, False, zeros)
         apply_sampled_kernel(st.tau, tau_prev, Ts if j > 0 else 0.0, limit, rate_limit, applied)
         tau_prev[:] = applied
-        if j % log_every == 0:
+        if j % log_every == 0 or j == n_samples:  # the scenario's log_rows
             if figures:
                 _figures_row(cr, t, Q, q, applied, lower, upper, late_after)
             else:
@@ -458,11 +458,11 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
     ctrl = sc.build_controller() if ctrl is None else ctrl  # validates, and gives the checked gains
     n, p = sc.n, sc.robot.p
     core = pack_core(ctrl, adaptation=spec.adaptation, filter_method=spec.filter_method)
-    n_samples = int(math.floor(sc.duration * sc.rate_hz + 1e-9))
+    n_samples = sc.n_samples
     mprm = sc.robot.kernel_params()
     lp_a, lp = _views(loop_dtype(n, p, mprm.size))
-    # logging every k > n_samples samples logs sample 0 alone, as every n_samples + 1 does (a
-    # log_every of a huge rate's short run does not fit the loop's integers)
+    # logging every k > n_samples samples logs sample 0 (and the last) alone, as every n_samples + 1
+    # does (a log_every of a huge rate's short run does not fit the loop's integers)
     lp.Ts, lp.n_samples, lp.substeps = 1.0 / sc.rate_hz, n_samples, int(sc.substeps)
     lp.log_every = min(sc.log_every, n_samples + 1)
     lp.resolution, lp.delay = float(sc.sensor.resolution), int(sc.sensor.delay_samples)
@@ -509,7 +509,7 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
                    for f in sc.sensor.faults if f.start <= sc.duration)
     events = np.zeros((max(n_events, 1), 2))
     cross = np.zeros((MAX_CROSSINGS, 4))
-    log = new_log(1 if late_after is not None else n_samples // sc.log_every + 1, n, p)
+    log = new_log(1 if late_after is not None else sc.log_rows, n, p)
     Gi = np.linalg.inv(np.asarray(ctrl.Gamma, float))
     tprm = sc.trajectory.kernel_params()
     prm_a = np.array([core.prm])
