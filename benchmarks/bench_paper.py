@@ -2,11 +2,13 @@
 
 Prints, all measured in this run on this machine:
 
-(a) the paper's closed loop as a plain NumPy right-hand side for ``scipy.integrate.solve_ivp``
-    (written below the way a researcher would: states q, dq, w, theta_hat; output on the same
-    1 ms grid), with LSODA (the method a SciPy user picks for this stiff loop) and, for
-    reference, DOP853 (an explicit method), both at the project's tolerances rtol 1e-9,
-    atol 1e-11; each with its accuracy, the max |e| error against a Radau run at rtol 1e-11;
+(a) the paper's closed loop as a plain NumPy right-hand side (written below the way a researcher
+    would: states q, dq, w, theta_hat; output on the same 1 ms grid) integrated by LSODA (the
+    method a SciPy user picks for this stiff loop) through ``scipy.integrate.odeint``, (a') the
+    same through ``solve_ivp(method="LSODA")`` (~1.3x slower here: its steps are driven from
+    Python), and for reference (a'') ``solve_ivp``'s DOP853 (an explicit method), all at the
+    project's tolerances rtol 1e-9, atol 1e-11; each with its accuracy, the max |e| error against
+    a Radau run at rtol 1e-11. The ratios are against the faster of (a) and (a');
 (b) the controller in plain Python/NumPy stepping a MuJoCo model of the same arm at 1 kHz;
 (c) the limit: the sampled loop's arithmetic (regressor, barrier gain, filter, Stieltjes
     adaptation, saturation, one RK4 plant step) as one bare compiled loop, without logging,
@@ -25,10 +27,11 @@ import argparse
 import gc
 import statistics
 import time
+from types import SimpleNamespace
 
 import numpy as np
 from numba import njit
-from scipy.integrate import solve_ivp
+from scipy.integrate import odeint, solve_ivp
 
 import blfcontrol as bc
 
@@ -76,6 +79,12 @@ def plain_numpy(duration: float, method: str = "LSODA", rtol: float = 1e-9, atol
 
     x0 = np.concatenate([-E0, [0, 0], K_GAIN * E0, np.zeros(5)])
     t_eval = np.arange(0.0, duration + 1e-12, 1e-3)
+    if method == "odeint":  # the same LSODA through SciPy's older interface: no Python between steps
+        w0 = time.perf_counter()
+        Y, info = odeint(rhs, x0, t_eval, rtol=rtol, atol=atol, tfirst=True, full_output=True)
+        wall = time.perf_counter() - w0
+        assert info["message"] == "Integration successful.", info["message"]
+        return wall, SimpleNamespace(t=t_eval, y=Y.T), int(info["nfe"][-1])
     w0 = time.perf_counter()
     sol = solve_ivp(rhs, (0, duration), x0, method=method, t_eval=t_eval, rtol=rtol, atol=atol)
     wall = time.perf_counter() - w0
@@ -338,19 +347,26 @@ def main() -> None:  # noqa: PLR0915
         return float(np.max(np.abs(e[:m] - e_ref[:m])))
 
     rows = []
-    _, sol_l, nfev_l = plain_numpy(T, "LSODA")
+    _, sol_o, nfev_o = plain_numpy(T, "odeint")
+    _, sol_i, nfev_i = plain_numpy(T, "LSODA")
     t_d, sol_d, nfev_d = plain_numpy(T, "DOP853")
     th_bare, peak_bare = bare_loop(T)
     # the contenders in turn, REPEAT rounds, each its best round: a slow phase of the machine
     # (this VM's speed moves by tens of percent over seconds) then falls on all of them alike
     best, rounds = interleaved({
-        "a": lambda: plain_numpy(T, "LSODA"), "b": lambda: baseline_b(T), "bare": lambda: bare_loop(T),
+        "odeint": lambda: plain_numpy(T, "odeint"), "ivp": lambda: plain_numpy(T, "LSODA"),
+        "b": lambda: baseline_b(T), "bare": lambda: bare_loop(T),
         "cvode": lambda: bc.simulate(cvode), "lsoda": lambda: bc.simulate(lsoda), "dop": lambda: bc.simulate(dop),
         "sampled": lambda: bc.simulate(sampled)}, REPEAT)
-    t_l, t_b, t_bare, t_cc, t_cl, t_cd, t_s = (best[k] for k in ("a", "b", "bare", "cvode", "lsoda", "dop", "sampled"))
+    rounds["a"] = np.minimum(rounds["odeint"], rounds["ivp"]).tolist()  # the faster plain LSODA, each round
+    t_o, t_i, t_b, t_bare, t_cc, t_cl, t_cd, t_s = (best[k] for k in ("odeint", "ivp", "b", "bare", "cvode", "lsoda",
+                                                                       "dop", "sampled"))
+    t_l = min(t_o, t_i)  # the baseline of the ratios: the faster of (a) and (a')
+    base = "(a)" if t_o <= t_i else "(a')"
     r_c, r_l, r_d, r_s = bc.simulate(cvode), bc.simulate(lsoda), bc.simulate(dop), bc.simulate(sampled)
-    rows.append(("(a) plain NumPy RHS + solve_ivp LSODA", t_l, nfev_l, acc(error_of(sol_l)), "1x"))
-    rows.append(("(a') plain NumPy RHS + solve_ivp DOP853", t_d, nfev_d, acc(error_of(sol_d)), f"{t_l / t_d:.2f}x"))
+    rows.append(("(a) plain NumPy RHS + odeint (LSODA)", t_o, nfev_o, acc(error_of(sol_o)), f"{t_l / t_o:.2f}x"))
+    rows.append(("(a') plain NumPy RHS + solve_ivp LSODA", t_i, nfev_i, acc(error_of(sol_i)), f"{t_l / t_i:.2f}x"))
+    rows.append(("(a'') plain NumPy RHS + solve_ivp DOP853", t_d, nfev_d, acc(error_of(sol_d)), f"{t_l / t_d:.2f}x"))
     rows.append(("blfcontrol continuous, CVODE (compiled RHS)", t_cc, r_c.meta["solver"]["nfev"], acc(r_c.e),
                  f"{t_l / t_cc:.1f}x"))
     rows.append(("blfcontrol continuous, LSODA (compiled RHS)", t_cl, r_l.meta["solver"]["nfev"], acc(r_l.e),
@@ -358,7 +374,7 @@ def main() -> None:  # noqa: PLR0915
     rows.append(("blfcontrol continuous, DOP853 (compiled)", t_cd, r_d.meta["solver"]["nfev"], acc(r_d.e),
                  f"{t_l / t_cd:.1f}x"))
     print(f"\ncontinuous time (accuracy: max |e| error against solve_ivp Radau at rtol 1e-11, atol 1e-13, "
-          f"{nfev_radau} calls; ratio: speed against (a))")
+          f"{nfev_radau} calls; ratio: speed against the faster of (a), (a'), here {base})")
     print(f"{'run':<46}{'wall [s]':>10}{'rhs calls':>11}{'accuracy [rad]':>16}{'ratio':>8}")
     for name, wall, nfev, err, ratio in rows:
         print(f"{name:<46}{wall:>10.4f}{nfev:>11}{err:>16.2e}{ratio:>8}")
@@ -369,13 +385,15 @@ def main() -> None:  # noqa: PLR0915
             ("(b) plain Python controller + MuJoCo", t_b, ""),
             ("(c) limit: the arithmetic as one bare loop", t_bare, ""),
             ("blfcontrol sampled (compiled, logging)", t_s,
-             f"{t_l / t_s:.1f}x vs (a), {t_b / t_s:.1f}x vs (b), {t_s / t_bare:.2f}x the limit (c)")):
+             f"{t_o / t_s:.1f}x vs (a), {t_i / t_s:.1f}x vs (a'), {t_b / t_s:.1f}x vs (b), "
+             f"{t_s / t_bare:.2f}x the limit (c)")):
         print(f"{name:<46}{wall:>10.4f}{wall / n_s * 1e9:>9.0f} ns  {ratio}")
     print(f"  (c) theta_hat(T) = {np.round(th_bare, 4).tolist()}, peak |e| = {np.rad2deg(peak_bare):.4f} deg; "
           f"blfcontrol sampled: {np.round(r_s.theta_hat[-1], 4).tolist()}, "
           f"{np.rad2deg(np.abs(r_s.e).max()):.4f} deg (its filter is the first-order hold, (c)'s that of (b))")
     print(f"  ratios within each of the {REPEAT} rounds (median, lowest-highest): CVODE "
-          f"{round_ratios(rounds, 'a', 'cvode')} (a); sampled {round_ratios(rounds, 'a', 'sampled')} (a), "
+          f"{round_ratios(rounds, 'a', 'cvode')} the faster of (a), (a'); sampled {round_ratios(rounds, 'a', 'sampled')} "
+          f"the faster of (a), (a'), "
           f"{round_ratios(rounds, 'b', 'sampled')} (b)")
     # where a run's time goes: each piece timed inside the run (best of 3 runs)
     import blfcontrol.fast.sampled as fs
@@ -386,7 +404,7 @@ def main() -> None:  # noqa: PLR0915
         total, (integ, logged) = time_inside(lambda sc=sc: bc.simulate(sc), [(fc, "_" + name.lower()), (fc, "collect")])
         nfev = r.meta["solver"]["nfev"]
         print(f"where the {name} run's {total:.4f} s go: integration to the {r.t.size} rows {integ:.4f} s "
-              f"({t_l / integ:.1f}x (a), which does only this; {nfev} RHS calls, {integ / nfev * 1e6:.2f} us each, "
+              f"({t_l / integ:.1f}x {base}, which does only this; {nfev} RHS calls, {integ / nfev * 1e6:.2f} us each, "
               f"the integrator's own work included), the logged signals and V of Eq. (Vl) at every row "
               f"{logged:.4f} s, the rest (set-up, result, metadata) {total - integ - logged:.4f} s")
     total, (loop,) = time_inside(lambda: bc.simulate(sampled), [(fs, "run_chunk")])

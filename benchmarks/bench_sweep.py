@@ -1,7 +1,8 @@
 """Monte Carlo of the paper's scenario: blfcontrol's sweep against running (a) many times.
 
-(a) is the plain NumPy + solve_ivp LSODA closed loop of ``bench_paper.py`` (continuous time,
-60 s), run ``--baseline-runs`` times on the same cores (one process per core); its cost for N
+(a) is the plain NumPy closed loop of ``bench_paper.py`` (continuous time, 60 s) by LSODA, through
+``odeint`` and through ``solve_ivp`` (``bench_paper``'s (a) and (a')), each run
+``--baseline-runs`` times on the same cores (one process per core); the faster one's cost for N
 runs is extrapolated from those. The sweep is the bundled
 ``paper_montecarlo`` (sampled 1 kHz, initial errors inside 0.9 Delta, parameter errors up to
 +-50 %), with ``--runs`` runs on all local cores. Peak memory (max RSS of the worker processes
@@ -50,11 +51,14 @@ def main() -> None:
     from concurrent.futures import ProcessPoolExecutor
 
     cores = os.cpu_count() or 1
+    per = {}
     with ProcessPoolExecutor(cores) as pool:
-        list(pool.map(baseline_a, [1.0] * cores))  # the workers started and warm
-        w0 = time.perf_counter()
-        list(pool.map(baseline_a, [60.0] * args.baseline_runs))
-        per_a = (time.perf_counter() - w0) / args.baseline_runs  # wall per run, all cores busy
+        for method in ("odeint", "LSODA"):
+            list(pool.map(baseline_a, [1.0] * cores, [method] * cores))  # the workers started and warm
+            w0 = time.perf_counter()
+            list(pool.map(baseline_a, [60.0] * args.baseline_runs, [method] * args.baseline_runs))
+            per[method] = (time.perf_counter() - w0) / args.baseline_runs  # wall per run, all cores busy
+    per_a = min(per.values())
     with tempfile.TemporaryDirectory() as d:
         small_wall, small_mib = sweep_child(max(args.runs // 10, 10), os.path.join(d, "small"))
         wall, mib = sweep_child(args.runs, os.path.join(d, "big"))
@@ -63,10 +67,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         fixed, _ = sweep_child(cores, os.path.join(d, "tiny"))
     print(f"{args.runs}-run Monte Carlo of the paper's scenario on {os.cpu_count()} cores")
-    print(f"(a) plain NumPy + solve_ivp LSODA on {cores} processes: {per_a:.3f} s of wall time a run "
-          f"({args.baseline_runs} runs), "
-          f"{args.runs} runs ~ {est_a:.0f} s")
-    print(f"blfcontrol sweep: {wall:.1f} s  -> {est_a / wall:.0f}x faster")
+    print(f"(a) plain NumPy + LSODA on {cores} processes, wall time a run ({args.baseline_runs} runs each): "
+          f"odeint {per['odeint']:.3f} s, solve_ivp {per['LSODA']:.3f} s; {args.runs} runs of the faster ~ "
+          f"{est_a:.0f} s")
+    print(f"blfcontrol sweep: {wall:.1f} s  -> {est_a / wall:.0f}x faster than the faster (a), "
+          f"{per['LSODA'] * args.runs / wall:.0f}x than solve_ivp's")
     print(f"peak memory: {small_mib:.0f} MiB for {max(args.runs // 10, 10)} runs, {mib:.0f} MiB for {args.runs} runs")
     print(f"where a sweep's time goes: a run in one process (no other load) {split['run']:.2f} ms = the scenario "
           f"from the sweep's values {split['scenario']:.2f} ms + the compiled loop computing the row's figures "
