@@ -126,6 +126,19 @@ def test_a_crawl_far_inside_the_bound_is_a_stall_not_the_bound_event(opts: bc.So
     assert np.all(np.abs(r.e) < 0.5 * sc.Delta)
 
 
+def test_a_bound_event_after_a_switch_off_the_grid_is_bisected_from_the_switch() -> None:
+    """A 100 N m pulse from 0.25 s drives e_1 to the bound; with rows 0.5 s apart the switch lies
+    between rows 0 and 1, and LSODA's bisection started from row 0 with the pulse already on
+    (stop at 0.124 s, before the pulse began). It stops where the 10 ms grid and DOP853 do, to
+    the two integrations' accuracy."""
+    sc = bc.paper_scenario().replace(duration=1.0, disturbances=(
+        bc.TorqueDisturbance(joints=(1,), torque=[100.0], start=0.25),))
+    coarse = bc.simulate(sc.replace(output_dt=0.5, solver=bc.SolverOptions(method="LSODA", stall_step=1e-5)))
+    fine = bc.simulate(sc.replace(output_dt=0.01, solver=bc.SolverOptions(method="DOP853")))
+    assert "reached" in coarse.meta["status"] and "reached" in fine.meta["status"]
+    assert abs(coarse.t[-1] - fine.t[-1]) < 1e-6
+
+
 def test_a_failed_odeint_call_is_read_only_where_lsoda_wrote() -> None:
     """``odeint`` leaves its info arrays uninitialized after the call that failed;
     :func:`~blfcontrol.fast.continuous.failed_call` finds that call from the entries before it.
@@ -150,6 +163,12 @@ def test_a_failed_odeint_call_is_read_only_where_lsoda_wrote() -> None:
     for junk in (1e300, np.nan, 0.5):
         info["tcur"][j:] = junk
         assert failed_call(times, info) == (j, t)
+    # a requested time 1 ulp after the start: LSODA refuses it and writes no entry at all
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, info = odeint(lambda y, t: -y, [1.0], [0.3, 0.1 * 3, 0.5], full_output=True)
+    assert info["message"].startswith("Illegal input")
+    assert failed_call(np.array([0.3, 0.1 * 3, 0.5]), info) == (1, 0.3)
 
 
 @METHODS

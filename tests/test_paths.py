@@ -280,3 +280,21 @@ def test_check_prints_the_joint_limits(tmp_path) -> None:  # noqa: ANN001
     res = CliRunner().invoke(cli, ["check", "panda"])
     assert res.exit_code == 0, res.output
     assert "Joint position limits for panda" in res.output and "the bound guarantees the limits" in res.output
+
+
+@pytest.mark.parametrize(("method", "fast"), [("LSODA", None), ("LSODA", False), ("CVODE", None), ("DOP853", None),
+                                              ("DOP853", False), ("Radau", False)])
+def test_a_switch_a_few_ulps_off_the_output_grid(method: str, fast: bool | None) -> None:
+    """Rows every 0.1 s put one at 0.1 * 3 = 0.30000000000000004, a pulse starts at 0.3: the next
+    integration started 1 ulp before its first output time (LSODA: "illegal input", and the
+    rows read from memory it never wrote; CVODE: CV_TOO_CLOSE; the reference path a traceback),
+    and 0.1 * 6 rounds past the duration of 0.6 s (the run lost its last row). The switch moves
+    onto the grid time: every path completes with the seven rows, within the methods' accuracy
+    of the explicit compiled run (rtol 1e-9: ~1e-10 rad here)."""
+    sc = bc.paper_scenario().replace(duration=0.6, output_dt=0.1, disturbances=(
+        bc.TorqueDisturbance(joints=(1,), torque=[1.0], start=0.3),))
+    r = bc.simulate(sc.replace(solver=bc.SolverOptions(method=method)), fast=fast)
+    ref = bc.simulate(sc)
+    assert r.completed, r.meta["status"]
+    assert r.t.tolist() == [0.0, 0.1, 0.2, 0.1 * 3, 0.4, 0.5, 0.6]
+    np.testing.assert_allclose(r.e, ref.e, rtol=0, atol=1e-8)

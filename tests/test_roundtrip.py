@@ -165,10 +165,12 @@ def scenarios(draw: st.DrawFn, robots: list[Any]) -> bc.Scenario:
                                          end=draw(st.one_of(st.just(np.inf), st.floats(start + 0.01, 100)))))
     if type(robot) is bc.TwoLinkArm and kw.get("plant") != "mujoco" and draw(st.booleans()):
         dist.append(bc.PayloadChange(time=draw(st.floats(0, 50)), theta=draw(vec(5, st.floats(0.1, 6)))))
+    max_step = draw(st.one_of(st.just(np.inf), st.floats(1e-4, 1)))
     solver = bc.SolverOptions(method=draw(st.sampled_from(SOLVER_METHODS)), rtol=draw(st.floats(1e-13, 1e-2)),
-                              atol=draw(st.floats(1e-14, 1e-2)),
-                              max_step=draw(st.one_of(st.just(np.inf), st.floats(1e-4, 1))),
-                              stall_step=draw(st.floats(1e-12, 1e-3)), stall_steps=draw(st.integers(1, 10**6)))
+                              atol=draw(st.floats(1e-14, 1e-2)), max_step=max_step,
+                              # a max_step at or below the stall step is refused (the run could only stall)
+                              stall_step=draw(st.floats(1e-12, min(1e-3, max_step / 2))),
+                              stall_steps=draw(st.integers(1, 10**6)))
     try:
         return bc.Scenario(robot=robot, trajectory=traj, Delta=Delta, Delta_lower=lower, Delta_upper=upper,
                            controller=ctrl, e0=e0, dq0=draw(vec(n, st.floats(-5, 5))), mode=mode, rate_hz=rate,

@@ -49,13 +49,32 @@ BOUND_EVENT_MARGIN = 1e-6
 
 
 def output_grid(t0: float, duration: float, dt: float) -> FloatArray:
-    """The result's time grid: ``t0, t0 + dt, ...`` and the end time (also of a run shorter than
-    ``dt``: a duration of 1e-12 s gave the grid ``[0]``)."""
+    """The result's time grid: ``t0, t0 + dt, ...`` and the end time, exactly (also of a run
+    shorter than ``dt``: a duration of 1e-12 s gave the grid ``[0]``; and when ``n dt`` rounds past
+    it: 0.1 * 6 is 0.6000000000000001, after a duration of 0.6 s, and the run lost its last row)."""
     n_steps = int(np.floor(duration / dt + 1e-9))
     t = t0 + dt * np.arange(n_steps + 1)
-    if t0 + duration - t[-1] > 1e-9 * min(dt, duration):
-        t = np.append(t, t0 + duration)
+    end = t0 + duration
+    if abs(end - t[-1]) <= 1e-9 * min(dt, duration):
+        t[-1] = end
+    elif end > t[-1]:
+        t = np.append(t, end)
     return t
+
+
+def cuts_on_grid(cuts: list[float], t_grid: FloatArray) -> list[float]:
+    """The segment ends ``cuts`` (``[0, switching times..., T]``) with each switching time that lies
+    within a few ulps of an output time moved onto it: an integration cannot start towards an
+    output time 1 ulp away (the grid's ``0.1 * 3`` is not a switching time of 0.3: LSODA stopped
+    with "illegal input", CVODE with ``CV_TOO_CLOSE``). The switch moves by those ulps."""
+    inner = []
+    for c in cuts[1:-1]:
+        k = int(np.searchsorted(t_grid, c))
+        for g in t_grid[max(k - 1, 0):k + 1]:
+            if abs(g - c) <= 8 * np.spacing(c):
+                c = float(g)
+        inner.append(c)
+    return [cuts[0], *sorted({c for c in inner if cuts[0] < c < cuts[-1]}), cuts[-1]]
 
 
 # -- status messages (one wording for both paths) ------------------------------------------------

@@ -56,6 +56,7 @@ from .records import (
     Assembling,
     CrossingTracker,
     make_result,
+    cuts_on_grid,
     output_grid,
     run_meta,
     status_bound_reached,
@@ -194,7 +195,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
     # stop a hair inside the bound: as |e_i| -> Delta_i the barrier gain grows without limit
     lower_event, upper_event = lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN)
     t_grid = output_grid(0.0, T, scenario.effective_output_dt)
-    cuts = [0.0, *breakpoints(dist, 0.0, T), T]
+    cuts = cuts_on_grid([0.0, *breakpoints(dist, 0.0, T), T], t_grid)
     opts = scenario.solver
 
     ts: list[FloatArray] = []

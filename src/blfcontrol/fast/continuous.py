@@ -53,6 +53,7 @@ from ..records import (
     Assembling,
     column_block,
     inside_bound_value_kernel,
+    cuts_on_grid,
     make_result,
     output_grid,
     run_meta,
@@ -552,7 +553,8 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                 ok = info["message"] == "Integration successful."
                 # the requested times reached: all, or (after a failure) those before the one it failed on
                 j_fail, t_fail = (times.size - 1, np.nan) if ok else failed_call(times, info)
-                nfev += int(info["nfe"][j_fail - 1])  # the calls' counts are cumulative
+                if not _illegal(info):  # (then LSODA wrote no count)
+                    nfev += int(info["nfe"][j_fail - 1])  # the calls' counts are cumulative
                 reached = times.size - 1 if ok else j_fail - 1
                 k = min(reached, upto - rows)  # grid rows among them
                 finite = np.all(np.isfinite(Y[1:1 + k]), axis=1)
@@ -570,9 +572,12 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                             or at_event_bound(t_fail, Y[j_fail], tkind, tprm, lower_ev, upper_ev, wk.Q, g)):
                         r = rows + k
                     if r >= 0:
-                        # the interval ending at row r, or at the requested time LSODA failed on its way to
-                        t_a, t_b = float(t_grid[r - 1]), float(times[r - rows + 1])
-                        found = _locate_event(solve, X[r - 1], t_a, t_b, tkind, tprm, lower_ev, upper_ev, wk.Q, X, r)
+                        # the interval ending at row r, or at the requested time LSODA failed on its way to,
+                        # from this call's start (t_now, x) for its first row: after a switching time off
+                        # the grid, row r - 1 lies before it, under the previous segment's disturbance
+                        t_b = float(times[r - rows + 1])
+                        t_a, x_a = (t_now, x) if r == rows else (float(t_grid[r - 1]), X[r - 1])
+                        found = _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, wk.Q, X, r)
                         if found is not None:
                             t_stop, joint, extra = found
                             return r + 1, nfev + extra, t_stop, 1, joint, False, None
@@ -610,6 +615,10 @@ def at_event_bound(t, x, tkind, tprm, lower_ev, upper_ev, Q, g):  # noqa: ANN001
     return bool(np.any(g <= BOUND_EVENT_MARGIN * np.minimum(lower_ev, upper_ev)))
 
 
+def _illegal(info) -> bool:  # noqa: ANN001
+    return info["message"].startswith("Illegal input")
+
+
 def failed_call(times, info):  # noqa: ANN001, ANN201
     """For an ``odeint(..., times, full_output=True)`` that failed: ``(j, t)``, the index of the
     requested time LSODA failed on its way to (``1 <= j < times.size``; the output rows ``1 ..
@@ -621,6 +630,8 @@ def failed_call(times, info):  # noqa: ANN001, ANN201
     at or past its requested time (``tcur[i - 1] >= times[i]``), the failing one short of it;
     the first entry short of its time is the failing call's, and every entry before it is one
     that LSODA wrote."""
+    if _illegal(info):  # LSODA refused its input (a requested time too close to the start): nothing
+        return 1, float(times[0])  # was written, the first entries included
     short = info["tcur"] < times[1:]  # entries after the failing one may be anything: only the first True counts
     j = int(np.argmax(short)) + 1
     if not short[j - 1]:  # cannot happen (a call that fails stops short of its time): trust no row
@@ -660,7 +671,7 @@ def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r
     def state_at(tm):  # noqa: ANN001, ANN202
         """``(x(tm), fired)``, x None if the integration fails before tm."""
         Y, info = solve(x_a, np.array([t_a, tm]))
-        nfev[0] += int(info["nfe"][-1]) if info["nfe"].size else 0
+        nfev[0] += int(info["nfe"][-1]) if info["nfe"].size and not _illegal(info) else 0
         if info["message"] != "Integration successful." or not np.all(np.isfinite(Y[-1])):
             return None, True
         bound_margins(tm, Y[-1], tkind, tprm, lower_ev, upper_ev, Q, g)
@@ -855,12 +866,12 @@ def simulate_continuous(scenario, progress=None, ctrl=None):  # noqa: ANN001, AN
     q0, dq0 = sc.initial_state()
     x0 = np.concatenate([q0, dq0, ctrl.initial_state(0.0, q0)])
     T = float(sc.duration)
-    cuts = np.array([0.0, *breakpoints(sc.disturbances, 0.0, T), T])
+    t_grid = output_grid(0.0, T, sc.effective_output_dt)
+    cuts = np.array(cuts_on_grid([0.0, *breakpoints(sc.disturbances, 0.0, T), T], t_grid))
     mids = 0.5 * (cuts[:-1] + cuts[1:])
     seg_theta = np.array([plant_at(sc.robot, sc.disturbances, m).kernel_params() for m in mids], dtype=float)
     seg_dist = np.array([external_torque(sc.disturbances, m, n) for m in mids], dtype=float)
     limit, _ = kernel_limits(sc.actuator, n)
-    t_grid = output_grid(0.0, T, sc.effective_output_dt)
     X = np.empty((t_grid.size + 1, x0.size))  # the grid and the stop state
     bounded = ctrl.barrier.bounded
     lower, upper = sc.bounds
