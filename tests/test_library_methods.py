@@ -133,7 +133,7 @@ def test_a_bound_event_after_a_switch_off_the_grid_is_bisected_from_the_switch()
     the two integrations' accuracy."""
     sc = bc.paper_scenario().replace(duration=1.0, disturbances=(
         bc.TorqueDisturbance(joints=(1,), torque=[100.0], start=0.25),))
-    coarse = bc.simulate(sc.replace(output_dt=0.5, solver=bc.SolverOptions(method="LSODA", stall_step=1e-5)))
+    coarse = bc.simulate(sc.replace(output_dt=0.5, solver=LSODA))  # 0.5 s rows: odeint_at adds output times
     fine = bc.simulate(sc.replace(output_dt=0.01, solver=bc.SolverOptions(method="DOP853")))
     assert "reached" in coarse.meta["status"] and "reached" in fine.meta["status"]
     assert abs(coarse.t[-1] - fine.t[-1]) < 1e-6
@@ -163,6 +163,17 @@ def test_a_failed_odeint_call_is_read_only_where_lsoda_wrote() -> None:
     for junk in (1e300, np.nan, 0.5):
         info["tcur"][j:] = junk
         assert failed_call(times, info) == (j, t)
+    # the same through odeint_at with intervals of at most 0.01 (as a coarse grid's rows are split):
+    # the entries at the requested times, read the same way
+    from blfcontrol.fast.continuous import odeint_at
+
+    Y2, info2 = odeint_at(lambda y, t: y * y, [1.0], times, 0.01, mxstep=5000)
+    j2, t2 = failed_call(times, info2)
+    assert j2 == 10 and 0.9 <= t2 < 1.0
+    np.testing.assert_allclose(Y2[1:j2, 0], 1.0 / (1.0 - times[1:j2]), rtol=1e-5)
+    Y3, info3 = odeint_at(lambda y, t: -y, [1.0], times, 0.01)  # no failure: the rows at `times`
+    assert info3["message"] == "Integration successful." and Y3.shape == (21, 1) and info3["nst"].size == 20
+    np.testing.assert_allclose(Y3[:, 0], np.exp(-times), rtol=1e-5)
     # a requested time 1 ulp after the start: LSODA refuses it and writes no entry at all
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -497,7 +497,9 @@ def _lsoda(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     rtol, atol = float(opts.rtol), float(opts.atol)
     hmax = float(opts.max_step) if math.isfinite(opts.max_step) else 0.0  # 0: no limit, in ODEPACK
     dt_rows = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else T
-    mxstep = int(min(2**31 - 1, max(500, dt_rows / opts.stall_step + opts.stall_steps)))
+    # the longest interval of one odeint call (more output times on a coarser grid: odeint_at)
+    sub = min(dt_rows, 10.0 * opts.stall_steps * opts.stall_step)
+    mxstep = int(min(2**31 - 1, max(500, sub / opts.stall_step + opts.stall_steps)))
     g_old, g = np.empty(n), np.empty(n)
     X[0] = x0
     rows, nfev, steps = 1, 0, 0
@@ -509,14 +511,52 @@ def _lsoda(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     try:
         return _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_theta, seg_dist, t_grid,
                                X, model, limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, wk, dx, rtol, atol, hmax,
-                               mxstep, opts, bounded, lower_ev, upper_ev, progress, T, box)
+                               mxstep, opts, bounded, lower_ev, upper_ev, progress, T, box, sub)
     except KeyboardInterrupt:  # raised again on leaving (see _Interrupt): the rows kept are box's
         return box[0], box[1], box[2], 5, -1, True, None
 
 
+def odeint_at(f, x_start, times, sub, **kw):  # noqa: ANN001, ANN003, ANN201
+    """``odeint(f, x_start, times, full_output=True, **kw)``, with output times added so that no
+    interval is longer than ``sub``: LSODA is allowed ``mxstep`` steps per interval, so a crawl
+    (the barrier's blow-up at the bound, say) ends within ``sub`` of simulated time, not within a
+    row of a coarse grid (0.5 s rows allowed 5e6 steps a call: a bound event took minutes). The
+    added rows are dropped: the result and ``info``'s ``nst``, ``nfe``, ``tcur`` are those at
+    ``times``, as ``odeint``'s own (after a failure, up to the requested time it failed on the way
+    to, the state it reached in that row, and NaN or zeros after it: see :func:`failed_call`).
+    ``odeint``'s warnings are silenced: a failure is the run's status, with its reason."""
+    gaps = np.diff(times)
+    pieces = np.ceil(gaps / sub).astype(np.int64) if gaps.size and gaps.max() > sub else None
+    full = times
+    if pieces is not None:  # each interval in `pieces` equal parts; idx: the requested times in `full`
+        idx = np.concatenate([[0], np.cumsum(pieces)])
+        full = np.empty(idx[-1] + 1)
+        for i in range(gaps.size):
+            full[idx[i]:idx[i + 1]] = times[i] + gaps[i] * (np.arange(pieces[i]) / pieces[i])
+        full[idx] = times
+    with warnings.catch_warnings():  # odeint's "Run with full_output = 1" would mislead
+        warnings.simplefilter("ignore", ODEintWarning)
+        Y, info = odeint(f, x_start, full, full_output=True, printmessg=False, **kw)
+    if pieces is None:
+        return Y, info
+    ok = info["message"] == "Integration successful."
+    jf = full.size - 1 if ok else failed_call(full, info)[0]  # the failing (or last) call in `full`
+    j = times.size - 1 if ok else int(np.searchsorted(idx, jf))  # the requested time it was on the way to
+    out = {"message": info["message"]}
+    for key in ("nst", "nfe", "tcur"):
+        col = np.zeros(times.size - 1, info[key].dtype) if key != "tcur" else np.full(times.size - 1, np.nan)
+        col[:j - 1] = info[key][idx[1:j] - 1]
+        col[j - 1] = info[key][jf - 1]  # the last call's: at the end, or at the failure
+        out[key] = col
+    Y_req = np.full((times.size, Y.shape[1]), np.nan)
+    Y_req[:j] = Y[idx[:j]]
+    Y_req[j] = Y[jf]  # at the end, or the state reached at the failure
+    return Y_req, out
+
+
 def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_theta, seg_dist, t_grid, X, model,  # noqa: ANN001, ANN202, PLR0913, C901
                     limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, wk, dx, rtol, atol, hmax, mxstep, opts, bounded,
-                    lower_ev, upper_ev, progress, T, box):
+                    lower_ev, upper_ev, progress, T, box, sub):
     """The segments of :func:`_lsoda`; ``box`` holds ``[rows, nfev, t]`` as they grow."""
     with _Interrupt() as stop:
         for s in range(cuts.size - 1):
@@ -530,11 +570,8 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                     dx[:] = np.nan  # not finite, as NumPy's inf there: LSODA rejects it (dq0 = 1e8 gave a traceback)
                 return dx
 
-            def solve(x_start, times, f=f):  # noqa: ANN001, ANN202
-                with warnings.catch_warnings():  # a failure is the run's status, with its reason: odeint's
-                    warnings.simplefilter("ignore", ODEintWarning)  # "Run with full_output = 1" would mislead
-                    return odeint(f, x_start, times, rtol=rtol, atol=atol, tcrit=[tb], hmax=hmax, mxstep=mxstep,
-                                  full_output=True, printmessg=False)
+            def solve(x_start, times, f=f, tb=tb):  # noqa: ANN001, ANN202
+                return odeint_at(f, x_start, times, sub, rtol=rtol, atol=atol, tcrit=[tb], hmax=hmax, mxstep=mxstep)
 
             nfev += 1
             if not np.isfinite(f(x, t_now)).all():  # no step can start (e.g. dq0 = 1e300; odeint's failure
