@@ -298,3 +298,10 @@ def test_a_switch_a_few_ulps_off_the_output_grid(method: str, fast: bool | None)
     assert r.completed, r.meta["status"]
     assert r.t.tolist() == [0.0, 0.1, 0.2, 0.1 * 3, 0.4, 0.5, 0.6]
     np.testing.assert_allclose(r.e, ref.e, rtol=0, atol=1e-8)
+    # a pulse one ulp long (its segment cannot be integrated) is dropped: the run without it, to
+    # the methods' accuracy
+    blip = bc.TorqueDisturbance(joints=(2,), torque=[5.0], start=0.45, end=float(np.nextafter(0.45, 1.0)))
+    r2 = bc.simulate(sc.replace(disturbances=(*sc.disturbances, blip), solver=bc.SolverOptions(method=method)),
+                     fast=fast)
+    assert r2.completed, r2.meta["status"]
+    np.testing.assert_allclose(r2.e, r.e, rtol=0, atol=1e-8)  # its switch still restarts the integration

@@ -66,7 +66,8 @@ def cuts_on_grid(cuts: list[float], t_grid: FloatArray) -> list[float]:
     """The segment ends ``cuts`` (``[0, switching times..., T]``) with each switching time that lies
     within a few ulps of an output time moved onto it: an integration cannot start towards an
     output time 1 ulp away (the grid's ``0.1 * 3`` is not a switching time of 0.3: LSODA stopped
-    with "illegal input", CVODE with ``CV_TOO_CLOSE``). The switch moves by those ulps."""
+    with "illegal input", CVODE with ``CV_TOO_CLOSE``). The switch moves by those ulps; a segment
+    that short between two switches (a pulse of a few ulps) is dropped, as one at either end."""
     inner = []
     for c in cuts[1:-1]:
         k = int(np.searchsorted(t_grid, c))
@@ -74,7 +75,11 @@ def cuts_on_grid(cuts: list[float], t_grid: FloatArray) -> list[float]:
             if abs(g - c) <= 8 * np.spacing(c):
                 c = float(g)
         inner.append(c)
-    return [cuts[0], *sorted({c for c in inner if cuts[0] < c < cuts[-1]}), cuts[-1]]
+    kept = [cuts[0]]
+    for c in sorted(set(inner)):
+        if c - kept[-1] > 8 * np.spacing(c) and cuts[-1] - c > 8 * np.spacing(c):
+            kept.append(c)
+    return [*kept, cuts[-1]]
 
 
 # -- status messages (one wording for both paths) ------------------------------------------------
