@@ -102,6 +102,8 @@ MALFORMED = [
     ("simulation.strict", "yes", "simulation.strict: expected true or false"),
     ("sensor.counts_per_rev", 65536, "need mode = 'sampled'"),
     ("solver.method", "Euler", "solver: solver method 'Euler' is not one of"),
+    ("solver.max_step_s", 1e-9, "solver: solver max_step_s = 1e-09 s is not above stall_step_s = 1e-07 s"),
+    ("solver.stall_step_s", 1e-300, "solver: solver stall_step_s = 1e-300 s is below 1e-15 s"),
     ("duration_s", -5.0, "duration must be > 0"),
     ("duration_s", _DELETE, "duration_s: missing"),
     ("durations", 60.0, "durations: unknown key"),

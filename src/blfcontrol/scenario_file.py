@@ -463,6 +463,14 @@ def _fault(t: _Table) -> Any:
     return f
 
 
+def _file_solver_options(**kw: Any) -> SolverOptions:
+    """:class:`SolverOptions` with its errors naming the file's keys (``max_step_s``, ``stall_step_s``)."""
+    try:
+        return SolverOptions(**kw)
+    except ConfigurationError as exc:
+        raise ConfigurationError(re.sub(r"\b(max_step|stall_step)\b", r"\1_s", str(exc))) from None
+
+
 def _with_context(where: str | _Table, fn: Callable[[], Any]) -> Any:
     """Run ``fn``, prefixing any ConfigurationError it raises with the key path ``where``.
 
@@ -564,7 +572,7 @@ def _from_dict(data: dict[str, Any], base_dir: Path | None = None, root: Path | 
     def solver_default(name: str) -> Any:
         return default_of(SolverOptions, name)
 
-    solver = _with_context(sv, lambda: SolverOptions(
+    solver = _with_context(sv, lambda: _file_solver_options(
         method=sv.string("method", solver_default("method")), rtol=sv.number("rtol", solver_default("rtol")),  # type: ignore[arg-type]
         atol=sv.number("atol", solver_default("atol")), max_step=sv.number("max_step_s", solver_default("max_step")),  # type: ignore[arg-type]
         stall_step=sv.number("stall_step_s", solver_default("stall_step")),  # type: ignore[arg-type]
