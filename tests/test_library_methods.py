@@ -174,6 +174,11 @@ def test_a_failed_odeint_call_is_read_only_where_lsoda_wrote() -> None:
     Y3, info3 = odeint_at(lambda y, t: -y, [1.0], times, 0.01)  # no failure: the rows at `times`
     assert info3["message"] == "Integration successful." and Y3.shape == (21, 1) and info3["nst"].size == 20
     np.testing.assert_allclose(Y3[:, 0], np.exp(-times), rtol=1e-5)
+    # intervals of 1e6 s cut into 1 ms pieces would be 2e9 output times (16 GB): the pieces grow
+    # instead, to a call's rows, with the steps they allow
+    Y4, info4 = odeint_at(lambda y, t: -1e-6 * y, [1.0], np.array([0.0, 1e6, 2e6]), 1e-3, mxstep=11000)
+    assert info4["message"] == "Integration successful."
+    np.testing.assert_allclose(Y4[:, 0], np.exp(-1e-6 * np.array([0.0, 1e6, 2e6])), rtol=1e-5)
     # a requested time 1 ulp after the start: LSODA refuses it and writes no entry at all
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

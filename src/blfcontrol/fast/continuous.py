@@ -526,7 +526,13 @@ def odeint_at(f, x_start, times, sub, **kw):  # noqa: ANN001, ANN003, ANN201
     to, the state it reached in that row, and NaN or zeros after it: see :func:`failed_call`).
     ``odeint``'s warnings are silenced: a failure is the run's status, with its reason."""
     gaps = np.diff(times)
-    pieces = np.ceil(gaps / sub).astype(np.int64) if gaps.size and gaps.max() > sub else None
+    pieces = None
+    if gaps.size and gaps.max() > sub:
+        total = float(gaps.sum())
+        if total / sub > LSODA_ROWS:  # more added times than a call's rows (a 1e7 s run with 1e6 s rows
+            kw["mxstep"] = int(min(2**31 - 1, kw["mxstep"] * total / (sub * LSODA_ROWS))) + 1  # asked 1e10):
+            sub = total / LSODA_ROWS  # longer intervals, with the steps they allow
+        pieces = np.ceil(gaps / sub).astype(np.int64)
     full = times
     if pieces is not None:  # each interval in `pieces` equal parts; idx: the requested times in `full`
         idx = np.concatenate([[0], np.cumsum(pieces)])
@@ -558,6 +564,8 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                     limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, wk, dx, rtol, atol, hmax, mxstep, opts, bounded,
                     lower_ev, upper_ev, progress, T, box, sub):
     """The segments of :func:`_lsoda`; ``box`` holds ``[rows, nfev, t]`` as they grow."""
+    dt_rows = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else T
+    per_call = max(1, min(LSODA_ROWS, int(LSODA_ROWS * sub / dt_rows)))  # rows a call, added times included
     with _Interrupt() as stop:
         for s in range(cuts.size - 1):
             tb = float(cuts[s + 1])
@@ -579,7 +587,7 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                 return rows + 1, nfev, t_now, 4, -1, False, None
             last = int(np.searchsorted(t_grid, tb, side="right"))  # the grid rows up to tb
             while True:
-                upto = min(last, rows + LSODA_ROWS)
+                upto = min(last, rows + per_call)
                 times = np.concatenate([[t_now], t_grid[rows:upto]])
                 if upto == last and times[-1] < tb:
                     times = np.append(times, tb)  # to the segment's end, off the grid
