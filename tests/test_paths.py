@@ -305,3 +305,29 @@ def test_a_switch_a_few_ulps_off_the_output_grid(method: str, fast: bool | None)
                      fast=fast)
     assert r2.completed, r2.meta["status"]
     np.testing.assert_allclose(r2.e, r.e, rtol=0, atol=1e-8)  # its switch still restarts the integration
+
+
+def test_the_output_grid_ends_at_the_duration_exactly() -> None:
+    """Increasing, ending exactly at the duration, never past it: also where n dt rounds a few
+    ulps past it with a 1e-9 s step (the compiled paths lost the last row, the reference path
+    raised "t_eval not within t_span"), and for a run shorter than its step."""
+    from blfcontrol.records import output_grid
+
+    for T, dt, size in ((0.001273028999999999, 1e-9, 1273030), (0.6, 0.1, 7), (1e-12, 1e-3, 2), (60.0, 1e-3, 60001),
+                        (2.5, 1.0, 4)):
+        g = output_grid(0.0, T, dt)
+        assert g[0] == 0.0 and g[-1] == T and np.all(np.diff(g) > 0) and g.size == size, (T, dt)
+
+
+@pytest.mark.parametrize(("method", "fast"), [("LSODA", None), ("LSODA", False), ("CVODE", None)])
+def test_a_switch_a_few_subnormals_after_the_start(method: str, fast: bool | None) -> None:
+    """A pulse from 4.4e-323 s: its first segment, [0, 4.4e-323], passed the few-ulps test (the
+    spacing of subnormals is 5e-324) and the reference LSODA run hung, the compiled one raised,
+    CVODE stopped with CV_ILL_INPUT. It starts at 0 instead."""
+    sc = bc.paper_scenario().replace(duration=0.5, output_dt=0.1, disturbances=(
+        bc.TorqueDisturbance(joints=(1,), torque=[20.0], start=4.4e-323, end=0.05),))
+    r = bc.simulate(sc.replace(solver=bc.SolverOptions(method=method)), fast=fast)
+    at0 = bc.simulate(sc.replace(disturbances=(bc.TorqueDisturbance(joints=(1,), torque=[20.0], start=0.0,
+                                                                     end=0.05),)))
+    assert r.completed, r.meta["status"]
+    np.testing.assert_allclose(r.e, at0.e, rtol=0, atol=1e-8)  # the methods' accuracy (rtol 1e-9)

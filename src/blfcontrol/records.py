@@ -55,7 +55,10 @@ def output_grid(t0: float, duration: float, dt: float) -> FloatArray:
     n_steps = int(np.floor(duration / dt + 1e-9))
     t = t0 + dt * np.arange(n_steps + 1)
     end = t0 + duration
-    if abs(end - t[-1]) <= 1e-9 * min(dt, duration):
+    # n dt's rounding is a few ulps of the end: with a 1e-9 s step more than 1e-9 dt
+    tol = max(1e-9 * min(dt, duration), 8 * np.spacing(end))
+    t = t[t <= end + tol]
+    if abs(end - t[-1]) <= tol:
         t[-1] = end
     elif end > t[-1]:
         t = np.append(t, end)
@@ -68,16 +71,20 @@ def cuts_on_grid(cuts: list[float], t_grid: FloatArray) -> list[float]:
     output time 1 ulp away (the grid's ``0.1 * 3`` is not a switching time of 0.3: LSODA stopped
     with "illegal input", CVODE with ``CV_TOO_CLOSE``). The switch moves by those ulps; a segment
     that short between two switches (a pulse of a few ulps) is dropped, as one at either end."""
+    # a few ulps of the time, and at least of the run's end: near 0 the spacing of doubles is that
+    # of subnormals (a pulse from 4.4e-323 s made the reference LSODA run hang)
+    floor = 8 * np.spacing(abs(cuts[-1]))
     inner = []
     for c in cuts[1:-1]:
         k = int(np.searchsorted(t_grid, c))
         for g in t_grid[max(k - 1, 0):k + 1]:
-            if abs(g - c) <= 8 * np.spacing(c):
+            if abs(g - c) <= max(8 * np.spacing(c), floor):
                 c = float(g)
         inner.append(c)
     kept = [cuts[0]]
     for c in sorted(set(inner)):
-        if c - kept[-1] > 8 * np.spacing(c) and cuts[-1] - c > 8 * np.spacing(c):
+        tol = max(8 * np.spacing(c), floor)
+        if c - kept[-1] > tol and cuts[-1] - c > tol:
             kept.append(c)
     return [*kept, cuts[-1]]
 
