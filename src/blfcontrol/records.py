@@ -71,19 +71,18 @@ def cuts_on_grid(cuts: list[float], t_grid: FloatArray) -> list[float]:
     output time 1 ulp away (the grid's ``0.1 * 3`` is not a switching time of 0.3: LSODA stopped
     with "illegal input", CVODE with ``CV_TOO_CLOSE``). The switch moves by those ulps; a segment
     that short between two switches (a pulse of a few ulps) is dropped, as one at either end."""
-    # a few ulps of the time, and at least of the run's end: near 0 the spacing of doubles is that
-    # of subnormals (a pulse from 4.4e-323 s made the reference LSODA run hang)
-    floor = 8 * np.spacing(abs(cuts[-1]))
+    # a few ulps of the run's end (at least those of any time in the run; near 0 they would be
+    # subnormals': a pulse from 4.4e-323 s made the reference LSODA run hang)
+    tol = 8 * np.spacing(abs(cuts[-1]))
     inner = []
     for c in cuts[1:-1]:
         k = int(np.searchsorted(t_grid, c))
         for g in t_grid[max(k - 1, 0):k + 1]:
-            if abs(g - c) <= max(8 * np.spacing(c), floor):
+            if abs(g - c) <= tol:
                 c = float(g)
         inner.append(c)
     kept = [cuts[0]]
     for c in sorted(set(inner)):
-        tol = max(8 * np.spacing(c), floor)
         if c - kept[-1] > tol and cuts[-1] - c > tol:
             kept.append(c)
     return [*kept, cuts[-1]]

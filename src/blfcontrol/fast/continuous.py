@@ -52,8 +52,8 @@ from ..records import (
     BOUND_EVENT_MARGIN,
     Assembling,
     column_block,
-    inside_bound_value_kernel,
     cuts_on_grid,
+    inside_bound_value_kernel,
     make_result,
     output_grid,
     run_meta,
@@ -499,7 +499,8 @@ def _lsoda(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     dt_rows = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else T
     # the longest interval of one odeint call (more output times on a coarser grid: odeint_at)
     sub = min(dt_rows, 10.0 * opts.stall_steps * opts.stall_step)
-    mxstep = int(min(2**31 - 1, max(500, sub / opts.stall_step + opts.stall_steps)))
+    mxstep = _step_limit(sub, opts)
+    per_call = max(1, min(LSODA_ROWS, int(LSODA_ROWS * sub / dt_rows)))  # rows a call, added times included
     g_old, g = np.empty(n), np.empty(n)
     X[0] = x0
     rows, nfev, steps = 1, 0, 0
@@ -511,9 +512,15 @@ def _lsoda(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     try:
         return _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_theta, seg_dist, t_grid,
                                X, model, limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, wk, dx, rtol, atol, hmax,
-                               mxstep, opts, bounded, lower_ev, upper_ev, progress, T, box, sub)
+                               mxstep, opts, bounded, lower_ev, upper_ev, progress, T, box, sub, per_call)
     except KeyboardInterrupt:  # raised again on leaving (see _Interrupt): the rows kept are box's
         return box[0], box[1], box[2], 5, -1, True, None
+
+
+def _step_limit(interval, opts):  # noqa: ANN001, ANN202
+    """Steps the library integrators may take over one output ``interval``: what the stall rate
+    allows over it, plus the stall test's own count (so a crawl ends within the interval)."""
+    return int(min(2**31 - 1, max(500, interval / opts.stall_step + opts.stall_steps)))
 
 
 def odeint_at(f, x_start, times, sub, **kw):  # noqa: ANN001, ANN003, ANN201
@@ -562,10 +569,8 @@ def odeint_at(f, x_start, times, sub, **kw):  # noqa: ANN001, ANN003, ANN201
 
 def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_theta, seg_dist, t_grid, X, model,  # noqa: ANN001, ANN202, PLR0913, C901
                     limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, wk, dx, rtol, atol, hmax, mxstep, opts, bounded,
-                    lower_ev, upper_ev, progress, T, box, sub):
+                    lower_ev, upper_ev, progress, T, box, sub, per_call):
     """The segments of :func:`_lsoda`; ``box`` holds ``[rows, nfev, t]`` as they grow."""
-    dt_rows = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else T
-    per_call = max(1, min(LSODA_ROWS, int(LSODA_ROWS * sub / dt_rows)))  # rows a call, added times included
     with _Interrupt() as stop:
         for s in range(cuts.size - 1):
             tb = float(cuts[s + 1])
@@ -818,7 +823,7 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     u[[_U_LIMIT, _U_TPRM, _U_PRM, _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q]] = [
         a.ctypes.data for a in (limit, tprm, prm_a, bprm, wk_a, sig_a, lower_ev, upper_ev, Q)]
     dt_rows = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else T
-    mxstep = int(min(2**31 - 1, max(500, dt_rows / opts.stall_step + opts.stall_steps)))
+    mxstep = _step_limit(dt_rows, opts)
     row_steps = np.zeros(t_grid.size, np.int64)
     state = np.array([0.0, 0.0, 0.0, mxstep])  # see sundials.advance
     X[0] = x0
