@@ -187,6 +187,35 @@ def test_a_failed_odeint_call_is_read_only_where_lsoda_wrote() -> None:
     assert failed_call(np.array([0.3, 0.1 * 3, 0.5]), info) == (1, 0.3)
 
 
+def test_odeint_at_splits_only_intervals_longer_than_sub(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A grid's intervals differ by ulps (the paper's 1 ms grid: 26 628 of its 60 000 intervals
+    are a few ulps longer than the first): those are not split (each split doubled odeint's
+    calls, and filling the added times took 0.15 s of Python per run); an interval truly longer
+    than ``sub`` is, into equal parts no longer than ``sub``."""
+    import blfcontrol.fast.continuous as fc
+    from blfcontrol.records import output_grid
+
+    asked = []
+    real = fc.odeint
+
+    def recording(f, y0, t, **kw):  # noqa: ANN001, ANN003, ANN202
+        asked.append(np.array(t))
+        return real(f, y0, t, **kw)
+
+    monkeypatch.setattr(fc, "odeint", recording)
+    times = output_grid(0.0, 6.0, 1e-3)
+    assert np.diff(times).max() > times[1] - times[0]  # the case: some intervals longer by rounding
+    Y, _ = fc.odeint_at(lambda y, t: -y, [1.0], times, float(times[1] - times[0]))
+    assert asked[-1].size == times.size  # no time added
+    np.testing.assert_allclose(Y[:, 0], np.exp(-times), rtol=1e-6)  # odeint's default tolerances
+    Y, _ = fc.odeint_at(lambda y, t: -y, [1.0], np.array([0.0, 0.25, 1.0]), 0.1)
+    # 0.25 s in 3 equal parts, 0.75 s in 8: the fewest with none longer than 0.1 s
+    expected = np.concatenate([0.25 * np.arange(3) / 3, 0.25 + 0.75 * np.arange(9) / 8])
+    np.testing.assert_allclose(asked[-1], expected, rtol=0, atol=1e-15)  # a few ulps of the times
+    assert Y.shape == (3, 1)
+    np.testing.assert_allclose(Y[:, 0], np.exp(-np.array([0.0, 0.25, 1.0])), rtol=1e-6)
+
+
 @METHODS
 def test_ctrl_c_keeps_the_rows_so_far(opts: bc.SolverOptions, sigint_run) -> None:
     """SIGINT in the middle of the integration: the partial result, status interrupted; the rows

@@ -534,18 +534,22 @@ def odeint_at(f, x_start, times, sub, **kw):  # noqa: ANN001, ANN003, ANN201
     ``odeint``'s warnings are silenced: a failure is the run's status, with its reason."""
     gaps = np.diff(times)
     pieces = None
-    if gaps.size and gaps.max() > sub:
+    # an interval longer than `sub` by its rounding only is not split: a grid's intervals differ
+    # by ulps (0.001 s rows: 26 628 of the paper's 60 000 are a few ulps longer than the first),
+    # and splitting those into two made odeint's calls twice as many and took 0.15 s of Python
+    slack = 1.0 + 1e-9
+    if gaps.size and gaps.max() > sub * slack:
         total = float(gaps.sum())
         if total / sub > LSODA_ROWS:  # more added times than a call's rows (a 1e7 s run with 1e6 s rows
             kw["mxstep"] = int(min(2**31 - 1, kw["mxstep"] * total / (sub * LSODA_ROWS))) + 1  # asked 1e10):
             sub = total / LSODA_ROWS  # longer intervals, with the steps they allow
-        pieces = np.ceil(gaps / sub).astype(np.int64)
+        pieces = np.maximum(1, np.ceil(gaps / (sub * slack))).astype(np.int64)
     full = times
     if pieces is not None:  # each interval in `pieces` equal parts; idx: the requested times in `full`
         idx = np.concatenate([[0], np.cumsum(pieces)])
+        part = np.arange(idx[-1]) - np.repeat(idx[:-1], pieces)  # each added time's part of its interval
         full = np.empty(idx[-1] + 1)
-        for i in range(gaps.size):
-            full[idx[i]:idx[i + 1]] = times[i] + gaps[i] * (np.arange(pieces[i]) / pieces[i])
+        full[:-1] = np.repeat(times[:-1], pieces) + np.repeat(gaps, pieces) * (part / np.repeat(pieces, pieces))
         full[idx] = times
     with warnings.catch_warnings():  # odeint's "Run with full_output = 1" would mislead
         warnings.simplefilter("ignore", ODEintWarning)
