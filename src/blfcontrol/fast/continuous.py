@@ -407,19 +407,6 @@ def first_event_row(t, X, start, stop, tkind, tprm, lower_ev, upper_ev, Q, g_old
     return -1
 
 
-@njit(cache=True)
-def rhs_views(t, x, dx, model, theta, dist, limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, stop):  # noqa: ANN001, ANN201
-    """:func:`rhs` with its records passed as one-element arrays (views of the same memory): a
-    call from Python then costs ~1 us instead of ~6 us (Numba unboxes a record argument slowly),
-    which is most of a right-hand-side call from ``odeint``. With ``stop[0]`` set (Ctrl-C) it
-    returns NaN, which ends LSODA's integration within a few steps."""
-    if stop[0] != 0.0:
-        dx[:] = np.nan
-        return
-    rhs(t, borrowed(x), borrowed(dx), model, borrowed(theta), borrowed(dist), borrowed(limit), tkind, borrowed(tprm),
-        prm_a[0], borrowed(bprm), wk_a[0], sig_a[0])
-
-
 #: Fewest output rows in a piece of a CVODE run (a short run needs no 200 of them).
 CVODE_PIECE = 1000
 
@@ -489,8 +476,7 @@ def _lsoda(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     the time scale of the closed loop, 1 ms by default). The stall test is the explicit path's,
     on LSODA's step counts at the rows; LSODA is also allowed no more steps between two rows
     than the stall rate gives (``mxstep``), so a crawling run ends within one row."""
-    model, limit, tkind, tprm, prm, bprm, wk, sig = args
-    prm_a, wk_a, sig_a = _view(prm), _view(wk), _view(sig)
+    tkind, tprm, wk = args[2], args[3], args[6]
     m = x0.size
     n = lower_ev.shape[0]
     dx = np.empty(m)
@@ -511,7 +497,7 @@ def _lsoda(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     x, t_now = x0.copy(), 0.0
     try:
         return _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_theta, seg_dist, t_grid,
-                               X, model, limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, wk, dx, rtol, atol, hmax,
+                               X, args, tkind, tprm, wk, dx, rtol, atol, hmax,
                                mxstep, opts, bounded, lower_ev, upper_ev, progress, T, box, sub, per_call)
     except KeyboardInterrupt:  # raised again on leaving (see _Interrupt): the rows kept are box's
         return box[0], box[1], box[2], 5, -1, True, None
@@ -571,18 +557,20 @@ def odeint_at(f, x_start, times, sub, **kw):  # noqa: ANN001, ANN003, ANN201
     return Y_req, out
 
 
-def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_theta, seg_dist, t_grid, X, model,  # noqa: ANN001, ANN202, PLR0913, C901
-                    limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, wk, dx, rtol, atol, hmax, mxstep, opts, bounded,
+def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_theta, seg_dist, t_grid, X, args,  # noqa: ANN001, ANN202, PLR0913, C901
+                    tkind, tprm, wk, dx, rtol, atol, hmax, mxstep, opts, bounded,
                     lower_ev, upper_ev, progress, T, box, sub, per_call):
     """The segments of :func:`_lsoda`; ``box`` holds ``[rows, nfev, t]`` as they grow."""
+    seg_theta, seg_dist = np.ascontiguousarray(seg_theta, float), np.ascontiguousarray(seg_dist, float)
     with _Interrupt() as stop:
+        u, keep, (_, _, lsoda_rhs) = _user_table(x.size, args, seg_theta, lower_ev, upper_ev, stop.flag)
         for s in range(cuts.size - 1):
             tb = float(cuts[s + 1])
-            th, dist = seg_theta[s], seg_dist[s]
+            u[_U_THETA], u[_U_DIST] = seg_theta[s].ctypes.data, seg_dist[s].ctypes.data
 
-            def f(y, tt, th=th, dist=dist, flag=stop.flag):  # noqa: ANN001, ANN202
+            def f(y, tt, u=u, keep=keep):  # noqa: ANN001, ANN202, ARG001 -- keep: the memory u points into
                 try:
-                    rhs_views(tt, y, dx, model, th, dist, limit, tkind, tprm, prm_a, bprm, wk_a, sig_a, flag)
+                    lsoda_rhs(tt, y, dx, u)
                 except ZeroDivisionError:  # a trial state exactly on the bound (the barrier's 1/(Delta^2 - e^2)):
                     dx[:] = np.nan  # not finite, as NumPy's inf there: LSODA rejects it (dq0 = 1e8 gave a traceback)
                 return dx
@@ -758,10 +746,11 @@ def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r
 
 
 # -- CVODE (SUNDIALS, through blfcontrol.fast.sundials) --------------------------------------------
-#: The user data CVODE hands the compiled right-hand side and root functions: an int64 table of
-#: the addresses (and sizes) of the arrays and records :func:`rhs` and :func:`bound_margins` read.
+#: The user data of the compiled right-hand side and root functions (CVODE hands it to them; the
+#: LSODA path passes it): an int64 table of the addresses (and sizes) of the arrays and records
+#: :func:`rhs` and :func:`bound_margins` read, and of the Ctrl-C flag (0: none).
 (_U_GET, _U_M, _U_N, _U_MODEL, _U_TKIND, _U_THETA, _U_NTHETA, _U_DIST, _U_LIMIT, _U_TPRM, _U_NTPRM, _U_PRM,
- _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q, _U_SIZE) = range(19)
+ _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q, _U_STOP, _U_SIZE) = range(20)
 _CV_SIG = types.intc(types.float64, types.voidptr, types.voidptr, types.voidptr)
 
 
@@ -771,26 +760,42 @@ def _floats(address, size):  # noqa: ANN001, ANN202
 
 
 @cache
-def _cvode_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_dt: np.dtype) -> tuple[int, int]:
-    """The addresses of :func:`rhs` and :func:`bound_margins` as C functions of CVODE's
-    signatures (``CVRhsFn``, ``CVRootFn``) for records of these dtypes (compiled once per
-    size of arm; Numba's cache keeps them). A non-finite derivative is reported to CVODE as a
-    recoverable failure: it retries with smaller steps, then stops with ``CV_REPTD_RHSFUNC_ERR``."""
+def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_dt: np.dtype) -> tuple[int, int, object]:
+    """:func:`rhs` and :func:`bound_margins` reading their arguments from a user table (see
+    ``_U_SIZE``), for records of these dtypes (compiled once per size of arm; Numba's cache keeps
+    them): the addresses of CVODE's C functions (``CVRhsFn``, ``CVRootFn``; a non-finite
+    derivative is reported to CVODE as a recoverable failure: it retries with smaller steps, then
+    stops with ``CV_REPTD_RHSFUNC_ERR``), and ``f(t, x, dx, u)`` for LSODA, which calls it from
+    Python: four arguments cost Numba ~0.5 us to unbox, the fourteen of the arrays and records
+    themselves ~3 us (most of a right-hand-side call from ``odeint``). With the Ctrl-C flag set
+    ``f`` returns NaN, which ends LSODA's integration within a few steps."""
 
-    @cfunc(_CV_SIG, cache=True)
-    def cv_rhs(t, y, ydot, user_data):  # noqa: ANN001, ANN202
-        u = carray(user_data, _U_SIZE, np.int64)
-        m, n = u[_U_M], u[_U_N]
-        x = sundials.vector_data(u[_U_GET], y, m)
-        dx = sundials.vector_data(u[_U_GET], ydot, m)
+    @njit(cache=True, inline="always")
+    def rhs_from_table(t, x, dx, u):  # noqa: ANN001, ANN202
+        n = u[_U_N]
         rhs(t, x, dx, u[_U_MODEL], _floats(u[_U_THETA], u[_U_NTHETA]), _floats(u[_U_DIST], n),
             _floats(u[_U_LIMIT], n), u[_U_TKIND], _floats(u[_U_TPRM], u[_U_NTPRM]),
             carray(sundials.voidptr(u[_U_PRM]), 1, prm_dt)[0], carray(sundials.voidptr(u[_U_BPRM]), n, b_dt),
             carray(sundials.voidptr(u[_U_WK]), 1, wk_dt)[0], carray(sundials.voidptr(u[_U_SIG]), 1, sig_dt)[0])
+
+    @cfunc(_CV_SIG, cache=True)
+    def cv_rhs(t, y, ydot, user_data):  # noqa: ANN001, ANN202
+        u = carray(user_data, _U_SIZE, np.int64)
+        m = u[_U_M]
+        x = sundials.vector_data(u[_U_GET], y, m)
+        dx = sundials.vector_data(u[_U_GET], ydot, m)
+        rhs_from_table(t, x, dx, u)
         for j in range(m):
             if not math.isfinite(dx[j]):
                 return 1
         return 0
+
+    @njit(cache=True)
+    def lsoda_rhs(t, x, dx, u):  # noqa: ANN001, ANN202
+        if u[_U_STOP] != 0 and _floats(u[_U_STOP], 1)[0] != 0.0:
+            dx[:] = np.nan
+            return
+        rhs_from_table(t, borrowed(x), borrowed(dx), borrowed(u))
 
     @cfunc(_CV_SIG, cache=True)
     def cv_roots(t, y, gout, user_data):  # noqa: ANN001, ANN202
@@ -802,7 +807,26 @@ def _cvode_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_dt: 
                       carray(gout, n, np.float64))
         return 0
 
-    return cv_rhs.address, cv_roots.address
+    return cv_rhs.address, cv_roots.address, lsoda_rhs
+
+
+def _user_table(m, args, seg_theta, lower_ev, upper_ev, stop=None):  # noqa: ANN001, ANN202
+    """The user table of :func:`_compiled_functions` for a run of ``m`` states (``args`` as
+    :func:`_lsoda`'s; the segment's ``theta`` and disturbance are set per segment, at ``_U_THETA``
+    and ``_U_DIST``), the arrays it points into (the caller keeps them alive: ``limit, tprm,
+    prm, bprm, wk, sig, lower_ev, upper_ev, Q``, ``Q`` the root function's scratch), and the
+    compiled functions for its records."""
+    model, limit, tkind, tprm, prm, bprm, wk, sig = args
+    n = lower_ev.shape[0]
+    keep = (np.ascontiguousarray(limit, float), np.ascontiguousarray(tprm, float), _view(prm),
+            np.ascontiguousarray(bprm), _view(wk), _view(sig), np.ascontiguousarray(lower_ev, float),
+            np.ascontiguousarray(upper_ev, float), np.zeros((4, n)))
+    u = np.zeros(_U_SIZE, np.int64)
+    u[[_U_M, _U_N, _U_MODEL, _U_TKIND, _U_NTHETA, _U_NTPRM]] = m, n, model, tkind, seg_theta.shape[1], keep[1].size
+    u[[_U_LIMIT, _U_TPRM, _U_PRM, _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q]] = [a.ctypes.data for a in keep]
+    if stop is not None:
+        u[_U_STOP] = stop.ctypes.data
+    return u, keep, _compiled_functions(prm.dtype, keep[3].dtype, wk.dtype, sig.dtype)
 
 
 def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_ev, upper_ev, progress, T):  # noqa: ANN001, ANN202, PLR0913, C901
@@ -813,19 +837,11 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     ``solve_ivp`` does. The bound event is CVODE's root finding on :func:`bound_margins` (in each
     step, as ``solve_ivp``'s events; located to ~100 ulps of t); the stall test and the
     per-row step limit are :func:`_lsoda`'s."""
-    model, limit, tkind, tprm, prm, bprm, wk, sig = args
+    tkind = args[2]
     m, n = x0.size, lower_ev.shape[0]
-    prm_a, wk_a, sig_a = _view(prm), _view(wk), _view(sig)
-    bprm = np.ascontiguousarray(bprm)
-    tprm, limit = np.ascontiguousarray(tprm, float), np.ascontiguousarray(limit, float)
-    lower_ev, upper_ev = np.ascontiguousarray(lower_ev, float), np.ascontiguousarray(upper_ev, float)
-    Q = np.zeros((4, n))
     seg_theta, seg_dist = np.ascontiguousarray(seg_theta, float), np.ascontiguousarray(seg_dist, float)
-    f_rhs, f_roots = _cvode_functions(prm.dtype, bprm.dtype, wk.dtype, sig.dtype)
-    u = np.zeros(_U_SIZE, np.int64)
-    u[[_U_M, _U_N, _U_MODEL, _U_TKIND, _U_NTHETA, _U_NTPRM]] = m, n, model, tkind, seg_theta.shape[1], tprm.size
-    u[[_U_LIMIT, _U_TPRM, _U_PRM, _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q]] = [
-        a.ctypes.data for a in (limit, tprm, prm_a, bprm, wk_a, sig_a, lower_ev, upper_ev, Q)]
+    u, keep, (f_rhs, f_roots, _) = _user_table(m, args, seg_theta, lower_ev, upper_ev)
+    tprm, Q = keep[1], keep[-1]
     dt_rows = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else T
     mxstep = _step_limit(dt_rows, opts)
     row_steps = np.zeros(t_grid.size, np.int64)
