@@ -176,7 +176,7 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
     n_ext = n_stages + 1 + A_extra.shape[0]
     # the state vectors as arrays over the record's fields ([:]: the same memory, still without a
     # count), not the fields' own types, whose length is part of the type: so rhs and the helpers
-    # below are compiled once for every caller (rhs_views, CVODE's) and every size of arm
+    # below are compiled once for every caller (the library methods' right-hand side) and every size of arm
     K, F = ew.K, ew.F
     x, xn, xs, xd, f, scratch = ew.x[:], ew.xn[:], ew.xs[:], ew.xd[:], ew.f[:], ew.scratch[:]
     Kst = K[: n_stages + 1]
