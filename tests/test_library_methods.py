@@ -187,6 +187,34 @@ def test_a_failed_odeint_call_is_read_only_where_lsoda_wrote() -> None:
     assert failed_call(np.array([0.3, 0.1 * 3, 0.5]), info) == (1, 0.3)
 
 
+def test_a_new_process_loads_the_library_methods_compiled_code_from_the_cache() -> None:
+    """The right-hand side and root functions of LSODA and CVODE are compiled once and then read
+    from Numba's on-disk cache by every later process (a CLI call, a sweep's worker): a closure
+    that captured a compiled function had a cache key that changed with the process, and each
+    process compiled them again (~3 s for LSODA, ~1.3 s for CVODE) and added ~250 KB to the cache."""
+    import subprocess
+
+    from blfcontrol.fast import sundials
+
+    methods = ["LSODA"] + (["CVODE"] if sundials.available() is None else [])
+    for method in methods:  # compiled (or loaded) here, so on disk for the new process
+        bc.simulate(bc.paper_scenario().replace(duration=0.01, solver=bc.SolverOptions(method=method)))
+    code = (
+        "import blfcontrol as bc, blfcontrol.fast.continuous as fc\n"
+        "made = {}\n"
+        "real = fc._compiled_functions\n"
+        "fc._compiled_functions = lambda *a: made.setdefault(a, real(*a))\n"
+        f"for m in {methods!r}:\n"
+        "    bc.simulate(bc.paper_scenario().replace(duration=0.01, solver=bc.SolverOptions(method=m)))\n"
+        "for cv_rhs, cv_roots, lsoda_rhs in made.values():\n"
+        "    print(cv_rhs.cache_hits, cv_roots.cache_hits, sum(lsoda_rhs.stats.cache_hits.values()),\n"
+        "          sum(lsoda_rhs.stats.cache_misses.values()))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
+    # one set of records' dtypes (the two-link arm's), so one set of compiled functions for both methods
+    assert out.stdout.split() == ["1", "1", "1", "0"], out.stdout + out.stderr
+
+
 def test_odeint_at_splits_only_intervals_longer_than_sub(monkeypatch: pytest.MonkeyPatch) -> None:
     """A grid's intervals differ by ulps (the paper's 1 ms grid: 26 628 of its 60 000 intervals
     are a few ulps longer than the first): those are not split (each split doubled odeint's

@@ -759,24 +759,28 @@ def _floats(address, size):  # noqa: ANN001, ANN202
     return carray(sundials.voidptr(address), size, np.float64)
 
 
+@njit(cache=True, inline="always")
+def _rhs_of_table(t, x, dx, u, prm, bprm, wk, sig):  # noqa: ANN001, ANN202
+    """:func:`rhs` with its arrays read from the user table ``u`` and its records given (the
+    callers in :func:`_compiled_functions` make them from ``u`` with their dtypes). A function of
+    the module, not a closure there: Numba keys a closure's on-disk cache on a pickle of what it
+    captures, and a captured compiled function pickles differently in every process (the cache
+    then missed, and every process compiled the right-hand side again, ~3 s)."""
+    n = u[_U_N]
+    rhs(t, x, dx, u[_U_MODEL], _floats(u[_U_THETA], u[_U_NTHETA]), _floats(u[_U_DIST], n), _floats(u[_U_LIMIT], n),
+        u[_U_TKIND], _floats(u[_U_TPRM], u[_U_NTPRM]), prm, bprm, wk, sig)
+
+
 @cache
-def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_dt: np.dtype) -> tuple[int, int, object]:
+def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_dt: np.dtype) -> tuple[object, object, object]:
     """:func:`rhs` and :func:`bound_margins` reading their arguments from a user table (see
     ``_U_SIZE``), for records of these dtypes (compiled once per size of arm; Numba's cache keeps
-    them): the addresses of CVODE's C functions (``CVRhsFn``, ``CVRootFn``; a non-finite
+    them): CVODE's C functions (``cfunc`` objects of ``CVRhsFn``, ``CVRootFn``; a non-finite
     derivative is reported to CVODE as a recoverable failure: it retries with smaller steps, then
     stops with ``CV_REPTD_RHSFUNC_ERR``), and ``f(t, x, dx, u)`` for LSODA, which calls it from
     Python: four arguments cost Numba ~0.5 us to unbox, the fourteen of the arrays and records
     themselves ~3 us (most of a right-hand-side call from ``odeint``). With the Ctrl-C flag set
     ``f`` returns NaN, which ends LSODA's integration within a few steps."""
-
-    @njit(cache=True, inline="always")
-    def rhs_from_table(t, x, dx, u):  # noqa: ANN001, ANN202
-        n = u[_U_N]
-        rhs(t, x, dx, u[_U_MODEL], _floats(u[_U_THETA], u[_U_NTHETA]), _floats(u[_U_DIST], n),
-            _floats(u[_U_LIMIT], n), u[_U_TKIND], _floats(u[_U_TPRM], u[_U_NTPRM]),
-            carray(sundials.voidptr(u[_U_PRM]), 1, prm_dt)[0], carray(sundials.voidptr(u[_U_BPRM]), n, b_dt),
-            carray(sundials.voidptr(u[_U_WK]), 1, wk_dt)[0], carray(sundials.voidptr(u[_U_SIG]), 1, sig_dt)[0])
 
     @cfunc(_CV_SIG, cache=True)
     def cv_rhs(t, y, ydot, user_data):  # noqa: ANN001, ANN202
@@ -784,7 +788,9 @@ def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_d
         m = u[_U_M]
         x = sundials.vector_data(u[_U_GET], y, m)
         dx = sundials.vector_data(u[_U_GET], ydot, m)
-        rhs_from_table(t, x, dx, u)
+        _rhs_of_table(t, x, dx, u, carray(sundials.voidptr(u[_U_PRM]), 1, prm_dt)[0],
+                      carray(sundials.voidptr(u[_U_BPRM]), u[_U_N], b_dt), carray(sundials.voidptr(u[_U_WK]), 1, wk_dt)[0],
+                      carray(sundials.voidptr(u[_U_SIG]), 1, sig_dt)[0])
         for j in range(m):
             if not math.isfinite(dx[j]):
                 return 1
@@ -792,10 +798,13 @@ def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_d
 
     @njit(cache=True)
     def lsoda_rhs(t, x, dx, u):  # noqa: ANN001, ANN202
-        if u[_U_STOP] != 0 and _floats(u[_U_STOP], 1)[0] != 0.0:
+        tab = borrowed(u)
+        if tab[_U_STOP] != 0 and _floats(tab[_U_STOP], 1)[0] != 0.0:
             dx[:] = np.nan
             return
-        rhs_from_table(t, borrowed(x), borrowed(dx), borrowed(u))
+        _rhs_of_table(t, borrowed(x), borrowed(dx), tab, carray(sundials.voidptr(tab[_U_PRM]), 1, prm_dt)[0],
+                      carray(sundials.voidptr(tab[_U_BPRM]), tab[_U_N], b_dt),
+                      carray(sundials.voidptr(tab[_U_WK]), 1, wk_dt)[0], carray(sundials.voidptr(tab[_U_SIG]), 1, sig_dt)[0])
 
     @cfunc(_CV_SIG, cache=True)
     def cv_roots(t, y, gout, user_data):  # noqa: ANN001, ANN202
@@ -807,7 +816,7 @@ def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_d
                       carray(gout, n, np.float64))
         return 0
 
-    return cv_rhs.address, cv_roots.address, lsoda_rhs
+    return cv_rhs, cv_roots, lsoda_rhs
 
 
 def _user_table(m, args, seg_theta, lower_ev, upper_ev, stop=None):  # noqa: ANN001, ANN202
@@ -840,7 +849,8 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     tkind = args[2]
     m, n = x0.size, lower_ev.shape[0]
     seg_theta, seg_dist = np.ascontiguousarray(seg_theta, float), np.ascontiguousarray(seg_dist, float)
-    u, keep, (f_rhs, f_roots, _) = _user_table(m, args, seg_theta, lower_ev, upper_ev)
+    u, keep, (cv_rhs, cv_roots, _) = _user_table(m, args, seg_theta, lower_ev, upper_ev)
+    f_rhs, f_roots = cv_rhs.address, cv_roots.address
     tprm, Q = keep[1], keep[-1]
     dt_rows = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else T
     mxstep = _step_limit(dt_rows, opts)
