@@ -62,6 +62,7 @@ def test_condition_not_met_is_said() -> None:
     sc = bc.paper_scenario()
     with pytest.warns(bc.GainConditionWarning):
         bad = sc.replace(controller=sc.controller.replace(K=[0.01, 0.01]), Delta=np.deg2rad([7.0, 7.0]))
-    rep = gain_conditions(bad)
+    with pytest.warns(bc.GainConditionWarning):  # the report builds the controller, which says so too
+        rep = gain_conditions(bad)
     assert status(rep, "min K_i >= max Delta_i^2") == "not met"
     assert "min K_i >= max Delta_i^2" in rep["summary"]["not_met"]

@@ -182,6 +182,9 @@ def scenarios(draw: st.DrawFn, robots: list[Any]) -> bc.Scenario:
         reject()
 
 
+# the draws include gains below Theorem 1's condition, which the library warns about (as
+# tests/test_conditions.py asserts); here only the round trip is tested
+@pytest.mark.filterwarnings("ignore::blfcontrol.GainConditionWarning")
 @settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(data=st.data())
 def test_scenario_file_round_trips(robots: list[Any], tmp_path_factory: pytest.TempPathFactory,
