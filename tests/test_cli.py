@@ -129,6 +129,22 @@ def test_bad_scenario_file_is_one_line(tmp_path: Path) -> None:
     assert not (tmp_path / "o").exists()  # nothing written for a run that never started
 
 
+def test_a_warning_is_one_line(tmp_path: Path) -> None:
+    """A gain below Theorem 1's condition is said as the other messages are: one ``warning:``
+    line on stderr, not Python's form (a source file of the package and its line of code)."""
+    import tomli_w
+    import tomllib
+
+    d = tomllib.loads((Path(bc.__file__).parent / "scenarios" / "paper.toml").read_text())
+    d.setdefault("controller", {})["K"] = [0.01, 0.01]
+    (tmp_path / "lowk.toml").write_text(tomli_w.dumps(d))
+    res = run_cli("check", str(tmp_path / "lowk.toml"))
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert lines == ["warning: min K_i = 0.01 < max Delta_i^2 = 0.01493: Theorem 1's condition min K_i >= max "
+                     "Delta_i^2 is not met, so its guarantee does not apply; raise K or tighten Delta"], res.stderr
+    assert "[NOT MET]   min K_i >= max Delta_i^2" in res.stdout
+
+
 def test_compare_and_check(tmp_path: Path) -> None:
     import tomli_w
     import tomllib

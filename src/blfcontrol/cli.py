@@ -6,6 +6,7 @@ import os
 import signal
 import sys
 import time
+import warnings
 from contextlib import contextmanager
 from collections.abc import Iterator
 from pathlib import Path
@@ -410,6 +411,12 @@ def _quiet_unraisable_interrupts() -> None:
     sys.unraisablehook = hook
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001, ARG001, PLR0913
+    """A warning as the command's other messages: one line, ``warning: ...``, on stderr (Python's
+    own form names a source file of the package and repeats its line of code)."""
+    click.echo(f"warning: {message}", err=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point: one readable line on error (exit 2), a traceback only with --debug.
 
@@ -421,7 +428,10 @@ def main(argv: list[str] | None = None) -> None:
     if not debug:
         _quiet_unraisable_interrupts()
     try:
-        cli.main(args=args, prog_name="blfcontrol", standalone_mode=False)
+        with warnings.catch_warnings():  # restored after the command (the tests run several in one process)
+            if not debug:
+                warnings.showwarning = _one_line_warning
+            cli.main(args=args, prog_name="blfcontrol", standalone_mode=False)
     except click.exceptions.Abort:
         click.echo("aborted" + (" (SIGTERM)" if _TERMINATED else ""), err=True)
         sys.exit(143 if _TERMINATED else 130)
