@@ -413,8 +413,10 @@ def _quiet_unraisable_interrupts() -> None:
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001, ARG001, PLR0913
     """A warning as the command's other messages: one line, ``warning: ...``, on stderr (Python's
-    own form names a source file of the package and repeats its line of code)."""
-    click.echo(f"warning: {message}", err=True)
+    own form names a source file of the package and repeats its line of code); one raised outside
+    the package (a library it calls) keeps its category's name, which says whose it is."""
+    ours = os.path.abspath(str(filename)).startswith(os.path.dirname(os.path.abspath(__file__)) + os.sep)
+    click.echo(f"warning: {message}" if ours else f"warning: {category.__name__}: {message}", err=True)
 
 
 def main(argv: list[str] | None = None) -> None:
