@@ -372,6 +372,9 @@ def test_sigint_at_random_moments_of_a_sweep_loses_and_repeats_nothing(tmp_path:
         assert "Traceback" not in err, err
         rows = _journal(out / "runs.jsonl") if (out / "runs.jsonl").exists() else []
         assert len({r["run"] for r in rows}) == len(rows)
+        if "interrupted:" in err:  # stopped in the sweep, not while starting ("aborted"): it says what it kept
+            assert f"interrupted: {len(rows)} of 150 runs finished, kept in {out / 'runs.jsonl'}; run the same " \
+                   "command again to resume" in err, err
         assert rows[: len(previous)] == previous  # finished rows stay as they were
         previous = rows
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)

@@ -337,33 +337,22 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
     Started again with the same command, it resumes: runs that finished are not rerun. Progress
     goes to stderr: a bar on a terminal, else a line every few seconds."""
     from .sweeping import load_sweep, resolve_sweep_path, worker_count
-    from .sweeping import sweep as sweep_rows
 
     spec = load_sweep(resolve_sweep_path(sweep_file), root=root)
     if workers is not None and scheduler is None and worker_count(workers, spec.total) < workers:
         click.echo(f"note: --workers {workers} reduced to {worker_count(workers, spec.total)} "
                    f"({spec.total} runs, {os.cpu_count()} cores): more processes would only cost memory", err=True)
-    if quiet:
-        rows = sweep_rows(spec, out, scheduler=scheduler, workers=workers, exports=export)
-    elif not _is_terminal():
-        lines = _ProgressLines(f"sweep {spec.name}", spec.total, "runs")
-        calls = [0]
-
-        def progress(done: int, total: int) -> None:
-            calls[0] += 1
-            lines(done, first=calls[0] == 1)
-
-        rows = sweep_rows(spec, out, scheduler=scheduler, workers=workers, progress=progress, exports=export)
-    else:
-        with click.progressbar(length=spec.total, label=f"sweep {spec.name} ({spec.total} runs)",
-                               file=sys.stderr, show_pos=True) as bar:
-            seen = [0]
-
-            def progress(done: int, total: int) -> None:
-                bar.update(done - seen[0])
-                seen[0] = done
-
-            rows = sweep_rows(spec, out, scheduler=scheduler, workers=workers, progress=progress, exports=export)
+    try:
+        rows = _sweep_rows(spec, out, scheduler, workers, export, quiet)
+    except KeyboardInterrupt:  # Ctrl-C: the finished runs are in the journal, and the sweep resumes from them
+        journal = out / "runs.jsonl"
+        try:  # its whole lines (a torn last one is not a run)
+            kept = sum(1 for line in journal.read_bytes().split(b"\n") if line.strip().endswith(b"}"))
+        except OSError:
+            kept = 0
+        click.echo(f"interrupted: {kept} of {spec.total} runs finished, kept in {journal}; run the same command "
+                   "again to resume", err=True)
+        sys.exit(130)
     if not quiet:
         ok = [r for r in rows if not str(r["status"]).startswith("failed")]
         crossed = sum(1 for r in ok if r["crossings"] > 0)
@@ -372,6 +361,34 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
                    f"largest peak |e|/Delta = {peak:.4f}"
                    + (f"; {len(rows) - len(ok)} failed (see the status column)" if len(ok) < len(rows) else ""))
         click.echo(f"wrote {out}/runs.csv, {'runs.parquet, ' if export else ''}summary.json, summary.png")
+
+
+def _sweep_rows(spec, out: Path, scheduler: str | None, workers: int | None, export: tuple[str, ...],  # noqa: ANN001, ANN202, PLR0913
+                quiet: bool):
+    """The sweep's rows, its progress on stderr: a bar on a terminal, plain lines otherwise,
+    nothing with --quiet."""
+    from .sweeping import sweep as sweep_rows
+
+    if quiet:
+        return sweep_rows(spec, out, scheduler=scheduler, workers=workers, exports=export)
+    if not _is_terminal():
+        lines = _ProgressLines(f"sweep {spec.name}", spec.total, "runs")
+        calls = [0]
+
+        def progress(done: int, total: int) -> None:  # noqa: ARG001
+            calls[0] += 1
+            lines(done, first=calls[0] == 1)
+
+        return sweep_rows(spec, out, scheduler=scheduler, workers=workers, progress=progress, exports=export)
+    with click.progressbar(length=spec.total, label=f"sweep {spec.name} ({spec.total} runs)",
+                           file=sys.stderr, show_pos=True) as bar:
+        seen = [0]
+
+        def progress(done: int, total: int) -> None:  # noqa: ARG001
+            bar.update(done - seen[0])
+            seen[0] = done
+
+        return sweep_rows(spec, out, scheduler=scheduler, workers=workers, progress=progress, exports=export)
 
 
 @cli.command("sweeps")
