@@ -145,6 +145,22 @@ def test_a_warning_is_one_line(tmp_path: Path) -> None:
     assert "[NOT MET]   min K_i >= max Delta_i^2" in res.stdout
 
 
+def test_compare_table_tells_apart_two_scenarios_with_the_same_controller() -> None:
+    """Two scenarios with the same controller label (panda_real_rigid against panda_real, both
+    "BLF (log)") were two table rows of the same name; the rows carry the figure's legend labels."""
+    from blfcontrol.analysis import compare_metrics
+    from blfcontrol.plotting import run_labels
+    from blfcontrol.report import format_compare
+
+    base = bc.paper_scenario().replace(duration=0.2)
+    results = [bc.simulate(base.replace(name=name)) for name in ("rigid", "real")]
+    rows = [compare_metrics(r, transient_s=0.1) for r in results]
+    assert rows[0]["label"] == rows[1]["label"]  # the case
+    table = format_compare(rows, run_labels(results)).splitlines()
+    assert table[2].startswith("rigid: ") and table[3].startswith("real: ")
+    assert format_compare(rows).splitlines()[2].startswith(rows[0]["label"])  # the default: the controller's
+
+
 def test_compare_and_check(tmp_path: Path) -> None:
     import tomli_w
     import tomllib

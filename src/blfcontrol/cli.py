@@ -219,7 +219,7 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
     import matplotlib.pyplot as plt
 
     from .analysis import compare_metrics
-    from .plotting import plot_compare
+    from .plotting import plot_compare, run_labels
     from .report import (atomic_write, check_exports, check_output_folder, format_compare, output_folder,
                          write_json, write_report)
     from .scenario_file import load_scenarios
@@ -251,7 +251,7 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
             plt.close(fig)
         write_json(tmp / "compare.json", rows)
     if not quiet:
-        click.echo(format_compare(rows))
+        click.echo(format_compare(rows, run_labels(results)))
         click.echo(f"wrote {out}/compare.png, compare.json and one folder per run")
 
 

@@ -541,7 +541,7 @@ def plot_run(
     return fig
 
 
-def _run_labels(results: Sequence[SimResult]) -> list[str]:
+def run_labels(results: Sequence[SimResult]) -> list[str]:
     """Distinct legend labels: ``scenario: controller`` (the scenario left out when all runs share
     it), with each run's ``Delta`` and torque limits where the runs differ in them."""
     scen = [str(r.meta.get("scenario", "") or "") for r in results]
@@ -574,7 +574,7 @@ def plot_compare(results: list[SimResult], fig: Figure | None = None, *, title: 
     Legend labels are distinct (``scenario: controller``, plus ``Delta`` and limits where the runs
     differ); each run's peaks carry a ring, its crossings an x."""
     n = min(r.n for r in results)
-    labels = _run_labels(results)
+    labels = run_labels(results)
     ncols = n if n <= 2 else min(n, 3)
     blocks = math.ceil(n / ncols)
     if fig is None:

@@ -321,16 +321,20 @@ def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
     return "\n".join(lines)
 
 
-def format_compare(rows: list[dict[str, Any]]) -> str:
-    """A plain-text comparison table: one row per controller (run), one column group per joint."""
+def format_compare(rows: list[dict[str, Any]], labels: list[str] | None = None) -> str:
+    """A plain-text comparison table: one row per controller (run), one column group per joint;
+    ``labels`` name the rows (default: each row's controller label; the CLI gives the figure's
+    distinct ones, :func:`~blfcontrol.plotting.run_labels`, so two scenarios with the same
+    controller are told apart)."""
     n = len(rows[0]["max_bound_ratio"])
+    labels = [r["label"] for r in rows] if labels is None else labels
     cols = [("max|e|/Delta", "max_bound_ratio", "{:.3f}"), ("rms e [deg]", "rms_error_deg", "{:.3g}"),
             ("peak tau", "peak_torque", "{:.3g}"), ("rms tau", "rms_torque", "{:.3g}")]
-    w0 = max(12, *(len(r["label"]) for r in rows))
+    w0 = max(12, *(len(lab) for lab in labels))
     head = f"{'controller':<{w0}}" + "".join(
         f"{name + ' ' + str(i + 1):>16}" for name, _, _ in cols for i in range(n)) + f"{'crossings':>11}"
     lines = [f"(rms over t >= {rows[0]['transient_s']:g} s; torques in N*m)", head]
-    for r in rows:
+    for r, lab in zip(rows, labels):
         cells = "".join(f"{fmt.format(r[key][i]):>16}" for _, key, fmt in cols for i in range(n))
-        lines.append(f"{r['label']:<{w0}}{cells}{r['n_crossings']:>11}")
+        lines.append(f"{lab:<{w0}}{cells}{r['n_crossings']:>11}")
     return "\n".join(lines)
