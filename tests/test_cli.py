@@ -161,6 +161,25 @@ def test_compare_table_tells_apart_two_scenarios_with_the_same_controller() -> N
     assert format_compare(rows).splitlines()[2].startswith(rows[0]["label"])  # the default: the controller's
 
 
+def test_the_compile_time_of_a_run_is_measured() -> None:
+    """The first run's wall time is mostly compiling, which ``run`` says in a note: the seconds
+    Numba's compile events span inside the block, none when nothing is compiled."""
+    from numba import njit
+
+    from blfcontrol.cli import _compiling
+
+    @njit
+    def twice(x: float) -> float:
+        return 2.0 * x
+
+    with _compiling() as spent:
+        assert twice(1.5) == 3.0  # compiled here
+    assert spent[0] > 0.0
+    with _compiling() as spent:
+        assert twice(2.0) == 4.0  # compiled already
+    assert spent[0] == 0.0
+
+
 def test_compare_and_check(tmp_path: Path) -> None:
     import tomli_w
     import tomllib

@@ -123,6 +123,21 @@ def _finish_writing():  # noqa: ANN202
 _TERMINATED: list[bool] = []
 
 
+@contextmanager
+def _compiling() -> Iterator[list[float]]:
+    """``[seconds]`` Numba spent compiling inside the block (its ``numba:compile`` events, first
+    start to last end; loading from the cache is no event), filled in on leaving."""
+    from numba.core import event
+
+    spent = [0.0]
+    with event.install_recorder("numba:compile") as rec:
+        try:
+            yield spent
+        finally:
+            times = [ts for ts, _ in rec.buffer]
+            spent[0] = max(times) - min(times) if times else 0.0
+
+
 def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
     from .simulate import simulate
 
@@ -139,7 +154,8 @@ def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
     except ValueError:  # not the main thread
         old = None
     try:
-        with _progress(f"simulating {sc.name} / {sc.controller.label} ({sc.duration:g} s, {sc.mode})", quiet) as cb:
+        with _progress(f"simulating {sc.name} / {sc.controller.label} ({sc.duration:g} s, {sc.mode})", quiet) as cb, \
+                _compiling() as compiled:
             try:
                 result = simulate(sc, progress=cb)
             except KeyboardInterrupt as exc:  # after the integration: the run is whole, write it
@@ -150,6 +166,9 @@ def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
+    if compiled[0] >= 1.0 and not quiet:  # the first run's wall time is mostly this: say so
+        click.echo(f"note: {compiled[0]:.0f} s of this run compiled the compiled path (once after installing or "
+                   "editing the package; later runs load it from the cache)", err=True)
     if terminated:
         result.meta["status"] = str(result.meta.get("status", "")).replace("(Ctrl-C)", "(SIGTERM)")
     if result.meta.get("path") == "reference":  # say so: it can be a hundred times slower
