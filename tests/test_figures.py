@@ -119,7 +119,8 @@ def check_legends_off_data(fig: Figure) -> None:
 
 
 def check_insets_off_data(fig: Figure) -> None:
-    """No sample of a panel's curve lies inside its inset (the inset's ticks and title included)."""
+    """No sample of a panel's curve lies inside its inset, and no bound line crosses it (the
+    inset's ticks and title included: the paper's figure had the inset's title on the 7 deg line)."""
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     for ax in fig.axes:
@@ -128,6 +129,10 @@ def check_insets_off_data(fig: Figure) -> None:
             for ln in data_lines(ax):
                 disp = ax.transData.transform(np.column_stack([ln.get_xdata(), ln.get_ydata()]))
                 assert not np.any(in_box(box, disp)), ax.get_title()
+            for ln in ax.get_lines():
+                if ln.get_gid() == "bound":  # a horizontal line across the panel, at its data height
+                    y_disp = ax.transData.transform((0.0, ln.get_ydata()[0]))[1]
+                    assert not box.y0 <= y_disp <= box.y1, (ax.get_title(), "a bound line crosses the inset")
 
 
 def all_text(fig: Figure) -> str:

@@ -212,15 +212,22 @@ def _style_time_axis(ax: Axes, t: np.ndarray) -> None:
     ax.grid(True, alpha=0.3)
 
 
-def _late_inset(ax: Axes, t: np.ndarray, y: np.ndarray, late_after: float, band: float | None) -> Axes | None:
-    """An inset zooming on ``t >= late_after``, placed where no sample of ``(t, y)`` lies (its
-    ticks and title included); None where there is no such place."""
+def _late_inset(ax: Axes, t: np.ndarray, y: np.ndarray, late_after: float, band: float | None,
+                lines: Sequence[float] = ()) -> Axes | None:
+    """An inset zooming on ``t >= late_after``, placed where no sample of ``(t, y)`` and no
+    horizontal line at the heights ``lines`` (the bound) lies, its ticks and title included;
+    None where there is no such place."""
     # candidate boxes in axes fractions (x0, y0, w, h), then the margin its labels take
     pad_l, pad_b, pad_r, pad_t = 0.09, 0.10, 0.01, 0.08
-    # the largest first; right (late times) before left, top before bottom
+    # the largest first; right (late times) before left; from the top down, then from the bottom
+    # up (in steps of 0.02: under a bound line near the top, over one near the bottom)
+    steps = [0.02 * k for k in range(8)]
     boxes = [(x0, y0, w, h) for w, h in ((0.46, 0.32), (0.34, 0.32), (0.46, 0.24), (0.34, 0.24), (0.30, 0.20))
-             for x0 in (0.97 - w, 0.02 + pad_l) for y0 in (0.98 - pad_t - h, 0.02 + pad_b)]
-    pts = ax.transLimits.transform(np.column_stack([t, y]))
+             for x0 in (0.97 - w, 0.02 + pad_l)
+             for y0 in [0.98 - pad_t - h - d for d in steps] + [0.02 + pad_b + d for d in steps]]
+    x_line = np.linspace(*ax.get_xlim(), 400)
+    pts = ax.transLimits.transform(np.vstack([np.column_stack([t, y]),
+                                              *(np.column_stack([x_line, np.full_like(x_line, v)]) for v in lines)]))
     inside_x = (pts[:, 0] >= 0) & (pts[:, 0] <= 1)
     for x0, y0, w, h in boxes:
         hit = (inside_x & (pts[:, 0] >= x0 - pad_l) & (pts[:, 0] <= x0 + w + pad_r)
@@ -295,7 +302,7 @@ def plot_tracking_error(
     peak_txt = "" if k is None else rf"; max $|e_{j}|$ = {peak:.3g}° at t = {t[k]:.3g} s"
     ax.set_title(f"Tracking error, link {j}\n{bound}{peak_txt}", fontsize="medium")
     if late_after is not None and t[-1] > late_after:
-        _late_inset(ax, t, e, late_after, late_band_deg)
+        _late_inset(ax, t, e, late_after, late_band_deg, lines=(up, -lo))
     return ax
 
 
