@@ -373,14 +373,39 @@ def test_sigint_at_random_moments_of_a_sweep_loses_and_repeats_nothing(tmp_path:
         rows = _journal(out / "runs.jsonl") if (out / "runs.jsonl").exists() else []
         assert len({r["run"] for r in rows}) == len(rows)
         if "interrupted:" in err:  # stopped in the sweep, not while starting ("aborted"): it says what it kept
-            assert f"interrupted: {len(rows)} of 150 runs finished, kept in {out / 'runs.jsonl'}; run the same " \
-                   "command again to resume" in err, err
+            said = (f"interrupted: {len(rows)} of 150 runs finished, kept in {out / 'runs.jsonl'}; run the same "
+                    "command again to resume") if rows else ("interrupted: 0 of 150 runs finished, none kept; run "
+                                                            "the same command again to start")
+            assert said in err, err
         assert rows[: len(previous)] == previous  # finished rows stay as they were
         previous = rows
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     rows = _journal(out / "runs.jsonl")
     assert sorted(r["run"] for r in rows) == list(range(150))
+
+
+def test_a_second_ctrl_c_while_an_interrupted_sweep_exits_is_ignored(tmp_path: Path) -> None:
+    """Ctrl-C twice (or ``timeout -s INT``, which signals the process and its group): the second
+    one landed in Python's shutdown, while the stopped workers were joined, and printed an
+    "Exception ignored" traceback after the command's message (3 of 6 tries); it is ignored."""
+    sweep = write_sweep(tmp_path, runs=400, duration=20.0, grid=False)
+    out = tmp_path / "k"
+    proc = subprocess.Popen([sys.executable, "-m", "blfcontrol.cli", "sweep", str(sweep), "--out", str(out),
+                             "--workers", "2", "--quiet"], stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 180
+        while time.time() < deadline and not ((out / "runs.jsonl").exists() and (out / "runs.jsonl").stat().st_size):
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        first = proc.stderr.readline()  # the command's message: the process is on its way out
+        proc.send_signal(signal.SIGINT)
+        rest = proc.stderr.read()
+        proc.wait(timeout=120)
+    finally:
+        proc.kill()
+    assert first.startswith("interrupted: ") and "run the same command again to resume" in first, first + rest
+    assert proc.returncode == 130 and "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest
 
 
 def test_a_second_sweep_into_the_same_folder_is_refused_and_files_get_the_umask(tmp_path: Path) -> None:

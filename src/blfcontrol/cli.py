@@ -7,7 +7,7 @@ import signal
 import sys
 import time
 import warnings
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -212,11 +212,14 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
         click.echo(f"wrote {out}/figure.png, summary.json, result.npz{extra}, crossings.json, scenario.toml")
     late_signal = result.meta.get("interrupted_after_the_run")
     if late_signal:  # the run had finished: it is written whole, and the command ends as interrupted
+        _exiting_interrupted()
         click.echo(f"interrupted ({late_signal}) after the run had finished: its results are written", err=True)
         sys.exit(143 if late_signal == "SIGTERM" else 130)
     if summary["status"] != "completed":
-        click.echo(f"run {summary['status']}", err=True)
         status = summary["status"]
+        if "interrupted" in status:
+            _exiting_interrupted()
+        click.echo(f"run {status}", err=True)
         sys.exit(130 if status.endswith("interrupted (Ctrl-C)") else 143 if status.endswith("(SIGTERM)") else 4)
     if not summary["constraint_held"]:
         sys.exit(3)
@@ -367,10 +370,12 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
         journal = out / "runs.jsonl"
         try:  # its whole lines (a torn last one is not a run)
             kept = sum(1 for line in journal.read_bytes().split(b"\n") if line.strip().endswith(b"}"))
-        except OSError:
+        except OSError:  # interrupted before the sweep made its folder
             kept = 0
-        click.echo(f"interrupted: {kept} of {spec.total} runs finished, kept in {journal}; run the same command "
-                   "again to resume", err=True)
+        _exiting_interrupted()
+        where = f"kept in {journal}" if kept else "none kept"
+        click.echo(f"interrupted: {kept} of {spec.total} runs finished, {where}; run the same command again to "
+                   f"{'resume' if kept else 'start'}", err=True)
         sys.exit(130)
     if not quiet:
         ok = [r for r in rows if not str(r["status"]).startswith("failed")]
@@ -471,6 +476,7 @@ def main(argv: list[str] | None = None) -> None:
                 warnings.showwarning = _one_line_warning
             cli.main(args=args, prog_name="blfcontrol", standalone_mode=False)
     except click.exceptions.Abort:
+        _exiting_interrupted()
         click.echo("aborted" + (" (SIGTERM)" if _TERMINATED else ""), err=True)
         sys.exit(143 if _TERMINATED else 130)
     except click.UsageError as exc:
@@ -493,5 +499,26 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(2)
 
 
-if __name__ == "__main__":  # pragma: no cover
+#: Set by :func:`entry` (the program, not the tests' in-process calls of :func:`main`).
+_PROGRAM: list[bool] = []
+
+
+def _exiting_interrupted() -> None:
+    """The command is about to end as interrupted: in the program, a further Ctrl-C is ignored
+    from here on, while the process exits. A second Ctrl-C (or ``timeout -s INT``, which signals
+    the process and then its group: twice) landed in Python's shutdown, while a sweep's stopped
+    workers were joined, and printed an "Exception ignored" traceback after the command's own
+    message. The tests' own process keeps its handler."""
+    if _PROGRAM:
+        with suppress(ValueError):  # not the main thread: nothing to ignore here
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def entry() -> None:
+    """The ``blfcontrol`` program: :func:`main`, with :func:`_exiting_interrupted` in force."""
+    _PROGRAM.append(True)
     main()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    entry()
