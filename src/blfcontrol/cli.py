@@ -358,7 +358,7 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
 
     Started again with the same command, it resumes: runs that finished are not rerun. Progress
     goes to stderr: a bar on a terminal, else a line every few seconds."""
-    from .sweeping import load_sweep, resolve_sweep_path, worker_count
+    from .sweeping import finished_runs, load_sweep, resolve_sweep_path, worker_count
 
     spec = load_sweep(resolve_sweep_path(sweep_file), root=root)
     if workers is not None and scheduler is None and worker_count(workers, spec.total) < workers:
@@ -367,13 +367,9 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
     try:
         rows = _sweep_rows(spec, out, scheduler, workers, export, quiet)
     except KeyboardInterrupt:  # Ctrl-C: the finished runs are in the journal, and the sweep resumes from them
-        journal = out / "runs.jsonl"
-        try:  # its whole lines (a torn last one is not a run)
-            kept = sum(1 for line in journal.read_bytes().split(b"\n") if line.strip().endswith(b"}"))
-        except OSError:  # interrupted before the sweep made its folder
-            kept = 0
         _exiting_interrupted()
-        where = f"kept in {journal}" if kept else "none kept"
+        kept = finished_runs(out, spec.total)
+        where = f"kept in {out / 'runs.jsonl'}" if kept else "none kept"
         click.echo(f"interrupted: {kept} of {spec.total} runs finished, {where}; run the same command again to "
                    f"{'resume' if kept else 'start'}", err=True)
         sys.exit(130)

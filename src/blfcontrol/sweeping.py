@@ -449,6 +449,12 @@ def _journal_rows(path: Path, total: int) -> dict[int, dict[str, Any]]:
     return rows
 
 
+def finished_runs(out_dir: str | os.PathLike[str], total: int) -> int:
+    """How many runs of a sweep of ``total`` runs the journal in ``out_dir`` holds, counted as a
+    resumed sweep counts them (:func:`_journal_rows`); 0 when there is no journal yet."""
+    return len(_journal_rows(Path(out_dir) / "runs.jsonl", total))
+
+
 def run_sweep(
     spec: SweepSpec,
     out_dir: str | os.PathLike[str],

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import warnings
 from functools import cache
+from typing import NamedTuple
 
 import numpy as np
 from numba import carray, cfunc, njit, types
@@ -171,7 +172,6 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
     A, B, C, E, E3, E5, P, D, A_extra, C_extra, lower_ev, upper_ev = (
         borrowed(A), borrowed(B), borrowed(C), borrowed(E), borrowed(E3), borrowed(E5), borrowed(P), borrowed(D),
         borrowed(A_extra), borrowed(C_extra), borrowed(lower_ev), borrowed(upper_ev))
-    m = ist.x.size
     stall_steps = ring.size - 1
     n_ext = n_stages + 1 + A_extra.shape[0]
     # the state vectors as arrays over the record's fields ([:]: the same memory, still without a
@@ -476,7 +476,7 @@ def _lsoda(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     the time scale of the closed loop, 1 ms by default). The stall test is the explicit path's,
     on LSODA's step counts at the rows; LSODA is also allowed no more steps between two rows
     than the stall rate gives (``mxstep``), so a crawling run ends within one row."""
-    tkind, tprm, wk = args[2], args[3], args[6]
+    _, _, tkind, tprm, _, _, wk, _ = args
     m = x0.size
     n = lower_ev.shape[0]
     dx = np.empty(m)
@@ -796,6 +796,8 @@ def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_d
                 return 1
         return 0
 
+    # the records are made from the table in each caller, not in a shared closure: a closure
+    # captured by another defeats Numba's cache (see _rhs_of_table)
     @njit(cache=True)
     def lsoda_rhs(t, x, dx, u):  # noqa: ANN001, ANN202
         tab = borrowed(u)
@@ -819,23 +821,37 @@ def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_d
     return cv_rhs, cv_roots, lsoda_rhs
 
 
+class _Tabled(NamedTuple):
+    """The arrays a user table points into, in its order (``_U_LIMIT`` .. ``_U_Q``); the caller
+    keeps them alive while the table is in use. ``Q``: the root function's scratch."""
+
+    limit: np.ndarray
+    tprm: np.ndarray
+    prm: np.ndarray
+    bprm: np.ndarray
+    wk: np.ndarray
+    sig: np.ndarray
+    lower_ev: np.ndarray
+    upper_ev: np.ndarray
+    Q: np.ndarray
+
+
 def _user_table(m, args, seg_theta, lower_ev, upper_ev, stop=None):  # noqa: ANN001, ANN202
     """The user table of :func:`_compiled_functions` for a run of ``m`` states (``args`` as
     :func:`_lsoda`'s; the segment's ``theta`` and disturbance are set per segment, at ``_U_THETA``
-    and ``_U_DIST``), the arrays it points into (the caller keeps them alive: ``limit, tprm,
-    prm, bprm, wk, sig, lower_ev, upper_ev, Q``, ``Q`` the root function's scratch), and the
-    compiled functions for its records."""
+    and ``_U_DIST``), the arrays it points into (:class:`_Tabled`), and the compiled functions
+    for its records."""
     model, limit, tkind, tprm, prm, bprm, wk, sig = args
     n = lower_ev.shape[0]
-    keep = (np.ascontiguousarray(limit, float), np.ascontiguousarray(tprm, float), _view(prm),
-            np.ascontiguousarray(bprm), _view(wk), _view(sig), np.ascontiguousarray(lower_ev, float),
-            np.ascontiguousarray(upper_ev, float), np.zeros((4, n)))
+    keep = _Tabled(np.ascontiguousarray(limit, float), np.ascontiguousarray(tprm, float), _view(prm),
+                   np.ascontiguousarray(bprm), _view(wk), _view(sig), np.ascontiguousarray(lower_ev, float),
+                   np.ascontiguousarray(upper_ev, float), np.zeros((4, n)))
     u = np.zeros(_U_SIZE, np.int64)
-    u[[_U_M, _U_N, _U_MODEL, _U_TKIND, _U_NTHETA, _U_NTPRM]] = m, n, model, tkind, seg_theta.shape[1], keep[1].size
+    u[[_U_M, _U_N, _U_MODEL, _U_TKIND, _U_NTHETA, _U_NTPRM]] = m, n, model, tkind, seg_theta.shape[1], keep.tprm.size
     u[[_U_LIMIT, _U_TPRM, _U_PRM, _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q]] = [a.ctypes.data for a in keep]
     if stop is not None:
         u[_U_STOP] = stop.ctypes.data
-    return u, keep, _compiled_functions(prm.dtype, keep[3].dtype, wk.dtype, sig.dtype)
+    return u, keep, _compiled_functions(prm.dtype, keep.bprm.dtype, wk.dtype, sig.dtype)
 
 
 def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_ev, upper_ev, progress, T):  # noqa: ANN001, ANN202, PLR0913, C901
@@ -846,12 +862,12 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
     ``solve_ivp`` does. The bound event is CVODE's root finding on :func:`bound_margins` (in each
     step, as ``solve_ivp``'s events; located to ~100 ulps of t); the stall test and the
     per-row step limit are :func:`_lsoda`'s."""
-    tkind = args[2]
+    _, _, tkind, *_ = args
     m, n = x0.size, lower_ev.shape[0]
     seg_theta, seg_dist = np.ascontiguousarray(seg_theta, float), np.ascontiguousarray(seg_dist, float)
     u, keep, (cv_rhs, cv_roots, _) = _user_table(m, args, seg_theta, lower_ev, upper_ev)
     f_rhs, f_roots = cv_rhs.address, cv_roots.address
-    tprm, Q = keep[1], keep[-1]
+    tprm, Q = keep.tprm, keep.Q
     dt_rows = float(t_grid[1] - t_grid[0]) if t_grid.size > 1 else T
     mxstep = _step_limit(dt_rows, opts)
     row_steps = np.zeros(t_grid.size, np.int64)
