@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import blfcontrol as bc
 from blfcontrol.cli import main
@@ -73,6 +74,63 @@ def test_a_draw_relative_to_an_earlier_draw(tmp_path: Path) -> None:
         frac = np.asarray(values["initial.error_rad"]) / np.deg2rad(values["bound.Delta_deg"])
         assert np.all((frac >= 0.5 - 1e-12) & (frac <= 0.9 + 1e-12)), (i, frac)  # 1e-12: float rounding
         assert np.allclose(sc.Delta, np.deg2rad(values["bound.Delta_deg"]))
+
+
+def test_a_run_builds_its_grid_point_alone() -> None:
+    """``point(k)`` is ``points[k]`` (itertools.product's order) for a grid of three keys, and
+    ``total`` is the product of the value counts times the runs."""
+    spec = bc.sweeping.SweepSpec(base={}, base_dir=Path("."), random=({"key": "x"},), runs=5, grid=(
+        ("a", (1, 2)), ("b.c", ([0.1, 0.2], [0.3, 0.4], [0.5, 0.6])), ("d", ("u", "v", "w", "z"))))
+    assert [spec.point(k) for k in range(24)] == spec.points and len(spec.points) == 24
+    assert list(spec.point(23)) == ["a", "b.c", "d"]  # the keys in the grid's order
+    assert spec.total == 24 * 5
+
+
+def test_a_relative_draw_after_a_draw_of_another_table_is_taken_as_if_rebuilt(tmp_path: Path,
+                                                                           monkeypatch) -> None:  # noqa: ANN001
+    """The scenario a relative draw is taken against is built again only after a draw of a key
+    of the robot or bound tables: the draws of a sweep whose other draws (an initial error, a
+    gain) come between relative ones are those of rebuilding it before every relative draw, and a
+    drawn robot.theta is what a later theta_hat is drawn around."""
+    f = _sweep(tmp_path, '[[sweep.grid]]\nkey = "bound.Delta_deg"\nvalues = [2.0, 7.0]\n',
+               '[[sweep.random]]\nkey = "initial.error"\nkind = "fraction_of_bound"\nlow = -0.9\nhigh = 0.9\n\n'
+               '[[sweep.random]]\nkey = "controller.K"\nkind = "uniform"\nlow = 1.0\nhigh = 50.0\nsize = 2\n\n'
+               '[[sweep.random]]\nkey = "robot.theta"\nkind = "relative_to_theta"\nlow = 0.5\nhigh = 1.0\n\n'
+               '[[sweep.random]]\nkey = "initial.theta_hat"\nkind = "relative_to_theta"\nlow = -0.1\nhigh = 0.1\n',
+               runs=4)
+    spec = bc.load_sweep(f)
+    reused = [bc.sweeping._run_inputs(spec, i) for i in range(spec.total)]
+    monkeypatch.setattr(bc.sweeping, "_REFERENCE_SECTIONS", ("robot", "bound", "initial", "controller"))
+    assert [bc.sweeping._run_inputs(spec, i) for i in range(spec.total)] == reused  # exactly: the same draws
+    base_theta = np.asarray(bc.load_scenario(BASE).robot.theta)
+    for values in reused:
+        drawn = np.asarray(values["robot.theta"])
+        assert np.all((drawn >= 1.5 * base_theta * (1 - 1e-12)) & (drawn <= 2.0 * base_theta * (1 + 1e-12)))
+        ratio = np.asarray(values["initial.theta_hat"]) / drawn  # around the drawn theta, not the base's
+        assert np.all((ratio >= 0.9 - 1e-12) & (ratio <= 1.1 + 1e-12)), ratio  # 1e-12: float rounding
+
+
+def test_a_run_whose_draw_is_invalid_lists_every_draw_and_the_error(tmp_path: Path) -> None:
+    """A relative draw, a drawn gain that may not be positive, a second relative draw: the run's
+    inputs hold all three draws (the second relative draw is taken against the scenario the first
+    was, which the gain does not change), and building a run with a bad gain says what is wrong
+    with it. (Before, the second relative draw built the scenario again, with the bad gain, and
+    the run's row listed none of its draws.)"""
+    f = _sweep(tmp_path, "",
+               '[[sweep.random]]\nkey = "initial.error"\nkind = "fraction_of_bound"\nlow = -0.9\nhigh = 0.9\n\n'
+               '[[sweep.random]]\nkey = "controller.K"\nkind = "uniform"\nlow = -40.0\nhigh = 40.0\nsize = 2\n\n'
+               '[[sweep.random]]\nkey = "initial.theta_hat"\nkind = "relative_to_theta"\nlow = -0.5\nhigh = 0.5\n',
+               runs=12)
+    spec = bc.load_sweep(f)
+    bad = 0
+    for i in range(spec.total):
+        values = bc.sweeping._run_inputs(spec, i)
+        assert set(values) == {"initial.error_rad", "controller.K", "initial.theta_hat"}
+        if min(values["controller.K"]) <= 0:
+            bad += 1
+            with pytest.raises(bc.ConfigurationError, match=r"controller\.K.*set by the sweep"):
+                bc.sweeping._scenario_for(spec, i)
+    assert 0 < bad < spec.total  # 12 runs of two gains in U(-40, 40): all valid has probability 4^-12
 
 
 def test_sweeps_lists_the_bundled_sweeps(capsys) -> None:  # noqa: ANN001

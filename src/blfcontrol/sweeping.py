@@ -73,6 +73,10 @@ BUNDLED_SWEEPS = Path(__file__).parent / "sweeps"
 #: How long a sweep waits for its Dask scheduler to answer before saying it cannot reach it.
 SCHEDULER_TIMEOUT_S = 10.0
 
+#: Longest time a row written to the journal waits for its fsync (a row is kept if the process is
+#: killed as soon as it is written; the fsync is against a crash of the machine).
+JOURNAL_SYNC_S = 1.0
+
 #: Largest number of runs one sweep may have (its rows and journal are held in memory).
 MAX_RUNS = 1_000_000
 
@@ -118,9 +122,18 @@ class SweepSpec:
         combos = itertools.product(*(vals for _, vals in self.grid)) if self.grid else [()]
         return [dict(zip(keys, c)) for c in combos]
 
+    def point(self, k: int) -> dict[str, Any]:
+        """Grid combination ``k``, ``points[k]`` without building the others (a run needs its
+        own only: building all of them for each run made a grid sweep quadratic in its size)."""
+        values = []
+        for key, vals in reversed(self.grid):  # itertools.product's order: the last key fastest
+            k, r = divmod(k, len(vals))
+            values.append((key, vals[r]))
+        return dict(reversed(values))
+
     @property
     def total(self) -> int:
-        return len(self.points) * (self.runs if self.random else 1)
+        return math.prod(len(v) for _, v in self.grid) * (self.runs if self.random else 1)
 
 
 def _set(d: dict[str, Any], dotted: str, value: Any) -> None:
@@ -265,13 +278,15 @@ def _run_inputs(spec: SweepSpec, i: int) -> dict[str, Any]:
     relative to the scenario of run ``i`` as it stands before that draw: the base with the run's
     grid point and the earlier draws applied. So a gridded ``bound.Delta_deg`` scales
     ``initial.error`` by that grid point's bound, and a gridded ``robot.theta`` (or a drawn one)
-    is what ``initial.theta_hat`` is drawn around. Raises :class:`ConfigurationError` when the
-    grid point itself is not a valid scenario (nothing can then be drawn relative to it).
+    is what ``initial.theta_hat`` is drawn around. That scenario is built again for a later
+    relative draw only after a draw of a key of :data:`_REFERENCE_SECTIONS` (a draw of another
+    key cannot change it). Raises :class:`ConfigurationError` when the scenario a relative draw
+    is taken against is not a valid one (e.g. the grid point's own: nothing can then be drawn
+    relative to it).
     """
     per_point = spec.runs if spec.random else 1
-    point = spec.points[i // per_point]
     rng = np.random.default_rng([spec.seed, i])
-    values: dict[str, Any] = dict(point)
+    values: dict[str, Any] = spec.point(i // per_point)
     current = None  # the scenario of `values` so far, built when a relative draw needs it
     for j, r in enumerate(spec.random):
         if r["kind"] in ("fraction_of_bound", "relative_to_theta") and current is None:
@@ -286,8 +301,15 @@ def _run_inputs(spec: SweepSpec, i: int) -> dict[str, Any]:
         else:
             u = rng.uniform(r["low"], r["high"], r["size"])
             values[r["key"]] = float(u[0]) if r["size"] == 1 else u.tolist()
-        current = None  # this draw may change what the next one is relative to
+        if r["key"].split(".", 1)[0] in _REFERENCE_SECTIONS:
+            current = None  # this draw may change what the next one is relative to
     return values
+
+
+#: The scenario-file tables that decide what a relative draw is taken against: the joints, their
+#: bounds (``bound``, or the robot's joint limits) and the true parameters (``robot``). A draw of
+#: another key (``initial.error``, a gain) leaves the scenario of the next relative draw as it was.
+_REFERENCE_SECTIONS = ("robot", "bound")
 
 
 def _apply(data: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
@@ -361,7 +383,7 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
         try:
             values = _run_inputs(spec, i)
         except ConfigurationError:  # the grid point itself is invalid: no draw relative to it exists
-            values = dict(spec.points[i // (spec.runs if spec.random else 1)])
+            values = spec.point(i // (spec.runs if spec.random else 1))
         row = {"run": i, "seed": spec.seed + i, **{f"in.{k}": json.dumps(v) for k, v in values.items()}}
         row.update(peak_bound_ratio=float("nan"), crossings=-1, constraint_held=False, late_error_deg=float("nan"),
                    peak_torque_Nm=float("nan"), status=f"failed: invalid scenario: {exc}",
@@ -486,16 +508,25 @@ def run_sweep(
         if progress is not None:
             progress(len(done), spec.total)
         fd = os.open(journal, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)  # 0666 & ~umask
+        synced = time.monotonic()
         try:
             with contextlib.closing(_execute(spec, todo, str(out), scheduler, workers)) as produced:
                 # closing: an interrupt while a row is written stops the workers at once (the
                 # generator's finally), not when the traceback holding it is freed at exit
                 for row in produced:
-                    _append_row(fd, journal, row, len(done))
+                    # fsync at most every JOURNAL_SYNC_S: once a row, it cost 0.15-0.5 ms a row
+                    # (measured here) in the sweep's own process, beside workers that keep
+                    # every core busy
+                    sync = time.monotonic() - synced >= JOURNAL_SYNC_S
+                    _append_row(fd, journal, row, len(done), sync=sync)
+                    if sync:
+                        synced = time.monotonic()
                     done[row["run"]] = row
                     if progress is not None:
                         progress(len(done), spec.total)
         finally:
+            with contextlib.suppress(OSError):  # the rows since the last fsync; a failed one
+                os.fsync(fd)  # loses nothing a finished sweep needs (the rows are in the cache)
             os.close(fd)
         rows = [done[i] for i in sorted(done)]
         with held_interrupts():  # every run is done: the table and the summary are written whole
@@ -627,15 +658,17 @@ def _die_with_parent() -> None:
             os._exit(1)
 
 
-def _append_row(fd: int, journal: Path, row: dict[str, Any], kept: int) -> None:
-    """Append one row to the journal as one whole line: if the write fails (disk full, a file-size
-    limit), the journal is cut back to its last whole row, so it holds only finished runs."""
+def _append_row(fd: int, journal: Path, row: dict[str, Any], kept: int, *, sync: bool) -> None:
+    """Append one row to the journal as one whole line (and with ``sync`` fsync the journal): if
+    the write fails (disk full, a file-size limit), the journal is cut back to its last whole row,
+    so it holds only finished runs."""
     line = memoryview((json.dumps(row, allow_nan=True) + "\n").encode())
     end = os.lseek(fd, 0, os.SEEK_END)
     try:
         while line:  # os.write may write part of the line (a file-size limit, a full disk)
             line = line[os.write(fd, line):]
-        os.fsync(fd)
+        if sync:
+            os.fsync(fd)
     except OSError as exc:
         with contextlib.suppress(OSError):
             os.ftruncate(fd, end)
