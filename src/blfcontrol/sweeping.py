@@ -591,11 +591,13 @@ def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, 
         client = _connect(Client, scheduler)
         with client:
             futures = client.map(run_one, [spec] * len(todo), todo, [out] * len(todo), pure=False)
+            _import_summary_modules_meanwhile()
             for fut in dask_completed(futures):
                 yield fut.result()
         return
     n = worker_count(workers, len(todo))
     if n == 1:
+        _import_summary_modules_meanwhile()
         for i in todo:
             yield run_one(spec, i, out)
         return
@@ -603,6 +605,7 @@ def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, 
     finished = False
     try:
         futs = [pool.submit(run_one, spec, i, out) for i in todo]
+        _import_summary_modules_meanwhile()  # after the submits: the workers are started (forked) by then
         for f in as_completed(futs):
             yield f.result()
         finished = True
@@ -613,6 +616,20 @@ def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, 
             for proc in list(getattr(pool, "_processes", {}).values()):
                 proc.terminate()
         pool.shutdown(wait=finished, cancel_futures=True)
+
+
+def _import_summary_modules_meanwhile() -> None:
+    """Import the modules the sweep's summary figure needs (matplotlib and the plotting module:
+    0.45-0.8 s here) in a thread, while the runs go, rather than after the last one. Call it only
+    once any worker processes are started: a process forked while the thread holds an import
+    lock could wait for it forever. A failed import is left to the summary, which says why."""
+    import threading
+
+    def work() -> None:
+        with contextlib.suppress(Exception):
+            from . import plotting  # noqa: F401
+
+    threading.Thread(target=work, daemon=True, name="blfcontrol-summary-imports").start()
 
 
 def _connect(Client, scheduler: str):  # noqa: ANN001, ANN202
