@@ -188,7 +188,7 @@ def test_compare_and_check(tmp_path: Path) -> None:
     d["duration_s"] = 4.0
     (tmp_path / "c.toml").write_text(tomli_w.dumps(d))
     res = run_cli("compare", str(tmp_path / "c.toml"), "--out", str(tmp_path / "cmp"))
-    assert res.returncode == 0, res.stderr
+    assert res.returncode == 0, res.stderr  # 0 although a run crosses (asserted below): README's exit codes
     rows = json.loads((tmp_path / "cmp" / "compare.json").read_text())
     assert [r["label"] for r in rows] == ["BLF (log barrier)", "no barrier (K/Delta^2)"]
     assert rows[0]["n_crossings"] == 0 and rows[1]["n_crossings"] >= 1
