@@ -2,12 +2,13 @@
 
 (a) is the plain NumPy closed loop of ``bench_paper.py`` (continuous time, 60 s) by LSODA, through
 ``odeint`` and through ``solve_ivp`` (``bench_paper``'s (a) and (a')), each run
-``--baseline-runs`` times on the same cores (one process per core); the faster one's cost for N
-runs is extrapolated from those. The sweep is the bundled
+``--baseline-runs`` times on the same cores (one process per core), then the sweep, in each of
+``--rounds`` rounds: the faster one's cost for N runs is extrapolated from those of the round, and
+the ratio taken within it (the machine's speed varies over seconds). The sweep is the bundled
 ``paper_montecarlo`` (sampled 1 kHz, initial errors inside 0.9 Delta, parameter errors up to
 +-50 %), with ``--runs`` runs on all local cores. Peak memory (max RSS of the worker processes
 and of this process) is printed for two sweep sizes, to show it does not grow with the runs.
-Run: ``python benchmarks/bench_sweep.py [--runs 1000] [--baseline-runs 20]``.
+Run: ``python benchmarks/bench_sweep.py [--runs 1000] [--baseline-runs 20] [--rounds 3]``.
 """
 
 from __future__ import annotations
@@ -46,32 +47,50 @@ def sweep_child(runs: int, out: str) -> tuple[float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=1000)
-    ap.add_argument("--baseline-runs", type=int, default=40)
+    ap.add_argument("--baseline-runs", type=int, default=20, help="runs of each (a) per round")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="rounds of (a) then the sweep: the ratio is taken within each round, so a slow "
+                         "phase of the machine falls on both sides of it alike")
     args = ap.parse_args()
     from concurrent.futures import ProcessPoolExecutor
 
     cores = os.cpu_count() or 1
-    per = {}
-    with ProcessPoolExecutor(cores) as pool:
+    rounds = []  # (odeint's wall a run, solve_ivp's, the sweep's wall) of each round
+    with ProcessPoolExecutor(cores) as pool, tempfile.TemporaryDirectory() as d:
         for method in ("odeint", "LSODA"):
             list(pool.map(baseline_a, [1.0] * cores, [method] * cores))  # the workers started and warm
-            w0 = time.perf_counter()
-            list(pool.map(baseline_a, [60.0] * args.baseline_runs, [method] * args.baseline_runs))
-            per[method] = (time.perf_counter() - w0) / args.baseline_runs  # wall per run, all cores busy
-    per_a = min(per.values())
-    with tempfile.TemporaryDirectory() as d:
         small_wall, small_mib = sweep_child(max(args.runs // 10, 10), os.path.join(d, "small"))
-        wall, mib = sweep_child(args.runs, os.path.join(d, "big"))
-    est_a = per_a * args.runs
+        half = max(args.baseline_runs // 2, cores)
+        for k in range(args.rounds):
+            # half of each baseline's runs before the sweep and half after, in mirrored order, so
+            # a drift of the machine's speed over the round weighs on both sides alike
+            spent = {"odeint": 0.0, "LSODA": 0.0}
+            for methods in (("odeint", "LSODA"), None, ("LSODA", "odeint")):
+                if methods is None:
+                    wall, mib = sweep_child(args.runs, os.path.join(d, f"big{k}"))
+                    continue
+                for method in methods:
+                    w0 = time.perf_counter()
+                    list(pool.map(baseline_a, [60.0] * half, [method] * half))
+                    spent[method] += time.perf_counter() - w0
+            # wall a run with all cores busy
+            rounds.append((spent["odeint"] / (2 * half), spent["LSODA"] / (2 * half), wall))
     split = per_run_split()
     with tempfile.TemporaryDirectory() as d:
         fixed, _ = sweep_child(cores, os.path.join(d, "tiny"))
-    print(f"{args.runs}-run Monte Carlo of the paper's scenario on {os.cpu_count()} cores")
-    print(f"(a) plain NumPy + LSODA on {cores} processes, wall time a run ({args.baseline_runs} runs each): "
-          f"odeint {per['odeint']:.3f} s, solve_ivp {per['LSODA']:.3f} s; {args.runs} runs of the faster ~ "
-          f"{est_a:.0f} s")
-    print(f"blfcontrol sweep: {wall:.1f} s  -> {est_a / wall:.0f}x faster than the faster (a), "
-          f"{per['LSODA'] * args.runs / wall:.0f}x than solve_ivp's")
+    med = rounds[sorted(range(len(rounds)), key=lambda k: min(rounds[k][:2]) / rounds[k][2])[len(rounds) // 2]]
+    odeint_s, ivp_s, wall = med
+    print(f"{args.runs}-run Monte Carlo of the paper's scenario on {os.cpu_count()} cores, {args.rounds} rounds of "
+          f"(a) ({2 * half} runs each of odeint and solve_ivp on {cores} processes, half before the sweep and half "
+          "after); "
+          "the round of the median ratio:")
+    print(f"(a) plain NumPy + LSODA, wall time a run with all cores busy: odeint {odeint_s:.3f} s, solve_ivp "
+          f"{ivp_s:.3f} s; {args.runs} runs of the faster ~ {min(odeint_s, ivp_s) * args.runs:.0f} s")
+    print(f"blfcontrol sweep: {wall:.1f} s  -> {min(odeint_s, ivp_s) * args.runs / wall:.0f}x faster than the "
+          f"faster (a), {ivp_s * args.runs / wall:.0f}x than solve_ivp's")
+    print("  each round: sweep " + ", ".join(f"{w:.1f} s" for _, _, w in rounds) + "; ratio to the faster (a) "
+          + ", ".join(f"{min(o, s) * args.runs / w:.1f}x" for o, s, w in rounds) + "; to solve_ivp "
+          + ", ".join(f"{s * args.runs / w:.1f}x" for _, s, w in rounds))
     print(f"peak memory: {small_mib:.0f} MiB for {max(args.runs // 10, 10)} runs, {mib:.0f} MiB for {args.runs} runs")
     print(f"where a sweep's time goes: a run in one process (no other load) {split['run']:.2f} ms = the scenario "
           f"from the sweep's values {split['scenario']:.2f} ms + the compiled loop computing the row's figures "
