@@ -122,14 +122,17 @@ def test_septic_trajectory_runs_compiled(mode: str) -> None:
     # The septic's fourth derivative jumps at the waypoints, so the right-hand side (which uses the
     # jerk) has kinks there: rounding-level differences between the two paths then change the step
     # sequence near them, and the paths agree to the integrator's tolerance rather than to
-    # rounding. At rtol 1e-11 that is far inside the 1e-9 rad of the comparison.
+    # rounding. That tolerance is relative (rtol 1e-11 of each state), so the comparison is too:
+    # TOL of max(1, |x|), 100x rtol for the global error of two step sequences over 6 s (theta_hat,
+    # up to 8: 1.0e-9 apart on an AMD EPYC VM, 3.8e-10 of its size; within 1e-9 on an Intel one).
     sc = bc.paper_scenario().replace(trajectory=SEPTIC, duration=6.0, mode=mode,
                                      solver=bc.SolverOptions(rtol=1e-11, atol=1e-13))
     a, b = bc.simulate(sc), bc.simulate(sc, fast=False)
     assert a.meta["path"] == "fast" and b.meta["path"] == "reference"
-    atol = TOL if mode == "continuous" else 1e-12  # sampled: the same RK4 steps, so to rounding
+    tol = TOL if mode == "continuous" else 1e-12  # sampled: the same RK4 steps, so to rounding
+    rtol = tol if mode == "continuous" else 0.0
     for name in ("q", "e", "theta_hat", "e_f"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=10 * atol if name == "e_f" else atol,
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=rtol, atol=10 * tol if name == "e_f" else tol,
                                    err_msg=name)
     assert a.status == b.status == "completed"
 
@@ -177,7 +180,15 @@ def test_asymmetric_bound_event_on_the_tight_side() -> None:
     sc = asymmetric("continuous", [7.0, 7.0], [3.0, 7.0], actuator=bc.TorqueSaturation(0.3))
     a, b = bc.simulate(sc), bc.simulate(sc, fast=False)
     assert a.status.startswith("stopped at t = ") and "|e_1| reached the bound" in a.status
-    assert a.meta["crossings"][0]["t"] == pytest.approx(b.meta["crossings"][0]["t"], abs=1e-9)
+    # the saturation's kinks make the two paths' steps differ: their states agree to the
+    # integrator's global error, taken as 10 local tolerances (rtol |q| + atol: 7e-11 rad here),
+    # and so the times at which e_1 meets the bound to that over the speed |de_1/dt| it meets it
+    # at (0.037 rad/s: 1.6e-8 s; on an AMD EPYC VM the states were 7.8e-11 rad apart, the times
+    # 2.1e-9 s, as that ratio says)
+    opts = sc.solver
+    speed = abs(a.dq_d[-1, 0] - a.dq[-1, 0])
+    t_tol = 10 * (opts.rtol * np.max(np.abs(a.q)) + opts.atol) / speed
+    assert a.meta["crossings"][0]["t"] == pytest.approx(b.meta["crossings"][0]["t"], abs=t_tol)
     assert a.e[-1, 0] == pytest.approx(np.deg2rad(3.0) * (1 - 1e-6), rel=1e-9)
 
 

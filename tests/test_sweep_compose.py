@@ -100,14 +100,57 @@ def test_a_relative_draw_after_a_draw_of_another_table_is_taken_as_if_rebuilt(tm
                runs=4)
     spec = bc.load_sweep(f)
     reused = [bc.sweeping._run_inputs(spec, i) for i in range(spec.total)]
-    monkeypatch.setattr(bc.sweeping, "_REFERENCE_SECTIONS", ("robot", "bound", "initial", "controller"))
-    assert [bc.sweeping._run_inputs(spec, i) for i in range(spec.total)] == reused  # exactly: the same draws
+    assert _rebuilt_before_every_draw(spec, monkeypatch) == reused  # exactly: the same draws
     base_theta = np.asarray(bc.load_scenario(BASE).robot.theta)
     for values in reused:
         drawn = np.asarray(values["robot.theta"])
         assert np.all((drawn >= 1.5 * base_theta * (1 - 1e-12)) & (drawn <= 2.0 * base_theta * (1 + 1e-12)))
         ratio = np.asarray(values["initial.theta_hat"]) / drawn  # around the drawn theta, not the base's
         assert np.all((ratio >= 0.9 - 1e-12) & (ratio <= 1.1 + 1e-12)), ratio  # 1e-12: float rounding
+
+
+class _Every:
+    """A stand-in for ``_REFERENCE_SECTIONS`` that holds every table: each relative draw rebuilds."""
+
+    def __contains__(self, key: object) -> bool:
+        return True
+
+
+def _rebuilt_before_every_draw(spec, monkeypatch) -> list:  # noqa: ANN001
+    with monkeypatch.context() as m:
+        m.setattr(bc.sweeping, "_REFERENCE_SECTIONS", _Every())
+        return [bc.sweeping._run_inputs(spec, i) for i in range(spec.total)]
+
+
+@pytest.mark.parametrize("case", ["bound from the joint limits", "reference built without the later draws"])
+def test_reusing_the_reference_scenario_changes_no_draw(tmp_path: Path, monkeypatch, case: str) -> None:  # noqa: ANN001
+    """Two cases where the scenario of the first relative draw is not that of the next one: with
+    ``bound.from_joint_limits`` a drawn trajectory amplitude moves the Panda's bounds (the bound
+    keeps the whole trajectory inside the joint limits), and a draw whose scenario could be built
+    only with the base's values of the later draws' keys (the bound's Delta, drawn later, has no
+    default), which a later relative draw of robot.theta would not be taken against. Both
+    rebuild: the draws are those of rebuilding before every draw (found by a review: both
+    differed before)."""
+    if case == "bound from the joint limits":
+        base = (Path(bc.__file__).parent / "scenarios" / "panda.toml").read_text()
+        (tmp_path / "base.toml").write_text(base.replace("[bound]\n", "[bound]\nfrom_joint_limits = true\n", 1))
+        draws = [("initial.theta_hat", "relative_to_theta", -0.5, 0.5, None),
+                 ("trajectory.amplitude_rad", "uniform", 0.68, 0.70, 7),
+                 ("initial.error", "fraction_of_bound", -0.9, 0.9, None)]
+    else:  # the base's theta doubled: the fallback's scenario keeps it, the rebuild drops it
+        base = BASE.read_text().replace("duration_s = 60.0", "duration_s = 0.05")
+        base = base.replace("theta = [3.473, 0.196, 0.242, 5.3, 1.1]", "theta = [6.946, 0.392, 0.484, 10.6, 2.2]")
+        (tmp_path / "base.toml").write_text(base)
+        draws = [("initial.error", "fraction_of_bound", -0.5, 0.5, None),
+                 ("robot.theta", "relative_to_theta", -0.1, 0.1, None),
+                 ("bound.Delta_deg", "uniform", 6.0, 8.0, 2)]
+    text = '[sweep]\nbase = "base.toml"\nruns = 4\nseed = 0\n'
+    for key, kind, lo, hi, size in draws:
+        text += f'[[sweep.random]]\nkey = "{key}"\nkind = "{kind}"\nlow = {lo}\nhigh = {hi}\n'
+        text += f"size = {size}\n" if size else ""
+    (tmp_path / "sweep.toml").write_text(text)
+    spec = bc.load_sweep(tmp_path / "sweep.toml")
+    assert [bc.sweeping._run_inputs(spec, i) for i in range(spec.total)] == _rebuilt_before_every_draw(spec, monkeypatch)
 
 
 def test_a_run_whose_draw_is_invalid_lists_every_draw_and_the_error(tmp_path: Path) -> None:

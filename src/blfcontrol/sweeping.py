@@ -73,10 +73,6 @@ BUNDLED_SWEEPS = Path(__file__).parent / "sweeps"
 #: How long a sweep waits for its Dask scheduler to answer before saying it cannot reach it.
 SCHEDULER_TIMEOUT_S = 10.0
 
-#: Longest time a row written to the journal waits for its fsync (a row is kept if the process is
-#: killed as soon as it is written; the fsync is against a crash of the machine).
-JOURNAL_SYNC_S = 1.0
-
 #: Largest number of runs one sweep may have (its rows and journal are held in memory).
 MAX_RUNS = 1_000_000
 
@@ -125,6 +121,8 @@ class SweepSpec:
     def point(self, k: int) -> dict[str, Any]:
         """Grid combination ``k``, ``points[k]`` without building the others (a run needs its
         own only: building all of them for each run made a grid sweep quadratic in its size)."""
+        if not 0 <= k < math.prod(len(v) for _, v in self.grid):
+            raise IndexError(f"grid point {k} of {math.prod(len(v) for _, v in self.grid)}")
         values = []
         for key, vals in reversed(self.grid):  # itertools.product's order: the last key fastest
             k, r = divmod(k, len(vals))
@@ -288,9 +286,10 @@ def _run_inputs(spec: SweepSpec, i: int) -> dict[str, Any]:
     rng = np.random.default_rng([spec.seed, i])
     values: dict[str, Any] = spec.point(i // per_point)
     current = None  # the scenario of `values` so far, built when a relative draw needs it
+    reusable = False  # whether `current` was built without the later draws' keys (see below)
     for j, r in enumerate(spec.random):
         if r["kind"] in ("fraction_of_bound", "relative_to_theta") and current is None:
-            current = _scenario_before_draw(spec, values, i, j)
+            current, reusable = _scenario_before_draw(spec, values, i, j)
         if r["kind"] == "fraction_of_bound":
             u = rng.uniform(r["low"], r["high"], current.n)
             lower, upper = current.bounds  # a fraction of the side the draw falls on
@@ -301,15 +300,17 @@ def _run_inputs(spec: SweepSpec, i: int) -> dict[str, Any]:
         else:
             u = rng.uniform(r["low"], r["high"], r["size"])
             values[r["key"]] = float(u[0]) if r["size"] == 1 else u.tolist()
-        if r["key"].split(".", 1)[0] in _REFERENCE_SECTIONS:
+        if r["key"].split(".", 1)[0] in _REFERENCE_SECTIONS or not reusable:
             current = None  # this draw may change what the next one is relative to
     return values
 
 
-#: The scenario-file tables that decide what a relative draw is taken against: the joints, their
-#: bounds (``bound``, or the robot's joint limits) and the true parameters (``robot``). A draw of
-#: another key (``initial.error``, a gain) leaves the scenario of the next relative draw as it was.
-_REFERENCE_SECTIONS = ("robot", "bound")
+#: The scenario-file tables (and top-level keys) that decide what a relative draw is taken
+#: against: the joints and true parameters (``robot``), the bounds (``bound``; with
+#: ``bound.from_joint_limits`` also the robot's limits, the trajectory and the duration, since the
+#: bound then keeps the whole trajectory inside the limits). A draw of another key
+#: (``initial.error``, a gain) leaves the scenario of the next relative draw as it was.
+_REFERENCE_SECTIONS = ("robot", "bound", "trajectory", "duration_s")
 
 
 def _apply(data: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
@@ -337,12 +338,15 @@ def _scenario_before_draw(spec: SweepSpec, values: dict[str, Any], i: int, j: in
     """The scenario draw ``j`` of run ``i`` is relative to: the base with ``values`` (the grid
     point, the earlier draws) set. The base's own value of what this and the later draws set is
     left out where the scenario has a default for it (an ``initial.error`` of the base can lie
-    outside a gridded smaller bound, and is replaced anyway); failing that, only this draw's."""
+    outside a gridded smaller bound, and is replaced anyway); failing that, only this draw's.
+    Returns the scenario and whether it was built the first way."""
     later = [r["key"] for r in spec.random[j:]]
     try:
-        return _scenario_from_values(spec, values, i, drop=later)
+        return _scenario_from_values(spec, values, i, drop=later), True
     except ConfigurationError:
-        return _scenario_from_values(spec, values, i, drop=later[:1])  # its error is the one to see
+        # its error is the one to see; built with the base's values of the later draws' keys, it
+        # is not the scenario a later relative draw would be taken against
+        return _scenario_from_values(spec, values, i, drop=later[:1]), False
 
 
 def _scenario_from_values(spec: SweepSpec, values: dict[str, Any], i: int, *,  # noqa: ANN202
@@ -508,25 +512,16 @@ def run_sweep(
         if progress is not None:
             progress(len(done), spec.total)
         fd = os.open(journal, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)  # 0666 & ~umask
-        synced = time.monotonic()
         try:
             with contextlib.closing(_execute(spec, todo, str(out), scheduler, workers)) as produced:
                 # closing: an interrupt while a row is written stops the workers at once (the
                 # generator's finally), not when the traceback holding it is freed at exit
                 for row in produced:
-                    # fsync at most every JOURNAL_SYNC_S: once a row, it cost 0.15-0.5 ms a row
-                    # (measured here) in the sweep's own process, beside workers that keep
-                    # every core busy
-                    sync = time.monotonic() - synced >= JOURNAL_SYNC_S
-                    _append_row(fd, journal, row, len(done), sync=sync)
-                    if sync:
-                        synced = time.monotonic()
+                    _append_row(fd, journal, row, len(done))
                     done[row["run"]] = row
                     if progress is not None:
                         progress(len(done), spec.total)
         finally:
-            with contextlib.suppress(OSError):  # the rows since the last fsync; a failed one
-                os.fsync(fd)  # loses nothing a finished sweep needs (the rows are in the cache)
             os.close(fd)
         rows = [done[i] for i in sorted(done)]
         with held_interrupts():  # every run is done: the table and the summary are written whole
@@ -601,6 +596,8 @@ def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, 
         for i in todo:
             yield run_one(spec, i, out)
         return
+    if _summary_imports is not None:  # an earlier sweep's, if it ended before its summary: a fork
+        _summary_imports.join()  # while it holds an import lock could leave a worker waiting forever
     pool = ProcessPoolExecutor(max_workers=n, initializer=_die_with_parent)
     finished = False
     try:
@@ -625,11 +622,17 @@ def _import_summary_modules_meanwhile() -> None:
     lock could wait for it forever. A failed import is left to the summary, which says why."""
     import threading
 
+    global _summary_imports  # noqa: PLW0603 - one thread a process; _execute joins it before a fork
+
     def work() -> None:
         with contextlib.suppress(Exception):
             from . import plotting  # noqa: F401
 
-    threading.Thread(target=work, daemon=True, name="blfcontrol-summary-imports").start()
+    _summary_imports = threading.Thread(target=work, daemon=True, name="blfcontrol-summary-imports")
+    _summary_imports.start()
+
+
+_summary_imports = None  # the thread of _import_summary_modules_meanwhile, once started
 
 
 def _connect(Client, scheduler: str):  # noqa: ANN001, ANN202
@@ -675,17 +678,15 @@ def _die_with_parent() -> None:
             os._exit(1)
 
 
-def _append_row(fd: int, journal: Path, row: dict[str, Any], kept: int, *, sync: bool) -> None:
-    """Append one row to the journal as one whole line (and with ``sync`` fsync the journal): if
-    the write fails (disk full, a file-size limit), the journal is cut back to its last whole row,
-    so it holds only finished runs."""
+def _append_row(fd: int, journal: Path, row: dict[str, Any], kept: int) -> None:
+    """Append one row to the journal as one whole line: if the write fails (disk full, a file-size
+    limit), the journal is cut back to its last whole row, so it holds only finished runs."""
     line = memoryview((json.dumps(row, allow_nan=True) + "\n").encode())
     end = os.lseek(fd, 0, os.SEEK_END)
     try:
         while line:  # os.write may write part of the line (a file-size limit, a full disk)
             line = line[os.write(fd, line):]
-        if sync:
-            os.fsync(fd)
+        os.fsync(fd)
     except OSError as exc:
         with contextlib.suppress(OSError):
             os.ftruncate(fd, end)
