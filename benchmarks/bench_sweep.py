@@ -59,27 +59,25 @@ def main() -> None:
     with ProcessPoolExecutor(cores) as pool, tempfile.TemporaryDirectory() as d:
         for method in ("odeint", "LSODA"):
             list(pool.map(baseline_a, [1.0] * cores, [method] * cores))  # the workers started and warm
-        small_wall, small_mib = sweep_child(max(args.runs // 10, 10), os.path.join(d, "small"))
+        _, small_mib = sweep_child(max(args.runs // 10, 10), os.path.join(d, "small"))
         half = max(args.baseline_runs // 2, cores)
+
+        def baseline(method: str) -> float:
+            w0 = time.perf_counter()
+            list(pool.map(baseline_a, [60.0] * half, [method] * half))
+            return time.perf_counter() - w0
+
         for k in range(args.rounds):
             # half of each baseline's runs before the sweep and half after, in mirrored order, so
             # a drift of the machine's speed over the round weighs on both sides alike
-            spent = {"odeint": 0.0, "LSODA": 0.0}
-            for methods in (("odeint", "LSODA"), None, ("LSODA", "odeint")):
-                if methods is None:
-                    wall, mib = sweep_child(args.runs, os.path.join(d, f"big{k}"))
-                    continue
-                for method in methods:
-                    w0 = time.perf_counter()
-                    list(pool.map(baseline_a, [60.0] * half, [method] * half))
-                    spent[method] += time.perf_counter() - w0
-            # wall a run with all cores busy
-            rounds.append((spent["odeint"] / (2 * half), spent["LSODA"] / (2 * half), wall))
+            odeint_s, ivp_s = baseline("odeint"), baseline("LSODA")
+            wall, mib = sweep_child(args.runs, os.path.join(d, f"big{k}"))
+            ivp_s, odeint_s = ivp_s + baseline("LSODA"), odeint_s + baseline("odeint")
+            rounds.append((odeint_s / (2 * half), ivp_s / (2 * half), wall))  # wall a run, all cores busy
     split = per_run_split()
     with tempfile.TemporaryDirectory() as d:
         fixed, _ = sweep_child(cores, os.path.join(d, "tiny"))
-    med = rounds[sorted(range(len(rounds)), key=lambda k: min(rounds[k][:2]) / rounds[k][2])[len(rounds) // 2]]
-    odeint_s, ivp_s, wall = med
+    odeint_s, ivp_s, wall = sorted(rounds, key=lambda r: min(r[:2]) / r[2])[len(rounds) // 2]  # the median round
     print(f"{args.runs}-run Monte Carlo of the paper's scenario on {os.cpu_count()} cores, {args.rounds} rounds of "
           f"(a) ({2 * half} runs each of odeint and solve_ivp on {cores} processes, half before the sweep and half "
           "after); "

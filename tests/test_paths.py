@@ -123,7 +123,7 @@ def test_septic_trajectory_runs_compiled(mode: str) -> None:
     # jerk) has kinks there: rounding-level differences between the two paths then change the step
     # sequence near them, and the paths agree to the integrator's tolerance rather than to
     # rounding. That tolerance is relative (rtol 1e-11 of each state), so the comparison is too:
-    # TOL of max(1, |x|), 100x rtol for the global error of two step sequences over 6 s (theta_hat,
+    # TOL (1 + |x|), 100x rtol for the global error of two step sequences over 6 s (theta_hat,
     # up to 8: 1.0e-9 apart on an AMD EPYC VM, 3.8e-10 of its size; within 1e-9 on an Intel one).
     sc = bc.paper_scenario().replace(trajectory=SEPTIC, duration=6.0, mode=mode,
                                      solver=bc.SolverOptions(rtol=1e-11, atol=1e-13))

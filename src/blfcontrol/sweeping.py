@@ -118,11 +118,16 @@ class SweepSpec:
         combos = itertools.product(*(vals for _, vals in self.grid)) if self.grid else [()]
         return [dict(zip(keys, c)) for c in combos]
 
+    @property
+    def n_points(self) -> int:
+        """How many grid combinations there are (``len(points)``, without building them)."""
+        return math.prod(len(v) for _, v in self.grid)
+
     def point(self, k: int) -> dict[str, Any]:
         """Grid combination ``k``, ``points[k]`` without building the others (a run needs its
         own only: building all of them for each run made a grid sweep quadratic in its size)."""
-        if not 0 <= k < math.prod(len(v) for _, v in self.grid):
-            raise IndexError(f"grid point {k} of {math.prod(len(v) for _, v in self.grid)}")
+        if not 0 <= k < self.n_points:
+            raise IndexError(f"grid point {k} of {self.n_points}")
         values = []
         for key, vals in reversed(self.grid):  # itertools.product's order: the last key fastest
             k, r = divmod(k, len(vals))
@@ -131,7 +136,7 @@ class SweepSpec:
 
     @property
     def total(self) -> int:
-        return math.prod(len(v) for _, v in self.grid) * (self.runs if self.random else 1)
+        return self.n_points * (self.runs if self.random else 1)
 
 
 def _set(d: dict[str, Any], dotted: str, value: Any) -> None:
@@ -269,6 +274,14 @@ def _builds(spec: SweepSpec, i: int) -> bool:
     return True
 
 
+#: The scenario-file tables (and top-level keys) that decide what a relative draw is taken
+#: against: the joints and true parameters (``robot``), the bounds (``bound``; with
+#: ``bound.from_joint_limits`` also the robot's limits, the trajectory and the duration, since the
+#: bound then keeps the whole trajectory inside the limits). A draw of another key
+#: (``initial.error``, a gain) leaves the scenario of the next relative draw as it was.
+_REFERENCE_SECTIONS = ("robot", "bound", "trajectory", "duration_s")
+
+
 def _run_inputs(spec: SweepSpec, i: int) -> dict[str, Any]:
     """The values run ``i`` changes in the base scenario (keys as in the scenario file).
 
@@ -278,7 +291,8 @@ def _run_inputs(spec: SweepSpec, i: int) -> dict[str, Any]:
     ``initial.error`` by that grid point's bound, and a gridded ``robot.theta`` (or a drawn one)
     is what ``initial.theta_hat`` is drawn around. That scenario is built again for a later
     relative draw only after a draw of a key of :data:`_REFERENCE_SECTIONS` (a draw of another
-    key cannot change it). Raises :class:`ConfigurationError` when the scenario a relative draw
+    key cannot change it), or when it was built with the base's values of later draws' keys
+    (:func:`_scenario_before_draw`'s fallback). Raises :class:`ConfigurationError` when the scenario a relative draw
     is taken against is not a valid one (e.g. the grid point's own: nothing can then be drawn
     relative to it).
     """
@@ -303,14 +317,6 @@ def _run_inputs(spec: SweepSpec, i: int) -> dict[str, Any]:
         if r["key"].split(".", 1)[0] in _REFERENCE_SECTIONS or not reusable:
             current = None  # this draw may change what the next one is relative to
     return values
-
-
-#: The scenario-file tables (and top-level keys) that decide what a relative draw is taken
-#: against: the joints and true parameters (``robot``), the bounds (``bound``; with
-#: ``bound.from_joint_limits`` also the robot's limits, the trajectory and the duration, since the
-#: bound then keeps the whole trajectory inside the limits). A draw of another key
-#: (``initial.error``, a gain) leaves the scenario of the next relative draw as it was.
-_REFERENCE_SECTIONS = ("robot", "bound", "trajectory", "duration_s")
 
 
 def _apply(data: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
@@ -623,6 +629,8 @@ def _import_summary_modules_meanwhile() -> None:
     import threading
 
     global _summary_imports  # noqa: PLW0603 - one thread a process; _execute joins it before a fork
+    if f"{__package__}.plotting" in sys.modules:  # an earlier sweep (or the caller) imported them
+        return
 
     def work() -> None:
         with contextlib.suppress(Exception):
