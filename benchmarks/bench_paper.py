@@ -12,7 +12,9 @@ Prints, all measured in this run on this machine:
 (b) the controller in plain Python/NumPy stepping a MuJoCo model of the same arm at 1 kHz;
 (c) the limit: the sampled loop's arithmetic (regressor, barrier gain, filter, Stieltjes
     adaptation, saturation, one RK4 plant step) as one bare compiled loop, without logging,
-    checks or options;
+    checks or options; and (c') the same loop writing, at every sample, the 25 values a logged
+    blfcontrol run keeps (V of Eq. (Vl) among them): the least a logged run of this arithmetic
+    can take;
 
 and blfcontrol's continuous-time runs (CVODE and LSODA fed the compiled right-hand side, and
 compiled DOP853, each with its right-hand-side calls and accuracy against the same Radau run), its
@@ -164,9 +166,14 @@ def _regressor_into(Y: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) 
 
 
 @njit(cache=True)
-def bare_loop(duration: float) -> tuple[np.ndarray, float]:  # noqa: PLR0915
+def bare_loop(duration: float, log: np.ndarray | None = None) -> tuple[np.ndarray, float]:  # noqa: PLR0915
     """(c) the limit: the arithmetic of (b) at 1 kHz with the plant as one RK4 step of the model
-    per sample, in one compiled loop with nothing else. Returns (theta_hat(T), peak |e|)."""
+    per sample, in one compiled loop with nothing else. Returns (theta_hat(T), peak |e|).
+
+    With ``log`` (an empty ``(samples, 25)`` array: :data:`LOG_LAYOUT`), (c'): the same loop also
+    writes what blfcontrol's sampled run logs at every sample, its V of Eq. (Vl) included, as one
+    row-major row (the cheapest layout). Numba compiles the two forms apart (``log is None`` is
+    decided at compile time), so (c) carries no test of it."""
     T = 1e-3
     N = int(round(duration / T)) + 1
     lam = K_GAIN + 1.0
@@ -176,11 +183,12 @@ def bare_loop(duration: float) -> tuple[np.ndarray, float]:  # noqa: PLR0915
     Q = np.empty((3, 2))
     Y, Y_prev = np.empty((2, 5)), np.empty((2, 5))
     h, h_prev, sigma, th = np.empty(5), np.empty(5), np.zeros(5), np.zeros(5)
-    tau = np.empty(2)
+    tau, tau_cmd, Ke = np.empty(2), np.empty(2), np.empty(2)
     peak = 0.0
     for j in range(N):
         t = j * T
-        ex = np.exp(-0.3 * t**3)
+        x = 0.3 * t**3  # exp(-x) is 0.0 past 746 (libm would take its slow underflow path there)
+        ex = 0.0 if x > 746.0 else np.exp(-x)
         g, g1, g2 = 1 - ex, 0.9 * t**2 * ex, (1.8 * t - 0.81 * t**4) * ex
         st, ct = np.sin(t), np.cos(t)
         for i in range(2):
@@ -193,9 +201,9 @@ def bare_loop(duration: float) -> tuple[np.ndarray, float]:  # noqa: PLR0915
         if j == 0:
             Y_prev[:] = Y
         for i in range(2):
-            Ke = KB[i] / (D2 - e[i] ** 2)
+            Ke[i] = KB[i] / (D2 - e[i] ** 2)
             if j:
-                w[i] = a[i] * w[i] + (1 - a[i]) / lam[i] * (K_GAIN[i] ** 2 + Ke) * e[i]
+                w[i] = a[i] * w[i] + (1 - a[i]) / lam[i] * (K_GAIN[i] ** 2 + Ke[i]) * e[i]
             e_f[i] = w[i] - K_GAIN[i] * e[i]
         for c in range(5):
             h[c] = Y[0, c] * (e_f[0] + e[0]) + Y[1, c] * (e_f[1] + e[1])
@@ -204,9 +212,27 @@ def bare_loop(duration: float) -> tuple[np.ndarray, float]:  # noqa: PLR0915
             sigma[c] += 0.5 * T * (h_prev[c] + h[c]) + Y_prev[0, c] * (e[0] - e_prev[0]) + Y_prev[1, c] * (e[1] - e_prev[1])
             th[c] = GAMMA[c] * sigma[c]
         for i in range(2):
-            Ke = KB[i] / (D2 - e[i] ** 2)
             u = Y[i, 0] * th[0] + Y[i, 1] * th[1] + Y[i, 2] * th[2] + Y[i, 3] * th[3] + Y[i, 4] * th[4]
-            tau[i] = min(max(u + Ke * e[i] - K_GAIN[i] * e_f[i], -10.0), 10.0)
+            tau_cmd[i] = u + Ke[i] * e[i] - K_GAIN[i] * e_f[i]
+            tau[i] = min(max(tau_cmd[i], -10.0), 10.0)
+        if log is not None:  # (c'): the row blfcontrol logs, V of Eq. (Vl) with the true parameters
+            r = log[j]
+            r[0] = t
+            for i in range(2):
+                r[1 + i], r[3 + i], r[5 + i], r[7 + i] = q[i], dq[i], Q[0, i], Q[1, i]
+                r[9 + i], r[11 + i], r[13 + i] = e[i], e_f[i], Ke[i]
+                r[20 + i], r[22 + i] = tau_cmd[i], tau[i]
+            for c in range(5):
+                r[15 + c] = th[c]
+            c2 = np.cos(q[1])
+            m11, m12 = P1 + 2 * P3 * c2, P2 + P3 * c2
+            n0, n1 = Q[1, 0] - dq[0] + e[0] + e_f[0], Q[1, 1] - dq[1] + e[1] + e_f[1]
+            V = 0.5 * (m11 * n0 * n0 + 2 * m12 * n0 * n1 + P2 * n1 * n1)
+            for i in range(2):
+                V += 0.5 * e_f[i] ** 2 - 0.5 * KB[i] * np.log1p(-(e[i] ** 2) / D2)  # the log barrier's potential
+            for c, true in enumerate((P1, P2, P3, FD1, FD2)):
+                V += 0.5 * (true - th[c]) ** 2 / GAMMA[c]
+            r[24] = V
         # one RK4 step of the plant over T, the torque held
         k1a, k1b = _ddq(q[1], dq[0], dq[1], tau[0], tau[1])
         k2a, k2b = _ddq(q[1] + 0.5 * T * dq[1], dq[0] + 0.5 * T * k1a, dq[1] + 0.5 * T * k1b, tau[0], tau[1])
@@ -225,6 +251,19 @@ def bare_loop(duration: float) -> tuple[np.ndarray, float]:  # noqa: PLR0915
         Y_prev[:] = Y
         h_prev[:] = h
     return th, peak
+
+
+#: (c')'s row: t, q, dq, q_d, dq_d, e, e_f, K_e (two each), theta_hat (5), tau_cmd, tau (two
+#: each), V: the 25 values a sampled blfcontrol run logs at every sample.
+LOG_LAYOUT = 25
+
+
+def bare_logged(duration: float) -> np.ndarray:
+    """(c'): :func:`bare_loop` writing the log, into a log allocated here (as blfcontrol's run
+    allocates its own, page faults included). Returns the log."""
+    log = np.empty((int(round(duration / 1e-3)) + 1, LOG_LAYOUT))
+    bare_loop(duration, log)
+    return log
 
 
 #: Rounds of the interleaved timing (each contender's best round is reported).
@@ -336,6 +375,7 @@ def main() -> None:  # noqa: PLR0915
     for sc in (sampled, lsoda, dop, cvode):  # load the compiled kernels (compiled once per machine)
         bc.simulate(sc.replace(duration=0.01))
     bare_loop(0.01)
+    bare_logged(0.01)
     print(f"paper's scenario, {T:g} s simulated, on {os.cpu_count()} cores ({platform.machine()}, "
           f"{cpu_name()}); wall times: each run's best of {REPEAT} rounds that run "
           "all of them in turn")
@@ -351,16 +391,18 @@ def main() -> None:  # noqa: PLR0915
     _, sol_i, nfev_i = plain_numpy(T, "LSODA")
     t_d, sol_d, nfev_d = plain_numpy(T, "DOP853")
     th_bare, peak_bare = bare_loop(T)
+    log_bare = bare_logged(T)
     # the contenders in turn, REPEAT rounds, each its best round: a slow phase of the machine
     # (this VM's speed moves by tens of percent over seconds) then falls on all of them alike
     best, rounds = interleaved({
         "odeint": lambda: plain_numpy(T, "odeint"), "ivp": lambda: plain_numpy(T, "LSODA"),
-        "b": lambda: baseline_b(T), "bare": lambda: bare_loop(T),
+        "b": lambda: baseline_b(T), "bare": lambda: bare_loop(T), "bare_log": lambda: bare_logged(T),
         "cvode": lambda: bc.simulate(cvode), "lsoda": lambda: bc.simulate(lsoda), "dop": lambda: bc.simulate(dop),
         "sampled": lambda: bc.simulate(sampled)}, REPEAT)
     rounds["a"] = np.minimum(rounds["odeint"], rounds["ivp"]).tolist()  # the faster plain LSODA, each round
     t_o, t_i, t_b, t_bare, t_cc, t_cl, t_cd, t_s = (best[k] for k in ("odeint", "ivp", "b", "bare", "cvode", "lsoda",
                                                                        "dop", "sampled"))
+    t_bl = best["bare_log"]
     t_l = min(t_o, t_i)  # the baseline of the ratios: the faster of (a) and (a')
     base = "(a)" if t_o <= t_i else "(a')"
     r_c, r_l, r_d, r_s = bc.simulate(cvode), bc.simulate(lsoda), bc.simulate(dop), bc.simulate(sampled)
@@ -383,11 +425,17 @@ def main() -> None:  # noqa: PLR0915
     n_s = int(round(T * 1000)) + 1
     for name, wall, ratio in (
             ("(b) plain Python controller + MuJoCo", t_b, ""),
-            ("(c) limit: the arithmetic as one bare loop", t_bare, ""),
+            ("(c) limit: the arithmetic as one bare loop", t_bare, f"{t_o / t_bare:.1f}x vs (a)"),
+            ("(c') the limit logging as blfcontrol does", t_bl, f"{t_o / t_bl:.1f}x vs (a)"),
             ("blfcontrol sampled (compiled, logging)", t_s,
              f"{t_o / t_s:.1f}x vs (a), {t_i / t_s:.1f}x vs (a'), {t_b / t_s:.1f}x vs (b), "
              f"{t_s / t_bare:.2f}x the limit (c)")):
         print(f"{name:<46}{wall:>10.4f}{wall / n_s * 1e9:>9.0f} ns  {ratio}")
+    print(f"  (c'): (c) writing at every sample the 25 values blfcontrol's run logs (t, q, dq, q_d, dq_d, e, e_f, "
+          f"K_e, theta_hat, tau_cmd, tau, V of Eq. (Vl)) as one row of a log it allocates: so a logged run "
+          f"cannot take less than {t_bl:.4f} s here ({t_o / t_bl:.1f}x (a), {t_i / t_bl:.1f}x (a')) without cheaper "
+          f"arithmetic; blfcontrol's is {t_s / t_bl:.2f}x that. V(0): (c') {log_bare[0, 24]:.12g}, blfcontrol "
+          f"{r_s.lyapunov[0]:.12g}")
     print(f"  (c) theta_hat(T) = {np.round(th_bare, 4).tolist()}, peak |e| = {np.rad2deg(peak_bare):.4f} deg; "
           f"blfcontrol sampled: {np.round(r_s.theta_hat[-1], 4).tolist()}, "
           f"{np.rad2deg(np.abs(r_s.e).max()):.4f} deg (its filter is the first-order hold, (c)'s that of (b))")
