@@ -13,71 +13,68 @@ Quick use::
 
 from __future__ import annotations
 
-import os as _os
+import importlib as _importlib
 import sys as _sys
+import types as _types
 
-# Launched as the command-line tool: a Ctrl-C while the dependencies import is noted here, since
-# an interrupt can come out of an import as another error (NumPy's C initialisation gives an
-# ImportError, a class body's __set_name__ a RuntimeError).
-_CLI = _os.path.basename(_sys.argv[0]) in ("blfcontrol", "-m")
-_INTERRUPTED: list[int] = []
-if _CLI:
-    import signal as _signal
+from . import _cache  # noqa: F401 -- first: it refreshes the compiled-kernel cache (see there)
+from ._version import __version__
 
-    def _on_interrupt(signum: int, frame: object) -> None:
-        _INTERRUPTED.append(signum)
-        raise KeyboardInterrupt
+# The public names and the modules that define them. They are imported when first used (PEP 562),
+# so that ``blfcontrol --help`` or ``import blfcontrol.scenario_file`` does not import SciPy's
+# integrators, Numba and matplotlib (about 1 s) for a command that uses none of them.
+_PUBLIC = {
+    "check_claims": "analysis", "summarize": "analysis",
+    "IdealActuator": "actuators", "TorqueSaturation": "actuators",
+    "AsymmetricLogBarrier": "barriers", "Barrier": "barriers", "ConstantGain": "barriers",
+    "LogBarrier": "barriers", "ScaledTanBarrier": "barriers", "TanBarrier": "barriers",
+    "BLFController": "controllers", "BLFRealtime": "controllers", "DCALController": "controllers",
+    "FullStateController": "controllers", "OutputFeedbackController": "controllers",
+    "PDController": "controllers", "RealtimeController": "controllers",
+    "PayloadChange": "disturbances", "TorqueDisturbance": "disturbances",
+    "BlfControlError": "errors", "BoundViolationError": "errors", "ConfigurationError": "errors",
+    "GainConditionWarning": "errors", "MeasurementError": "errors", "SimulationError": "errors",
+    "Encoder": "sensors", "EncoderFault": "sensors",
+    "PAPER_THETA": "models", "RobotModel": "models", "TwoLinkArm": "models",
+    "SimResult": "results", "load_result": "results",
+    "BLFSpec": "scenario", "DCALSpec": "scenario", "PDSpec": "scenario", "Scenario": "scenario",
+    "SolverOptions": "scenario",
+    "dump_scenario": "scenario_file", "load_scenario": "scenario_file", "load_scenarios": "scenario_file",
+    "paper_scenario": "scenarios",
+    "SaturatedRealtime": "paths", "realtime": "paths",
+    "simulate": "simulate",
+    "load_sweep": "sweeping", "run_sweep": "sweeping", "sweep": "sweeping",
+    "DesiredMotion": "trajectories", "SepticWaypoints": "trajectories", "SmoothStartSinusoid": "trajectories",
+    "Trajectory": "trajectories", "paper_trajectory": "trajectories",
+}
 
-    try:
-        _PREVIOUS_HANDLER = _signal.signal(_signal.SIGINT, _on_interrupt)
-    except ValueError:  # not the main thread
-        _CLI = False
 
-try:
-    from . import _cache  # noqa: F401 -- first: it refreshes the compiled-kernel cache (see there)
-    from ._version import __version__
-    from .analysis import check_claims, summarize
-    from .actuators import IdealActuator, TorqueSaturation
-    from .barriers import AsymmetricLogBarrier, Barrier, ConstantGain, LogBarrier, ScaledTanBarrier, TanBarrier
-    from .controllers import (
-        BLFController,
-        BLFRealtime,
-        DCALController,
-        FullStateController,
-        OutputFeedbackController,
-        PDController,
-        RealtimeController,
-    )
-    from .disturbances import PayloadChange, TorqueDisturbance
-    from .errors import (
-        BlfControlError,
-        BoundViolationError,
-        ConfigurationError,
-        GainConditionWarning,
-        MeasurementError,
-        SimulationError,
-    )
-    from .sensors import Encoder, EncoderFault
-    from .models import PAPER_THETA, RobotModel, TwoLinkArm
-    from .results import SimResult, load_result
-    from .scenario import BLFSpec, DCALSpec, PDSpec, Scenario, SolverOptions
-    from .scenario_file import dump_scenario, load_scenario, load_scenarios
-    from .scenarios import paper_scenario
-    from .paths import SaturatedRealtime, realtime
-    from .simulate import simulate
-    from .sweeping import load_sweep, run_sweep, sweep
-    from .trajectories import DesiredMotion, SepticWaypoints, SmoothStartSinusoid, Trajectory, paper_trajectory
-except (KeyboardInterrupt, Exception) as _exc:  # an interrupt can come out as another error
-    # Ctrl-C while the command-line tool is still importing its dependencies: end as an
-    # interrupted command does (exit 130, one line), not with a traceback of the import machinery.
-    # Imported from Python (a session, a script), the interrupt is the caller's as usual.
-    if _CLI and (isinstance(_exc, KeyboardInterrupt) or _INTERRUPTED):
-        _sys.stderr.write("aborted (interrupted while starting)\n")
-        raise SystemExit(130) from None
-    raise
-finally:
-    if _CLI:
-        _signal.signal(_signal.SIGINT, _PREVIOUS_HANDLER)
+def __getattr__(name: str) -> object:
+    """A public name, imported from its module on first use."""
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module 'blfcontrol' has no attribute {name!r}")
+    value = getattr(_importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_PUBLIC))
+
+
+class _Package(_types.ModuleType):
+    """The package's module. ``blfcontrol.simulate`` is the function :func:`simulate.simulate`, as
+    an eager ``from .simulate import simulate`` would leave it; importing the submodule
+    ``blfcontrol.simulate`` (which binds it on the package) keeps it so."""
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if name == "simulate" and isinstance(value, _types.ModuleType):
+            value = value.simulate
+        super().__setattr__(name, value)
+
+
+_sys.modules[__name__].__class__ = _Package
 
 
 __all__ = [

@@ -91,5 +91,7 @@ def tolerate_cache_write_errors() -> None:
     caching.Cache.save_overload = save_overload
 
 
-refresh()  # on import, before any compiled kernel is loaded
-tolerate_cache_write_errors()
+refresh()  # on import of the package, before any compiled kernel is loaded
+# tolerate_cache_write_errors() needs Numba (0.35 s to import); :mod:`blfcontrol._numba`, which
+# every module with compiled code imports, calls it, so that a command that compiles nothing
+# (``--help``, ``scenarios``) does not import Numba.

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 from llvmlite import ir
+from . import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from . import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+from . import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 

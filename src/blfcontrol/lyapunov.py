@@ -20,6 +20,7 @@ Eq. (tau) and the identity gains the term ``eta^T (tau_cmd - tau)``
 from __future__ import annotations
 
 import numpy as np
+from . import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 from numpy.typing import NDArray
 

@@ -12,6 +12,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from . import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 

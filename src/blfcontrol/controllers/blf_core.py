@@ -20,6 +20,7 @@ from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 
 from .._struct import new_record, own_kernel

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 from numpy.typing import NDArray
 

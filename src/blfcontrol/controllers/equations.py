@@ -13,6 +13,7 @@ twin to its NumPy form.
 from __future__ import annotations
 
 import numpy as np
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 from numpy.typing import NDArray
 

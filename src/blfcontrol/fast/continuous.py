@@ -21,6 +21,7 @@ from functools import cache
 from typing import NamedTuple
 
 import numpy as np
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import carray, cfunc, njit, types
 from scipy.integrate import RK45, odeint
 

@@ -22,6 +22,7 @@ import math
 from functools import lru_cache
 
 import numpy as np
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 
 from ..actuators import apply_sampled_kernel, kernel_limits

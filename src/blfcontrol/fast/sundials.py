@@ -25,6 +25,7 @@ from functools import cache
 
 import numpy as np
 from llvmlite import ir
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import carray, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic

@@ -16,6 +16,7 @@ rigid-body code again.
 
 from __future__ import annotations
 
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 
 from . import tree, two_link

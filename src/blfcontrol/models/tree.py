@@ -26,6 +26,7 @@ import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 
 if TYPE_CHECKING:

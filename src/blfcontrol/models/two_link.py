@@ -27,6 +27,7 @@ from math import cos, sin
 from typing import ClassVar
 
 import numpy as np
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
