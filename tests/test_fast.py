@@ -213,7 +213,7 @@ def test_one_compiled_loop_for_the_model_and_the_mujoco_plant(monkeypatch: pytes
     sc = bc.load_scenario("paper_sampled").replace(duration=0.01)
     model = _argument_types(monkeypatch, fs, "run_chunk", lambda: bc.simulate(sc))
     mujoco = _argument_types(monkeypatch, fs, "run_chunk", lambda: bc.simulate(sc.replace(plant="mujoco")))
-    assert len(model) == len(mujoco) == 28  # every argument given, none left to its default
+    assert len(model) == len(mujoco) == 29  # every argument given, none left to its default
     assert model == mujoco
 
 

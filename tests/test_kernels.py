@@ -75,6 +75,17 @@ def random_state(rng: np.random.Generator, n: int = 2) -> tuple[np.ndarray, ...]
     return tuple(rng.uniform(-2.0, 2.0, n) for _ in range(4))
 
 
+#: The two-link arm as the compiled loops pass it (None: see blfcontrol.models.kernels.loop_model).
+TWO = model_kernels.loop_model(two_link.TwoLinkArm.kernel)
+
+
+def test_loop_model_is_none_only_for_the_two_link_arm() -> None:
+    """The loops' model argument: None for the two-link arm (and a model without a compiled form),
+    the id for a tree, so that the tree's branch is compiled only for a tree."""
+    assert TWO is None and model_kernels.loop_model(None) is None
+    assert model_kernels.loop_model(model_kernels.URDF) == model_kernels.URDF
+
+
 def test_two_link_kernels(rng: np.random.Generator) -> None:
     arm = bc.TwoLinkArm()
     th = np.asarray(arm.theta)
@@ -82,13 +93,13 @@ def test_two_link_kernels(rng: np.random.Generator) -> None:
     for _ in range(200):
         q, dq, ddq_in, dddq = random_state(rng)
         tau = rng.uniform(-10, 10, 2)
-        model_kernels.regressor(two_link.TwoLinkArm.kernel, th, q, dq, ddq_in, Y)
+        model_kernels.regressor(TWO, th, q, dq, ddq_in, Y)
         np.testing.assert_allclose(Y, arm.regressor(q, dq, ddq_in), rtol=RTOL, atol=1e-15)
-        model_kernels.regressor_dot(0, th, q, dq, ddq_in, dddq, D)
+        model_kernels.regressor_dot(TWO, th, q, dq, ddq_in, dddq, D)
         np.testing.assert_allclose(D, arm.regressor_dot(q, dq, ddq_in, dddq), rtol=RTOL, atol=1e-14)
-        model_kernels.forward_dynamics(0, th, q, dq, tau, ddq)
+        model_kernels.forward_dynamics(TWO, th, q, dq, tau, ddq)
         np.testing.assert_allclose(ddq, arm.forward_dynamics(q, dq, tau), rtol=RTOL)
-        model_kernels.mass_matrix(0, th, q, M)
+        model_kernels.mass_matrix(TWO, th, q, M)
         np.testing.assert_allclose(M, arm.mass_matrix(q), rtol=RTOL)
 
 
@@ -286,7 +297,7 @@ def test_lyapunov_kernel(rng: np.random.Generator) -> None:
             theta = np.asarray(sc.robot.theta)
             ref = lyapunov.lyapunov_value(sc.robot, ctrl, q, lyapunov.eta(e, dq_d - dq, e_f), e, e_f, th)
             for diagonal in (False, True):  # this Gamma is diagonal: both branches give V
-                V = lyapunov.lyapunov_kernel(0, theta, theta, q, dq, dq_d, e, e_f, th, Gi, b.kernel,
+                V = lyapunov.lyapunov_kernel(TWO, theta, theta, q, dq, dq_d, e, e_f, th, Gi, b.kernel,
                                              b.kernel_params(), np.empty((2, 2)), np.empty(2), diagonal)
                 assert V == pytest.approx(ref, rel=1e-12)
 
@@ -297,7 +308,7 @@ def test_rk4_kernel(rng: np.random.Generator) -> None:
         q, dq, tau = rng.normal(size=2), rng.normal(size=2), rng.uniform(-10, 10, 2)
         qr, dqr = integrators.rk4_hold(arm.forward_dynamics, q, dq, tau, 1e-3, 3)
         qk, dqk = q.copy(), dq.copy()
-        integrators.rk4_hold_kernel(0, np.asarray(arm.theta), qk, dqk, tau, 1e-3, 3, np.empty((10, 2)))
+        integrators.rk4_hold_kernel(TWO, np.asarray(arm.theta), qk, dqk, tau, 1e-3, 3, np.empty((10, 2)))
         np.testing.assert_allclose(qk, qr, rtol=RTOL)
         np.testing.assert_allclose(dqk, dqr, rtol=RTOL)
 

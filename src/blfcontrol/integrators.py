@@ -96,11 +96,13 @@ def _tree_forward_dynamics(mprm, q, dq, tau, ddq):  # noqa: ANN001, ANN201
 
 @njit(cache=True, inline="always")
 def rk4_hold_kernel(model, mprm, q, dq, tau, h, steps, w):  # noqa: ANN001, ANN201
-    """Twin of :func:`rk4_hold` for a compiled model (``model``: its kernel id, ``mprm``: its
-    packed parameters), in place on ``q, dq``; ``w (10, n)`` is scratch. The model is chosen once
-    per call, not in each of the four stages: the stages then call the model's own dynamics
-    (measured: the per-stage runtime dispatch cost ~280 ns a sample of the two-link's ~850)."""
-    if model == model_kernels.TWO_LINK:
+    """Twin of :func:`rk4_hold` for a compiled model (``model``: as
+    :func:`~blfcontrol.models.kernels.loop_model` gives it, ``mprm``: its packed parameters), in
+    place on ``q, dq``; ``w (10, n)`` is scratch. The model is chosen once per call, not in each of
+    the four stages: the stages then call the model's own dynamics (measured: the per-stage runtime
+    dispatch cost ~280 ns a sample of the two-link's ~850); with ``model`` ``None`` the choice is
+    made when the loop is compiled."""
+    if model is None:  # the two-link arm
         _rk4_steps(two_link.forward_dynamics_kernel, mprm, q, dq, tau, h, steps, w)
     else:
         _rk4_steps(_tree_forward_dynamics, mprm, q, dq, tau, h, steps, w)

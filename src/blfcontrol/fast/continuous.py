@@ -750,8 +750,8 @@ def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r
 #: The user data of the compiled right-hand side and root functions (CVODE hands it to them; the
 #: LSODA path passes it): an int64 table of the addresses (and sizes) of the arrays and records
 #: :func:`rhs` and :func:`bound_margins` read, and of the Ctrl-C flag (0: none).
-(_U_GET, _U_M, _U_N, _U_MODEL, _U_TKIND, _U_THETA, _U_NTHETA, _U_DIST, _U_LIMIT, _U_TPRM, _U_NTPRM, _U_PRM,
- _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q, _U_STOP, _U_SIZE) = range(20)
+(_U_GET, _U_M, _U_N, _U_TKIND, _U_THETA, _U_NTHETA, _U_DIST, _U_LIMIT, _U_TPRM, _U_NTPRM, _U_PRM,
+ _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q, _U_STOP, _U_SIZE) = range(19)
 _CV_SIG = types.intc(types.float64, types.voidptr, types.voidptr, types.voidptr)
 
 
@@ -761,22 +761,25 @@ def _floats(address, size):  # noqa: ANN001, ANN202
 
 
 @njit(cache=True, inline="always")
-def _rhs_of_table(t, x, dx, u, prm, bprm, wk, sig):  # noqa: ANN001, ANN202
-    """:func:`rhs` with its arrays read from the user table ``u`` and its records given (the
-    callers in :func:`_compiled_functions` make them from ``u`` with their dtypes). A function of
+def _rhs_of_table(t, x, dx, u, model, prm, bprm, wk, sig):  # noqa: ANN001, ANN202
+    """:func:`rhs` with its arrays read from the user table ``u`` and its model and records given
+    (the callers in :func:`_compiled_functions` make the records from ``u`` with their dtypes; the
+    model is theirs, a constant: see :func:`~blfcontrol.models.kernels.loop_model`). A function of
     the module, not a closure there: Numba keys a closure's on-disk cache on a pickle of what it
     captures, and a captured compiled function pickles differently in every process (the cache
     then missed, and every process compiled the right-hand side again, ~3 s)."""
     n = u[_U_N]
-    rhs(t, x, dx, u[_U_MODEL], _floats(u[_U_THETA], u[_U_NTHETA]), _floats(u[_U_DIST], n), _floats(u[_U_LIMIT], n),
+    rhs(t, x, dx, model, _floats(u[_U_THETA], u[_U_NTHETA]), _floats(u[_U_DIST], n), _floats(u[_U_LIMIT], n),
         u[_U_TKIND], _floats(u[_U_TPRM], u[_U_NTPRM]), prm, bprm, wk, sig)
 
 
 @cache
-def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_dt: np.dtype) -> tuple[object, object, object]:
+def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_dt: np.dtype,
+                        model: int | None) -> tuple[object, object, object]:
     """:func:`rhs` and :func:`bound_margins` reading their arguments from a user table (see
-    ``_U_SIZE``), for records of these dtypes (compiled once per size of arm; Numba's cache keeps
-    them): CVODE's C functions (``cfunc`` objects of ``CVRhsFn``, ``CVRootFn``; a non-finite
+    ``_U_SIZE``), for records of these dtypes and the model ``model`` (as
+    :func:`~blfcontrol.models.kernels.loop_model` gives it; compiled once per size and kind of arm;
+    Numba's cache keeps them, keyed on a pickle of ``model``, which is stable): CVODE's C functions (``cfunc`` objects of ``CVRhsFn``, ``CVRootFn``; a non-finite
     derivative is reported to CVODE as a recoverable failure: it retries with smaller steps, then
     stops with ``CV_REPTD_RHSFUNC_ERR``), and ``f(t, x, dx, u)`` for LSODA, which calls it from
     Python: four arguments cost Numba ~0.5 us to unbox, the fourteen of the arrays and records
@@ -789,7 +792,7 @@ def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_d
         m = u[_U_M]
         x = sundials.vector_data(u[_U_GET], y, m)
         dx = sundials.vector_data(u[_U_GET], ydot, m)
-        _rhs_of_table(t, x, dx, u, carray(sundials.voidptr(u[_U_PRM]), 1, prm_dt)[0],
+        _rhs_of_table(t, x, dx, u, model, carray(sundials.voidptr(u[_U_PRM]), 1, prm_dt)[0],
                       carray(sundials.voidptr(u[_U_BPRM]), u[_U_N], b_dt), carray(sundials.voidptr(u[_U_WK]), 1, wk_dt)[0],
                       carray(sundials.voidptr(u[_U_SIG]), 1, sig_dt)[0])
         for j in range(m):
@@ -805,7 +808,7 @@ def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_d
         if tab[_U_STOP] != 0 and _floats(tab[_U_STOP], 1)[0] != 0.0:
             dx[:] = np.nan
             return
-        _rhs_of_table(t, borrowed(x), borrowed(dx), tab, carray(sundials.voidptr(tab[_U_PRM]), 1, prm_dt)[0],
+        _rhs_of_table(t, borrowed(x), borrowed(dx), tab, model, carray(sundials.voidptr(tab[_U_PRM]), 1, prm_dt)[0],
                       carray(sundials.voidptr(tab[_U_BPRM]), tab[_U_N], b_dt),
                       carray(sundials.voidptr(tab[_U_WK]), 1, wk_dt)[0], carray(sundials.voidptr(tab[_U_SIG]), 1, sig_dt)[0])
 
@@ -848,11 +851,11 @@ def _user_table(m, args, seg_theta, lower_ev, upper_ev, stop=None):  # noqa: ANN
                    np.ascontiguousarray(bprm), _view(wk), _view(sig), np.ascontiguousarray(lower_ev, float),
                    np.ascontiguousarray(upper_ev, float), np.zeros((4, n)))
     u = np.zeros(_U_SIZE, np.int64)
-    u[[_U_M, _U_N, _U_MODEL, _U_TKIND, _U_NTHETA, _U_NTPRM]] = m, n, model, tkind, seg_theta.shape[1], keep.tprm.size
+    u[[_U_M, _U_N, _U_TKIND, _U_NTHETA, _U_NTPRM]] = m, n, tkind, seg_theta.shape[1], keep.tprm.size
     u[[_U_LIMIT, _U_TPRM, _U_PRM, _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q]] = [a.ctypes.data for a in keep]
     if stop is not None:
         u[_U_STOP] = stop.ctypes.data
-    return u, keep, _compiled_functions(prm.dtype, keep.bprm.dtype, wk.dtype, sig.dtype)
+    return u, keep, _compiled_functions(prm.dtype, keep.bprm.dtype, wk.dtype, sig.dtype, model)
 
 
 def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_ev, upper_ev, progress, T):  # noqa: ANN001, ANN202, PLR0913, C901
@@ -977,7 +980,7 @@ def simulate_continuous(scenario, progress=None, ctrl=None):  # noqa: ANN001, AN
     wk.mprm = mprm
     sig = new_record(signals_dtype(n, p))
     tkind, tprm = type(sc.trajectory).kernel, sc.trajectory.kernel_params()
-    model = type(sc.robot).kernel
+    model = model_kernels.loop_model(type(sc.robot).kernel)
     opts = sc.solver
     if lsoda:
         rows, nfev, t_stop, status, event_joint, interrupted, message = (_cvode if opts.method == "CVODE" else _lsoda)(

@@ -69,7 +69,7 @@ def loop_dtype(n: int, p: int, m: int) -> np.dtype:
         ("Ts", np.float64), ("n_samples", np.int64), ("substeps", np.int64), ("log_every", np.int64),
         ("resolution", np.float64), ("delay", np.int64), ("safe", np.int64), ("strict", np.int64),
         ("external", np.int64), ("figures", np.int64), ("late_after", np.float64),
-        ("model", np.int64), ("trajectory", np.int64), ("theta", np.float64, (p,)),
+        ("trajectory", np.int64), ("theta", np.float64, (p,)),
         ("mprm", np.float64, (m,)),
         ("limit", np.float64, (n,)), ("rate_limit", np.float64, (n,)),
         ("lower", np.float64, (n,)), ("upper", np.float64, (n,)),
@@ -176,10 +176,12 @@ def _figures_row(cr, t, Q, q, tau, lower, upper, late_after):  # noqa: ANN001, A
 
 
 @njit(cache=True)
-def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base, pulses, payloads,  # noqa: ANN001, ANN201
+def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base, pulses, payloads,  # noqa: ANN001, ANN201
               faults, Gi, cross, events, log, mj_step=None, mj_model=0, mj_data=0, mj_ctrl=None, mj_qfrc=None,
               mj_qpos=None, mj_qvel=None, mj_map=None, mj_scale=None):
-    """Samples ``j0 <= j < j1`` (of ``0 .. lp.n_samples``) of the loop (see the module text).
+    """Samples ``j0 <= j < j1`` (of ``0 .. lp.n_samples``) of the loop (see the module text), for
+    the model ``model`` (as :func:`~blfcontrol.models.kernels.loop_model` gives it: an argument,
+    not a field of ``lp``, so that a two-link run compiles none of a tree's code).
 
     Reading ``r`` (``r = 0``: the reading of ``q(0)`` that fills the delay line; ``r = j + 1``:
     the reading at sample ``j``) adds ``noise[r - noise_base]`` (a ``noise`` of one row: that row
@@ -219,7 +221,7 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
     q, dq, tau_prev, last, open_rec = cr.q, cr.dq, cr.tau_prev, cr.last_reading, cr.open_crossing
     lower, upper, limit, rate_limit = lp.lower, lp.upper, lp.limit, lp.rate_limit
     theta0, mprm0 = lp.theta, lp.mprm
-    model, tkind, res, delay = lp.model, lp.trajectory, lp.resolution, lp.delay
+    tkind, res, delay = lp.trajectory, lp.resolution, lp.delay
     strict, safe, log_every, n_samples = lp.strict, lp.safe, lp.log_every, lp.n_samples
     figures, late_after = lp.figures != 0, lp.late_after
     started = cr.started
@@ -356,13 +358,13 @@ def run_chunk(j0, j1, lp, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_ba
 
 
 @njit(cache=True)
-def run_sample(j, lp_a, tprm, prm_a, bprm, st_a, cr_a, hist, frozen, noise, noise_base, pulses, payloads,  # noqa: ANN001, ANN201
+def run_sample(j, lp_a, model, tprm, prm_a, bprm, st_a, cr_a, hist, frozen, noise, noise_base, pulses, payloads,  # noqa: ANN001, ANN201
                faults, Gi, cross, events, log, mj_step=None, mj_model=0, mj_data=0, mj_ctrl=None, mj_qfrc=None,
                mj_qpos=None, mj_qvel=None, mj_map=None, mj_scale=None):
     """:func:`run_chunk` for the one sample ``j`` of a loop whose plant the caller steps (MuJoCo);
     the records come as arrays of one (Numba takes those from Python several times faster). The
     ``mj_`` arguments are :func:`_no_mujoco`'s (the plant is stepped by the caller)."""
-    return run_chunk(j, j + 1, lp_a[0], tprm, prm_a[0], bprm, st_a[0], cr_a[0], hist, frozen, noise, noise_base,
+    return run_chunk(j, j + 1, lp_a[0], model, tprm, prm_a[0], bprm, st_a[0], cr_a[0], hist, frozen, noise, noise_base,
                      pulses, payloads, faults, Gi, cross, events, log, mj_step, mj_model, mj_data, mj_ctrl, mj_qfrc,
                      mj_qpos, mj_qvel, mj_map, mj_scale)
 
@@ -468,7 +470,8 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
     lp.log_every = min(sc.log_every, n_samples + 1)
     lp.resolution, lp.delay = float(sc.sensor.resolution), int(sc.sensor.delay_samples)
     lp.safe, lp.strict = sc.fault_mode == "safe", bool(sc.strict)
-    lp.model, lp.trajectory = type(sc.robot).kernel, type(sc.trajectory).kernel
+    lp.trajectory = type(sc.trajectory).kernel
+    model = model_kernels.loop_model(type(sc.robot).kernel)
     lp.theta = np.asarray(sc.robot.theta, float)
     lp.mprm = mprm
     lp.limit, lp.rate_limit = kernel_limits(sc.actuator, n)
@@ -525,10 +528,10 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
             n_read = j1 + 1 - r_next  # readings r_next .. j1
             noise = std * rng.standard_normal((n_read, n)) if rng is not None else no_noise
             if stepper is None:
-                j_done, status = run_chunk(j0, j1, lp, tprm, core.prm, core.barrier, st, cr, hist, frozen, noise,
+                j_done, status = run_chunk(j0, j1, lp, model, tprm, core.prm, core.barrier, st, cr, hist, frozen, noise,
                                            r_next, pulses, payloads, faults, Gi, cross, events, log, *mj_args)
             else:
-                j_done, status = _external_chunk(sc, stepper, j0, j1, (lp_a, tprm, prm_a, core.barrier, st_a, cr_a,
+                j_done, status = _external_chunk(sc, stepper, j0, j1, (lp_a, model, tprm, prm_a, core.barrier, st_a, cr_a,
                                                  hist, frozen, noise, r_next, pulses, payloads, faults, Gi, cross,
                                                  events, log, *mj_args), cr)
             r_next, j0 = j1 + 1, j1
