@@ -45,10 +45,12 @@ def realtime_dtype(n: int, p: int, m: int) -> np.dtype:
                      ("wk", work_dtype(n, p, m))])
 
 
-@njit(cache=True, inline="always")
-def realtime_step(t, q, first, tprm, prm, bprm, st, wk):  # noqa: ANN001, ANN201
+@njit(cache=True)
+def realtime_step(t, q, first, model, tprm, prm, bprm, st, wk):  # noqa: ANN001, ANN201
     """Measurement to torque (``st.tau``). ``wk.trajectory < 0``: ``wk.Q`` is filled by the
-    caller; ``wk.model < 0``: ``wk.Y`` (and ``wk.D``) too. Returns 0; 1 a measured crossing (recorded, state advanced); -1 a crossing in strict
+    caller; ``wk.model < 0``: ``wk.Y`` (and ``wk.D``) too, else ``Y_d`` is computed here by the
+    model ``model`` (as :func:`~blfcontrol.models.kernels.loop_model` gives it: an argument, so
+    that a two-link controller compiles none of a tree's code). Returns 0; 1 a measured crossing (recorded, state advanced); -1 a crossing in strict
     mode and -3 a non-finite measurement (both: state untouched)."""
     n = q.shape[0]
     for i in range(n):
@@ -64,26 +66,26 @@ def realtime_step(t, q, first, tprm, prm, bprm, st, wk):  # noqa: ANN001, ANN201
     if crossed and prm.strict and not first:
         return -1
     if wk.model >= 0:
-        model_kernels.regressor(wk.model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Y)
+        model_kernels.regressor(model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Y)
         if prm.adaptation == DERIVATIVE:
-            model_kernels.regressor_dot(wk.model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Q[3], wk.D)
+            model_kernels.regressor_dot(model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Q[3], wk.D)
     core_step(t, wk.e, wk.Y, wk.D, prm, bprm, st, first, wk.zeros)
     return 1 if crossed and not first else 0
 
 
 @njit(cache=True)
-def general_step(t, q, first, tprm, rt_a):  # noqa: ANN001, ANN201
+def general_step(t, q, first, model, tprm, rt_a):  # noqa: ANN001, ANN201
     """:func:`realtime_step` on the record of :func:`realtime_dtype`."""
     r = rt_a[0]
-    return realtime_step(t, q, first, tprm, r.prm, r.barrier, r.st, r.wk)
+    return realtime_step(t, q, first, model, tprm, r.prm, r.barrier, r.st, r.wk)
 
 
 @njit(cache=True)
-def compiled_step(t, q, tprm, rt_a):  # noqa: ANN001, ANN201
+def compiled_step(t, q, model, tprm, rt_a):  # noqa: ANN001, ANN201
     """:func:`realtime_step` (not the first sample) when the trajectory and the model have
     compiled forms: the fewest arguments, as it is called once a sample from Python."""
     r = rt_a[0]
-    return realtime_step(t, q, False, tprm, r.prm, r.barrier, r.st, r.wk)
+    return realtime_step(t, q, False, model, tprm, r.prm, r.barrier, r.st, r.wk)
 
 
 class CompiledRealtime:
@@ -113,6 +115,7 @@ class CompiledRealtime:
         wk.trajectory = -1 if tk is None else tk
         self._tprm = spec.trajectory.kernel_params() if tk is not None else np.zeros(0)
         wk.model = -1 if mk is None else mk
+        self._model = model_kernels.loop_model(mk)
         self._python_inputs = tk is None or mk is None
         self._tk = tk
         if mk is None:  # Y_d is computed in Python from q_d, so q_d is computed before the kernel runs
@@ -123,6 +126,17 @@ class CompiledRealtime:
         self.crossings: list[tuple[float, int, float]] = []
         self._n = n
         self._shape = (n,)
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Compile (or load from the cache) both compiled calls now, with the argument types of
+        the calls that ``reset`` and ``step`` make, on a copy of the record: no ``step()`` after
+        this compiles (a first step compiled for ~10 s on a new arm: that long without a torque
+        command), and this controller's state is untouched."""
+        rt = self._rt.copy()
+        q = np.ascontiguousarray(self._Q[0], dtype=float)  # any finite (n,) float64 reading
+        general_step(0.0, q, True, self._model, self._tprm, rt)
+        compiled_step(0.0, q, self._model, self._tprm, rt)
 
     @property
     def n(self) -> int:
@@ -131,6 +145,8 @@ class CompiledRealtime:
     def _call(self, t: float, q, first: bool) -> int:  # noqa: ANN001
         if type(q) is not np.ndarray or q.dtype != np.float64:
             q = np.asarray(q, dtype=float)
+        if not (q.flags.c_contiguous and q.flags.writeable):  # the type compiled ahead (see _warm_up)
+            q = np.array(q, dtype=float)
         if q.shape != self._shape:
             raise MeasurementError(f"measurement q must have shape ({self._n},), got {q.shape}")
         if self._python_inputs:  # what has no compiled form is computed here, in Python
@@ -146,7 +162,7 @@ class CompiledRealtime:
                 self._Y[:] = model.regressor(Q[0], Q[1], Q[2])
                 if self._derivative:
                     self._D[:] = model.regressor_dot(Q[0], Q[1], Q[2], Q[3])
-        code = general_step(t, q, first, self._tprm, self._rt)
+        code = general_step(t, q, first, self._model, self._tprm, self._rt)
         self._handle(code, t, q)
         return code
 
@@ -181,10 +197,11 @@ class CompiledRealtime:
 
     def step(self, t: float, q) -> np.ndarray:  # noqa: ANN001
         """Torque command for the measurement ``q`` at time ``t`` (see :class:`BLFRealtime`)."""
-        if not self._python_inputs and type(q) is np.ndarray and q.dtype == np.float64 and q.shape == self._shape:
+        if (not self._python_inputs and type(q) is np.ndarray and q.dtype == np.float64 and q.shape == self._shape
+                and q.flags.c_contiguous and q.flags.writeable):  # the type compiled ahead (see _warm_up)
             t = float(t)
             if t >= self.t_last:  # the common case, in one compiled call
-                code = compiled_step(t, q, self._tprm, self._rt)
+                code = compiled_step(t, q, self._model, self._tprm, self._rt)
                 if code == 0:
                     self.t_last = t
                     return self._tau.copy()
