@@ -1,0 +1,82 @@
+"""The compiled paths' first compile: watched while it happens, or done ahead of time.
+
+Numba compiles the compiled loops on their first call after installing or editing the package
+(tens of seconds on a 2-core machine) and keeps them in its on-disk cache; later processes load
+them in well under a second. :func:`watching` tells a caller when such a compile starts (the
+command line says so at once rather than showing a progress bar stuck at 0 %) and how long it
+took; :func:`compile_ahead` builds the cache for the scenarios a user is about to run
+(``blfcontrol compile``), so that no later run, and no ``step()`` of a real-time controller,
+waits for it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+__all__ = ["DEFAULT_SCENARIOS", "compile_ahead", "watching"]
+
+#: What ``blfcontrol compile`` builds without arguments: the paper's continuous and sampled runs,
+#: and the two-link arm's real-time controller.
+DEFAULT_SCENARIOS = ("paper", "paper_sampled")
+
+
+@contextmanager
+def watching(on_start: Callable[[], None] | None = None) -> Iterator[list[float]]:
+    """``[seconds]`` Numba spent compiling inside the block (first start to last end of its
+    ``numba:compile`` events; a load from the cache is no event), filled in on leaving.
+    ``on_start()`` is called once, when the first compile starts (in the thread that compiles)."""
+    from numba.core import event
+
+    spent = [0.0]
+    times: list[float] = []
+
+    class _Listener(event.Listener):
+        def on_start(self, ev: Any) -> None:  # noqa: ANN401
+            if not times and on_start is not None:
+                on_start()
+            times.append(time.perf_counter())
+
+        def on_end(self, ev: Any) -> None:  # noqa: ANN401
+            times.append(time.perf_counter())
+
+    with event.install_listener("numba:compile", _Listener()):
+        try:
+            yield spent
+        finally:
+            spent[0] = max(times) - min(times) if times else 0.0
+
+
+def compile_ahead(scenarios: Iterable[Any] = DEFAULT_SCENARIOS, *,
+                  progress: Callable[[str, float], None] | None = None) -> list[tuple[str, float]]:
+    """Compile (or load) the compiled code that the runs of ``scenarios`` (names, files or
+    :class:`~blfcontrol.scenario.Scenario` values) take, and their real-time controller
+    (:func:`~blfcontrol.paths.realtime`), so that their later runs start at once.
+
+    Each scenario is simulated for two samples (a sampled one) or 10 ms (a continuous one): the
+    compiled loops are typed by the scenario's kinds and sizes, not by its duration, so the short
+    run compiles what the whole one calls. A scenario whose run takes the reference path compiles
+    nothing. ``progress(label, seconds)`` is called after each one. Returns ``(label, seconds
+    compiling)`` for each.
+    """
+    from .paths import realtime
+    from .scenario import Scenario
+    from .scenario_file import load_scenarios
+    from .simulate import simulate
+
+    done: list[tuple[str, float]] = []
+    for item in scenarios:
+        runs = [item] if isinstance(item, Scenario) else load_scenarios(item)
+        for sc in runs:
+            label = f"{sc.name} / {sc.controller.label} ({sc.mode})"
+            short = 2.0 / sc.rate_hz if sc.mode == "sampled" else 0.01
+            with watching() as spent:
+                simulate(sc.replace(duration=min(short, sc.duration)))
+                if sc.controller.kind == "blf":  # its real-time controller: both calls (CompiledRealtime._warm_up)
+                    realtime(sc.build_controller())
+            done.append((label, spent[0]))
+            if progress is not None:
+                progress(label, spent[0])
+    return done

@@ -1,0 +1,137 @@
+"""Compiling ahead: a real-time controller compiles before it is returned, never in step(); the
+cache that compile_ahead builds is what a later process's run loads; the compiled loops compile
+only the run's model."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+from numba.core import event
+
+import blfcontrol as bc
+from blfcontrol.compiling import compile_ahead, watching
+
+
+def test_no_step_compiles_once_realtime_has_returned() -> None:
+    """After realtime() returns, reset() and step() compile nothing: not for the usual float64
+    array, nor for a read-only one, a strided view or a list (each a Numba type of its own, which
+    step() converts to the type compiled ahead)."""
+    sc = bc.load_scenario("paper_sampled")
+    ctrl = bc.realtime(sc.build_controller(), torque_limit=sc.torque_limit())
+    q0, _ = sc.initial_state()
+    with event.install_recorder("numba:compile") as rec:
+        ctrl.reset(0.0, q0)
+        taus = []
+        for k in range(1, 50):
+            t = k * 1e-3
+            taus.append(ctrl.step(t, sc.trajectory(t).q - 0.01))
+        q = sc.trajectory(0.05).q - 0.01
+        read_only = q.copy()
+        read_only.flags.writeable = False
+        taus.append(ctrl.step(0.05, read_only))
+        taus.append(ctrl.step(0.051, np.repeat(q, 2)[::2]))  # a strided view: not C-contiguous
+        taus.append(ctrl.step(0.052, list(q)))
+    assert [ev.data["dispatcher"].py_func.__qualname__ for _, ev in rec.buffer] == []
+    assert np.all(np.isfinite(taus))  # the steps ran (a torque each), they did not only return
+
+
+def test_the_warm_up_leaves_the_controller_as_new() -> None:
+    """The warm-up runs on a copy of the controller's record: a controller made with it gives the
+    same torques, bit for bit, as a NumPy one (BLFRealtime) whose steps agree to rounding."""
+    sc = bc.load_scenario("paper_sampled")
+    fast = bc.realtime(sc.build_controller())
+    ref = bc.realtime(sc.build_controller(), fast=False)
+    q0, _ = sc.initial_state()
+    fast.reset(0.0, q0)
+    ref.reset(0.0, q0)
+    for k in range(1, 200):
+        t = k * 1e-3
+        q = sc.trajectory(t).q - 0.02 * np.cos(t)
+        # rounding: the compiled core and NumPy evaluate the same sums in other orders (~1e-15
+        # relative on torques of a few N*m); a state disturbed by the warm-up differs by far more
+        np.testing.assert_allclose(fast.step(t, q), ref.step(t, q), rtol=1e-9, atol=1e-9)
+
+
+def test_compile_ahead_builds_the_cache_a_later_process_loads() -> None:
+    """A process that ran compile_ahead for a scenario leaves a later process nothing to compile
+    for that scenario's run and its real-time controller (Numba's numba:compile events are
+    compiles only: a load from the cache is none)."""
+    first = subprocess.run(
+        [sys.executable, "-c", "from blfcontrol.compiling import compile_ahead; print(compile_ahead(['paper_sampled']))"],
+        capture_output=True, text=True, check=True)
+    assert "paper_sampled" in first.stdout
+    later = subprocess.run([sys.executable, "-c", (
+        "import blfcontrol as bc\n"
+        "from numba.core import event\n"
+        "sc = bc.load_scenario('paper_sampled').replace(duration=0.05)\n"
+        "with event.install_recorder('numba:compile') as rec:\n"
+        "    r = bc.simulate(sc)\n"
+        "    bc.realtime(sc.build_controller())\n"
+        "print(r.meta['path'], len(rec.buffer))\n")], capture_output=True, text=True, check=True)
+    assert later.stdout.split() == ["fast", "0"], later.stdout + later.stderr
+
+
+def test_watching_reports_a_compile_when_it_starts() -> None:
+    """watching() calls on_start once, at the first compile, and measures the compiling time."""
+    from numba import njit
+
+    @njit
+    def fresh(x):  # noqa: ANN001, ANN202 -- a function no cache holds: compiling it is certain
+        return x + 1.0
+
+    starts: list[int] = []
+    with watching(lambda: starts.append(1)) as spent:
+        assert fresh(1.0) == 2.0
+        assert fresh(2.0) == 3.0  # the same signature: no second compile
+    assert starts == [1] and spent[0] > 0.0
+    with watching(lambda: starts.append(2)) as spent:
+        fresh(3.0)
+    assert starts == [1] and spent[0] == 0.0
+
+
+def test_a_two_link_model_compiles_no_tree_code() -> None:
+    """The model kernels and RK4 for the two-link arm (the model argument None, as
+    models.kernels.loop_model gives it), compiled in a new process with an empty cache, compile
+    none of the rigid-body tree's kernels: the tree's branch is pruned when they are compiled."""
+    import os
+    import tempfile
+
+    code = (
+        "import numpy as np\n"
+        "from numba.core import event\n"
+        "import blfcontrol as bc\n"
+        "from blfcontrol import integrators\n"
+        "from blfcontrol.models import kernels as mk\n"
+        "th, q, Y = np.asarray(bc.TwoLinkArm().theta), np.ones(2), np.empty((2, 5))\n"
+        "with event.install_recorder('numba:compile') as rec:\n"
+        "    mk.regressor(mk.loop_model(bc.TwoLinkArm.kernel), th, q, q, q, Y)\n"
+        "    integrators.rk4_hold_kernel(None, th, q.copy(), q.copy(), q, 1e-3, 2, np.empty((10, 2)))\n"
+        "print(sorted({ev.data['dispatcher'].py_func.__module__ for _, ev in rec.buffer}))\n")
+    with tempfile.TemporaryDirectory() as cache:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                             env=dict(os.environ, NUMBA_CACHE_DIR=cache))
+    modules = out.stdout.strip()
+    assert "blfcontrol.models.kernels" in modules, modules  # it compiled here (the cache was empty)
+    assert "blfcontrol.models.tree" not in modules, modules
+
+
+def test_the_loops_are_given_the_two_link_arm_as_none(monkeypatch) -> None:  # noqa: ANN001
+    """simulate() hands the sampled loop and the continuous integrator ``None`` for the two-link
+    arm (what the test above compiles)."""
+    import blfcontrol.fast.continuous as fc
+    import blfcontrol.fast.sampled as fs
+
+    seen: dict[str, object] = {}
+    for module, name, position in ((fs, "run_chunk", 3), (fc, "integrate", 9)):
+        compiled = getattr(module, name)
+
+        def spy(*args, _compiled=compiled, _name=name, _position=position):  # noqa: ANN002, ANN202
+            seen.setdefault(_name, args[_position])
+            return _compiled(*args)
+
+        monkeypatch.setattr(module, name, spy)
+    bc.simulate(bc.load_scenario("paper_sampled").replace(duration=0.002))
+    bc.simulate(bc.paper_scenario().replace(duration=0.01))
+    assert seen == {"run_chunk": None, "integrate": None}
