@@ -1,0 +1,114 @@
+"""What a user waits for: whole-process wall times of the installed command, as ratios to a plain
+SciPy script in the same run.
+
+The anchor is ``python benchmarks/plain_scipy.py``: ``import numpy, scipy``, the paper's 60 s as a
+NumPy right-hand side under ``odeint`` (LSODA), nothing compiled. Each blfcontrol command is run
+as a new process twice: **cold**, with an empty ``NUMBA_CACHE_DIR`` (the first run after
+installing: it compiles), then **warm** (the same cache: a later run). Measured:
+
+- ``blfcontrol --help`` and ``blfcontrol scenarios`` (warm only: they compile nothing);
+- ``blfcontrol run paper``, ``run paper_sampled`` and a URDF arm's run (``run ur5 --duration 2``),
+  with the figure and with ``--no-figure``;
+- ``bc.realtime(...)`` of the paper's sampled controller: the seconds it takes to return, and the
+  slowest of the first 1000 ``step()`` calls after it (compiling must be over before it returns).
+
+Run: ``python benchmarks/bench_startup.py [--rounds 3]`` (the best of ``--rounds`` warm runs is
+printed; a cold run is one run, each in a cache of its own). About 5 min on a 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+PLAIN = [sys.executable, str(HERE / "plain_scipy.py")]
+
+REALTIME = r"""
+import time
+w0 = time.perf_counter()
+import numpy as np
+import blfcontrol as bc
+sc = bc.load_scenario("paper_sampled")
+ctrl = bc.realtime(sc.build_controller(), torque_limit=sc.torque_limit())
+made = time.perf_counter() - w0
+q, _ = sc.initial_state()
+ctrl.reset(0.0, q)
+worst = 0.0
+for k in range(1, 1001):
+    t = k * 1e-3
+    s0 = time.perf_counter()
+    ctrl.step(t, sc.trajectory(t).q - 0.01)
+    worst = max(worst, time.perf_counter() - s0)
+print(f"{made:.3f} {worst * 1e3:.3f}")
+"""
+
+
+def blfcontrol_exe() -> str:
+    """The installed command beside this Python (a virtual environment's), else ``blfcontrol``."""
+    exe = Path(sys.executable).with_name("blfcontrol")
+    return str(exe) if exe.exists() else "blfcontrol"
+
+
+def wall(cmd: list[str], env: dict[str, str]) -> tuple[float, str]:
+    """Seconds of ``cmd`` as a new process, and its standard output; fails loudly."""
+    w0 = time.perf_counter()
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+    seconds = time.perf_counter() - w0
+    if out.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} exited {out.returncode}:\n{out.stderr[-2000:]}")
+    return seconds, out.stdout
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rounds", type=int, default=3, help="warm runs of each command (the best is printed)")
+    args = ap.parse_args()
+    from bench_paper import cpu_name
+
+    exe = blfcontrol_exe()
+    base_env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    with tempfile.TemporaryDirectory(prefix="bench_startup_") as tmp:
+        tmp_path = Path(tmp)
+        plain = min(wall(PLAIN, base_env)[0] for _ in range(args.rounds))
+        rows: list[tuple[str, float | None, float]] = []
+
+        def measure(label: str, cmd: list[str], *, cold: bool = True) -> None:
+            cache = tmp_path / f"cache_{len(rows)}"
+            env = dict(base_env, NUMBA_CACHE_DIR=str(cache))
+            t_cold = wall(cmd, env)[0] if cold else None
+            t_warm = min(wall(cmd, env)[0] for _ in range(args.rounds))
+            rows.append((label, t_cold, t_warm))
+            print(f"  {label}: cold {'-' if t_cold is None else f'{t_cold:.2f} s'}, warm {t_warm:.2f} s", flush=True)
+
+        out = str(tmp_path / "out")
+        measure("blfcontrol --help", [exe, "--help"], cold=False)
+        measure("blfcontrol scenarios", [exe, "scenarios"], cold=False)
+        for scenario, extra in (("paper", []), ("paper_sampled", []), ("ur5", ["--duration", "2"])):
+            measure(f"run {scenario} {' '.join(extra)}".rstrip(),
+                    [exe, "run", scenario, "--out", out, "--quiet", *extra])
+            measure(f"run {scenario} {' '.join(extra)} --no-figure".replace("  ", " "),
+                    [exe, "run", scenario, "--out", out, "--quiet", "--no-figure", *extra])
+        rt = []
+        for cold in (True, False):
+            env = dict(base_env, NUMBA_CACHE_DIR=str(tmp_path / "cache_rt"))
+            rt.append([float(v) for v in wall([sys.executable, "-c", REALTIME], env)[1].split()])
+
+    print(f"\nwhole-process wall times on {cpu_name()}, {os.cpu_count()} cores; plain SciPy script "
+          f"(the anchor): {plain:.2f} s")
+    print(f"{'command':<42} {'cold':>8} {'x plain':>8} {'warm':>8} {'x plain':>8}")
+    for label, t_cold, t_warm in rows:
+        c = f"{t_cold:8.2f} {t_cold / plain:7.1f}x" if t_cold is not None else f"{'-':>8} {'-':>8}"
+        print(f"{label:<42} {c} {t_warm:8.2f} {t_warm / plain:7.2f}x")
+    for name, (made, worst) in zip(("cold", "warm"), rt):
+        print(f"realtime() of paper_sampled, {name}: returns after {made:.2f} s; slowest of the next 1000 "
+              f"step() calls {worst:.3f} ms")
+
+
+if __name__ == "__main__":
+    main()
