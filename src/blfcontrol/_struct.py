@@ -6,10 +6,11 @@ from __future__ import annotations
 import numpy as np
 from llvmlite import ir
 from . import _numba  # noqa: F401 -- first: Numba with the package's cache rule
+from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-__all__ = ["borrowed", "new_record", "new_struct", "own_kernel"]
+__all__ = ["borrowed", "copy_into", "new_record", "new_struct", "own_kernel"]
 
 
 def new_struct(dtype: np.dtype) -> np.ndarray:
@@ -32,6 +33,16 @@ def own_kernel(obj: object) -> int | None:
     parent's kernel.
     """
     return vars(type(obj)).get("kernel")
+
+
+@njit(cache=True, inline="always")
+def copy_into(dst, src):  # noqa: ANN001, ANN201
+    """``dst[:] = src`` for 1-D arrays of one length, element by element. Numba compiles an array
+    assignment with a shape check that raises with the shapes in its message, and that error's
+    string formatting took ~2-3 s of a loop's first compile; the loops' copies have equal shapes
+    by construction."""
+    for i in range(dst.shape[0]):
+        dst[i] = src[i]
 
 
 @intrinsic

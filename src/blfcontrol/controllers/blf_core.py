@@ -23,7 +23,7 @@ import numpy as np
 from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 
-from .._struct import new_record, own_kernel
+from .._struct import copy_into, new_record, own_kernel
 from ..barriers import gain_kernel, safe_gain_kernel
 from ..errors import ConfigurationError
 from .equations import (
@@ -193,7 +193,7 @@ def core_step(t, e, Y_d, dY_d, prm, bprm, st, first, zeros):  # noqa: ANN001, AN
             st.acc[:] = 0.0
         else:
             stieltjes_update_kernel(st.acc, T, st.h, st.g, st.Y_d, Y_d, e, st.e, adapt == STIELTJES_TRAPEZOID)
-    st.h[:] = st.g
+    copy_into(st.h, st.g)
     if adapt == DERIVATIVE:  # theta_hat(0) + Gamma (rho + Y_d^T e)
         parameter_estimate_kernel(prm.theta_hat0, prm.Gamma, st.acc, Y_d, e, st.theta_hat, prm.gamma_diagonal)
     else:  # theta_hat(0) + Gamma sigma

@@ -30,7 +30,7 @@ try:
 except ImportError:  # exported from SciPy 1.12 on; before, it is only in a private module
     ODEintWarning = Warning
 
-from .._struct import borrowed, new_record
+from .._struct import borrowed, copy_into, new_record
 from ..actuators import kernel_limits
 from ..barriers import bound_excess, bound_excess_kernel
 from ..controllers.blf_core import core_signals, pack_core, signals_dtype
@@ -181,8 +181,8 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
     K, F = ew.K, ew.F
     x, xn, xs, xd, f, scratch = ew.x[:], ew.xn[:], ew.xs[:], ew.xd[:], ew.f[:], ew.scratch[:]
     Kst = K[: n_stages + 1]
-    x[:] = ist.x
-    f[:] = ist.f
+    copy_into(x, ist.x)
+    copy_into(f, ist.f)
     exponent = -1.0 / (err_order + 1)
     gi = ist.rows
     nfev = ist.nfev
@@ -191,7 +191,7 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
     nonfinite = ist.nonfinite != 0
     nj = lower_ev.shape[0]
     g_old, g_new, g_mid, active = ew.g_old[:], ew.g_new[:], ew.g_mid[:], ew.active[:]
-    g_old[:] = ist.g_old
+    copy_into(g_old, ist.g_old)
     active[:] = 0
     t = ist.t
     h_abs = ist.h_abs
@@ -206,7 +206,7 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
                                          bprm, wk, sig, rtol, atol, max_step, err_order, nfev)
             t = ta
             if h_abs < 0.0:  # a non-finite derivative at the start: stop there, as the library methods do
-                X_out[gi] = x
+                copy_into(X_out[gi], x)
                 return _stop(ist, gi + 1, nfev, t, 4, -1)
             if barrier:
                 bound_margins(t, x, tkind, tprm, lower_ev, upper_ev, wk.Q, g_old)
@@ -215,9 +215,9 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
             if t >= t_pause:  # pause between two accepted steps: nothing of the step sequence changes
                 ist.segment, ist.in_segment, ist.t, ist.h_abs = sgi, 1, t, h_abs
                 ist.rows, ist.nfev, ist.accepted, ist.nonfinite, ist.status = gi, nfev, n_acc, nonfinite, 5
-                ist.x[:] = x
-                ist.f[:] = f
-                ist.g_old[:] = g_old
+                copy_into(ist.x, x)
+                copy_into(ist.f, f)
+                copy_into(ist.g_old, g_old)
                 return gi, nfev, t, 5, -1
             # scipy.integrate._ivp.rk.RungeKutta._step_impl
             min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
@@ -228,14 +228,14 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
             rejected = False
             while True:
                 if h_abs < min_step:
-                    X_out[gi] = x
+                    copy_into(X_out[gi], x)
                     return _stop(ist, gi + 1, nfev, t, 4 if nonfinite else 2, -1)
                 t_new = t + h_abs
                 if t_new - tb > 0.0:
                     t_new = tb
                 h = t_new - t
                 h_abs = abs(h)
-                K[0] = f
+                copy_into(K[0], f)
                 for s in range(1, n_stages):
                     stage_input(x, K, A[s], s, h, xs)
                     rhs(t + C[s] * h, xs, K[s], model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
@@ -295,14 +295,14 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
                 dense_eval(method, t, h, x, F, t_grid[gi], X_out[gi])
                 gi += 1
             t = t_new
-            x[:] = xn
-            f[:] = K[n_stages]
+            copy_into(x, xn)
+            copy_into(f, K[n_stages])
             if barrier:
-                g_old[:] = g_new
+                copy_into(g_old, g_new)
             ring[n_acc % (stall_steps + 1)] = t
             n_acc += 1
             if n_acc > stall_steps and t - ring[n_acc % (stall_steps + 1)] < stall_steps * stall_step:
-                X_out[gi] = x
+                copy_into(X_out[gi], x)
                 return _stop(ist, gi + 1, nfev, t, 3, -1)
         sgi += 1
     return _stop(ist, gi, nfev, np.nan, 0, -1)
@@ -404,7 +404,7 @@ def first_event_row(t, X, start, stop, tkind, tprm, lower_ev, upper_ev, Q, g_old
         for i in range(g.shape[0]):
             if g_old[i] >= 0.0 and g[i] <= 0.0:
                 return r
-        g_old[:] = g
+        copy_into(g_old, g)
     return -1
 
 

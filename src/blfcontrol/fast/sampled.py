@@ -34,7 +34,7 @@ from ..errors import BoundViolationError, ConfigurationError, nonfinite_measurem
 from ..integrators import rk4_hold_kernel
 from ..lyapunov import lyapunov_kernel
 from ..models import kernels as model_kernels
-from .._struct import borrowed, new_struct
+from .._struct import borrowed, copy_into, new_struct
 from ..records import (
     Assembling,
     column_block,
@@ -233,7 +233,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
     h_max = Ts / lp.substeps
     if j0 == 0:
         read_kernel(q, res, noise[0 - noise_base], hist[0])
-        last[:] = hist[0]
+        copy_into(last, hist[0])
     status = 0
     j_done = j0
     for j in range(j0, j1):
@@ -281,7 +281,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
                     if bound_excess_kernel(e[i], bprm[i].lower, bprm[i].upper) >= 0.0:
                         outside = True
                 if bounded and outside:
-                    cr.e_at_start[:] = e
+                    copy_into(cr.e_at_start, e)
                     status = 4
                     break
                 core_step(t, e, Y, D, prm, bprm, st, True, zeros)  # reset
@@ -291,7 +291,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
                     st.crossings += 1
             core_step(t, e, Y, D, prm, bprm, st, False, zeros)
         apply_sampled_kernel(st.tau, tau_prev, Ts if j > 0 else 0.0, limit, rate_limit, applied)
-        tau_prev[:] = applied
+        copy_into(tau_prev, applied)
         if j % log_every == 0 or j == n_samples:  # the scenario's log_rows
             if figures:
                 _figures_row(cr, t, Q, q, applied, lower, upper, late_after)
