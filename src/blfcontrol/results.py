@@ -4,6 +4,8 @@ Shapes (``N`` samples, ``n`` joints, ``p`` parameters): ``t: (N,)``; ``q, dq, q_
 tau_cmd, tau, K_e: (N, n)`` (``K_e`` holds the diagonal of the gain matrix); ``theta_hat: (N, p)``;
 ``lyapunov: (N,)`` (Eq. (Vl), NaN where undefined). Units: s, rad, rad/s, N*m.
 Files hold plain float arrays and one JSON string, so they load with ``allow_pickle=False``.
+They are written uncompressed (:meth:`SimResult.save` says why); files of earlier versions, which
+compressed them, load the same: :func:`load_result` reads either.
 
 For spreadsheets, pandas and polars the time series is also a table (:meth:`SimResult.columns`,
 :meth:`SimResult.to_csv`, :meth:`SimResult.to_parquet`, :meth:`SimResult.to_dataframe`): one row
@@ -15,8 +17,9 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import tomllib
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import IO, Any
@@ -29,7 +32,8 @@ from .errors import ConfigurationError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["COLUMN_UNITS", "SimResult", "excursions", "load_result", "require_pyarrow"]
+__all__ = ["COLUMN_UNITS", "SimResult", "controller_data", "degrees_text", "describe_controller", "excursions",
+           "load_result", "require_pyarrow", "run_labels"]
 
 _ARRAYS = (
     "t", "q", "dq", "q_d", "dq_d", "e", "e_f", "theta_hat", "tau_cmd", "tau", "K_e", "lyapunov",
@@ -164,10 +168,17 @@ class SimResult:
         return {name: getattr(self, name) for name in _ARRAYS}
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the result to ``path`` (``.npz``) atomically: a crash leaves the old file or none."""
+        """Write the result to ``path`` (``.npz``) atomically: a crash leaves the old file or none.
+
+        The archive is stored, not compressed: the samples are full-precision floats, which
+        deflate shrinks by only 16 % (the paper's run: 12.0 MB to 10.1 MB) at 14 times the cost
+        (0.57 s against 0.04 s, written and synced). The arrays and the JSON record are the same
+        either way, and :func:`load_result` (``numpy.load``) reads both, so the compressed files
+        of earlier versions still load.
+        """
         payload = self.arrays()
         extra = {"parameter_names": list(self.parameter_names), "meta": self.meta}
-        return atomic_write(Path(path), lambda fh: np.savez_compressed(fh, **payload, info=np.array(json.dumps(extra))))
+        return atomic_write(Path(path), lambda fh: np.savez(fh, **payload, info=np.array(json.dumps(extra))))
 
     def columns(self) -> dict[str, FloatArray]:
         """The time series as named columns of length ``N``, units in the names (no dependency).
@@ -292,6 +303,72 @@ def _check_loaded(path: Path, arrays: dict[str, np.ndarray], info: Any) -> None:
     if not isinstance(info, dict) or not isinstance(info.get("meta", {}), dict) or not isinstance(
             info.get("parameter_names", []), list):
         raise bad("its info record is not the mapping {parameter_names: [...], meta: {...}}")
+
+
+# ---------------------------------------------------------------------------- what a run is
+# (for labels and titles; here, not in plotting, so that a table names its runs without matplotlib)
+
+def controller_data(result: SimResult) -> dict[str, Any]:
+    """The ``[controller]`` table of the run's resolved scenario, ``{}`` if it was not recorded."""
+    text = result.meta.get("scenario_toml")
+    if not text:
+        return {}
+    try:
+        data = tomllib.loads(str(text))
+    except tomllib.TOMLDecodeError:
+        return {}
+    ctrl = data.get("controller")
+    return ctrl if isinstance(ctrl, dict) else {}
+
+
+def describe_controller(result: SimResult) -> str:
+    """What the run's controller is, from its resolved scenario (``""`` when not recorded)."""
+    c = controller_data(result)
+    kind = c.get("type")
+    if kind == "blf":
+        barrier = c.get("barrier")
+        if barrier == "none":
+            return "adaptive output feedback without a barrier (constant gain K/Δ²)"
+        name = {"log": "log", "tan": "tangent, Eq. (Ketr)", "tan_scaled": "scaled tangent"}.get(barrier, barrier)
+        return f"BLF adaptive output feedback, {name} barrier"
+    if kind == "dcal":
+        return "DCAL, full-state feedback"
+    if kind == "pd":
+        return "PD with fixed desired compensation, full-state feedback"
+    return ""
+
+
+def degrees_text(x: np.ndarray) -> str:
+    """Angles [rad] as degrees for a label: ``7°`` when all are equal, else ``7°, 5°``."""
+    d = np.rad2deg(np.asarray(x, float))
+    return f"{d[0]:.3g}°" if np.allclose(d, d[0]) else ", ".join(f"{v:.3g}°" for v in d)
+
+
+def run_labels(results: Sequence[SimResult]) -> list[str]:
+    """Distinct legend labels: ``scenario: controller`` (the scenario left out when all runs share
+    it), with each run's ``Delta`` and torque limits where the runs differ in them."""
+    scen = [str(r.meta.get("scenario", "") or "") for r in results]
+    ctrl = [str(r.meta.get("controller", "") or "") or describe_controller(r) or f"run {c + 1}"
+            for c, r in enumerate(results)]
+    labels = ctrl if len(set(scen)) <= 1 else [f"{s}: {c}" if s else c for s, c in zip(scen, ctrl)]
+    n = min(r.n for r in results)
+
+    def differ(arrs: list[np.ndarray]) -> bool:
+        return any(not np.array_equal(a[:n], arrs[0][:n]) for a in arrs)
+
+    if differ([np.concatenate([r.Delta_lower, r.Delta_upper]) for r in results]):
+        labels = [f"{lab} (Δ = {degrees_text(r.Delta)})" for lab, r in zip(labels, results)]
+    if differ([np.asarray(r.torque_limit, float) for r in results]):
+        def lims(r: SimResult) -> str:
+            v = np.asarray(r.torque_limit, float)
+            return f"{v[0]:.3g}" if np.allclose(v, v[0]) or np.all(~np.isfinite(v)) else ", ".join(f"{x:.3g}" for x in v)
+        labels = [f"{lab} (τ_max = {lims(r)} N·m)" for lab, r in zip(labels, results)]
+    seen: dict[str, int] = {}
+    out = []
+    for lab in labels:  # still the same (one scenario, one controller twice): number them
+        seen[lab] = seen.get(lab, 0) + 1
+        out.append(lab if labels.count(lab) == 1 else f"{lab} #{seen[lab]}")
+    return out
 
 
 def excursions(t: FloatArray, e: FloatArray, Delta: FloatArray, upper: FloatArray | None = None
