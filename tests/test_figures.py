@@ -24,7 +24,16 @@ from PIL import Image
 
 import blfcontrol as bc
 from blfcontrol.actuators import TorqueSaturation
-from blfcontrol.plotting import FIG_WIDTH_IN, plot_compare, plot_run, plot_sweep
+from blfcontrol.plotting import (
+    FIG_WIDTH_IN,
+    envelope,
+    offscreen_figure,
+    plot_compare,
+    plot_run,
+    plot_sweep,
+    run_figsize,
+    write_png,
+)
 from blfcontrol.scenario_file import load_scenario, load_scenarios
 
 DPI = 150  # the dpi the reports save at (report.write_report, cli compare, sweeping)
@@ -326,3 +335,80 @@ def test_sweep_without_grid_is_one_distribution() -> None:
     assert not [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_gid() == "claim"]
     ax_hist = next(ax for ax in fig.axes if ax.get_ylabel() == "runs")
     assert sum(p.get_height() for p in ax_hist.patches) == len(rows)
+
+
+# ---------------------------------------------------------------------------- curves and PNG files
+
+def _columns_of(t: np.ndarray, columns: int) -> np.ndarray:
+    """The envelope's columns: ``columns`` equal widths over ``t[0] .. t[-1]`` (the last one closed)."""
+    return np.minimum(((t - t[0]) * (columns / (t[-1] - t[0]))).astype(int), columns - 1)
+
+
+def test_envelope_keeps_the_peaks_the_ends_and_every_column_extreme() -> None:
+    """A 60 s run's 60 001 samples, reduced for a 700-pixel panel: each series keeps its maximum
+    and minimum (exactly: they are samples), its first and last points, and in every column the
+    lowest and highest sample, so the drawn curve spans what the full one spans there."""
+    rng = np.random.default_rng(7)
+    t = np.linspace(0.0, 60.0, 60_001)
+    spiky = np.sin(1.1 * t) + 0.02 * np.cumsum(rng.normal(size=t.size))  # a wiggle on every sample
+    spiky[[1234, 45_678]] += (9.0, -7.0)  # one-sample spikes: an every-k-th decimation would drop them
+    series = {"spiky": spiky, "step": np.where(t < 20.0, 0.0, 1.0), "ramp": 3.0 * t, "flat": np.full(t.size, 2.5)}
+    columns = 700
+    for name, y in series.items():
+        k = envelope(t, y, columns)
+        assert np.all(np.diff(k) > 0), name  # increasing indices: the curve in time order
+        assert k.size <= 4 * columns < t.size // 20, name  # at most 4 samples a column
+        assert k[0] == 0 and k[-1] == t.size - 1, name
+        assert y[k].max() == y.max() and y[k].min() == y.min(), name
+        col = _columns_of(t, columns)
+        for c in np.unique(col):  # every column spans what the full curve spans in it
+            full, kept = y[col == c], y[k][col[k] == c]
+            assert kept.min() == full.min() and kept.max() == full.max(), (name, c)
+
+
+def test_envelope_keeps_gaps_and_leaves_short_or_unordered_curves_whole() -> None:
+    t = np.linspace(0.0, 10.0, 20_001)
+    y = np.cos(t)
+    y[5_000:5_010] = np.nan  # a gap in the curve (a run that stopped a signal): it must stay a gap
+    k = envelope(t, y, 300)
+    assert k.size < t.size // 10
+    assert set(range(4_999, 5_011)) <= set(k.tolist())  # the gap and the samples that bound it
+    assert np.nanmax(y[k]) == np.nanmax(y) and np.nanmin(y[k]) == np.nanmin(y)
+    np.testing.assert_array_equal(envelope(t[:1000], y[:1000], 300), np.arange(1000))  # <= 4 a column
+    back = t[::-1].copy()  # x decreasing: no columns to speak of, drawn whole
+    np.testing.assert_array_equal(envelope(back, y, 300), np.arange(t.size))
+
+
+def _count_draws(fig: Figure) -> list[int]:
+    """A counter of ``fig``'s draws (each ``Figure.draw``, a layout pass included)."""
+    calls = [0]
+    draw = fig.draw
+
+    def counted(renderer):  # noqa: ANN001, ANN202
+        calls[0] += 1
+        return draw(renderer)
+
+    fig.draw = counted
+    return calls
+
+
+def test_write_png_draws_once_the_image_savefig_draws_twice(paper_run: bc.SimResult) -> None:
+    """figure.png, written by write_png, is the image savefig writes, pixel for pixel, from one
+    draw instead of two; from a pyplot figure at its own dpi too (which it keeps). Each from a
+    new figure: drawing a figure again can move its constrained layout by a pixel."""
+    makers = {"offscreen": lambda: plot_run(paper_run, offscreen_figure(run_figsize(paper_run)), late_after=2.0,
+                                            late_band_deg=0.05),
+              "pyplot": lambda: plot_run(paper_run, late_after=2.0, late_band_deg=0.05)}
+    for kind, make in makers.items():
+        fig, ref_fig = make(), make()
+        dpi = fig.dpi
+        draws, ref_draws = _count_draws(fig), _count_draws(ref_fig)
+        fast, ref = io.BytesIO(), io.BytesIO()
+        write_png(fig, fast)
+        ref_fig.savefig(ref, format="png", dpi=DPI)
+        assert draws[0] == 1 and ref_draws[0] == 2, kind  # savefig: a pass for the layout, then the drawing
+        assert fig.dpi == dpi, kind
+        a, b = Image.open(fast), Image.open(ref)
+        assert a.size == b.size == (round(run_figsize(paper_run)[0] * DPI), round(run_figsize(paper_run)[1] * DPI))
+        assert a.info["dpi"] == b.info["dpi"] and a.info["Software"] == b.info["Software"], kind  # pHYs: 150.0124
+        assert np.array_equal(np.asarray(a.convert("RGBA")), np.asarray(b.convert("RGBA"))), kind  # no tolerance

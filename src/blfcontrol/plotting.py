@@ -12,7 +12,13 @@ What every figure does, so that it can be read as a figure of a control paper:
   peak of each excursion; titles, bound lines and torque limits come from each run's own values,
   its scenario and its controller (``meta["scenario"]``, ``meta["controller"]``,
   ``meta["scenario_toml"]``);
-- figures are at most ``FIG_WIDTH_IN`` inches wide (1800 px at the 150 dpi the reports save at).
+- figures are at most ``FIG_WIDTH_IN`` inches wide (1800 px at the 150 dpi the reports save at);
+- every curve is drawn from its pixel-column envelope (:func:`envelope`): the samples that set
+  what each column of pixels shows, every peak included, not the 60 000 of a 60 s run.
+
+Files are written without pyplot: :func:`offscreen_figure` makes a figure on its own Agg canvas
+and :func:`write_png` draws it once and encodes it (``savefig`` draws a laid-out figure twice).
+With ``fig=None`` / ``ax=None`` the functions make a pyplot figure, for interactive use.
 
 Artists that tests look for carry a ``gid``: ``"peak"`` (ring markers), ``"crossing"`` (x markers),
 ``"bound"`` (bound lines), ``"torque_limit"``, ``"late_inset"`` (the inset axes).
@@ -23,7 +29,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import tomllib
 from collections.abc import Sequence
 from typing import Any
 
@@ -31,22 +36,35 @@ import matplotlib
 
 matplotlib.use("Agg", force=False)  # headless by default; an interactive backend set earlier wins
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.patches import Rectangle
 
-from .results import SimResult, excursions
+
+from .results import SimResult, controller_data, degrees_text, describe_controller, excursions, run_labels
 
 __all__ = [
-    "FIG_WIDTH_IN", "describe_controller", "plot_bound_ratio", "plot_compare", "plot_joint_positions",
-    "plot_parameter_error", "plot_parameter_estimates", "plot_run", "plot_sweep", "plot_torque",
-    "plot_torque_fraction", "plot_tracking_error", "run_title",
+    "ENVELOPE_DPI", "FIG_WIDTH_IN", "REPORT_DPI", "compare_figsize", "describe_controller", "envelope",
+    "offscreen_figure", "plot_bound_ratio", "plot_compare", "plot_joint_positions", "plot_parameter_error",
+    "plot_parameter_estimates", "plot_run", "plot_sweep", "plot_torque", "plot_torque_fraction",
+    "plot_tracking_error", "run_figsize", "run_labels", "run_title", "write_png",
 ]
 
 #: Widest figure [in]: 1800 px at 150 dpi, about twice a README column, so fonts stay readable.
 FIG_WIDTH_IN = 12.0
+#: The resolution the reports' PNG files are written at (figure.png, compare.png; a sweep's
+#: summary.png too, at the same 150).
+REPORT_DPI = 150
+#: Columns per inch of axes width that each curve is reduced to (:func:`envelope`): twice
+#: :data:`REPORT_DPI`, so a column of the envelope is half a pixel of a report. ``None`` draws
+#: every sample (for a figure to be zoomed into interactively, or saved at more than 300 dpi).
+ENVELOPE_DPI: float | None = 2 * REPORT_DPI
+#: zlib level of the PNG files :func:`write_png` writes: level 6 (PIL's default) takes 1.6x as
+#: long for files 4 % smaller (the paper's figure: 0.13 s against 0.08 s, 404 kB against 421 kB).
+_PNG_COMPRESS_LEVEL = 3
 #: Joints per panel in the many-joint layouts (``n > 2``).
 JOINTS_PER_PANEL = 4
 #: Share of the time span added at each end of the time axis.
@@ -67,49 +85,6 @@ _CROSS = {"marker": "x", "ms": 8, "mew": 2.0, "ls": "none", "zorder": 7, "gid": 
 
 # ---------------------------------------------------------------------------- what a run is
 
-def _controller_data(result: SimResult) -> dict[str, Any]:
-    """The ``[controller]`` table of the run's resolved scenario, ``{}`` if it was not recorded."""
-    text = result.meta.get("scenario_toml")
-    if not text:
-        return {}
-    try:
-        data = tomllib.loads(str(text))
-    except tomllib.TOMLDecodeError:
-        return {}
-    ctrl = data.get("controller")
-    return ctrl if isinstance(ctrl, dict) else {}
-
-
-def _has_barrier(result: SimResult) -> bool | None:
-    """Whether the run's controller has a barrier (None: not recorded)."""
-    c = _controller_data(result)
-    if not c:
-        return None
-    return c.get("type") == "blf" and c.get("barrier") != "none"
-
-
-def describe_controller(result: SimResult) -> str:
-    """What the run's controller is, from its resolved scenario (``""`` when not recorded)."""
-    c = _controller_data(result)
-    kind = c.get("type")
-    if kind == "blf":
-        barrier = c.get("barrier")
-        if barrier == "none":
-            return "adaptive output feedback without a barrier (constant gain K/Δ²)"
-        name = {"log": "log", "tan": "tangent, Eq. (Ketr)", "tan_scaled": "scaled tangent"}.get(barrier, barrier)
-        return f"BLF adaptive output feedback, {name} barrier"
-    if kind == "dcal":
-        return "DCAL, full-state feedback"
-    if kind == "pd":
-        return "PD with fixed desired compensation, full-state feedback"
-    return ""
-
-
-def _deg_list(x: np.ndarray) -> str:
-    d = np.rad2deg(np.asarray(x, float))
-    return f"{d[0]:.3g}°" if np.allclose(d, d[0]) else ", ".join(f"{v:.3g}°" for v in d)
-
-
 def _bound_text(result: SimResult) -> str:
     if result.meta.get("bound"):
         lo, up = np.rad2deg(result.Delta_lower), np.rad2deg(result.Delta_upper)
@@ -117,7 +92,7 @@ def _bound_text(result: SimResult) -> str:
     d = np.rad2deg(result.Delta)
     if np.allclose(d, d[0]):
         return f"bound Δ = {d[0]:.3g}° on every joint"
-    return "bounds Δ = " + _deg_list(result.Delta)
+    return "bounds Δ = " + degrees_text(result.Delta)
 
 
 def run_title(result: SimResult) -> str:
@@ -161,6 +136,112 @@ def _crossing_points(result: SimResult, joint: int) -> tuple[np.ndarray, np.ndar
 def _signed_ratio(result: SimResult) -> np.ndarray:
     """``e_i / Delta_i`` with each side's own bound, so the bound is at ``+-1``, ``(N, n)``."""
     return np.where(result.e >= 0.0, result.e / result.Delta_upper, result.e / result.Delta_lower)
+
+
+# ---------------------------------------------------------------------------- curves and files
+
+def envelope(x: np.ndarray, y: np.ndarray, columns: int) -> np.ndarray:
+    """Indices (increasing) of the samples of the curve ``(x, y)`` that draw the same picture on
+    ``columns`` pixel columns spanning ``x[0] .. x[-1]`` (up to the antialiasing of the stroke's
+    edges, by about what matplotlib's own path simplification changes).
+
+    Why: a 60 s run has 60 001 samples a curve, a panel 700 pixel columns; drawing every segment
+    costs time for nothing, as most land in a column already inked. In one column the curve inks
+    the span from its lowest to its highest sample there, entering at the column's first sample
+    and leaving at its last; those four (in time order) ink the same span and connect to the
+    neighbouring columns as before. So every peak stays (each series' maximum and minimum are
+    kept, ``x[0]`` and ``x[-1]`` too), unlike a plain every-k-th decimation that can drop a spike.
+    A gap (a non-finite sample) stays a gap: it is kept with its neighbours. Curves with at most
+    four samples a column, or whose ``x`` decreases somewhere, are returned whole.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = x.size
+    every = np.arange(n)
+    if columns < 1 or n <= 4 * columns:
+        return every
+    span = x[-1] - x[0]
+    if not span > 0.0 or np.any(np.diff(x) < 0.0):
+        return every
+    col = np.minimum(((x - x[0]) * (columns / span)).astype(np.intp), columns - 1)
+    first = np.flatnonzero(np.diff(col, prepend=-1))  # first sample of each column with samples
+    last = np.append(first[1:] - 1, n - 1)
+    which = np.repeat(np.arange(first.size), np.diff(np.append(first, n)))  # column number of each sample
+    finite = np.isfinite(y)
+    keep = [first, last]
+    for fill, reduce in ((np.inf, np.minimum), (-np.inf, np.maximum)):
+        v = np.where(finite, y, fill)
+        hits = np.flatnonzero(v == reduce.reduceat(v, first)[which])
+        keep.append(hits[np.diff(which[hits], prepend=-1) != 0])  # the first extreme of each column
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        keep += [bad, np.maximum(bad - 1, 0), np.minimum(bad + 1, n - 1)]
+    return np.unique(np.concatenate(keep))
+
+
+def _curve(ax: Axes, x: np.ndarray, y: np.ndarray, *, width_in: float | None = None, **kw: Any) -> Line2D:
+    """``ax.plot(x, y, **kw)`` of the curve's :func:`envelope` for ``ax``'s width (``width_in``, or
+    the axes' share of its figure before the layout, which only narrows it: so at least
+    :data:`ENVELOPE_DPI` columns per inch drawn)."""
+    x = np.asarray(x)
+    y = np.asarray(y)
+    if ENVELOPE_DPI is not None:
+        if width_in is None:
+            width_in = ax.get_position().width * ax.get_figure(root=True).get_figwidth()
+        k = envelope(x, y, max(1, math.ceil(width_in * ENVELOPE_DPI)))
+        if k.size < x.size:
+            x, y = x[k], y[k]
+    (line,) = ax.plot(x, y, **kw)
+    return line
+
+
+def offscreen_figure(figsize: tuple[float, float]) -> Figure:
+    """A constrained-layout figure on its own Agg canvas, at :data:`REPORT_DPI`: for writing a file
+    (:func:`write_png`). Outside pyplot: no window, no figure manager, nothing to close."""
+    fig = Figure(figsize=figsize, dpi=REPORT_DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def write_png(fig: Figure, fh: Any, *, dpi: float = REPORT_DPI) -> None:
+    """Write ``fig`` as a PNG image at ``dpi`` to the binary file ``fh``, drawing it once.
+
+    ``fig.savefig`` draws a figure with a layout engine twice (a pass to lay it out, then one to
+    render); here the figure is drawn once on its Agg canvas (the layout runs inside that draw)
+    and its pixels go to PIL. The image is the one ``savefig`` makes (the same pixels: checked in
+    ``tests/test_figures.py``), in RGB when every pixel is opaque (the alpha channel then says
+    nothing), with the same ``Software`` and dpi records. A figure on another canvas (an
+    interactive backend's), or savefig settings that change the image (``savefig.facecolor``,
+    ``savefig.edgecolor``, ``savefig.transparent``, ``savefig.bbox``), go through ``savefig``.
+    """
+    rc = matplotlib.rcParams
+    if (type(fig.canvas) is not FigureCanvasAgg or rc["savefig.facecolor"] != "auto"
+            or rc["savefig.edgecolor"] != "auto" or rc["savefig.transparent"] or rc["savefig.bbox"] is not None):
+        fig.savefig(fh, format="png", dpi=dpi)
+        return
+    from PIL import Image
+    from PIL.PngImagePlugin import PngInfo
+
+    old = fig.dpi
+    try:
+        if dpi != old:
+            fig.dpi = dpi
+        fig.canvas.draw()
+        rgba = np.asarray(fig.canvas.buffer_rgba())
+    finally:  # the figure as it was: its own dpi
+        if fig.dpi != old:
+            fig.dpi = old
+    img = Image.fromarray(np.ascontiguousarray(rgba[..., :3]) if np.all(rgba[..., 3] == 255) else rgba)
+    info = PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
+    img.save(fh, format="png", pnginfo=info, dpi=(dpi, dpi), compress_level=_PNG_COMPRESS_LEVEL)
+
+
+def _pyplot() -> Any:
+    """``matplotlib.pyplot``, for the figures and axes made when the caller gives none."""
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 # ---------------------------------------------------------------------------- axis helpers
@@ -239,7 +320,8 @@ def _late_inset(ax: Axes, t: np.ndarray, y: np.ndarray, late_after: float, band:
     late = t >= late_after
     ins = ax.inset_axes((x0, y0, w, h))
     ins.set_gid("late_inset")
-    ins.plot(t[late], y[late], color="C0", lw=0.8)
+    _curve(ins, t[late], y[late], width_in=w * ax.get_position().width * ax.get_figure(root=True).get_figwidth(),
+           color="C0", lw=0.8)
     lim = 1.3 * _finite_max(y[late])
     if band is not None:
         for s in (1, -1):
@@ -281,12 +363,12 @@ def plot_tracking_error(
     ``late_band_deg`` draws a reference band there (e.g. the paper's 0.05 deg).
     """
     if ax is None:
-        _, ax = plt.subplots()
+        _, ax = _pyplot().subplots()
     t = result.t
     e = np.rad2deg(result.e[:, joint])
     lo, up = float(np.rad2deg(result.Delta_lower[joint])), float(np.rad2deg(result.Delta_upper[joint]))
     j = joint + 1
-    ax.plot(t, e, color="C0", lw=1.0, label=rf"$e_{j}$")
+    _curve(ax, t, e, color="C0", lw=1.0, label=rf"$e_{j}$")
     ax.axhline(up, color="C3", ls="--", lw=1.0, gid="bound")
     ax.axhline(-lo, color="C3", ls="--", lw=1.0, gid="bound")
     k = _mark_peak(ax, t, e, "C0")
@@ -335,13 +417,13 @@ def plot_parameter_estimates(result: SimResult, ax: Axes | None = None) -> Axes:
     """Estimates ``theta_hat_j(t)`` (solid) with the true values (dashed, same colour), the
     paper's Figure 1 panel; each legend entry says its unit where the model's units are known."""
     if ax is None:
-        _, ax = plt.subplots()
+        _, ax = _pyplot().subplots()
     names = result.parameter_names or tuple(f"θ{j + 1}" for j in range(result.p))
     units = [_param_unit(nm) for nm in names]
     for j in range(result.p):
         c = f"C{j % 10}"
         unit = f" [{units[j]}]" if units[j] else ""
-        ax.plot(result.t, result.theta_hat[:, j], color=c, lw=1.0, label=_hat_label(names[j]) + unit)
+        _curve(ax, result.t, result.theta_hat[:, j], color=c, lw=1.0, label=_hat_label(names[j]) + unit)
         if j < result.theta.shape[0]:
             ax.axhline(result.theta[j], color=c, ls="--", lw=0.8, alpha=0.8)
     _style_time_axis(ax, result.t)
@@ -356,10 +438,10 @@ def plot_parameter_error(result: SimResult, ax: Axes | None = None) -> Axes:
     """Normalized parameter error ``||theta_hat(t) - theta|| / ||theta||`` (dimensionless), one
     curve in place of dozens of estimates."""
     if ax is None:
-        _, ax = plt.subplots()
+        _, ax = _pyplot().subplots()
     theta = np.asarray(result.theta, float)[: result.p]
     err = np.linalg.norm(result.theta_hat[:, : theta.size] - theta, axis=1) / max(np.linalg.norm(theta), 1e-300)
-    ax.plot(result.t, err, color="C0", lw=1.2)
+    _curve(ax, result.t, err, color="C0", lw=1.2)
     k = _mark_peak(ax, result.t, err, "C0")
     top = _finite_max(err)
     ax.set_ylim(0.0, _HEADROOM * top if top > 0 else 1.0)
@@ -377,11 +459,11 @@ def plot_torque(result: SimResult, joint: int, ax: Axes | None = None) -> Axes:
     """Applied torque of joint ``joint`` (0-based) in N·m, its peak (ring, value in the title)
     and the actuator limit when there is one (kept in view when the torque comes near it)."""
     if ax is None:
-        _, ax = plt.subplots()
+        _, ax = _pyplot().subplots()
     t = result.t
     tau = result.tau[:, joint]
     j = joint + 1
-    ax.plot(t, tau, color="C0", lw=1.0, label=rf"$\tau_{j}$")
+    _curve(ax, t, tau, color="C0", lw=1.0, label=rf"$\tau_{j}$")
     k = _mark_peak(ax, t, tau, "C0")
     peak = _finite_max(tau)
     lim = float(result.torque_limit[joint])
@@ -401,12 +483,12 @@ def plot_torque(result: SimResult, joint: int, ax: Axes | None = None) -> Axes:
 def plot_joint_positions(result: SimResult, joints: Sequence[int] | None = None, ax: Axes | None = None) -> Axes:
     """Joint positions ``q_i`` (solid) against the desired ``q_d,i`` (dashed, same colour), deg."""
     if ax is None:
-        _, ax = plt.subplots()
+        _, ax = _pyplot().subplots()
     joints = list(range(result.n)) if joints is None else list(joints)
     for i in joints:
         c = f"C{i % 10}" if len(joints) > 1 else "C0"
-        ax.plot(result.t, np.rad2deg(result.q_d[:, i]), color=c, ls="--", lw=1.6, alpha=0.7)
-        ax.plot(result.t, np.rad2deg(result.q[:, i]), color=c, lw=0.9)
+        _curve(ax, result.t, np.rad2deg(result.q_d[:, i]), color=c, ls="--", lw=1.6, alpha=0.7)
+        _curve(ax, result.t, np.rad2deg(result.q[:, i]), color=c, lw=0.9)
     _style_time_axis(ax, result.t)
     ax.set_ylabel(r"$q_i$, $q_{d,i}$ [deg]")
     ax.set_title(rf"Position $q_i$ (solid) and desired $q_{{d,i}}$ (dashed), {_joints_text(joints)}",
@@ -418,13 +500,13 @@ def plot_bound_ratio(result: SimResult, joints: Sequence[int] | None = None, ax:
     """``e_i / Delta_i`` of several joints on one panel (each side of an asymmetric bound its own
     ``Delta``), the bound at ``+-1``, each joint's peak (ring) and the crossings (x)."""
     if ax is None:
-        _, ax = plt.subplots()
+        _, ax = _pyplot().subplots()
     joints = list(range(result.n)) if joints is None else list(joints)
     ratio = _signed_ratio(result)
     best = (-1.0, 0, 0.0)
     for i in joints:
         c = f"C{i % 10}"
-        ax.plot(result.t, ratio[:, i], color=c, lw=0.9)
+        _curve(ax, result.t, ratio[:, i], color=c, lw=0.9)
         k = _mark_peak(ax, result.t, ratio[:, i], c)
         if k is not None and abs(ratio[k, i]) > best[0]:
             best = (abs(float(ratio[k, i])), i, float(result.t[k]))
@@ -445,7 +527,7 @@ def plot_torque_fraction(result: SimResult, joints: Sequence[int] | None = None,
     """Applied torque of several joints as a fraction of each joint's limit ``tau_i / tau_max,i``
     (in N·m where some joint has no limit), each joint's peak (ring)."""
     if ax is None:
-        _, ax = plt.subplots()
+        _, ax = _pyplot().subplots()
     joints = list(range(result.n)) if joints is None else list(joints)
     lim = np.asarray(result.torque_limit, float)[joints]
     frac = bool(np.all(np.isfinite(lim)) and np.all(lim > 0))
@@ -453,7 +535,7 @@ def plot_torque_fraction(result: SimResult, joints: Sequence[int] | None = None,
     for i in joints:
         c = f"C{i % 10}"
         y = result.tau[:, i] / result.torque_limit[i] if frac else result.tau[:, i]
-        ax.plot(result.t, y, color=c, lw=0.9)
+        _curve(ax, result.t, y, color=c, lw=0.9)
         k = _mark_peak(ax, result.t, y, c)
         if k is not None and abs(y[k]) > best[0]:
             best = (abs(float(y[k])), i, float(result.t[k]))
@@ -492,6 +574,11 @@ def _style_handles(*, bound: str, limit: bool, crossings: bool, band: float | No
     return h
 
 
+def run_figsize(result: SimResult) -> tuple[float, float]:
+    """The size [in] of :func:`plot_run`'s figure of ``result`` (its layout depends on the joints)."""
+    return (min(FIG_WIDTH_IN, 5.2 * max(result.n, 2)), 13.0) if result.n <= 2 else (FIG_WIDTH_IN, 12.5)
+
+
 def plot_run(
     result: SimResult,
     fig: Figure | None = None,
@@ -509,9 +596,9 @@ def plot_run(
     n = result.n
     crossed = bool(_crossings(result))
     has_limit = bool(np.any(np.isfinite(result.torque_limit)))
+    if fig is None:
+        fig = _pyplot().figure(figsize=run_figsize(result), layout="constrained")
     if n <= 2:
-        if fig is None:
-            fig = plt.figure(figsize=(min(FIG_WIDTH_IN, 5.2 * max(n, 2)), 13.0), layout="constrained")
         gs = fig.add_gridspec(4, n)
         for i in range(n):
             plot_tracking_error(result, i, fig.add_subplot(gs[0, i]), late_after=late_after,
@@ -529,8 +616,6 @@ def plot_run(
                                    band=late_band_deg if late_after is not None else None)]
     else:
         groups = _joint_groups(n)
-        if fig is None:
-            fig = plt.figure(figsize=(FIG_WIDTH_IN, 12.5), layout="constrained")
         gs = fig.add_gridspec(4, len(groups), height_ratios=(1, 1, 1, 0.8))
         for g, joints in enumerate(groups):
             plot_joint_positions(result, joints, fig.add_subplot(gs[0, g]))
@@ -548,31 +633,17 @@ def plot_run(
     return fig
 
 
-def run_labels(results: Sequence[SimResult]) -> list[str]:
-    """Distinct legend labels: ``scenario: controller`` (the scenario left out when all runs share
-    it), with each run's ``Delta`` and torque limits where the runs differ in them."""
-    scen = [str(r.meta.get("scenario", "") or "") for r in results]
-    ctrl = [str(r.meta.get("controller", "") or "") or describe_controller(r) or f"run {c + 1}"
-            for c, r in enumerate(results)]
-    labels = ctrl if len(set(scen)) <= 1 else [f"{s}: {c}" if s else c for s, c in zip(scen, ctrl)]
+def _compare_grid(n: int) -> tuple[int, int]:
+    """Columns and blocks (a row of error panels over a row of torque panels) for ``n`` joints."""
+    ncols = n if n <= 2 else min(n, 3)
+    return ncols, math.ceil(n / ncols)
+
+
+def compare_figsize(results: Sequence[SimResult]) -> tuple[float, float]:
+    """The size [in] of :func:`plot_compare`'s figure of ``results``."""
     n = min(r.n for r in results)
-
-    def differ(arrs: list[np.ndarray]) -> bool:
-        return any(not np.array_equal(a[:n], arrs[0][:n]) for a in arrs)
-
-    if differ([np.concatenate([r.Delta_lower, r.Delta_upper]) for r in results]):
-        labels = [f"{lab} (Δ = {_deg_list(r.Delta)})" for lab, r in zip(labels, results)]
-    if differ([np.asarray(r.torque_limit, float) for r in results]):
-        def lims(r: SimResult) -> str:
-            v = np.asarray(r.torque_limit, float)
-            return f"{v[0]:.3g}" if np.allclose(v, v[0]) or np.all(~np.isfinite(v)) else ", ".join(f"{x:.3g}" for x in v)
-        labels = [f"{lab} (τ_max = {lims(r)} N·m)" for lab, r in zip(labels, results)]
-    seen: dict[str, int] = {}
-    out = []
-    for lab in labels:  # still the same (one scenario, one controller twice): number them
-        seen[lab] = seen.get(lab, 0) + 1
-        out.append(lab if labels.count(lab) == 1 else f"{lab} #{seen[lab]}")
-    return out
+    ncols, blocks = _compare_grid(n)
+    return min(FIG_WIDTH_IN, 5.5 * max(ncols, 2)), 7.5 if n <= 2 else 4.3 * blocks + 1.2
 
 
 def plot_compare(results: list[SimResult], fig: Figure | None = None, *, title: str | None = None) -> Figure:
@@ -582,11 +653,9 @@ def plot_compare(results: list[SimResult], fig: Figure | None = None, *, title: 
     differ); each run's peaks carry a ring, its crossings an x."""
     n = min(r.n for r in results)
     labels = run_labels(results)
-    ncols = n if n <= 2 else min(n, 3)
-    blocks = math.ceil(n / ncols)
+    ncols, blocks = _compare_grid(n)
     if fig is None:
-        height = 7.5 if n <= 2 else 4.3 * blocks + 1.2
-        fig = plt.figure(figsize=(min(FIG_WIDTH_IN, 5.5 * max(ncols, 2)), height), layout="constrained")
+        fig = _pyplot().figure(figsize=compare_figsize(results), layout="constrained")
     gs = fig.add_gridspec(2 * blocks, ncols)
     t_all = np.concatenate([[r.t[0], r.t[-1]] for r in results])
     any_cross = any(_crossings(r) for r in results)
@@ -598,8 +667,8 @@ def plot_compare(results: list[SimResult], fig: Figure | None = None, *, title: 
         for c, r in enumerate(results):
             color = f"C{c % 10}"
             ratio = _signed_ratio(r)[:, i]
-            ax_e.plot(r.t, ratio, color=color, lw=1.0)
-            ax_t.plot(r.t, r.tau[:, i], color=color, lw=1.0)
+            _curve(ax_e, r.t, ratio, color=color, lw=1.0)
+            _curve(ax_t, r.t, r.tau[:, i], color=color, lw=1.0)
             _mark_peak(ax_e, r.t, ratio, color)
             _mark_peak(ax_t, r.t, r.tau[:, i], color)
             tc, kc = _crossing_points(r, i)
@@ -702,7 +771,7 @@ def plot_sweep(
     ``grid_keys``: the sweep's grid keys (``None``: guessed from the rows, see ``_grid_points``).
     """
     if fig is None:
-        fig = plt.figure(figsize=(FIG_WIDTH_IN, 5.0), layout="constrained")
+        fig = _pyplot().figure(figsize=(FIG_WIDTH_IN, 5.0), layout="constrained")
     ratios = np.array([r["peak_bound_ratio"] for r in rows], dtype=float)
     late = np.array([r["late_error_deg"] for r in rows], dtype=float)
     crossed = np.array([r["crossings"] > 0 for r in rows], dtype=bool)
@@ -718,9 +787,9 @@ def plot_sweep(
         ax1.set_xlabel(r"peak bound ratio $\max_i \max_t |e_i| / \Delta_i$  [–]")
         ax1.set_ylabel("runs")
         ax1.axvline(1.0, color="k", ls="--", lw=1.0, gid="bound")
-        handles.append(plt.Rectangle((0, 0), 1, 1, color="C0", label="runs: bound held"))
+        handles.append(Rectangle((0, 0), 1, 1, color="C0", label="runs: bound held"))
         if crossed.any():
-            handles.append(plt.Rectangle((0, 0), 1, 1, color="C3", label="runs: bound crossed"))
+            handles.append(Rectangle((0, 0), 1, 1, color="C3", label="runs: bound crossed"))
     else:  # one column of runs per grid point, jittered so the runs do not hide each other
         jitter = np.random.default_rng(0).uniform(-0.25, 0.25, len(rows))
         for g, name in enumerate(names):

@@ -209,6 +209,7 @@ def write_report(
     late_band_deg: float | None = None,
     claims: bool = False,
     exports: tuple[str, ...] = (),
+    figure: bool = True,
 ) -> dict[str, Any]:
     """Write ``figure.png``, ``summary.json``, ``result.npz`` and ``crossings.json`` into ``out_dir``.
 
@@ -216,13 +217,11 @@ def write_report(
     as ``scenario.toml`` too, so the run can be repeated exactly with ``blfcontrol run``. With
     ``claims`` the summary also holds ``paper_claims``: the paper's claims checked one by one (see
     :func:`blfcontrol.analysis.check_claims`). ``exports`` (``"csv"``, ``"parquet"``) adds the
-    time series as ``result.csv`` / ``result.parquet`` (:meth:`SimResult.columns`). Returns the summary.
+    time series as ``result.csv`` / ``result.parquet`` (:meth:`SimResult.columns`). With
+    ``figure=False`` no ``figure.png`` is written and matplotlib is not imported (the figure is
+    most of the time a report takes). Returns the summary.
     """
     check_exports(exports)
-    from .plotting import (
-        plot_run,  # matplotlib is imported only when a figure is written
-    )
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(result, late_after=late_after)
@@ -231,17 +230,13 @@ def write_report(
     result.save(out / "result.npz")
     for fmt in dict.fromkeys(exports):
         (result.to_csv if fmt == "csv" else result.to_parquet)(out / f"result.{fmt}")
-    fig = plot_run(
-        result,
-        late_after=late_after,
-        late_band_deg=late_band_deg,
-    )  # the title from the run itself: its scenario, controller, bound and crossings
-    import matplotlib.pyplot as plt
+    if figure:
+        from .plotting import offscreen_figure, plot_run, run_figsize, write_png  # matplotlib: only here
 
-    try:
-        atomic_write(out / "figure.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
-    finally:
-        plt.close(fig)
+        # the title from the run itself: its scenario, controller, bound and crossings
+        fig = plot_run(result, offscreen_figure(run_figsize(result)), late_after=late_after,
+                       late_band_deg=late_band_deg)
+        atomic_write(out / "figure.png", lambda fh: write_png(fig, fh))
     write_json(out / "crossings.json", summary["crossings"])
     if scenario is not None:
         from .scenario_file import dump_scenario
@@ -324,7 +319,7 @@ def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
 def format_compare(rows: list[dict[str, Any]], labels: list[str] | None = None) -> str:
     """A plain-text comparison table: one row per controller (run), one column group per joint;
     ``labels`` name the rows (default: each row's controller label; the CLI gives the figure's
-    distinct ones, :func:`~blfcontrol.plotting.run_labels`, so two scenarios with the same
+    distinct ones, :func:`~blfcontrol.results.run_labels`, so two scenarios with the same
     controller are told apart)."""
     n = len(rows[0]["max_bound_ratio"])
     labels = [r["label"] for r in rows] if labels is None else labels
