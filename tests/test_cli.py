@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 import blfcontrol as bc
 
@@ -31,6 +32,75 @@ def test_short_run_writes_outputs(tmp_path: Path) -> None:
     assert loaded.t[-1] == 2.0 and loaded.parameter_names == ("p1", "p2", "p3", "fd1", "fd2")
     assert loaded.meta["scenario"] == "paper"
     assert not list(out.glob("*.tmp"))  # atomic writes leave no temporaries
+
+
+#: Run in a fresh interpreter: the command line in-process, then which heavy modules it imported.
+_IMPORTS_OF = """
+import json, sys
+from blfcontrol.cli import main
+try:
+    main(sys.argv[1:])
+except SystemExit as exc:
+    assert not exc.code, exc.code
+heavy = ("matplotlib", "PIL", "numpy", "numba", "scipy", "dask", "distributed", "pandas", "pyarrow", "mujoco",
+         "pinocchio")
+print(json.dumps(sorted({m.split(".")[0] for m in sys.modules} & set(heavy))))
+"""
+
+
+def imports_of(*args: str) -> tuple[list[str], str]:
+    """The heavy top-level packages ``blfcontrol ARGS`` imports (run in a fresh process), and what
+    it printed before the list."""
+    res = subprocess.run([sys.executable, "-c", _IMPORTS_OF, *args], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    *printed, last = res.stdout.strip().splitlines()
+    return json.loads(last), "\n".join(printed)
+
+
+def test_no_figure_writes_the_rest_without_matplotlib_then_a_run_with_it_works(tmp_path: Path) -> None:
+    """--no-figure: every output but figure.png (compare: but compare.png and the runs' figures),
+    and matplotlib is never imported; a later run with the figure into the same folder writes it.
+    Nor does the paper's run import the cluster, table or other-plant libraries."""
+    out = tmp_path / "out"
+    heavy, printed = imports_of("run", "paper", "--duration", "1", "--out", str(out), "--no-figure")
+    assert "matplotlib" not in heavy and "PIL" not in heavy
+    assert not {"dask", "distributed", "pandas", "pyarrow", "mujoco", "pinocchio"} & set(heavy), heavy
+    assert "numpy" in heavy  # the control: the list is of what that process imported
+    names = {p.name for p in out.iterdir()}
+    assert names == {"summary.json", "result.npz", "crossings.json", "scenario.toml"}, names
+    assert "figure.png" not in printed and "summary.json, result.npz" in printed
+    assert bc.load_result(out / "result.npz").t[-1] == 1.0
+    res = run_cli("run", "paper", "--duration", "1", "--out", str(out), "--quiet")  # the same folder, with it
+    assert res.returncode == 0, res.stderr
+    assert {p.name for p in out.iterdir()} == names | {"figure.png"}
+    with Image.open(out / "figure.png") as img:
+        assert img.format == "PNG" and img.size[0] > 1000
+    import tomli_w
+    import tomllib
+
+    d = tomllib.loads((Path(bc.__file__).parent / "scenarios" / "barrier_vs_nobarrier.toml").read_text())
+    d["duration_s"] = 1.0
+    (tmp_path / "c.toml").write_text(tomli_w.dumps(d))
+    cmp = tmp_path / "cmp"
+    heavy, _ = imports_of("compare", str(tmp_path / "c.toml"), "--out", str(cmp), "--no-figure", "--quiet")
+    assert "matplotlib" not in heavy
+    rows = json.loads((cmp / "compare.json").read_text())
+    assert len(rows) == 2 and not (cmp / "compare.png").exists()
+    runs = [p for p in cmp.iterdir() if p.is_dir()]
+    assert len(runs) == 2 and all((p / "summary.json").is_file() and not (p / "figure.png").exists() for p in runs)
+
+
+def test_the_lists_of_bundled_files_import_nothing_heavy() -> None:
+    """``blfcontrol scenarios`` and ``sweeps`` list the file names without the scenario or sweep
+    machinery (no NumPy, Numba, SciPy or matplotlib: a fraction of a second), and list what the
+    library finds."""
+    from blfcontrol.scenario_file import bundled_scenarios
+    from blfcontrol.sweeping import bundled_sweeps
+
+    for args, names in ((("scenarios",), bundled_scenarios()), (("sweeps",), bundled_sweeps())):
+        heavy, printed = imports_of(*args)
+        assert heavy == [], (args, heavy)
+        assert printed.splitlines() == names and names, args
 
 
 def test_unknown_scenario_is_one_line(tmp_path: Path) -> None:
@@ -68,6 +138,28 @@ def test_result_roundtrip(short_run: bc.SimResult, tmp_path: Path) -> None:
     for name, arr in short_run.arrays().items():
         np.testing.assert_array_equal(getattr(back, name), arr, err_msg=name)
     assert back.meta == json.loads(json.dumps(short_run.meta))
+
+
+def test_result_files_are_stored_and_compressed_ones_of_earlier_versions_still_load(
+        short_run: bc.SimResult, tmp_path: Path) -> None:
+    """result.npz is written without compression (deflate saved 16 % of the paper's 12 MB for 14x
+    the time); a file the earlier versions wrote (the same arrays and record, compressed) loads
+    into the same result."""
+    import zipfile
+
+    p = short_run.save(tmp_path / "new.npz")
+    with zipfile.ZipFile(p) as zf:
+        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_STORED}
+    old = tmp_path / "old.npz"  # what SimResult.save wrote before: np.savez_compressed, same members
+    info = json.dumps({"parameter_names": list(short_run.parameter_names), "meta": short_run.meta})
+    np.savez_compressed(old, **short_run.arrays(), info=np.array(info))
+    with zipfile.ZipFile(old) as zf:
+        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_DEFLATED}
+    a, b = bc.load_result(p), bc.load_result(old)
+    for name in short_run.arrays():
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        np.testing.assert_array_equal(getattr(b, name), getattr(short_run, name), err_msg=name)
+    assert a.parameter_names == b.parameter_names == short_run.parameter_names and a.meta == b.meta
 
 
 def test_load_result_rejects_other_files(tmp_path: Path) -> None:
@@ -161,23 +253,47 @@ def test_compare_table_tells_apart_two_scenarios_with_the_same_controller() -> N
     assert format_compare(rows).splitlines()[2].startswith(rows[0]["label"])  # the default: the controller's
 
 
-def test_the_compile_time_of_a_run_is_measured() -> None:
-    """The first run's wall time is mostly compiling, which ``run`` says in a note: the seconds
-    Numba's compile events span inside the block, none when nothing is compiled."""
+def test_a_run_that_compiles_says_so_when_the_compile_starts(tmp_path: Path, monkeypatch, capsys) -> None:  # noqa: ANN001
+    """A run that has to compile says so when the compile starts (not after it: the progress bar
+    stood at 0 % for a minute), and a run that compiles nothing says nothing of it."""
     from numba import njit
 
-    from blfcontrol.cli import _compiling
+    from blfcontrol.cli import COMPILING_NOTE, main
 
-    @njit
-    def twice(x: float) -> float:
-        return 2.0 * x
+    simulate_module = sys.modules["blfcontrol.simulate"]  # the module (bc.simulate is its function)
+    real = simulate_module.simulate
+    said_before_the_run: list[bool] = []
 
-    with _compiling() as spent:
-        assert twice(1.5) == 3.0  # compiled here
-    assert spent[0] > 0.0
-    with _compiling() as spent:
-        assert twice(2.0) == 4.0  # compiled already
-    assert spent[0] == 0.0
+    def compiling_simulate(sc, **kw):  # noqa: ANN001, ANN003, ANN202
+        @njit
+        def fresh(x: float) -> float:  # a new function: no cache holds it, so it compiles here
+            return 2.0 * x
+
+        assert fresh(1.5) == 3.0
+        said_before_the_run.append(COMPILING_NOTE in capsys.readouterr().err)
+        return real(sc, **kw)
+
+    monkeypatch.setattr(simulate_module, "simulate", compiling_simulate)
+    main(["run", "paper", "--out", str(tmp_path / "a"), "--duration", "0.2", "--no-figure", "--quiet"])
+    assert said_before_the_run == [False]  # --quiet: no note
+    main(["run", "paper", "--out", str(tmp_path / "b"), "--duration", "0.2", "--no-figure"])
+    assert said_before_the_run == [False, True]  # said during the compile, before the run went on
+    monkeypatch.setattr(simulate_module, "simulate", real)
+    capsys.readouterr()
+    main(["run", "paper", "--out", str(tmp_path / "c"), "--duration", "0.2", "--no-figure"])
+    assert COMPILING_NOTE not in capsys.readouterr().err  # compiled already: nothing to say
+
+
+def test_compile_builds_the_named_scenarios(capsys) -> None:  # noqa: ANN001
+    """``blfcontrol compile paper_sampled`` names what it compiles, and says when it was cached."""
+    from blfcontrol.cli import main
+
+    main(["compile", "paper_sampled"])
+    main(["compile", "paper_sampled"])
+    err = capsys.readouterr().err
+    assert err.count("compiling paper_sampled / BLF (log) (sampled) ...") == 2
+    assert "already in the cache" in err.split("compiling paper_sampled")[-1]  # the second time
+    assert err.strip().endswith("done: later runs of these scenarios load the compiled code from the cache")
 
 
 def test_compare_and_check(tmp_path: Path) -> None:

@@ -50,9 +50,16 @@ _PUBLIC = {
 
 
 def __getattr__(name: str) -> object:
-    """A public name, imported from its module on first use."""
+    """A public name, imported from its module on first use; or a submodule (``bc.sweeping``,
+    ``bc.plotting``), imported on first use as an eager package would have had it."""
     module = _PUBLIC.get(name)
     if module is None:
+        if not name.startswith("__"):
+            try:
+                return _importlib.import_module(f".{name}", __name__)
+            except ModuleNotFoundError as exc:
+                if exc.name != f"{__name__}.{name}":  # the submodule exists but needs what is missing
+                    raise
         raise AttributeError(f"module 'blfcontrol' has no attribute {name!r}")
     value = getattr(_importlib.import_module(f".{module}", __name__), name)
     globals()[name] = value

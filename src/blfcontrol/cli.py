@@ -1,4 +1,9 @@
-"""Command-line interface. It parses arguments and calls the library; nothing more."""
+"""Command-line interface. It parses arguments and calls the library; nothing more.
+
+Each command imports what it uses, inside its function: ``blfcontrol --help``, ``scenarios`` and
+``sweeps`` import neither NumPy nor the simulation (Numba, SciPy) nor matplotlib, and ``run`` /
+``compare`` with ``--no-figure`` do not import matplotlib.
+"""
 
 from __future__ import annotations
 
@@ -13,7 +18,6 @@ from pathlib import Path
 
 try:
     import click
-    import numpy as np
 except KeyboardInterrupt:  # Ctrl-C while starting (see the package's __init__)
     sys.stderr.write("aborted (interrupted while starting)\n")
     raise SystemExit(130) from None
@@ -26,6 +30,11 @@ EXPORT_CHOICES = ["csv", "parquet"]
 EXPORT_HELP = ("Also write the time series as result.csv or result.parquet (repeat for both; Parquet needs "
                "pyarrow: pip install 'blfcontrol[parquet]'). result.npz is always written. Columns: t_s, q1_rad, "
                "e1_rad, tau1_Nm, theta_hat1_p1, ... (see SimResult.columns).")
+NO_FIGURE_HELP = ("Write no {} (nor import matplotlib), the other files all the same: drawing is most of a "
+                  "warm run's time.")
+#: The bundled sweeps' folder (``sweeping.BUNDLED_SWEEPS``, named here so that listing them does
+#: not import :mod:`blfcontrol.sweeping`, which imports NumPy and the scenario machinery).
+BUNDLED_SWEEPS = Path(__file__).parent / "sweeps"
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -123,22 +132,18 @@ def _finish_writing():  # noqa: ANN202
 _TERMINATED: list[bool] = []
 
 
-@contextmanager
-def _compiling() -> Iterator[list[float]]:
-    """``[seconds]`` Numba spent compiling inside the block (its ``numba:compile`` events, first
-    start to last end; loading from the cache is no event), filled in on leaving."""
-    from numba.core import event
+#: Said when a run starts compiling (the first after installing or editing the package).
+COMPILING_NOTE = ("note: compiling the compiled path (once after installing or editing the package: 25-40 s on "
+                  "2 cores; later runs load it from the cache; 'blfcontrol compile' does it ahead)")
 
-    spent = [0.0]
-    with event.install_recorder("numba:compile") as rec:
-        try:
-            yield spent
-        finally:
-            times = [ts for ts, _ in rec.buffer]
-            spent[0] = max(times) - min(times) if times else 0.0
+
+def _say_compiling() -> None:
+    """The note that a compile has started, at once (a bar on a terminal: on a line of its own)."""
+    click.echo(("\n" if _is_terminal() else "") + COMPILING_NOTE, err=True)
 
 
 def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
+    from .compiling import watching
     from .simulate import simulate
 
     if sc.plant == "mujoco":
@@ -155,7 +160,7 @@ def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
         old = None
     try:
         with _progress(f"simulating {sc.name} / {sc.controller.label} ({sc.duration:g} s, {sc.mode})", quiet) as cb, \
-                _compiling() as compiled:
+                watching(None if quiet else _say_compiling) as compiled:
             try:
                 result = simulate(sc, progress=cb)
             except KeyboardInterrupt as exc:  # after the integration: the run is whole, write it
@@ -166,9 +171,8 @@ def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
-    if compiled[0] >= 1.0 and not quiet:  # the first run's wall time is mostly this: say so
-        click.echo(f"note: {compiled[0]:.0f} s of this run compiled the compiled path (once after installing or "
-                   "editing the package; later runs load it from the cache)", err=True)
+    if compiled[0] >= 1.0 and not quiet:  # the first run's wall time is mostly this: say how much
+        click.echo(f"note: {compiled[0]:.0f} s of this run compiled the compiled path", err=True)
     if terminated:
         result.meta["status"] = str(result.meta.get("status", "")).replace("(Ctrl-C)", "(SIGTERM)")
     if result.meta.get("path") == "reference":  # say so: it can be a hundred times slower
@@ -185,11 +189,12 @@ def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
               help="Refuse scenario files, and paths named in them, outside this folder.")
 @click.option("--export", "export", type=click.Choice(EXPORT_CHOICES), multiple=True, help=EXPORT_HELP)
 @click.option("--quiet", is_flag=True, help="No progress (bar or lines) and no table.")
+@click.option("--no-figure", "no_figure", is_flag=True, help=NO_FIGURE_HELP.format("figure.png"))
 def run(scenario: str, out: Path, duration: float | None, root: Path | None, export: tuple[str, ...],
-        quiet: bool) -> None:
+        quiet: bool, no_figure: bool) -> None:
     """Simulate SCENARIO and write figure.png, summary.json, result.npz, crossings.json and
     scenario.toml (the resolved scenario, to repeat the run) into --out; with --export, also
-    result.csv and/or result.parquet."""
+    result.csv and/or result.parquet; with --no-figure, no figure.png."""
     from .report import check_exports, check_output_folder, format_summary, output_folder, write_report
     from .scenario_file import load_scenario
 
@@ -205,11 +210,12 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
     with _finish_writing(), output_folder(out) as tmp:
         summary = write_report(result, tmp, scenario=sc, late_after=late,
                                late_band_deg=0.05 if is_paper else None, claims=is_paper and late == 30.0,
-                               exports=export)
+                               exports=export, figure=not no_figure)
     if not quiet:
         click.echo(format_summary(summary, late_after=late))
         extra = "".join(f", result.{fmt}" for fmt in dict.fromkeys(export))
-        click.echo(f"wrote {out}/figure.png, summary.json, result.npz{extra}, crossings.json, scenario.toml")
+        files = ["summary.json", f"result.npz{extra}", "crossings.json", "scenario.toml"]
+        click.echo(f"wrote {out}/" + ", ".join(files if no_figure else ["figure.png", *files]))
     late_signal = result.meta.get("interrupted_after_the_run")
     if late_signal:  # the run had finished: it is written whole, and the command ends as interrupted
         _exiting_interrupted()
@@ -234,14 +240,15 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
               help="Refuse scenario files, and paths named in them, outside this folder.")
 @click.option("--export", "export", type=click.Choice(EXPORT_CHOICES), multiple=True, help=EXPORT_HELP)
 @click.option("--quiet", is_flag=True, help="No progress (bar or lines) and no table.")
+@click.option("--no-figure", "no_figure", is_flag=True,
+              help=NO_FIGURE_HELP.format("compare.png and no figure.png in the run folders"))
 def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root: Path | None,
-            export: tuple[str, ...], quiet: bool) -> None:
+            export: tuple[str, ...], quiet: bool, no_figure: bool) -> None:
     """Run every controller of every SCENARIO and compare them: compare.png, compare.json, and
-    one sub-folder of run outputs per controller."""
-    import matplotlib.pyplot as plt
-
+    one sub-folder of run outputs per controller (with --no-figure, no compare.png and no
+    figure.png in them)."""
     from .analysis import compare_metrics
-    from .plotting import plot_compare, run_labels
+    from .results import run_labels
     from .report import (atomic_write, check_exports, check_output_folder, format_compare, output_folder,
                          write_json, write_report)
     from .scenario_file import load_scenarios
@@ -265,16 +272,17 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
             while slug in used:
                 slug += "_"
             used.add(slug)
-            write_report(r, tmp / slug, scenario=sc, exports=export)
-        fig = plot_compare(results, title=" vs ".join(dict.fromkeys(r.meta["scenario"] for r in results)))
-        try:
-            atomic_write(tmp / "compare.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
-        finally:
-            plt.close(fig)
+            write_report(r, tmp / slug, scenario=sc, exports=export, figure=not no_figure)
+        if not no_figure:
+            from .plotting import compare_figsize, offscreen_figure, plot_compare, write_png
+
+            fig = plot_compare(results, offscreen_figure(compare_figsize(results)),
+                               title=" vs ".join(dict.fromkeys(r.meta["scenario"] for r in results)))
+            atomic_write(tmp / "compare.png", lambda fh: write_png(fig, fh))
         write_json(tmp / "compare.json", rows)
     if not quiet:
         click.echo(format_compare(rows, run_labels(results)))
-        click.echo(f"wrote {out}/compare.png, compare.json and one folder per run")
+        click.echo(f"wrote {out}/{'' if no_figure else 'compare.png, '}compare.json and one folder per run")
 
 
 @cli.command()
@@ -310,6 +318,8 @@ def _note_plant_limits(sc) -> None:  # noqa: ANN001
 
 
 def _format_plant(sc) -> str:  # noqa: ANN001
+    import numpy as np
+
     from .actuators import tighter_limits
     from .conditions import joint_limit_report
     from .plants import make_plant
@@ -414,18 +424,39 @@ def _sweep_rows(spec, out: Path, scheduler: str | None, workers: int | None, exp
 @cli.command("sweeps")
 def list_sweeps() -> None:
     """List the bundled sweeps (run one with 'blfcontrol sweep NAME --out DIR')."""
-    from .sweeping import bundled_sweeps
+    from .scenarios import bundled_names  # the file names: nothing of the sweep machinery is imported
 
-    for name in bundled_sweeps():
+    for name in bundled_names(BUNDLED_SWEEPS):
         click.echo(name)
+
+
+@cli.command("compile")
+@click.argument("scenarios", metavar="[SCENARIO...]", nargs=-1)
+@click.option("--root", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
+              help="Refuse scenario files, and paths named in them, outside this folder.")
+def compile_cmd(scenarios: tuple[str, ...], root: Path | None) -> None:
+    """Build the compiled code's cache for SCENARIO... (default: paper, paper_sampled) ahead of
+    time: their runs and their real-time controllers, so that no later run and no real-time
+    step() waits for a compile. Each compiled path is built once; a later call loads it."""
+    from .compiling import DEFAULT_SCENARIOS, compile_ahead
+    from .scenario_file import load_scenarios
+
+    runs = [sc for name in (scenarios or DEFAULT_SCENARIOS) for sc in load_scenarios(name, root=root)]
+    click.echo(f"compiling the compiled paths of {len(runs)} scenario(s); the first build takes 25-40 s a "
+               "path on 2 cores", err=True)
+    for sc in runs:
+        click.echo(f"compiling {sc.name} / {sc.controller.label} ({sc.mode}) ...", err=True)
+        ((_, seconds),) = compile_ahead([sc])
+        click.echo(f"  compiled in {seconds:.1f} s" if seconds >= 0.05 else "  already in the cache", err=True)
+    click.echo("done: later runs of these scenarios load the compiled code from the cache", err=True)
 
 
 @cli.command("scenarios")
 def list_scenarios() -> None:
     """List the bundled scenarios."""
-    from .scenario_file import bundled_scenarios
+    from .scenarios import bundled_names  # the file names: nothing of the scenario machinery is imported
 
-    for name in bundled_scenarios():
+    for name in bundled_names():
         click.echo(name)
 
 

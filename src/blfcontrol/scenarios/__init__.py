@@ -1,13 +1,31 @@
 """Bundled scenarios: TOML files in this folder, loaded by name.
 
 ``paper.toml`` is the setting of the paper's simulation section; :func:`paper_scenario` loads it.
+
+This module imports nothing heavy (no NumPy, no scenario machinery): ``blfcontrol scenarios``
+lists the files through :func:`bundled_names` and returns in a fraction of a second, where
+importing :mod:`blfcontrol.scenario_file` (models, controllers, Numba) would take about 0.5 s.
 """
 
 from __future__ import annotations
 
-from ..scenario import Scenario
+from pathlib import Path
+from typing import TYPE_CHECKING
 
-__all__ = ["paper_scenario"]
+if TYPE_CHECKING:
+    from ..scenario import Scenario
+
+__all__ = ["BUNDLED_DIR", "bundled_names", "paper_scenario"]
+
+#: The folder of the bundled scenario files.
+BUNDLED_DIR = Path(__file__).parent
+
+
+def bundled_names(folder: Path = BUNDLED_DIR) -> list[str]:
+    """The names (file stems, sorted) of the ``.toml`` files in ``folder``: by default the bundled
+    scenarios. A name is its file's stem, which is what ``blfcontrol run NAME`` resolves, so the
+    files are not read."""
+    return sorted(p.stem for p in folder.glob("*.toml"))
 
 
 def paper_scenario() -> Scenario:
@@ -22,3 +40,13 @@ def paper_scenario() -> Scenario:
     from ..scenario_file import load_scenario
 
     return load_scenario("paper")
+
+
+def __getattr__(name: str) -> object:
+    """``Scenario``, which this module imported eagerly before (kept for code that took it from
+    here), now imported on first use."""
+    if name == "Scenario":
+        from ..scenario import Scenario
+
+        return Scenario
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
