@@ -45,7 +45,7 @@ def realtime_dtype(n: int, p: int, m: int) -> np.dtype:
                      ("wk", work_dtype(n, p, m))])
 
 
-@njit(cache=True)
+@njit(cache=True)  # not inlined: compiled once for both callers below (inlined, it was compiled into each)
 def realtime_step(t, q, first, model, tprm, prm, bprm, st, wk):  # noqa: ANN001, ANN201
     """Measurement to torque (``st.tau``). ``wk.trajectory < 0``: ``wk.Q`` is filled by the
     caller; ``wk.model < 0``: ``wk.Y`` (and ``wk.D``) too, else ``Y_d`` is computed here by the
