@@ -741,10 +741,8 @@ def write_parquet(path: str | os.PathLike[str], rows: list[dict[str, Any]]) -> P
 
 
 def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> None:
-    import matplotlib.pyplot as plt
-
     from .analysis import PAPER_CLAIMS
-    from .plotting import plot_sweep
+    from .plotting import FIG_WIDTH_IN, offscreen_figure, plot_sweep, write_png
     from .report import atomic_write, write_json
 
     ok = [r for r in rows if not str(r["status"]).startswith("failed")]
@@ -763,12 +761,9 @@ def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> No
     # the paper's late-error claim applies to the paper's setting judged after its 30 s
     claim = (PAPER_CLAIMS["late_error_deg"] if str(spec.base.get("name", "")).startswith("paper")
              and spec.late_after_s == PAPER_CLAIMS["late_after_s"] else None)
-    fig = plot_sweep(ok, title=f"{spec.name}: {len(rows)} runs{failed}", grid_keys=[k for k, _ in spec.grid],
-                     late_after_s=spec.late_after_s, claim_deg=claim)
-    try:
-        atomic_write(out / "summary.png", lambda fh: fig.savefig(fh, format="png", dpi=150))
-    finally:
-        plt.close(fig)
+    fig = plot_sweep(ok, offscreen_figure((FIG_WIDTH_IN, 5.0)), title=f"{spec.name}: {len(rows)} runs{failed}",
+                     grid_keys=[k for k, _ in spec.grid], late_after_s=spec.late_after_s, claim_deg=claim)
+    atomic_write(out / "summary.png", lambda fh: write_png(fig, fh))  # off-screen, drawn once (see there)
 
 
 def sweep(
