@@ -602,13 +602,6 @@ def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, 
         for i in todo:
             yield run_one(spec, i, out)
         return
-    # The first run here, before the workers start: it compiles (or loads) the compiled loop once,
-    # and the workers inherit it (forked) or load it from the cache it wrote, instead of every
-    # worker compiling the same loop at the same time (n compiles sharing n cores).
-    yield run_one(spec, todo[0], out)
-    todo = todo[1:]
-    if not todo:
-        return
     if _summary_imports is not None:  # an earlier sweep's, if it ended before its summary: a fork
         _summary_imports.join()  # while it holds an import lock could leave a worker waiting forever
     pool = ProcessPoolExecutor(max_workers=n, initializer=_die_with_parent)
