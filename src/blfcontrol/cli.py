@@ -32,9 +32,6 @@ EXPORT_HELP = ("Also write the time series as result.csv or result.parquet (repe
                "e1_rad, tau1_Nm, theta_hat1_p1, ... (see SimResult.columns).")
 NO_FIGURE_HELP = ("Write no {} (nor import matplotlib), the other files all the same: drawing is most of a "
                   "warm run's time.")
-#: The bundled sweeps' folder (``sweeping.BUNDLED_SWEEPS``, named here so that listing them does
-#: not import :mod:`blfcontrol.sweeping`, which imports NumPy and the scenario machinery).
-BUNDLED_SWEEPS = Path(__file__).parent / "sweeps"
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -424,7 +421,7 @@ def _sweep_rows(spec, out: Path, scheduler: str | None, workers: int | None, exp
 @cli.command("sweeps")
 def list_sweeps() -> None:
     """List the bundled sweeps (run one with 'blfcontrol sweep NAME --out DIR')."""
-    from .scenarios import bundled_names  # the file names: nothing of the sweep machinery is imported
+    from .bundled import BUNDLED_SWEEPS, bundled_names  # the file names: nothing of the sweeps' machinery
 
     for name in bundled_names(BUNDLED_SWEEPS):
         click.echo(name)
@@ -454,7 +451,7 @@ def compile_cmd(scenarios: tuple[str, ...], root: Path | None) -> None:
 @cli.command("scenarios")
 def list_scenarios() -> None:
     """List the bundled scenarios."""
-    from .scenarios import bundled_names  # the file names: nothing of the scenario machinery is imported
+    from .bundled import bundled_names  # the file names: nothing of the scenario machinery is imported
 
     for name in bundled_names():
         click.echo(name)

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from .bundled import BUNDLED_DIR, bundled_names
 from .actuators import IdealActuator, TorqueSaturation
 from .disturbances import PayloadChange, TorqueDisturbance
 from .controllers.discretize import FILTER_METHODS
@@ -55,7 +56,6 @@ __all__ = [
     "scenario_to_dict",
 ]
 
-BUNDLED_DIR = Path(__file__).parent / "scenarios"
 
 
 class _Err(ConfigurationError):
@@ -665,7 +665,7 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
 
 def bundled_scenarios() -> list[str]:
     """Names of the scenarios that ship with the package."""
-    return sorted(p.stem for p in BUNDLED_DIR.glob("*.toml"))
+    return bundled_names(BUNDLED_DIR)
 
 
 def load_scenarios(path: str | Path, *, root: str | Path | None = None) -> list[Scenario]:

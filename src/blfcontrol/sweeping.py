@@ -62,12 +62,12 @@ from typing import Any
 import numpy as np
 
 from .errors import BlfControlError, ConfigurationError
+from .bundled import BUNDLED_SWEEPS, bundled_names
 from .scenario_file import BUNDLED_DIR, check_inside_root, read_toml, resolve_scenario_path, scenario_from_dict
 
 __all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep",
            "write_parquet"]
 
-BUNDLED_SWEEPS = Path(__file__).parent / "sweeps"
 
 
 #: How long a sweep waits for its Dask scheduler to answer before saying it cannot reach it.
@@ -79,7 +79,7 @@ MAX_RUNS = 1_000_000
 
 def bundled_sweeps() -> list[str]:
     """Names of the sweep files that ship with the package."""
-    return sorted(p.stem for p in BUNDLED_SWEEPS.glob("*.toml"))
+    return bundled_names(BUNDLED_SWEEPS)
 
 
 def resolve_sweep_path(name_or_path: str | os.PathLike[str]) -> Path:

@@ -2,30 +2,19 @@
 
 ``paper.toml`` is the setting of the paper's simulation section; :func:`paper_scenario` loads it.
 
-This module imports nothing heavy (no NumPy, no scenario machinery): ``blfcontrol scenarios``
-lists the files through :func:`bundled_names` and returns in a fraction of a second, where
-importing :mod:`blfcontrol.scenario_file` (models, controllers, Numba) would take about 0.5 s.
+This module imports nothing heavy (no NumPy, no scenario machinery); ``blfcontrol scenarios``
+lists the files through :func:`blfcontrol.bundled.bundled_names`, without importing
+:mod:`blfcontrol.scenario_file` (models, controllers, Numba: about 0.5 s).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
 
-__all__ = ["BUNDLED_DIR", "bundled_names", "paper_scenario"]
-
-#: The folder of the bundled scenario files.
-BUNDLED_DIR = Path(__file__).parent
-
-
-def bundled_names(folder: Path = BUNDLED_DIR) -> list[str]:
-    """The names (file stems, sorted) of the ``.toml`` files in ``folder``: by default the bundled
-    scenarios. A name is its file's stem, which is what ``blfcontrol run NAME`` resolves, so the
-    files are not read."""
-    return sorted(p.stem for p in folder.glob("*.toml"))
+__all__ = ["paper_scenario"]
 
 
 def paper_scenario() -> Scenario:
