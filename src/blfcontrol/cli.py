@@ -469,7 +469,14 @@ def _quiet_unraisable_interrupts() -> None:
             # again only while Python's own handler is in place (not while it shuts down, when a
             # raised signal would kill the process without a word)
             if not sys.is_finalizing() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-                signal.raise_signal(signal.SIGINT)
+                try:
+                    signal.raise_signal(signal.SIGINT)
+                except KeyboardInterrupt:  # in the main thread the handler ran here, inside the hook,
+                    # where it cannot propagate either ("Exception ignored in sys.unraisablehook"):
+                    # deliver it once more from a thread, so that it lands after the hook returns
+                    import threading
+
+                    threading.Timer(0.05, signal.raise_signal, (signal.SIGINT,)).start()
         else:
             default(unraisable)
 
