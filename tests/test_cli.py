@@ -67,7 +67,7 @@ def test_no_figure_writes_the_rest_without_matplotlib_then_a_run_with_it_works(t
     assert not {"dask", "distributed", "pandas", "pyarrow", "mujoco", "pinocchio"} & set(heavy), heavy
     assert "numpy" in heavy  # the control: the list is of what that process imported
     names = {p.name for p in out.iterdir()}
-    assert names == {"summary.json", "result.npz", "crossings.json", "scenario.toml"}, names
+    assert names == {"summary.json", "result.npz", "crossings.json", "scenario.toml", "blfcontrol-output.json"}, names
     assert "figure.png" not in printed and "summary.json, result.npz" in printed
     assert bc.load_result(out / "result.npz").t[-1] == 1.0
     res = run_cli("run", "paper", "--duration", "1", "--out", str(out), "--quiet")  # the same folder, with it

@@ -28,11 +28,13 @@ def listing(folder: Path) -> dict[str, bytes]:
 
 def test_a_rerun_replaces_the_whole_folder_and_leaves_nothing_beside_it(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    assert run_cli("run", "paper", "--duration", "1", "--out", str(out), "--quiet").returncode == 0
-    (out / "old-extra.txt").write_text("from an earlier version")  # a file the new run does not write
+    assert run_cli("run", "paper", "--duration", "1", "--out", str(out), "--quiet", "--export", "csv").returncode == 0
+    assert "result.csv" in listing(out)  # a file of the first run that the second does not write
     assert run_cli("run", "paper", "--duration", "2", "--out", str(out), "--quiet").returncode == 0
     assert json.loads((out / "summary.json").read_text())["duration_s"] == 2.0
-    assert "old-extra.txt" not in listing(out)  # the new complete set, nothing of the old one
+    assert "result.csv" not in listing(out)  # the new complete set, nothing of the old one
+    manifest = json.loads((out / "blfcontrol-output.json").read_text())
+    assert manifest["kind"] == "run" and sorted(manifest["files"]) == sorted(set(listing(out)) - {"blfcontrol-output.json"})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no lock, temporary or old folder left
     umask = os.umask(0)
     os.umask(umask)
@@ -80,7 +82,7 @@ def test_bad_out_is_refused_before_the_simulation(tmp_path: Path) -> None:
     (foreign / "thesis.tex").write_text("not to be replaced")
     a_file = tmp_path / "file"
     a_file.write_text("x")
-    for out, match in ((foreign, "holds other files"), (a_file, "is a file"), (Path("/dev/null"), "not a folder")):
+    for out, match in ((foreign, "holds files blfcontrol did not write"), (a_file, "is a file"), (Path("/dev/null"), "not a folder")):
         with pytest.raises(bc.ConfigurationError, match=match):
             check_output_folder(out)
         w0 = time.perf_counter()
@@ -103,7 +105,7 @@ def test_a_writer_killed_mid_write_leaves_the_old_set_and_no_trace_after_the_nex
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == -9
     assert json.loads((out / "summary.json").read_text()) == {"run": 1}  # the old complete set
-    assert len(list(tmp_path.glob(".out.*.tmp"))) == 1  # what the killed writer left
+    assert len(list(tmp_path.glob(".out.staging-*.tmp"))) == 1  # what the killed writer left
     with output_folder(out) as tmp:  # the lock of a dead process is free; its leftovers are removed
         (tmp / "summary.json").write_text('{"run": 3}')
     assert json.loads((out / "summary.json").read_text()) == {"run": 3}

@@ -251,7 +251,7 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
     from .scenario_file import load_scenarios
 
     runs = [sc for name in scenarios for sc in load_scenarios(name, root=root)]
-    check_output_folder(out)  # before the simulations, not after them
+    check_output_folder(out, "compare")  # before the simulations, not after them
     check_exports(export)
     results = []
     rows = []
@@ -262,10 +262,11 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
         tr = transient if transient is not None else min(30.0, 0.5 * sc.duration)
         rows.append(compare_metrics(r, transient_s=tr))
         results.append(r)
-    with _finish_writing(), output_folder(out) as tmp:
+    with _finish_writing(), output_folder(out, "compare") as tmp:
         used: set[str] = set()
-        for sc, r in zip(runs, results):
+        for k, (sc, r) in enumerate(zip(runs, results)):
             slug = "".join(ch if ch.isalnum() else "_" for ch in f"{sc.name}_{sc.controller.label}").strip("_")
+            slug = slug or f"run_{k + 1}"  # a name and label of no letter: a folder all the same
             while slug in used:
                 slug += "_"
             used.add(slug)

@@ -5,6 +5,10 @@ interrupted write leaves the previous file or none, never a truncated one; and a
 is written as one transaction (:func:`output_folder`): into a hidden sibling folder that takes the
 place of the old one in one atomic exchange, so a reader, a crash or a second writer sees the old
 complete set or the new complete set, never a mix.
+
+A folder is replaced, or a sweep resumed in it, only when blfcontrol can show it wrote everything
+in it: its manifest (:data:`MANIFEST`, written last) names the kind of output and its files, and
+anything else there (a user's file, a sweep's folder for a run) refuses the write before any work.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ __all__ = [
     "EXPORT_FORMATS",
     "atomic_write",
     "check_exports",
+    "MANIFEST",
     "check_output_folder",
     "format_compare",
     "format_summary",
@@ -43,26 +48,141 @@ __all__ = [
     "write_report",
 ]
 
-#: Files that mark a folder as blfcontrol's output (a folder holding anything else is not replaced).
-OUTPUT_MARKERS = ("summary.json", "compare.json")
+#: The file that makes a folder blfcontrol's output: it names the kind of output and every file
+#: blfcontrol wrote there. A run's or a compare's is written last (so a folder that has one is a
+#: complete set); a sweep's first, when the sweep takes an empty folder (it fills it run by run).
+#: Only a folder whose every entry it lists is ever replaced; see :func:`check_output_folder`.
+MANIFEST = "blfcontrol-output.json"
+
+#: What a sweep writes in its folder (patterns, relative to it); a run's and a compare's manifest
+#: lists its files one by one instead.
+SWEEP_FILES = ("runs.jsonl", "sweep.json", "runs.csv", "runs.parquet", "summary.json", "summary.png",
+               "runs/run_*.npz")
+
+_KIND_NAMES = {"run": "a run's output", "compare": "a compare's output", "sweep": "a sweep's output"}
 
 
-def check_output_folder(out: str | os.PathLike[str]) -> Path:
-    """Raise :class:`ConfigurationError` unless ``out`` can receive a run's outputs: a folder that
-    does not exist yet (its parent writable or creatable), or an existing empty folder, or one this
-    package wrote before (it is then replaced as a whole). Called before any simulation."""
+def _listed(manifest: dict[str, Any]) -> tuple[str, ...]:
+    files = manifest.get("files")
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        return ()
+    return tuple(files)
+
+
+def read_manifest(folder: Path) -> dict[str, Any] | None:
+    """The manifest of ``folder`` (``{"kind": ..., "files": [...]}``), or ``None`` if it has none
+    or a damaged one. A sweep folder written before manifests existed (``sweep.json`` with its
+    fingerprint) counts as a sweep's."""
+    try:
+        manifest = json.loads((folder / MANIFEST).read_text())
+    except (OSError, ValueError):
+        manifest = None
+    if isinstance(manifest, dict) and manifest.get("kind") in _KIND_NAMES and _listed(manifest):
+        return manifest
+    try:
+        legacy = json.loads((folder / "sweep.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if isinstance(legacy, dict) and isinstance(legacy.get("fingerprint"), str):
+        return {"kind": "sweep", "files": list(SWEEP_FILES)}
+    return None
+
+
+def _entries(folder: Path) -> list[str]:
+    """Every file and folder under ``folder``, as paths relative to it (``a/b.png``)."""
+    return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*"))
+
+
+def _foreign(folder: Path, manifest: dict[str, Any]) -> list[str]:
+    """The entries of ``folder`` its manifest does not account for: not a listed file (nor a
+    listed file's interrupted atomic write, ``NAME.XXXXXXXX.tmp``), nor a folder holding one."""
+    import fnmatch
+    import re
+
+    listed = _listed(manifest)
+    temp = re.compile(r"^(?P<name>.+)\.[a-z0-9_]{8}\.tmp$")  # tempfile's names (see atomic_write)
+
+    def ours(rel: str) -> bool:
+        if rel == MANIFEST or any(fnmatch.fnmatchcase(rel, pat) for pat in listed):
+            return True
+        m = temp.match(rel)
+        if m and any(fnmatch.fnmatchcase(m["name"], pat) for pat in listed):
+            return True
+        return (folder / rel).is_dir() and any(pat.startswith(rel + "/") for pat in listed)
+
+    return [rel for rel in _entries(folder) if not ours(rel)]
+
+
+def _named(entries: list[str]) -> str:
+    return ", ".join(entries[:4]) + (f", ... ({len(entries)} in all)" if len(entries) > 4 else "")
+
+
+def refuse_unless_ours(out: Path, kind: str) -> dict[str, Any] | None:
+    """Raise :class:`ConfigurationError` unless the existing folder ``out`` is empty or
+    blfcontrol's output of ``kind`` holding nothing but the files its manifest lists; return the
+    manifest (``None`` for an empty folder)."""
+    entries = _entries(out)
+    if not entries:
+        return None
+    manifest = read_manifest(out)
+    if manifest is None:
+        if "summary.json" in entries or "compare.json" in entries:
+            why = ("looks like an output of an earlier blfcontrol version, which did not list its files "
+                   f"({MANIFEST}); so that no file of yours is lost it is not replaced")
+        else:
+            why = "holds files blfcontrol did not write"
+        raise ConfigurationError(f"--out {str(out)!r} {why} ({_named(entries)}): give a new or empty folder, "
+                                 "or delete that one yourself")
+    if manifest["kind"] != kind:
+        raise ConfigurationError(
+            f"--out {str(out)!r} holds {_KIND_NAMES[manifest['kind']]} ({_named(entries)}); "
+            f"{'a sweep cannot be resumed in it' if kind == 'sweep' else 'writing ' + _KIND_NAMES[kind] + ' there would delete it'}"
+            ": give another folder")
+    foreign = _foreign(out, manifest)
+    if foreign:
+        action = "a sweep would write beside them" if kind == "sweep" else "a new output replaces the folder whole"
+        raise ConfigurationError(
+            f"--out {str(out)!r} holds files blfcontrol did not write there ({_named(foreign)}); {action}, "
+            "so move them out first, or give another folder")
+    return manifest
+
+
+def _probe_writable(folder: Path, what: str) -> None:
+    """Create and remove a temporary entry in ``folder``: a read-only or immutable folder (which
+    the permission bits alone do not show to root) is found now, not after the simulation."""
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".blfcontrol-probe-", dir=folder))
+    except OSError as exc:
+        raise ConfigurationError(f"--out {what}: cannot write in {str(folder)!r} ({exc.strerror or exc}); "
+                                 "give a folder you can write to") from None
+
+
+def check_output_folder(out: str | os.PathLike[str], kind: str = "run") -> Path:
+    """Raise :class:`ConfigurationError` unless ``out`` can receive an output of ``kind``
+    (``"run"``, ``"compare"``, ``"sweep"``): a folder that does not exist yet (its parent writable
+    or creatable), an existing empty folder, or blfcontrol's earlier output of the same kind that
+    holds only the files its manifest (:data:`MANIFEST`) lists; a run's or a compare's is then
+    replaced as a whole, a sweep resumed in it. Anything else (a user's file beside an output, a
+    sweep's folder for a run, a symbolic link, the working folder) is refused, naming what is in
+    the way. Called before any simulation."""
+    if kind not in _KIND_NAMES:
+        raise ValueError(f"kind must be one of {', '.join(_KIND_NAMES)}, got {kind!r}")
     out = Path(out)
-    if out.exists() or out.is_symlink():
-        st = os.stat(out) if out.exists() else None
-        if st is None or not stat.S_ISDIR(st.st_mode):
-            kind = "a file" if st is not None and stat.S_ISREG(st.st_mode) else "not a folder"
-            raise ConfigurationError(f"--out {str(out)!r} is {kind}; give a folder (new, empty, or an earlier output)")
-        entries = [p.name for p in out.iterdir()]
-        if entries and not any(m in entries for m in OUTPUT_MARKERS):
-            raise ConfigurationError(
-                f"--out {str(out)!r} is a folder that holds other files ({', '.join(sorted(entries)[:3])}"
-                f"{', ...' if len(entries) > 3 else ''}) and no earlier blfcontrol output; its contents would be "
-                "replaced: give a new or empty folder")
+    if out.is_symlink():
+        raise ConfigurationError(f"--out {str(out)!r} is a symbolic link (to {os.readlink(out)!r}); give the folder "
+                                 "itself, or a new one (a link is not replaced by a folder)")
+    if out.exists():
+        st = os.stat(out)
+        if not stat.S_ISDIR(st.st_mode):
+            kind_of = "a file" if stat.S_ISREG(st.st_mode) else "not a folder"
+            raise ConfigurationError(f"--out {str(out)!r} is {kind_of}; give a folder (new, empty, or an earlier output)")
+        here = Path.cwd().resolve()
+        if out.resolve() in (here, *here.parents):
+            raise ConfigurationError(f"--out {str(out)!r} is the folder you are working in (or holds it), which an "
+                                     "output would replace: give a sub-folder, for example --out out")
+        manifest = refuse_unless_ours(out, kind)
+        if manifest is not None:
+            _probe_writable(out, repr(str(out)))  # its files are removed (a run) or added to (a sweep)
     parent = out.resolve().parent
     probe = parent
     while not probe.exists():
@@ -70,7 +190,25 @@ def check_output_folder(out: str | os.PathLike[str]) -> Path:
     if not os.access(probe, os.W_OK | os.X_OK):
         raise ConfigurationError(f"--out {str(out)!r}: cannot write in {str(probe)!r} (permission denied); "
                                  "give a folder you can write to")
+    _probe_writable(probe, repr(str(out)))
     return out
+
+
+def write_manifest(folder: Path, kind: str, files: list[str] | tuple[str, ...]) -> Path:
+    """Write ``folder``'s :data:`MANIFEST`: blfcontrol's claim on the ``files`` (relative paths or,
+    for a sweep, patterns) as an output of ``kind``."""
+    return write_json(folder / MANIFEST, {"kind": kind, "written_by": f"blfcontrol {__version__}",
+                                          "files": list(files)})
+
+
+def _leftovers(parent: Path, name: str) -> list[Path]:
+    """What a writer of the output ``name`` killed mid-write left in ``parent``: its staging folders
+    (``.NAME.staging-XXXXXXXX.tmp``) and the old set of an exchange (``.NAME.old-PID``), matched
+    exactly, so that another output's (``NAME.v2``) is never taken for one."""
+    import re
+
+    mine = re.compile(re.escape(f".{name}.") + r"(staging-[a-z0-9_]+\.tmp|old-[0-9]+)")
+    return [p for p in parent.iterdir() if mine.fullmatch(p.name)]
 
 
 def _exchange(a: Path, b: Path) -> bool:
@@ -146,27 +284,30 @@ def folder_lock(out: str | os.PathLike[str]) -> Iterator[Path]:
 
 
 @contextlib.contextmanager
-def output_folder(out: str | os.PathLike[str]) -> Iterator[Path]:
+def output_folder(out: str | os.PathLike[str], kind: str = "run") -> Iterator[Path]:
     """Write a folder of outputs as one transaction: ``with output_folder(out) as tmp: ...`` writes
-    into ``tmp`` (a hidden sibling of ``out``); on success ``tmp`` takes ``out``'s place in one
-    atomic exchange and the old contents are removed; on any error or interrupt ``tmp`` is removed
-    and ``out`` is as it was. A second writer to the same ``out`` is refused while one is at work.
-    The files get the user's normal permissions (the umask's)."""
-    out = check_output_folder(out)
+    into ``tmp`` (a hidden sibling of ``out``); on success the manifest listing what was written
+    is added last, ``tmp`` takes ``out``'s place in one atomic exchange and the old contents (all
+    of them blfcontrol's, checked: :func:`check_output_folder`) are removed; on any error or
+    interrupt ``tmp`` is removed and ``out`` is as it was. A second writer to the same ``out`` is
+    refused while one is at work. The files get the user's normal permissions (the umask's)."""
+    out = check_output_folder(out, kind)
     parent = out.resolve().parent
     with folder_lock(out):
-        check_output_folder(out)  # again, now that it is ours
+        check_output_folder(out, kind)  # again, now that it is ours
         # what a writer killed mid-write (SIGKILL, power loss) left beside the folder: with the lock
         # held, no live writer owns it
-        for stale in (*parent.glob(f".{out.name}.*.tmp"), *parent.glob(f".{out.name}.old-*")):
+        for stale in _leftovers(parent, out.name):
             shutil.rmtree(stale, ignore_errors=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", suffix=".tmp", dir=parent))
         try:
             os.chmod(staging, 0o777 & ~umask())
             yield staging
+            write_manifest(staging, kind, [p for p in _entries(staging) if (staging / p).is_file()])
             for f in staging.rglob("*"):  # mkstemp makes 0600 files: give them the umask's permissions
                 os.chmod(f, (0o777 if f.is_dir() else 0o666) & ~umask())
             if out.exists():
+                refuse_unless_ours(out, kind)  # a file the user put there while this one was written
                 if _exchange(staging, out):
                     shutil.rmtree(staging)  # the old contents, now at the staging name
                 else:  # no atomic exchange here: the old set steps aside, then the new one arrives

@@ -506,11 +506,14 @@ def run_sweep(
     progress : callable, optional
         Called with ``(done, total)`` after each finished run.
     """
-    from .report import folder_lock, held_interrupts
+    from .report import SWEEP_FILES, check_output_folder, folder_lock, held_interrupts, read_manifest, write_manifest
 
-    out = Path(out_dir)
+    out = check_output_folder(out_dir, "sweep")  # new, empty, or this package's sweep with nothing else in it
     out.mkdir(parents=True, exist_ok=True)
     with folder_lock(out):  # a second sweep into the same folder would append the same runs again
+        check_output_folder(out, "sweep")  # again, now that it is ours
+        if read_manifest(out) is None:  # an empty folder: claimed before anything is written in it
+            write_manifest(out, "sweep", SWEEP_FILES)
         journal = out / "runs.jsonl"
         _claim(out, spec, resuming=journal.exists())
         done = _journal_rows(journal, spec.total)
