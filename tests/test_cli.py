@@ -114,7 +114,7 @@ def test_bad_duration_is_one_line_and_debug_shows_traceback(tmp_path: Path) -> N
     res = run_cli("run", "paper", "--out", str(tmp_path), "--duration", "-3")
     assert res.returncode == 2
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert lines == ["error: duration must be > 0, got -3.0"]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "duration must be > 0, got -3.0" in lines[0], lines
     res = run_cli("--debug", "run", "paper", "--out", str(tmp_path), "--duration", "-3")
     assert res.returncode != 0 and "Traceback" in res.stderr
 

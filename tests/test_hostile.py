@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import blfcontrol as bc
@@ -141,3 +142,104 @@ def test_writing_res_leaves_the_live_staging_of_res_v2_alone(tmp_path: Path) -> 
     assert (tmp_path / "res.v2" / "result.npz").read_bytes() == b"v2"
     assert (tmp_path / "res" / "result.npz").read_bytes() == b"res"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["res", "res.v2"]
+
+
+# --- silent-wrong: every row and every run says what ran ------------------------------------------------
+
+def _sweep_file(tmp: Path, body: str) -> Path:
+    tiny_sweep(tmp)
+    f = tmp / "s.toml"
+    f.write_text('[sweep]\nbase = "base.toml"\nruns = 2\n' + body)
+    return f
+
+
+@pytest.mark.parametrize(("body", "match"), [
+    ('[[sweep.grid]]\nkey = "simulation.seed"\nvalues = [7, 8, 9]\n', "sets each run's seed itself"),
+    ('[[sweep.random]]\nkey = "simulation.seed"\nkind = "uniform"\nlow = 0\nhigh = 9\n', "sets each run's seed itself"),
+    ('[[sweep.grid]]\nkey = "controller.K"\nvalues = [1.0]\n[[sweep.grid]]\nkey = "controller.K"\nvalues = [2.0]\n',
+     r"sweep.grid\[1\].key.*sets what sweep.grid\[0\]"),
+    ('[[sweep.grid]]\nkey = "controller.k"\nvalues = [[80.0, 20.0]]\n'
+     '[[sweep.random]]\nkey = "controller.k"\nkind = "uniform"\nlow = 10\nhigh = 90\nsize = 2\n',
+     r"sweep.random\[0\].key.*sets what sweep.grid\[0\]"),
+    ('[[sweep.grid]]\nkey = "bound.Delta_deg"\nvalues = [6.0]\n[[sweep.grid]]\nkey = "bound.Delta_rad"\nvalues = [0.1]\n',
+     "'bound.Delta_rad' sets what"),
+    ('[[sweep.grid]]\nkey = "initial.error_deg"\nvalues = [1.0]\n'
+     '[[sweep.random]]\nkey = "initial.error"\nkind = "fraction_of_bound"\nlow = -0.5\nhigh = 0.5\n', "sets what"),
+    ('[[sweep.random]]\nkey = "controller.K"\nkind = "uniform"\nlow = -1.7e308\nhigh = 1.7e308\n', "finite range"),
+    ('[[sweep.random]]\nkey = "controller.K"\nkind = "uniform"\nlow = 1\nhigh = 2\nsize = 2000000000\n', "from 1 to"),
+])
+def test_a_sweep_whose_rows_would_not_say_what_ran_is_refused(tmp_path: Path, body: str, match: str) -> None:
+    with pytest.raises(bc.ConfigurationError, match=match):
+        bc.load_sweep(_sweep_file(tmp_path, body))
+
+
+@pytest.mark.parametrize(("edit", "match"), [
+    (lambda row: {**row, "peak_bound_ratio": "NaN"}, "peak_bound_ratio = 'NaN' is not a number"),
+    (lambda row: {**row, "crossings": "0"}, "crossings = '0' is not int"),
+    (lambda row: {**row, "constraint_held": 1}, "constraint_held = 1 is not bool"),
+    (lambda row: {k: v for k, v in row.items() if k != "status"}, "with a status"),
+    (lambda row: {k: v for k, v in row.items() if k != "wall_s"}, "'wall_s' is missing"),
+    (lambda row: {**row, "extra": 1}, "'extra' is not a field"),
+])
+def test_a_hand_edited_journal_row_is_refused_field_by_field(tmp_path: Path, edit, match: str) -> None:  # noqa: ANN001
+    out = tmp_path / "sw"
+    spec = tiny_sweep(tmp_path)
+    bc.sweep(spec, out, workers=1)
+    journal = out / "runs.jsonl"
+    rows = [json.loads(line) for line in journal.read_text().splitlines()]
+    journal.write_text("".join(json.dumps(r) + "\n" for r in [edit(rows[0]), *rows[1:]]))
+    with pytest.raises(bc.ConfigurationError, match=match):
+        bc.sweep(spec, out, workers=1)
+
+
+def test_a_resume_after_the_bases_urdf_was_edited_is_refused(tmp_path: Path) -> None:
+    from blfcontrol.models.urdf import BUNDLED_ARMS, example_robot_data_path
+
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(example_robot_data_path(BUNDLED_ARMS["ur5"]["urdf"]).read_text())
+    base = (Path(bc.__file__).parent / "scenarios" / "ur5.toml").read_text()
+    assert 'model = "ur5"' in base, "the bundled ur5 scenario changed: update this test"
+    (tmp_path / "base.toml").write_text(base.replace('model = "ur5"', 'model = "urdf"\nurdf = "arm.urdf"'))
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\nbase = "base.toml"\n')
+    sw = bc.load_sweep(spec)
+    info_files = bc.sweeping.input_digests(sw)
+    assert list(info_files) == [str(urdf.resolve())]
+    out = tmp_path / "sw"
+    out.mkdir()
+    bc.sweeping._claim(out, sw, resuming=False)  # what a sweep's first run writes (sweep.json)
+    bc.sweeping._claim(out, sw, resuming=True)  # unchanged: resumes
+    urdf.write_text(urdf.read_text().replace('<mass value="', '<mass value="1', 1))  # the arm edited
+    with pytest.raises(bc.ConfigurationError, match="arm.urdf changed since this sweep's first runs"):
+        bc.sweeping._claim(out, bc.load_sweep(spec), resuming=True)
+
+
+def test_duration_given_on_the_command_line_is_derived_as_in_the_file(tmp_path: Path, monkeypatch) -> None:  # noqa: ANN001
+    """``bound.from_joint_limits`` derives the sides over the run: with ``--duration 20`` over a
+    file of 0.5 s, the sides are those of the file saying 20 s (the probe's joint reached past
+    its limit while the summary said the constraint held)."""
+    import re
+
+    base = (Path(bc.__file__).parent / "scenarios" / "panda.toml").read_text()
+    text = base.replace("[bound]\n", "[bound]\nfrom_joint_limits = true\n", 1)
+    text = text.replace("amplitude_rad = [0.4, 0.3,", "amplitude_rad = [0.4, 0.95,")  # joint 2 near its limit
+    short, long_ = tmp_path / "short.toml", tmp_path / "long.toml"
+    short.write_text(re.sub(r"duration_s = [0-9.]+", "duration_s = 0.5", text))
+    long_.write_text(re.sub(r"duration_s = [0-9.]+", "duration_s = 20.0", text))
+    derived = bc.load_scenario(short, overrides={"duration_s": 20.0})
+    assert derived.duration == 20.0
+    assert derived.bounds[1][1] < bc.load_scenario(short).bounds[1][1]  # the override matters here
+    assert np.array_equal(derived.bounds, bc.load_scenario(long_).bounds)
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def capture(sc, quiet):  # noqa: ANN001, ANN202, ARG001
+        seen.append(sc)
+        raise Stop
+
+    monkeypatch.setattr(bc.cli, "_simulate", capture)
+    with pytest.raises(Stop):
+        bc.cli.main(["run", str(short), "--duration", "20", "--out", str(tmp_path / "o"), "--quiet"])
+    assert np.array_equal(seen[0].bounds, derived.bounds)

@@ -195,9 +195,9 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
     from .report import check_exports, check_output_folder, format_summary, output_folder, write_report
     from .scenario_file import load_scenario
 
-    sc = load_scenario(scenario, root=root)
-    if duration is not None:
-        sc = sc.replace(duration=duration)
+    # --duration as if the file said it: what the file derives from its duration (the bound of
+    # from_joint_limits over the whole run) is derived over the run's
+    sc = load_scenario(scenario, root=root, overrides=None if duration is None else {"duration_s": duration})
     check_output_folder(out)  # before the simulation, not after it
     check_exports(export)  # a missing pyarrow is said now, not after the run
     result = _simulate(sc, quiet)

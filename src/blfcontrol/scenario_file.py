@@ -299,27 +299,66 @@ ROBOT_MODELS: tuple[str, ...] = ("two_link", "ur5", "panda", "urdf")
 _MJCF_FILE_ELEMENTS = ("include", "mesh", "texture", "hfield", "skin", "model")
 
 
-def _mjcf_files_inside(path: Path, root: Path | None, t: _Table, depth: int = 0) -> None:
-    """With ``root``, every file the MJCF makes MuJoCo read (``<include>``, meshes, textures, ...,
-    relative to the MJCF's folder or the ``<compiler>`` asset folders) must lie inside it too."""
-    if root is None or not path.is_file() or depth > 20:
-        return
+def mjcf_files(path: Path) -> list[Path]:
+    """Every file MuJoCo may read for the MJCF file ``path``: the files it includes (recursively)
+    and its assets (meshes, textures, ...), each under every resolution MuJoCo could give it, so
+    that a check of the list errs on the safe side: an ``<include>`` relative to the main file's
+    folder (MuJoCo's rule) and to the including file's; an asset relative to the main folder joined
+    with any ``meshdir``/``texturedir``/``assetdir`` of any ``<compiler>`` of any of the files
+    (MuJoCo merges them) and without one. Files that do not parse are left to MuJoCo's own error."""
     import xml.etree.ElementTree as ET
 
-    try:
-        tree = ET.parse(path).getroot()
-    except (ET.ParseError, OSError):
-        return  # MuJoCo's own parser says what is wrong
-    comp = tree.find("compiler")
-    dirs = {k: (comp.get(k) if comp is not None else None) for k in ("meshdir", "texturedir", "assetdir")}
-    for el in tree.iter():
-        if el.tag in _MJCF_FILE_ELEMENTS and el.get("file"):
-            sub = dirs["meshdir"] if el.tag in ("mesh", "skin") else dirs["texturedir"] if el.tag in (
-                "texture", "hfield") else None
-            base = path.parent / (sub or dirs["assetdir"] or "") if el.tag != "include" else path.parent
-            target = _inside(base / el.get("file"), root, "mjcf", t)
-            if el.tag == "include":
-                _mjcf_files_inside(target, root, t, depth + 1)
+    top = path.parent
+    found: list[Path] = [path]
+    roots = []
+    todo, seen = [path], {path.resolve()}
+    while todo and len(seen) <= 1000:  # a bound on an include cycle or bomb (MuJoCo refuses those itself)
+        here = todo.pop()
+        try:
+            root = ET.parse(here).getroot()
+        except (ET.ParseError, OSError, RecursionError):
+            continue
+        roots.append(root)
+        for el in root.iter("include"):
+            if el.get("file"):
+                for cand in dict.fromkeys((top / el.get("file"), here.parent / el.get("file"))):
+                    found.append(cand)
+                    if cand.is_file() and cand.resolve() not in seen:
+                        seen.add(cand.resolve())
+                        todo.append(cand)
+    dirs = {""}
+    for root in roots:
+        for comp in root.iter("compiler"):
+            dirs.update(comp.get(k) for k in ("meshdir", "texturedir", "assetdir") if comp.get(k))
+    for root in roots:
+        for el in root.iter():
+            if el.tag in _MJCF_FILE_ELEMENTS and el.tag != "include" and el.get("file"):
+                found.extend(top / d / el.get("file") for d in sorted(dirs))
+    return list(dict.fromkeys(found))
+
+
+def _mjcf_files_inside(path: Path, root: Path | None, t: _Table) -> None:
+    """With ``root``, every file the MJCF may make MuJoCo read (:func:`mjcf_files`) must lie
+    inside it too."""
+    if root is None or not path.is_file():
+        return
+    for f in mjcf_files(path):
+        _inside(f, root, "mjcf", t)
+
+
+def files_read(data: dict[str, Any], base_dir: Path) -> list[Path]:
+    """The files outside the package a scenario's data makes a run read (its URDF, its MJCF and what
+    that includes), resolved against ``base_dir``: what a resumed sweep must find unchanged."""
+    files: list[Path] = []
+    robot, sim = data.get("robot"), data.get("simulation")
+    if isinstance(robot, dict) and isinstance(robot.get("urdf"), str):
+        files.append(base_dir / robot["urdf"])
+    if isinstance(sim, dict) and isinstance(sim.get("mjcf"), str):
+        from .models.mujoco_plant import BUNDLED_MJCF
+
+        if sim["mjcf"] not in BUNDLED_MJCF:
+            files.extend(mjcf_files(base_dir / sim["mjcf"]))
+    return [f for f in files if f.is_file()]
 
 
 def _mjcf(t: _Table, base_dir: Path | None, root: Path | None) -> Path | None:
@@ -668,14 +707,33 @@ def bundled_scenarios() -> list[str]:
     return bundled_names(BUNDLED_DIR)
 
 
-def load_scenarios(path: str | Path, *, root: str | Path | None = None) -> list[Scenario]:
+def set_key(data: dict[str, Any], dotted: str, value: Any, what: str = "sweep key") -> None:
+    """Set the scenario-file key ``dotted`` (``"bound.Delta_deg"``) of ``data`` to ``value``."""
+    node = data
+    parts = dotted.split(".")
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ConfigurationError(f"{what} {dotted!r}: {part!r} is not a table of the scenario")
+    node[parts[-1]] = value
+
+
+def load_scenarios(path: str | Path, *, root: str | Path | None = None,
+                   overrides: dict[str, Any] | None = None) -> list[Scenario]:
     """All scenarios of a file (one per controller), or of a bundled scenario by name.
 
-    With ``root``, the file and every path it names must lie inside that folder.
+    With ``root``, the file and every path it names must lie inside that folder. ``overrides``
+    (``{"duration_s": 20.0}``: file keys, dotted) replace the file's values before it is read, so
+    that what the file derives from them is derived from the new values (``bound.from_joint_limits``
+    over the new duration, a gain schedule over it), exactly as if the file said so.
     """
     p = resolve_scenario_path(path)
     check_inside_root(p, root, "scenario file", BUNDLED_DIR)
-    return scenario_from_dict(read_toml(p), source=str(p), base_dir=p.resolve().parent,
+    data = read_toml(p)
+    for key, value in (overrides or {}).items():
+        set_key(data, key, value, "override")
+    source = str(p) + (f" (with {', '.join(f'{k} = {v!r}' for k, v in overrides.items())})" if overrides else "")
+    return scenario_from_dict(data, source=source, base_dir=p.resolve().parent,
                               root=None if root is None else Path(root))
 
 
@@ -699,9 +757,11 @@ def check_inside_root(p: Path, root: str | Path | None, what: str, bundled_dir: 
             f"{what} {str(p)!r} resolves to {str(p.resolve())!r}, outside the allowed root {str(root)!r}")
 
 
-def load_scenario(path: str | Path, *, root: str | Path | None = None) -> Scenario:
-    """The scenario of a file with one controller (or of a bundled scenario by name)."""
-    scenarios = load_scenarios(path, root=root)
+def load_scenario(path: str | Path, *, root: str | Path | None = None,
+                  overrides: dict[str, Any] | None = None) -> Scenario:
+    """The scenario of a file with one controller (or of a bundled scenario by name);
+    ``overrides``: see :func:`load_scenarios`."""
+    scenarios = load_scenarios(path, root=root, overrides=overrides)
     if len(scenarios) != 1:
         raise ConfigurationError(
             f"{path}: lists {len(scenarios)} controllers; use load_scenarios() or 'blfcontrol compare'"

@@ -64,6 +64,7 @@ import numpy as np
 from .errors import BlfControlError, ConfigurationError
 from .bundled import BUNDLED_SWEEPS, bundled_names
 from .scenario_file import BUNDLED_DIR, check_inside_root, read_toml, resolve_scenario_path, scenario_from_dict
+from .scenario_file import set_key as _set
 
 __all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep",
            "write_parquet"]
@@ -93,6 +94,41 @@ def resolve_sweep_path(name_or_path: str | os.PathLike[str]) -> Path:
     raise ConfigurationError(f"unknown sweep {str(name_or_path)!r}: give a .toml file or one of {', '.join(bundled_sweeps())}")
 
 RANDOM_KINDS = ("fraction_of_bound", "relative_to_theta", "uniform")
+
+#: Largest ``size`` of a uniform draw (numbers it sets a key to; the widest scenario key, a 7-joint
+#: arm's inertial parameters, takes 70): checked before anything is allocated.
+MAX_DRAW_SIZE = 10_000
+
+#: Keys the sweep sets itself in every run: a grid or a draw of one would not be what ran.
+SWEEP_SET_KEYS = {"simulation.seed": "the sweep sets each run's seed itself (sweep.seed + the run number); "
+                                     "vary sweep.seed instead"}
+
+
+def setting_of(key: str) -> str:
+    """The scenario setting a sweep key sets, whatever the unit it is given in:
+    ``bound.Delta_deg`` and ``bound.Delta_rad`` set one setting, as do ``initial.theta_hat`` and
+    ``initial.theta_hat_factor``."""
+    for suffix in ("_deg", "_rad", "_factor"):
+        if key.endswith(suffix):
+            return key[: -len(suffix)]
+    return key
+
+
+def _check_keys(grid: list[tuple[str, tuple[Any, ...]]], random: list[dict[str, Any]],
+                fail: Callable[[str, str], ConfigurationError]) -> None:
+    """Refuse a sweep whose rows would not say what ran: a key the sweep sets itself, and two
+    entries (grid or draw) that set one setting, of which only one would take effect."""
+    seen: dict[str, str] = {}
+    entries = [(f"sweep.grid[{i}].key", k) for i, (k, _) in enumerate(grid)]
+    entries += [(f"sweep.random[{i}].key", r["key"]) for i, r in enumerate(random)]
+    for where, key in entries:
+        setting = setting_of(key)
+        if setting in SWEEP_SET_KEYS:
+            raise fail(where, f"{key!r}: {SWEEP_SET_KEYS[setting]}")
+        if setting in seen:
+            raise fail(where, f"{key!r} sets what {seen[setting]} sets already; a run has one value of it, so only "
+                              "one of the two would take effect: remove one (or combine them in one grid)")
+        seen[setting] = f"{where} = {key!r}"
 
 
 @dataclass(frozen=True)
@@ -137,16 +173,6 @@ class SweepSpec:
     @property
     def total(self) -> int:
         return self.n_points * (self.runs if self.random else 1)
-
-
-def _set(d: dict[str, Any], dotted: str, value: Any) -> None:
-    node = d
-    parts = dotted.split(".")
-    for p in parts[:-1]:
-        node = node.setdefault(p, {})
-        if not isinstance(node, dict):
-            raise ConfigurationError(f"sweep key {dotted!r}: {p!r} is not a table of the scenario")
-    node[parts[-1]] = value
 
 
 def _del(d: dict[str, Any], dotted: str) -> None:
@@ -235,12 +261,15 @@ def sweep_from_dict(
         lo, hi = r.get("low"), r.get("high")
         if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (lo, hi)) or not lo <= hi:
             raise fail(where, f"low and high must be numbers with low <= high, got {lo!r}, {hi!r}")
+        if not math.isfinite(float(hi) - float(lo)):  # also a range wider than a double holds
+            raise fail(where, f"low and high must be finite with a finite range high - low, got {lo!r}, {hi!r}")
         if not isinstance(r.get("key"), str) or not r["key"]:
             raise fail(f"{where}.key", "missing: the scenario key to draw, e.g. \"initial.error\"")
         size = r.get("size", 1)
-        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
-            raise fail(f"{where}.size", f"must be an integer >= 1, got {size!r}")
+        if isinstance(size, bool) or not isinstance(size, int) or not 1 <= size <= MAX_DRAW_SIZE:
+            raise fail(f"{where}.size", f"must be an integer from 1 to {MAX_DRAW_SIZE}, got {size!r}")
         random.append({"key": r["key"], "kind": kind, "low": float(lo), "high": float(hi), "size": size})
+    _check_keys(grid, random, fail)
     total = math.prod(len(v) for _, v in grid) * (runs if random else 1)
     if total > MAX_RUNS:
         raise fail("sweep", f"{total:.3g} runs ({' x '.join(str(len(v)) for _, v in grid) or '1'} grid points"
@@ -473,12 +502,45 @@ def _journal_rows(path: Path, total: int) -> dict[int, dict[str, Any]]:
             raise ConfigurationError(f"{path} line {k + 1} repeats run {run}; remove one of the two lines")
         if "peak_torque" in row:  # a journal of version 0.1.0 before the unit was in the name
             row = {("peak_torque_Nm" if key == "peak_torque" else key): v for key, v in row.items()}
+        wrong = _row_problem(row)
+        if wrong:
+            raise ConfigurationError(f"{path} line {k + 1} (run {run}): {wrong}; the journal was edited or damaged: "
+                                     "remove that line (its run is then done again) or start a new folder")
         rows[run] = row
         good_end += len(raw) + (0 if last else 1)
     if good_end < len(data):  # a torn tail: cut it, so the next row starts on a line of its own
         with path.open("r+b") as fh:
             fh.truncate(good_end)
     return rows
+
+
+#: The fields of a journal row and the JSON types each may have (a number: an int or a float,
+#: NaN included, never a string; ``bound_ratio_J`` and ``in.KEY`` fields are checked by prefix).
+_ROW_FIELDS: dict[str, tuple[type, ...]] = {
+    "run": (int,), "seed": (int,), "peak_bound_ratio": (int, float), "crossings": (int,),
+    "constraint_held": (bool,), "late_error_deg": (int, float), "peak_torque_Nm": (int, float),
+    "status": (str,), "wall_s": (int, float),
+}
+
+
+def _row_problem(row: dict[str, Any]) -> str | None:
+    """What is wrong with a journal row (a missing or unknown field, a field of the wrong type),
+    or ``None``: a row resumed into the table must be one this package wrote."""
+    missing = [k for k in _ROW_FIELDS if k not in row]
+    if missing:
+        return f"the field {missing[0]!r} is missing"
+    for key, value in row.items():
+        if key.startswith("in."):
+            kinds: tuple[type, ...] = (str,)  # the value as JSON text
+        elif key.startswith("bound_ratio_") and key[len("bound_ratio_"):].isdigit():
+            kinds = (int, float)
+        elif key in _ROW_FIELDS:
+            kinds = _ROW_FIELDS[key]
+        else:
+            return f"{key!r} is not a field of a sweep's row"
+        if (isinstance(value, bool) and bool not in kinds) or not isinstance(value, kinds):
+            return f"{key} = {value!r} is not {'a number' if float in kinds else kinds[0].__name__}"
+    return None
 
 
 def finished_runs(out_dir: str | os.PathLike[str], total: int) -> int:
@@ -548,28 +610,49 @@ def fingerprint(spec: SweepSpec) -> str:
     return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()
 
 
+def input_digests(spec: SweepSpec) -> dict[str, str]:
+    """SHA-256 of each file outside the package the base scenario makes its runs read (its URDF,
+    its MJCF and what that includes), by path: a resume after one was edited would mix rows of
+    two robots."""
+    import hashlib
+
+    from .scenario_file import files_read
+
+    return {str(f.resolve()): hashlib.sha256(f.read_bytes()).hexdigest()
+            for f in files_read(spec.base, spec.base_dir)}
+
+
 def _claim(out: Path, spec: SweepSpec, *, resuming: bool) -> None:
-    """Record which sweep ``out`` holds (sweep.json); refuse to resume a different one into it,
-    which would mix its finished rows with the new sweep's."""
+    """Record which sweep ``out`` holds (sweep.json: its fingerprint and the digests of the files
+    its runs read); refuse to resume a different one into it, or the same one after a file it
+    reads was changed, which would mix its finished rows with the new sweep's."""
     from .report import atomic_write
 
     tag = out / "sweep.json"
     mine = fingerprint(spec)
+    digests = input_digests(spec)
     if tag.exists():
         try:
-            theirs = json.loads(tag.read_text()).get("fingerprint")
+            info = json.loads(tag.read_text())
+            theirs, their_files = info.get("fingerprint"), info.get("files")
         except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
-            theirs = None
+            theirs, their_files = None, None
         if theirs != mine:
             raise ConfigurationError(
                 f"{out} holds the rows of a different sweep (sweep.json does not match {spec.source}); "
                 "resuming would mix the two: give another --out, or delete that folder to start over")
+        if isinstance(their_files, dict) and their_files != digests:  # (older folders have no digests)
+            changed = sorted(set(their_files) ^ set(digests) | {f for f in digests if their_files.get(f) != digests[f]})
+            raise ConfigurationError(
+                f"{out}: {changed[0]} changed since this sweep's first runs (its SHA-256 differs from sweep.json's), "
+                "so resuming would mix rows of two different setups: give another --out for the new one, or "
+                "restore the file")
         return
     if resuming and (out / "runs.jsonl").stat().st_size > 0:
         raise ConfigurationError(
             f"{out} holds a journal runs.jsonl but no sweep.json saying which sweep wrote it; "
             "give another --out, or delete that folder to start over")
-    info = {"fingerprint": mine, "source": spec.source, "total": spec.total}
+    info = {"fingerprint": mine, "source": spec.source, "total": spec.total, "files": digests}
     atomic_write(tag, lambda fh: fh.write(json.dumps(info, indent=2).encode()))
 
 
@@ -741,6 +824,7 @@ def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> No
     from .plotting import FIG_WIDTH_IN, offscreen_figure, plot_sweep, write_png
     from .report import atomic_write, write_json
 
+    failed = [r for r in rows if str(r["status"]).startswith("failed")]
     ok = [r for r in rows if not str(r["status"]).startswith("failed")]
     ratios = np.array([r["peak_bound_ratio"] for r in ok], dtype=float)
     crossed = np.array([r["crossings"] > 0 for r in ok])
@@ -749,15 +833,15 @@ def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> No
         "peak_bound_ratio_max": float(ratios.max()) if ok else math.nan,
         "peak_bound_ratio_median": float(np.median(ratios)) if ok else math.nan,
         "runs_with_crossings": [int(r["run"]) for r in ok if r["crossings"] > 0][:1000],
-        "runs_failed": [int(r["run"]) for r in rows if r not in ok][:1000],
+        "runs_failed": [int(r["run"]) for r in failed[:1000]],
         "wall_s_total": float(sum(r["wall_s"] for r in rows)),
     }
     write_json(out / "summary.json", summary)
-    failed = f", {len(rows) - len(ok)} failed (not shown)" if len(ok) < len(rows) else ""
+    not_shown = f", {len(failed)} failed (not shown)" if failed else ""
     # the paper's late-error claim applies to the paper's setting judged after its 30 s
     claim = (PAPER_CLAIMS["late_error_deg"] if str(spec.base.get("name", "")).startswith("paper")
              and spec.late_after_s == PAPER_CLAIMS["late_after_s"] else None)
-    fig = plot_sweep(ok, offscreen_figure((FIG_WIDTH_IN, 5.0)), title=f"{spec.name}: {len(rows)} runs{failed}",
+    fig = plot_sweep(ok, offscreen_figure((FIG_WIDTH_IN, 5.0)), title=f"{spec.name}: {len(rows)} runs{not_shown}",
                      grid_keys=[k for k, _ in spec.grid], late_after_s=spec.late_after_s, claim_deg=claim)
     atomic_write(out / "summary.png", lambda fh: write_png(fig, fh))  # off-screen, drawn once (see there)
 
