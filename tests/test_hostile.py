@@ -243,3 +243,69 @@ def test_duration_given_on_the_command_line_is_derived_as_in_the_file(tmp_path: 
     with pytest.raises(Stop):
         bc.cli.main(["run", str(short), "--duration", "20", "--out", str(tmp_path / "o"), "--quiet"])
     assert np.array_equal(seen[0].bounds, derived.bounds)
+
+
+# --- hangs: the work grows at most as fast as the sizes ------------------------------------------------
+
+def python_lines(fn) -> int:  # noqa: ANN001
+    """The Python lines executed by ``fn()`` (every frame): the work a Python loop does, counted
+    rather than timed. Compiled code is not counted (it does not run Python)."""
+    count = [0]
+
+    def tracer(frame, event, arg):  # noqa: ANN001, ANN202, ARG001
+        if event == "line":
+            count[0] += 1
+        return tracer
+
+    sys.settrace(tracer)
+    try:
+        fn()
+    finally:
+        sys.settrace(None)
+    return count[0]
+
+
+def _pulse_train(pulses: int, fast: bool) -> bc.Scenario:  # noqa: FBT001
+    duration = 0.2
+    width = duration / (2 * pulses)
+    dist = tuple(bc.TorqueDisturbance(joints=(1 + k % 2,), torque=[0.1], start=2 * k * width, end=(2 * k + 1) * width)
+                 for k in range(pulses))
+    dist += tuple(bc.PayloadChange(time=duration * (k + 0.5) / 20, theta=bc.TwoLinkArm().theta * 1.01) for k in range(20))
+    sc = bc.paper_scenario().replace(duration=duration, disturbances=dist)
+    return sc if fast else sc.replace(mode="sampled", rate_hz=1000.0)
+
+
+@pytest.mark.parametrize("path", ["compiled continuous", "reference sampled"])
+def test_a_run_is_linear_in_its_torque_pulses(path: str) -> None:
+    """10x the pulses, at most 10x the work (the Python lines of the whole run): the probe's
+    continuous runs were quadratic (1600 pulses: 13 s for 0.2 s; 10 000: not done in 200 s)."""
+    fast = path == "compiled continuous"
+    bc.simulate(_pulse_train(30, fast), fast=fast or False)  # compile (or load) first: compiling is Python too
+    small = python_lines(lambda: bc.simulate(_pulse_train(30, fast), fast=fast or False))
+    large = python_lines(lambda: bc.simulate(_pulse_train(300, fast), fast=fast or False))
+    assert large <= 10 * small, (small, large)
+
+
+def test_the_sweep_summary_is_linear_in_the_runs(tmp_path: Path) -> None:
+    """The summary of 10x the rows, at most 10x the work: its failed-run list compared every row
+    with every other (32 000 rows: 41 s; 10^6 rows allowed: hours)."""
+    spec = bc.load_sweep(tiny_sweep(tmp_path))
+
+    class Row(dict):
+        """A row whose comparisons are Python, so that the line count sees them too."""
+
+        def __eq__(self, other: object) -> bool:
+            return dict.__eq__(self, other)
+
+        __hash__ = None  # type: ignore[assignment]
+
+    def rows(k: int) -> list[dict]:
+        return [Row({"run": i, "seed": i, "status": "failed: x" if i % 2 else "completed", "peak_bound_ratio": 0.5,
+                 "crossings": 0, "constraint_held": True, "late_error_deg": 0.1, "peak_torque_Nm": 1.0,
+                 "wall_s": 0.01, "bound_ratio_1": 0.5, "bound_ratio_2": 0.4}) for i in range(k)]
+
+    small = python_lines(lambda: bc.sweeping.sweep_summary(spec, rows(300)))
+    large = python_lines(lambda: bc.sweeping.sweep_summary(spec, rows(3000)))
+    assert large <= 10 * small, (small, large)
+    bc.sweeping._write_summary(tmp_path, spec, rows(30))
+    assert json.loads((tmp_path / "summary.json").read_text())["runs_failed"][:3] == [1, 3, 5]

@@ -200,19 +200,43 @@ def test_actuator_kernel(rng: np.random.Generator) -> None:
 def test_disturbance_kernels(rng: np.random.Generator) -> None:
     dist = (bc.TorqueDisturbance(joints=(1, 2), torque=[2.0, -1.0], start=0.3, end=0.6),
             bc.TorqueDisturbance(joints=(2,), torque=[0.5], start=0.5),
+            bc.PayloadChange(time=0.7, theta=[3.9, 0.26, 0.3, 5.3, 1.1]),
             bc.PayloadChange(time=0.4, theta=[3.8, 0.25, 0.3, 5.3, 1.1]),
-            bc.PayloadChange(time=0.7, theta=[3.9, 0.26, 0.3, 5.3, 1.1]))
+            bc.PayloadChange(time=0.7, theta=[9.9, 0.26, 0.3, 5.3, 1.1]))  # a tie: the first listed is in force
     arm = bc.TwoLinkArm()
-    pulses, payloads = disturbances.kernel_tables(dist, 5)
+    sched, payloads = disturbances.Schedule(dist, 2).kernel_tables(5)
     out, th = np.empty(2), np.empty(5)
-    for t in np.concatenate([rng.uniform(0, 1, 200), [0.3, 0.4, 0.5, 0.6, 0.7]]):
-        disturbances.external_torque_kernel(pulses, t, out)
+    for t in np.concatenate([rng.uniform(0, 1, 200), [0.0, 0.3, 0.4, 0.5, 0.6, 0.7, 1e300]]):
+        disturbances.external_torque_kernel(sched, t, out)
         np.testing.assert_array_equal(out, disturbances.external_torque(dist, t, 2))
-        disturbances.theta_at_kernel(payloads, np.asarray(arm.theta), t, th)
+        disturbances.theta_at_kernel(sched, payloads, np.asarray(arm.theta), t, th)
         np.testing.assert_array_equal(th, disturbances.plant_at(arm, dist, t).theta)
+        assert disturbances.changed_by_kernel(payloads, t) == (t >= 0.4)
         a, b = t, t + 0.05
         edges = disturbances.breakpoints(dist, a, b)
-        assert disturbances.next_switch_kernel(pulses, payloads, a, b) == (edges[0] if edges else b)
+        assert disturbances.next_switch_kernel(sched, a, b) == (edges[0] if edges else b)
+
+
+def test_the_schedule_is_the_plain_statement_of_the_disturbances(rng: np.random.Generator) -> None:
+    """Schedule (the tables every simulator looks up) against breakpoints / external_torque /
+    plant_at (what is in force, said plainly) on random pulse trains and overlapping pulses."""
+    arm = bc.TwoLinkArm()
+    for overlapping in (False, True):
+        edges = np.sort(rng.uniform(0.0, 1.0, 60))
+        dist: list = []
+        for k in range(0, 60, 2):
+            start, end = (edges[k], edges[k + 1]) if not overlapping else (edges[k], edges[k] + 0.3)
+            dist.append(bc.TorqueDisturbance(joints=(int(rng.integers(1, 3)),), torque=[rng.normal()], start=start, end=end))
+        dist += [bc.PayloadChange(time=float(x), theta=arm.theta * rng.uniform(0.5, 2.0)) for x in rng.uniform(0, 1, 5)]
+        sched = disturbances.Schedule(dist, 2)
+        for t in np.concatenate([rng.uniform(-0.1, 1.5, 500), edges]):
+            expect = disturbances.external_torque(dist, t, 2)
+            if overlapping:  # a running sum of overlapping pulses: the plain sum to rounding
+                np.testing.assert_allclose(sched.torque_at(t), expect, rtol=0, atol=1e-13)
+            else:  # a pulse alone on its joint: exactly its torque, and exactly 0 between pulses
+                np.testing.assert_array_equal(sched.torque_at(t), expect)
+            np.testing.assert_array_equal(sched.plant_at(arm, t).theta, disturbances.plant_at(arm, dist, t).theta)
+            assert sched.between(t, t + 0.2) == disturbances.breakpoints(dist, t, t + 0.2)
 
 
 def test_encoder_kernels(rng: np.random.Generator) -> None:

@@ -6,7 +6,10 @@
   load); the controller keeps adapting with the structure it had.
 
 Both are piecewise constant in time; the simulators split integration at their edges
-(:func:`breakpoints`), so no integrator step straddles a jump.
+(:func:`breakpoints`), so no integrator step straddles a jump. :func:`breakpoints`,
+:func:`external_torque` and :func:`plant_at` say plainly what is in force when; the simulators
+look it up in a :class:`Schedule`, the same tabulated once, so that a run's cost grows with its
+segments and not with segments x disturbances.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from .models.base import RobotModel
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["Disturbance", "PayloadChange", "TorqueDisturbance", "breakpoints", "external_torque", "plant_at"]
+__all__ = ["Disturbance", "PayloadChange", "Schedule", "TorqueDisturbance", "breakpoints", "external_torque", "plant_at"]
 
 
 @dataclass(frozen=True)
@@ -117,47 +120,126 @@ def plant_at(plant: RobotModel, disturbances: Sequence[Disturbance], t: float) -
     return current
 
 
-# -- compiled forms: the disturbances packed as tables, and the twins of the functions above -----
-def kernel_tables(disturbances: Sequence[Disturbance], n_params: int) -> tuple[FloatArray, FloatArray]:
-    """``(pulses, payloads)``: rows ``[joint (0-based), torque, start, end]`` of the torque
-    disturbances and ``[time, theta (p)]`` of the payload changes."""
-    pulses = np.array([[j - 1, tq, d.start, d.end] for d in disturbances if isinstance(d, TorqueDisturbance)
-                       for j, tq in zip(d.joints, d.torque)], dtype=float).reshape(-1, 4)
-    payloads = np.array([[d.time, *d.theta] for d in disturbances if isinstance(d, PayloadChange)],
-                        dtype=float).reshape(-1, 1 + n_params)
-    return pulses, payloads
+class Schedule:
+    """The disturbances of a run tabulated over time, once (a sort: O(P log P) for P edges).
+
+    Interval ``k`` of the run (``k = 0, ..., K``) runs up to ``ends[k]`` (the ``K`` distinct
+    switching times, sorted, then ``inf``); ``torque[k]`` is the external torque on it and
+    ``payload[k]`` the payload change in force (its index in ``payloads``; -1: none, the plant's
+    own parameters). A lookup is a binary search, so a run's cost grows with its segments, not
+    with segments x pulses (a continuous run of 1600 pulses took 13 s for 0.2 s).
+
+    The same as :func:`breakpoints`, :func:`external_torque` and :func:`plant_at` (the tests
+    compare them), with one difference in the last bit: where pulses on one joint overlap, the
+    torque is their running sum (a pulse alone on its joint, as in a pulse train, is its torque
+    exactly, and a joint with none is exactly 0).
+    """
+
+    def __init__(self, disturbances: Sequence[Disturbance], n: int) -> None:
+        # the payload changes by time (a stable sort: of changes at one time, the first listed is
+        # in force, as in plant_at); payload indices refer to this order
+        self.payloads = sorted((d for d in disturbances if isinstance(d, PayloadChange)), key=lambda d: d.time)
+        events: list[tuple[float, int, float, int]] = []  # (time, joint 0-based, torque change, pulses change)
+        for d in disturbances:
+            if isinstance(d, TorqueDisturbance):
+                for j, tq in zip(d.joints, np.asarray(d.torque, dtype=float)):
+                    events.append((d.start, j - 1, float(tq), 1))
+                    if np.isfinite(d.end):
+                        events.append((d.end, j - 1, -float(tq), -1))
+        events.sort(key=lambda e: e[0])
+        times = sorted({e[0] for e in events} | {d.time for d in self.payloads})
+        self.ends = np.array([*times, np.inf])
+        self.torque = np.zeros((len(times) + 1, n))
+        self.payload = np.full(len(times) + 1, -1, dtype=np.int64)
+        running, active = np.zeros(n), np.zeros(n, dtype=np.int64)
+        ev = ch = 0
+        current = -1
+        for k, t in enumerate(times):  # switching time t starts interval k + 1
+            while ev < len(events) and events[ev][0] == t:
+                _, j, dtq, dn = events[ev]
+                running[j] += dtq
+                active[j] += dn
+                ev += 1
+            running[active == 0] = 0.0  # no pulse on the joint: exactly none
+            if ch < len(self.payloads) and self.payloads[ch].time == t:
+                current = ch
+                while ch < len(self.payloads) and self.payloads[ch].time == t:
+                    ch += 1
+            self.torque[k + 1] = running
+            self.payload[k + 1] = current
+
+    def interval(self, t: float) -> int:
+        """The interval holding ``t`` (each interval holds its start: a pulse is on at its start)."""
+        return int(np.searchsorted(self.ends, t, side="right"))
+
+    def between(self, a: float, b: float) -> list[float]:
+        """The switching times in ``(a, b)``, sorted (as :func:`breakpoints`)."""
+        return self.ends[np.searchsorted(self.ends, a, side="right"):np.searchsorted(self.ends, b, side="left")].tolist()
+
+    def torque_at(self, t: float) -> FloatArray:
+        """The external torque at ``t`` (as :func:`external_torque`)."""
+        return self.torque[self.interval(t)]
+
+    def plant_at(self, plant: RobotModel, t: float) -> RobotModel:
+        """The plant in force at ``t`` (as :func:`plant_at`)."""
+        k = self.payload[self.interval(t)]
+        return plant if k < 0 else self._with_payload(plant, int(k))
+
+    def _with_payload(self, plant: RobotModel, k: int) -> RobotModel:
+        cache = self.__dict__.setdefault("_plants", {})
+        if (id(plant), k) not in cache:
+            cache[(id(plant), k)] = (plant, plant.with_theta(self.payloads[k].theta))
+        return cache[(id(plant), k)][1]
+
+    def kernel_tables(self, n_params: int) -> tuple[FloatArray, FloatArray]:
+        """``(sched, payloads)`` for the compiled loops: rows ``[end, payload row (-1: none),
+        torque (n)]`` of the intervals, and rows ``[time, theta (p)]`` of the payload changes, by
+        time."""
+        sched = np.column_stack([self.ends, self.payload.astype(float), self.torque])
+        payloads = np.array([[d.time, *d.theta] for d in self.payloads], dtype=float).reshape(-1, 1 + n_params)
+        return sched, payloads
+
+
+# -- compiled forms: the schedule's twins ------------------------------------------------------
+@njit(cache=True, inline="always")
+def interval_kernel(sched, t):  # noqa: ANN001, ANN201
+    """The row of ``sched`` (see :meth:`Schedule.kernel_tables`) whose interval holds ``t``: the
+    first whose end is after ``t`` (a bisection; the last row's end is inf)."""
+    lo, hi = 0, sched.shape[0] - 1
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if sched[mid, 0] > t:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
 
 
 @njit(cache=True, inline="always")
-def next_switch_kernel(pulses, payloads, a, b):  # noqa: ANN001, ANN201
-    """The first switching time in ``(a, b)``, else ``b`` (twin of :func:`breakpoints`)."""
-    for r in range(pulses.shape[0]):
-        for edge in (pulses[r, 2], pulses[r, 3]):
-            if a < edge < b:
-                b = edge
-    for r in range(payloads.shape[0]):
-        if a < payloads[r, 0] < b:
-            b = payloads[r, 0]
-    return b
+def next_switch_kernel(sched, a, b):  # noqa: ANN001, ANN201
+    """The first switching time in ``(a, b)``, else ``b`` (twin of :meth:`Schedule.between`)."""
+    end = sched[interval_kernel(sched, a), 0]
+    return end if end < b else b
 
 
 @njit(cache=True, inline="always")
-def external_torque_kernel(pulses, t, out):  # noqa: ANN001, ANN201
-    """Twin of :func:`external_torque` into ``out (n,)``."""
-    out[:] = 0.0
-    for r in range(pulses.shape[0]):
-        if pulses[r, 2] <= t < pulses[r, 3]:
-            out[int(pulses[r, 0])] += pulses[r, 1]
+def external_torque_kernel(sched, t, out):  # noqa: ANN001, ANN201
+    """Twin of :meth:`Schedule.torque_at` into ``out (n,)``."""
+    k = interval_kernel(sched, t)
+    for i in range(out.shape[0]):
+        out[i] = sched[k, 2 + i]
 
 
 @njit(cache=True, inline="always")
-def theta_at_kernel(payloads, theta0, t, out):  # noqa: ANN001, ANN201
-    """The plant's parameters in force at ``t`` into ``out (p,)`` (twin of :func:`plant_at`)."""
-    best = -np.inf
-    row = -1
-    for r in range(payloads.shape[0]):
-        if best < payloads[r, 0] <= t:
-            best = payloads[r, 0]
-            row = r
+def theta_at_kernel(sched, payloads, theta0, t, out):  # noqa: ANN001, ANN201
+    """The plant's parameters in force at ``t`` into ``out (p,)`` (twin of :meth:`Schedule.plant_at`)."""
+    row = int(sched[interval_kernel(sched, t), 1])
     for c in range(out.shape[0]):
         out[c] = theta0[c] if row < 0 else payloads[row, 1 + c]
+
+
+@njit(cache=True, inline="always")
+def changed_by_kernel(payloads, t):  # noqa: ANN001, ANN201
+    """Whether some payload change happened at or before ``t`` (``payloads`` by time, as
+    :meth:`Schedule.kernel_tables` gives them: the first is the earliest)."""
+    return payloads.shape[0] > 0 and payloads[0, 0] <= t

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .disturbances import breakpoints, external_torque, plant_at
+from .disturbances import Schedule
 from .errors import ConfigurationError
 from .integrators import rk4_hold
 from .models.base import RobotModel
@@ -45,20 +45,21 @@ class ModelPlant:
     def __init__(self, scenario: Scenario) -> None:
         self.sc = scenario
         self.h_max = scenario.sample_period / scenario.substeps
+        self.schedule = Schedule(scenario.disturbances, scenario.n)
 
     def reset(self, q: FloatArray, dq: FloatArray) -> None:
         self.q, self.dq = np.array(q, dtype=float), np.array(dq, dtype=float)
 
     def advance(self, t: float, T: float, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Integrate over ``[t, t + T]`` with ``tau`` held, split at disturbance switches."""
-        dist, n = self.sc.disturbances, self.sc.n
-        cuts = [t, *breakpoints(dist, t, t + T), t + T]
+        sched = self.schedule
+        cuts = [t, *sched.between(t, t + T), t + T]
         q, dq = self.q, self.dq
         for a, b in zip(cuts[:-1], cuts[1:]):
             mid = 0.5 * (a + b)
-            model = plant_at(self.sc.robot, dist, mid)
+            model = sched.plant_at(self.sc.robot, mid)
             steps = max(1, math.ceil((b - a) / self.h_max - 1e-9))
-            q, dq = rk4_hold(_nan_outside_reals(model.forward_dynamics), q, dq, tau + external_torque(dist, mid, n),
+            q, dq = rk4_hold(_nan_outside_reals(model.forward_dynamics), q, dq, tau + sched.torque_at(mid),
                              (b - a) / steps, steps)
         self.q, self.dq = q, dq
         return q, dq
@@ -77,6 +78,7 @@ class MujocoPlantStepper:
         self.plant = MujocoPlant(mujoco_source(scenario.robot), mjcf=scenario.mjcf,
                                  torque_limit=np.where(np.isfinite(lim), lim, 1e9), timestep=self.h)
         self._plain = not scenario.disturbances  # no switching: one MuJoCo call a sample
+        self.schedule = Schedule(scenario.disturbances, scenario.n)
         self._steps = max(1, int(round(scenario.sample_period / self.h)))
 
     def reset(self, q: FloatArray, dq: FloatArray) -> None:
@@ -86,11 +88,11 @@ class MujocoPlantStepper:
         if self._plain:
             self.plant.step(tau, T)
             return self.plant.q, self.plant.dq
-        dist, n = self.sc.disturbances, self.sc.n
-        cuts = [t, *breakpoints(dist, t, t + T), t + T]
+        sched = self.schedule
+        cuts = [t, *sched.between(t, t + T), t + T]
         for a, b in zip(cuts[:-1], cuts[1:]):
             if b - a >= 0.5 * self.h:
-                self.plant.step(tau, b - a, external_torque(dist, 0.5 * (a + b), n))
+                self.plant.step(tau, b - a, sched.torque_at(0.5 * (a + b)))
         return self.plant.q, self.plant.dq
 
     def describe(self) -> dict[str, Any]:

@@ -39,7 +39,7 @@ from .analysis import figure_keys, summarize
 from .barriers import bound_excess
 from .controllers.base import FullStateController
 from .controllers.blf import BLFController
-from .disturbances import breakpoints, external_torque, plant_at
+from .disturbances import Schedule
 from .errors import (
     BoundViolationError,
     ConfigurationError,
@@ -195,7 +195,8 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
     # stop a hair inside the bound: as |e_i| -> Delta_i the barrier gain grows without limit
     lower_event, upper_event = lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN)
     t_grid = output_grid(0.0, T, scenario.effective_output_dt)
-    cuts = cuts_on_grid([0.0, *breakpoints(dist, 0.0, T), T], t_grid)
+    schedule = Schedule(dist, n)
+    cuts = cuts_on_grid([0.0, *schedule.between(0.0, T), T], t_grid)
     opts = scenario.solver
 
     ts: list[FloatArray] = []
@@ -206,8 +207,8 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
     crossings: list[dict[str, float]] = []
     for a, b in zip(cuts[:-1], cuts[1:]):
         mid = 0.5 * (a + b)
-        plant = plant_at(scenario.robot, dist, mid)
-        tau_ext = external_torque(dist, mid, n)
+        plant = schedule.plant_at(scenario.robot, mid)
+        tau_ext = schedule.torque_at(mid)
         forward = plant.forward_dynamics
         apply = actuator.apply
 

@@ -819,16 +819,13 @@ def write_parquet(path: str | os.PathLike[str], rows: list[dict[str, Any]]) -> P
     return atomic_write(Path(path), lambda fh: pq.write_table(table, fh))
 
 
-def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> None:
-    from .analysis import PAPER_CLAIMS
-    from .plotting import FIG_WIDTH_IN, offscreen_figure, plot_sweep, write_png
-    from .report import atomic_write, write_json
-
+def sweep_summary(spec: SweepSpec, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The figures of a sweep's rows (``summary.json``), in time linear in the rows."""
     failed = [r for r in rows if str(r["status"]).startswith("failed")]
     ok = [r for r in rows if not str(r["status"]).startswith("failed")]
     ratios = np.array([r["peak_bound_ratio"] for r in ok], dtype=float)
     crossed = np.array([r["crossings"] > 0 for r in ok])
-    summary = {
+    return {
         "sweep": spec.name, "runs": len(rows), "crossing_rate": float(crossed.mean()) if ok else math.nan,
         "peak_bound_ratio_max": float(ratios.max()) if ok else math.nan,
         "peak_bound_ratio_median": float(np.median(ratios)) if ok else math.nan,
@@ -836,8 +833,18 @@ def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> No
         "runs_failed": [int(r["run"]) for r in failed[:1000]],
         "wall_s_total": float(sum(r["wall_s"] for r in rows)),
     }
+
+
+def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> None:
+    from .analysis import PAPER_CLAIMS
+    from .plotting import FIG_WIDTH_IN, offscreen_figure, plot_sweep, write_png
+    from .report import atomic_write, write_json
+
+    summary = sweep_summary(spec, rows)
+    ok = [r for r in rows if not str(r["status"]).startswith("failed")]
+    failed = len(rows) - len(ok)
     write_json(out / "summary.json", summary)
-    not_shown = f", {len(failed)} failed (not shown)" if failed else ""
+    not_shown = f", {failed} failed (not shown)" if failed else ""
     # the paper's late-error claim applies to the paper's setting judged after its 30 s
     claim = (PAPER_CLAIMS["late_error_deg"] if str(spec.base.get("name", "")).startswith("paper")
              and spec.late_after_s == PAPER_CLAIMS["late_after_s"] else None)

@@ -34,7 +34,7 @@ from .._struct import borrowed, copy_into, new_record
 from ..actuators import kernel_limits
 from ..barriers import bound_excess, bound_excess_kernel
 from ..controllers.blf_core import core_signals, pack_core, signals_dtype
-from ..disturbances import PayloadChange, breakpoints, external_torque, plant_at
+from ..disturbances import PayloadChange, Schedule
 from ..errors import BoundViolationError, SimulationError
 from ..integrators import (
     DOP853_ID,
@@ -967,10 +967,14 @@ def simulate_continuous(scenario, progress=None, ctrl=None):  # noqa: ANN001, AN
     x0 = np.concatenate([q0, dq0, ctrl.initial_state(0.0, q0)])
     T = float(sc.duration)
     t_grid = output_grid(0.0, T, sc.effective_output_dt)
-    cuts = np.array(cuts_on_grid([0.0, *breakpoints(sc.disturbances, 0.0, T), T], t_grid))
+    schedule = Schedule(sc.disturbances, n)
+    cuts = np.array(cuts_on_grid([0.0, *schedule.between(0.0, T), T], t_grid))
     mids = 0.5 * (cuts[:-1] + cuts[1:])
-    seg_theta = np.array([plant_at(sc.robot, sc.disturbances, m).kernel_params() for m in mids], dtype=float)
-    seg_dist = np.array([external_torque(sc.disturbances, m, n) for m in mids], dtype=float)
+    rows = np.searchsorted(schedule.ends, mids, side="right")  # each segment's interval (Schedule.interval)
+    kinds, first = np.unique(schedule.payload[rows], return_index=True)  # each plant built once
+    plants = {int(k): schedule.plant_at(sc.robot, mids[i]).kernel_params() for k, i in zip(kinds, first)}
+    seg_theta = np.array([plants[int(k)] for k in schedule.payload[rows]], dtype=float).reshape(mids.size, -1)
+    seg_dist = schedule.torque[rows].reshape(mids.size, n)
     limit, _ = kernel_limits(sc.actuator, n)
     X = np.empty((t_grid.size + 1, x0.size))  # the grid and the stop state
     bounded = ctrl.barrier.bounded
@@ -1054,10 +1058,8 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
     X = X[:rows]
     if rows == 0:
         raise SimulationError("the closed loop produced a non-finite value")
-    changed = np.zeros(t.size, bool)
-    for d in sc.disturbances:
-        if isinstance(d, PayloadChange):
-            changed |= t >= d.time
+    changes = [d.time for d in sc.disturbances if isinstance(d, PayloadChange)]
+    changed = t >= min(changes, default=np.inf)  # V is NaN from the first payload change on
     N = t.size
     names = ("e_f", "K_e", "tau_cmd", "tau", "q_d", "dq_d", "q", "dq", "e", "theta_hat", "V")
     out = dict(zip(names, column_block(N, (n, n, n, n, n, n, n, n, n, p, None))))

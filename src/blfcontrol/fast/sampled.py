@@ -29,7 +29,7 @@ from ..actuators import apply_sampled_kernel, kernel_limits
 from ..analysis import constraint_figures
 from ..barriers import NONE, bound_excess, bound_excess_kernel, check_inside_bound, crossing_message, safe_gain_kernel
 from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, state_dtype
-from ..disturbances import external_torque_kernel, kernel_tables, next_switch_kernel, theta_at_kernel
+from ..disturbances import Schedule, changed_by_kernel, external_torque_kernel, next_switch_kernel, theta_at_kernel
 from ..errors import BoundViolationError, ConfigurationError, nonfinite_measurement
 from ..integrators import rk4_hold_kernel
 from ..lyapunov import lyapunov_kernel
@@ -139,11 +139,7 @@ def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, 
         ltc[k, i] = st.tau[i] if started else 0.0
     for c in range(lth.shape[1]):
         lth[k, c] = theta_hat[c]
-    changed = False
-    for r in range(payloads.shape[0]):
-        if payloads[r, 0] <= t:
-            changed = True
-    lV[k] = np.nan if changed else inside_bound_value_kernel(
+    lV[k] = np.nan if changed_by_kernel(payloads, t) else inside_bound_value_kernel(
         lyapunov_kernel(model, mprm, theta, q, dq, Q[1], e, e_f, theta_hat, Gi, prm.barrier, bprm, M, eta,
                         prm.gamma_diagonal), e, lower, upper)
 
@@ -176,7 +172,7 @@ def _figures_row(cr, t, Q, q, tau, lower, upper, late_after):  # noqa: ANN001, A
 
 
 @njit(cache=True)
-def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base, pulses, payloads,  # noqa: ANN001, ANN201
+def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base, sched, payloads,  # noqa: ANN001, ANN201
               faults, Gi, cross, events, log, mj_step=None, mj_model=0, mj_data=0, mj_ctrl=None, mj_qfrc=None,
               mj_qpos=None, mj_qvel=None, mj_map=None, mj_scale=None):
     """Samples ``j0 <= j < j1`` (of ``0 .. lp.n_samples``) of the loop (see the module text), for
@@ -205,8 +201,8 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
     """
     # the arrays without reference counts (see borrowed; the caller holds them); the records'
     # fields have none
-    tprm, bprm, hist, frozen, noise, pulses, payloads, faults, Gi, cross, events = (
-        borrowed(tprm), borrowed(bprm), borrowed(hist), borrowed(frozen), borrowed(noise), borrowed(pulses),
+    tprm, bprm, hist, frozen, noise, sched, payloads, faults, Gi, cross, events = (
+        borrowed(tprm), borrowed(bprm), borrowed(hist), borrowed(frozen), borrowed(noise), borrowed(sched),
         borrowed(payloads), borrowed(faults), borrowed(Gi), borrowed(cross), borrowed(events))
     log = (borrowed(log[0]), borrowed(log[1]), borrowed(log[2]), borrowed(log[3]), borrowed(log[4]),  # LOG_COLUMNS
            borrowed(log[5]), borrowed(log[6]), borrowed(log[7]), borrowed(log[8]), borrowed(log[9]), borrowed(log[10]),
@@ -310,9 +306,9 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
             # at step resolution (segments shorter than half a step are skipped), as the stepper
             a = t
             while a < t_end:
-                b = next_switch_kernel(pulses, payloads, a, t_end)
+                b = next_switch_kernel(sched, a, t_end)
                 if b - a >= 0.5 * h_max:
-                    external_torque_kernel(pulses, 0.5 * (a + b), tau_ext)
+                    external_torque_kernel(sched, 0.5 * (a + b), tau_ext)
                     mj_qfrc[:] = 0.0
                     for i in range(n):
                         if mj_map[2, i] >= 0:
@@ -328,13 +324,13 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
                 dq[i] = mj_qvel[mj_map[1, i]]
         a = t
         while mj_model == 0 and a < t_end:  # the model plant, split at the disturbances' switches
-            b = next_switch_kernel(pulses, payloads, a, t_end)
+            b = next_switch_kernel(sched, a, t_end)
             mid = 0.5 * (a + b)
-            external_torque_kernel(pulses, mid, tau_ext)
+            external_torque_kernel(sched, mid, tau_ext)
             for i in range(n):
                 tau_hold[i] = applied[i] + tau_ext[i]
             steps = max(1, int(math.ceil((b - a) / h_max - 1e-9)))
-            theta_at_kernel(payloads, mprm0, mid, plant)  # the plant's parameters (a payload's)
+            theta_at_kernel(sched, payloads, mprm0, mid, plant)  # the plant's parameters (a payload's)
             rk4_hold_kernel(model, plant, q, dq, tau_hold, (b - a) / steps, steps, w)
             a = b
         finite = True
@@ -358,14 +354,14 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
 
 
 @njit(cache=True)
-def run_sample(j, lp_a, model, tprm, prm_a, bprm, st_a, cr_a, hist, frozen, noise, noise_base, pulses, payloads,  # noqa: ANN001, ANN201
+def run_sample(j, lp_a, model, tprm, prm_a, bprm, st_a, cr_a, hist, frozen, noise, noise_base, sched, payloads,  # noqa: ANN001, ANN201
                faults, Gi, cross, events, log, mj_step=None, mj_model=0, mj_data=0, mj_ctrl=None, mj_qfrc=None,
                mj_qpos=None, mj_qvel=None, mj_map=None, mj_scale=None):
     """:func:`run_chunk` for the one sample ``j`` of a loop whose plant the caller steps (MuJoCo);
     the records come as arrays of one (Numba takes those from Python several times faster). The
     ``mj_`` arguments are :func:`_no_mujoco`'s (the plant is stepped by the caller)."""
     return run_chunk(j, j + 1, lp_a[0], model, tprm, prm_a[0], bprm, st_a[0], cr_a[0], hist, frozen, noise, noise_base,
-                     pulses, payloads, faults, Gi, cross, events, log, mj_step, mj_model, mj_data, mj_ctrl, mj_qfrc,
+                     sched, payloads, faults, Gi, cross, events, log, mj_step, mj_model, mj_data, mj_ctrl, mj_qfrc,
                      mj_qpos, mj_qvel, mj_map, mj_scale)
 
 
@@ -505,7 +501,7 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
     # drawing them a chunk at a time gives the same stream
     rng = np.random.default_rng(sc.seed) if np.any(std > 0) else None
     no_noise = np.zeros((1, n))  # one row of zeros for every reading (a chunk's worth cost ~0.3 ms a run)
-    pulses, payloads = kernel_tables(sc.disturbances, p)
+    sched, payloads = Schedule(sc.disturbances, n).kernel_tables(p)
     faults = kernel_faults(sc.sensor)
     hist, frozen = np.zeros((lp.delay + 1, n)), np.zeros((faults.shape[0], 2))
     # every rejected reading falls inside a fault's window: that many samples bound the events
@@ -529,10 +525,10 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
             noise = std * rng.standard_normal((n_read, n)) if rng is not None else no_noise
             if stepper is None:
                 j_done, status = run_chunk(j0, j1, lp, model, tprm, core.prm, core.barrier, st, cr, hist, frozen, noise,
-                                           r_next, pulses, payloads, faults, Gi, cross, events, log, *mj_args)
+                                           r_next, sched, payloads, faults, Gi, cross, events, log, *mj_args)
             else:
                 j_done, status = _external_chunk(sc, stepper, j0, j1, (lp_a, model, tprm, prm_a, core.barrier, st_a, cr_a,
-                                                 hist, frozen, noise, r_next, pulses, payloads, faults, Gi, cross,
+                                                 hist, frozen, noise, r_next, sched, payloads, faults, Gi, cross,
                                                  events, log, *mj_args), cr)
             r_next, j0 = j1 + 1, j1
             if progress is not None and status == 0:
