@@ -9,6 +9,7 @@ faster than the work), tracebacks (an error that is not the package's one line).
 from __future__ import annotations
 
 import json
+import re
 import os
 import subprocess
 import sys
@@ -309,3 +310,168 @@ def test_the_sweep_summary_is_linear_in_the_runs(tmp_path: Path) -> None:
     assert large <= 10 * small, (small, large)
     bc.sweeping._write_summary(tmp_path, spec, rows(30))
     assert json.loads((tmp_path / "summary.json").read_text())["runs_failed"][:3] == [1, 3, 5]
+
+
+# --- tracebacks and silent-wrong API inputs: one error of the package's, naming what is wrong ------------
+
+def test_api_arguments_of_the_wrong_type_get_the_packages_error() -> None:
+    sc = bc.paper_scenario().replace(duration=0.05)
+    ctrl = sc.build_controller()
+    cases = [
+        (lambda: bc.simulate("paper"), r"simulate\(\) takes a Scenario, got str .*load_scenario\('paper'\)"),
+        (lambda: bc.simulate(sc, fast="no"), "fast must be None, True or False, got 'no'"),  # ran as fast=True
+        (lambda: bc.load_scenario(5), "named by a file path or a bundled name"),
+        (lambda: bc.realtime(ctrl, torque_limit=[1, 2, 3]), r"torque_limit must be a number or one per joint \(2\)"),
+        (lambda: bc.realtime(object()), "realtime\\(\\) takes a BLFController"),
+        (lambda: bc.realtime(ctrl, fast="yes"), "fast must be None, True or False"),
+    ]
+    for call, match in cases:
+        with pytest.raises(bc.ConfigurationError, match=match):
+            call()
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_a_step_at_an_unusable_time_is_refused_and_changes_nothing(fast: bool) -> None:  # noqa: FBT001
+    """step(inf), step(nan), step(1e300) returned NaN torque and broke every later step; now each is
+    refused, and the next step is what it would have been without them."""
+    sc = bc.paper_scenario()
+    q0 = sc.trajectory(0.0).q - sc.e0
+    rt, twin = bc.realtime(sc.build_controller(), fast=fast), bc.realtime(sc.build_controller(), fast=fast)
+    for c in (rt, twin):
+        c.reset(0.0, q0)
+        c.step(0.001, q0)
+    for bad in (np.inf, -np.inf, np.nan, 1e300, 2.0**32):
+        with pytest.raises(bc.ConfigurationError, match="step time t"):
+            rt.step(bad, q0)
+    np.testing.assert_array_equal(rt.step(0.002, q0), twin.step(0.002, q0))
+    with pytest.raises(bc.ConfigurationError, match="reset time t0"):
+        rt.reset(np.inf, q0)
+
+
+def test_user_barriers_that_break_the_contract_are_refused_or_run_on_the_reference() -> None:
+    sc = bc.paper_scenario().replace(duration=0.05)
+
+    class UnknownKernel(bc.LogBarrier):
+        kernel = 17  # an id no compiled form has: it ran another barrier's formula
+
+    class ScalarGain(bc.LogBarrier):
+        def gain(self, e):  # noqa: ANN001, ANN202
+            return 1.0  # one number for every joint: broadcast silently before
+
+    unknown = sc.replace(controller=sc.controller.replace(barrier=UnknownKernel(Delta=sc.Delta, K=2.0)))
+    r = bc.simulate(unknown)
+    assert r.meta["path"] == "reference" and "kernel = 17" in r.meta["path_reason"]
+    with pytest.raises(bc.ConfigurationError, match="kernel = 17"):
+        bc.simulate(unknown, fast=True)
+    with pytest.raises(bc.ConfigurationError, match="one positive, finite gain per joint"):
+        sc.replace(controller=sc.controller.replace(barrier=ScalarGain(Delta=sc.Delta, K=2.0))).build_controller()
+
+
+@pytest.mark.parametrize("fast", [None, False])
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_a_huge_disturbance_stops_the_run_as_non_finite_on_every_path(fast, mode: str) -> None:  # noqa: ANN001
+    """A 1e300 N*m pulse: ZeroDivisionError in the compiled integrator, TypeError on the reference;
+    now the run stops where the state leaves the reals and keeps what came before."""
+    pulse = bc.TorqueDisturbance(joints=(1,), torque=[1e300], start=0.05, end=0.1)
+    r = bc.simulate(bc.paper_scenario().replace(duration=0.2, mode=mode, disturbances=(pulse,)), fast=fast)
+    assert not r.completed and "non-finite" in r.status
+    assert 0.04 < r.t[-1] <= 0.06 and np.isfinite(r.q).all()
+
+
+def test_files_that_ask_for_too_much_are_refused_before_allocating(tmp_path: Path) -> None:
+    deep = tmp_path / "deep.toml"
+    deep.write_text("x = " + "[" * 20000 + "]" * 20000 + "\n")
+    for load in (bc.load_scenario, bc.load_sweep):
+        with pytest.raises(bc.ConfigurationError, match="nested too deeply"):
+            load(deep)
+    # a result archive whose header declares 10^11 rows
+    r = bc.simulate(bc.paper_scenario().replace(duration=0.05))
+    good = r.save(tmp_path / "good.npz")
+    arrays = dict(np.load(good, allow_pickle=False))
+    import zipfile
+
+    crafted = tmp_path / "crafted.npz"
+    with zipfile.ZipFile(crafted, "w") as zf:
+        for name, a in arrays.items():
+            data = bytearray()
+            header = {"descr": np.lib.format.dtype_to_descr(a.dtype), "fortran_order": False,
+                      "shape": (10**11, *a.shape[1:]) if name == "q" else a.shape}
+            import io
+
+            buf = io.BytesIO()
+            np.lib.format.write_array_header_1_0(buf, header)
+            data += buf.getvalue() + a.tobytes()
+            zf.writestr(f"{name}.npy", bytes(data))
+    with pytest.raises(bc.ConfigurationError, match=r"declares shape \(100000000000, 2\)"):
+        bc.load_result(crafted)
+
+
+def test_size_limit_errors_name_the_key_to_change() -> None:
+    from blfcontrol.scenario_file import scenario_from_dict
+
+    base = bc.scenario_file.read_toml(Path(bc.__file__).parent / "scenarios" / "paper.toml")
+    cases = [({"duration_s": 1e6, "simulation": {"output_dt_s": 1e-6}}, "simulation.output_dt_s"),
+             ({"solver": {"method": "LSODA", "max_step_s": 1.1e-7}}, "solver.max_step_s")]
+    for change, key in cases:
+        data = json.loads(json.dumps(base))
+        for k, v in change.items():
+            data[k] = {**data.get(k, {}), **v} if isinstance(v, dict) else v
+        with pytest.raises(bc.ConfigurationError, match=rf": {re.escape(key)}: ") as err:
+            scenario_from_dict(data)
+        assert "controller" not in str(err.value).split(":")[1]
+
+
+def test_a_bound_whose_delta_contradicts_its_sides_is_refused() -> None:
+    from blfcontrol.scenario_file import scenario_from_dict, scenario_to_dict
+
+    data = bc.scenario_file.read_toml(Path(bc.__file__).parent / "scenarios" / "paper.toml")
+    data["bound"] = {"Delta_deg": [7.0, 7.0], "Delta_lower_deg": [4.0, 4.0], "Delta_upper_deg": [4.0, 4.0]}
+    with pytest.raises(bc.ConfigurationError, match="bound.Delta_deg: contradicts"):
+        scenario_from_dict(data)
+    data["bound"] = {"Delta_deg": [7.0, 7.0], "Delta_lower_deg": [3.5, 7.0], "Delta_upper_deg": [7.0, 3.5]}
+    (sc,) = scenario_from_dict(data)  # Delta is the larger side: consistent
+    # a scenario with both sides written and read back: the same bound
+    odd = sc.replace(Delta_lower=np.deg2rad([3.0, 4.0]), Delta_upper=np.deg2rad([4.0, 3.0]))
+    (back,) = scenario_from_dict(scenario_to_dict(odd))
+    np.testing.assert_array_equal(back.bounds, odd.bounds)
+
+
+# --- misleading: errors and messages say what happened ---------------------------------------------
+
+def test_a_folder_named_like_a_bundled_scenario_does_not_hide_it(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper").mkdir()
+    assert bc.load_scenario("paper").name == "paper"
+    (tmp_path / "mine").mkdir()
+    with pytest.raises(bc.ConfigurationError, match="'mine' is a folder, not a scenario file"):
+        bc.load_scenario("mine")
+
+
+@pytest.mark.parametrize("transient", ["60", "1e9", "inf", "nan", "-1"])
+def test_compare_refuses_a_transient_outside_the_runs(tmp_path: Path, transient: str) -> None:
+    """Past the run (the paper's is 60 s), inf or nan silently used the whole run while the table's
+    header said otherwise; now refused before any run."""
+    res = run_cli("compare", "paper", "--transient", transient, "--out", str(tmp_path / "c"), "--quiet")
+    assert res.returncode == 2 and "--transient" in res.stderr and "shortest run" in res.stderr, res.stderr
+    assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize(("sig", "code"), [("SIGTERM", 143), ("SIGINT", 130)])
+def test_an_interrupt_while_writing_says_the_outputs_are_whole(tmp_path: Path, monkeypatch, sig: str,  # noqa: ANN001
+                                                                code: int) -> None:
+    import signal
+
+    from blfcontrol import report
+
+    real = report.write_report
+
+    def write_then_signal(*args, **kw):  # noqa: ANN002, ANN003, ANN202
+        os.kill(os.getpid(), getattr(signal, sig))  # held off until the write is done
+        return real(*args, **kw)
+
+    monkeypatch.setattr(report, "write_report", write_then_signal)
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as exit_:
+        bc.cli.main(["run", "paper", "--duration", "0.05", "--out", str(out), "--quiet", "--no-figure"])
+    assert exit_.value.code == code
+    assert json.loads((out / "summary.json").read_text())["status"] == "completed"  # written whole

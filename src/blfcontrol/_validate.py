@@ -27,6 +27,21 @@ def _as_float_array(name: str, value: Any) -> FloatArray:
     return arr
 
 
+#: Largest magnitude of a controller's time [s]: below it a double still resolves a microsecond
+#: (its spacing at 2**32 s is 0.95 us); past it q_d(t) and a sample period are lost to rounding
+#: (at 1e300 s every later step was NaN).
+MAX_TIME_S = 2.0**32
+
+
+def controller_time(name: str, value: Any) -> float:
+    """``value`` as a time a real-time controller can use: finite and below :data:`MAX_TIME_S`."""
+    t = finite_scalar(name, value)
+    if not abs(t) < MAX_TIME_S:
+        raise ConfigurationError(f"{name} = {t:g} s is past 2**32 s = {MAX_TIME_S:.4g} s (136 years), beyond which "
+                                 "a double no longer resolves a microsecond: count time from a later origin")
+    return t
+
+
 def finite_scalar(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False) -> float:
     """Return ``value`` as a finite float, optionally required to be > 0 or >= 0."""
     if isinstance(value, bool):

@@ -52,6 +52,8 @@ BARRIER_PARAMS = np.dtype([("K", np.float64), ("lower", np.float64), ("upper", n
 
 # Kernel ids of the compiled forms below (``Barrier.kernel``); one table, in this module only.
 LOG, TAN, TAN_SCALED, NONE = 0, 1, 2, 3
+#: Every id :func:`gain_kernel` knows: a barrier declaring another has no compiled form.
+BARRIER_KERNELS = (LOG, TAN, TAN_SCALED, NONE)
 
 
 def bound_excess(e: FloatArray, lower: FloatArray, upper: FloatArray) -> FloatArray:
@@ -122,6 +124,18 @@ def check_barrier(barrier: object) -> None:
         raise ConfigurationError(
             f"the barrier {type(barrier).__name__} has no bound Delta: a Barrier carries its bound, one "
             "Delta per joint (an attribute Delta, or Delta_lower and Delta_upper)")
+    n = np.atleast_1d(np.asarray(barrier.Delta)).shape[0]
+    try:  # the gain at e = 0: one positive, finite gain per joint (a user barrier's gain may be anything)
+        g = np.asarray(barrier.gain(np.zeros(n)), dtype=float)
+    except ConfigurationError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - whatever it raised, said in the package's words
+        raise ConfigurationError(f"the barrier {type(barrier).__name__}'s gain(e) failed at e = 0 "
+                                 f"({type(exc).__name__}: {exc})") from None
+    if g.shape != (n,) or not np.all(np.isfinite(g)) or not np.all(g > 0):
+        raise ConfigurationError(
+            f"the barrier {type(barrier).__name__}'s gain(e) must return one positive, finite gain per joint, "
+            f"shape ({n},); at e = 0 it returned {g.tolist() if g.size <= 8 else g.shape}")
 
 
 def _validate_delta_and_K(barrier: Barrier) -> None:

@@ -7,6 +7,7 @@ Each command imports what it uses, inside its function: ``blfcontrol --help``, `
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import sys
@@ -102,10 +103,19 @@ def _is_terminal() -> bool:
         return False
 
 
+class _WrittenThenInterrupted(Exception):  # noqa: N818 -- not an error: the outputs are whole
+    """A Ctrl-C or SIGTERM that came while the outputs were being written, delivered after them."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
 @contextmanager
 def _finish_writing():  # noqa: ANN202
     """Hold Ctrl-C (and SIGTERM) off while the outputs are written: an interrupt then lands after
-    the write, which is finished or rolled back as a whole, never left half done."""
+    the write, which is finished or rolled back as a whole, never left half done. One that came
+    during a write that finished ends the command as interrupted, saying the outputs are whole."""
     pending: list[int] = []
 
     def defer(signum, frame) -> None:  # noqa: ANN001
@@ -116,13 +126,15 @@ def _finish_writing():  # noqa: ANN202
     except ValueError:  # not the main thread: signals go elsewhere, nothing to hold off
         yield
         return
+    written = False
     try:
         yield
+        written = True
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
-        if pending:
-            raise KeyboardInterrupt
+        if pending and written:  # (a write that failed raises its own error, which goes on)
+            raise _WrittenThenInterrupted(pending[0])
 
 
 #: Set when SIGTERM stopped a run (the exit code is then 143, not Ctrl-C's 130).
@@ -251,6 +263,11 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
     from .scenario_file import load_scenarios
 
     runs = [sc for name in scenarios for sc in load_scenarios(name, root=root)]
+    if transient is not None:  # each run's RMS is over [transient, its end]: a non-empty stretch of it
+        shortest = min(runs, key=lambda sc: sc.duration)
+        if not (math.isfinite(transient) and 0.0 <= transient < shortest.duration):
+            raise click.BadParameter(f"{transient:g} s: give a time from 0 to below the shortest run's duration "
+                                     f"({shortest.duration:g} s, {shortest.name})", param_hint="--transient")
     check_output_folder(out, "compare")  # before the simulations, not after them
     check_exports(export)
     results = []
@@ -507,6 +524,12 @@ def main(argv: list[str] | None = None) -> None:
             if not debug:
                 warnings.showwarning = _one_line_warning
             cli.main(args=args, prog_name="blfcontrol", standalone_mode=False)
+    except _WrittenThenInterrupted as exc:
+        _exiting_interrupted()
+        term = exc.signum == signal.SIGTERM
+        click.echo(f"interrupted ({'SIGTERM' if term else 'Ctrl-C'}) while the outputs were written; they were "
+                   "written whole", err=True)
+        sys.exit(143 if term else 130)
     except click.exceptions.Abort:
         _exiting_interrupted()
         click.echo("aborted" + (" (SIGTERM)" if _TERMINATED else ""), err=True)

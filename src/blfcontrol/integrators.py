@@ -147,7 +147,7 @@ def tableau(method: str) -> Tableau:
     raise ValueError(f"no compiled tableau of {method!r}; compiled pairs: {', '.join(RK_METHODS)}")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # NumPy float semantics, as the SciPy code it twins
 def rms_norm(x):  # noqa: ANN001, ANN201
     """``norm(x) / sqrt(x.size)`` of ``scipy.integrate._ivp.common``."""
     s = 0.0
@@ -156,7 +156,7 @@ def rms_norm(x):  # noqa: ANN001, ANN201
     return math.sqrt(s / x.size)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # NumPy float semantics, as the SciPy code it twins
 def stage_input(x, K, a, s, h, out):  # noqa: ANN001, ANN201
     """``out = x + h * K[:s].T @ a[:s]``: the state at which stage ``s`` is evaluated."""
     for j in range(x.size):
@@ -166,7 +166,7 @@ def stage_input(x, K, a, s, h, out):  # noqa: ANN001, ANN201
         out[j] = x[j] + acc * h
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # NumPy float semantics, as the SciPy code it twins
 def error_norm(method, K, h, x, x_new, rtol, atol, E, E3, E5, w):  # noqa: ANN001, ANN201
     """The error norm of SciPy's ``_estimate_error_norm`` for the step ``x -> x_new`` (``w``:
     scratch of the state's size)."""
@@ -195,14 +195,14 @@ def error_norm(method, K, h, x, x_new, rtol, atol, E, E3, E5, w):  # noqa: ANN00
     return abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * m)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # NumPy float semantics, as the SciPy code it twins
 def step_factor(err, exponent, rejected):  # noqa: ANN001, ANN201
     """SciPy's factor on ``h`` after an accepted step (``err < 1``)."""
     factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err ** exponent)
     return min(1.0, factor) if rejected else factor
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # NumPy float semantics, as the SciPy code it twins
 def dense_coefficients(method, x_old, x_new, f_old, f_new, K, h, P, D, F):  # noqa: ANN001, ANN201
     """The interpolant of the last step into ``F`` (RK45: ``Q = K.T @ P`` as rows; DOP853:
     SciPy's ``F`` after its three extra stages, which the caller has put in ``K``)."""
@@ -228,7 +228,7 @@ def dense_coefficients(method, x_old, x_new, f_old, f_new, K, h, P, D, F):  # no
             F[3 + c, j] = h * acc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # NumPy float semantics, as the SciPy code it twins
 def dense_eval(method, t_old, h, x_old, F, t, out):  # noqa: ANN001, ANN201
     """The state at ``t`` inside the last step, as SciPy's ``RkDenseOutput`` /
     ``Dop853DenseOutput``."""

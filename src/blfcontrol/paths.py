@@ -39,10 +39,17 @@ def why_not_compiled(scenario: Scenario, controller: Any = None) -> str | None:
     why = why_no_core(scenario.build_controller() if controller is None else controller)
     if why is not None:
         return why
-    if own_kernel(scenario.robot) is None:
-        return f"robot {type(scenario.robot).__name__} has no compiled form (its dynamics are not compiled)"
-    if own_kernel(scenario.trajectory) is None:
-        return f"trajectory {type(scenario.trajectory).__name__} has no compiled form (Trajectory.kernel is None)"
+    from .models.kernels import MODEL_KERNELS
+    from .trajectories import TRAJECTORY_KERNELS
+
+    for what, obj, known in (("robot", scenario.robot, MODEL_KERNELS),
+                             ("trajectory", scenario.trajectory, tuple(TRAJECTORY_KERNELS.values()))):
+        kernel = own_kernel(obj)
+        if kernel is None:
+            return f"{what} {type(obj).__name__} has no compiled form ({type(obj).__name__}.kernel is None)"
+        if kernel not in known:  # an unknown id would run another kind's equations
+            return (f"{what} {type(obj).__name__} declares kernel = {kernel!r}, which is not a compiled {what} form "
+                    f"(those are {', '.join(map(str, known))})")
     return None
 
 
@@ -80,8 +87,15 @@ def realtime(controller: Any, *, adaptation: str = "stieltjes", filter_method: s
 
     ``examples/realtime_loop.py`` runs such a loop against the library's plant and against MuJoCo.
     """
+    from .controllers.blf import BLFController
     from .fast.realtime import CompiledRealtime
 
+    if not isinstance(controller, BLFController):
+        raise ConfigurationError(f"realtime() takes a BLFController (scenario.build_controller()), got "
+                                 f"{type(controller).__name__}")
+    if fast is not None and not isinstance(fast, (bool, np.bool_)):
+        raise ConfigurationError(f"fast must be None, True or False, got {fast!r}")
+    limits = None if torque_limit is None else torque_limits(torque_limit, controller.n)  # before any compiling
     options = dict(adaptation=adaptation, filter_method=filter_method, strict=strict)
     why = why_no_core(controller)
     if fast is False or why is not None:
@@ -91,9 +105,20 @@ def realtime(controller: Any, *, adaptation: str = "stieltjes", filter_method: s
         rt.path_reason = "fast=False" if fast is False else why
     else:
         rt = CompiledRealtime(controller, **options)
-    if torque_limit is None:
+    if limits is None:
         return rt
-    return SaturatedRealtime(rt, torque_limit)
+    return SaturatedRealtime(rt, limits)
+
+
+def torque_limits(torque_limit: ArrayLike, n: int) -> NDArray[np.float64]:
+    """``torque_limit`` (a number, or one per joint) as ``(n,)`` limits > 0 [N*m] (``inf``: none)."""
+    try:
+        lim = np.broadcast_to(np.asarray(torque_limit, dtype=float), (n,)).copy()
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"torque_limit must be a number or one per joint ({n}), got {torque_limit!r}") from None
+    if np.any(np.isnan(lim)) or np.any(lim <= 0):
+        raise ConfigurationError(f"torque_limit must be > 0 N*m on every joint (inf: no limit), got {lim.tolist()}")
+    return lim
 
 
 class SaturatedRealtime(RealtimeController):
@@ -103,9 +128,7 @@ class SaturatedRealtime(RealtimeController):
     (``crossings``, ``path``, ``path_reason``, ``spec``) is that controller's."""
 
     def __init__(self, controller: RealtimeController, torque_limit: ArrayLike) -> None:
-        lim = np.broadcast_to(np.asarray(torque_limit, dtype=float), (controller.n,)).copy()
-        if np.any(np.isnan(lim)) or np.any(lim <= 0):
-            raise ConfigurationError(f"torque_limit must be > 0 N*m on every joint (inf: no limit), got {lim.tolist()}")
+        lim = torque_limits(torque_limit, controller.n)
         self.controller = controller
         self.torque_limit = lim
         self._tau: NDArray[np.float64] | None = None

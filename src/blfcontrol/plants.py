@@ -59,8 +59,11 @@ class ModelPlant:
             mid = 0.5 * (a + b)
             model = sched.plant_at(self.sc.robot, mid)
             steps = max(1, math.ceil((b - a) / self.h_max - 1e-9))
-            q, dq = rk4_hold(_nan_outside_reals(model.forward_dynamics), q, dq, tau + sched.torque_at(mid),
-                             (b - a) / steps, steps)
+            # a state that overflows is the run's non-finite stop (the loop checks it after the
+            # sample): NumPy's overflow warnings would only repeat it
+            with np.errstate(over="ignore", invalid="ignore"):
+                q, dq = rk4_hold(_nan_outside_reals(model.forward_dynamics), q, dq, tau + sched.torque_at(mid),
+                                 (b - a) / steps, steps)
         self.q, self.dq = q, dq
         return q, dq
 

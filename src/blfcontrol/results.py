@@ -15,6 +15,7 @@ per sample, one column per signal and joint, the unit in the column name (:data:
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 import tomllib
@@ -246,6 +247,7 @@ def load_result(path: str | os.PathLike[str]) -> SimResult:
     path = Path(path)
     if not path.is_file():
         raise ConfigurationError(f"result file {str(path)!r} does not exist")
+    _check_declared_sizes(path)
     try:
         loaded = np.load(path, allow_pickle=False)
         if not isinstance(loaded, np.lib.npyio.NpzFile):  # a plain .npy array, not an archive of named arrays
@@ -269,6 +271,32 @@ def load_result(path: str | os.PathLike[str]) -> SimResult:
     return SimResult(
         **arrays, parameter_names=tuple(info.get("parameter_names", ())), meta=info.get("meta", {})
     )
+
+
+def _check_declared_sizes(path: Path) -> None:
+    """Refuse an archive whose arrays declare more data than they hold (a crafted header asking
+    for 10^11 rows made NumPy allocate before it read): each member's header is read, and its
+    shape's bytes compared with the member's size, before any array is loaded."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for member in zf.infolist():
+                if not member.filename.endswith(".npy"):
+                    continue
+                with zf.open(member) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    shape, _, dtype = (np.lib.format.read_array_header_1_0(fh) if version == (1, 0)
+                                       else np.lib.format.read_array_header_2_0(fh))
+                    header = fh.tell()
+                declared = math.prod(shape) * dtype.itemsize
+                if dtype.hasobject or declared > member.file_size - header:
+                    raise ConfigurationError(
+                        f"cannot read result file {str(path)!r}: its array {member.filename[:-4]!r} declares shape "
+                        f"{shape} ({declared:.3g} bytes) but holds {member.file_size - header} bytes; it is damaged "
+                        "or not a blfcontrol result")
+    except ConfigurationError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError):
+        return  # np.load's own error follows, in load_result's words
 
 
 def _check_loaded(path: Path, arrays: dict[str, np.ndarray], info: Any) -> None:

@@ -287,9 +287,11 @@ ControllerSpec = BLFSpec | DCALSpec | PDSpec
 #: Largest sizes a scenario may ask for (checked on construction, before anything is allocated):
 #: result rows (duration / output step), sampled-mode samples, plant steps per sample, torque
 #: pulses (each joint entry counts), and a continuous run's simulated seconds (the sampled limit
-#: at 1 kHz: a solver takes ~200 steps a simulated second on the paper's run, so 1e7 s is hours).
+#: at 1 kHz: a solver takes ~200 steps a simulated second on the paper's run, so 1e7 s is hours),
+#: and the solver steps a continuous run's ``max_step`` forces at least (duration / max_step; 1e8
+#: LSODA steps through its Python callback are hours: 60 s at max_step = 1.1e-7 s never ended).
 SIZE_LIMITS: dict[str, int] = {"output_rows": 20_000_000, "samples": 10_000_000_000, "substeps": 10_000,
-                               "pulses": 100_000, "continuous_seconds": 10_000_000}
+                               "pulses": 100_000, "continuous_seconds": 10_000_000, "forced_steps": 100_000_000}
 
 _MJCF_CHECKED: weakref.WeakKeyDictionary[Any, set[tuple[str, int, int]]] = weakref.WeakKeyDictionary()
 
@@ -529,6 +531,12 @@ class Scenario:
             raise ConfigurationError(  # duration = 1e300 with 10 rows: the solver never finished
                 f"duration = {self.duration:g} s is more than the limit of {SIZE_LIMITS['continuous_seconds']:.0e} s "
                 "for a continuous run (~200 solver steps a simulated second: 1e7 s is hours); shorten the run")
+        if self.mode == "continuous" and self.duration / self.solver.max_step > SIZE_LIMITS["forced_steps"]:
+            raise ConfigurationError(
+                f"solver max_step = {self.solver.max_step:g} s forces at least {self.duration / self.solver.max_step:.3g} "
+                f"solver steps over the run's {self.duration:g} s (duration / max_step), more than the limit of "
+                f"{SIZE_LIMITS['forced_steps']:.0e}: raise max_step (the error control picks smaller steps where it "
+                "needs them) or shorten the run")
         if self.mode == "sampled":
             samples = self.duration * self.rate_hz
             if samples > SIZE_LIMITS["samples"]:
@@ -548,8 +556,8 @@ class Scenario:
                     f"({int(samples)} samples): the controller would never see a reading")
         pulses = sum(len(getattr(d, "joints", ())) for d in self.disturbances)
         if pulses > SIZE_LIMITS["pulses"]:
-            raise ConfigurationError(f"{pulses} torque pulses (joint entries) are more than the limit of "
-                                     f"{SIZE_LIMITS['pulses']}")
+            raise ConfigurationError(f"the disturbances hold {pulses} torque pulses (joint entries), more than the "
+                                     f"limit of {SIZE_LIMITS['pulses']}")
 
     def _check_mjcf(self) -> None:
         """A given MJCF: the plant must be MuJoCo, the robot a URDF arm, and the file must match it

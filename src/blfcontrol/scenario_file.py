@@ -13,6 +13,7 @@ writes the canonical form (radians) that :func:`scenario_from_dict` reads back e
 from __future__ import annotations
 
 import math
+import os
 import re
 import tomllib
 from collections.abc import Callable, Iterator
@@ -469,6 +470,12 @@ def _bound(t: _Table, n: int) -> tuple[Any, Any, Any]:
     if Delta is None and (lower is None or upper is None):
         raise t.fail("Delta", "missing: give Delta_deg or Delta_rad (or, for an asymmetric bound, both "
                               "Delta_lower_deg and Delta_upper_deg)")
+    if Delta is not None and lower is not None and upper is not None:
+        larger = np.maximum(np.broadcast_to(np.asarray(lower, float), (n,)), np.broadcast_to(np.asarray(upper, float), (n,)))
+        if not np.allclose(np.broadcast_to(np.asarray(Delta, float), (n,)), larger, rtol=1e-12, atol=0.0):
+            raise t.fail(t.unit_key.get("Delta", "Delta_deg"),
+                         "contradicts Delta_lower and Delta_upper, which give the whole bound: with both sides "
+                         "given, leave Delta out (it is then the larger side)")
     return Delta, lower, upper  # without Delta, the scenario takes the larger side
 
 
@@ -674,6 +681,10 @@ _FIELD_KEYS: tuple[tuple[str, str], ...] = (
     ("disturbance", "disturbances"), ("payload", "disturbances"), ("the trajectory", "trajectory"),
     ("min K_i", "controller.K"), ("encoder fault", "sensor.faults"), ("theta_hat0", "initial.theta_hat"),
     ("sensor quantization", "sensor"), ("mjcf", "simulation.mjcf"),
+    # the size limits (Scenario._check_sizes), each where it can be changed
+    ("the result would have", "simulation.output_dt_s"), ("the run would take", "simulation.rate_hz"),
+    ("the encoder delay", "sensor.delay_samples"), ("the disturbances", "disturbances"),
+    ("solver max_step", "solver.max_step_s"),
 )
 
 
@@ -689,13 +700,16 @@ def _locate(msg: str, actual: dict[str, str]) -> str | None:
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
     """A bundled scenario's file (by name, e.g. ``"paper"``) or the given path."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        if not p.is_file():
-            raise ConfigurationError(f"scenario file {str(p)!r} does not exist")
-        return p
     bundled = BUNDLED_DIR / f"{name_or_path}.toml"
-    if bundled.is_file():
+    if p.suffix == ".toml" or p.is_file():
+        if not p.is_file():
+            raise ConfigurationError(f"scenario file {str(p)!r} {'is a folder' if p.is_dir() else 'does not exist'}")
+        return p
+    if bundled.is_file():  # (a folder of that name in the working folder is not a scenario)
         return bundled
+    if p.is_dir():
+        raise ConfigurationError(f"{str(p)!r} is a folder, not a scenario file: give a .toml file or one of the bundled "
+                                 f"scenarios {', '.join(bundled_scenarios())}")
     raise ConfigurationError(
         f"unknown scenario {str(name_or_path)!r}: give a .toml file or one of the bundled scenarios "
         f"{', '.join(bundled_scenarios())}"
@@ -727,6 +741,9 @@ def load_scenarios(path: str | Path, *, root: str | Path | None = None,
     that what the file derives from them is derived from the new values (``bound.from_joint_limits``
     over the new duration, a gain schedule over it), exactly as if the file said so.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise ConfigurationError(f"a scenario is named by a file path or a bundled name (a str), got {type(path).__name__} "
+                                 f"{path!r}")
     p = resolve_scenario_path(path)
     check_inside_root(p, root, "scenario file", BUNDLED_DIR)
     data = read_toml(p)
@@ -746,6 +763,9 @@ def read_toml(p: Path) -> dict[str, Any]:
         raise ConfigurationError(f"{p}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise ConfigurationError(f"{p}: not a text file") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise ConfigurationError(f"{p}: nested too deeply to read (arrays or tables within one another "
+                                 "hundreds of levels deep); a scenario or sweep file nests a few levels") from None
 
 
 def check_inside_root(p: Path, root: str | Path | None, what: str, bundled_dir: Path) -> None:
@@ -841,6 +861,8 @@ def _trajectory_dict(tr: Trajectory) -> dict[str, Any]:
 
 
 def _bound_dict(sc: Scenario) -> dict[str, Any]:
+    if sc.Delta_lower is not None and sc.Delta_upper is not None:  # the sides are the whole bound
+        return {"Delta_lower_rad": _list(sc.Delta_lower), "Delta_upper_rad": _list(sc.Delta_upper)}
     out = {"Delta_rad": _list(sc.Delta)}
     for side in ("Delta_lower", "Delta_upper"):
         if getattr(sc, side) is not None:

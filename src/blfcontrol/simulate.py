@@ -112,6 +112,11 @@ def simulate(
         In strict mode, at the first crossing of the bound.
     """
     wall0 = time.perf_counter()
+    if not isinstance(scenario, Scenario):
+        hint = f" (for a file or a bundled name: simulate(load_scenario({scenario!r})))" if isinstance(scenario, str) else ""
+        raise ConfigurationError(f"simulate() takes a Scenario, got {type(scenario).__name__}{hint}")
+    if fast is not None and not isinstance(fast, (bool, np.bool_)):
+        raise ConfigurationError(f"fast must be None, True or False, got {fast!r}")
     ctrl = scenario.build_controller()  # validates; every path runs this one object
     why_not = why_not_compiled(scenario, ctrl)
     if fast and why_not is not None:
@@ -250,10 +255,13 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
         stall = _StallGuard(opts.stall_step, opts.stall_steps)
         events = [make_event(i) for i in range(n)] if terminal else []
         try:
-            sol = solve_ivp(
-                rhs, (a, b), x, method=opts.method, t_eval=t_eval, rtol=opts.rtol, atol=opts.atol,
-                max_step=opts.max_step, events=[*events, stall],
-            )
+            # a state leaving the reals is found (nonfinite_at) and said in the status: NumPy's
+            # overflow warnings from inside SciPy's step would only repeat it, less clearly
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                sol = solve_ivp(
+                    rhs, (a, b), x, method=opts.method, t_eval=t_eval, rtol=opts.rtol, atol=opts.atol,
+                    max_step=opts.max_step, events=[*events, stall],
+                )
         except _NoStart:
             # no step can start from a non-finite derivative (e.g. dq0 = 1e300: SciPy's initial
             # step divides by its norm; LSODA then never returned): stop here, as the compiled paths do
@@ -272,6 +280,8 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
             status = status_interrupted(float(ts[-1][-1]) if ts and ts[-1].size else a)
             break
         nfev += int(sol.nfev)
+        # solve_ivp leaves t and y as empty lists when it failed before the first output time
+        sol.t, sol.y = np.asarray(sol.t, dtype=float), np.asarray(sol.y, dtype=float).reshape(x.size, -1)
         keep = sol.t < b if b < T else np.ones(sol.t.size, bool)
         ts.append(sol.t[keep])
         Xs.append(sol.y.T[keep])

@@ -105,6 +105,11 @@ def why_no_core(ctrl: object) -> str | None:
         return f"controller {type(ctrl).__name__} has no compiled form"
     if own_kernel(ctrl.barrier) is None:
         return f"barrier {type(ctrl.barrier).__name__} has no compiled form (Barrier.kernel is None)"
+    from ..barriers import BARRIER_KERNELS
+
+    if own_kernel(ctrl.barrier) not in BARRIER_KERNELS:  # an unknown id would run another barrier's formula
+        return (f"barrier {type(ctrl.barrier).__name__} declares kernel = {own_kernel(ctrl.barrier)!r}, which is not "
+                f"a compiled barrier form (those are {', '.join(map(str, BARRIER_KERNELS))})")
     return None
 
 

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..barriers import bound_excess, crossing_message
+from .._validate import controller_time
 from ..errors import BoundViolationError, ConfigurationError, MeasurementError, nonfinite_measurement
 from .base import RealtimeController
 from .discretize import foh_weights, zoh_weights
@@ -125,6 +126,7 @@ class BLFRealtime(RealtimeController):
 
     def reset(self, t0: float, q0: ArrayLike) -> None:
         """Start at ``t0``: ``w = k e(t0)`` (so ``e_f(t0) = 0``), ``theta_hat(t0) = theta_hat(0)``."""
+        t0 = controller_time("reset time t0", t0)
         q0, e0, qd = self._read(t0, q0)
         spec = self.spec
         spec.barrier.check_start(e0)
@@ -173,7 +175,7 @@ class BLFRealtime(RealtimeController):
         st = self._state
         if st is None:
             raise ConfigurationError("call reset(t0, q0) before step(t, q)")
-        t = float(t)
+        t = controller_time("step time t", t)  # the state is untouched by a refused step
         T = t - st["t"]
         if not T >= 0.0:
             raise ConfigurationError(

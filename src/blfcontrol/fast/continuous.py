@@ -96,7 +96,7 @@ def evaluate(t, x, model, tkind, tprm, prm, bprm, wk, sig, rates=True):  # noqa:
     core_signals(wk.e, x[2 * n:3 * n], x[3 * n:3 * n + p], wk.Y, wk.D, prm, bprm, sig, rates)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
 def rhs(t, x, dx, model, theta, dist, limit, tkind, tprm, prm, bprm, wk, sig):  # noqa: ANN001, ANN201
     """``dx/dt`` of the closed loop (see the module text) into ``dx``."""
     n = wk.e.shape[0]
@@ -113,7 +113,7 @@ def rhs(t, x, dx, model, theta, dist, limit, tkind, tprm, prm, bprm, wk, sig):  
         dx[3 * n + c] = sig.drho[c]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
 def bound_margins(t, x, tkind, tprm, lower_ev, upper_ev, Q, g):  # noqa: ANN001, ANN201
     """Each joint's event function into ``g (n,)``: the distance of ``e_i`` to its event bound
     (positive inside), as the reference path's per-joint ``solve_ivp`` events."""
@@ -122,7 +122,7 @@ def bound_margins(t, x, tkind, tprm, lower_ev, upper_ev, Q, g):  # noqa: ANN001,
         g[i] = -bound_excess_kernel(Q[0, i] - x[i], lower_ev[i], upper_ev[i])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
 def active_margin(g_old, g, active):  # noqa: ANN001, ANN201
     """The smallest event function among the joints whose event fired (``active``)."""
     m = np.inf
@@ -150,7 +150,7 @@ def integration_dtype(m: int, n: int) -> np.dtype:
                      ("g_old", np.float64, (n,))])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # x / 0 is inf, as in the NumPy of SciPy's pairs, not an exception
 def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind, tprm, prm, bprm,  # noqa: ANN001, ANN201, PLR0913
               wk, sig, method, n_stages, err_order, A, B, C, E, E3, E5, P, D, A_extra, C_extra,
               rtol, atol, max_step, barrier, lower_ev, upper_ev, stall_step):
@@ -308,14 +308,14 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
     return _stop(ist, gi, nfev, np.nan, 0, -1)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
 def _stop(ist, rows, nfev, t, status, joint):  # noqa: ANN001, ANN201
     """Record the end of an integration in ``ist`` and return its result tuple."""
     ist.rows, ist.nfev, ist.t, ist.status = rows, nfev, t, status
     return rows, nfev, t, status, joint
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
 def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
                    rtol, atol, max_step, err_order, nfev):
     """A segment's first derivative (into ``f``) and initial step, as
@@ -350,7 +350,7 @@ def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, 
     return nfev, min(100.0 * h0, h1, tb - ta, max_step)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
 def collect(X, t, model, theta, payload_changed, Gi, limit, lower, upper, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
             e_f, K_e, theta_hat, tau_cmd, tau, V, q_d, dq_d, q, dq, e):
     """The logged signals, ``q_d``, ``dq_d``, ``e = q_d - q`` and ``V`` of Eq. (Vl) (NaN outside the bound
@@ -392,7 +392,7 @@ def collect(X, t, model, theta, payload_changed, Gi, limit, lower, upper, tkind,
     return finite
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
 def first_event_row(t, X, start, stop, tkind, tprm, lower_ev, upper_ev, Q, g_old, g):  # noqa: ANN001, ANN201
     """The first row ``r`` in ``[start, stop)`` where some joint's event function goes from >= 0
     (at row ``r - 1``, or ``g_old`` for ``r = start``) to <= 0, as SciPy's direction -1 events; -1
@@ -682,7 +682,7 @@ def failed_call(times, info):  # noqa: ANN001, ANN201
     return j, float(info["tcur"][j - 1])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
 def _stall_row(t_grid, row_steps, start, stop, stall_steps, stall_step):  # noqa: ANN001, ANN202
     """The first row in ``[start, stop)`` before which the last ``stall_steps`` steps (or more)
     averaged less than ``stall_step`` seconds, or -1 (``row_steps``: the cumulative steps at
@@ -802,11 +802,11 @@ def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_d
 
     # the records are made from the table in each caller, not in a shared closure: a closure
     # captured by another defeats Numba's cache (see _rhs_of_table)
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
     def lsoda_rhs(t, x, dx, u):  # noqa: ANN001, ANN202
         tab = borrowed(u)
         if tab[_U_STOP] != 0 and _floats(tab[_U_STOP], 1)[0] != 0.0:
-            dx[:] = np.nan
+            dx[:] = np.inf  # not NaN: LSODA may accept a step of NaN and go on to the end of the call; inf fails its error test
             return
         _rhs_of_table(t, borrowed(x), borrowed(dx), tab, model, carray(sundials.voidptr(tab[_U_PRM]), 1, prm_dt)[0],
                       carray(sundials.voidptr(tab[_U_BPRM]), tab[_U_N], b_dt),

@@ -20,6 +20,7 @@ from .._struct import new_struct, own_kernel
 from ..barriers import bound_excess, bound_excess_kernel, crossing_message
 from ..barriers import BARRIER_PARAMS
 from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, params_dtype, state_dtype
+from .._validate import MAX_TIME_S, controller_time
 from ..errors import BoundViolationError, ConfigurationError, MeasurementError, nonfinite_measurement
 from ..models import kernels as model_kernels
 from ..trajectories import desired_motion_kernel
@@ -183,7 +184,7 @@ class CompiledRealtime:
 
     def reset(self, t0: float, q0) -> None:  # noqa: ANN001
         """Start at ``t0``: ``w = k e(t0)`` (so ``e_f(t0) = 0``), ``theta_hat(t0) = theta_hat(0)``."""
-        t0 = float(t0)
+        t0 = controller_time("reset time t0", t0)
         q0 = np.asarray(q0, dtype=float)
         if q0.shape != self._shape:
             raise MeasurementError(f"measurement q must have shape ({self._n},), got {q0.shape}")
@@ -200,7 +201,7 @@ class CompiledRealtime:
         if (not self._python_inputs and type(q) is np.ndarray and q.dtype == np.float64 and q.shape == self._shape
                 and q.flags.c_contiguous and q.flags.writeable):  # the type compiled ahead (see _warm_up)
             t = float(t)
-            if t >= self.t_last:  # the common case, in one compiled call
+            if self.t_last <= t < MAX_TIME_S:  # the common case, in one compiled call
                 code = compiled_step(t, q, self._model, self._tprm, self._rt)
                 if code == 0:
                     self.t_last = t
@@ -208,10 +209,11 @@ class CompiledRealtime:
                 self._handle(code, t, q)
                 self.t_last = t
                 return self._tau.copy()
+        if self.t_last != self.t_last:  # NaN: never reset
+            raise ConfigurationError("call reset(t0, q0) before step(t, q)")
+        t = controller_time("step time t", t)  # the state is untouched by a refused step
         T = t - self.t_last
         if not T >= 0.0:
-            if self.t_last != self.t_last:  # NaN: never reset
-                raise ConfigurationError("call reset(t0, q0) before step(t, q)")
             raise ConfigurationError(f"step time t = {t:.9g} s is before the previous step's "
                                      f"{self.t_last:.9g} s; time must not decrease")
         t = float(t)

@@ -31,6 +31,8 @@ __all__ = ["TWO_LINK", "URDF", "forward_dynamics", "loop_model", "mass_matrix", 
 
 TWO_LINK = 0
 URDF = 1
+#: Every model id the compiled loops know.
+MODEL_KERNELS = (TWO_LINK, URDF)
 assert two_link.TwoLinkArm.kernel == TWO_LINK
 
 
