@@ -475,3 +475,35 @@ def test_an_interrupt_while_writing_says_the_outputs_are_whole(tmp_path: Path, m
         bc.cli.main(["run", "paper", "--duration", "0.05", "--out", str(out), "--quiet", "--no-figure"])
     assert exit_.value.code == code
     assert json.loads((out / "summary.json").read_text())["status"] == "completed"  # written whole
+
+
+# --- MuJoCo's inputs confined to --root ---------------------------------------------------------------
+
+def _panda_mjcf_scenario(root: Path, xml: str) -> Path:
+    (root / "arm.xml").write_text(xml)
+    text = (Path(bc.__file__).parent / "scenarios" / "panda_real.toml").read_text()
+    assert 'mjcf = "panda_independent"' in text, "the bundled panda_real scenario changed: update this test"
+    (root / "s.toml").write_text(text.replace('mjcf = "panda_independent"', 'mjcf = "arm.xml"'))
+    return root / "s.toml"
+
+
+def test_mujoco_reads_no_file_outside_root_through_nested_includes_or_a_second_compiler(tmp_path: Path) -> None:
+    """MuJoCo resolves a nested <include> against the main file's folder, and merges every
+    <compiler>: both reached files outside --root past the check."""
+    from blfcontrol.models.mujoco_plant import bundled_mjcf
+
+    base = bundled_mjcf("panda_independent").read_text()
+    root = tmp_path / "root"
+    (root / "sub").mkdir(parents=True)
+    (tmp_path / "secret.xml").write_text("<mujoco/>")
+    # sub/inner.xml includes "../secret.xml": against sub/ that is root/secret.xml (inside), against
+    # the main file's folder (MuJoCo's rule) it is tmp/secret.xml (outside)
+    (root / "secret.xml").write_text("<mujoco/>")
+    (root / "sub" / "inner.xml").write_text('<mujoco><include file="../secret.xml"/></mujoco>')
+    nested = base.replace("<worldbody>", '<include file="sub/inner.xml"/>\n  <worldbody>', 1)
+    with pytest.raises(bc.ConfigurationError, match="outside the allowed root"):
+        bc.load_scenario(_panda_mjcf_scenario(root, nested), root=root)
+    second = base.replace("<worldbody>", f'<compiler meshdir="{tmp_path}"/>\n  <asset><mesh name="m" '
+                          'file="secret.stl"/></asset>\n  <worldbody>', 1)
+    with pytest.raises(bc.ConfigurationError, match="outside the allowed root"):
+        bc.load_scenario(_panda_mjcf_scenario(root, second), root=root)

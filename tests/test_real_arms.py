@@ -158,6 +158,8 @@ def _mjcf_variant(tmp_path: Path, old: str, new: str, count: int = 1) -> Path:
     ('gravity="0 0 -9.81"', 'gravity="0 0 -9.5"', "gravity"),
     ('armature="0.05" frictionloss="0.4"/>', 'armature="-0.05" frictionloss="0.4"/>', "armature = -0.05"),
     ('gravity="0 0 -9.81"/>', 'gravity="0 0 -9.81"><flag gravity="disable"/></option>', "gravity [0.0, 0.0, 0.0]"),
+    # the last joint's zero moved: no joint axis after it to show it (a hostile probe found it passed)
+    ('<joint name="panda_joint7" range', '<joint name="panda_joint7" ref="0.3" range', "ref = 0.3 rad"),
 ])
 def test_bad_mjcf_is_refused_clearly(panda: PinocchioArm, tmp_path: Path, old: str, new: str, needle: str) -> None:
     path = _mjcf_variant(tmp_path, old, new, -1 if old == '"panda_joint3"' else 1)  # a rename: motor too

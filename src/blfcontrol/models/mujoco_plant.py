@@ -221,6 +221,12 @@ def check_kinematics(arm: PinocchioArm, model: Any, jmap: JointMap, where: str, 
     if not np.allclose(g_mj, g_pin, rtol=0, atol=1e-9):
         raise ConfigurationError(f"{where}: gravity {g_mj.tolist()} differs from the controller model's "
                                  f"{g_pin.tolist()} (set <option gravity> or the robot's gravity to agree)")
+    for i in range(arm.n):  # a joint's ref moves its zero: no joint axis after the last one would show it
+        ref = float(model.qpos0[jmap.qpos[i]])
+        if ref != 0.0:
+            raise ConfigurationError(
+                f"{where}: joint {arm.joint_names[i]!r} has ref = {ref:.4g} rad in the MJCF: its zero is not the URDF's "
+                "(at qpos = q the MJCF's joint is turned by q - ref); remove the ref attribute")
     rng = np.random.default_rng(seed)
     lo, up = arm.position_limits()
     lo, up = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(up), up, np.pi)
