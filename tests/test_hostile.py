@@ -419,6 +419,10 @@ def test_size_limit_errors_name_the_key_to_change() -> None:
         with pytest.raises(bc.ConfigurationError, match=rf": {re.escape(key)}: ") as err:
             scenario_from_dict(data)
         assert "controller" not in str(err.value).split(":")[1]
+    real = bc.scenario_file.read_toml(Path(bc.__file__).parent / "scenarios" / "panda_real.toml")
+    real["simulation"]["mode"] = "continuous"  # a plant error: it was filed under controller:
+    with pytest.raises(bc.ConfigurationError, match=r": simulation.plant: plant = 'mujoco' needs mode = 'sampled'"):
+        scenario_from_dict(real)
 
 
 def test_a_bound_whose_delta_contradicts_its_sides_is_refused() -> None:

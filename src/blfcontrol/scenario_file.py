@@ -684,7 +684,8 @@ _FIELD_KEYS: tuple[tuple[str, str], ...] = (
     # the size limits (Scenario._check_sizes), each where it can be changed
     ("the result would have", "simulation.output_dt_s"), ("the run would take", "simulation.rate_hz"),
     ("the encoder delay", "sensor.delay_samples"), ("the disturbances", "disturbances"),
-    ("solver max_step", "solver.max_step_s"),
+    ("solver max_step", "solver.max_step_s"), ("plant", "simulation.plant"),
+    ("payload changes are not supported", "disturbances"),
 )
 
 
