@@ -511,3 +511,11 @@ def test_mujoco_reads_no_file_outside_root_through_nested_includes_or_a_second_c
                           'file="secret.stl"/></asset>\n  <worldbody>', 1)
     with pytest.raises(bc.ConfigurationError, match="outside the allowed root"):
         bc.load_scenario(_panda_mjcf_scenario(root, second), root=root)
+
+
+def test_every_guard_guards_the_product_as_well() -> None:
+    """Samples and substeps were each limited (1e10, 1e4), so a run could ask for 1e14 plant steps."""
+    sc = bc.paper_scenario().replace(mode="sampled")
+    with pytest.raises(bc.ConfigurationError, match=r"1e\+11 plant steps \(samples x substeps\)"):
+        sc.replace(duration=1e4, rate_hz=1e6, substeps=10, output_dt=1e-3)
+    sc.replace(duration=1e4, rate_hz=1e6, substeps=1, output_dt=1e-3)  # each at its limit: allowed

@@ -550,6 +550,10 @@ class Scenario:
             if self.substeps > SIZE_LIMITS["substeps"]:
                 raise ConfigurationError(f"substeps = {self.substeps} is more than the limit of "
                                          f"{SIZE_LIMITS['substeps']}: use a higher rate_hz instead")
+            if samples * self.substeps > SIZE_LIMITS["samples"]:  # each limit alone allowed 1e14 plant steps
+                raise ConfigurationError(
+                    f"the run would take {samples * self.substeps:.3g} plant steps (samples x substeps), more than "
+                    f"the limit of {SIZE_LIMITS['samples']:.0e}: fewer substeps, a lower rate_hz or a shorter run")
             if self.sensor.delay_samples > samples:
                 raise ConfigurationError(
                     f"the encoder delay of {self.sensor.delay_samples} samples is longer than the run "
