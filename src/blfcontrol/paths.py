@@ -87,10 +87,11 @@ def realtime(controller: Any, *, adaptation: str = "stieltjes", filter_method: s
 
     ``examples/realtime_loop.py`` runs such a loop against the library's plant and against MuJoCo.
     """
-    from .controllers.blf import BLFController
+    from .controllers.base import OutputFeedbackController
     from .fast.realtime import CompiledRealtime
 
-    if not isinstance(controller, BLFController):
+    # (controllers.blf imports this module: a barrier-carrying output-feedback controller is one)
+    if not isinstance(controller, OutputFeedbackController) or getattr(controller, "barrier", None) is None:
         raise ConfigurationError(f"realtime() takes a BLFController (scenario.build_controller()), got "
                                  f"{type(controller).__name__}")
     if fast is not None and not isinstance(fast, (bool, np.bool_)):
