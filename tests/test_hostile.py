@@ -83,6 +83,24 @@ def test_a_users_file_beside_an_output_is_never_deleted(tmp_path: Path) -> None:
     assert sorted(p.name for p in mine.iterdir()) == ["summary.json", "thesis.tex"]
 
 
+def test_a_killed_writers_probe_and_manifest_temporaries_do_not_block_the_folder(tmp_path: Path) -> None:
+    out = a_run_folder(tmp_path / "out")
+    (out / ".blfcontrol-probe-abc123xy").mkdir()  # SIGKILLed between the probe's mkdir and rmdir
+    (out / f"{MANIFEST}.k2j4h5g6.tmp").write_text("{")  # ... or while its manifest was written
+    with output_folder(out) as tmp:
+        (tmp / "summary.json").write_text('{"run": 2}')
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "summary.json"]
+
+
+def test_a_compare_sub_folder_is_said_to_be_one(tmp_path: Path) -> None:
+    with output_folder(tmp_path / "cmp", "compare") as tmp:
+        (tmp / "a_BLF").mkdir()
+        (tmp / "a_BLF" / "summary.json").write_text("{}")
+        (tmp / "compare.json").write_text("[]")
+    with pytest.raises(bc.ConfigurationError, match="is part of a compare's output in"):
+        check_output_folder(tmp_path / "cmp" / "a_BLF")
+
+
 def test_a_file_put_in_the_folder_while_the_output_is_written_stops_the_replacement(tmp_path: Path) -> None:
     out = a_run_folder(tmp_path / "out")
     with pytest.raises(bc.ConfigurationError, match="notes.txt"), output_folder(out) as tmp:
@@ -205,11 +223,16 @@ def test_a_resume_after_the_bases_urdf_was_edited_is_refused(tmp_path: Path) -> 
     spec.write_text('[sweep]\nbase = "base.toml"\n')
     sw = bc.load_sweep(spec)
     info_files = bc.sweeping.input_digests(sw)
-    assert list(info_files) == [str(urdf.resolve())]
+    assert list(info_files) == ["arm.urdf"]  # relative to the base: a project moved whole resumes
     out = tmp_path / "sw"
     out.mkdir()
     bc.sweeping._claim(out, sw, resuming=False)  # what a sweep's first run writes (sweep.json)
     bc.sweeping._claim(out, sw, resuming=True)  # unchanged: resumes
+    import shutil
+
+    moved = tmp_path.parent / (tmp_path.name + "_moved")  # the project moved whole: resumes too
+    shutil.copytree(tmp_path, moved)
+    bc.sweeping._claim(moved / "sw", bc.load_sweep(moved / "s.toml"), resuming=True)
     urdf.write_text(urdf.read_text().replace('<mass value="', '<mass value="1', 1))  # the arm edited
     with pytest.raises(bc.ConfigurationError, match="arm.urdf changed since this sweep's first runs"):
         bc.sweeping._claim(out, bc.load_sweep(spec), resuming=True)
@@ -426,18 +449,24 @@ def test_size_limit_errors_name_the_key_to_change() -> None:
 
 
 def test_a_bound_whose_delta_contradicts_its_sides_is_refused() -> None:
+    """With both sides given they are the bound, each within Delta: a side past Delta contradicts
+    it (it was ignored silently); sides inside Delta are a tightened bound, as from_joint_limits
+    writes it, and such a file reads back (a review found the written form refused)."""
     from blfcontrol.scenario_file import scenario_from_dict, scenario_to_dict
 
     data = bc.scenario_file.read_toml(Path(bc.__file__).parent / "scenarios" / "paper.toml")
-    data["bound"] = {"Delta_deg": [7.0, 7.0], "Delta_lower_deg": [4.0, 4.0], "Delta_upper_deg": [4.0, 4.0]}
-    with pytest.raises(bc.ConfigurationError, match="bound.Delta_deg: contradicts"):
+    data["bound"] = {"Delta_deg": [3.0, 7.0], "Delta_lower_deg": [4.0, 4.0], "Delta_upper_deg": [4.0, 4.0]}
+    with pytest.raises(bc.ConfigurationError, match="bound.Delta_deg: is smaller than Delta_lower or Delta_upper on joint 1"):
+        scenario_from_dict(data)
+    data["bound"] = {"Delta_deg": [7.0, 7.0, 7.0], "Delta_lower_deg": 5.0, "Delta_upper_deg": 7.0}
+    with pytest.raises(bc.ConfigurationError, match="Delta"):  # a wrong length: the package's error, not NumPy's
         scenario_from_dict(data)
     data["bound"] = {"Delta_deg": [7.0, 7.0], "Delta_lower_deg": [3.5, 7.0], "Delta_upper_deg": [7.0, 3.5]}
-    (sc,) = scenario_from_dict(data)  # Delta is the larger side: consistent
-    # a scenario with both sides written and read back: the same bound
-    odd = sc.replace(Delta_lower=np.deg2rad([3.0, 4.0]), Delta_upper=np.deg2rad([4.0, 3.0]))
+    (sc,) = scenario_from_dict(data)
+    odd = sc.replace(Delta_lower=np.deg2rad([3.0, 4.0]), Delta_upper=np.deg2rad([4.0, 3.0]))  # inside Delta = 7 deg
     (back,) = scenario_from_dict(scenario_to_dict(odd))
     np.testing.assert_array_equal(back.bounds, odd.bounds)
+    np.testing.assert_array_equal(back.Delta, odd.Delta)
 
 
 # --- misleading: errors and messages say what happened ---------------------------------------------

@@ -228,13 +228,14 @@ def test_the_schedule_is_the_plain_statement_of_the_disturbances(rng: np.random.
             start, end = (edges[k], edges[k + 1]) if not overlapping else (edges[k], edges[k] + 0.3)
             dist.append(bc.TorqueDisturbance(joints=(int(rng.integers(1, 3)),), torque=[rng.normal()], start=start, end=end))
         dist += [bc.PayloadChange(time=float(x), theta=arm.theta * rng.uniform(0.5, 2.0)) for x in rng.uniform(0, 1, 5)]
+        if overlapping:  # a huge pulse beside a small one, and a train listed out of order
+            dist += [bc.TorqueDisturbance(joints=(1,), torque=[1e17], start=0.0, end=0.5),
+                     bc.TorqueDisturbance(joints=(1,), torque=[0.2], start=0.6, end=0.7),
+                     bc.TorqueDisturbance(joints=(1,), torque=[0.1], start=0.5, end=0.6)]
+        rng.shuffle(dist)
         sched = disturbances.Schedule(dist, 2)
-        for t in np.concatenate([rng.uniform(-0.1, 1.5, 500), edges]):
-            expect = disturbances.external_torque(dist, t, 2)
-            if overlapping:  # a running sum of overlapping pulses: the plain sum to rounding
-                np.testing.assert_allclose(sched.torque_at(t), expect, rtol=0, atol=1e-13)
-            else:  # a pulse alone on its joint: exactly its torque, and exactly 0 between pulses
-                np.testing.assert_array_equal(sched.torque_at(t), expect)
+        for t in np.concatenate([rng.uniform(-0.1, 1.5, 500), edges, [0.0, 0.25, 0.5, 0.55, 0.6, 0.65]]):
+            np.testing.assert_array_equal(sched.torque_at(t), disturbances.external_torque(dist, t, 2))
             np.testing.assert_array_equal(sched.plant_at(arm, t).theta, disturbances.plant_at(arm, dist, t).theta)
             assert sched.between(t, t + 0.2) == disturbances.breakpoints(dist, t, t + 0.2)
 

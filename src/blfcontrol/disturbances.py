@@ -121,7 +121,7 @@ def plant_at(plant: RobotModel, disturbances: Sequence[Disturbance], t: float) -
 
 
 class Schedule:
-    """The disturbances of a run tabulated over time, once (a sort: O(P log P) for P edges).
+    """The disturbances of a run tabulated over time, once.
 
     Interval ``k`` of the run (``k = 0, ..., K``) runs up to ``ends[k]`` (the ``K`` distinct
     switching times, sorted, then ``inf``); ``torque[k]`` is the external torque on it and
@@ -129,43 +129,50 @@ class Schedule:
     own parameters). A lookup is a binary search, so a run's cost grows with its segments, not
     with segments x pulses (a continuous run of 1600 pulses took 13 s for 0.2 s).
 
-    The same as :func:`breakpoints`, :func:`external_torque` and :func:`plant_at` (the tests
-    compare them), with one difference in the last bit: where pulses on one joint overlap, the
-    torque is their running sum (a pulse alone on its joint, as in a pulse train, is its torque
-    exactly, and a joint with none is exactly 0).
+    The same values as :func:`breakpoints`, :func:`external_torque` and :func:`plant_at`, to the
+    bit (the tests compare them). Building it costs the pulses on in each interval summed once:
+    linear in the pulses for a pulse train, more where many overlap.
     """
 
     def __init__(self, disturbances: Sequence[Disturbance], n: int) -> None:
         # the payload changes by time (a stable sort: of changes at one time, the first listed is
         # in force, as in plant_at); payload indices refer to this order
         self.payloads = sorted((d for d in disturbances if isinstance(d, PayloadChange)), key=lambda d: d.time)
-        events: list[tuple[float, int, float, int]] = []  # (time, joint 0-based, torque change, pulses change)
+        # (time, +1 on / -1 off, pulse): pulse k is joint entry k of the torque disturbances, in
+        # the order listed
+        pulses: list[tuple[int, float]] = []
+        events: list[tuple[float, int, int]] = []
         for d in disturbances:
             if isinstance(d, TorqueDisturbance):
                 for j, tq in zip(d.joints, np.asarray(d.torque, dtype=float)):
-                    events.append((d.start, j - 1, float(tq), 1))
+                    events.append((d.start, 1, len(pulses)))
                     if np.isfinite(d.end):
-                        events.append((d.end, j - 1, -float(tq), -1))
+                        events.append((d.end, -1, len(pulses)))
+                    pulses.append((j - 1, float(tq)))
         events.sort(key=lambda e: e[0])
         times = sorted({e[0] for e in events} | {d.time for d in self.payloads})
         self.ends = np.array([*times, np.inf])
         self.torque = np.zeros((len(times) + 1, n))
         self.payload = np.full(len(times) + 1, -1, dtype=np.int64)
-        running, active = np.zeros(n), np.zeros(n, dtype=np.int64)
+        on: set[int] = set()
         ev = ch = 0
         current = -1
         for k, t in enumerate(times):  # switching time t starts interval k + 1
             while ev < len(events) and events[ev][0] == t:
-                _, j, dtq, dn = events[ev]
-                running[j] += dtq
-                active[j] += dn
+                _, change, pulse = events[ev]
+                (on.add if change > 0 else on.discard)(pulse)
                 ev += 1
-            running[active == 0] = 0.0  # no pulse on the joint: exactly none
+            # the torque summed from zero over the pulses on, in the order listed: external_torque's
+            # own arithmetic, so the table holds its values exactly (a running sum of +tq at the
+            # starts and -tq at the ends lost a 1 N*m pulse beside a 1e17 one)
+            row = self.torque[k + 1]
+            for pulse in sorted(on):
+                j, tq = pulses[pulse]
+                row[j] += tq
             if ch < len(self.payloads) and self.payloads[ch].time == t:
                 current = ch
                 while ch < len(self.payloads) and self.payloads[ch].time == t:
                     ch += 1
-            self.torque[k + 1] = running
             self.payload[k + 1] = current
 
     def interval(self, t: float) -> int:

@@ -19,6 +19,7 @@ import errno
 import fcntl
 import json
 import os
+import re
 import shutil
 import stat
 import tempfile
@@ -97,7 +98,6 @@ def _foreign(folder: Path, manifest: dict[str, Any]) -> list[str]:
     """The entries of ``folder`` its manifest does not account for: not a listed file (nor a
     listed file's interrupted atomic write, ``NAME.XXXXXXXX.tmp``), nor a folder holding one."""
     import fnmatch
-    import re
 
     listed = _listed(manifest)
     temp = re.compile(r"^(?P<name>.+)\.[a-z0-9_]{8}\.tmp$")  # tempfile's names (see atomic_write)
@@ -105,8 +105,10 @@ def _foreign(folder: Path, manifest: dict[str, Any]) -> list[str]:
     def ours(rel: str) -> bool:
         if rel == MANIFEST or any(fnmatch.fnmatchcase(rel, pat) for pat in listed):
             return True
+        if re.fullmatch(r"\.blfcontrol-probe-[a-z0-9_]+", rel):  # the write probe of a killed writer
+            return True
         m = temp.match(rel)
-        if m and any(fnmatch.fnmatchcase(m["name"], pat) for pat in listed):
+        if m and (m["name"] == MANIFEST or any(fnmatch.fnmatchcase(m["name"], pat) for pat in listed)):
             return True
         return (folder / rel).is_dir() and any(pat.startswith(rel + "/") for pat in listed)
 
@@ -121,11 +123,15 @@ def refuse_unless_ours(out: Path, kind: str) -> dict[str, Any] | None:
     """Raise :class:`ConfigurationError` unless the existing folder ``out`` is empty or
     blfcontrol's output of ``kind`` holding nothing but the files its manifest lists; return the
     manifest (``None`` for an empty folder)."""
-    entries = _entries(out)
+    entries = sorted(p.name for p in out.iterdir())  # the top level: a folder not ours is not walked
     if not entries:
         return None
     manifest = read_manifest(out)
     if manifest is None:
+        parent = read_manifest(out.parent)
+        if parent is not None and any(f.startswith(out.name + "/") for f in _listed(parent)):
+            raise ConfigurationError(f"--out {str(out)!r} is part of {_KIND_NAMES[parent['kind']]} in "
+                                     f"{str(out.parent)!r}: give that folder, or another one")
         if "summary.json" in entries or "compare.json" in entries:
             why = ("looks like an output of an earlier blfcontrol version, which did not list its files "
                    f"({MANIFEST}); so that no file of yours is lost it is not replaced")
@@ -205,8 +211,6 @@ def _leftovers(parent: Path, name: str) -> list[Path]:
     """What a writer of the output ``name`` killed mid-write left in ``parent``: its staging folders
     (``.NAME.staging-XXXXXXXX.tmp``) and the old set of an exchange (``.NAME.old-PID``), matched
     exactly, so that another output's (``NAME.v2``) is never taken for one."""
-    import re
-
     mine = re.compile(re.escape(f".{name}.") + r"(staging-[a-z0-9_]+\.tmp|old-[0-9]+)")
     return [p for p in parent.iterdir() if mine.fullmatch(p.name)]
 

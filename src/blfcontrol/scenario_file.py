@@ -471,11 +471,18 @@ def _bound(t: _Table, n: int) -> tuple[Any, Any, Any]:
         raise t.fail("Delta", "missing: give Delta_deg or Delta_rad (or, for an asymmetric bound, both "
                               "Delta_lower_deg and Delta_upper_deg)")
     if Delta is not None and lower is not None and upper is not None:
-        larger = np.maximum(np.broadcast_to(np.asarray(lower, float), (n,)), np.broadcast_to(np.asarray(upper, float), (n,)))
-        if not np.allclose(np.broadcast_to(np.asarray(Delta, float), (n,)), larger, rtol=1e-12, atol=0.0):
+        # both sides given: they are the bound, each within Delta (a bound tightened inside it, as
+        # from_joint_limits writes it); a side past Delta contradicts it
+        try:
+            D = np.broadcast_to(np.asarray(Delta, float), (n,))
+            wider = np.maximum(np.broadcast_to(np.asarray(lower, float), (n,)),
+                               np.broadcast_to(np.asarray(upper, float), (n,))) > D
+        except ValueError:  # a list of the wrong length: the scenario says which, with its key
+            wider = np.zeros(n, bool)
+        if wider.any():
             raise t.fail(t.unit_key.get("Delta", "Delta_deg"),
-                         "contradicts Delta_lower and Delta_upper, which give the whole bound: with both sides "
-                         "given, leave Delta out (it is then the larger side)")
+                         f"is smaller than Delta_lower or Delta_upper on joint {int(np.argmax(wider)) + 1}: the sides "
+                         "are the bound, each within Delta; give a Delta at least as large as both (or leave it out)")
     return Delta, lower, upper  # without Delta, the scenario takes the larger side
 
 
@@ -862,8 +869,6 @@ def _trajectory_dict(tr: Trajectory) -> dict[str, Any]:
 
 
 def _bound_dict(sc: Scenario) -> dict[str, Any]:
-    if sc.Delta_lower is not None and sc.Delta_upper is not None:  # the sides are the whole bound
-        return {"Delta_lower_rad": _list(sc.Delta_lower), "Delta_upper_rad": _list(sc.Delta_upper)}
     out = {"Delta_rad": _list(sc.Delta)}
     for side in ("Delta_lower", "Delta_upper"):
         if getattr(sc, side) is not None:

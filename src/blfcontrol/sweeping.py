@@ -618,7 +618,9 @@ def input_digests(spec: SweepSpec) -> dict[str, str]:
 
     from .scenario_file import files_read
 
-    return {str(f.resolve()): hashlib.sha256(f.read_bytes()).hexdigest()
+    # by the path relative to the base's folder, as the scenario names it: a project moved whole
+    # (another mount, another machine) resumes
+    return {os.path.relpath(f, spec.base_dir): hashlib.sha256(f.read_bytes()).hexdigest()
             for f in files_read(spec.base, spec.base_dir)}
 
 
@@ -642,11 +644,13 @@ def _claim(out: Path, spec: SweepSpec, *, resuming: bool) -> None:
                 f"{out} holds the rows of a different sweep (sweep.json does not match {spec.source}); "
                 "resuming would mix the two: give another --out, or delete that folder to start over")
         if isinstance(their_files, dict) and their_files != digests:  # (older folders have no digests)
-            changed = sorted(set(their_files) ^ set(digests) | {f for f in digests if their_files.get(f) != digests[f]})
+            edited = sorted(f for f in digests if f in their_files and their_files[f] != digests[f])
+            other = sorted(set(their_files) ^ set(digests))
+            what = (f"{edited[0]} changed since this sweep's first runs (its SHA-256 differs from sweep.json's)" if edited
+                    else f"the runs now read other files than the first runs did ({', '.join(other[:3])})")
             raise ConfigurationError(
-                f"{out}: {changed[0]} changed since this sweep's first runs (its SHA-256 differs from sweep.json's), "
-                "so resuming would mix rows of two different setups: give another --out for the new one, or "
-                "restore the file")
+                f"{out}: {what}, so resuming would mix rows of two different setups: give another --out for the "
+                "new one, or restore the file")
         return
     if resuming and (out / "runs.jsonl").stat().st_size > 0:
         raise ConfigurationError(
