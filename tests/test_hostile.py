@@ -548,3 +548,17 @@ def test_every_guard_guards_the_product_as_well() -> None:
     with pytest.raises(bc.ConfigurationError, match=r"1e\+11 plant steps \(samples x substeps\)"):
         sc.replace(duration=1e4, rate_hz=1e6, substeps=10, output_dt=1e-3)
     sc.replace(duration=1e4, rate_hz=1e6, substeps=1, output_dt=1e-3)  # each at its limit: allowed
+
+
+@pytest.mark.parametrize("name", ["paper", "barrier_vs_nobarrier"])
+def test_a_compiled_run_and_its_summary_are_linear_in_the_rows(name: str) -> None:
+    """10x the duration (rows, samples, and the no-barrier run's crossings), at most 10x the
+    Python work of the run and its summary: the rows are handled by compiled loops and NumPy."""
+    sc = bc.load_scenarios(name)[-1]  # the paper's run; the no-barrier controller, which crosses
+
+    def run(duration: float) -> None:
+        bc.summarize(bc.simulate(sc.replace(duration=duration)))
+
+    run(2.0)  # compile (or load) first
+    small, large = python_lines(lambda: run(2.0)), python_lines(lambda: run(20.0))
+    assert large <= 10 * small, (small, large)
