@@ -236,7 +236,7 @@ def test_borrowed_arrays_are_the_same_memory_without_a_count() -> None:
 
     from numba import njit
 
-    from blfcontrol._struct import borrowed
+    from blfcontrol._kernel_records import borrowed
 
     @njit
     def fill(a, b):  # noqa: ANN001, ANN202

@@ -13,7 +13,7 @@ import pytest
 
 import blfcontrol as bc
 from blfcontrol import actuators, barriers, disturbances, integrators, lyapunov, sensors, trajectories
-from blfcontrol._struct import new_record
+from blfcontrol._kernel_records import new_record
 from blfcontrol.controllers import blf_core, discretize, equations
 from blfcontrol.models import kernels as model_kernels
 from blfcontrol.models import two_link

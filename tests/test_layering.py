@@ -116,3 +116,16 @@ def test_no_private_name_is_imported_across_modules() -> None:
            if target.startswith("blfcontrol") and name.startswith("_") and not name.startswith("__")
            and not target.endswith("." + name)]  # a private module itself (blfcontrol._cache) is fine
     assert not bad, "\n".join(bad)
+
+
+def test_no_module_shadows_the_standard_library() -> None:
+    """A Python started in the package's folder finds its modules first: a ``_struct.py`` there
+    broke ``import struct`` (the standard library's C helper has that name)."""
+    import sys
+    from pathlib import Path
+
+    import blfcontrol
+
+    package = Path(blfcontrol.__file__).parent
+    names = {p.stem for p in package.rglob("*.py")} | {p.name for p in package.rglob("*") if p.is_dir()}
+    assert not names & set(sys.stdlib_module_names), sorted(names & set(sys.stdlib_module_names))

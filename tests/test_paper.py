@@ -71,3 +71,11 @@ def test_halving_tolerances_changes_max_error_by_less_than_1e6() -> None:
     assert np.max(np.abs(np.abs(r.e).max(0) - np.abs(a.e).max(0))) < 1e-6
     # and the whole time series moves by no more than that either
     assert np.max(np.abs(r.e - a.e)) < 1e-6
+
+
+def test_the_torque_claim_is_judged_on_the_commanded_torque(paper_run: tuple) -> None:
+    """The applied torque is clipped to the limit, so judged on it the claim could not fail."""
+    summary, _, _ = paper_run
+    assert summary["paper_claims"]["torque_within_limit"] is True  # 8.19 N*m commanded, 10 N*m allowed
+    saturated = {**summary, "max_abs_torque_cmd": [31.0, 2.0], "max_abs_torque": [10.0, 2.0]}
+    assert bc.check_claims(saturated)["torque_within_limit"] is False

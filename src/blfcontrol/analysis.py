@@ -206,8 +206,10 @@ def check_claims(
     """
     late = summary.get(f"max_abs_error_after_{late_after:g}s_deg")
     limit = summary["torque_limit"]
+    # judged on the commanded torque: the applied one is clipped to the limit, so it always held
+    # (a run saturated 22 % of the time, 31 N*m asked of a 5 N*m motor, said "ok")
     torque_ok = all(
-        lim is None or tau <= lim * (1 + 1e-12) for tau, lim in zip(summary["max_abs_torque"], limit)
+        lim is None or tau <= lim * (1 + 1e-12) for tau, lim in zip(summary["max_abs_torque_cmd"], limit)
     )
     settle = all(
         d <= settle_rtol * max(abs(f), 1e-3)

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._struct import own_kernel
+from ._kernel_records import own_kernel
 from .controllers.base import RealtimeController
 from .controllers.blf_core import why_no_core
 from .controllers.blf_realtime import BLFRealtime

@@ -316,7 +316,7 @@ def desired_motion_rows(traj: Trajectory, t: FloatArray) -> DesiredMotion:
     """``traj`` at the times ``t`` through its compiled form (for the compiled paths' results:
     ~10x less time than the NumPy form at 60,000 rows); the NumPy form for a trajectory without
     one."""
-    from ._struct import own_kernel
+    from ._kernel_records import own_kernel
 
     if own_kernel(traj) is None:
         return traj(t)

@@ -141,7 +141,7 @@ class BLFController(OutputFeedbackController):
     Gamma: ArrayLike
     theta_hat0: ArrayLike | None = None
     #: This class's equations have a compiled form (:mod:`blfcontrol.controllers.blf_core`); a
-    #: subclass that changes them must not inherit it (see :func:`~blfcontrol._struct.own_kernel`).
+    #: subclass that changes them must not inherit it (see :func:`~blfcontrol._kernel_records.own_kernel`).
     kernel: ClassVar[int | None] = 0
 
     def __post_init__(self) -> None:

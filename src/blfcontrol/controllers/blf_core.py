@@ -23,7 +23,7 @@ import numpy as np
 from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 
-from .._struct import copy_into, new_record, own_kernel
+from .._kernel_records import copy_into, new_record, own_kernel
 from ..barriers import gain_kernel, safe_gain_kernel
 from ..errors import ConfigurationError
 from .equations import (

@@ -30,7 +30,7 @@ try:
 except ImportError:  # exported from SciPy 1.12 on; before, it is only in a private module
     ODEintWarning = Warning
 
-from .._struct import borrowed, copy_into, new_record
+from .._kernel_records import borrowed, copy_into, new_record
 from ..actuators import kernel_limits
 from ..barriers import bound_excess, bound_excess_kernel
 from ..controllers.blf_core import core_signals, pack_core, signals_dtype
@@ -135,7 +135,7 @@ def active_margin(g_old, g, active):  # noqa: ANN001, ANN201
 def explicit_work_dtype(n_ext: int, n_dense: int, m: int, n: int) -> np.dtype:
     """The scratch of :func:`integrate`: ``K`` its ``n_ext`` stages, ``F`` the ``n_dense``
     coefficients of the dense output, states, and the joints' event functions. Fields of a record,
-    not arrays the loop allocates (see :func:`~blfcontrol._struct.borrowed`)."""
+    not arrays the loop allocates (see :func:`~blfcontrol._kernel_records.borrowed`)."""
     return np.dtype([("K", np.float64, (n_ext, m)), ("F", np.float64, (n_dense, m)), ("x", np.float64, (m,)),
                      ("xn", np.float64, (m,)), ("xs", np.float64, (m,)), ("xd", np.float64, (m,)),
                      ("f", np.float64, (m,)), ("scratch", np.float64, (m,)), ("g_old", np.float64, (n,)),

@@ -16,7 +16,7 @@ import numpy as np
 from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 
-from .._struct import new_struct, own_kernel
+from .._kernel_records import new_struct, own_kernel
 from ..barriers import bound_excess, bound_excess_kernel, crossing_message
 from ..barriers import BARRIER_PARAMS
 from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, params_dtype, state_dtype

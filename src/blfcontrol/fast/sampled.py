@@ -34,7 +34,7 @@ from ..errors import BoundViolationError, ConfigurationError, nonfinite_measurem
 from ..integrators import rk4_hold_kernel
 from ..lyapunov import lyapunov_kernel
 from ..models import kernels as model_kernels
-from .._struct import borrowed, copy_into, new_struct
+from .._kernel_records import borrowed, copy_into, new_struct
 from ..records import (
     Assembling,
     column_block,
