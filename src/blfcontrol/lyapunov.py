@@ -47,17 +47,19 @@ def lyapunov_value(
     e: FloatArray,
     e_f: FloatArray,
     theta_hat: FloatArray,
-) -> float:
-    """Barrier Lyapunov function ``V``, Eq. (Vl), at one instant (true ``theta`` of ``plant``)."""
-    M = plant.mass_matrix(q)
+) -> float | FloatArray:
+    """Barrier Lyapunov function ``V``, Eq. (Vl), at one instant (true ``theta`` of ``plant``),
+    or at every row of ``(N, .)`` inputs (then an ``(N,)`` array)."""
+    M = plant.mass_matrix(q) if q.ndim == 1 else plant.mass_matrix_rows(q)  # (n, n) or (N, n, n)
     th_t = plant.theta - theta_hat  # Eq. (tildetheta)
-    gi_th = np.linalg.solve(np.asarray(controller.Gamma), th_t)
-    return float(
-        0.5 * eta_ @ M @ eta_
-        + 0.5 * e_f @ e_f
+    gi_th = np.linalg.solve(np.asarray(controller.Gamma), th_t[..., None])[..., 0]  # Gamma^-1 theta_tilde
+    V = (
+        0.5 * np.einsum("...i,...ij,...j->...", eta_, M, eta_)
+        + 0.5 * np.einsum("...i,...i->...", e_f, e_f)
         + controller.barrier.potential(e)
-        + 0.5 * th_t @ gi_th
+        + 0.5 * np.einsum("...i,...i->...", th_t, gi_th)
     )
+    return float(V) if q.ndim == 1 else V
 
 
 def chi(
@@ -121,12 +123,7 @@ def lyapunov_series(
 ) -> FloatArray:
     """``V`` of Eq. (Vl) along a run; inputs are time-major ``(N, n)`` / ``(N, p)``, output ``(N,)``."""
     eta_ = eta(e, dq_d - dq, e_f)
-    return np.array(
-        [
-            lyapunov_value(plant, controller, q[i], eta_[i], e[i], e_f[i], theta_hat[i])
-            for i in range(q.shape[0])
-        ]
-    )
+    return lyapunov_value(plant, controller, q, eta_, e, e_f, theta_hat)
 
 
 @njit(cache=True, inline="always")

@@ -228,6 +228,27 @@ class BLFController(OutputFeedbackController):
         s = self.compute(t, q, x)
         return {"e": s.e, "e_f": s.e_f, "K_e": s.K_e, "theta_hat": s.theta_hat, "tau_cmd": s.tau}
 
+    def signals_rows(self, t: FloatArray, q: FloatArray, x: FloatArray) -> dict[str, FloatArray]:
+        """:meth:`signals` at every row of a run (``t (N,)``, ``q (N, n)``, ``x (N, n + p)``), in
+        one evaluation of the same equations over the rows (they broadcast; the model's
+        regressor through :meth:`~blfcontrol.models.base.RobotModel.regressor_rows` where it has
+        one, else row by row)."""
+        n = self.model.n
+        qd = self.trajectory(t)
+        e = qd.q - q  # Eq. (e)
+        w, rho = x[:, :n], x[:, n:]
+        K_e = self.barrier.gain(e)  # Eq. (Keln) / (Ketr)
+        e_f = filter_output(e, w, self.k)  # Eq. (ef)
+        rows = getattr(self.model, "regressor_rows", None)
+        if rows is not None:
+            Y_d = rows(qd.q, qd.dq, qd.ddq)  # Eq. (prop5d)
+        else:  # a model of the protocol alone: one row at a time
+            Y_d = np.array([self.model.regressor(a, b, c) for a, b, c in zip(qd.q, qd.dq, qd.ddq)])
+        Y_d = Y_d.reshape(t.shape[0], n, self.model.p)
+        theta_hat = parameter_estimate(self.theta_hat0, self.Gamma, rho, Y_d, e)  # Eq. (hattheta)
+        tau = control_torque(Y_d, theta_hat, K_e, e, e_f, self.k)  # Eq. (tau)
+        return {"e": e, "e_f": e_f, "K_e": K_e, "theta_hat": theta_hat, "tau_cmd": tau}
+
     def realtime(
         self,
         *,

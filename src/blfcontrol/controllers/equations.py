@@ -8,6 +8,10 @@ twin to its NumPy form.
     tau   = Y_d theta_hat + K_e e - k e_f                                  Eq. (tau)
     theta_hat = theta_hat(0) + Gamma (rho + Y_d^T e),
     d rho/dt  = Y_d^T (e_f + e) - (dY_d/dt)^T e                            Eq. (hattheta)
+
+The NumPy forms of Eqs. (ef), (tau) and (hattheta) also take a run's rows (leading axes: ``e
+(N, n)``, ``Y_d (N, n, p)``, ...), so that the reference path evaluates its logged signals in one
+call rather than row by row (:meth:`~blfcontrol.controllers.BLFController.signals_rows`).
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ __all__ = [
     "parameter_estimate",
     "parameter_estimate_kernel",
     "initial_rho",
+    "matvec",
     "initial_rho_kernel",
     "stieltjes_estimate",
     "stieltjes_estimate_kernel",
@@ -60,6 +65,14 @@ def check_sampled_options(adaptation: str, filter_method: str) -> None:
     if filter_method not in FILTER_METHODS:
         raise ConfigurationError(
             f"filter_method must be one of {', '.join(map(repr, FILTER_METHODS))}, got {filter_method!r}")
+
+
+def matvec(A: FloatArray, x: FloatArray) -> FloatArray:
+    """``A x`` at one instant (``A (r, c)``, ``x (c,)``), or row by row over leading axes
+    (``A (..., r, c)`` or ``(r, c)``, ``x (..., c)``: ``(..., r)``)."""
+    if A.ndim == 2 and x.ndim == 1:
+        return A @ x
+    return np.matmul(A, x[..., None])[..., 0]
 
 
 def filter_output(e: FloatArray, w: FloatArray, k: FloatArray) -> FloatArray:
@@ -103,7 +116,7 @@ def control_torque(
     Y_d: FloatArray, theta_hat: FloatArray, K_e: FloatArray, e: FloatArray, e_f: FloatArray, k: FloatArray
 ) -> FloatArray:
     """Control input ``tau = Y_d theta_hat + K_e e - k e_f``, Eq. (tau)."""
-    return Y_d @ theta_hat + K_e * e - k * e_f
+    return matvec(Y_d, theta_hat) + K_e * e - k * e_f
 
 
 @njit(cache=True, inline="always")
@@ -139,7 +152,7 @@ def parameter_estimate(
     theta_hat0: FloatArray, Gamma: FloatArray, rho: FloatArray, Y_d: FloatArray, e: FloatArray
 ) -> FloatArray:
     """Velocity-free estimate ``theta_hat = theta_hat(0) + Gamma (rho + Y_d^T e)``, Eq. (hattheta)."""
-    return theta_hat0 + Gamma @ (rho + Y_d.T @ e)
+    return theta_hat0 + matvec(Gamma, rho + matvec(np.swapaxes(Y_d, -1, -2), e))
 
 
 @njit(cache=True, inline="always")

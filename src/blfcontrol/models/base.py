@@ -9,6 +9,9 @@ Eq. (prop5). The same object serves as the plant (with its true ``theta``) and, 
 :meth:`RobotModel.regressor`, as the controller's model structure (which never sees ``theta``).
 
 Shapes: ``q, dq, ddq: (n,)``; ``mass_matrix: (n, n)``; ``regressor: (n, p)``; ``theta: (p,)``.
+Along a run, :meth:`RobotModel.mass_matrix_rows` and :meth:`RobotModel.regressor_rows` take
+``(N, n)`` rows and give ``(N, n, n)`` and ``(N, n, p)`` (one row at a time unless the model's
+own forms broadcast over leading axes, as the two-link arm's do: :func:`matrix_of`).
 Units: rad, rad/s, rad/s^2, N*m.
 """
 
@@ -22,7 +25,20 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["RobotModel"]
+__all__ = ["RobotModel", "matrix_of"]
+
+
+def matrix_of(rows: list[list[object]], shape: tuple[int, ...]) -> FloatArray:
+    """The matrix whose entries are ``rows`` (numbers, or arrays of ``shape``: the leading axes of
+    a run's rows), shape ``shape + (len(rows), len(rows[0]))``; each entry written once by the
+    model, whether it is evaluated at one instant (``shape == ()``) or at every row."""
+    if shape == ():
+        return np.array(rows, dtype=float)
+    out = np.empty((*shape, len(rows), len(rows[0])))
+    for i, row in enumerate(rows):
+        for j, v in enumerate(row):
+            out[..., i, j] = v
+    return out
 
 
 class RobotModel(ABC):
@@ -89,6 +105,16 @@ class RobotModel(ABC):
     @abstractmethod
     def regressor(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
         """Regression matrix ``Y(q, dq, ddq)``, shape ``(n, p)``, Eq. (prop5)."""
+
+    def mass_matrix_rows(self, q: FloatArray) -> FloatArray:
+        """:meth:`mass_matrix` at every row of ``q (N, n)``: ``(N, n, n)`` (one row at a time here;
+        a model whose form broadcasts over leading axes overrides this with it)."""
+        return np.array([self.mass_matrix(row) for row in q]).reshape(q.shape[0], self.n, self.n)
+
+    def regressor_rows(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
+        """:meth:`regressor` at every row of ``(N, n)`` inputs: ``(N, n, p)`` (one row at a time
+        here; a model whose form broadcasts over leading axes overrides this with it)."""
+        return np.array([self.regressor(a, b, c) for a, b, c in zip(q, dq, ddq)]).reshape(q.shape[0], self.n, self.p)
 
     def regressor_dot(
         self, q: FloatArray, dq: FloatArray, ddq: FloatArray, dddq: FloatArray

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import vector
 from ..errors import ConfigurationError
-from .base import RobotModel
+from .base import RobotModel, matrix_of
 
 FloatArray = NDArray[np.float64]
 
@@ -92,10 +92,13 @@ class TwoLinkArm(RobotModel):
         return TwoLinkArm(theta)
 
     def mass_matrix(self, q: FloatArray) -> FloatArray:
+        """``M(q)``, shape (2, 2) (``(..., 2, 2)`` for ``q (..., 2)``: every row of a run)."""
         p1, p2, p3 = self.theta[0], self.theta[1], self.theta[2]
-        c2 = cos(q[1])
+        c2 = np.cos(q[..., 1])
         m12 = p2 + p3 * c2
-        return np.array([[p1 + 2.0 * p3 * c2, m12], [m12, p2]])
+        return matrix_of([[p1 + 2.0 * p3 * c2, m12], [m12, p2]], c2.shape)
+
+    mass_matrix_rows = mass_matrix  # the form above broadcasts over a run's rows
 
     def coriolis(self, q: FloatArray, dq: FloatArray) -> FloatArray:
         p3 = self.theta[2]
@@ -111,16 +114,20 @@ class TwoLinkArm(RobotModel):
         return self.theta[3:5] * dq
 
     def regressor(self, q: FloatArray, dq: FloatArray, ddq: FloatArray) -> FloatArray:
-        """``Y(q, dq, ddq)``, shape (2, 5), Eq. (prop5); see the module text for its entries."""
-        c2, s2 = cos(q[1]), sin(q[1])
-        v1, v2 = dq[0], dq[1]
-        a1, a2 = ddq[0], ddq[1]
-        return np.array(
+        """``Y(q, dq, ddq)``, shape (2, 5), Eq. (prop5); see the module text for its entries
+        (``(..., 2, 5)`` for inputs ``(..., 2)``: every row of a run)."""
+        c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
+        v1, v2 = dq[..., 0], dq[..., 1]
+        a1, a2 = ddq[..., 0], ddq[..., 1]
+        return matrix_of(
             [
                 [a1, a2, c2 * (2.0 * a1 + a2) - s2 * (2.0 * v1 * v2 + v2 * v2), v1, 0.0],
                 [0.0, a1 + a2, c2 * a1 + s2 * v1 * v1, 0.0, v2],
-            ]
+            ],
+            c2.shape,
         )
+
+    regressor_rows = regressor  # the form above broadcasts over a run's rows
 
     def regressor_dot(
         self, q: FloatArray, dq: FloatArray, ddq: FloatArray, dddq: FloatArray
