@@ -391,12 +391,18 @@ def test_user_barriers_that_break_the_contract_are_refused_or_run_on_the_referen
 
 
 @pytest.mark.parametrize("fast", [None, False])
-@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+@pytest.mark.parametrize("mode", ["continuous", "sampled", "LSODA"])
 def test_a_huge_disturbance_stops_the_run_as_non_finite_on_every_path(fast, mode: str) -> None:  # noqa: ANN001
     """A 1e300 N*m pulse: ZeroDivisionError in the compiled integrator, TypeError on the reference;
-    now the run stops where the state leaves the reals and keeps what came before."""
+    now the run stops where the state leaves the reals and keeps what came before. With LSODA
+    (mode "LSODA": continuous) the reference path retried a NaN derivative without end and the
+    compiled one said "illegal input" (its norms of a 1e300 derivative overflow)."""
     pulse = bc.TorqueDisturbance(joints=(1,), torque=[1e300], start=0.05, end=0.1)
-    r = bc.simulate(bc.paper_scenario().replace(duration=0.2, mode=mode, disturbances=(pulse,)), fast=fast)
+    sc = bc.paper_scenario().replace(duration=0.2, mode="sampled" if mode == "sampled" else "continuous",
+                                     disturbances=(pulse,))
+    if mode == "LSODA":
+        sc = sc.replace(solver=bc.SolverOptions(method="LSODA"))
+    r = bc.simulate(sc, fast=fast)
     assert not r.completed and "non-finite" in r.status
     assert 0.04 < r.t[-1] <= 0.06 and np.isfinite(r.q).all()
 

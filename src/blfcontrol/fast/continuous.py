@@ -409,6 +409,8 @@ def first_event_row(t, X, start, stop, tkind, tprm, lower_ev, upper_ev, Q, g_old
 
 
 #: Fewest output rows in a piece of a CVODE run (a short run needs no 200 of them).
+#: Beyond this a derivative's square overflows a double: LSODA's norms of it are not finite.
+_SQRT_MAX = float(np.sqrt(np.finfo(float).max))
 CVODE_PIECE = 1000
 
 #: Output rows per call of ``odeint`` (progress is reported between calls). Each call restarts
@@ -432,7 +434,7 @@ class _Interrupt:
     SIGNALS = ("SIGINT", "SIGTERM")
 
     def __init__(self) -> None:
-        self.flag = np.zeros(1)
+        self.flag = np.zeros(2)  # [interrupted, the right-hand side was not finite (set by lsoda_rhs)]
         self._old: dict[int, object] = {}
         self._got: list[int] = []
 
@@ -591,6 +593,7 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                     times = np.append(times, tb)  # to the segment's end, off the grid
                 if times.size < 2:
                     break
+                stop.flag[1] = 0.0
                 Y, info = solve(x, times)
                 nst = info["nst"]
                 ok = info["message"] == "Integration successful."
@@ -604,6 +607,11 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                 nonfinite = not finite.all()  # LSODA can accept a step of NaN: keep the rows before it
                 if nonfinite:
                     k, ok = int(np.argmin(finite)), False
+                # failed after a trial state left the reals, or on a derivative whose square overflows
+                # LSODA's norms (a 1e300 N*m pulse: "illegal input" at its first step): not finite
+                if not ok and not nonfinite and not stop.hit:
+                    last, t_last = (Y[k], float(times[k])) if k > 0 else (x, t_now)
+                    nonfinite = stop.flag[1] != 0.0 or not np.max(np.abs(f(last, t_last))) < _SQRT_MAX
                 X[rows:rows + k] = Y[1:1 + k]
                 row_steps[rows:rows + k] = steps + nst[:k]
                 if bounded:
@@ -811,6 +819,12 @@ def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_d
         _rhs_of_table(t, borrowed(x), borrowed(dx), tab, model, carray(sundials.voidptr(tab[_U_PRM]), 1, prm_dt)[0],
                       carray(sundials.voidptr(tab[_U_BPRM]), tab[_U_N], b_dt),
                       carray(sundials.voidptr(tab[_U_WK]), 1, wk_dt)[0], carray(sundials.voidptr(tab[_U_SIG]), 1, sig_dt)[0])
+        if tab[_U_STOP] != 0:
+            for j in range(dx.shape[0]):
+                if not math.isfinite(dx[j]):  # a trial state that left the reals: said (the stop flag's
+                    _floats(tab[_U_STOP], 2)[1] = 1.0  # second entry) and made inf, which fails LSODA's
+                    dx[:] = np.inf  # error test (it can accept a NaN, or stop on it as "illegal input")
+                    return
 
     @cfunc(_CV_SIG, cache=True)
     def cv_roots(t, y, gout, user_data):  # noqa: ANN001, ANN202
