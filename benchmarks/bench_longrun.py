@@ -16,8 +16,9 @@ import subprocess
 import sys
 
 CHILD = r"""
-import json, resource, sys, time
+import json, os, resource, sys, time
 import numpy as np
+os.environ.setdefault("BLFCONTROL_COLD_RUN", "compile")  # this times the compiled path: a first run compiles
 import blfcontrol as bc
 minutes = float(sys.argv[1])
 sc = bc.load_scenario("paper_encoder16").replace(duration=60.0 * minutes, output_dt=minutes / 600.0)

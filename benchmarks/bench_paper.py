@@ -25,6 +25,8 @@ Run: ``python benchmarks/bench_paper.py [--duration 60]``.
 
 from __future__ import annotations
 
+import os
+
 import argparse
 import gc
 import statistics
@@ -33,6 +35,8 @@ import time
 import numpy as np
 from numba import njit
 from scipy.integrate import solve_ivp
+
+os.environ.setdefault("BLFCONTROL_COLD_RUN", "compile")  # this times the compiled paths: a first run compiles
 
 import blfcontrol as bc
 

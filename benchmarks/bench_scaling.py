@@ -7,7 +7,11 @@ Run: ``python benchmarks/bench_scaling.py``.
 
 from __future__ import annotations
 
+import os
+
 import time
+
+os.environ.setdefault("BLFCONTROL_COLD_RUN", "compile")  # this times the compiled paths: a first run compiles
 
 import blfcontrol as bc
 

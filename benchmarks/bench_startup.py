@@ -4,7 +4,11 @@ SciPy script in the same run.
 The anchor is ``python benchmarks/plain_scipy.py``: ``import numpy, scipy``, the paper's 60 s as a
 NumPy right-hand side under ``odeint`` (LSODA), nothing compiled. Each blfcontrol command is run
 as a new process twice: **cold**, with an empty ``NUMBA_CACHE_DIR`` (the first run after
-installing: it compiles), then **warm** (the same cache: a later run). Measured:
+installing), then **warm** (the same cache: a later run). A cold run takes the reference path and
+starts the compiled code's build in a process of its own (``blfcontrol.compiling``'s cold-run
+policy); the warm runs start once that build has ended, and the table gives the seconds it went on
+after the cold run had returned (no user waits for them, but a later run before they end takes
+the reference path again). Measured:
 
 - ``blfcontrol --help`` and ``blfcontrol scenarios`` (warm only: they compile nothing);
 - ``blfcontrol run paper``, ``run paper_sampled`` and a URDF arm's run (``run ur5 --duration 2``),
@@ -28,6 +32,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 PLAIN = [sys.executable, str(HERE / "plain_scipy.py")]
+
+WAIT = [sys.executable, "-c", "from blfcontrol.cold_run import wait_for_background_build as w; w()"]
 
 REALTIME = r"""
 import time
@@ -76,15 +82,17 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_startup_") as tmp:
         tmp_path = Path(tmp)
         plain = min(wall(PLAIN, base_env)[0] for _ in range(args.rounds))
-        rows: list[tuple[str, float | None, float]] = []
+        rows: list[tuple[str, float | None, float, float]] = []
 
         def measure(label: str, cmd: list[str], *, cold: bool = True) -> None:
             cache = tmp_path / f"cache_{len(rows)}"
             env = dict(base_env, NUMBA_CACHE_DIR=str(cache))
             t_cold = wall(cmd, env)[0] if cold else None
+            built = wall(WAIT, env)[0] if cold else 0.0  # the background build the cold run started
             t_warm = min(wall(cmd, env)[0] for _ in range(args.rounds))
-            rows.append((label, t_cold, t_warm))
-            print(f"  {label}: cold {'-' if t_cold is None else f'{t_cold:.2f} s'}, warm {t_warm:.2f} s", flush=True)
+            rows.append((label, t_cold, t_warm, built))
+            print(f"  {label}: cold {'-' if t_cold is None else f'{t_cold:.2f} s'}, background build went on "
+                  f"{built:.1f} s, warm {t_warm:.2f} s", flush=True)
 
         out = str(tmp_path / "out")
         measure("blfcontrol --help", [exe, "--help"], cold=False)
@@ -101,10 +109,10 @@ def main() -> None:
 
     print(f"\nwhole-process wall times on {cpu_name()}, {os.cpu_count()} cores; plain SciPy script "
           f"(the anchor): {plain:.2f} s")
-    print(f"{'command':<42} {'cold':>8} {'x plain':>8} {'warm':>8} {'x plain':>8}")
-    for label, t_cold, t_warm in rows:
+    print(f"{'command':<42} {'cold':>8} {'x plain':>8} {'warm':>8} {'x plain':>8} {'build after [s]':>16}")
+    for label, t_cold, t_warm, built in rows:
         c = f"{t_cold:8.2f} {t_cold / plain:7.1f}x" if t_cold is not None else f"{'-':>8} {'-':>8}"
-        print(f"{label:<42} {c} {t_warm:8.2f} {t_warm / plain:7.2f}x")
+        print(f"{label:<42} {c} {t_warm:8.2f} {t_warm / plain:7.2f}x {built:16.1f}")
     for name, (made, worst) in zip(("cold", "warm"), rt):
         print(f"realtime() of paper_sampled, {name}: returns after {made:.2f} s; slowest of the next 1000 "
               f"step() calls {worst:.3f} ms")

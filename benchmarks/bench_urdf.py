@@ -27,6 +27,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+os.environ.setdefault("BLFCONTROL_COLD_RUN", "compile")  # this times the compiled paths: a first run compiles
+
 import blfcontrol as bc
 from bench_paper import step_median_us, timed  # the same timing as the paper's benchmark
 from blfcontrol.integrators import rk4_hold

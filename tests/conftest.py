@@ -13,8 +13,13 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-import blfcontrol as bc
-from blfcontrol.cli import cli
+# The suite's runs compile what they need at once, as before the cold-run policy (its own tests
+# in test_compiling.py set it): which path a test's first run takes must not depend on whether
+# this machine's cache was warm. Set before the package is imported; subprocesses inherit it.
+os.environ.setdefault("BLFCONTROL_COLD_RUN", "compile")
+
+import blfcontrol as bc  # noqa: E402
+from blfcontrol.cli import cli  # noqa: E402
 
 
 def simulate_with_sigint(sc: bc.Scenario, after_s: float = 1.0) -> bc.SimResult:

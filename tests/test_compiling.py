@@ -133,5 +133,105 @@ def test_the_loops_are_given_the_two_link_arm_as_none(monkeypatch) -> None:  # n
 
         monkeypatch.setattr(module, name, spy)
     bc.simulate(bc.load_scenario("paper_sampled").replace(duration=0.002))
-    bc.simulate(bc.paper_scenario().replace(duration=0.01))
+    bc.simulate(bc.paper_scenario().replace(duration=0.01, solver=bc.SolverOptions(method="DOP853")))  # the compiled pair's
     assert seen == {"run_chunk": None, "integrate": None}
+
+
+def test_a_cold_run_takes_the_reference_path_and_the_next_one_compiles(monkeypatch) -> None:  # noqa: ANN001
+    """Under the default cold-run policy, a run whose compiled code is not built takes the
+    reference path, says why in meta, and agrees with the compiled run (both converged far below
+    1e-9 rad: LSODA at rtol 1e-9 against Radau at 1e-12 moved 2.7e-10 rad); the process's next
+    such run compiles. Not built is made certain by refusing every compile (a built loop loads
+    without any), and a run that is built takes the compiled path under the same policy."""
+    from blfcontrol import cold_run as compiling
+
+    sc = bc.paper_scenario().replace(duration=2.0, solver=bc.SolverOptions(method="LSODA"))
+    built = bc.simulate(sc)  # the suite's policy compiles: the compiled code is built from here on
+    assert built.meta["path"] == "fast"
+    monkeypatch.setenv(compiling.COLD_RUN_ENV, "reference")
+    monkeypatch.setitem(compiling._state, "reference_runs", 0)  # noqa: SLF001 -- a fresh process's count
+    again = bc.simulate(sc)  # built: loaded, nothing to refuse
+    assert again.meta["path"] == "fast" and compiling._state["reference_runs"] == 0  # noqa: SLF001
+    np.testing.assert_array_equal(again.q, built.q)
+
+    def refuse(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202 -- as a compile of the loop would be
+        raise compiling.NotBuilt("integrate")
+
+    import blfcontrol.fast.continuous as fc
+
+    monkeypatch.setattr(fc, "_lsoda", refuse)
+    cold = bc.simulate(sc)
+    assert cold.meta["path"] == "reference" and cold.meta["path_reason"] == compiling.NOT_BUILT
+    assert compiling._state["reference_runs"] == 1  # noqa: SLF001
+    np.testing.assert_allclose(cold.q, built.q, rtol=0, atol=1e-9)
+    assert not compiling.reference_first(sc)  # the next run compiles
+    monkeypatch.setitem(compiling._state, "reference_runs", 0)  # noqa: SLF001
+    assert compiling.reference_first(sc)
+    long = sc.replace(duration=3600.0)  # an hour: the reference path would take longer than a compile
+    assert compiling.reference_estimate(long) > compiling.COMPILE_ESTIMATE_S and not compiling.reference_first(long)
+    with compiling.compiling_allowed():
+        assert not compiling.reference_first(sc)
+    monkeypatch.setenv(compiling.COLD_RUN_ENV, "compile")
+    assert not compiling.reference_first(sc)
+    monkeypatch.setenv(compiling.COLD_RUN_ENV, "later")
+    import pytest
+
+    with pytest.raises(bc.ConfigurationError, match="BLFCONTROL_COLD_RUN='later' is not one of reference, compile"):
+        compiling.reference_first(sc)
+
+
+def test_refusing_to_compile_stops_a_compile_before_it_starts_and_only_in_its_thread() -> None:
+    """refusing_to_compile raises NotBuilt when a compile would start (the function is then not
+    compiled: it compiles normally afterwards), lets a loaded or compiled function run, and
+    refuses nothing in another thread; watching() sees no compile in a refused one."""
+    import threading
+
+    import pytest
+    from numba import njit
+
+    from blfcontrol.cold_run import NotBuilt, refusing_to_compile
+
+    @njit
+    def fresh(x):  # noqa: ANN001, ANN202 -- no cache holds it: calling it compiles
+        return x * 3.0
+
+    starts: list[int] = []
+    with watching(lambda: starts.append(1)) as spent, refusing_to_compile(), pytest.raises(NotBuilt):
+        fresh(1.0)
+    assert starts == [] and spent[0] == 0.0 and not fresh.signatures
+    other: list[float] = []
+    with refusing_to_compile():
+        worker = threading.Thread(target=lambda: other.append(fresh(2.0)))
+        worker.start()
+        worker.join()
+        assert other == [6.0]  # compiled in the other thread
+        assert fresh(1.0) == 3.0  # compiled now: a call, no compile
+
+
+def test_a_background_build_holds_the_lock_from_the_start(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+    """build_in_background takes the build's lock before it returns and hands it to the process
+    it starts: a second start is refused at once, and wait_for_background_build returns when
+    the process has ended (here a stand-in that only sleeps)."""
+    import os
+    import time as _time
+
+    from blfcontrol import cold_run as compiling
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))  # a lock of this test's own
+    real_popen = subprocess.Popen
+    started: list[list[str]] = []
+
+    def sleeper(cmd, **kw):  # noqa: ANN001, ANN003, ANN202 -- the build's process, minus the build
+        started.append(cmd)
+        return real_popen([sys.executable, "-c", "import time; time.sleep(1.0)"], **kw)
+
+    monkeypatch.setattr(subprocess, "Popen", sleeper)
+    t0 = _time.perf_counter()
+    assert compiling.build_in_background(["paper"]) is True
+    assert compiling.build_in_background(["paper"]) is False  # the first one's lock is held
+    assert started[0][-3:] == ["compile", "--background", "paper"] and len(started) == 1
+    waited = compiling.wait_for_background_build()
+    assert _time.perf_counter() - t0 >= 0.9 and waited > 0.0  # it waited for the sleeper's end
+    assert compiling.build_in_background(["paper"]) is True  # free again
+    compiling.wait_for_background_build()
+    assert os.environ["NUMBA_CACHE_DIR"].endswith("cache")

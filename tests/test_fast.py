@@ -222,7 +222,7 @@ def test_one_compiled_integrator_with_and_without_saturation(monkeypatch: pytest
     and unsaturated runs share one compiled integrator (a read-only argument is a compile of its own)."""
     import blfcontrol.fast.continuous as fc
 
-    sc = bc.paper_scenario().replace(duration=0.01)
+    sc = bc.paper_scenario().replace(duration=0.01, solver=bc.SolverOptions(method="DOP853"))  # the compiled pairs' loop
     assert not sc.actuator.limit_for(sc.n).flags.writeable  # what the kernels must not be given
     saturated = _argument_types(monkeypatch, fc, "integrate", lambda: bc.simulate(sc))
     ideal = _argument_types(monkeypatch, fc, "integrate", lambda: bc.simulate(sc.replace(actuator=bc.IdealActuator())))

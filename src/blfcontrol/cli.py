@@ -142,8 +142,9 @@ _TERMINATED: list[bool] = []
 
 
 #: Said when a run starts compiling (the first after installing or editing the package).
-COMPILING_NOTE = ("note: compiling the compiled path (once after installing or editing the package: 25-40 s on "
-                  "2 cores; later runs load it from the cache; 'blfcontrol compile' does it ahead)")
+COMPILING_NOTE = ("note: compiling (once after installing or editing the package: a few seconds for the reference "
+                  "path's kernels, 15-40 s a compiled path on 2 cores; later runs load it from the cache; "
+                  "'blfcontrol compile' does it ahead)")
 
 
 def _say_compiling() -> None:
@@ -181,13 +182,32 @@ def _simulate(sc, quiet: bool):  # noqa: ANN001, ANN202
         if old is not None:
             signal.signal(signal.SIGTERM, old)
     if compiled[0] >= 1.0 and not quiet:  # the first run's wall time is mostly this: say how much
-        click.echo(f"note: {compiled[0]:.0f} s of this run compiled the compiled path", err=True)
+        click.echo(f"note: {compiled[0]:.0f} s of this run was compiling", err=True)
     if terminated:
         result.meta["status"] = str(result.meta.get("status", "")).replace("(Ctrl-C)", "(SIGTERM)")
-    if result.meta.get("path") == "reference":  # say so: it can be a hundred times slower
+    from .cold_run import NOT_BUILT
+
+    if result.meta.get("path") == "reference" and result.meta.get("path_reason") != NOT_BUILT:
+        # say so: it can be a hundred times slower (a run whose code is not built: _build_later)
         click.echo(f"note: {sc.name} / {sc.controller.label} ran on the reference (NumPy) path: "
                    f"{result.meta.get('path_reason')}", err=True)
     return result
+
+
+def _build_later(results: list, scenarios: list[str], root: Path | None, quiet: bool) -> None:  # noqa: ANN001
+    """After a command whose runs took the reference path because their compiled code was not
+    built (:data:`~blfcontrol.simulate.NOT_BUILT`): build it in a process of its own, for the
+    next runs, and say so."""
+    from .cold_run import NOT_BUILT, build_in_background
+
+    if not any(r.meta.get("path_reason") == NOT_BUILT for r in results):
+        return
+    started = build_in_background(scenarios, root)
+    if not quiet:
+        click.echo("note: the compiled code of this run was not built yet, so it ran on the reference path; "
+                   + ("it is being built in the background (15-40 s of one core) for later runs" if started else
+                      "another process is building it") + " ('blfcontrol compile' builds it in the foreground)",
+                   err=True)
 
 
 @cli.command()
@@ -220,6 +240,7 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
         summary = write_report(result, tmp, scenario=sc, late_after=late,
                                late_band_deg=0.05 if is_paper else None, claims=is_paper and late == 30.0,
                                exports=export, figure=not no_figure)
+    _build_later([result], [scenario], root, quiet)
     if not quiet:
         click.echo(format_summary(summary, late_after=late))
         extra = "".join(f", result.{fmt}" for fmt in dict.fromkeys(export))
@@ -295,6 +316,7 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
                                title=" vs ".join(dict.fromkeys(r.meta["scenario"] for r in results)))
             atomic_write(tmp / "compare.png", lambda fh: write_png(fig, fh))
         write_json(tmp / "compare.json", rows)
+    _build_later(results, list(scenarios), root, quiet)
     if not quiet:
         click.echo(format_compare(rows, run_labels(results)))
         click.echo(f"wrote {out}/{'' if no_figure else 'compare.png, '}compare.json and one folder per run")
@@ -449,13 +471,19 @@ def list_sweeps() -> None:
 @click.argument("scenarios", metavar="[SCENARIO...]", nargs=-1)
 @click.option("--root", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
               help="Refuse scenario files, and paths named in them, outside this folder.")
-def compile_cmd(scenarios: tuple[str, ...], root: Path | None) -> None:
+@click.option("--background", is_flag=True, hidden=True,
+              help="As started by a run whose compiled code was not built: quiet, and only one at a time a cache.")
+def compile_cmd(scenarios: tuple[str, ...], root: Path | None, background: bool) -> None:
     """Build the compiled code's cache for SCENARIO... (default: paper, paper_sampled) ahead of
     time: their runs and their real-time controllers, so that no later run and no real-time
     step() waits for a compile. Each compiled path is built once; a later call loads it."""
     from .compiling import DEFAULT_SCENARIOS, compile_ahead
     from .scenario_file import load_scenarios
 
+    if background:  # started by a run (compiling.build_in_background), which handed it the build's lock
+        for name in scenarios:
+            compile_ahead(load_scenarios(name, root=root))
+        return
     runs = [sc for name in (scenarios or DEFAULT_SCENARIOS) for sc in load_scenarios(name, root=root)]
     click.echo(f"compiling the compiled paths of {len(runs)} scenario(s); the first build takes 25-40 s a "
                "path on 2 cores", err=True)

@@ -11,10 +11,13 @@ waits for it.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from typing import Any
+
+from . import cold_run
 
 __all__ = ["DEFAULT_SCENARIOS", "compile_ahead", "watching"]
 
@@ -35,18 +38,21 @@ def watching(on_start: Callable[[], None] | None = None) -> Iterator[list[float]
 
     class _Listener(event.Listener):
         def on_start(self, ev: Any) -> None:  # noqa: ANN401
+            if threading.get_ident() in cold_run.REFUSING:  # refused (cold_run.refusing_to_compile): no compile
+                return
             if not times and on_start is not None:
                 on_start()
             times.append(time.perf_counter())
 
         def on_end(self, ev: Any) -> None:  # noqa: ANN401
-            times.append(time.perf_counter())
+            if threading.get_ident() not in cold_run.REFUSING:
+                times.append(time.perf_counter())
 
     with event.install_listener("numba:compile", _Listener()):
         try:
             yield spent
         finally:
-            spent[0] = max(times) - min(times) if times else 0.0
+            spent[0] = max(times) - min(times) if len(times) > 1 else 0.0
 
 
 def compile_ahead(scenarios: Iterable[Any] = DEFAULT_SCENARIOS, *,
@@ -67,16 +73,17 @@ def compile_ahead(scenarios: Iterable[Any] = DEFAULT_SCENARIOS, *,
     from .simulate import simulate
 
     done: list[tuple[str, float]] = []
-    for item in scenarios:
-        runs = [item] if isinstance(item, Scenario) else load_scenarios(item)
-        for sc in runs:
-            label = f"{sc.name} / {sc.controller.label} ({sc.mode})"
-            short = 2.0 / sc.rate_hz if sc.mode == "sampled" else 0.01
-            with watching() as spent:
-                simulate(sc.replace(duration=min(short, sc.duration)))
-                if sc.controller.kind == "blf":  # its real-time controller: both calls (CompiledRealtime._warm_up)
-                    realtime(sc.build_controller())
-            done.append((label, spent[0]))
-            if progress is not None:
-                progress(label, spent[0])
+    with cold_run.compiling_allowed():  # building is the point here: no cold run takes the reference path
+        for item in scenarios:
+            runs = [item] if isinstance(item, Scenario) else load_scenarios(item)
+            for sc in runs:
+                label = f"{sc.name} / {sc.controller.label} ({sc.mode})"
+                short = 2.0 / sc.rate_hz if sc.mode == "sampled" else 0.01
+                with watching() as spent:
+                    simulate(sc.replace(duration=min(short, sc.duration)))
+                    if sc.controller.kind == "blf":  # its real-time controller: both calls (CompiledRealtime._warm_up)
+                        realtime(sc.build_controller())
+                done.append((label, spent[0]))
+                if progress is not None:
+                    progress(label, spent[0])
     return done

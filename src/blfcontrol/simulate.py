@@ -35,6 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
+from . import cold_run
+from .cold_run import NOT_BUILT
 from .analysis import figure_keys, summarize
 from .barriers import bound_excess
 from .controllers.base import FullStateController
@@ -72,7 +74,7 @@ from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["BOUND_EVENT_MARGIN", "run_figures", "simulate"]
+__all__ = ["BOUND_EVENT_MARGIN", "NOT_BUILT", "run_figures", "simulate"]
 
 ProgressCallback = Callable[[float], None]
 
@@ -127,14 +129,25 @@ def simulate(
             "solver.method = 'CVODE' runs on the compiled path only (SUNDIALS' CVODE fed the compiled right-hand "
             f"side), and this run takes the reference path ({'fast=False' if fast is False else why_not}): choose "
             "'LSODA' (also stiff-capable) or 'BDF' for it")
+    reason = "fast=False" if fast is False else why_not
+    result = None
     if compiled:
-        result = (compiled_sampled if scenario.mode == "sampled" else compiled_continuous)(scenario, progress, ctrl)
-    elif scenario.mode == "sampled":
-        result = _simulate_sampled(scenario, progress, ctrl)
-    else:
-        result = _simulate_continuous(scenario, progress, ctrl)
+        run_compiled = compiled_sampled if scenario.mode == "sampled" else compiled_continuous
+        if fast is None and cold_run.reference_first(scenario):
+            # the compiled code may not be built yet: a compile (15-40 s) would cost far more than
+            # the reference path's run, so this process's first such run takes the reference path
+            try:
+                with cold_run.refusing_to_compile():
+                    result = run_compiled(scenario, progress, ctrl)
+            except cold_run.NotBuilt:
+                cold_run.took_reference()
+                compiled, reason = False, NOT_BUILT
+        else:
+            result = run_compiled(scenario, progress, ctrl)
+    if result is None:
+        result = (_simulate_sampled if scenario.mode == "sampled" else _simulate_continuous)(scenario, progress, ctrl)
     result.meta["path"] = "fast" if compiled else "reference"
-    result.meta["path_reason"] = None if compiled else ("fast=False" if fast is False else why_not)
+    result.meta["path_reason"] = None if compiled else reason
     if progress is not None and not was_interrupted(result):
         progress(1.0)
     result.meta["wall_time_s"] = time.perf_counter() - wall0
@@ -219,9 +232,9 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
 
         def rhs(t: float, X: FloatArray, forward=forward, tau_ext=tau_ext) -> FloatArray:
             if not math.isfinite(X.sum()):  # a trial state that left the reals: the model's math
-                if math.isnan(nonfinite_at[0]):  # would raise (cos(inf)); the solver rejects NaN
+                if math.isnan(nonfinite_at[0]):  # would raise (cos(inf)); the solver rejects the step
                     nonfinite_at[0] = t
-                return np.full(X.shape, np.nan)
+                return np.full(X.shape, np.inf)  # inf, not NaN: LSODA can go on forever on NaN; inf fails its error test
             q = X[:n]
             dq = X[n : 2 * n]
             if full_state:
@@ -233,13 +246,16 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
                 next_report[0] = t + report_every
                 progress(min(t / T, 1.0))
             dX = np.concatenate([dq, ddq, dxc])
-            if not math.isfinite(dX.sum()):  # a NaN or inf anywhere makes the sum non-finite
+            # a NaN or inf anywhere, or an entry whose square overflows (an integrator's norm of it:
+            # LSODA's first step from a 1e300 derivative stepped without end), is not finite
+            if not math.isfinite(dX @ dX):
                 if t == a and np.array_equal(X, x):
                     raise _NoStart  # the derivative at the segment's start (see below)
                 if math.isnan(nonfinite_at[0]):
                     # the solver rejects such steps and gives up with its partial solution, which
                     # is kept (see below)
                     nonfinite_at[0] = t
+                dX[:] = np.inf  # as above (a NaN left LSODA, the default, retrying without end)
             return dX
 
         def make_event(i: int) -> Callable[[float, FloatArray], float]:
@@ -373,14 +389,17 @@ def _collect_continuous(scenario: Scenario, ctrl, t: FloatArray, X: FloatArray) 
     dq = np.ascontiguousarray(X[:, n : 2 * n])
     xc = X[:, 2 * n :]
     full_state = isinstance(ctrl, FullStateController)
-    rows = [
-        ctrl.signals(float(t[j]), q[j], dq[j], xc[j]) if full_state else ctrl.signals(float(t[j]), q[j], xc[j])
-        for j in range(N)
-    ]
-    sig = {key: np.array([r[key] for r in rows]) for key in ("e_f", "K_e", "tau_cmd", "theta_hat")}
+    if hasattr(ctrl, "signals_rows") and not full_state:  # every row in one evaluation
+        sig = ctrl.signals_rows(t, q, np.ascontiguousarray(xc))
+    else:
+        rows = [
+            ctrl.signals(float(t[j]), q[j], dq[j], xc[j]) if full_state else ctrl.signals(float(t[j]), q[j], xc[j])
+            for j in range(N)
+        ]
+        sig = {key: np.array([r[key] for r in rows]) for key in ("e_f", "K_e", "tau_cmd", "theta_hat")}
     if sig["theta_hat"].ndim == 1:
         sig["theta_hat"] = sig["theta_hat"].reshape(N, 0)
-    tau = np.array([scenario.actuator.apply(row) for row in sig["tau_cmd"]]).reshape(N, n)
+    tau = np.asarray(scenario.actuator.apply(sig["tau_cmd"]), dtype=float).reshape(N, n)  # per joint: rows broadcast
     if not (np.all(np.isfinite(X)) and np.all(np.isfinite(sig["tau_cmd"]))):
         raise SimulationError("the closed loop produced a non-finite value")
     return make_result(scenario, ctrl, t, q, dq, sig["e_f"], sig["K_e"], sig["theta_hat"], sig["tau_cmd"], tau)

@@ -409,9 +409,9 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
     """Simulate run ``i`` and return its table row (inputs, figures, seed, wall time)."""
     from .analysis import summarize
     from .records import was_interrupted
-    from .simulate import run_figures, simulate
-
+    from .cold_run import compiling_allowed
     from .errors import BlfControlError
+    from .simulate import run_figures, simulate
 
     w0 = time.perf_counter()
     try:
@@ -429,13 +429,14 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
                    wall_s=time.perf_counter() - w0)
         return row
     try:
-        if spec.timeseries:  # the whole run, kept
-            r = simulate(sc)
-            if was_interrupted(r):
-                raise KeyboardInterrupt  # (serial sweeps) a partial run is no row: the sweep stops, resumable
-            s = summarize(r, late_after=spec.late_after_s)
-        else:  # only the row's figures (the compiled sampled loop computes them without a log)
-            s = run_figures(sc, late_after=spec.late_after_s)
+        with compiling_allowed():  # a sweep's many runs: compiled at once, not a first run on the reference path
+            if spec.timeseries:  # the whole run, kept
+                r = simulate(sc)
+                if was_interrupted(r):
+                    raise KeyboardInterrupt  # (serial sweeps) a partial run is no row: the sweep stops, resumable
+                s = summarize(r, late_after=spec.late_after_s)
+            else:  # only the row's figures (the compiled sampled loop computes them without a log)
+                s = run_figures(sc, late_after=spec.late_after_s)
     except Exception as exc:  # noqa: BLE001 - every error of one run is that run's row
         # a run that raises (a strict-mode crossing, a run that could not start) is a result of
         # the sweep, not the end of it: its row says what happened and the others go on. An error
