@@ -78,7 +78,9 @@ def main() -> None:
     from bench_paper import cpu_name
 
     exe = blfcontrol_exe()
-    base_env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    # a user's defaults: no cache of ours, the default cold-run policy (bench_paper, imported above,
+    # sets BLFCONTROL_COLD_RUN=compile for its own in-process timings)
+    base_env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "BLFCONTROL_COLD_RUN")}
     with tempfile.TemporaryDirectory(prefix="bench_startup_") as tmp:
         tmp_path = Path(tmp)
         plain = min(wall(PLAIN, base_env)[0] for _ in range(args.rounds))
