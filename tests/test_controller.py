@@ -146,3 +146,39 @@ def test_bad_scenario(paper: bc.Scenario, changes: dict, match: str) -> None:
 def test_bad_solver_options(kwargs: dict, match: str) -> None:
     with pytest.raises(bc.ConfigurationError, match=match):
         bc.SolverOptions(**kwargs)
+
+
+@pytest.mark.parametrize("model", ["two_link", "protocol_only"])
+def test_signals_rows_are_signals_row_by_row(paper: bc.Scenario, rng: np.random.Generator, model: str) -> None:
+    """The reference path's one evaluation over a run's rows (signals_rows: the equations
+    broadcast, the two-link regressor over the rows, V of Eq. (Vl) over the rows) gives what
+    signals() and lyapunov_value give row by row. A model of the protocol alone (no
+    regressor_rows) is evaluated a row at a time. Tolerance: the same operations in another
+    order of summation (a few ulps of values of order 1e2)."""
+    from blfcontrol.lyapunov import lyapunov_series, lyapunov_value
+
+    ctrl = make(paper)
+    if model == "protocol_only":
+        arm = ctrl.model
+
+        class Plain:  # only what RegressorModel asks for
+            n, p, parameter_names = arm.n, arm.p, arm.parameter_names
+            regressor, regressor_dot = arm.regressor, arm.regressor_dot
+
+        ctrl = blf.BLFController(Plain(), ctrl.trajectory, ctrl.barrier, ctrl.k, ctrl.Gamma, ctrl.theta_hat0)
+    N = 50
+    t = rng.uniform(0.0, 20.0, N)
+    q = paper.trajectory(t).q + rng.uniform(-0.05, 0.05, (N, 2))
+    x = rng.normal(size=(N, ctrl.n_states))
+    rows = ctrl.signals_rows(t, q, x)
+    for j in range(N):
+        one = ctrl.signals(float(t[j]), q[j], x[j])
+        for key in ("e", "e_f", "K_e", "theta_hat", "tau_cmd"):
+            np.testing.assert_allclose(rows[key][j], one[key], rtol=1e-13, atol=1e-13, err_msg=key)
+    dq = rng.normal(size=(N, 2))
+    dq_d = paper.trajectory(t).dq
+    V = lyapunov_series(paper.robot, make(paper), q, dq, dq_d, rows["e"], rows["e_f"], rows["theta_hat"])
+    for j in range(N):
+        eta = dq_d[j] - dq[j] + rows["e"][j] + rows["e_f"][j]
+        ref = lyapunov_value(paper.robot, make(paper), q[j], eta, rows["e"][j], rows["e_f"][j], rows["theta_hat"][j])
+        assert V[j] == pytest.approx(ref, rel=1e-13)

@@ -36,7 +36,6 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from . import cold_run
-from .cold_run import NOT_BUILT
 from .analysis import figure_keys, summarize
 from .barriers import bound_excess
 from .controllers.base import FullStateController
@@ -74,7 +73,7 @@ from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["BOUND_EVENT_MARGIN", "NOT_BUILT", "run_figures", "simulate"]
+__all__ = ["BOUND_EVENT_MARGIN", "run_figures", "simulate"]
 
 ProgressCallback = Callable[[float], None]
 
@@ -141,7 +140,7 @@ def simulate(
                     result = run_compiled(scenario, progress, ctrl)
             except cold_run.NotBuilt:
                 cold_run.took_reference()
-                compiled, reason = False, NOT_BUILT
+                compiled, reason = False, cold_run.NOT_BUILT
         else:
             result = run_compiled(scenario, progress, ctrl)
     if result is None:
@@ -255,7 +254,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
                     # the solver rejects such steps and gives up with its partial solution, which
                     # is kept (see below)
                     nonfinite_at[0] = t
-                dX[:] = np.inf  # as above (a NaN left LSODA, the default, retrying without end)
+                dX[:] = np.inf  # as above (on a NaN, LSODA retried without end)
             return dX
 
         def make_event(i: int) -> Callable[[float, FloatArray], float]:
