@@ -142,18 +142,37 @@ def test_theorem_bound_holds_and_V_does_not_increase(s: dict) -> None:
     assert np.all(chis <= (g["zeta_1"] * xs + g["zeta_2"] * xs**2) * (1.0 + 1e-9) + 1e-12)
 
 
-def test_the_K_condition_alone_does_not_keep_the_bound() -> None:
-    # the counterexample of the comment above: min K_i = max Delta_i^2 holds, Eq. (k) does not
-    # (k = 1; with V(0) = 0.41 from theta_tilde(0) and K = 3e-4 the sublevel set's bound on K_e,
-    # exp(2 V(0)/K), overflows, and with it the k Eq. (k) asks), and the error reaches the bound
+def _K_only_counterexample(method: str = "DOP853") -> bc.Scenario:
     import warnings
 
     Delta = np.deg2rad([1.0, 1.0])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bc.GainConditionWarning)
-        sc = bc.Scenario(robot=bc.TwoLinkArm([0.075, 0.05, 0.0, 0.0, 0.0]), trajectory=bc.paper_trajectory(),
-                         Delta=Delta, duration=3.0,
-                         controller=bc.BLFSpec(K=float((Delta**2).max()), k=1.0, Gamma=0.01))
-    r = bc.simulate(sc)
+        return bc.Scenario(robot=bc.TwoLinkArm([0.075, 0.05, 0.0, 0.0, 0.0]), trajectory=bc.paper_trajectory(),
+                           Delta=Delta, duration=3.0, solver=bc.SolverOptions(method=method),
+                           controller=bc.BLFSpec(K=float((Delta**2).max()), k=1.0, Gamma=0.01))
+
+
+def test_the_K_condition_alone_does_not_keep_the_bound() -> None:
+    # the counterexample of the comment above: min K_i = max Delta_i^2 holds, Eq. (k) does not
+    # (k = 1; with V(0) = 0.41 from theta_tilde(0) and K = 3e-4 the sublevel set's bound on K_e,
+    # exp(2 V(0)/K), overflows, and with it the k Eq. (k) asks), and the error reaches the bound
+    r = bc.simulate(_K_only_counterexample())
     assert not r.completed and "reached the bound" in r.status
     assert r.meta["crossings"][0]["joint"] == 2 and r.meta["crossings"][0]["t"] == pytest.approx(1.63, abs=0.01)
+
+
+@pytest.mark.parametrize("fast", [False, True], ids=["reference", "compiled"])
+def test_LSODA_finds_the_bound_event_of_the_counterexample(fast: bool) -> None:
+    # LSODA (odeint on the compiled path) reports states at the output rows only; near this event
+    # the error touches the event bound and the barrier pushes it back inside within one row, so
+    # a restart that integrates past the event ends inside the bounds. The compiled path once
+    # reported "stalled" at t = 1.625 s here; both paths must stop at the event DOP853 locates
+    dop = bc.simulate(_K_only_counterexample()).meta["crossings"][0]
+    r = bc.simulate(_K_only_counterexample("LSODA"), fast=fast)
+    assert not r.completed and "reached the bound" in r.status, r.status
+    c = r.meta["crossings"][0]
+    # the two methods integrate to rtol 1e-9 / atol 1e-11 and bisect the event to a few ulps; their
+    # states' errors move the crossing by ~error / |de/dt| (measured 2e-8 s apart); 1e-6 s is far
+    # below the 1 ms row in which the reported stall lay
+    assert c["joint"] == dop["joint"] == 2 and c["t"] == pytest.approx(dop["t"], abs=1e-6)

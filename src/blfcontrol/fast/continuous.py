@@ -618,17 +618,20 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                     r = first_event_row(t_grid, X, rows, rows + k, tkind, tprm, lower_ev, upper_ev, wk.Q, g_old, g)
                     # failed before the next row: an event on the way? Not if LSODA failed far inside
                     # the bounds (out of steps, say, with a tiny max_step): nothing to bisect for then
-                    if r < 0 and not ok and not stop.hit and (
-                            nonfinite or not np.all(np.isfinite(Y[j_fail]))
-                            or at_event_bound(t_fail, Y[j_fail], tkind, tprm, lower_ev, upper_ev, wk.Q, g)):
-                        r = rows + k
+                    failed_at = None  # the state LSODA reached where it failed near the bound
+                    if r < 0 and not ok and not stop.hit:
+                        if nonfinite or not np.all(np.isfinite(Y[j_fail])):
+                            r = rows + k
+                        elif at_event_bound(t_fail, Y[j_fail], tkind, tprm, lower_ev, upper_ev, wk.Q, g):
+                            r, failed_at = rows + k, (t_fail, Y[j_fail].copy())
                     if r >= 0:
                         # the interval ending at row r, or at the requested time LSODA failed on its way to,
                         # from this call's start (t_now, x) for its first row: after a switching time off
                         # the grid, row r - 1 lies before it, under the previous segment's disturbance
                         t_b = float(times[r - rows + 1])
                         t_a, x_a = (t_now, x) if r == rows else (float(t_grid[r - 1]), X[r - 1])
-                        found = _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, wk.Q, X, r)
+                        found = _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, wk.Q, X, r,
+                                              failed_at)
                         if found is not None:
                             t_stop, joint, extra = found
                             return r + 1, nfev + extra, t_stop, 1, joint, False, None
@@ -709,11 +712,18 @@ def _stall_row(t_grid, row_steps, start, stop, stall_steps, stall_step):  # noqa
     return -1
 
 
-def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r):  # noqa: ANN001, ANN202, PLR0913
+def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r, failed_at=None):  # noqa: ANN001, ANN202, PLR0913
     """Bisect ``(t_a, t_b)`` for the bound event, integrating from ``x_a`` at ``t_a``, to a few
     ulps as the explicit path does; the stop state goes to ``X[r]``. Returns ``(t_stop, joint,
     nfev)``, or None when no joint's event fires in the interval. An integration that fails
-    (the barrier's blow-up lies beyond the event bound) counts as past the event."""
+    (the barrier's blow-up lies beyond the event bound) counts as past the event.
+
+    ``failed_at``: ``(t, x)`` where the integration that led here failed, near the bound. When
+    ``x`` is past the event bound, the bisection starts from ``(t_a, t)``: the event lies in it,
+    and only an integration that stops within it is sure to see the event. An integration from
+    ``t_a`` to a time past it can cross the event bound and come back inside in one call (the
+    barrier pushes the error back; odeint reports the end only): seen on a K-only counterexample,
+    where every restart to ``t_b`` ended inside the bounds and the event went unseen."""
     n = lower_ev.shape[0]
     g_a, g = np.empty(n), np.empty(n)
     bound_margins(t_a, x_a, tkind, tprm, lower_ev, upper_ev, Q, g_a)
@@ -728,10 +738,18 @@ def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r
         bound_margins(tm, Y[-1], tkind, tprm, lower_ev, upper_ev, Q, g)
         return Y[-1].copy(), bool(np.any((g_a >= 0.0) & (g <= 0.0)))
 
-    x_hi, fired = state_at(t_b)
+    hi = t_b
+    fired = False
+    if failed_at is not None:
+        bound_margins(failed_at[0], failed_at[1], tkind, tprm, lower_ev, upper_ev, Q, g)
+        fired = bool(np.any((g_a >= 0.0) & (g <= 0.0)))
+        if fired:
+            hi, x_hi = failed_at
+    if not fired:
+        x_hi, fired = state_at(t_b)
     if not fired:
         return None
-    lo, hi = t_a, t_b
+    lo = t_a
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         if mid <= lo or mid >= hi:
