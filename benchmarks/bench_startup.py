@@ -3,8 +3,8 @@ SciPy script in the same run.
 
 The anchor is ``python benchmarks/plain_scipy.py``: ``import numpy, scipy``, the paper's 60 s as a
 NumPy right-hand side under ``odeint`` (LSODA), nothing compiled. Each blfcontrol command is run
-as a new process twice: **cold**, with an empty ``NUMBA_CACHE_DIR`` (the first run after
-installing), then **warm** (the same cache: a later run). A cold run takes the reference path and
+as a new process twice: **cold**, with an empty ``NUMBA_CACHE_DIR`` (nothing compiled: a first run
+where the wheel's cache does not apply, or with a ``NUMBA_CACHE_DIR`` of the user's), then **warm** (the same cache: a later run). A cold run takes the reference path and
 starts the compiled code's build in a process of its own (``blfcontrol.compiling``'s cold-run
 policy); the warm runs start once that build has ended, and the table gives the seconds it went on
 after the cold run had returned (no user waits for them, but a later run before they end takes
@@ -16,14 +16,23 @@ the reference path again). Measured:
 - ``bc.realtime(...)`` of the paper's sampled controller: the seconds it takes to return, and the
   slowest of the first 1000 ``step()`` calls after it (compiling must be over before it returns).
 
-Run: ``python benchmarks/bench_startup.py [--rounds 3]`` (the best of ``--rounds`` warm runs is
-printed; a cold run is one run, each in a cache of its own). About 5 min on a 2-core machine.
+With ``--after-install``, the first run of each of ``run paper``, ``run paper_sampled``, ``run ur5
+--duration 2`` and ``realtime()`` is also timed as a new user meets it: the wheel is built from this
+checkout (``pip wheel``: its build compiles the paper's loops into the wheel, see ``setup.py``) and
+installed into a new virtual environment (which sees this Python's packages for the
+dependencies), and each command is run there once, with no ``NUMBA_CACHE_DIR``; the build's own
+seconds are printed too (they are the install's, not a run's).
+
+Run: ``python benchmarks/bench_startup.py [--rounds 3] [--after-install]`` (the best of
+``--rounds`` warm runs is printed; a cold run is one run, each in a cache of its own). About 5 min
+on a 2-core machine, 8 with ``--after-install``.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -71,9 +80,37 @@ def wall(cmd: list[str], env: dict[str, str]) -> tuple[float, str]:
     return seconds, out.stdout
 
 
+def after_install(tmp_path: Path, env: dict[str, str]) -> list[tuple[str, float]]:
+    """Build the wheel, install it into a new virtual environment and time each first run there
+    (see the module text). Returns ``(label, seconds)``, the wheel's build first."""
+    # a copy of the checkout without its build products: setuptools builds in the tree's build/,
+    # and a cache an earlier build left there (of the same sources) would be reused, not compiled
+    repo = tmp_path / "checkout"
+    shutil.copytree(HERE.parent, repo, ignore=shutil.ignore_patterns(
+        ".git", "build", "dist", "*.egg-info", "__pycache__", "results", ".venv"))
+    wheels, venv = tmp_path / "wheel", tmp_path / "venv"
+    built = wall([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(wheels), str(repo)], env)[0]
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    (wheel,) = wheels.glob("blfcontrol-*.whl")
+    subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", str(wheel)], env=env, check=True)
+    exe, out = str(venv / "bin" / "blfcontrol"), str(tmp_path / "out_installed")
+    times = [("pip wheel . (its build compiles the paper's loops)", built)]
+    wait = [str(py), *WAIT[1:]]
+    for label, cmd in (("run paper", ["run", "paper"]), ("run paper_sampled", ["run", "paper_sampled"]),
+                       ("run ur5 --duration 2", ["run", "ur5", "--duration", "2"])):
+        times.append((label, wall([exe, *cmd, "--out", out, "--quiet"], env)[0]))
+        wall(wait, env)  # a background build (ur5's) must not overlap the next command
+    made, worst = (float(v) for v in wall([str(py), "-c", REALTIME], env)[1].split())
+    times.append((f"realtime(): returns after (slowest of 1000 step() calls: {worst:.3f} ms)", made))
+    return times
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=3, help="warm runs of each command (the best is printed)")
+    ap.add_argument("--after-install", action="store_true",
+                    help="also time each first run after building and installing the wheel in a new environment")
     args = ap.parse_args()
     from bench_paper import cpu_name
 
@@ -104,6 +141,9 @@ def main() -> None:
                     [exe, "run", scenario, "--out", out, "--quiet", *extra])
             measure(f"run {scenario} {' '.join(extra)} --no-figure".replace("  ", " "),
                     [exe, "run", scenario, "--out", out, "--quiet", "--no-figure", *extra])
+        installed = after_install(tmp_path, base_env) if args.after_install else []
+        for label, seconds in installed:
+            print(f"  after install: {label}: {seconds:.2f} s", flush=True)
         rt = []
         for cold in (True, False):
             env = dict(base_env, NUMBA_CACHE_DIR=str(tmp_path / "cache_rt"))
@@ -115,6 +155,10 @@ def main() -> None:
     for label, t_cold, t_warm, built in rows:
         c = f"{t_cold:8.2f} {t_cold / plain:7.1f}x" if t_cold is not None else f"{'-':>8} {'-':>8}"
         print(f"{label:<42} {c} {t_warm:8.2f} {t_warm / plain:7.2f}x {built:16.1f}")
+    if installed:
+        print("\nthe first run after installing the wheel (its cache as the build left it, no NUMBA_CACHE_DIR):")
+        for label, seconds in installed:
+            print(f"{label:<70} {seconds:8.2f} s {seconds / plain:7.1f}x plain")
     for name, (made, worst) in zip(("cold", "warm"), rt):
         print(f"realtime() of paper_sampled, {name}: returns after {made:.2f} s; slowest of the next 1000 "
               f"step() calls {worst:.3f} ms")

@@ -235,3 +235,58 @@ def test_a_background_build_holds_the_lock_from_the_start(tmp_path, monkeypatch)
     assert compiling.build_in_background(["paper"]) is True  # free again
     compiling.wait_for_background_build()
     assert os.environ["NUMBA_CACHE_DIR"].endswith("cache")
+
+
+def _installed_from_a_wheel() -> bool:
+    """Whether this blfcontrol was installed from a built wheel (not an editable install or a
+    source tree on the path): only a wheel's build compiles the paper's loops into it."""
+    import json
+    from importlib import metadata
+    from pathlib import Path
+
+    try:
+        dist = metadata.distribution("blfcontrol")
+    except metadata.PackageNotFoundError:
+        return False
+    direct = dist.read_text("direct_url.json")
+    if direct and json.loads(direct).get("dir_info", {}).get("editable"):
+        return False
+    return Path(bc.__file__).resolve().is_relative_to(Path(dist.locate_file("")).resolve())
+
+
+def test_the_installed_wheel_carries_the_paper_cache() -> None:
+    """A wheel's build (setup.py) compiles the paper's loops into it: the installed files the
+    wheel recorded include Numba cache files, and a new process that refuses every compile
+    (BLFCONTROL_COLD_RUN=reference, no NUMBA_CACHE_DIR) still runs the paper on the compiled
+    path, so that cache is one Numba loads here. The suite runs against the wheel in CI."""
+    import os
+
+    import pytest
+
+    if not _installed_from_a_wheel():
+        pytest.skip("blfcontrol is not installed from a wheel here (an editable install or a source tree)")
+    if os.environ.get("BLFCONTROL_BUILD_CACHE") == "0":
+        pytest.skip("BLFCONTROL_BUILD_CACHE=0: the wheel was built without its cache")
+    from importlib import metadata
+
+    recorded = [str(f) for f in metadata.distribution("blfcontrol").files or []]
+    assert any(f.endswith(".nbi") for f in recorded), "the wheel carries no Numba cache"
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["BLFCONTROL_COLD_RUN"] = "reference"
+    out = subprocess.run([sys.executable, "-c", (
+        "import blfcontrol as bc\n"
+        "r = bc.simulate(bc.paper_scenario().replace(duration=0.5))\n"
+        "print(r.meta['path'], r.meta['path_reason'])\n")], capture_output=True, text=True, check=True, env=env)
+    assert out.stdout.split() == ["fast", "None"], out.stdout + out.stderr
+
+
+def test_build_cache_refuses_a_cache_folder_of_the_users(monkeypatch) -> None:  # noqa: ANN001
+    """build_cache fills the package's own cache: with NUMBA_CACHE_DIR set Numba would write
+    elsewhere, and the wheel would carry nothing; it says so before compiling."""
+    import pytest
+
+    from blfcontrol.compiling import build_cache
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/nonexistent/cache")
+    with pytest.raises(RuntimeError, match="unset NUMBA_CACHE_DIR"):
+        build_cache()

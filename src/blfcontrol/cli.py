@@ -141,8 +141,8 @@ def _finish_writing():  # noqa: ANN202
 _TERMINATED: list[bool] = []
 
 
-#: Said when a run starts compiling (the first after installing or editing the package).
-COMPILING_NOTE = ("note: compiling (once after installing or editing the package: a few seconds for the reference "
+#: Said when a run starts compiling (code the wheel did not carry, or after editing the package).
+COMPILING_NOTE = ("note: compiling (once for this arm and setting, or after editing the package: a few seconds for the reference "
                   "path's kernels, 15-40 s a compiled path on 2 cores; later runs load it from the cache; "
                   "'blfcontrol compile' does it ahead)")
 

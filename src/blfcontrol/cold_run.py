@@ -1,5 +1,5 @@
-"""What a run does whose compiled code is not built yet (the first run after installing or
-editing the package): the cold-run policy.
+"""What a run does whose compiled code is not built yet (one the wheel's build did not compile, see
+``setup.py``; the first after editing the package): the cold-run policy.
 
 A compile of a compiled path takes 15-40 s on a 2-core machine; the reference path answers many
 runs in less (the paper's sampled minute in ~15 s, a URDF arm's two seconds in ~2 s). So, by

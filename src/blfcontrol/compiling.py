@@ -1,8 +1,9 @@
 """The compiled paths' first compile: watched while it happens, or done ahead of time.
 
-Numba compiles the compiled loops on their first call after installing or editing the package
-(tens of seconds on a 2-core machine) and keeps them in its on-disk cache; later processes load
-them in well under a second. :func:`watching` tells a caller when such a compile starts (the
+Numba compiles the compiled loops on their first call (tens of seconds on a 2-core machine) and
+keeps them in its on-disk cache; later processes load them in well under a second. The paper's
+are compiled while the wheel is built (:func:`build_cache`, run by ``setup.py``), so an installed
+package carries them; others compile on first use, and all of them after an edit of the package. :func:`watching` tells a caller when such a compile starts (the
 command line says so at once rather than showing a progress bar stuck at 0 %) and how long it
 took; :func:`compile_ahead` builds the cache for the scenarios a user is about to run
 (``blfcontrol compile``), so that no later run, and no ``step()`` of a real-time controller,
@@ -19,7 +20,7 @@ from typing import Any
 
 from . import cold_run
 
-__all__ = ["DEFAULT_SCENARIOS", "compile_ahead", "watching"]
+__all__ = ["DEFAULT_SCENARIOS", "build_cache", "compile_ahead", "watching"]
 
 #: What ``blfcontrol compile`` builds without arguments: the paper's continuous and sampled runs,
 #: and the two-link arm's real-time controller.
@@ -87,3 +88,26 @@ def compile_ahead(scenarios: Iterable[Any] = DEFAULT_SCENARIOS, *,
                 if progress is not None:
                     progress(label, spent[0])
     return done
+
+
+def build_cache() -> int:
+    """Compile :data:`DEFAULT_SCENARIOS` into the package's own cache (``__pycache__`` beside its
+    sources), printing each as it goes; returns the number of cache files there. Run by the build
+    of a wheel (``setup.py``), whose package then carries the cache: see its text. Raises
+    ``RuntimeError`` when Numba wrote its cache elsewhere (a package folder it cannot write)."""
+    import os
+
+    from ._cache import PACKAGE
+
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        raise RuntimeError("build_cache writes the package's own cache: unset NUMBA_CACHE_DIR")
+
+    def say(label: str, seconds: float) -> None:
+        print(f"  {label}: compiled in {seconds:.1f} s", flush=True)
+
+    compile_ahead(DEFAULT_SCENARIOS, progress=say)
+    files = [f for f in PACKAGE.rglob("__pycache__/*") if f.suffix in (".nbi", ".nbc")]
+    if not files:
+        raise RuntimeError(f"Numba wrote no cache files under {PACKAGE}")
+    print(f"  {len(files)} cache files under {PACKAGE}", flush=True)
+    return len(files)
