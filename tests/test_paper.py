@@ -79,3 +79,29 @@ def test_the_torque_claim_is_judged_on_the_commanded_torque(paper_run: tuple) ->
     assert summary["paper_claims"]["torque_within_limit"] is True  # 8.19 N*m commanded, 10 N*m allowed
     saturated = {**summary, "max_abs_torque_cmd": [31.0, 2.0], "max_abs_torque": [10.0, 2.0]}
     assert bc.check_claims(saturated)["torque_within_limit"] is False
+
+
+def test_the_readme_shows_what_run_paper_prints(tmp_path) -> None:  # noqa: ANN001
+    """The Quick start's table is ``blfcontrol run paper``'s output to the digit (only the wall
+    time of the simulation, which is the machine's, is left out of the comparison)."""
+    import re
+    from pathlib import Path
+
+    from click.testing import CliRunner
+
+    from blfcontrol.cli import cli
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    quick = readme[readme.index("## Quick start"):readme.index("## The paper's simulation")]
+    blocks = re.findall(r"```[a-z]*\n(.*?)\n```", quick, flags=re.S)
+    (shown,) = [b for b in blocks if "bound Delta [deg]" in b]
+    res = CliRunner().invoke(cli, ["run", "paper", "--out", str(tmp_path / "out"), "--no-figure"])
+    assert res.exit_code == 0, res.output
+
+    def table(text: str) -> list[str]:
+        lines = [ln.rstrip() for ln in text.splitlines()]
+        start = next(i for i, ln in enumerate(lines) if "joint 1" in ln)
+        end = next(i for i, ln in enumerate(lines) if ln.startswith("paper's claims"))
+        return [re.sub(r"simulated 60 s in [0-9.]+ s", "simulated 60 s in ? s", ln) for ln in lines[start:end + 1]]
+
+    assert table(res.stdout) == table(shown)
