@@ -313,3 +313,55 @@ def test_compare_and_check(tmp_path: Path) -> None:
     res = run_cli("check", "paper")
     assert res.returncode == 0
     assert "[met]" in res.stdout and "min K_i >= max Delta_i^2" in res.stdout and "[NOT MET]   k = (1/m1)" in res.stdout
+
+
+def test_set_changes_a_file_key_as_the_file_would(tmp_path: Path) -> None:
+    """--set KEY=VALUE sets a scenario-file key before the file is read (TOML values, bare words
+    as strings, the file's units); an angle given in the other unit replaces the file's; the
+    written scenario.toml is the changed scenario, equal to load_scenario with those overrides."""
+    from blfcontrol.scenario_file import load_scenario
+
+    out = tmp_path / "run"
+    res = run_cli("run", "paper", "--out", str(out), "--no-figure", "--quiet", "--duration", "0.5",
+                  "--set", "bound.Delta_deg=4", "--set", "name=tight", "--set", "controller.k=[100, 30]",
+                  "--set", "controller.barrier=tan_scaled")
+    assert res.returncode == 0, res.stderr
+    written = load_scenario(out / "scenario.toml")
+    expected = load_scenario("paper", overrides={"bound.Delta_deg": 4.0, "name": "tight", "controller.k": [100, 30],
+                                                 "controller.barrier": "tan_scaled", "duration_s": 0.5})
+    assert written.name == "tight" and written.duration == 0.5
+    np.testing.assert_array_equal(written.Delta, np.deg2rad([4.0, 4.0]))
+    np.testing.assert_array_equal(written.controller.k, [100.0, 30.0])
+    assert written.controller.barrier == expected.controller.barrier == "tan_scaled"
+    np.testing.assert_array_equal(written.Delta, expected.Delta)
+    # the other unit: the paper's file says Delta_deg, the override Delta_rad (not "contradictory")
+    res = run_cli("check", "paper", "--set", "bound.Delta_rad=0.07", "--set", "controller.k=200")
+    assert res.returncode == 0, res.stderr
+    assert "min k_i = 200" in res.stdout
+
+
+def test_set_errors_are_one_line_naming_the_key(tmp_path: Path) -> None:
+    cases = [
+        (["--set", "Delta"], "give KEY=VALUE"),
+        (["--set", "=4"], "give KEY=VALUE"),
+        (["--set", "bound..Delta_deg=4"], "give KEY=VALUE"),
+        (["--set", "controller.k=[100, 30"], "is not a TOML value"),
+        (["--set", "controller.barrier=tann"], "controller.barrier: 'tann' is not one of"),
+        (["--set", "bound.Delta_deg=abc"], "bound.Delta_deg"),
+    ]
+    for args, said in cases:
+        res = run_cli("run", "paper", "--out", str(tmp_path / "x"), *args)
+        lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+        assert res.returncode == 2 and len(lines) == 1 and said in lines[0], (args, res.stderr)
+        assert not (tmp_path / "x").exists()  # refused before anything was written
+
+
+def test_show_prints_a_bundled_file_and_names_them_when_unknown() -> None:
+    from blfcontrol.bundled import BUNDLED_DIR, BUNDLED_SWEEPS
+
+    res = run_cli("show", "paper")
+    assert res.returncode == 0 and res.stdout == (BUNDLED_DIR / "paper.toml").read_text(encoding="utf-8")
+    res = run_cli("show", "paper_montecarlo")
+    assert res.returncode == 0 and res.stdout == (BUNDLED_SWEEPS / "paper_montecarlo.toml").read_text(encoding="utf-8")
+    res = run_cli("show", "nope")
+    assert res.returncode == 2 and "no bundled scenario or sweep" in res.stderr and "paper_sampled" in res.stderr

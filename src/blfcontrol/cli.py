@@ -16,6 +16,7 @@ import warnings
 from contextlib import contextmanager, suppress
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 try:
     import click
@@ -210,6 +211,40 @@ def _build_later(results: list, scenarios: list[str], root: Path | None, quiet: 
                    err=True)
 
 
+SET_HELP = ("Set a key of the scenario file as the file would (repeatable): KEY its dotted path, VALUE a TOML "
+            "value or a bare word, in the file's units: --set bound.Delta_deg=4 --set controller.barrier=tan "
+            "--set 'controller.k=[100, 30]'.")
+
+
+def _set_option(f):  # noqa: ANN001, ANN202
+    return click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help=SET_HELP)(f)
+
+
+def _overrides(sets: tuple[str, ...], **more: Any) -> dict[str, Any] | None:  # noqa: ANN401
+    """The file keys of ``--set KEY=VALUE`` (VALUE read as TOML, a bare word as a string), then
+    ``more`` (those not None): what :func:`~blfcontrol.scenario_file.load_scenarios` sets before
+    it reads the file, so its errors are a file's (the key's path, the value, the fix)."""
+    import tomllib
+
+    out: dict[str, Any] = {}
+    for item in sets:
+        key, eq, text = item.partition("=")
+        key = key.strip()
+        if not eq or not key or not all(part.strip() for part in key.split(".")):
+            raise click.BadParameter(f"{item!r}: give KEY=VALUE, KEY a scenario-file key by its dotted path "
+                                     "(bound.Delta_deg=4, controller.k=[100, 30])", param_hint="--set")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError as exc:
+            if text.strip()[:1] in ("[", "{", '"', "'"):  # meant as a list, table or string: say what is wrong
+                raise click.BadParameter(f"{item!r}: {text.strip()!r} is not a TOML value ({exc})",
+                                         param_hint="--set") from None
+            value = text.strip()  # a bare word is a string (controller.barrier=tan); a wrong one the file's error
+        out[key] = value
+    out.update({k: v for k, v in more.items() if v is not None})
+    return out or None
+
+
 @cli.command()
 @click.argument("scenario", metavar="SCENARIO")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True, help=OUT_HELP)
@@ -219,8 +254,9 @@ def _build_later(results: list, scenarios: list[str], root: Path | None, quiet: 
 @click.option("--export", "export", type=click.Choice(EXPORT_CHOICES), multiple=True, help=EXPORT_HELP)
 @click.option("--quiet", is_flag=True, help="No progress (bar or lines) and no table.")
 @click.option("--no-figure", "no_figure", is_flag=True, help=NO_FIGURE_HELP.format("figure.png"))
+@_set_option
 def run(scenario: str, out: Path, duration: float | None, root: Path | None, export: tuple[str, ...],
-        quiet: bool, no_figure: bool) -> None:
+        quiet: bool, no_figure: bool, sets: tuple[str, ...]) -> None:
     """Simulate SCENARIO and write figure.png, summary.json, result.npz, crossings.json and
     scenario.toml (the resolved scenario, to repeat the run) into --out; with --export, also
     result.csv and/or result.parquet; with --no-figure, no figure.png."""
@@ -229,7 +265,7 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
 
     # --duration as if the file said it: what the file derives from its duration (the bound of
     # from_joint_limits over the whole run) is derived over the run's
-    sc = load_scenario(scenario, root=root, overrides=None if duration is None else {"duration_s": duration})
+    sc = load_scenario(scenario, root=root, overrides=_overrides(sets, duration_s=duration))
     check_output_folder(out)  # before the simulation, not after it
     check_exports(export)  # a missing pyarrow is said now, not after the run
     result = _simulate(sc, quiet)
@@ -272,8 +308,9 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
 @click.option("--quiet", is_flag=True, help="No progress (bar or lines) and no table.")
 @click.option("--no-figure", "no_figure", is_flag=True,
               help=NO_FIGURE_HELP.format("compare.png and no figure.png in the run folders"))
+@_set_option
 def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root: Path | None,
-            export: tuple[str, ...], quiet: bool, no_figure: bool) -> None:
+            export: tuple[str, ...], quiet: bool, no_figure: bool, sets: tuple[str, ...]) -> None:
     """Run every controller of every SCENARIO and compare them: compare.png, compare.json, and
     one sub-folder of run outputs per controller (with --no-figure, no compare.png and no
     figure.png in them)."""
@@ -283,7 +320,8 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
                          write_json, write_report)
     from .scenario_file import load_scenarios
 
-    runs = [sc for name in scenarios for sc in load_scenarios(name, root=root)]
+    overrides = _overrides(sets)  # every SCENARIO's file gets them
+    runs = [sc for name in scenarios for sc in load_scenarios(name, root=root, overrides=overrides)]
     if transient is not None:  # each run's RMS is over [transient, its end]: a non-empty stretch of it
         shortest = min(runs, key=lambda sc: sc.duration)
         if not (math.isfinite(transient) and 0.0 <= transient < shortest.duration):
@@ -324,14 +362,15 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
 
 @cli.command()
 @click.argument("scenario", metavar="SCENARIO")
-def check(scenario: str) -> None:
+@_set_option
+def check(scenario: str, sets: tuple[str, ...]) -> None:
     """Report Theorem 1's gain conditions for SCENARIO (met, not met, estimated, unchecked), per
     joint whether the bound guarantees the robot's position limits, and for a MuJoCo plant what
     the plant is (its MJCF checked against the URDF, its torque limits)."""
     from .conditions import format_conditions, format_joint_limits, gain_conditions, joint_limit_report
     from .scenario_file import load_scenarios
 
-    for sc in load_scenarios(scenario):
+    for sc in load_scenarios(scenario, overrides=_overrides(sets)):
         click.echo(format_conditions(gain_conditions(sc)))
         click.echo(format_joint_limits(joint_limit_report(sc)))
         if sc.plant == "mujoco":
@@ -501,6 +540,26 @@ def list_scenarios() -> None:
 
     for name in bundled_names():
         click.echo(name)
+
+
+@cli.command("show")
+@click.argument("name", metavar="NAME")
+def show(name: str) -> None:
+    """Print the bundled scenario or sweep file NAME (as 'blfcontrol scenarios' and 'blfcontrol
+    sweeps' list them), to read or to copy: blfcontrol show paper > my.toml."""
+    from .bundled import BUNDLED_DIR, BUNDLED_SWEEPS, bundled_names
+
+    found = [folder / f"{name}.toml" for folder in (BUNDLED_DIR, BUNDLED_SWEEPS) if name in bundled_names(folder)]
+    if not found:
+        raise click.BadParameter(
+            f"{name!r} is no bundled scenario or sweep; the scenarios are {', '.join(bundled_names())}; the sweeps "
+            f"{', '.join(bundled_names(BUNDLED_SWEEPS))}", param_hint="NAME")
+    if len(found) > 1:  # a scenario and a sweep of one name: both, each under its own heading
+        for path in found:
+            click.echo(f"# ---- {path.parent.name[:-1]} {name}: {path.name} ----")
+            click.echo(path.read_text(encoding="utf-8"), nl=False)
+        return
+    click.echo(found[0].read_text(encoding="utf-8"), nl=False)
 
 
 def _quiet_unraisable_interrupts() -> None:

@@ -740,6 +740,20 @@ def set_key(data: dict[str, Any], dotted: str, value: Any, what: str = "sweep ke
     node[parts[-1]] = value
 
 
+def _drop_other_unit(data: dict[str, Any], dotted: str) -> None:
+    """After an override of an angle in one unit (``bound.Delta_deg``), remove the file's value of
+    it in the other (``bound.Delta_rad``): the override replaces the angle, whichever unit the file
+    gave it in (else the two would be refused as contradictory)."""
+    *tables, last = dotted.split(".")
+    for suffix, other in (("_deg", "_rad"), ("_rad", "_deg")):
+        if last.endswith(suffix):
+            node: Any = data
+            for part in tables:
+                node = node.get(part) if isinstance(node, dict) else None
+            if isinstance(node, dict):
+                node.pop(last[: -len(suffix)] + other, None)
+
+
 def load_scenarios(path: str | Path, *, root: str | Path | None = None,
                    overrides: dict[str, Any] | None = None) -> list[Scenario]:
     """All scenarios of a file (one per controller), or of a bundled scenario by name.
@@ -757,6 +771,7 @@ def load_scenarios(path: str | Path, *, root: str | Path | None = None,
     data = read_toml(p)
     for key, value in (overrides or {}).items():
         set_key(data, key, value, "override")
+        _drop_other_unit(data, key)
     source = str(p) + (f" (with {', '.join(f'{k} = {v!r}' for k, v in overrides.items())})" if overrides else "")
     return scenario_from_dict(data, source=source, base_dir=p.resolve().parent,
                               root=None if root is None else Path(root))
