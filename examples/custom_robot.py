@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> bc.SimResult:
     s = bc.summarize(result, late_after=0.5 * args.duration)
     print(f"path: {result.meta['path']} ({result.meta.get('path_reason')})")
     print(f"peak |e|/Delta = {s['bound_ratio'][0]:.3f}, crossings: {s['n_crossings']}, "
-          f"late max |e| = {s[f'max_abs_error_after_{0.5 * args.duration:g}s_deg'][0]:.3g} deg, "
+          f"late max |e| = {s['late_max_abs_error_deg'][0]:.3g} deg, "
           f"theta_hat(T) = {np.round(result.theta_hat[-1], 3).tolist()} (true {sc.robot.theta.tolist()})")
     return result
 

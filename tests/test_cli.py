@@ -27,7 +27,7 @@ def test_short_run_writes_outputs(tmp_path: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert summary["duration_s"] == 2.0
     # a run shorter than the paper's 30 s window is judged over its second half, without the claims
-    assert summary["max_abs_error_after_1s_deg"] is not None and "paper_claims" not in summary
+    assert summary["late_max_abs_error_deg"] is not None and summary["late_after_s"] == 1.0 and "paper_claims" not in summary
     loaded = bc.load_result(out / "result.npz")
     assert loaded.t[-1] == 2.0 and loaded.parameter_names == ("p1", "p2", "p3", "fd1", "fd2")
     assert loaded.meta["scenario"] == "paper"
@@ -249,8 +249,12 @@ def test_compare_table_tells_apart_two_scenarios_with_the_same_controller() -> N
     rows = [compare_metrics(r, transient_s=0.1) for r in results]
     assert rows[0]["label"] == rows[1]["label"]  # the case
     table = format_compare(rows, run_labels(results)).splitlines()
-    assert table[2].startswith("rigid: ") and table[3].startswith("real: ")
-    assert format_compare(rows).splitlines()[2].startswith(rows[0]["label"])  # the default: the controller's
+    for title in ("max |e| / Delta", "rms e [deg]", "peak |tau| [N*m]", "rms tau [N*m]", "crossings of the bound"):
+        k = table.index(title)  # each block: a row per run, under the figure's legend label
+        assert table[k + 1].startswith("  rigid: ") and table[k + 2].startswith("  real: "), table
+    default = format_compare(rows).splitlines()
+    assert default[default.index("max |e| / Delta") + 1].startswith("  " + rows[0]["label"])  # the controller's
+    assert max(map(len, table)) < 80  # two joints
 
 
 def test_a_run_that_compiles_says_so_when_the_compile_starts(tmp_path: Path, monkeypatch, capsys) -> None:  # noqa: ANN001
@@ -309,7 +313,7 @@ def test_compare_and_check(tmp_path: Path) -> None:
     assert [r["label"] for r in rows] == ["BLF (log barrier)", "no barrier (K/Delta^2)"]
     assert rows[0]["n_crossings"] == 0 and rows[1]["n_crossings"] >= 1
     assert (tmp_path / "cmp" / "compare.png").stat().st_size > 20_000
-    assert "max|e|/Delta" in res.stdout
+    assert "max |e| / Delta" in res.stdout
     res = run_cli("check", "paper")
     assert res.returncode == 0
     assert "[met]" in res.stdout and "min K_i >= max Delta_i^2" in res.stdout and "[NOT MET]   k = (1/m1)" in res.stdout

@@ -162,3 +162,25 @@ def test_a_resumed_old_journal_gets_the_unit_in_the_torque_column(tmp_path: Path
     assert [r["run"] for r in rows] == [0, 1, 2]
     assert all("peak_torque_Nm" in r and "peak_torque" not in r for r in rows)
     assert rows[0]["peak_torque_Nm"] == old[0]["peak_torque"]
+
+
+def test_repr_of_a_result_is_one_short_line(short_run) -> None:  # noqa: ANN001
+    """repr(result) says what ran and how it ended, not its arrays (it was 5 KB of numbers)."""
+    text = repr(short_run)
+    assert "\n" not in text and len(text) < 300, text
+    assert "scenario='paper'" in text and "status='completed'" in text and "n=2, p=5" in text
+    peak = float(np.max(np.abs(short_run.e) / short_run.Delta))
+    assert f"max |e|/Delta = {peak:.3g}" in text
+
+
+def test_the_summary_table_is_readable_whatever_the_size_of_its_numbers(short_run) -> None:  # noqa: ANN001
+    """A diverged run's max |e|/Delta of 1e20 printed 24 digits; every cell fits its column."""
+    from blfcontrol.report import format_summary
+
+    s = bc.summarize(short_run, late_after=4.0)
+    s["bound_ratio"] = [1.2345e20, 0.41234]
+    lines = format_summary(s).splitlines()
+    row = next(ln for ln in lines if ln.startswith("max |e| / Delta"))
+    assert row.split()[-2:] == ["1.23e+20", "0.412"], row
+    assert all(len(ln) <= len(lines[0]) for ln in lines[:8])  # no cell widens the table
+    assert any(ln.startswith("max |e|, t >= 4 s") for ln in lines)  # the window the summary was made with

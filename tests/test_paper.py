@@ -11,7 +11,7 @@ import blfcontrol as bc
 def test_files_and_summary_keys(paper_run: tuple) -> None:
     summary, arrays, out = paper_run
     assert (out / "figure.png").stat().st_size > 50_000
-    for key in ("constraint_deg", "max_abs_error_deg", "max_abs_error_after_30s_deg", "constraint_held",
+    for key in ("constraint_deg", "max_abs_error_deg", "late_max_abs_error_deg", "late_after_s", "constraint_held",
                 "theta_hat_final", "max_abs_torque", "duration_s", "wall_time_s"):
         assert key in summary, key
     for key in ("t", "q", "dq", "q_d", "e", "e_f", "theta_hat", "tau_cmd", "tau", "K_e", "lyapunov"):
@@ -26,7 +26,7 @@ def test_summary_agrees_with_arrays(paper_run: tuple) -> None:
     summary, a, _ = paper_run
     np.testing.assert_allclose(summary["max_abs_error_deg"], np.rad2deg(np.abs(a["e"]).max(0)), rtol=1e-14)
     late = a["t"] >= 30.0
-    np.testing.assert_allclose(summary["max_abs_error_after_30s_deg"], np.rad2deg(np.abs(a["e"][late]).max(0)), rtol=1e-14)
+    np.testing.assert_allclose(summary["late_max_abs_error_deg"], np.rad2deg(np.abs(a["e"][late]).max(0)), rtol=1e-14)
     np.testing.assert_allclose(summary["theta_hat_final"], a["theta_hat"][-1], rtol=1e-14)
     np.testing.assert_allclose(a["e"], a["q_d"] - a["q"], rtol=0, atol=1e-15)
 

@@ -52,4 +52,4 @@ def test_sixteen_bit_encoder_with_noise_holds_the_bound() -> None:
     s = bc.summarize(r)
     assert s["constraint_held"] and s["n_crossings"] == 0
     # the late error stays of the order of the measurement's own resolution and noise (~0.006 deg)
-    assert max(s["max_abs_error_after_30s_deg"]) < 0.05
+    assert max(s["late_max_abs_error_deg"]) < 0.05

@@ -463,8 +463,8 @@ def test_run_figures_are_the_summary_of_the_whole_run(case: str, late_after: flo
     sc = bc.load_scenario("paper_sampled").replace(duration=1.0, **FIGURE_CASES[case])
     got = run_figures(sc, late_after=late_after)
     s = bc.summarize(bc.simulate(sc), late_after=late_after)
-    assert list(got) == list(figure_keys(late_after))
-    assert got == {k: s[k] for k in figure_keys(late_after)}
+    assert list(got) == list(figure_keys())
+    assert got == {k: s[k] for k in figure_keys()}
     # and the cases are what they are named for
     if case.endswith("crossing"):
         assert got["n_crossings"] > 0 and not got["constraint_held"]
@@ -494,7 +494,7 @@ def test_run_figures_on_a_mujoco_plant_stepped_in_the_loop() -> None:
     r = bc.simulate(sc)
     assert r.meta["sampling"]["mujoco"]["stepped"] == "compiled"
     s = bc.summarize(r, late_after=0.1)
-    assert got == {k: s[k] for k in figure_keys(0.1)}
+    assert got == {k: s[k] for k in figure_keys()}
 
 
 def test_interrupts_are_held_while_a_finished_sweep_writes_its_table_and_summary() -> None:

@@ -36,15 +36,14 @@ def column_max(a: Any) -> np.ndarray:
     return np.array([a[:, i].max() for i in range(a.shape[1])], dtype=a.dtype)
 
 
-def figure_keys(late_after: float) -> tuple[str, ...]:
+def figure_keys() -> tuple[str, ...]:
     """The keys of :func:`constraint_figures`, in its order."""
-    return ("status", "max_abs_error_deg", f"max_abs_error_after_{late_after:g}s_deg", "bound_ratio", "min_margin_deg",
+    return ("status", "max_abs_error_deg", "late_max_abs_error_deg", "bound_ratio", "min_margin_deg",
             "constraint_held", "n_crossings", "max_abs_torque")
 
 
 def constraint_figures(status: str, crossings: list[dict[str, float]], crossings_not_kept: int, max_abs_error: Any,
-                       margin: Any, bound_ratio: Any, late_max_abs_error: Any, max_abs_torque: Any,
-                       late_after: float) -> dict[str, Any]:
+                       margin: Any, bound_ratio: Any, late_max_abs_error: Any, max_abs_torque: Any) -> dict[str, Any]:
     """The figures of :func:`summarize` on the bound, the error and the torque, from the run's
     status, crossing records and per-joint extremes (rad, N*m): ``max |e_i|``, the margin
     ``-max bound_excess`` (:func:`~blfcontrol.barriers.bound_excess`), ``max`` of
@@ -56,7 +55,7 @@ def constraint_figures(status: str, crossings: list[dict[str, float]], crossings
     return {
         "status": status,
         "max_abs_error_deg": _deg(max_abs_error),
-        f"max_abs_error_after_{late_after:g}s_deg": None if late_max_abs_error is None else _deg(late_max_abs_error),
+        "late_max_abs_error_deg": None if late_max_abs_error is None else _deg(late_max_abs_error),
         "bound_ratio": [float(v) for v in bound_ratio],
         "min_margin_deg": _deg(margin),
         "constraint_held": bool(status == "completed" and not crossings and np.all(margin > 0)),
@@ -78,8 +77,8 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``constraint_deg``, ``max_abs_error_deg``, ``max_abs_error_after_30s_deg`` (the key names
-        the window actually used, ``max_abs_error_after_{late_after:g}s_deg``), ``bound_ratio``
+        ``constraint_deg``, ``max_abs_error_deg``, ``late_max_abs_error_deg`` (``max |e_i|`` over
+        ``t >= late_after_s``; ``None`` without rows there), ``late_after_s``, ``bound_ratio``
         (``max |e_i| / Delta_i``), ``min_margin_deg``, ``constraint_held``,
         ``theta_hat_final``, ``theta_true``, ``theta_hat_settling`` (largest change of each
         estimate over the last sixth of the run), ``max_abs_torque`` (applied),
@@ -91,7 +90,6 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
     Delta = result.Delta
     lower, upper = result.Delta_lower, result.Delta_upper
     late = t >= late_after - 1e-12
-    late_key = f"max_abs_error_after_{late_after:g}s_deg"
     tail = t >= t[-1] - (t[-1] - t[0]) / 6.0
     th = result.theta_hat
     settling = column_max(np.abs(th[tail] - th[-1]))
@@ -103,8 +101,7 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
     # margin: the closest approach to the bound, on the side the error was on (|e| vs Delta if symmetric)
     fig = constraint_figures(status, crossings, int(result.meta.get("crossings_not_kept", 0)), column_max(abs_e),
                              -column_max(bound_excess(result.e, lower, upper)), column_max(result.bound_ratio),
-                             column_max(abs_e[late]) if np.any(late) else None, column_max(np.abs(result.tau)),
-                             late_after)
+                             column_max(abs_e[late]) if np.any(late) else None, column_max(np.abs(result.tau)))
     return {
         "scenario": result.meta.get("scenario", ""),
         "controller": result.meta.get("controller", ""),
@@ -113,7 +110,8 @@ def summarize(result: SimResult, *, late_after: float = 30.0) -> dict[str, Any]:
         "seed": result.meta.get("seed"),
         "constraint_deg": _deg(Delta),
         "max_abs_error_deg": fig["max_abs_error_deg"],
-        late_key: fig[late_key],
+        "late_max_abs_error_deg": fig["late_max_abs_error_deg"],
+        "late_after_s": float(late_after),
         **({} if result.meta.get("bound") is None else
            {"constraint_lower_deg": _deg(lower), "constraint_upper_deg": _deg(upper)}),
         "bound_ratio": fig["bound_ratio"],
@@ -204,7 +202,7 @@ def check_claims(
     run cannot decide (no samples after ``late_after``, so neither the late error nor settling
     are judged) is ``None``.
     """
-    late = summary.get(f"max_abs_error_after_{late_after:g}s_deg")
+    late = summary.get("late_max_abs_error_deg")
     limit = summary["torque_limit"]
     # judged on the commanded torque: the applied one is clipped to the limit, so it always held
     # (a run saturated 22 % of the time, 31 N*m asked of a 5 N*m motor, said "ok")

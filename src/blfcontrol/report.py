@@ -417,7 +417,12 @@ def check_exports(exports: tuple[str, ...] | list[str]) -> None:
 def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
     """A short plain-text table of a summary, one column per joint."""
     n = len(summary["constraint_deg"])
-    late = summary.get(f"max_abs_error_after_{late_after:g}s_deg")
+    late = summary.get("late_max_abs_error_deg")
+    late_after = summary.get("late_after_s", late_after)
+
+    def share(v: float) -> str:  # 3 decimals near the bound; a diverged run's 1e48 in exponent form
+        return f"{v:.3f}" if abs(v) < 1e3 else f"{v:.3g}"
+
     bound_rows = ([("bound Delta [deg]", [f"{v:.4g}" for v in summary["constraint_deg"]])]
                   if "constraint_lower_deg" not in summary else
                   [("bound -Delta_lower [deg]", [f"{-v:.4g}" for v in summary["constraint_lower_deg"]]),
@@ -427,7 +432,7 @@ def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
         ("max |e| [deg]", [f"{v:.4g}" for v in summary["max_abs_error_deg"]]),
         (f"max |e|, t >= {late_after:g} s [deg]", [f"{v:.3g}" for v in late] if late else ["-"] * n),
         ("max |e| / Delta" if "constraint_lower_deg" not in summary else "max share of the bound",
-         [f"{v:.3f}" for v in summary["bound_ratio"]]),
+         [share(v) for v in summary["bound_ratio"]]),
         ("max |tau| applied [N*m]", [f"{v:.4g}" for v in summary["max_abs_torque"]]),
         ("max |tau| commanded [N*m]", [f"{v:.4g}" for v in summary["max_abs_torque_cmd"]]),
         ("time saturated [%]", [f"{100 * v:.2g}" for v in summary["saturated_fraction"]]),
@@ -462,19 +467,23 @@ def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
 
 
 def format_compare(rows: list[dict[str, Any]], labels: list[str] | None = None) -> str:
-    """A plain-text comparison table: one row per controller (run), one column group per joint;
-    ``labels`` name the rows (default: each row's controller label; the CLI gives the figure's
-    distinct ones, :func:`~blfcontrol.results.run_labels`, so two scenarios with the same
-    controller are told apart)."""
+    """A plain-text comparison table: a block per figure (max |e|/Delta, rms e, peak and rms
+    tau), in it a row per controller (run) and a column per joint, then the crossings; as wide as
+    the joints need (a 7-joint arm's is ~100 characters, not one line of 28 columns). ``labels``
+    name the rows (default: each row's controller label; the CLI gives the figure's distinct
+    ones, :func:`~blfcontrol.results.run_labels`, so two scenarios with the same controller are
+    told apart)."""
     n = len(rows[0]["max_bound_ratio"])
     labels = [r["label"] for r in rows] if labels is None else labels
-    cols = [("max|e|/Delta", "max_bound_ratio", "{:.3f}"), ("rms e [deg]", "rms_error_deg", "{:.3g}"),
-            ("peak tau", "peak_torque", "{:.3g}"), ("rms tau", "rms_torque", "{:.3g}")]
-    w0 = max(12, *(len(lab) for lab in labels))
-    head = f"{'controller':<{w0}}" + "".join(
-        f"{name + ' ' + str(i + 1):>16}" for name, _, _ in cols for i in range(n)) + f"{'crossings':>11}"
-    lines = [f"(rms over t >= {rows[0]['transient_s']:g} s; torques in N*m)", head]
-    for r, lab in zip(rows, labels):
-        cells = "".join(f"{fmt.format(r[key][i]):>16}" for _, key, fmt in cols for i in range(n))
-        lines.append(f"{lab:<{w0}}{cells}{r['n_crossings']:>11}")
+    blocks = [("max |e| / Delta", "max_bound_ratio", "{:.3f}"), ("rms e [deg]", "rms_error_deg", "{:.3g}"),
+              ("peak |tau| [N*m]", "peak_torque", "{:.3g}"), ("rms tau [N*m]", "rms_torque", "{:.3g}")]
+    w0 = 2 + max(16, *(len(lab) for lab in labels))
+    lines = [f"(rms over t >= {rows[0]['transient_s']:g} s)",
+             f"{'':<{w0}}" + "".join(f"{'joint ' + str(i + 1):>10}" for i in range(n))]
+    for title, key, fmt in blocks:
+        lines.append(title)
+        lines.extend(f"{'  ' + lab:<{w0}}" + "".join(f"{fmt.format(v):>10}" for v in r[key])
+                     for r, lab in zip(rows, labels))
+    lines.append("crossings of the bound")
+    lines.extend(f"{'  ' + lab:<{w0}}{r['n_crossings']:>10}" for r, lab in zip(rows, labels))
     return "\n".join(lines)

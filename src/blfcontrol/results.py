@@ -120,6 +120,17 @@ class SimResult:
     parameter_names: tuple[str, ...] = ()
     meta: dict[str, Any] = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        """One line: what ran, how it ended, its size; not the arrays (``result.e`` etc. hold them)."""
+        m = self.meta
+        rows = self.t.size
+        span = f"t = {self.t[0]:g}..{self.t[-1]:g} s, {rows} rows" if rows else "no rows"
+        peak = np.abs(self.e) / self.Delta if rows and self.Delta.size == self.e.shape[1] else None
+        worst = "" if peak is None or not np.isfinite(peak).any() else f", max |e|/Delta = {np.nanmax(peak):.3g}"
+        return (f"SimResult(scenario={m.get('scenario')!r}, controller={m.get('controller')!r}, "
+                f"mode={m.get('mode')!r}, status={m.get('status')!r}, n={self.n}, p={self.p}, {span}{worst}, "
+                f"path={m.get('path')!r})")
+
     @property
     def n(self) -> int:
         """Number of joints."""

@@ -169,7 +169,7 @@ def run_figures(scenario: Scenario, *, late_after: float = 30.0) -> dict[str, An
     if was_interrupted(result):
         raise KeyboardInterrupt
     s = summarize(result, late_after=late_after)
-    return {k: s[k] for k in figure_keys(late_after)}
+    return {k: s[k] for k in figure_keys()}
 
 
 def _stamp(result: SimResult, scenario: Scenario) -> None:

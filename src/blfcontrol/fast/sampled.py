@@ -438,8 +438,7 @@ def sampled_figures(scenario, late_after: float, ctrl=None):  # noqa: ANN001, AN
     st_msg, crossings, _ = _outcome(run, 0.0)
     n_cross = int(cr.n_crossings)
     return constraint_figures(st_msg, crossings, max(n_cross - MAX_CROSSINGS, 0), cr.f_e.copy(), -cr.f_over,
-                              cr.f_ratio.copy(), cr.f_late.copy() if cr.f_late_rows > 0 else None, cr.f_tau.copy(),
-                              late_after)
+                              cr.f_ratio.copy(), cr.f_late.copy() if cr.f_late_rows > 0 else None, cr.f_tau.copy())
 
 
 class _Run:
