@@ -199,3 +199,66 @@ def test_user_urdf_named_like_a_bundled_arm_is_written_by_path(tmp_path: Path) -
     path.write_text(text)
     again = bc.load_scenario(path)
     assert again.robot.urdf_path == own.resolve() and again.robot.n == 2
+
+
+def test_a_file_can_build_on_a_base_scenario(tmp_path) -> None:  # noqa: ANN001
+    """``base = "paper"`` and a few keys give the paper's scenario with those keys changed: tables
+    merge key by key, an angle in the other unit replaces the base's, a table of another type
+    (a septic trajectory over the base's sinusoid) replaces it whole."""
+    from blfcontrol.scenario_file import load_scenario
+
+    f = tmp_path / "tight.toml"
+    f.write_text('base = "paper"\nname = "tight"\n[bound]\nDelta_rad = 0.07\n[controller]\nk = [100.0, 30.0]\n')
+    sc, paper = load_scenario(f), bc.load_scenario("paper")
+    assert sc.name == "tight" and sc.duration == paper.duration
+    np.testing.assert_array_equal(sc.Delta, [0.07, 0.07])
+    np.testing.assert_array_equal(sc.controller.k, [100.0, 30.0])
+    np.testing.assert_array_equal(sc.controller.K, paper.controller.K)  # the base's, merged
+    np.testing.assert_array_equal(sc.controller.Gamma, paper.controller.Gamma)
+    np.testing.assert_array_equal(sc.e0, paper.e0)
+    g = tmp_path / "septic.toml"
+    g.write_text('base = "tight.toml"\n[trajectory]\ntype = "septic"\nwaypoints_deg = [[0.0, 0.0], [10.0, 5.0]]\n'
+                 'times_s = [0.0, 2.0]\n')
+    sc2 = load_scenario(g)  # a base with a base of its own, relative to this file
+    assert type(sc2.trajectory).__name__ == "SepticWaypoints" and sc2.name == "tight"
+    np.testing.assert_array_equal(sc2.controller.k, [100.0, 30.0])
+
+
+def test_a_base_keeps_its_paths_relative_to_its_own_folder(tmp_path) -> None:  # noqa: ANN001
+    import shutil
+
+    from blfcontrol.scenario_file import load_scenario
+
+    arm = tmp_path / "arm"
+    arm.mkdir()
+    shutil.copy(Path(bc.__file__).parent / "models" / "data" / "two_link.urdf", arm / "my_arm.urdf")
+    paper = (Path(bc.__file__).parent / "scenarios" / "paper.toml").read_text()
+    base = paper.replace('model = "two_link"\ntheta = [3.473, 0.196, 0.242, 5.3, 1.1]   # p1, p2, p3 [kg m^2], fd1, fd2 [N m s]',
+                         'model = "urdf"\nurdf = "my_arm.urdf"\ngravity = false').replace(
+                         "theta_hat = [0.0, 0.0, 0.0, 0.0, 0.0]", "theta_hat_factor = 0.5").replace(
+                         "Gamma = [50.0, 0.5, 1.0, 80.0, 2.5]", "Gamma = 1.0")
+    assert 'urdf = "my_arm.urdf"' in base
+    (arm / "base.toml").write_text(base)
+    other = tmp_path / "runs"
+    other.mkdir()
+    (other / "short.toml").write_text('base = "../arm/base.toml"\nduration_s = 0.5\n')
+    sc = load_scenario(other / "short.toml")
+    assert sc.duration == 0.5 and sc.robot.n == 2 and type(sc.robot).__name__ == "PinocchioArm"
+
+
+def test_bad_bases_are_refused_by_name(tmp_path) -> None:  # noqa: ANN001
+    from blfcontrol.scenario_file import load_scenario
+
+    (tmp_path / "a.toml").write_text('base = "b.toml"\n')
+    (tmp_path / "b.toml").write_text('base = "a.toml"\n')
+    with pytest.raises(bc.ConfigurationError, match="leads back to"):
+        load_scenario(tmp_path / "a.toml")
+    (tmp_path / "c.toml").write_text("base = 3\n")
+    with pytest.raises(bc.ConfigurationError, match="base: expected a bundled scenario name or a .toml path, got 3"):
+        load_scenario(tmp_path / "c.toml")
+    (tmp_path / "d.toml").write_text('base = "no-such-scenario"\n')
+    with pytest.raises(bc.ConfigurationError, match="unknown scenario 'no-such-scenario'"):
+        load_scenario(tmp_path / "d.toml")
+    (tmp_path / "e.toml").write_text('base = "paper"\n[bound]\nDelta_dge = 4\n')
+    with pytest.raises(bc.ConfigurationError, match=r"e.toml \(on base 'paper'\): bound.Delta_dge"):
+        load_scenario(tmp_path / "e.toml")

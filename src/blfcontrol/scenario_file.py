@@ -55,6 +55,7 @@ __all__ = [
     "resolve_scenario_path",
     "scenario_from_dict",
     "scenario_to_dict",
+    "with_base",
 ]
 
 
@@ -754,6 +755,61 @@ def _drop_other_unit(data: dict[str, Any], dotted: str) -> None:
                 node.pop(last[: -len(suffix)] + other, None)
 
 
+#: Keys of a scenario file that name files, relative to the file's folder (a base's are made
+#: absolute when a file built on it is read, so they stay relative to the base's folder).
+PATH_KEYS = (("robot", "urdf"), ("simulation", "mjcf"))
+
+
+def with_base(data: dict[str, Any], path: Path, root: str | Path | None = None,
+              _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """The contents of the scenario file ``path`` (``data``) with its ``base = "NAME|path"``
+    resolved: the base's contents (itself resolved the same way), overridden key by key by this
+    file's. Tables merge; any other value replaces the base's. A table whose ``type`` differs from
+    the base's (another trajectory or controller kind) replaces it whole; an angle given in the
+    other unit (``Delta_deg`` over a base's ``Delta_rad``) replaces it, as does ``controller``
+    over a base's ``[[controllers]]`` and the reverse. The base's relative file paths (the URDF,
+    the MJCF) stay relative to its own folder. A base outside ``root`` and a cycle of bases are
+    refused."""
+    if "base" not in data:
+        return data
+    data = dict(data)
+    name = data.pop("base")
+    if not isinstance(name, str) or not name:
+        raise ConfigurationError(f"{path}: base: expected a bundled scenario name or a .toml path, got {name!r}")
+    here = path.resolve()
+    candidate = here.parent / name
+    bp = resolve_scenario_path(candidate if candidate.suffix == ".toml" else name)
+    check_inside_root(bp, root, "base: scenario file", BUNDLED_DIR)
+    chain = (*_chain, here)
+    if bp.resolve() in chain:
+        raise ConfigurationError(f"{path}: base: {name!r} leads back to {bp} (each file's base must lead to a "
+                                 "file without one)")
+    parent = with_base(read_toml(bp), bp, root, chain)
+    for table, key in PATH_KEYS:
+        value = parent.get(table, {}).get(key) if isinstance(parent.get(table), dict) else None
+        if isinstance(value, str) and (bp.resolve().parent / value).exists():
+            parent[table] = {**parent[table], key: str(bp.resolve().parent / value)}
+    return _merged(parent, data)
+
+
+def _merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``base`` overridden by ``over`` (see :func:`with_base`)."""
+    out = dict(base)
+    for pair in (("controller", "controllers"), ("controllers", "controller")):
+        if pair[0] in over:
+            out.pop(pair[1], None)
+    for key, value in over.items():
+        old = out.get(key)
+        if isinstance(value, dict) and isinstance(old, dict) and value.get("type", old.get("type")) == old.get("type"):
+            out[key] = _merged(old, value)
+        else:
+            out[key] = value
+        for suffix, other in (("_deg", "_rad"), ("_rad", "_deg")):
+            if key.endswith(suffix):
+                out.pop(key[: -len(suffix)] + other, None)
+    return out
+
+
 def load_scenarios(path: str | Path, *, root: str | Path | None = None,
                    overrides: dict[str, Any] | None = None) -> list[Scenario]:
     """All scenarios of a file (one per controller), or of a bundled scenario by name.
@@ -768,11 +824,13 @@ def load_scenarios(path: str | Path, *, root: str | Path | None = None,
                                  f"{path!r}")
     p = resolve_scenario_path(path)
     check_inside_root(p, root, "scenario file", BUNDLED_DIR)
-    data = read_toml(p)
+    raw = read_toml(p)
+    data = with_base(raw, p, root)
     for key, value in (overrides or {}).items():
         set_key(data, key, value, "override")
         _drop_other_unit(data, key)
-    source = str(p) + (f" (with {', '.join(f'{k} = {v!r}' for k, v in overrides.items())})" if overrides else "")
+    source = str(p) + (f" (on base {raw['base']!r})" if "base" in raw else "")
+    source += f" (with {', '.join(f'{k} = {v!r}' for k, v in overrides.items())})" if overrides else ""
     return scenario_from_dict(data, source=source, base_dir=p.resolve().parent,
                               root=None if root is None else Path(root))
 

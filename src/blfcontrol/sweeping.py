@@ -63,7 +63,8 @@ import numpy as np
 
 from .errors import BlfControlError, ConfigurationError
 from .bundled import BUNDLED_SWEEPS, bundled_names
-from .scenario_file import BUNDLED_DIR, check_inside_root, read_toml, resolve_scenario_path, scenario_from_dict
+from .scenario_file import (BUNDLED_DIR, check_inside_root, read_toml, resolve_scenario_path, scenario_from_dict,
+                            with_base)
 from .scenario_file import set_key as _set
 
 __all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep",
@@ -222,7 +223,7 @@ def sweep_from_dict(
     candidate = base_dir / base_name
     base_path = resolve_scenario_path(candidate if candidate.suffix == ".toml" else base_name)
     check_inside_root(base_path, root, "sweep.base: scenario file", BUNDLED_DIR)
-    base = read_toml(base_path)
+    base = with_base(read_toml(base_path), base_path, root)  # a base scenario may have a base of its own
     scenario_from_dict(copy.deepcopy(base), source=str(base_path), base_dir=base_path.resolve().parent,
                        root=root)  # validate
 
@@ -450,7 +451,7 @@ def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
                    status=f"failed: {what}{type(exc).__name__}: {exc}", wall_s=time.perf_counter() - w0)
         return row
     wall = time.perf_counter() - w0
-    late = s.get(f"max_abs_error_after_{spec.late_after_s:g}s_deg")
+    late = s.get("late_max_abs_error_deg")
     row: dict[str, Any] = {"run": i, "seed": spec.seed + i}
     for k, v in values.items():
         row[f"in.{k}"] = json.dumps(v)
