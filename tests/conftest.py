@@ -6,7 +6,7 @@ import json
 import os
 import signal
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +20,19 @@ os.environ.setdefault("BLFCONTROL_COLD_RUN", "compile")
 
 import blfcontrol as bc  # noqa: E402
 from blfcontrol.cli import cli  # noqa: E402
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _work_in_a_folder_of_the_session(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Run the suite in a folder of its own: what a run leaves in the working folder (MuJoCo
+    writes MUJOCO_LOG.TXT there when a test's deliberately bad model warns) stays out of the
+    checkout. Every test names its files by absolute paths."""
+    before = Path.cwd()
+    os.chdir(tmp_path_factory.mktemp("cwd"))
+    try:
+        yield
+    finally:
+        os.chdir(before)
 
 
 def simulate_with_sigint(sc: bc.Scenario, after_s: float = 1.0) -> bc.SimResult:
