@@ -162,9 +162,15 @@ def test_paper_layout_extremes_visible_legends_off_data(paper_run: bc.SimResult)
     w, _ = png_size(fig)
     assert w <= MAX_WIDTH_PX and w <= FIG_WIDTH_IN * DPI
     check_time_axes(fig, r)
-    # the paper's layout: the individual estimates, one trace per parameter
-    est = [ax for ax in main_axes(fig) if "estimate" in ax.get_ylabel()]
-    assert len(est) == 1 and len(data_lines(est[0])) == r.p
+    # the paper's layout: the individual estimates, a panel each (its own scale and unit), with
+    # the true value in view: on one axis the 0.2 kg m^2 estimates were flat beside 3.5 and 5.3
+    est = [ax for ax in main_axes(fig) if ax.get_ylabel().startswith(r"$\hat{")]
+    assert len(est) == r.p and all(len(data_lines(ax)) == 1 for ax in est)
+    for j, ax in enumerate(est):
+        lo, hi = ax.get_ylim()
+        values = np.concatenate([r.theta_hat[:, j], [r.theta[j]]])
+        assert lo <= values.min() and values.max() <= hi and (hi - lo) < 3 * (np.ptp(values) + 1e-12), ax.get_ylabel()
+    assert est[1].get_ylabel() == r"$\hat{p}_{2}$ [kg·m²]" and est[3].get_ylabel() == r"$\hat{f}_{d1}$ [N·m·s/rad]"
     # the reported peaks: a ring on each, inside its panel's limits, the value in the title
     peaks = marker_points(fig, "peak")
     for i in range(r.n):
@@ -412,3 +418,26 @@ def test_write_png_draws_once_the_image_savefig_draws_twice(paper_run: bc.SimRes
         assert a.size == b.size == (round(run_figsize(paper_run)[0] * DPI), round(run_figsize(paper_run)[1] * DPI))
         assert a.info["dpi"] == b.info["dpi"] and a.info["Software"] == b.info["Software"], kind  # pHYs: 150.0124
         assert np.array_equal(np.asarray(a.convert("RGBA")), np.asarray(b.convert("RGBA"))), kind  # no tolerance
+
+
+def test_a_saturated_run_shows_the_commanded_torque_and_q_d_over_q() -> None:
+    """The torque panel of a saturated run draws the command beside the applied torque, with its
+    peak and the time saturated in the title (an applied torque alone looked like a flat limit);
+    q_d is drawn after q, in black, so it stays visible where the two agree."""
+    sc = bc.paper_scenario().replace(duration=1.0, e0=[0.1, 0.1])
+    r = bc.simulate(sc.replace(controller=sc.controller.replace(k=[300.0, 200.0])))
+    assert np.abs(r.tau_cmd).max() > 2 * r.torque_limit.max()  # the case: commanded far past the limit
+    fig = plot_run(r, late_after=None)
+    for i in range(r.n):
+        ax_t = next(ax for ax in main_axes(fig) if ax.get_ylabel() == rf"$\tau_{i + 1}$ [N·m]")
+        cmd = [ln for ln in data_lines(ax_t) if "cmd" in ln.get_label()]
+        assert len(cmd) == 1
+        peak = float(np.abs(r.tau_cmd[:, i]).max())
+        share = 100.0 * float(np.mean(np.abs(r.tau_cmd[:, i]) > r.torque_limit[i]))
+        assert f"commanded (grey): max {peak:.3g} N·m; saturated {share:.2g} %" in ax_t.get_title()
+        assert ax_t.get_ylim()[1] >= peak  # the command in view
+        ax_q = [ax for ax in main_axes(fig) if ax.get_ylabel().startswith("$q_i$")][i]
+        q_line, qd_line = data_lines(ax_q)
+        assert qd_line.get_color() == "k" and q_line.get_color() != "k"
+        assert "joint" in ax_t.get_title() and "link" not in ax_t.get_title()
+    assert r"$\tau_i$ commanded" in legend_labels(fig)

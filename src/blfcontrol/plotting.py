@@ -49,7 +49,7 @@ from .results import SimResult, controller_data, degrees_text, describe_controll
 __all__ = [
     "ENVELOPE_DPI", "FIG_WIDTH_IN", "REPORT_DPI", "compare_figsize", "describe_controller", "envelope",
     "offscreen_figure", "plot_bound_ratio", "plot_compare", "plot_joint_positions", "plot_parameter_error",
-    "plot_parameter_estimates", "plot_run", "plot_sweep", "plot_torque", "plot_torque_fraction",
+    "plot_parameter_estimates", "plot_parameter_panels", "plot_run", "plot_sweep", "plot_torque", "plot_torque_fraction",
     "plot_tracking_error", "run_figsize", "run_labels", "run_title", "write_png",
 ]
 
@@ -76,6 +76,10 @@ _HEADROOM = 1.12
 _LIMIT_IN_VIEW = 0.5
 #: Parameter traces drawn one by one up to this many parameters; beyond, the normalized error.
 _MAX_TRACES = 8
+#: Estimates drawn a small panel each in a run's figure up to this many; beyond, the normalized error.
+_MAX_PANELS = 6
+#: How a parameter's true value is drawn beside its estimate.
+TRUE_VALUE = {"color": "0.3", "ls": ":", "lw": 1.2}
 #: Units of the two-link model's parameters (``models.two_link``: kg m^2 and N m s).
 _UNITS = {"p": "kg·m²", "fd": "N·m·s/rad"}
 
@@ -348,6 +352,16 @@ def _joints_text(joints: Sequence[int]) -> str:
 
 # ---------------------------------------------------------------------------- panels of a run
 
+def _angle(deg: float) -> str:
+    """An angle for a title, with the same decimals as its neighbours (``2.936°`` beside
+    ``2.900°``, not ``%g``'s ``2.94°`` beside ``2.9°``): four significant digits of the larger
+    part, fixed point below 1e4."""
+    if not np.isfinite(deg) or abs(deg) >= 1e4:
+        return f"{deg:.3g}°"
+    places = max(0, 3 - int(np.floor(np.log10(abs(deg))))) if deg != 0 else 3
+    return f"{deg:.{places}f}°"
+
+
 def plot_tracking_error(
     result: SimResult,
     joint: int,
@@ -379,10 +393,10 @@ def plot_tracking_error(
     ax.set_ylim(-_HEADROOM * max(lo, peak), _HEADROOM * max(up, peak))
     _style_time_axis(ax, t)
     ax.set_ylabel(rf"$e_{j}$ [deg]")
-    bound = (rf"$\Delta_{j}$ = {up:.3g}°" if lo == up
-             else rf"$-\Delta_{{l,{j}}}$ = {-lo:.3g}°, $\Delta_{{u,{j}}}$ = {up:.3g}°")
-    peak_txt = "" if k is None else rf"; max $|e_{j}|$ = {peak:.3g}° at t = {t[k]:.3g} s"
-    ax.set_title(f"Tracking error, link {j}\n{bound}{peak_txt}", fontsize="medium")
+    bound = (rf"$\Delta_{j}$ = {up:.4g}°" if lo == up  # as given (7°, not 7.000°)
+             else rf"$-\Delta_{{l,{j}}}$ = {-lo:.4g}°, $\Delta_{{u,{j}}}$ = {up:.4g}°")
+    peak_txt = "" if k is None else rf"; max $|e_{j}|$ = {_angle(peak)} at t = {t[k]:.3g} s"
+    ax.set_title(f"Tracking error, joint {j}\n{bound}{peak_txt}", fontsize="medium")
     if late_after is not None and t[-1] > late_after:
         _late_inset(ax, t, e, late_after, late_band_deg, lines=(up, -lo))
     return ax
@@ -434,6 +448,31 @@ def plot_parameter_estimates(result: SimResult, ax: Axes | None = None) -> Axes:
     return ax
 
 
+def plot_parameter_panels(result: SimResult, fig: Figure, spec: Any) -> list[Axes]:
+    """Each estimate ``theta_hat_j(t)`` on a small panel of its own, inside the subplot spec
+    ``spec`` of ``fig``, with its true value (dashed) and its unit on its own axis: estimates of
+    different units and sizes (the two-link arm's 3.5 kg m^2 beside 0.2) on one axis left the
+    small ones flat. Returns the panels."""
+    names = result.parameter_names or tuple(f"θ{j + 1}" for j in range(result.p))
+    sub = spec.subgridspec(1, result.p)
+    src = _theta_source(result)
+    axes = []
+    for j in range(result.p):
+        ax = fig.add_subplot(sub[0, j])
+        c = f"C{j % 10}"
+        _curve(ax, result.t, result.theta_hat[:, j], color=c, lw=1.0)
+        if j < result.theta.shape[0]:
+            ax.axhline(result.theta[j], color=TRUE_VALUE["color"], ls=TRUE_VALUE["ls"], lw=TRUE_VALUE["lw"])
+        _style_time_axis(ax, result.t)
+        unit = _param_unit(names[j])
+        ax.set_ylabel(_hat_label(names[j]) + (f" [{unit}]" if unit else ""))
+        end = result.theta_hat[-1, j] if result.t.size else float("nan")
+        true = f"\ntrue {result.theta[j]:.4g}" if j < result.theta.shape[0] and src is None else ""
+        ax.set_title(f"{_hat_label(names[j])}(T) = {end:.4g}{true}", fontsize="small")
+        axes.append(ax)
+    return axes
+
+
 def plot_parameter_error(result: SimResult, ax: Axes | None = None) -> Axes:
     """Normalized parameter error ``||theta_hat(t) - theta|| / ||theta||`` (dimensionless), one
     curve in place of dozens of estimates."""
@@ -462,21 +501,29 @@ def plot_torque(result: SimResult, joint: int, ax: Axes | None = None) -> Axes:
         _, ax = _pyplot().subplots()
     t = result.t
     tau = result.tau[:, joint]
+    cmd = result.tau_cmd[:, joint]
     j = joint + 1
+    lim = float(result.torque_limit[joint])
+    clipped = bool(np.isfinite(lim) and np.any(np.abs(cmd) > lim))
+    if clipped:  # the command the controller asked for, behind what the actuator applied
+        _curve(ax, t, cmd, color="0.55", lw=0.8, ls="--", label=rf"$\tau_{{{j},\mathrm{{cmd}}}}$")
     _curve(ax, t, tau, color="C0", lw=1.0, label=rf"$\tau_{j}$")
     k = _mark_peak(ax, t, tau, "C0")
     peak = _finite_max(tau)
-    lim = float(result.torque_limit[joint])
-    keep, off = _limits_in_view(peak, [lim])
+    peak_cmd = _finite_max(cmd)
+    keep, off = _limits_in_view(max(peak, peak_cmd) if clipped else peak, [lim])
     if np.isfinite(lim):
         for s in (1, -1):
             ax.axhline(s * lim, color="C3", ls="-.", lw=1.0, gid="torque_limit")
-    _symmetric_ylim(ax, peak, keep)
+    _symmetric_ylim(ax, max(peak, peak_cmd) if clipped else peak, keep)
     _style_time_axis(ax, t)
     ax.set_ylabel(rf"$\tau_{j}$ [N·m]")
     lim_txt = "" if not np.isfinite(lim) else f"; limit ±{lim:.3g} N·m" + (" (off scale)" if off else "")
     peak_txt = "" if k is None else rf"max $|\tau_{j}|$ = {peak:.3g} N·m at t = {t[k]:.3g} s"
-    ax.set_title(f"Control torque, link {j}\n{peak_txt}{lim_txt}", fontsize="medium")
+    if clipped:
+        share = 100.0 * float(np.mean(np.abs(cmd) > lim))
+        lim_txt += f"\ncommanded (grey): max {peak_cmd:.3g} N·m; saturated {share:.2g} %"
+    ax.set_title(f"Control torque, joint {j}\n{peak_txt}{lim_txt}", fontsize="medium")
     return ax
 
 
@@ -485,13 +532,13 @@ def plot_joint_positions(result: SimResult, joints: Sequence[int] | None = None,
     if ax is None:
         _, ax = _pyplot().subplots()
     joints = list(range(result.n)) if joints is None else list(joints)
-    for i in joints:
+    for i in joints:  # q_d black dashed over q: both stay visible where they agree to a fraction of a degree
         c = f"C{i % 10}" if len(joints) > 1 else "C0"
-        _curve(ax, result.t, np.rad2deg(result.q_d[:, i]), color=c, ls="--", lw=1.6, alpha=0.7)
-        _curve(ax, result.t, np.rad2deg(result.q[:, i]), color=c, lw=0.9)
+        _curve(ax, result.t, np.rad2deg(result.q[:, i]), color=c, lw=1.6)
+        _curve(ax, result.t, np.rad2deg(result.q_d[:, i]), color="k", ls=(0, (3, 3)), lw=0.9)
     _style_time_axis(ax, result.t)
     ax.set_ylabel(r"$q_i$, $q_{d,i}$ [deg]")
-    ax.set_title(rf"Position $q_i$ (solid) and desired $q_{{d,i}}$ (dashed), {_joints_text(joints)}",
+    ax.set_title(rf"Position $q_i$ (colour) and desired $q_{{d,i}}$ (black, dashed), {_joints_text(joints)}",
                  fontsize="medium")
     return ax
 
@@ -552,7 +599,8 @@ def plot_torque_fraction(result: SimResult, joints: Sequence[int] | None = None,
         _symmetric_ylim(ax, best[0])
         ax.set_ylabel(r"$\tau_i$ [N·m]")
         extra = ""
-    ax.set_title(f"Applied torque / limit, {_joints_text(joints)}\nmax {best[0]:.3g} {unit} (joint {best[1] + 1}, "
+    what = "Applied torque / limit" if frac else "Applied torque (no limit on some joint)"
+    ax.set_title(f"{what}, {_joints_text(joints)}\nmax {best[0]:.3g} {unit} (joint {best[1] + 1}, "
                  f"t = {best[2]:.3g} s){extra}", fontsize="medium")
     _style_time_axis(ax, result.t)
     return ax
@@ -605,13 +653,18 @@ def plot_run(
                                 late_band_deg=late_band_deg)
             plot_torque(result, i, fig.add_subplot(gs[2, i]))
             plot_joint_positions(result, [i], fig.add_subplot(gs[3, i]))
-        ax_p = fig.add_subplot(gs[1, :])
-        if result.p <= _MAX_TRACES:
-            plot_parameter_estimates(result, ax_p)
+        if result.p <= _MAX_PANELS:  # one small panel an estimate: each its own scale and unit
+            plot_parameter_panels(result, fig, gs[1, :])
         else:
-            plot_parameter_error(result, ax_p)
+            plot_parameter_error(result, fig.add_subplot(gs[1, :]))
+        sat = bool(np.any(np.abs(result.tau_cmd) > result.torque_limit))
+        src = _theta_source(result)
+        true = ([Line2D([], [], label=r"true $\theta_j$" if src is None else src, **TRUE_VALUE)]
+                if result.p <= _MAX_PANELS else [])
         handles = [Line2D([], [], color="C0", lw=1.0, label=r"$e_i$, $\tau_i$, $q_i$"),
-                   Line2D([], [], color="C0", ls="--", lw=1.6, alpha=0.7, label=r"$q_{d,i}$"),
+                   Line2D([], [], color="k", ls=(0, (3, 3)), lw=0.9, label=r"$q_{d,i}$"),
+                   *([Line2D([], [], color="0.55", ls="--", lw=0.8, label=r"$\tau_i$ commanded")] if sat else []),
+                   *true,
                    *_style_handles(bound=r"$\pm\Delta_i$ (bound)", limit=has_limit, crossings=crossed, bound_color="C3",
                                    band=late_band_deg if late_after is not None else None)]
     else:
@@ -625,7 +678,8 @@ def plot_run(
         handles = [Line2D([], [], color=f"C{i % 10}", lw=1.5, label=f"joint {i + 1}") for i in range(n)]
         handles.append(Line2D([], [], color="0.3", ls="--", lw=1.6, alpha=0.7, label=r"$q_{d,i}$ (dashed)"))
         handles += _style_handles(bound=r"$e_i = \pm\Delta_i$ (bound)", limit=has_limit, crossings=crossed)
-    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 6), fontsize="small")
+    rows = math.ceil(len(handles) / 6)  # as many a row, on as few rows as 6 a row take
+    fig.legend(handles=handles, loc="outside lower center", ncols=math.ceil(len(handles) / rows), fontsize="small")
     if title is None:
         title = run_title(result)
     if title:
