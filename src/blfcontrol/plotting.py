@@ -676,7 +676,7 @@ def plot_run(
             plot_torque_fraction(result, joints, fig.add_subplot(gs[2, g]))
         plot_parameter_error(result, fig.add_subplot(gs[3, :]))
         handles = [Line2D([], [], color=f"C{i % 10}", lw=1.5, label=f"joint {i + 1}") for i in range(n)]
-        handles.append(Line2D([], [], color="0.3", ls="--", lw=1.6, alpha=0.7, label=r"$q_{d,i}$ (dashed)"))
+        handles.append(Line2D([], [], color="k", ls=(0, (3, 3)), lw=0.9, label=r"$q_{d,i}$ (black, dashed)"))
         handles += _style_handles(bound=r"$e_i = \pm\Delta_i$ (bound)", limit=has_limit, crossings=crossed)
     rows = math.ceil(len(handles) / 6)  # as many a row, on as few rows as 6 a row take
     fig.legend(handles=handles, loc="outside lower center", ncols=math.ceil(len(handles) / rows), fontsize="small")
