@@ -369,3 +369,16 @@ def test_show_prints_a_bundled_file_and_names_them_when_unknown() -> None:
     assert res.returncode == 0 and res.stdout == (BUNDLED_SWEEPS / "paper_montecarlo.toml").read_text(encoding="utf-8")
     res = run_cli("show", "nope")
     assert res.returncode == 2 and "no bundled scenario or sweep" in res.stderr and "paper_sampled" in res.stderr
+
+
+def test_figure_formats_for_a_paper(tmp_path: Path) -> None:
+    """--figure-format pdf (and svg) writes vector figures beside (or instead of) the PNG."""
+    out = tmp_path / "run"
+    res = run_cli("run", "paper", "--out", str(out), "--duration", "0.5", "--quiet",
+                  "--figure-format", "pdf", "--figure-format", "svg")
+    assert res.returncode == 0, res.stderr
+    assert (out / "figure.pdf").read_bytes()[:5] == b"%PDF-"
+    assert b"<svg" in (out / "figure.svg").read_bytes()[:2000]
+    assert not (out / "figure.png").exists()  # the formats asked for, only
+    res = run_cli("run", "paper", "--out", str(tmp_path / "x"), "--figure-format", "jpeg")
+    assert res.returncode == 2 and "jpeg" in res.stderr and not (tmp_path / "x").exists()

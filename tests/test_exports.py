@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 import blfcontrol as bc
-from blfcontrol import cli as cli_module
 from blfcontrol.cli import main
 
 BASE = Path(bc.__file__).parent / "scenarios" / "paper_sampled.toml"
@@ -129,7 +128,9 @@ def _sweep(tmp: Path, runs: int) -> Path:
 def test_sweep_parquet_rows_and_progress_lines_off_a_terminal(tmp_path: Path, capsys: pytest.CaptureFixture,
                                                               monkeypatch: pytest.MonkeyPatch) -> None:
     pq = pytest.importorskip("pyarrow.parquet")
-    monkeypatch.setattr(cli_module, "PROGRESS_EVERY_S", 0.0)  # a line per finished run (default: 5 s)
+    import blfcontrol.progress
+
+    monkeypatch.setattr(blfcontrol.progress, "PROGRESS_EVERY_S", 0.0)  # a line per finished run (default: 5 s)
     f = _sweep(tmp_path, 4)
     assert _cli("sweep", str(f), "--out", str(tmp_path / "s"), "--workers", "1", "--export", "parquet") == 0
     cap = capsys.readouterr()
@@ -184,3 +185,56 @@ def test_the_summary_table_is_readable_whatever_the_size_of_its_numbers(short_ru
     assert row.split()[-2:] == ["1.23e+20", "0.412"], row
     assert all(len(ln) <= len(lines[0]) for ln in lines[:8])  # no cell widens the table
     assert any(ln.startswith("max |e|, t >= 4 s") for ln in lines)  # the window the summary was made with
+
+
+def test_a_sweep_from_python_shows_progress_unless_told_not_to(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """bc.sweep() writes plain progress lines on stderr by default (it was silent); progress=None
+    silences it; another string is refused, naming the choices."""
+    import blfcontrol.progress
+
+    monkeypatch.setattr(blfcontrol.progress, "PROGRESS_EVERY_S", 0.0)
+    f = _sweep(tmp_path, 2)
+    bc.sweep(f, tmp_path / "s", workers=1)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("sweep tiny:")]
+    assert [ln.split(":")[1].split(",")[0].strip() for ln in lines] == ["0/2 runs", "1/2 runs", "2/2 runs"]
+    bc.sweep(f, tmp_path / "s2", workers=1, progress=None)
+    assert "sweep tiny:" not in capsys.readouterr().err
+    with pytest.raises(bc.ConfigurationError, match="progress='bar'"):
+        bc.sweep(f, tmp_path / "s3", progress="bar")
+
+
+def test_a_sweeps_numeric_inputs_are_numbers_in_parquet_as_in_the_csv(tmp_path: Path) -> None:
+    """An input that is a number in every run (a grid over bound.Delta_deg) is a float column in
+    runs.parquet, as pandas reads runs.csv; a per-joint list stays its JSON text in both."""
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    (tmp_path / "base.toml").write_text(BASE.read_text().replace("duration_s = 60.0", "duration_s = 0.1"))
+    f = tmp_path / "grid.toml"
+    f.write_text('[sweep]\nbase = "base.toml"\nname = "g"\nruns = 1\n[[sweep.grid]]\nkey = "bound.Delta_deg"\n'
+                 'values = [6.0, 7.0]\n[[sweep.random]]\nkey = "initial.error"\nkind = "fraction_of_bound"\n'
+                 'low = -0.5\nhigh = 0.5\n')
+    bc.sweep(f, tmp_path / "s", workers=1, progress=None, exports=("parquet",))
+    pq, csv_ = pd.read_parquet(tmp_path / "s" / "runs.parquet"), pd.read_csv(tmp_path / "s" / "runs.csv")
+    for frame in (pq, csv_):
+        assert frame["in.bound.Delta_deg"].dtype == np.float64 and list(frame["in.bound.Delta_deg"]) == [6.0, 7.0]
+        col = frame["in.initial.error_rad"]  # text (object, or pandas' string dtype)
+        assert not pd.api.types.is_numeric_dtype(col) and all(isinstance(v, str) for v in col)
+    assert list(pq["in.initial.error_rad"]) == list(csv_["in.initial.error_rad"])
+
+
+def test_a_sweep_says_each_warning_once_not_once_per_worker(tmp_path: Path, capfd: pytest.CaptureFixture) -> None:
+    """Theorem 1's K condition fails at one grid point of four runs on two worker processes: the
+    warning is said once (each worker printed it before), and runs.csv names the runs that warned."""
+    (tmp_path / "base.toml").write_text(BASE.read_text().replace("duration_s = 60.0", "duration_s = 0.05"))
+    f = tmp_path / "k.toml"
+    f.write_text('[sweep]\nbase = "base.toml"\nname = "k"\nruns = 2\nseed = 3\n[[sweep.grid]]\nkey = "controller.K"\n'
+                 'values = [0.01, 2.0]\n[[sweep.random]]\nkey = "initial.error"\nkind = "fraction_of_bound"\n'
+                 'low = -0.5\nhigh = 0.5\n')
+    assert _cli("sweep", str(f), "--out", str(tmp_path / "s"), "--workers", "2", "--quiet") == 0
+    err = capfd.readouterr().err
+    assert err.count("min K_i = 0.01 < max Delta_i^2") == 1, err
+    with (tmp_path / "s" / "runs.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    warned = [r["run"] for r in rows if r["warnings"]]
+    assert warned == ["0", "1"] and all("min K_i = 0.01" in r["warnings"] for r in rows if r["warnings"])

@@ -105,3 +105,27 @@ def test_the_readme_shows_what_run_paper_prints(tmp_path) -> None:  # noqa: ANN0
         return [re.sub(r"simulated 60 s in [0-9.]+ s", "simulated 60 s in ? s", ln) for ln in lines[start:end + 1]]
 
     assert table(res.stdout) == table(shown)
+
+
+def test_the_claims_are_checked_for_the_papers_setting_whatever_its_name(tmp_path) -> None:  # noqa: ANN001
+    """The claims line follows the setting, not a name prefix: the paper under another name and
+    the paper sampled with 16-bit encoders are checked; a tighter bound or other gains are not."""
+    import json
+
+    from click.testing import CliRunner
+
+    from blfcontrol.cli import cli
+    from blfcontrol.scenario_file import load_scenario
+    from blfcontrol.scenarios import is_paper_setting
+
+    assert is_paper_setting(load_scenario("paper_encoder16")) and is_paper_setting(load_scenario("paper_sampled"))
+    assert not is_paper_setting(load_scenario("paper", overrides={"bound.Delta_deg": 6.9}))
+    assert not is_paper_setting(load_scenario("paper", overrides={"controller.k": [80.0, 21.0]}))
+    assert not is_paper_setting(load_scenario("paper", overrides={"duration_s": 20.0}))  # the late claim needs 30 s
+    for sets, checked in ((["--set", "name=mine"], True), (["--set", "bound.Delta_deg=6.9"], False)):
+        out = tmp_path / str(checked)
+        res = CliRunner().invoke(cli, ["run", "paper", "--out", str(out), "--no-figure", *sets])
+        assert res.exit_code == 0, res.output
+        summary = json.loads((out / "summary.json").read_text())
+        assert ("paper_claims" in summary) is checked and ("paper's claims" in res.stdout) is checked
+        assert "constraint held: yes (margin " in res.stdout

@@ -49,30 +49,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
     ctx.obj = {"debug": debug}
 
 
-#: Seconds between two plain progress lines (written when stderr is not a terminal).
-PROGRESS_EVERY_S = 5.0
-
-
-class _ProgressLines:
-    """Progress for a log file or a pipe (click's bar prints nothing there): one plain line on
-    stderr every :data:`PROGRESS_EVERY_S` seconds and one at the end, e.g.
-    ``sweep paper_montecarlo: 120/1000 runs, 37 s``."""
-
-    def __init__(self, label: str, total: int, unit: str | None) -> None:
-        self.label, self.total, self.unit = label, total, unit
-        self.t0 = self.last = time.monotonic()
-        self.ended = False
-
-    def __call__(self, done: int, *, first: bool = False) -> None:
-        now = time.monotonic()
-        end = done >= self.total
-        if self.ended or not (end or now - self.last >= PROGRESS_EVERY_S or (first and done)):
-            return
-        self.last, self.ended = now, end
-        what = f"{done}/{self.total} {self.unit}" if self.unit else f"{100 * done / self.total:.0f} %"
-        if first and done:
-            what += " finished before (resumed)"
-        click.echo(f"{self.label}: {what}, {now - self.t0:.0f} s", err=True)
+from .progress import ProgressLines as _ProgressLines  # noqa: E402 -- plain progress lines, shared with sweeping
 
 
 @contextmanager
@@ -220,6 +197,12 @@ def _set_option(f):  # noqa: ANN001, ANN202
     return click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help=SET_HELP)(f)
 
 
+def _figure_format_option(f):  # noqa: ANN001, ANN202
+    return click.option("--figure-format", "figure_formats", type=click.Choice(("png", "pdf", "svg")), multiple=True,
+                        help="The figure's file formats (repeatable; default png): pdf and svg are vector figures "
+                             "for a paper.")(f)
+
+
 def _overrides(sets: tuple[str, ...], **more: Any) -> dict[str, Any] | None:  # noqa: ANN401
     """The file keys of ``--set KEY=VALUE`` (VALUE read as TOML, a bare word as a string), then
     ``more`` (those not None): what :func:`~blfcontrol.scenario_file.load_scenarios` sets before
@@ -255,8 +238,9 @@ def _overrides(sets: tuple[str, ...], **more: Any) -> dict[str, Any] | None:  # 
 @click.option("--quiet", is_flag=True, help="No progress (bar or lines) and no table.")
 @click.option("--no-figure", "no_figure", is_flag=True, help=NO_FIGURE_HELP.format("figure.png"))
 @_set_option
+@_figure_format_option
 def run(scenario: str, out: Path, duration: float | None, root: Path | None, export: tuple[str, ...],
-        quiet: bool, no_figure: bool, sets: tuple[str, ...]) -> None:
+        quiet: bool, no_figure: bool, sets: tuple[str, ...], figure_formats: tuple[str, ...]) -> None:
     """Simulate SCENARIO and write figure.png, summary.json, result.npz, crossings.json and
     scenario.toml (the resolved scenario, to repeat the run) into --out; with --export, also
     result.csv and/or result.parquet; with --no-figure, no figure.png."""
@@ -269,19 +253,22 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
     check_output_folder(out)  # before the simulation, not after it
     check_exports(export)  # a missing pyarrow is said now, not after the run
     result = _simulate(sc, quiet)
-    is_paper = sc.name.startswith("paper")
+    from .scenarios import is_paper_setting
+
+    is_paper = is_paper_setting(sc)  # the paper's setting (its claims are checked), whatever the name
     # the paper judges the error after 30 s; a shorter run is judged over its second half
     late = 30.0 if sc.duration > 30.0 else 0.5 * sc.duration
     with _finish_writing(), output_folder(out) as tmp:
         summary = write_report(result, tmp, scenario=sc, late_after=late,
                                late_band_deg=0.05 if is_paper else None, claims=is_paper and late == 30.0,
-                               exports=export, figure=not no_figure)
+                               exports=export, figure=not no_figure, figure_formats=figure_formats or ("png",))
     _build_later([result], [scenario], root, quiet)
     if not quiet:
         click.echo(format_summary(summary, late_after=late))
         extra = "".join(f", result.{fmt}" for fmt in dict.fromkeys(export))
         files = ["summary.json", f"result.npz{extra}", "crossings.json", "scenario.toml"]
-        click.echo(f"wrote {out}/" + ", ".join(files if no_figure else ["figure.png", *files]))
+        figures = [f"figure.{fmt}" for fmt in dict.fromkeys(figure_formats or ("png",))]
+        click.echo(f"wrote {out}/" + ", ".join(files if no_figure else [*figures, *files]))
     late_signal = result.meta.get("interrupted_after_the_run")
     if late_signal:  # the run had finished: it is written whole, and the command ends as interrupted
         _exiting_interrupted()
@@ -309,14 +296,16 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
 @click.option("--no-figure", "no_figure", is_flag=True,
               help=NO_FIGURE_HELP.format("compare.png and no figure.png in the run folders"))
 @_set_option
+@_figure_format_option
 def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root: Path | None,
-            export: tuple[str, ...], quiet: bool, no_figure: bool, sets: tuple[str, ...]) -> None:
+            export: tuple[str, ...], quiet: bool, no_figure: bool, sets: tuple[str, ...],
+            figure_formats: tuple[str, ...]) -> None:
     """Run every controller of every SCENARIO and compare them: compare.png, compare.json, and
     one sub-folder of run outputs per controller (with --no-figure, no compare.png and no
     figure.png in them)."""
     from .analysis import compare_metrics
     from .results import run_labels
-    from .report import (atomic_write, check_exports, check_output_folder, format_compare, output_folder,
+    from .report import (check_exports, check_output_folder, format_compare, output_folder, write_figure,
                          write_json, write_report)
     from .scenario_file import load_scenarios
 
@@ -346,18 +335,20 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
             while slug in used:
                 slug += "_"
             used.add(slug)
-            write_report(r, tmp / slug, scenario=sc, exports=export, figure=not no_figure)
+            write_report(r, tmp / slug, scenario=sc, exports=export, figure=not no_figure,
+                         figure_formats=figure_formats or ("png",))
         if not no_figure:
-            from .plotting import compare_figsize, offscreen_figure, plot_compare, write_png
+            from .plotting import compare_figsize, offscreen_figure, plot_compare
 
             fig = plot_compare(results, offscreen_figure(compare_figsize(results)),
                                title=" vs ".join(dict.fromkeys(r.meta["scenario"] for r in results)))
-            atomic_write(tmp / "compare.png", lambda fh: write_png(fig, fh))
+            write_figure(fig, tmp / "compare", figure_formats or ("png",))
         write_json(tmp / "compare.json", rows)
     _build_later(results, list(scenarios), root, quiet)
     if not quiet:
         click.echo(format_compare(rows, run_labels(results)))
-        click.echo(f"wrote {out}/{'' if no_figure else 'compare.png, '}compare.json and one folder per run")
+        figures = "".join(f"compare.{fmt}, " for fmt in dict.fromkeys(figure_formats or ("png",)))
+        click.echo(f"wrote {out}/{'' if no_figure else figures}compare.json and one folder per run")
 
 
 @cli.command()
@@ -476,15 +467,9 @@ def _sweep_rows(spec, out: Path, scheduler: str | None, workers: int | None, exp
     from .sweeping import sweep as sweep_rows
 
     if quiet:
-        return sweep_rows(spec, out, scheduler=scheduler, workers=workers, exports=export)
+        return sweep_rows(spec, out, scheduler=scheduler, workers=workers, progress=None, exports=export)
     if not _is_terminal():
-        lines = _ProgressLines(f"sweep {spec.name}", spec.total, "runs")
-        calls = [0]
-
-        def progress(done: int, total: int) -> None:  # noqa: ARG001
-            calls[0] += 1
-            lines(done, first=calls[0] == 1)
-
+        progress = _ProgressLines(f"sweep {spec.name}", spec.total, "runs").for_sweep()
         return sweep_rows(spec, out, scheduler=scheduler, workers=workers, progress=progress, exports=export)
     with click.progressbar(length=spec.total, label=f"sweep {spec.name} ({spec.total} runs)",
                            file=sys.stderr, show_pos=True) as bar:

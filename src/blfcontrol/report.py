@@ -355,6 +355,7 @@ def write_report(
     claims: bool = False,
     exports: tuple[str, ...] = (),
     figure: bool = True,
+    figure_formats: tuple[str, ...] = ("png",),
 ) -> dict[str, Any]:
     """Write ``figure.png``, ``summary.json``, ``result.npz`` and ``crossings.json`` into ``out_dir``.
 
@@ -364,9 +365,12 @@ def write_report(
     :func:`blfcontrol.analysis.check_claims`). ``exports`` (``"csv"``, ``"parquet"``) adds the
     time series as ``result.csv`` / ``result.parquet`` (:meth:`SimResult.columns`). With
     ``figure=False`` no ``figure.png`` is written and matplotlib is not imported (the figure is
-    most of the time a report takes). Returns the summary.
+    most of the time a report takes); ``figure_formats`` (of :data:`FIGURE_FORMATS`) are the
+    figure's files: ``figure.png``, and a vector ``figure.pdf`` / ``figure.svg`` for a paper.
+    Returns the summary.
     """
     check_exports(exports)
+    check_figure_formats(figure_formats)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(result, late_after=late_after)
@@ -381,7 +385,7 @@ def write_report(
         # the title from the run itself: its scenario, controller, bound and crossings
         fig = plot_run(result, offscreen_figure(run_figsize(result)), late_after=late_after,
                        late_band_deg=late_band_deg)
-        atomic_write(out / "figure.png", lambda fh: write_png(fig, fh))
+        write_figure(fig, out / "figure", figure_formats)
     write_json(out / "crossings.json", summary["crossings"])
     if scenario is not None:
         from .scenario_file import dump_scenario
@@ -396,6 +400,33 @@ def write_report(
     summary["package_version"] = __version__
     write_json(out / "summary.json", summary)
     return summary
+
+
+#: Files a figure can be written as: PNG (150 dpi) and the vector formats for papers.
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+def check_figure_formats(formats: tuple[str, ...] | list[str]) -> None:
+    """Refuse a figure format that is not one of :data:`FIGURE_FORMATS`, naming them."""
+    for fmt in formats:
+        if fmt not in FIGURE_FORMATS:
+            raise ConfigurationError(f"figure format {fmt!r} is not one of {', '.join(FIGURE_FORMATS)}")
+
+
+def write_figure(fig: Any, stem: Path, formats: tuple[str, ...] = ("png",)) -> list[Path]:  # noqa: ANN401
+    """Write ``fig`` as ``stem.png`` (drawn once on its canvas: :func:`~blfcontrol.plotting.write_png`)
+    and/or ``stem.pdf`` / ``stem.svg`` (matplotlib's vector backends), each file atomically."""
+    from .plotting import write_png
+
+    written = []
+    for fmt in dict.fromkeys(formats):
+        path = stem.with_suffix(f".{fmt}")
+        if fmt == "png":
+            atomic_write(path, lambda fh: write_png(fig, fh))
+        else:
+            atomic_write(path, lambda fh, fmt=fmt: fig.savefig(fh, format=fmt))
+        written.append(path)
+    return written
 
 
 #: Table formats a run's time series (and a sweep's rows) can be written in, besides result.npz.
@@ -453,8 +484,13 @@ def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
         f = summary["faults"]
         lines.append(f"rejected measurements: {len(f)} (first at t = {f[0]['t']:.4g} s, last at t = {f[-1]['t']:.4g} s; "
                      "every one in summary.json)")
+    held = "NO"
+    if summary["constraint_held"]:  # with its margin: the closest approach to the bound, in the bound's units
+        margins = summary["min_margin_deg"]
+        j = int(min(range(len(margins)), key=lambda i: margins[i]))
+        held = f"yes (margin {margins[j]:.4g}° at joint {j + 1})"
     lines.append(
-        f"constraint held: {'yes' if summary['constraint_held'] else 'NO'}   status: {summary['status']}   "
+        f"constraint held: {held}   status: {summary['status']}   "
         f"simulated {summary['duration_s']:g} s in {summary['wall_time_s']:.1f} s"
     )
     if summary.get("note"):

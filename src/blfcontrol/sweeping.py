@@ -224,8 +224,14 @@ def sweep_from_dict(
     base_path = resolve_scenario_path(candidate if candidate.suffix == ".toml" else base_name)
     check_inside_root(base_path, root, "sweep.base: scenario file", BUNDLED_DIR)
     base = with_base(read_toml(base_path), base_path, root)  # a base scenario may have a base of its own
-    scenario_from_dict(copy.deepcopy(base), source=str(base_path), base_dir=base_path.resolve().parent,
-                       root=root)  # validate
+    import warnings
+
+    from .errors import GainConditionWarning
+
+    with warnings.catch_warnings():  # (a run's warnings are said when it runs: run_one)
+        warnings.simplefilter("ignore", GainConditionWarning)
+        scenario_from_dict(copy.deepcopy(base), source=str(base_path), base_dir=base_path.resolve().parent,
+                           root=root)  # validate
 
     def integer(key: str, default: int, low: int) -> int:
         v = sw.get(key, default)
@@ -282,13 +288,15 @@ def sweep_from_dict(
     # build a run now, so that a bad key fails before any work starts; a run whose value is bad
     # (a negative gain drawn or gridded) is a "failed: invalid scenario" row, wherever it falls,
     # so the first run that builds will do (run 0 alone made such a sweep fail at its first point)
-    try:
-        _scenario_for(spec, 0)
-    except ConfigurationError as exc:
-        tried = min(spec.total, SCENARIO_TRIES)
-        if not any(_builds(spec, i) for i in range(1, tried)):
-            others = "no other run of the sweep builds" if tried == spec.total else f"nor do runs 1..{tried - 1}"
-            raise ConfigurationError(f"{exc}; {others}") from None
+    with warnings.catch_warnings():  # a run's own warnings are said when it runs (run_one), once
+        warnings.simplefilter("ignore", GainConditionWarning)
+        try:
+            _scenario_for(spec, 0)
+        except ConfigurationError as exc:
+            tried = min(spec.total, SCENARIO_TRIES)
+            if not any(_builds(spec, i) for i in range(1, tried)):
+                others = "no other run of the sweep builds" if tried == spec.total else f"nor do runs 1..{tried - 1}"
+                raise ConfigurationError(f"{exc}; {others}") from None
     return spec
 
 
@@ -407,7 +415,32 @@ def _scenario_for(spec: SweepSpec, i: int):  # noqa: ANN202
 
 
 def run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
-    """Simulate run ``i`` and return its table row (inputs, figures, seed, wall time)."""
+    """Simulate run ``i`` and return its table row (inputs, figures, seed, wall time). The run's
+    :class:`~blfcontrol.errors.GainConditionWarning` s are not printed where it ran (each worker
+    process printed them once: the same warning as many times as there were workers) but kept in
+    the row's ``warnings`` (their messages, joined by ``" | "``); :func:`run_sweep` says each distinct
+    one once. Other warnings are shown as they were."""
+    import warnings
+
+    from .errors import GainConditionWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", GainConditionWarning)
+        row = _run_one(spec, i, out_dir)
+    said = []
+    for w in caught:
+        if issubclass(w.category, GainConditionWarning):
+            if str(w.message) not in said:
+                said.append(str(w.message))
+        else:  # not ours to gather: shown as the filters in force say
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if said:
+        row["warnings"] = " | ".join(said)
+    return row
+
+
+def _run_one(spec: SweepSpec, i: int, out_dir: str | None) -> dict[str, Any]:
+    """:func:`run_one`'s run."""
     from .analysis import summarize
     from .records import was_interrupted
     from .cold_run import compiling_allowed
@@ -589,9 +622,15 @@ def run_sweep(
             with contextlib.closing(_execute(spec, todo, str(out), scheduler, workers)) as produced:
                 # closing: an interrupt while a row is written stops the workers at once (the
                 # generator's finally), not when the traceback holding it is freed at exit
+                said: set[str] = set()
                 for row in produced:
                     _append_row(fd, journal, row, len(done))
                     done[row["run"]] = row
+                    for message in str(row.get("warnings") or "").split(" | "):
+                        if message and message not in said:  # each once, in the parent (see run_one)
+                            said.add(message)
+                            _say_warning(f"{message} (run {row['run']}; the runs that warned: runs.csv's "
+                                         "warnings column)")
                     if progress is not None:
                         progress(len(done), spec.total)
         finally:
@@ -601,6 +640,14 @@ def run_sweep(
             _write_table(out / "runs.csv", rows)
             _write_summary(out, spec, rows)
     return rows
+
+
+def _say_warning(message: str) -> None:
+    import warnings
+
+    from .errors import GainConditionWarning
+
+    warnings.warn(message, GainConditionWarning, stacklevel=3)
 
 
 def fingerprint(spec: SweepSpec) -> str:
@@ -821,8 +868,17 @@ def write_parquet(path: str | os.PathLike[str], rows: list[dict[str, Any]]) -> P
     keys: list[str] = []
     for r in rows:
         keys.extend(k for k in r if k not in keys)
-    table = pa.table({k: [r.get(k) for r in rows] for k in keys})
+    table = pa.table({k: _input_column([r.get(k) for r in rows]) if k.startswith("in.") else [r.get(k) for r in rows]
+                      for k in keys})
     return atomic_write(Path(path), lambda fh: pq.write_table(table, fh))
+
+
+def _input_column(values: list[Any]) -> list[Any]:
+    """An ``in.KEY`` column for Parquet: numbers where every run set a number (as pandas reads the
+    same column of runs.csv: floats), else the JSON text of each value (a per-joint list)."""
+    decoded = [None if v is None else json.loads(v) for v in values]
+    numeric = all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in decoded)
+    return [None if v is None else float(v) for v in decoded] if numeric else values
 
 
 def sweep_summary(spec: SweepSpec, rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -852,7 +908,16 @@ def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> No
     write_json(out / "summary.json", summary)
     not_shown = f", {failed} failed (not shown)" if failed else ""
     # the paper's late-error claim applies to the paper's setting judged after its 30 s
-    claim = (PAPER_CLAIMS["late_error_deg"] if str(spec.base.get("name", "")).startswith("paper")
+    from .scenarios import is_paper_setting
+
+    import warnings
+
+    from .errors import GainConditionWarning
+
+    with warnings.catch_warnings():  # (said by the runs: run_one)
+        warnings.simplefilter("ignore", GainConditionWarning)
+        base = scenario_from_dict(copy.deepcopy(spec.base), base_dir=spec.base_dir)
+    claim = (PAPER_CLAIMS["late_error_deg"] if len(base) == 1 and is_paper_setting(base[0])
              and spec.late_after_s == PAPER_CLAIMS["late_after_s"] else None)
     fig = plot_sweep(ok, offscreen_figure((FIG_WIDTH_IN, 5.0)), title=f"{spec.name}: {len(rows)} runs{not_shown}",
                      grid_keys=[k for k, _ in spec.grid], late_after_s=spec.late_after_s, claim_deg=claim)
@@ -865,20 +930,28 @@ def sweep(
     *,
     scheduler: str | None = None,
     workers: int | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[int, int], None] | str | None = "lines",
     exports: tuple[str, ...] = (),
 ) -> list[dict[str, Any]]:
     """Run a sweep given as a :class:`SweepSpec`, a sweep file, or a bundled sweep's name.
 
     The Python form of ``blfcontrol sweep``; see :func:`run_sweep` for the arguments.
     ``exports=("parquet",)`` writes the rows as ``runs.parquet`` too (needs pyarrow, the extra
-    ``parquet``; checked before any run); ``runs.csv`` is always written.
+    ``parquet``; checked before any run); ``runs.csv`` is always written. ``progress``: by
+    default ``"lines"``, a line on stderr every 5 s (``sweep NAME: 120/1000 runs, 37 s``; a long
+    sweep from Python is not silent); ``None`` for none; or ``progress(done, total)``.
     """
     from .report import check_exports
 
     check_exports(exports)  # a missing pyarrow is said now, not after the sweep
     if not isinstance(spec, SweepSpec):
         spec = load_sweep(resolve_sweep_path(spec))
+    if isinstance(progress, str):
+        if progress != "lines":
+            raise ConfigurationError(f"progress={progress!r}: give 'lines', None, or a function progress(done, total)")
+        from .progress import ProgressLines
+
+        progress = ProgressLines(f"sweep {spec.name}", spec.total, "runs").for_sweep()
     rows = run_sweep(spec, out_dir, scheduler=scheduler, workers=workers, progress=progress)
     if "parquet" in exports:
         write_parquet(Path(out_dir) / "runs.parquet", rows)
