@@ -90,6 +90,21 @@ def test_mujoco_is_the_same_robot(name: str) -> None:
         np.testing.assert_allclose(plant.passive(q, dq), -arm.friction(dq), atol=1e-12)
 
 
+@pytest.mark.parametrize("name", ["ur5", "panda", "two_link"])
+def test_the_generated_model_can_be_looked_at_and_touches_nothing(name: str) -> None:
+    """The generated MJCF has visual geoms (a segment per link, for mujoco.viewer) that make no
+    contact and add no mass: every body's mass and inertia are the URDF's, and the plant is
+    stepped contact-free as before (the mass matrix test above is on this same model)."""
+    arm = PinocchioArm(two_link_urdf()) if name == "two_link" else bundled_arm(name)
+    plant = MujocoPlant(arm, torque_limit=arm.effort_limit)
+    m = plant.model
+    assert m.ngeom >= arm.n and plant.contact_free
+    assert not np.any(m.geom_contype) and not np.any(m.geom_conaffinity)
+    body_of_joint = m.jnt_bodyid[:arm.n]
+    masses = [float(arm.model.inertias[i].mass) for i in range(1, arm.model.njoints)]
+    np.testing.assert_array_equal(m.body_mass[body_of_joint], masses)
+
+
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_open_loop_torque_run_agrees_between_plants(name: str) -> None:
     """The same held torque sequence (gravity compensation plus a chirp) for 1 s on both plants.

@@ -45,7 +45,13 @@ def _fmt(x: ArrayLike) -> str:
 
 def mjcf_from_arm(arm: PinocchioArm, *, torque_limit: ArrayLike | None = None, timestep: float = 5e-4,
                   integrator: str = "RK4") -> str:
-    """MJCF text of ``arm``: bodies, hinge joints with damping, torque motors; no geoms, no contacts."""
+    """MJCF text of ``arm``: bodies, hinge joints with damping, torque motors; no contacts.
+
+    Each body carries visual geoms for ``mujoco.viewer`` (a capsule from its joint to each child's
+    joint, a sphere at the centre of mass of a body without children): ``contype = conaffinity =
+    0`` (they touch nothing) and every body's ``<inertial>`` is given, so MuJoCo takes no mass or
+    inertia from them (the dynamics are the URDF's, as without them). The URDF's meshes are not
+    used (their files are the robot's description package's)."""
     import pinocchio as pin
 
     model = arm.model
@@ -54,6 +60,21 @@ def mjcf_from_arm(arm: PinocchioArm, *, torque_limit: ArrayLike | None = None, t
     children: dict[int, list[int]] = {}
     for i in range(1, model.njoints):
         children.setdefault(int(model.parents[i]), []).append(i)
+    # the geoms' radius: 2 % of the arm's reach (its joints' offsets end to end), 5 mm to 5 cm
+    reach = sum(float(np.linalg.norm(model.jointPlacements[i].translation)) for i in range(1, model.njoints))
+    radius = float(np.clip(0.02 * reach, 0.005, 0.05))
+    look = f'contype="0" conaffinity="0" group="1" rgba="0.55 0.6 0.7 1"'
+
+    def geoms(i: int, pad: str) -> list[str]:
+        out = []
+        for c in children.get(i, []):
+            to = np.asarray(model.jointPlacements[c].translation, dtype=float)
+            if np.linalg.norm(to) > 1e-6:  # (two joints at one point: no segment between them)
+                out.append(f'{pad}  <geom type="capsule" size="{radius!r}" fromto="0 0 0 {_fmt(to)}" {look}/>')
+        if not children.get(i):
+            out.append(f'{pad}  <geom type="sphere" size="{1.5 * radius!r}" pos="{_fmt(model.inertias[i].lever)}" '
+                       f'{look}/>')
+        return out
 
     def body(i: int, depth: int) -> list[str]:
         pad = "  " * depth
@@ -69,6 +90,7 @@ def mjcf_from_arm(arm: PinocchioArm, *, torque_limit: ArrayLike | None = None, t
             f"fullinertia=\"{_fmt([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}\"/>",
             f"{pad}  <joint name={quoteattr(name)} type=\"hinge\" axis=\"{_fmt(joint_axis(model.joints[i]))}\" "
             f"damping=\"{float(arm.damping[i - 1])!r}\"/>",
+            *geoms(i, pad),
         ]
         for c in children.get(i, []):
             lines += body(c, depth + 1)
@@ -76,7 +98,8 @@ def mjcf_from_arm(arm: PinocchioArm, *, torque_limit: ArrayLike | None = None, t
         return lines
 
     g = np.asarray(model.gravity.linear)
-    worldbody = []
+    worldbody = [f'    <geom type="cylinder" size="{2 * radius!r} {radius!r}" pos="0 0 {-radius!r}" {look}/>',  # a base
+                 *geoms(0, "  ")]  # (the world has children: capsules to the roots' joints)
     for c in children.get(0, []):
         worldbody += body(c, 2)
     motors = []
