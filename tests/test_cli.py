@@ -382,3 +382,31 @@ def test_figure_formats_for_a_paper(tmp_path: Path) -> None:
     assert not (out / "figure.png").exists()  # the formats asked for, only
     res = run_cli("run", "paper", "--out", str(tmp_path / "x"), "--figure-format", "jpeg")
     assert res.returncode == 2 and "jpeg" in res.stderr and not (tmp_path / "x").exists()
+
+
+def test_the_written_scenario_keeps_the_users_units_and_paths_and_repeats_the_run(tmp_path: Path) -> None:
+    """scenario.toml is the scenario as given (the file's keys and units, its base and the
+    --set overrides merged in, the URDF relative to the output folder, arrays on one line), and
+    reading it gives the run's scenario again, to the bit."""
+    import shutil
+
+    from blfcontrol.scenario_file import load_scenario, scenario_to_dict
+
+    arm = tmp_path / "arms"
+    arm.mkdir()
+    shutil.copy(Path(bc.__file__).parent / "models" / "data" / "two_link.urdf", arm / "my_arm.urdf")
+    (arm / "base.toml").write_text(
+        'name = "mine"\nduration_s = 0.3\n[robot]\nmodel = "urdf"\nurdf = "my_arm.urdf"\ngravity = false\n'
+        '[trajectory]\ntype = "smooth_sine"\namplitude_deg = [40.0, 60.0]\n[bound]\nDelta_deg = 7.0\n'
+        '[initial]\nerror_deg = 2.0\ntheta_hat_factor = 0.5\n[controller]\nk = [80.0, 20.0]\nGamma = 1.0\n')
+    (tmp_path / "tight.toml").write_text('base = "arms/base.toml"\n[bound]\nDelta_deg = 5.0\n')
+    out = tmp_path / "results" / "tight"
+    res = run_cli("run", str(tmp_path / "tight.toml"), "--out", str(out), "--no-figure", "--quiet",
+                  "--set", "controller.K=3.0")
+    assert res.returncode == 0, res.stderr
+    text = (out / "scenario.toml").read_text()
+    assert "Delta_deg = 5.0" in text and "amplitude_deg = [40.0, 60.0]" in text and "K = 3.0" in text
+    assert 'urdf = "../../arms/my_arm.urdf"' in text and "base" not in text.split("\n", 2)[2]
+    given = load_scenario(tmp_path / "tight.toml", overrides={"controller.K": 3.0})
+    again = load_scenario(out / "scenario.toml")
+    assert scenario_to_dict(again) == scenario_to_dict(given)

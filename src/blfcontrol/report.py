@@ -388,10 +388,10 @@ def write_report(
         write_figure(fig, out / "figure", figure_formats)
     write_json(out / "crossings.json", summary["crossings"])
     if scenario is not None:
-        from .scenario_file import dump_scenario
+        from .scenario_file import dump_scenario_as_given
 
         try:
-            text = dump_scenario(scenario)
+            text = dump_scenario_as_given(scenario, out)  # the user's keys and units, where it came from a file
         except ConfigurationError as exc:
             summary["scenario_file"] = f"not written: {exc}"
         else:

@@ -50,6 +50,8 @@ from .trajectories import SepticWaypoints, SmoothStartSinusoid, Trajectory
 __all__ = [
     "bundled_scenarios",
     "dump_scenario",
+    "dump_scenario_as_given",
+    "file_form",
     "load_scenario",
     "load_scenarios",
     "resolve_scenario_path",
@@ -831,8 +833,38 @@ def load_scenarios(path: str | Path, *, root: str | Path | None = None,
         _drop_other_unit(data, key)
     source = str(p) + (f" (on base {raw['base']!r})" if "base" in raw else "")
     source += f" (with {', '.join(f'{k} = {v!r}' for k, v in overrides.items())})" if overrides else ""
-    return scenario_from_dict(data, source=source, base_dir=p.resolve().parent,
-                              root=None if root is None else Path(root))
+    import copy
+
+    given = copy.deepcopy(data)  # scenario_from_dict reads it; what it was given is kept as it was
+    scenarios = scenario_from_dict(data, source=source, base_dir=p.resolve().parent,
+                                   root=None if root is None else Path(root))
+    listed = given.pop("controllers", None)
+    for k, sc in enumerate(scenarios):
+        one = given if listed is None else {**given, "controller": listed[k]}
+        _remember_file_form(sc, one, p.resolve().parent)
+    return scenarios
+
+
+#: The file form each loaded scenario was read from (its base and overrides merged in), by the
+#: scenario's id while it lives: what its run writes as scenario.toml (see dump_scenario_as_given).
+#: A scenario made or changed in Python (``replace``) is another object, and has none.
+_FILE_FORMS: dict[int, tuple[Any, dict[str, Any], Path]] = {}
+
+
+def _remember_file_form(sc: Scenario, data: dict[str, Any], base_dir: Path) -> None:
+    import weakref
+
+    key = id(sc)
+    _FILE_FORMS[key] = (weakref.ref(sc, lambda _ref, key=key: _FILE_FORMS.pop(key, None)), data, base_dir)
+
+
+def file_form(sc: Scenario) -> tuple[dict[str, Any], Path] | None:
+    """The file data ``sc`` was loaded from (base and overrides merged in, one controller) and the
+    folder its relative paths are relative to; ``None`` for a scenario made or changed in Python."""
+    entry = _FILE_FORMS.get(id(sc))
+    if entry is None or entry[0]() is not sc:
+        return None
+    return entry[1], entry[2]
 
 
 def read_toml(p: Path) -> dict[str, Any]:
@@ -999,8 +1031,41 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
 
 
 def dump_scenario(sc: Scenario) -> str:
-    """``sc`` as TOML text (canonical form)."""
+    """``sc`` as TOML text (canonical form: every key, angles in rad)."""
     import tomli_w
 
     header = "# Written by blfcontrol: the resolved scenario of this run (angles in rad).\n"
-    return header + tomli_w.dumps(scenario_to_dict(sc))
+    return header + _compact_arrays(tomli_w.dumps(scenario_to_dict(sc)))
+
+
+def dump_scenario_as_given(sc: Scenario, folder: str | Path) -> str:
+    """``sc`` as TOML text for a file in ``folder``, in the form it was given: a scenario loaded from
+    a file is written with the file's keys and units (its base and the overrides merged in, so it
+    needs neither), its URDF and MJCF paths relative to ``folder`` where they can be; reading it
+    gives ``sc`` again. A scenario made or changed in Python: :func:`dump_scenario`."""
+    import copy
+
+    import tomli_w
+
+    form = file_form(sc)
+    if form is None:
+        return dump_scenario(sc)
+    data, base_dir = copy.deepcopy(form[0]), form[1]
+    for table, key in PATH_KEYS:
+        value = data.get(table, {}).get(key) if isinstance(data.get(table), dict) else None
+        target = (base_dir / value).resolve() if isinstance(value, str) else None
+        if target is not None and target.exists():  # (else a bundled name: as it is)
+            try:
+                data[table][key] = os.path.relpath(target, Path(folder).resolve())
+            except ValueError:  # another drive: the absolute path
+                data[table][key] = str(target)
+    header = ("# Written by blfcontrol: the scenario of this run as it was given (its file with its base and\n"
+              "# the command's overrides merged in; paths relative to this folder). blfcontrol run FILE repeats it.\n")
+    return header + _compact_arrays(tomli_w.dumps(data))
+
+
+def _compact_arrays(text: str) -> str:
+    """TOML text with each array of plain values on one line (``tomli_w`` writes one value a
+    line: 237 lines for the Panda's scenario); arrays of arrays or tables stay as they are."""
+    return re.sub(r"\[\n((?:    [^\[\]{}\n]+,\n)+)\]",
+                  lambda m: "[" + ", ".join(v.strip().rstrip(",") for v in m.group(1).splitlines()) + "]", text)
