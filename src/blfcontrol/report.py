@@ -18,6 +18,7 @@ import ctypes
 import errno
 import fcntl
 import json
+import math
 import os
 import re
 import shutil
@@ -454,18 +455,28 @@ def format_summary(summary: dict[str, Any], *, late_after: float = 30.0) -> str:
     def share(v: float) -> str:  # 3 decimals near the bound; a diverged run's 1e48 in exponent form
         return f"{v:.3f}" if abs(v) < 1e3 else f"{v:.3g}"
 
+    def same_decimals(values: list[float], digits: int = 4) -> list[str]:
+        """A row's values with one number of decimals: ``digits`` significant ones of its largest
+        (2.936 beside 2.900, not %g's 2.936 beside 2.9); exponent form past 1e6 or below 1e-4."""
+        finite = [abs(v) for v in values if math.isfinite(v) and v != 0]
+        top = max(finite, default=0.0)
+        if top == 0.0 or not 1e-4 <= top < 1e6:
+            return [f"{v:.{digits}g}" for v in values]
+        places = max(0, digits - 1 - math.floor(math.log10(top)))
+        return [f"{v:.{places}f}" for v in values]
+
     bound_rows = ([("bound Delta [deg]", [f"{v:.4g}" for v in summary["constraint_deg"]])]
                   if "constraint_lower_deg" not in summary else
                   [("bound -Delta_lower [deg]", [f"{-v:.4g}" for v in summary["constraint_lower_deg"]]),
                    ("bound Delta_upper [deg]", [f"{v:.4g}" for v in summary["constraint_upper_deg"]])])
     rows: list[tuple[str, list[str]]] = [
         *bound_rows,
-        ("max |e| [deg]", [f"{v:.4g}" for v in summary["max_abs_error_deg"]]),
-        (f"max |e|, t >= {late_after:g} s [deg]", [f"{v:.3g}" for v in late] if late else ["-"] * n),
+        ("max |e| [deg]", same_decimals(summary["max_abs_error_deg"])),
+        (f"max |e|, t >= {late_after:g} s [deg]", same_decimals(late, 3) if late else ["-"] * n),
         ("max |e| / Delta" if "constraint_lower_deg" not in summary else "max share of the bound",
          [share(v) for v in summary["bound_ratio"]]),
-        ("max |tau| applied [N*m]", [f"{v:.4g}" for v in summary["max_abs_torque"]]),
-        ("max |tau| commanded [N*m]", [f"{v:.4g}" for v in summary["max_abs_torque_cmd"]]),
+        ("max |tau| applied [N*m]", same_decimals(summary["max_abs_torque"])),
+        ("max |tau| commanded [N*m]", same_decimals(summary["max_abs_torque_cmd"])),
         ("time saturated [%]", [f"{100 * v:.2g}" for v in summary["saturated_fraction"]]),
     ]
     w0 = max(len(r[0]) for r in rows)
