@@ -441,3 +441,52 @@ def test_a_saturated_run_shows_the_commanded_torque_and_q_d_over_q() -> None:
         assert qd_line.get_color() == "k" and q_line.get_color() != "k"
         assert "joint" in ax_t.get_title() and "link" not in ax_t.get_title()
     assert r"$\tau_i$ commanded" in legend_labels(fig)
+
+
+def check_texts_apart(fig: Figure) -> None:
+    """No two texts of different panels overlap (titles, axis labels, tick labels, the legend and
+    the suptitle), nor a text another panel's frame: what a fixed layout must keep."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    items = []  # (owner, what, bbox)
+    for k, ax in enumerate(main_axes(fig)):
+        items.append((k, "frame", ax.get_window_extent()))
+        for what, text in (("title", ax.title), ("xlabel", ax.xaxis.label), ("ylabel", ax.yaxis.label)):
+            if text.get_text():
+                items.append((k, what, text.get_window_extent(renderer)))
+        frame = ax.get_window_extent()
+        for axis, labels in ((0, ax.get_xticklabels()), (1, ax.get_yticklabels())):
+            for t in labels:  # the drawn ones: matplotlib also lists labels of ticks outside the view
+                box = t.get_window_extent(renderer)
+                centre = (box.x0 + box.x1) / 2 if axis == 0 else (box.y0 + box.y1) / 2
+                lo, hi = (frame.x0, frame.x1) if axis == 0 else (frame.y0, frame.y1)
+                if t.get_text() and t.get_visible() and lo - 1 <= centre <= hi + 1:
+                    items.append((k, "tick", box))
+    items += [(-1, "legend", lg.get_window_extent()) for lg in fig.legends]
+    if fig._suptitle is not None:
+        items.append((-2, "suptitle", fig._suptitle.get_window_extent(renderer)))
+    for i, (a, wa, ba) in enumerate(items):
+        for b, wb, bb in items[i + 1:]:
+            if a != b and not (wa == wb == "frame") and ba.overlaps(bb):
+                names = {k: ax.get_title().split("\n")[0] or ax.get_ylabel() for k, ax in enumerate(main_axes(fig))}
+                pytest.fail(f"{wa} of panel {names.get(a, a)!r} overlaps {wb} of panel {names.get(b, b)!r}: {ba} / {bb}")
+
+
+@pytest.mark.parametrize("which", ["paper", "saturated", "ur5"])
+def test_the_reports_fixed_layout_keeps_every_text_apart(which: str, paper_run: bc.SimResult,
+                                                         ur5_run: bc.SimResult) -> None:
+    """The written figure is laid out by fixed margins (no constrained layout: half the time);
+    its titles (up to three lines), labels, ticks, legend and suptitle never overlap, and the
+    legend sits off the data, for the paper's layout, a saturated run's and a 6-joint arm's."""
+    from blfcontrol.plotting import offscreen_figure, run_figsize
+
+    if which == "saturated":
+        sc = bc.paper_scenario().replace(duration=1.0, e0=[0.1, 0.1])
+        r = bc.simulate(sc.replace(controller=sc.controller.replace(k=[300.0, 200.0])), fast=False)
+    else:
+        r = paper_run if which == "paper" else ur5_run
+    fig = plot_run(r, offscreen_figure(run_figsize(r), layout=None), late_after=2.0, late_band_deg=0.05)
+    assert fig.get_layout_engine() is None
+    check_texts_apart(fig)
+    check_legends_off_data(fig)
+    check_insets_off_data(fig)

@@ -199,12 +199,33 @@ def _curve(ax: Axes, x: np.ndarray, y: np.ndarray, *, width_in: float | None = N
     return line
 
 
-def offscreen_figure(figsize: tuple[float, float]) -> Figure:
-    """A constrained-layout figure on its own Agg canvas, at :data:`REPORT_DPI`: for writing a file
-    (:func:`write_png`). Outside pyplot: no window, no figure manager, nothing to close."""
-    fig = Figure(figsize=figsize, dpi=REPORT_DPI, layout="constrained")
+def offscreen_figure(figsize: tuple[float, float], *, layout: str | None = "constrained") -> Figure:
+    """A figure on its own Agg canvas, at :data:`REPORT_DPI`: for writing a file (:func:`write_png`).
+    Outside pyplot: no window, no figure manager, nothing to close. ``layout=None``: no layout
+    engine; :func:`plot_run` then places its panels by fixed margins (:data:`RUN_MARGINS_IN`),
+    which saves the constrained layout's measuring of every text (0.7 s of a run's 1.4 s figure)."""
+    fig = Figure(figsize=figsize, dpi=REPORT_DPI, layout=layout)
     FigureCanvasAgg(fig)
     return fig
+
+
+#: :func:`plot_run`'s margins [in] on a figure without a layout engine: room for the suptitle
+#: (top), the legend and the last time axis (bottom), the value axes' labels (left), and between
+#: panels for a title of up to three lines over a time axis (rows) and a value axis (columns).
+RUN_MARGINS_IN = {"top": 1.25, "bottom": 1.15, "left": 0.75, "right": 0.2, "row_gap": 1.2, "col_gap": 0.8,
+                  "panel_gap": 0.95}
+
+
+def _fixed_grid(fig: Figure, rows: int, cols: int, height_ratios: Sequence[float] | None = None) -> Any:
+    """A gridspec of ``fig`` placed by :data:`RUN_MARGINS_IN` (used when ``fig`` has no layout engine)."""
+    w, h = fig.get_size_inches()
+    m = RUN_MARGINS_IN
+    ratios = list(height_ratios or [1.0] * rows)
+    axes_h = (h - m["top"] - m["bottom"] - (rows - 1) * m["row_gap"]) / rows
+    axes_w = (w - m["left"] - m["right"] - (cols - 1) * m["col_gap"]) / cols
+    return fig.add_gridspec(rows, cols, height_ratios=ratios, left=m["left"] / w, right=1 - m["right"] / w,
+                            top=1 - m["top"] / h, bottom=m["bottom"] / h, hspace=m["row_gap"] / axes_h,
+                            wspace=m["col_gap"] / axes_w)
 
 
 def write_png(fig: Figure, fh: Any, *, dpi: float = REPORT_DPI) -> None:
@@ -302,8 +323,15 @@ def _late_inset(ax: Axes, t: np.ndarray, y: np.ndarray, late_after: float, band:
     """An inset zooming on ``t >= late_after``, placed where no sample of ``(t, y)`` and no
     horizontal line at the heights ``lines`` (the bound) lies, its ticks and title included;
     None where there is no such place."""
-    # candidate boxes in axes fractions (x0, y0, w, h), then the margin its labels take
+    # candidate boxes in axes fractions (x0, y0, w, h), then the margin its labels take: fractions
+    # of a constrained-layout panel, or (fixed margins: the panel's size is known now) the same
+    # inches, 0.39 in of tick labels left, 0.22 in below, 0.18 in of title above
     pad_l, pad_b, pad_r, pad_t = 0.09, 0.10, 0.01, 0.08
+    fig = ax.get_figure(root=True)
+    if fig.get_layout_engine() is None:
+        pos = ax.get_position()
+        w_in, h_in = pos.width * fig.get_figwidth(), pos.height * fig.get_figheight()
+        pad_l, pad_b, pad_t = 0.39 / w_in, 0.22 / h_in, 0.18 / h_in
     # the largest first; right (late times) before left; from the top down, then from the bottom
     # up (in steps of 0.02: under a bound line near the top, over one near the bottom)
     steps = [0.02 * k for k in range(8)]
@@ -454,7 +482,12 @@ def plot_parameter_panels(result: SimResult, fig: Figure, spec: Any) -> list[Axe
     different units and sizes (the two-link arm's 3.5 kg m^2 beside 0.2) on one axis left the
     small ones flat. Returns the panels."""
     names = result.parameter_names or tuple(f"θ{j + 1}" for j in range(result.p))
-    sub = spec.subgridspec(1, result.p)
+    if fig.get_layout_engine() is None:  # fixed margins (see RUN_MARGINS_IN): room for each panel's value axis
+        w = fig.get_size_inches()[0] * (spec.get_position(fig).x1 - spec.get_position(fig).x0)
+        gap = RUN_MARGINS_IN["panel_gap"]
+        sub = spec.subgridspec(1, result.p, wspace=gap / ((w - (result.p - 1) * gap) / result.p))
+    else:
+        sub = spec.subgridspec(1, result.p)
     src = _theta_source(result)
     axes = []
     for j in range(result.p):
@@ -646,8 +679,9 @@ def plot_run(
     has_limit = bool(np.any(np.isfinite(result.torque_limit)))
     if fig is None:
         fig = _pyplot().figure(figsize=run_figsize(result), layout="constrained")
+    fixed = fig.get_layout_engine() is None  # placed by RUN_MARGINS_IN (offscreen_figure(layout=None))
     if n <= 2:
-        gs = fig.add_gridspec(4, n)
+        gs = _fixed_grid(fig, 4, n) if fixed else fig.add_gridspec(4, n)
         for i in range(n):
             plot_tracking_error(result, i, fig.add_subplot(gs[0, i]), late_after=late_after,
                                 late_band_deg=late_band_deg)
@@ -669,7 +703,8 @@ def plot_run(
                                    band=late_band_deg if late_after is not None else None)]
     else:
         groups = _joint_groups(n)
-        gs = fig.add_gridspec(4, len(groups), height_ratios=(1, 1, 1, 0.8))
+        gs = (_fixed_grid(fig, 4, len(groups), (1, 1, 1, 0.8)) if fixed
+              else fig.add_gridspec(4, len(groups), height_ratios=(1, 1, 1, 0.8)))
         for g, joints in enumerate(groups):
             plot_joint_positions(result, joints, fig.add_subplot(gs[0, g]))
             plot_bound_ratio(result, joints, fig.add_subplot(gs[1, g]))
@@ -679,11 +714,12 @@ def plot_run(
         handles.append(Line2D([], [], color="k", ls=(0, (3, 3)), lw=0.9, label=r"$q_{d,i}$ (black, dashed)"))
         handles += _style_handles(bound=r"$e_i = \pm\Delta_i$ (bound)", limit=has_limit, crossings=crossed)
     rows = math.ceil(len(handles) / 6)  # as many a row, on as few rows as 6 a row take
-    fig.legend(handles=handles, loc="outside lower center", ncols=math.ceil(len(handles) / rows), fontsize="small")
+    where = {"loc": "lower center", "bbox_to_anchor": (0.5, 0.005)} if fixed else {"loc": "outside lower center"}
+    fig.legend(handles=handles, ncols=math.ceil(len(handles) / rows), fontsize="small", **where)
     if title is None:
         title = run_title(result)
     if title:
-        fig.suptitle(title)
+        fig.suptitle(title, **({"y": 1 - 0.12 / fig.get_size_inches()[1]} if fixed else {}))
     return fig
 
 

@@ -384,7 +384,8 @@ def write_report(
         from .plotting import offscreen_figure, plot_run, run_figsize, write_png  # matplotlib: only here
 
         # the title from the run itself: its scenario, controller, bound and crossings
-        fig = plot_run(result, offscreen_figure(run_figsize(result)), late_after=late_after,
+        # fixed margins, not constrained layout: the same panels in half the time (see offscreen_figure)
+        fig = plot_run(result, offscreen_figure(run_figsize(result), layout=None), late_after=late_after,
                        late_band_deg=late_band_deg)
         write_figure(fig, out / "figure", figure_formats)
     write_json(out / "crossings.json", summary["crossings"])
