@@ -435,12 +435,15 @@ def test_a_saturated_run_shows_the_commanded_torque_and_q_d_over_q() -> None:
         peak = float(np.abs(r.tau_cmd[:, i]).max())
         share = 100.0 * float(np.mean(np.abs(r.tau_cmd[:, i]) > r.torque_limit[i]))
         assert f"commanded (grey): max {peak:.3g} N·m; saturated {share:.2g} %" in ax_t.get_title()
-        assert ax_t.get_ylim()[1] >= peak  # the command in view
+        assert ax_t.get_ylim()[1] >= min(peak, 5.0 * r.torque_limit[i])  # the command in view (up to 5 limits)
         ax_q = [ax for ax in main_axes(fig) if ax.get_ylabel().startswith("$q_i$")][i]
         q_line, qd_line = data_lines(ax_q)
         assert qd_line.get_color() == "k" and q_line.get_color() != "k"
         assert "joint" in ax_t.get_title() and "link" not in ax_t.get_title()
-    assert r"$\tau_i$ commanded" in legend_labels(fig)
+        shaded = [c for c in ax_t.collections if c.get_gid() == "saturated"]
+        assert len(shaded) == 1  # the time saturated, shaded
+    assert r"$\tau_i$ commanded" in legend_labels(fig) and "saturated" in legend_labels(fig)
+    assert type(r.plot(late_after=None)).__name__ == "Figure"  # result.plot(): the same figure
 
 
 def check_texts_apart(fig: Figure) -> None:

@@ -78,6 +78,8 @@ _LIMIT_IN_VIEW = 0.5
 _MAX_TRACES = 8
 #: Estimates drawn a small panel each in a run's figure up to this many; beyond, the normalized error.
 _MAX_PANELS = 6
+#: A clipped command is kept in view up to this many times the torque limit.
+CMD_IN_VIEW = 5.0
 #: How a parameter's true value is drawn beside its estimate.
 TRUE_VALUE = {"color": "0.3", "ls": ":", "lw": 1.2}
 #: Units of the two-link model's parameters (``models.two_link``: kg m^2 and N m s).
@@ -540,15 +542,21 @@ def plot_torque(result: SimResult, joint: int, ax: Axes | None = None) -> Axes:
     clipped = bool(np.isfinite(lim) and np.any(np.abs(cmd) > lim))
     if clipped:  # the command the controller asked for, behind what the actuator applied
         _curve(ax, t, cmd, color="0.55", lw=0.8, ls="--", label=rf"$\tau_{{{j},\mathrm{{cmd}}}}$")
+        # the time saturated, shaded over the panel's height (one collection, however many spans)
+        ax.fill_between(t, 0, 1, where=np.abs(cmd) > lim, transform=ax.get_xaxis_transform(), color="C3",
+                        alpha=0.12, lw=0, gid="saturated")
     _curve(ax, t, tau, color="C0", lw=1.0, label=rf"$\tau_{j}$")
     k = _mark_peak(ax, t, tau, "C0")
     peak = _finite_max(tau)
     peak_cmd = _finite_max(cmd)
-    keep, off = _limits_in_view(max(peak, peak_cmd) if clipped else peak, [lim])
+    # the command in view up to CMD_IN_VIEW limits (beyond, off scale: its peak is in the title),
+    # so that a command blowing up at the bound (1e6 N*m) does not flatten the applied torque
+    view = max(peak, min(peak_cmd, CMD_IN_VIEW * lim)) if clipped else peak
+    keep, off = _limits_in_view(view, [lim])
     if np.isfinite(lim):
         for s in (1, -1):
             ax.axhline(s * lim, color="C3", ls="-.", lw=1.0, gid="torque_limit")
-    _symmetric_ylim(ax, max(peak, peak_cmd) if clipped else peak, keep)
+    _symmetric_ylim(ax, view, keep)
     _style_time_axis(ax, t)
     ax.set_ylabel(rf"$\tau_{j}$ [N·m]")
     lim_txt = "" if not np.isfinite(lim) else f"; limit ±{lim:.3g} N·m" + (" (off scale)" if off else "")
@@ -697,7 +705,8 @@ def plot_run(
                 if result.p <= _MAX_PANELS else [])
         handles = [Line2D([], [], color="C0", lw=1.0, label=r"$e_i$, $\tau_i$, $q_i$"),
                    Line2D([], [], color="k", ls=(0, (3, 3)), lw=0.9, label=r"$q_{d,i}$"),
-                   *([Line2D([], [], color="0.55", ls="--", lw=0.8, label=r"$\tau_i$ commanded")] if sat else []),
+                   *([Line2D([], [], color="0.55", ls="--", lw=0.8, label=r"$\tau_i$ commanded"),
+                      Rectangle((0, 0), 1, 1, color="C3", alpha=0.12, lw=0, label="saturated")] if sat else []),
                    *true,
                    *_style_handles(bound=r"$\pm\Delta_i$ (bound)", limit=has_limit, crossings=crossed, bound_color="C3",
                                    band=late_band_deg if late_after is not None else None)]
