@@ -443,7 +443,6 @@ def test_a_saturated_run_shows_the_commanded_torque_and_q_d_over_q() -> None:
         shaded = [c for c in ax_t.collections if c.get_gid() == "saturated"]
         assert len(shaded) == 1  # the time saturated, shaded
     assert r"$\tau_i$ commanded" in legend_labels(fig) and "saturated" in legend_labels(fig)
-    assert type(r.plot(late_after=None)).__name__ == "Figure"  # result.plot(): the same figure
 
 
 def check_texts_apart(fig: Figure) -> None:

@@ -179,13 +179,6 @@ class SimResult:
         """The result's arrays by name."""
         return {name: getattr(self, name) for name in _ARRAYS}
 
-    def plot(self, fig: Any = None, **kw: Any) -> Any:  # noqa: ANN401
-        """The run's figure (:func:`blfcontrol.plotting.plot_run`; ``kw`` are its options, e.g.
-        ``late_after=None``): a matplotlib ``Figure``, to show or to ``savefig`` as PDF."""
-        from .plotting import plot_run  # matplotlib: only when a figure is asked for
-
-        return plot_run(self, fig, **kw)
-
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the result to ``path`` (``.npz``) atomically: a crash leaves the old file or none.
 
