@@ -748,13 +748,19 @@ def _drop_other_unit(data: dict[str, Any], dotted: str) -> None:
     it in the other (``bound.Delta_rad``): the override replaces the angle, whichever unit the file
     gave it in (else the two would be refused as contradictory)."""
     *tables, last = dotted.split(".")
+    node: Any = data
+    for part in tables:
+        node = node.get(part) if isinstance(node, dict) else None
+    if isinstance(node, dict):
+        _drop_sibling_unit(node, last)
+
+
+def _drop_sibling_unit(table: dict[str, Any], key: str) -> None:
+    """Remove from ``table`` the other unit's form of the angle ``key`` (``Delta_rad`` for
+    ``Delta_deg``, and the reverse): an override or a file on a base replaces the angle."""
     for suffix, other in (("_deg", "_rad"), ("_rad", "_deg")):
-        if last.endswith(suffix):
-            node: Any = data
-            for part in tables:
-                node = node.get(part) if isinstance(node, dict) else None
-            if isinstance(node, dict):
-                node.pop(last[: -len(suffix)] + other, None)
+        if key.endswith(suffix):
+            table.pop(key[: -len(suffix)] + other, None)
 
 
 #: Keys of a scenario file that name files, relative to the file's folder (a base's are made
@@ -806,9 +812,7 @@ def _merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
             out[key] = _merged(old, value)
         else:
             out[key] = value
-        for suffix, other in (("_deg", "_rad"), ("_rad", "_deg")):
-            if key.endswith(suffix):
-                out.pop(key[: -len(suffix)] + other, None)
+        _drop_sibling_unit(out, key)
     return out
 
 

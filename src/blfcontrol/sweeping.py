@@ -224,12 +224,7 @@ def sweep_from_dict(
     base_path = resolve_scenario_path(candidate if candidate.suffix == ".toml" else base_name)
     check_inside_root(base_path, root, "sweep.base: scenario file", BUNDLED_DIR)
     base = with_base(read_toml(base_path), base_path, root)  # a base scenario may have a base of its own
-    import warnings
-
-    from .errors import GainConditionWarning
-
-    with warnings.catch_warnings():  # (a run's warnings are said when it runs: run_one)
-        warnings.simplefilter("ignore", GainConditionWarning)
+    with _warnings_said_by_the_runs():
         scenario_from_dict(copy.deepcopy(base), source=str(base_path), base_dir=base_path.resolve().parent,
                            root=root)  # validate
 
@@ -288,8 +283,7 @@ def sweep_from_dict(
     # build a run now, so that a bad key fails before any work starts; a run whose value is bad
     # (a negative gain drawn or gridded) is a "failed: invalid scenario" row, wherever it falls,
     # so the first run that builds will do (run 0 alone made such a sweep fail at its first point)
-    with warnings.catch_warnings():  # a run's own warnings are said when it runs (run_one), once
-        warnings.simplefilter("ignore", GainConditionWarning)
+    with _warnings_said_by_the_runs():
         try:
             _scenario_for(spec, 0)
         except ConfigurationError as exc:
@@ -642,6 +636,19 @@ def run_sweep(
     return rows
 
 
+@contextlib.contextmanager
+def _warnings_said_by_the_runs() -> Iterator[None]:
+    """Build a sweep's scenarios outside its runs without their GainConditionWarnings: each run
+    says its own, and run_sweep each distinct one once (see run_one)."""
+    import warnings
+
+    from .errors import GainConditionWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GainConditionWarning)
+        yield
+
+
 def _say_warning(message: str) -> None:
     import warnings
 
@@ -910,12 +917,7 @@ def _write_summary(out: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> No
     # the paper's late-error claim applies to the paper's setting judged after its 30 s
     from .scenarios import is_paper_setting
 
-    import warnings
-
-    from .errors import GainConditionWarning
-
-    with warnings.catch_warnings():  # (said by the runs: run_one)
-        warnings.simplefilter("ignore", GainConditionWarning)
+    with _warnings_said_by_the_runs():
         base = scenario_from_dict(copy.deepcopy(spec.base), base_dir=spec.base_dir)
     claim = (PAPER_CLAIMS["late_error_deg"] if len(base) == 1 and is_paper_setting(base[0])
              and spec.late_after_s == PAPER_CLAIMS["late_after_s"] else None)
