@@ -25,7 +25,7 @@ from blfcontrol.cli import cli  # noqa: E402
 @pytest.fixture(autouse=True, scope="session")
 def _work_in_a_folder_of_the_session(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
     """Run the suite in a folder of its own: what a run leaves in the working folder (MuJoCo
-    writes MUJOCO_LOG.TXT there when a test's deliberately bad model warns) stays out of the
+    wrote MUJOCO_LOG.TXT there before the plant took its warnings) stays out of the
     checkout. Every test names its files by absolute paths."""
     before = Path.cwd()
     os.chdir(tmp_path_factory.mktemp("cwd"))

@@ -138,6 +138,7 @@ def test_sweep_parquet_rows_and_progress_lines_off_a_terminal(tmp_path: Path, ca
     # with no interval: a line at the start and one per finished run, with the elapsed time (capsys is no tty)
     assert [ln.split(":")[1].split(",")[0].strip() for ln in lines] == [f"{k}/4 runs" for k in range(5)]
     assert all(ln.endswith(" s") for ln in lines)
+    assert "started on 1 local worker process" in lines[0]  # at once: what started, and where
     table = pq.read_table(tmp_path / "s" / "runs.parquet").to_pylist()
     with (tmp_path / "s" / "runs.csv").open() as fh:
         rows = list(csv.DictReader(fh))
@@ -198,6 +199,10 @@ def test_a_sweep_from_python_shows_progress_unless_told_not_to(tmp_path: Path, c
     bc.sweep(f, tmp_path / "s", workers=1)
     lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("sweep tiny:")]
     assert [ln.split(":")[1].split(",")[0].strip() for ln in lines] == ["0/2 runs", "1/2 runs", "2/2 runs"]
+    assert "started on 1 local worker process" in lines[0]
+    bc.sweep(f, tmp_path / "s", workers=1)  # resumed with nothing left: one line says so
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("sweep tiny:")]
+    assert len(lines) == 1 and lines[0].startswith("sweep tiny: 2/2 runs finished before (resumed),"), lines
     bc.sweep(f, tmp_path / "s2", workers=1, progress=None)
     assert "sweep tiny:" not in capsys.readouterr().err
     with pytest.raises(bc.ConfigurationError, match="progress='bar'"):
@@ -206,7 +211,8 @@ def test_a_sweep_from_python_shows_progress_unless_told_not_to(tmp_path: Path, c
 
 def test_a_sweeps_numeric_inputs_are_numbers_in_parquet_as_in_the_csv(tmp_path: Path) -> None:
     """An input that is a number in every run (a grid over bound.Delta_deg) is a float column in
-    runs.parquet, as pandas reads runs.csv; a per-joint list stays its JSON text in both."""
+    runs.parquet, as pandas reads runs.csv, and a float in the rows bc.sweep returns; a per-joint
+    list stays its JSON text in all three."""
     pd = pytest.importorskip("pandas")
     pytest.importorskip("pyarrow")
     (tmp_path / "base.toml").write_text(BASE.read_text().replace("duration_s = 60.0", "duration_s = 0.1"))
@@ -214,7 +220,10 @@ def test_a_sweeps_numeric_inputs_are_numbers_in_parquet_as_in_the_csv(tmp_path: 
     f.write_text('[sweep]\nbase = "base.toml"\nname = "g"\nruns = 1\n[[sweep.grid]]\nkey = "bound.Delta_deg"\n'
                  'values = [6.0, 7.0]\n[[sweep.random]]\nkey = "initial.error"\nkind = "fraction_of_bound"\n'
                  'low = -0.5\nhigh = 0.5\n')
-    bc.sweep(f, tmp_path / "s", workers=1, progress=None, exports=("parquet",))
+    rows = bc.sweep(f, tmp_path / "s", workers=1, progress=None, exports=("parquet",))
+    # the Python rows as the files: a float where every run set a number, JSON text for a list
+    assert [r["in.bound.Delta_deg"] for r in rows] == [6.0, 7.0]
+    assert all(type(r["in.bound.Delta_deg"]) is float and isinstance(r["in.initial.error_rad"], str) for r in rows)
     pq, csv_ = pd.read_parquet(tmp_path / "s" / "runs.parquet"), pd.read_csv(tmp_path / "s" / "runs.csv")
     for frame in (pq, csv_):
         assert frame["in.bound.Delta_deg"].dtype == np.float64 and list(frame["in.bound.Delta_deg"]) == [6.0, 7.0]
@@ -238,3 +247,18 @@ def test_a_sweep_says_each_warning_once_not_once_per_worker(tmp_path: Path, capf
         rows = list(csv.DictReader(fh))
     warned = [r["run"] for r in rows if r["warnings"]]
     assert warned == ["0", "1"] and all("min K_i = 0.01" in r["warnings"] for r in rows if r["warnings"])
+
+
+def test_progress_lines_say_what_started_then_the_count(capsys: pytest.CaptureFixture) -> None:
+    """Off a terminal the first line comes at once and says what started (a resumed sweep: how
+    many were done and how many are left, and where they run); the end gets its line."""
+    from blfcontrol.progress import ProgressLines
+
+    cb = ProgressLines("sweep s", 10, "runs").for_sweep(lambda left: f"{left} workers")
+    cb(4, 10)
+    cb(10, 10)
+    cb(10, 10)  # after the end: nothing more
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 2
+    assert lines[0].startswith("sweep s: 4/10 runs finished before (resumed), 6 to run on 6 workers, ")
+    assert lines[1].startswith("sweep s: 10/10 runs, ") and lines[1].endswith(" s")

@@ -443,6 +443,11 @@ def test_a_saturated_run_shows_the_commanded_torque_and_q_d_over_q() -> None:
         shaded = [c for c in ax_t.collections if c.get_gid() == "saturated"]
         assert len(shaded) == 1  # the time saturated, shaded
     assert r"$\tau_i$ commanded" in legend_labels(fig) and "saturated" in legend_labels(fig)
+    # result.plot(): plot_run's figure (the same panels, titles and drawn data)
+    mine = r.plot(late_after=None)
+    assert [ax.get_title() for ax in main_axes(mine)] == [ax.get_title() for ax in main_axes(fig)]
+    for a, b in zip(main_axes(mine), main_axes(fig)):
+        assert all(np.array_equal(x.get_ydata(), y.get_ydata()) for x, y in zip(data_lines(a), data_lines(b)))
 
 
 def check_texts_apart(fig: Figure) -> None:

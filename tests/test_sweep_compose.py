@@ -32,11 +32,11 @@ def test_fraction_of_bound_uses_the_bound_of_its_own_grid_point(tmp_path: Path) 
     rows = bc.run_sweep(spec, tmp_path / "out", workers=1)
     assert len(rows) == 16
     for r in rows:
-        Delta = np.deg2rad(json.loads(r["in.bound.Delta_deg"]))
+        Delta = np.deg2rad(r["in.bound.Delta_deg"])  # a number: a float in the rows
         e0 = np.asarray(json.loads(r["in.initial.error_rad"]))
         assert np.all(np.abs(e0) <= 0.9 * Delta * (1 + 1e-12)), (r["run"], e0, Delta)  # 1e-12: float rounding
         assert not str(r["status"]).startswith("failed"), r["status"]
-    small = [r for r in rows if json.loads(r["in.bound.Delta_deg"]) == 1.0]
+    small = [r for r in rows if r["in.bound.Delta_deg"] == 1.0]
     # the draws really are scaled to the point's bound, not merely clipped below it: with 8 runs of
     # u ~ U(-0.9, 0.9) per joint, the largest |u| is above 0.45 unless 16 draws all fall inside
     # (-0.45, 0.45), which has probability 0.5^16

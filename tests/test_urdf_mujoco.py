@@ -105,6 +105,30 @@ def test_the_generated_model_can_be_looked_at_and_touches_nothing(name: str) -> 
     np.testing.assert_array_equal(m.body_mass[body_of_joint], masses)
 
 
+def test_mujoco_warnings_go_to_the_plant_not_to_a_log_file_in_the_working_folder(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A diverging MuJoCo plant warns (``Nan, Inf or huge value``): the text lands in the plant's
+    description (and so the run's summary), not in ``MUJOCO_LOG.TXT`` of the working folder, on
+    the Python step and on the compiled loop's C step alike."""
+    from blfcontrol.models.mujoco_plant import c_step
+
+    monkeypatch.chdir(tmp_path)
+    plant = MujocoPlant(PinocchioArm(two_link_urdf()))
+    for step in ("python", "c"):
+        plant.reset([0.0, 0.0], [0.0, 0.0])
+        assert plant.warning_messages() == []  # a reset starts the plant's record anew
+        plant.data.qvel[:] = 1e200  # past MuJoCo's huge-value check: it warns and resets
+        if step == "python":
+            plant.step([0.0, 0.0], plant.timestep)
+        elif c_step() is not None:
+            c_step()(plant.model._address, plant.data._address)
+        else:  # pragma: no cover - a MuJoCo wheel without its C library's address
+            continue
+        messages = plant.describe()["warning_messages"]
+        assert len(messages) == 1 and "huge value" in messages[0], (step, messages)
+        assert plant.warnings() and not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_open_loop_torque_run_agrees_between_plants(name: str) -> None:
     """The same held torque sequence (gravity compensation plus a chirp) for 1 s on both plants.

@@ -154,7 +154,8 @@ def _plant_summary(result: SimResult, lim: Any) -> dict[str, Any]:
                       "integrator": mj.get("integrator"),
                       "torque_limit_Nm": [float(v) if np.isfinite(v) else None for v in plant_lim],
                       "torque_limit_source": mj.get("torque_limit_source"),
-                      "limits_tighter_than_actuator_on_joints": tighter, "warnings": mj.get("warnings", {})}}
+                      "limits_tighter_than_actuator_on_joints": tighter, "warnings": mj.get("warnings", {}),
+                      "warning_messages": mj.get("warning_messages", [])}}
 
 
 def _finite_or_none(x: float) -> float | None:

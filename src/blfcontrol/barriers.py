@@ -38,8 +38,9 @@ __all__ = [
     "TanBarrier",
     "bound_excess",
     "bound_name",
-    "crossing_message",
     "check_inside_bound",
+    "crossing_message",
+    "excursions",
 ]
 
 #: Fraction of ``Delta`` at which :meth:`Barrier.safe_gain` holds the gain (see there).
@@ -452,3 +453,33 @@ class AsymmetricLogBarrier(Barrier):
         """Third term of Eq. (Vl) with the bound of ``e``'s side."""
         d = self._side(e)
         return np.sum(-0.5 * self.K * np.log1p(-(e * e) / (d * d)), axis=-1)
+
+
+def excursions(t: np.ndarray, e: np.ndarray, Delta: np.ndarray, upper: np.ndarray | None = None
+               ) -> list[dict[str, float]]:
+    """Every interval where some ``e_i`` is on or outside its bound on the samples ``t``, as records.
+
+    The bound is ``|e_i| < Delta_i``, or ``-Delta_i < e_i < upper_i`` when ``upper`` is given.
+    Each record: ``joint`` (1-based), ``t`` (first sample outside), ``t_end`` (first sample back
+    inside, or the last sample), ``peak_rad`` (largest excess over the bound), ``peak_deg``.
+    """
+    out: list[dict[str, float]] = []
+    over = bound_excess(e, Delta, Delta if upper is None else upper)
+    for i in range(e.shape[1]):
+        outside = over[:, i] >= 0
+        if not outside.any():
+            continue
+        edges = np.diff(np.concatenate([[False], outside, [False]]).astype(np.int8))
+        starts = np.flatnonzero(edges == 1)
+        ends = np.flatnonzero(edges == -1)
+        for s, f in zip(starts, ends):
+            peak = float(over[s:f, i].max())
+            out.append({
+                "joint": i + 1,
+                "t": float(t[s]),
+                "t_end": float(t[min(f, t.size - 1)]),
+                "peak_rad": peak,
+                "peak_deg": float(np.rad2deg(peak)),
+            })
+    out.sort(key=lambda r: (r["t"], r["joint"]))
+    return out

@@ -49,7 +49,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
     ctx.obj = {"debug": debug}
 
 
-from .progress import ProgressLines as _ProgressLines  # noqa: E402 -- plain progress lines, shared with sweeping
+from .progress import ProgressLines as _ProgressLines  # noqa: E402 -- plain progress lines, as sweeping writes them
 
 
 @contextmanager
@@ -61,6 +61,7 @@ def _progress(label: str, quiet: bool) -> Iterator:  # noqa: ANN401
         return
     if not _is_terminal():
         lines = _ProgressLines(label, 1000, None)
+        lines.start(0)  # at once: what started (a log or a pipe shows it before the first 5 s)
         yield lambda frac: lines(int(frac * 1000))
         return
     with click.progressbar(length=1000, label=label, file=sys.stderr) as bar:
@@ -468,9 +469,8 @@ def _sweep_rows(spec, out: Path, scheduler: str | None, workers: int | None, exp
 
     if quiet:
         return sweep_rows(spec, out, scheduler=scheduler, workers=workers, progress=None, exports=export)
-    if not _is_terminal():
-        progress = _ProgressLines(f"sweep {spec.name}", spec.total, "runs").for_sweep()
-        return sweep_rows(spec, out, scheduler=scheduler, workers=workers, progress=progress, exports=export)
+    if not _is_terminal():  # plain lines, as from Python
+        return sweep_rows(spec, out, scheduler=scheduler, workers=workers, progress="lines", exports=export)
     with click.progressbar(length=spec.total, label=f"sweep {spec.name} ({spec.total} runs)",
                            file=sys.stderr, show_pos=True) as bar:
         seen = [0]

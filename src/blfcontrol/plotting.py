@@ -30,7 +30,7 @@ import json
 import math
 import re
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -43,8 +43,11 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
+from .barriers import excursions
+from .labels import controller_data, degrees_text, describe_controller, run_labels
 
-from .results import SimResult, controller_data, degrees_text, describe_controller, excursions, run_labels
+if TYPE_CHECKING:
+    from .results import SimResult
 
 __all__ = [
     "ENVELOPE_DPI", "FIG_WIDTH_IN", "REPORT_DPI", "compare_figsize", "describe_controller", "envelope",

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 
 __all__ = ["PROGRESS_EVERY_S", "ProgressLines"]
 
@@ -22,24 +23,42 @@ class ProgressLines:
         self.t0 = self.last = time.monotonic()
         self.ended = False
 
-    def __call__(self, done: int, *, first: bool = False) -> None:
+    def __call__(self, done: int) -> None:
         now = time.monotonic()
         end = done >= self.total
-        if self.ended or not (end or now - self.last >= PROGRESS_EVERY_S or (first and done)):
+        if self.ended or not (end or now - self.last >= PROGRESS_EVERY_S):
             return
         self.last, self.ended = now, end
-        what = f"{done}/{self.total} {self.unit}" if self.unit else f"{100 * done / self.total:.0f} %"
-        if first and done:
+        self._say(now, self._count(done))
+
+    def start(self, done: int, where: str | None = None) -> None:
+        """The first line, at once: what started (``done`` finished before, when resumed) and
+        ``where`` it runs (``2 local worker processes``)."""
+        now = time.monotonic()
+        what = self._count(done)
+        if done:
             what += " finished before (resumed)"
+        if done < self.total and where:
+            what += f", {self.total - done} to run on {where}" if done else f", started on {where}"
+        self.last, self.ended = now, done >= self.total
+        self._say(now, what)
+
+    def _count(self, done: int) -> str:
+        return f"{done}/{self.total} {self.unit}" if self.unit else f"{100 * done / self.total:.0f} %"
+
+    def _say(self, now: float, what: str) -> None:
         print(f"{self.label}: {what}, {now - self.t0:.0f} s", file=sys.stderr, flush=True)
 
-    def for_sweep(self):  # noqa: ANN201
+    def for_sweep(self, where: Callable[[int], str] | None = None):  # noqa: ANN201
         """A ``progress(done, total)`` callback of :func:`blfcontrol.sweeping.run_sweep` that writes
-        these lines (the first call says how many runs a resumed sweep found finished)."""
+        these lines; its first call writes the :meth:`start` line, with ``where(runs left)``."""
         calls = [0]
 
-        def progress(done: int, total: int) -> None:  # noqa: ARG001
+        def progress(done: int, total: int) -> None:
             calls[0] += 1
-            self(done, first=calls[0] == 1)
+            if calls[0] == 1:
+                self.start(done, where(total - done) if where is not None and done < total else None)
+            else:
+                self(done)
 
         return progress

@@ -18,9 +18,8 @@ import json
 import math
 import os
 import tempfile
-import tomllib
 import zipfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import IO, Any
@@ -28,8 +27,9 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .barriers import bound_excess
+from .barriers import excursions
 from .errors import ConfigurationError
+from .labels import controller_data, degrees_text, describe_controller, run_labels
 
 FloatArray = NDArray[np.float64]
 
@@ -178,6 +178,15 @@ class SimResult:
     def arrays(self) -> dict[str, FloatArray]:
         """The result's arrays by name."""
         return {name: getattr(self, name) for name in _ARRAYS}
+
+    def plot(self, fig: Any = None, **kw: Any) -> Any:  # noqa: ANN401
+        """The run's figure (:func:`blfcontrol.plotting.plot_run`; ``kw`` are its options, e.g.
+        ``late_after=None``): a matplotlib ``Figure``, to show or to ``savefig`` as PDF.
+        Imports matplotlib only when called (plotting imports nothing of this module at run time:
+        the layering test holds that)."""
+        from .plotting import plot_run
+
+        return plot_run(self, fig, **kw)
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the result to ``path`` (``.npz``) atomically: a crash leaves the old file or none.
@@ -342,99 +351,3 @@ def _check_loaded(path: Path, arrays: dict[str, np.ndarray], info: Any) -> None:
     if not isinstance(info, dict) or not isinstance(info.get("meta", {}), dict) or not isinstance(
             info.get("parameter_names", []), list):
         raise bad("its info record is not the mapping {parameter_names: [...], meta: {...}}")
-
-
-# ---------------------------------------------------------------------------- what a run is
-# (for labels and titles; here, not in plotting, so that a table names its runs without matplotlib)
-
-def controller_data(result: SimResult) -> dict[str, Any]:
-    """The ``[controller]`` table of the run's resolved scenario, ``{}`` if it was not recorded."""
-    text = result.meta.get("scenario_toml")
-    if not text:
-        return {}
-    try:
-        data = tomllib.loads(str(text))
-    except tomllib.TOMLDecodeError:
-        return {}
-    ctrl = data.get("controller")
-    return ctrl if isinstance(ctrl, dict) else {}
-
-
-def describe_controller(result: SimResult) -> str:
-    """What the run's controller is, from its resolved scenario (``""`` when not recorded)."""
-    c = controller_data(result)
-    kind = c.get("type")
-    if kind == "blf":
-        barrier = c.get("barrier")
-        if barrier == "none":
-            return "adaptive output feedback without a barrier (constant gain K/Δ²)"
-        name = {"log": "log", "tan": "tangent, Eq. (Ketr)", "tan_scaled": "scaled tangent"}.get(barrier, barrier)
-        return f"BLF adaptive output feedback, {name} barrier"
-    if kind == "dcal":
-        return "DCAL, full-state feedback"
-    if kind == "pd":
-        return "PD with fixed desired compensation, full-state feedback"
-    return ""
-
-
-def degrees_text(x: np.ndarray) -> str:
-    """Angles [rad] as degrees for a label: ``7°`` when all are equal, else ``7°, 5°``."""
-    d = np.rad2deg(np.asarray(x, float))
-    return f"{d[0]:.3g}°" if np.allclose(d, d[0]) else ", ".join(f"{v:.3g}°" for v in d)
-
-
-def run_labels(results: Sequence[SimResult]) -> list[str]:
-    """Distinct legend labels: ``scenario: controller`` (the scenario left out when all runs share
-    it), with each run's ``Delta`` and torque limits where the runs differ in them."""
-    scen = [str(r.meta.get("scenario", "") or "") for r in results]
-    ctrl = [str(r.meta.get("controller", "") or "") or describe_controller(r) or f"run {c + 1}"
-            for c, r in enumerate(results)]
-    labels = ctrl if len(set(scen)) <= 1 else [f"{s}: {c}" if s else c for s, c in zip(scen, ctrl)]
-    n = min(r.n for r in results)
-
-    def differ(arrs: list[np.ndarray]) -> bool:
-        return any(not np.array_equal(a[:n], arrs[0][:n]) for a in arrs)
-
-    if differ([np.concatenate([r.Delta_lower, r.Delta_upper]) for r in results]):
-        labels = [f"{lab} (Δ = {degrees_text(r.Delta)})" for lab, r in zip(labels, results)]
-    if differ([np.asarray(r.torque_limit, float) for r in results]):
-        def lims(r: SimResult) -> str:
-            v = np.asarray(r.torque_limit, float)
-            return f"{v[0]:.3g}" if np.allclose(v, v[0]) or np.all(~np.isfinite(v)) else ", ".join(f"{x:.3g}" for x in v)
-        labels = [f"{lab} (τ_max = {lims(r)} N·m)" for lab, r in zip(labels, results)]
-    seen: dict[str, int] = {}
-    out = []
-    for lab in labels:  # still the same (one scenario, one controller twice): number them
-        seen[lab] = seen.get(lab, 0) + 1
-        out.append(lab if labels.count(lab) == 1 else f"{lab} #{seen[lab]}")
-    return out
-
-
-def excursions(t: FloatArray, e: FloatArray, Delta: FloatArray, upper: FloatArray | None = None
-               ) -> list[dict[str, float]]:
-    """Every interval where some ``e_i`` is on or outside its bound on the samples ``t``, as records.
-
-    The bound is ``|e_i| < Delta_i``, or ``-Delta_i < e_i < upper_i`` when ``upper`` is given.
-    Each record: ``joint`` (1-based), ``t`` (first sample outside), ``t_end`` (first sample back
-    inside, or the last sample), ``peak_rad`` (largest excess over the bound), ``peak_deg``.
-    """
-    out: list[dict[str, float]] = []
-    over = bound_excess(e, Delta, Delta if upper is None else upper)
-    for i in range(e.shape[1]):
-        outside = over[:, i] >= 0
-        if not outside.any():
-            continue
-        edges = np.diff(np.concatenate([[False], outside, [False]]).astype(np.int8))
-        starts = np.flatnonzero(edges == 1)
-        ends = np.flatnonzero(edges == -1)
-        for s, f in zip(starts, ends):
-            peak = float(over[s:f, i].max())
-            out.append({
-                "joint": i + 1,
-                "t": float(t[s]),
-                "t_end": float(t[min(f, t.size - 1)]),
-                "peak_rad": peak,
-                "peak_deg": float(np.rad2deg(peak)),
-            })
-    out.sort(key=lambda r: (r["t"], r["joint"]))
-    return out

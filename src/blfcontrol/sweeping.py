@@ -67,7 +67,7 @@ from .scenario_file import (BUNDLED_DIR, check_inside_root, read_toml, resolve_s
                             with_base)
 from .scenario_file import set_key as _set
 
-__all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep",
+__all__ = ["SweepSpec", "bundled_sweeps", "fingerprint", "load_sweep", "resolve_sweep_path", "run_sweep", "sweep", "typed_rows", "where_runs",
            "write_parquet"]
 
 
@@ -629,7 +629,7 @@ def run_sweep(
                         progress(len(done), spec.total)
         finally:
             os.close(fd)
-        rows = [done[i] for i in sorted(done)]
+        rows = typed_rows([done[i] for i in sorted(done)])
         with held_interrupts():  # every run is done: the table and the summary are written whole
             _write_table(out / "runs.csv", rows)
             _write_summary(out, spec, rows)
@@ -721,6 +721,14 @@ def worker_count(requested: int | None, runs: int) -> int:
     runs or the cores (more would only add processes, each a few hundred MiB, and no speed)."""
     cores = os.cpu_count() or 1
     return max(1, min(requested or cores, cores, runs))
+
+
+def where_runs(scheduler: str | None, workers: int | None, runs: int) -> str:
+    """Where ``runs`` runs go, in words: ``2 local worker processes`` or ``the Dask cluster at ...``."""
+    if scheduler:
+        return f"the Dask cluster at {scheduler}"
+    n = worker_count(workers, runs)
+    return f"{n} local worker process{'es' if n > 1 else ''}"
 
 
 def _execute(spec: SweepSpec, todo: list[int], out: str, scheduler: str | None, workers: int | None
@@ -880,10 +888,19 @@ def write_parquet(path: str | os.PathLike[str], rows: list[dict[str, Any]]) -> P
     return atomic_write(Path(path), lambda fh: pq.write_table(table, fh))
 
 
+def typed_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows with each ``in.KEY`` column typed as every output types it (runs.csv as pandas
+    reads it, runs.parquet, the rows :func:`sweep` returns): floats where every run set a number,
+    else the JSON text of each value (a per-joint list). The journal keeps the JSON text."""
+    keys = {k for r in rows for k in r if k.startswith("in.")}
+    columns = {k: _input_column([r.get(k) for r in rows]) for k in keys}
+    return [{k: (columns[k][c] if k in columns else v) for k, v in r.items()} for c, r in enumerate(rows)]
+
+
 def _input_column(values: list[Any]) -> list[Any]:
-    """An ``in.KEY`` column for Parquet: numbers where every run set a number (as pandas reads the
-    same column of runs.csv: floats), else the JSON text of each value (a per-joint list)."""
-    decoded = [None if v is None else json.loads(v) for v in values]
+    """One ``in.KEY`` column of journal rows (JSON text, ``None`` where a run has no such input),
+    typed (see :func:`typed_rows`)."""
+    decoded = [v if not isinstance(v, str) else json.loads(v) for v in values]
     numeric = all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in decoded)
     return [None if v is None else float(v) for v in decoded] if numeric else values
 
@@ -953,7 +970,8 @@ def sweep(
             raise ConfigurationError(f"progress={progress!r}: give 'lines', None, or a function progress(done, total)")
         from .progress import ProgressLines
 
-        progress = ProgressLines(f"sweep {spec.name}", spec.total, "runs").for_sweep()
+        progress = ProgressLines(f"sweep {spec.name}", spec.total, "runs").for_sweep(
+            lambda left: where_runs(scheduler, workers, left))
     rows = run_sweep(spec, out_dir, scheduler=scheduler, workers=workers, progress=progress)
     if "parquet" in exports:
         write_parquet(Path(out_dir) / "runs.parquet", rows)

@@ -2,7 +2,7 @@
 
 The MJCF model is generated from the Pinocchio description of the arm -- the mass, centre of mass
 and inertia of every body, the joint axes and placements, the joint damping -- with one torque
-actuator per joint (``ctrlrange`` = the torque limits), no geometry and no contacts. MuJoCo then
+actuator per joint (``ctrlrange`` = the torque limits), geometry for the eye only (no contacts). MuJoCo then
 integrates it with its own algorithms at a fixed step (RK4 by default). The controller, at its
 sampling rate, sees only MuJoCo's joint positions.
 
@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -318,6 +319,8 @@ class MujocoPlant:
         self.timestep = finite_scalar("MuJoCo timestep", timestep, positive=True)
         self.arm = arm
         self._mj = mujoco
+        keep_mujoco_warnings(mujoco)
+        self._warnings_mark = _WARNINGS.total
         self.mjcf = None if mjcf is None else Path(mjcf)
         if self.mjcf is None:
             self.xml = mjcf_from_arm(arm, torque_limit=torque_limit, timestep=self.timestep, integrator=integrator)
@@ -385,6 +388,12 @@ class MujocoPlant:
                 out[name.removeprefix("mjWARN_")] = count
         return out
 
+    def warning_messages(self) -> list[str]:
+        """MuJoCo's warning texts since the last reset (at most the last
+        :data:`KEPT_WARNINGS`; ``[]`` when a handler of the user's own took them)."""
+        since = _WARNINGS.total - self._warnings_mark
+        return list(_WARNINGS.recent)[-since:] if since > 0 else []
+
     def describe(self) -> dict[str, Any]:
         """What the plant is, for the result's metadata."""
         name = mujoco_integrator_name(self._mj, self.model)
@@ -394,11 +403,12 @@ class MujocoPlant:
                 "armature": [float(x) for x in self.model.dof_armature[self._dof]],
                 "damping": [float(x) for x in self.model.dof_damping[self._dof]],
                 "frictionloss": [float(x) for x in self.model.dof_frictionloss[self._dof]],
-                "warnings": self.warnings()}
+                "warnings": self.warnings(), "warning_messages": self.warning_messages()}
 
     def reset(self, q: ArrayLike, dq: ArrayLike) -> None:
         """Set the joint state (and clear controls and applied forces)."""
         self._mj.mj_resetData(self.model, self.data)
+        self._warnings_mark = _WARNINGS.total
         self.data.qpos[self._qpos] = q
         self.data.qvel[self._dof] = dq
         try:
@@ -460,6 +470,34 @@ class MujocoPlant:
     def passive(self, q: ArrayLike, dq: ArrayLike) -> FloatArray:
         """MuJoCo's passive joint forces (here: ``-F_d dq`` from the damping)."""
         return self._forward_at(q, dq).qfrc_passive[self._dof].copy()
+
+
+#: How many of MuJoCo's latest warning texts a process keeps (:func:`keep_mujoco_warnings`).
+KEPT_WARNINGS = 50
+
+
+class _Warnings:
+    """MuJoCo's warning texts of this process: the latest :data:`KEPT_WARNINGS`, and how many."""
+
+    def __init__(self) -> None:
+        self.recent: deque[str] = deque(maxlen=KEPT_WARNINGS)
+        self.total = 0
+
+    def __call__(self, message: str) -> None:  # called by MuJoCo (C), also from the compiled loop
+        self.recent.append(str(message))
+        self.total += 1
+
+
+_WARNINGS = _Warnings()
+
+
+def keep_mujoco_warnings(mj: Any) -> None:
+    """Take MuJoCo's warnings (``mju_user_warning``) into this process's record, which the plant's
+    :meth:`MujocoPlant.describe` reports (and so the run's summary), instead of MuJoCo's default:
+    print them and append them to ``MUJOCO_LOG.TXT`` in whatever folder the process is in. A
+    handler the user installed before stays in place (then the plant reports the counts only)."""
+    if mj.get_mju_user_warning() is None:
+        mj.set_mju_user_warning(_WARNINGS)
 
 
 _C_STEP: list[Any] = []
