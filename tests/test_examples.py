@@ -84,3 +84,49 @@ def test_custom_robot_example() -> None:
     assert result.completed and result.n == 1 and result.parameter_names == ("I", "mgl", "fd")
     assert np.abs(result.bound_ratio).max() < 1.0
     assert np.abs(result.tau).max() <= 5.0  # the scenario's TorqueSaturation(5)
+
+
+def test_watch_in_mujoco_plays_the_run_back_on_the_arm(tmp_path: Path) -> None:
+    """The playback example: frames at the run's logged positions, on a MuJoCo model whose links
+    are where Pinocchio puts them for those positions; and a GIF where MuJoCo can render off-screen."""
+    import os
+    import subprocess
+
+    import mujoco
+    import pinocchio as pin
+
+    from blfcontrol.plants import mujoco_source
+
+    ex = _example("watch_in_mujoco")
+    sc = bc.paper_scenario().replace(duration=0.2)
+    r = bc.simulate(sc)
+    times, qs = ex.frames(r, 50.0)
+    assert times.size == 11 and np.allclose(np.diff(times), 0.02) and times[-1] <= r.t[-1]
+    rows = np.searchsorted(r.t, times)  # the frames fall on logged samples (1 kHz log, 50 fps)
+    np.testing.assert_allclose(qs, r.q[rows], rtol=0, atol=1e-15)  # interpolation at a sample: the sample
+    model, arm = ex.playback_model(sc), mujoco_source(sc.robot)
+    data, pdata = mujoco.MjData(model), arm.model.createData()
+    for q in qs[[0, -1]]:
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        pin.forwardKinematics(arm.model, pdata, q)
+        for j in range(1, arm.model.njoints):  # each joint's body, as placed by the URDF's kinematics
+            body = model.jnt_bodyid[j - 1]
+            # 1e-12 m: the MJCF writes the placements with repr (exact), the products differ in rounding only
+            np.testing.assert_allclose(data.xpos[body], pdata.oMi[j].translation, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="fps = 0"):
+        ex.frames(r, 0.0)
+    gif = tmp_path / "arm.gif"
+    code = (f"import sys; sys.argv = ['x']; import runpy; m = runpy.run_path({str(EXAMPLES / 'watch_in_mujoco.py')!r}); "
+            f"m['main'](['paper', '--duration', '0.2', '--fps', '20', '--gif', {str(gif)!r}])")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
+                         env={**os.environ, "MUJOCO_GL": "egl"})
+    if res.returncode != 0 and any(w in res.stderr for w in ("OpenGL", "EGL", "mjr_makeContext", "gladLoad")):
+        pytest.skip(f"no off-screen OpenGL here: {res.stderr.strip().splitlines()[-1]}")
+    assert res.returncode == 0, res.stderr
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.n_frames == 5 and im.info["duration"] == 50  # 20 fps: 50 ms a frame
+        im.seek(4)
+        assert np.asarray(im.convert("L")).max() > 100  # the lit arm, not a black frame
