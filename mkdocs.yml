@@ -3,6 +3,8 @@
 site_name: blfcontrol
 site_description: Joint-position-constrained, adaptive output-feedback tracking control of robot manipulators
 docs_dir: docs
+exclude_docs: |
+  sphinx_roles.py
 strict: true
 theme:
   name: material
@@ -20,8 +22,11 @@ plugins:
         python:
           paths: [src]
           options:
-            docstring_style: google
+            docstring_style: numpy
+            extensions:
+              - docs/sphinx_roles.py:SphinxRoles  # the docstrings' :func: roles as links (relative to the repository)
             show_source: false
+            show_if_no_docstring: true  # the constants (documented by #: comments, which griffe does not read) too
             show_root_heading: true
             members_order: source
             filters: ["!^_"]

@@ -82,6 +82,12 @@ def simulate(
 ) -> SimResult:
     """Run ``scenario`` and return its :class:`~blfcontrol.results.SimResult`.
 
+    A run that cannot go on (the bound reached in continuous time, a measurement the controller
+    rejects in ``fault_mode = "stop"``, an integrator that fails, a non-finite state, a solver
+    that stalls, see :class:`~blfcontrol.scenario.SolverOptions`) is not lost: the result holds
+    what was simulated up to there and ``result.status`` (also ``meta["status"]`` and the
+    summary) says where and why; ``result.completed`` is then false.
+
     Parameters
     ----------
     scenario : Scenario
@@ -98,12 +104,6 @@ def simulate(
         with no Python in between, :mod:`blfcontrol.fast.sundials`, the fastest) at the configured
         tolerances. ``CVODE`` exists on the compiled path only. Which path ran, and why, is in
         ``result.meta["path"]`` and ``result.meta["path_reason"]``.
-
-    A run that cannot go on (the bound reached in continuous time, a measurement the controller
-    rejects in ``fault_mode = "stop"``, an integrator that fails, a non-finite state, a solver
-    that stalls, see :class:`~blfcontrol.scenario.SolverOptions`) is not lost: the result holds
-    what was simulated up to there and ``result.status`` (also ``meta["status"]`` and the
-    summary) says where and why; ``result.completed`` is then false.
 
     Raises
     ------

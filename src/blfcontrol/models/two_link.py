@@ -49,8 +49,8 @@ class TwoLinkArm(RobotModel):
 
     Parameters
     ----------
-    theta : array_like, shape (5,)
-        ``[p1, p2, p3, fd1, fd2]``; defaults to :data:`PAPER_THETA`. The inertia matrix is
+    theta_values : array_like, shape (5,)
+        ``[p1, p2, p3, fd1, fd2]`` (the property ``theta`` returns them); defaults to :data:`PAPER_THETA`. The inertia matrix is
         positive definite for all ``q`` iff ``p2 > 0`` and ``(p1 - p2) p2 > p3^2`` (its
         determinant is ``p1 p2 - p2^2 - p3^2 c2^2``); friction must be non-negative.
     """
