@@ -434,3 +434,37 @@ def test_rk_step_error_norm_and_dense_output_are_scipys(method: str) -> None:
         t = solver.t_old + x * h
         integrators.dense_eval(tab.method, solver.t_old, h, y_old, F, t, out)
         np.testing.assert_allclose(out, dense(t), rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize("sizes", [{"n": 1, "p": 1}, {"n": 2, "p": 5}, {"n": 7, "p": 49}])
+def test_packed_structs_read_back_in_compiled_code_as_in_python(sizes: dict[str, int]) -> None:
+    """pack_structs' buffers seen through struct_views (compiled) are the structs packed: every
+    field's value and shape, a settings struct's scalars as numbers; a write through either side
+    lands in the same memory."""
+    from numba import njit
+
+    from blfcontrol._kernel_records import pack_structs, struct_views
+    from blfcontrol.controllers.blf_core import Params, State
+
+    n, p = sizes["n"], sizes["p"]
+    rng = np.random.default_rng(n * 100 + p)
+    prm = Params.make(n=n, p=p, k=rng.uniform(1, 2, n), Gamma=rng.uniform(size=(p, p)), gamma_diagonal=1,
+                      theta_hat0=rng.uniform(size=p), barrier=2, adaptation=1, filter=3, strict=0)
+    st = State.zeros(n=n, p=p)
+    st.t, st.crossings, st.Y_d, st.f_W = 0.5, 3, rng.uniform(size=(n, p)), rng.uniform(size=(2, n, 3))
+    fb, ib, (prm_v, st_v) = pack_structs([prm, st])
+
+    @njit
+    def read(fb, ib):  # noqa: ANN001, ANN202
+        a, s = struct_views(Params, fb, ib, 0), struct_views(State, fb, ib, 1)
+        s.e[n - 1] = 9.0  # a write from compiled code
+        return a.k.copy(), a.Gamma.copy(), a.barrier, a.filter, s.t[0], s.crossings[0], s.Y_d.copy(), s.f_W.copy()
+
+    k, Gamma, barrier, filt, t, crossings, Y_d, f_W = read(fb, ib)
+    np.testing.assert_array_equal(k, prm.k)
+    np.testing.assert_array_equal(Gamma, prm.Gamma)
+    assert (barrier, filt, t, crossings) == (2, 3, 0.5, 3)
+    np.testing.assert_array_equal(Y_d, st.Y_d)
+    np.testing.assert_array_equal(f_W, st.f_W)
+    assert st_v.e[n - 1] == 9.0 and st.e[n - 1] == 0.0  # the views hold the buffer, the original is apart
+    assert prm_v is prm and st_v.t == 0.5 and st_v.Y_d.shape == (n, p)

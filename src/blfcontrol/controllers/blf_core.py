@@ -9,9 +9,12 @@ are compositions of the compiled twins of the equations in :mod:`blfcontrol.cont
 equation of the paper a second time. What the core does not know is the robot and the desired
 motion: the caller hands it ``e``, ``Y_d`` and ``dY_d/dt``.
 
-Parameters and state are *named* (NumPy structured records, read by field in the kernels):
-:func:`params_dtype` holds the gains, :func:`state_dtype` the sampled-data controller state,
-:func:`signals_dtype` one evaluation of the continuous controller.
+Parameters and state are *named* records, read by field in the kernels: :class:`Params` holds the
+gains and :class:`State` the sampled-data controller state, structs of arrays of any arm's sizes
+(one compiled sampled loop and real-time step for every arm, see
+:func:`~blfcontrol._kernel_records.struct_class`); the continuous-time path still takes NumPy
+structured records, typed by the arm's sizes: :func:`params_dtype` (the same gains) and
+:func:`signals_dtype` (one evaluation of the continuous controller).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import numpy as np
 from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 
-from .._kernel_records import copy_into, new_record, own_kernel
+from .._kernel_records import copy_into, new_record, own_kernel, struct_class
 from ..barriers import gain_kernel, safe_gain_kernel
 from ..errors import ConfigurationError
 from .equations import (
@@ -47,12 +50,13 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CoreSpec",
+    "Params",
+    "State",
     "core_signals",
     "core_step",
     "pack_core",
     "params_dtype",
     "signals_dtype",
-    "state_dtype",
     "why_no_core",
 ]
 
@@ -69,18 +73,23 @@ def params_dtype(n: int, p: int) -> np.dtype:
     ])
 
 
-@lru_cache(maxsize=64)
-def state_dtype(n: int, p: int) -> np.dtype:
-    """State of the sampled-data controller after a sample (see :func:`core_step`): ``acc`` is
-    ``sigma`` (Stieltjes forms) or ``rho`` (derivative form), ``h`` the integrand of the last
-    sample, ``g`` the integrand being computed (scratch)."""
-    return np.dtype([
-        ("t", np.float64), ("e", np.float64, (n,)), ("w", np.float64, (n,)), ("u", np.float64, (n,)),
-        ("Y_d", np.float64, (n, p)), ("acc", np.float64, (p,)), ("h", np.float64, (p,)), ("g", np.float64, (p,)),
-        ("theta_hat", np.float64, (p,)), ("tau", np.float64, (n,)), ("e_f", np.float64, (n,)),
-        ("K_e", np.float64, (n,)), ("crossings", np.int64), ("ready", np.int64),
-        ("f_T", np.float64, (2,)), ("f_W", np.float64, (2, n, 3)), ("f_fill", np.int64, (1,)),
-    ])
+#: The gains of :class:`BLFController` and the sampled-data options (a settings struct; the
+#: fields of :func:`params_dtype`).
+Params = struct_class("Params", __name__, [
+    ("k", float, ("n",)), ("Gamma", float, ("p", "p")), ("gamma_diagonal", int, ()), ("theta_hat0", float, ("p",)),
+    ("barrier", int, ()), ("adaptation", int, ()), ("filter", int, ()), ("strict", int, ()),
+], settings=True)
+
+#: State of the sampled-data controller after a sample (see :func:`core_step`), a state struct:
+#: ``acc`` is ``sigma`` (Stieltjes forms) or ``rho`` (derivative form), ``h`` the integrand of the
+#: last sample, ``g`` the integrand being computed (scratch), ``f_*`` the filter weights' cache.
+State = struct_class("State", __name__, [
+    ("t", float, ()), ("e", float, ("n",)), ("w", float, ("n",)), ("u", float, ("n",)),
+    ("Y_d", float, ("n", "p")), ("acc", float, ("p",)), ("h", float, ("p",)), ("g", float, ("p",)),
+    ("theta_hat", float, ("p",)), ("tau", float, ("n",)), ("e_f", float, ("n",)),
+    ("K_e", float, ("n",)), ("crossings", int, ()), ("ready", int, ()),
+    ("f_T", float, (2,)), ("f_W", float, (2, "n", 3)), ("f_fill", int, (1,)),
+], settings=False)
 
 
 def signals_dtype(n: int, p: int) -> np.dtype:
@@ -92,11 +101,13 @@ def signals_dtype(n: int, p: int) -> np.dtype:
 
 
 class CoreSpec:
-    """The packed parameters of one controller: ``prm`` (a :func:`params_dtype` record) and
-    ``barrier`` (the barrier's :data:`~blfcontrol.barriers.BARRIER_PARAMS`, one per joint)."""
+    """The packed parameters of one controller: ``params`` (a :class:`Params` struct, for the
+    sampled loop and the real-time step), ``prm`` (the same as a :func:`params_dtype` record, for
+    the continuous-time path) and ``barrier`` (the barrier's
+    :data:`~blfcontrol.barriers.BARRIER_PARAMS`, one per joint)."""
 
-    def __init__(self, prm: np.ndarray, barrier: np.ndarray) -> None:
-        self.prm, self.barrier = prm, barrier
+    def __init__(self, params: object, prm: np.ndarray, barrier: np.ndarray) -> None:
+        self.params, self.prm, self.barrier = params, prm, barrier
 
 
 def why_no_core(ctrl: object) -> str | None:
@@ -120,15 +131,16 @@ def pack_core(ctrl: BLFController, *, adaptation: str = "derivative", filter_met
     if why is not None:
         raise ConfigurationError(why)
     check_sampled_options(adaptation, filter_method)
-    prm = new_record(params_dtype(ctrl.n, ctrl.p))
-    prm.k, prm.Gamma, prm.theta_hat0 = ctrl.k, ctrl.Gamma, ctrl.theta_hat0
     G = np.asarray(ctrl.Gamma, float)
-    prm.gamma_diagonal = bool(np.array_equal(G, np.diag(np.diag(G))))  # then theta_hat costs O(p)
-    prm.barrier = own_kernel(ctrl.barrier)
-    prm.adaptation = ADAPTATION_FORMS.index(adaptation)
-    prm.filter = FILTER_METHODS.index(filter_method)
-    prm.strict = int(bool(strict))
-    return CoreSpec(prm, ctrl.barrier.kernel_params())
+    params = Params.make(
+        n=ctrl.n, p=ctrl.p, k=ctrl.k, Gamma=G, theta_hat0=ctrl.theta_hat0,
+        gamma_diagonal=bool(np.array_equal(G, np.diag(np.diag(G)))),  # then theta_hat costs O(p)
+        barrier=own_kernel(ctrl.barrier), adaptation=ADAPTATION_FORMS.index(adaptation),
+        filter=FILTER_METHODS.index(filter_method), strict=int(bool(strict)))
+    prm = new_record(params_dtype(ctrl.n, ctrl.p))
+    for name, _, _ in Params.FIELDS:  # the same values as the continuous path's record
+        setattr(prm, name, getattr(params, name))
+    return CoreSpec(params, prm, ctrl.barrier.kernel_params())
 
 
 @njit(cache=True, inline="always")
@@ -155,7 +167,7 @@ def core_signals(e, w, rho, Y_d, dY_d, prm, bprm, sig, rates=True):  # noqa: ANN
 def core_step(t, e, Y_d, dY_d, prm, bprm, st, first, zeros):  # noqa: ANN001, ANN201
     """One sample of :class:`BLFRealtime` at time ``t`` with the measured error ``e``: the reset
     sample when ``first`` (``w = k e``, ``e_f = 0``, ``theta_hat = theta_hat(0)``), else a step of
-    ``T = t - st.t``. Updates the record ``st`` in place (torque in ``st.tau``). ``dY_d`` is read
+    ``T = t - st.t``. Updates the :class:`State` ``st`` in place (torque in ``st.tau``). ``dY_d`` is read
     only by the derivative form; ``zeros`` is an ``(n,)`` array of zeros (scratch).
 
     Filter, Eq. (wdot): :func:`~blfcontrol.controllers.discretize.weighted_step_kernel` (weights from
@@ -167,7 +179,7 @@ def core_step(t, e, Y_d, dY_d, prm, bprm, st, first, zeros):  # noqa: ANN001, AN
     bound beyond it).
     """
     n, p = Y_d.shape
-    T = 0.0 if first else t - st.t
+    T = 0.0 if first else t - st.t[0]
     kind = prm.barrier
     if first:
         st.f_T[:] = np.nan  # the filter weights' cache: empty
@@ -208,5 +220,5 @@ def core_step(t, e, Y_d, dY_d, prm, bprm, st, first, zeros):  # noqa: ANN001, AN
         st.e[i] = e[i]
         for c in range(p):
             st.Y_d[i, c] = Y_d[i, c]
-    st.t = t
-    st.ready = 1
+    st.t[0] = t
+    st.ready[0] = 1

@@ -16,10 +16,9 @@ import numpy as np
 from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 
-from .._kernel_records import new_struct, own_kernel
+from .._kernel_records import borrowed, own_kernel, pack_structs, struct_class, struct_views
 from ..barriers import bound_excess, bound_excess_kernel, crossing_message
-from ..barriers import BARRIER_PARAMS
-from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, params_dtype, state_dtype
+from ..controllers.blf_core import DERIVATIVE, Params, State, core_step, pack_core
 from .._validate import MAX_TIME_S, controller_time
 from ..errors import BoundViolationError, ConfigurationError, MeasurementError, nonfinite_measurement
 from ..models import kernels as model_kernels
@@ -28,22 +27,13 @@ from ..trajectories import desired_motion_kernel
 __all__ = ["CompiledRealtime"]
 
 
-def work_dtype(n: int, p: int, m: int) -> np.dtype:
-    """Scratch and settings of one compiled real-time controller (``m``: the model's packed
-    parameters)."""
-    return np.dtype([
-        ("trajectory", np.int64), ("model", np.int64),
-        ("Q", np.float64, (4, n)), ("Y", np.float64, (n, p)), ("D", np.float64, (n, p)),
-        ("e", np.float64, (n,)), ("zeros", np.float64, (n,)), ("mprm", np.float64, (m,)),
-    ])
-
-
-def realtime_dtype(n: int, p: int, m: int) -> np.dtype:
-    """Everything one compiled real-time controller keeps, as one record: its parameters, its
-    barrier's, its state and its scratch (one argument for the call made once a sample: Numba
-    takes one array of records from Python faster than several)."""
-    return np.dtype([("prm", params_dtype(n, p)), ("barrier", BARRIER_PARAMS, (n,)), ("st", state_dtype(n, p)),
-                     ("wk", work_dtype(n, p, m))])
+#: Scratch and settings of one compiled real-time controller, a state struct (``m``: the model's
+#: packed parameters; ``trajectory``, ``model``: the compiled forms' ids, -1 for none).
+Work = struct_class("Work", __name__, [
+    ("trajectory", int, ()), ("model", int, ()),
+    ("Q", float, (4, "n")), ("Y", float, ("n", "p")), ("D", float, ("n", "p")),
+    ("e", float, ("n",)), ("zeros", float, ("n",)), ("mprm", float, ("m",)),
+], settings=False)
 
 
 @njit(cache=True)  # not inlined: compiled once for both callers below (inlined, it was compiled into each)
@@ -57,8 +47,8 @@ def realtime_step(t, q, first, model, tprm, prm, bprm, st, wk):  # noqa: ANN001,
     for i in range(n):
         if not math.isfinite(q[i]):
             return -3
-    if wk.trajectory >= 0:
-        desired_motion_kernel(wk.trajectory, tprm, t, wk.Q)
+    if wk.trajectory[0] >= 0:
+        desired_motion_kernel(wk.trajectory[0], tprm, t, wk.Q)
     crossed = False
     for i in range(n):
         wk.e[i] = wk.Q[0, i] - q[i]
@@ -66,7 +56,7 @@ def realtime_step(t, q, first, model, tprm, prm, bprm, st, wk):  # noqa: ANN001,
             crossed = True
     if crossed and prm.strict and not first:
         return -1
-    if wk.model >= 0:
+    if wk.model[0] >= 0:
         model_kernels.regressor(model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Y)
         if prm.adaptation == DERIVATIVE:
             model_kernels.regressor_dot(model, wk.mprm, wk.Q[0], wk.Q[1], wk.Q[2], wk.Q[3], wk.D)
@@ -75,18 +65,22 @@ def realtime_step(t, q, first, model, tprm, prm, bprm, st, wk):  # noqa: ANN001,
 
 
 @njit(cache=True)
-def general_step(t, q, first, model, tprm, rt_a):  # noqa: ANN001, ANN201
-    """:func:`realtime_step` on the record of :func:`realtime_dtype`."""
-    r = rt_a[0]
-    return realtime_step(t, q, first, model, tprm, r.prm, r.barrier, r.st, r.wk)
+def general_step(t, q, first, model, tprm, bprm, fb, ib):  # noqa: ANN001, ANN201
+    """:func:`realtime_step`, any sample, on the controller's structs packed in ``fb``, ``ib``
+    (:func:`~blfcontrol._kernel_records.pack_structs`: its parameters, state and scratch)."""
+    fb, ib = borrowed(fb), borrowed(ib)
+    return realtime_step(t, q, first, model, tprm, struct_views(Params, fb, ib, 0), bprm,
+                         struct_views(State, fb, ib, 1), struct_views(Work, fb, ib, 2))
 
 
 @njit(cache=True)
-def compiled_step(t, q, model, tprm, rt_a):  # noqa: ANN001, ANN201
-    """:func:`realtime_step` (not the first sample) when the trajectory and the model have
-    compiled forms: the fewest arguments, as it is called once a sample from Python."""
-    r = rt_a[0]
-    return realtime_step(t, q, False, model, tprm, r.prm, r.barrier, r.st, r.wk)
+def compiled_step(t, q, model, tprm, bprm, fb, ib):  # noqa: ANN001, ANN201
+    """:func:`general_step` (not the first sample) when the trajectory and the model have
+    compiled forms: what ``step()`` calls once a sample (seven arguments: Numba's unboxing of
+    each array it is given is most of a call's cost, hence the packed structs)."""
+    fb, ib = borrowed(fb), borrowed(ib)
+    return realtime_step(t, q, False, model, tprm, struct_views(Params, fb, ib, 0), bprm,
+                         struct_views(State, fb, ib, 1), struct_views(Work, fb, ib, 2))
 
 
 class CompiledRealtime:
@@ -104,23 +98,22 @@ class CompiledRealtime:
         self._derivative = adaptation == "derivative"
         mk = own_kernel(spec.model)
         mprm = spec.model.kernel_params() if mk is not None else np.zeros(0)
-        self._rt = new_struct(realtime_dtype(n, p, mprm.size))
-        self._rt["wk"]["mprm"][0] = mprm
-        self._rt["prm"][0] = self.core.prm
-        self._rt["barrier"][0] = self.core.barrier
-        self._st, self._wk = self._rt["st"], self._rt["wk"]  # views, arrays of one record
-        wk = self._wk.view(np.recarray)[0]
-        self._Q, self._Y, self._D = self._wk["Q"][0], self._wk["Y"][0], self._wk["D"][0]  # views
-        self._tau = self._st["tau"][0]
+        wk = Work.zeros(n=n, p=p, m=mprm.size)
+        wk.mprm = mprm
+        # the parameters, the state and the scratch in two buffers (see compiled_step); _st and
+        # _wk are views into them
+        self._fb, self._ib, (_, self._st, self._wk) = pack_structs([self.core.params, State.zeros(n=n, p=p), wk])
+        self._Q, self._Y, self._D = self._wk.Q, self._wk.Y, self._wk.D
+        self._tau = self._st.tau
         tk = own_kernel(spec.trajectory)
-        wk.trajectory = -1 if tk is None else tk
         self._tprm = spec.trajectory.kernel_params() if tk is not None else np.zeros(0)
-        wk.model = -1 if mk is None else mk
         self._model = model_kernels.loop_model(mk)
         self._python_inputs = tk is None or mk is None
         self._tk = tk
-        if mk is None:  # Y_d is computed in Python from q_d, so q_d is computed before the kernel runs
-            wk.trajectory = -1
+        # with no compiled model, Y_d is computed in Python from q_d, so q_d is computed before the kernel
+        self._wk.trajectory = -1 if tk is None or mk is None else tk
+        self._wk.model = -1 if mk is None else mk
+        self._args = (self._model, self._tprm, self.core.barrier, self._fb, self._ib)
         self.lower, self.upper = spec.barrier.lower, spec.barrier.upper
         self.Delta = np.asarray(spec.barrier.Delta, float)
         self.t_last = math.nan
@@ -131,13 +124,13 @@ class CompiledRealtime:
 
     def _warm_up(self) -> None:
         """Compile (or load from the cache) both compiled calls now, with the argument types of
-        the calls that ``reset`` and ``step`` make, on a copy of the record: no ``step()`` after
+        the calls that ``reset`` and ``step`` make, on a copy of the state: no ``step()`` after
         this compiles (a first step compiled for ~10 s on a new arm: that long without a torque
         command), and this controller's state is untouched."""
-        rt = self._rt.copy()
         q = np.ascontiguousarray(self._Q[0], dtype=float)  # any finite (n,) float64 reading
-        general_step(0.0, q, True, self._model, self._tprm, rt)
-        compiled_step(0.0, q, self._model, self._tprm, rt)
+        args = (self._model, self._tprm, self.core.barrier, self._fb.copy(), self._ib.copy())
+        general_step(0.0, q, True, *args)
+        compiled_step(0.0, q, *args)
 
     @property
     def n(self) -> int:
@@ -152,18 +145,18 @@ class CompiledRealtime:
             raise MeasurementError(f"measurement q must have shape ({self._n},), got {q.shape}")
         if self._python_inputs:  # what has no compiled form is computed here, in Python
             Q = self._Q
-            wk = self._wk[0]
-            if self._tk is not None and wk["trajectory"] < 0:
+            wk = self._wk
+            if self._tk is not None and wk.trajectory < 0:
                 desired_motion_kernel(self._tk, self._tprm, t, Q)
             elif self._tk is None:
                 m = self.spec.trajectory(t)
                 Q[0], Q[1], Q[2], Q[3] = m.q, m.dq, m.ddq, m.dddq
-            if wk["model"] < 0:
+            if wk.model < 0:
                 model = self.spec.model
                 self._Y[:] = model.regressor(Q[0], Q[1], Q[2])
                 if self._derivative:
                     self._D[:] = model.regressor_dot(Q[0], Q[1], Q[2], Q[3])
-        code = general_step(t, q, first, self._model, self._tprm, self._rt)
+        code = general_step(t, q, first, *self._args)
         self._handle(code, t, q)
         return code
 
@@ -202,7 +195,7 @@ class CompiledRealtime:
                 and q.flags.c_contiguous and q.flags.writeable):  # the type compiled ahead (see _warm_up)
             t = float(t)
             if self.t_last <= t < MAX_TIME_S:  # the common case, in one compiled call
-                code = compiled_step(t, q, self._model, self._tprm, self._rt)
+                code = compiled_step(t, q, *self._args)
                 if code == 0:
                     self.t_last = t
                     return self._tau.copy()
@@ -225,6 +218,6 @@ class CompiledRealtime:
         """Signals of the last step: ``e``, ``e_f``, ``theta_hat``, ``K_e``, ``tau_cmd`` (copies)."""
         if self.t_last != self.t_last:
             raise ConfigurationError("call reset(t0, q0) first")
-        st = self._st[0]
-        return {"e": st["e"].copy(), "e_f": st["e_f"].copy(), "K_e": st["K_e"].copy(),
-                "theta_hat": st["theta_hat"].copy(), "tau_cmd": st["tau"].copy()}
+        st = self._st
+        return {"e": st.e.copy(), "e_f": st.e_f.copy(), "K_e": st.K_e.copy(),
+                "theta_hat": st.theta_hat.copy(), "tau_cmd": st.tau.copy()}

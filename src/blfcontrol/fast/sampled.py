@@ -11,7 +11,7 @@ integrated over the sample with the torque held (:func:`~blfcontrol.integrators.
 split at the disturbances' switching times). Nothing of the paper's equations is written here.
 
 The loop runs in chunks of :data:`CHUNK` samples with its state carried across in named records
-(:func:`carry_dtype`), so the working memory does not grow with the duration; only the
+(:data:`Carry`, :class:`~blfcontrol.controllers.blf_core.State`), so the working memory does not grow with the duration; only the
 (decimated) log does.
 """
 
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-from functools import lru_cache
 
 import numpy as np
 from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
@@ -28,13 +27,13 @@ from numba import njit
 from ..actuators import apply_sampled_kernel, kernel_limits
 from ..analysis import constraint_figures
 from ..barriers import NONE, bound_excess, bound_excess_kernel, check_inside_bound, crossing_message, safe_gain_kernel
-from ..controllers.blf_core import DERIVATIVE, core_step, pack_core, state_dtype
+from ..controllers.blf_core import DERIVATIVE, State, core_step, pack_core
 from ..disturbances import Schedule, changed_by_kernel, external_torque_kernel, next_switch_kernel, theta_at_kernel
 from ..errors import BoundViolationError, ConfigurationError, nonfinite_measurement
 from ..integrators import rk4_hold_kernel
 from ..lyapunov import lyapunov_kernel
 from ..models import kernels as model_kernels
-from .._kernel_records import borrowed, copy_into, new_struct
+from .._kernel_records import borrowed, borrowed_fields, copy_into, struct_class
 from ..records import (
     Assembling,
     column_block,
@@ -59,42 +58,36 @@ CHUNK = 1 << 16
 MAX_CROSSINGS = 10000
 
 
-@lru_cache(maxsize=64)  # one per arm size: building a dtype of many fields took ~10 us a run
-def loop_dtype(n: int, p: int, m: int) -> np.dtype:
-    """The settings of one sampled run, as the loop reads them (``m``: the model's packed
-    parameters, ``mprm``; ``theta``: the true parameters, for ``V``; ``figures``: at the rows it
-    would log, the loop updates the figures of :func:`sampled_figures` instead, from
-    ``late_after`` on for the late error)."""
-    return np.dtype([
-        ("Ts", np.float64), ("n_samples", np.int64), ("substeps", np.int64), ("log_every", np.int64),
-        ("resolution", np.float64), ("delay", np.int64), ("safe", np.int64), ("strict", np.int64),
-        ("external", np.int64), ("figures", np.int64), ("late_after", np.float64),
-        ("trajectory", np.int64), ("theta", np.float64, (p,)),
-        ("mprm", np.float64, (m,)),
-        ("limit", np.float64, (n,)), ("rate_limit", np.float64, (n,)),
-        ("lower", np.float64, (n,)), ("upper", np.float64, (n,)),
-    ])
+#: The settings of one sampled run, as the loop reads them (a settings struct: one compiled loop
+#: for every arm; ``mprm``: the model's packed parameters; ``theta``: the true parameters, for
+#: ``V``; ``figures``: at the rows it would log, the loop updates the figures of
+#: :func:`sampled_figures` instead, from ``late_after`` on for the late error).
+LoopSettings = struct_class("LoopSettings", __name__, [
+    ("Ts", float, ()), ("n_samples", int, ()), ("substeps", int, ()), ("log_every", int, ()),
+    ("resolution", float, ()), ("delay", int, ()), ("safe", int, ()), ("strict", int, ()),
+    ("external", int, ()), ("figures", int, ()), ("late_after", float, ()),
+    ("trajectory", int, ()), ("theta", float, ("p",)), ("mprm", float, ("m",)),
+    ("limit", float, ("n",)), ("rate_limit", float, ("n",)), ("lower", float, ("n",)), ("upper", float, ("n",)),
+], settings=True)
 
-
-@lru_cache(maxsize=64)
-def carry_dtype(n: int, p: int, m: int) -> np.dtype:
-    """What the loop carries from one chunk to the next (besides the controller's state), and its
-    scratch (``w_*``). The scratch lives in this record rather than in arrays the loop allocates:
-    a view of a record's field has no reference count, while every view of an allocated array
-    (``Q[0]``, a row of the RK4's stages) is counted with atomic operations, which took ~40 % of
-    the loop's time (a profile of the loop)."""
-    return np.dtype([
-        ("q", np.float64, (n,)), ("dq", np.float64, (n,)), ("tau_prev", np.float64, (n,)),
-        ("last_reading", np.float64, (n,)), ("open_crossing", np.int64, (n,)), ("n_crossings", np.int64),
-        ("n_log", np.int64), ("n_events", np.int64), ("started", np.int64), ("e_at_start", np.float64, (n,)),
-        ("w_Q", np.float64, (4, n)), ("w_Y", np.float64, (n, p)), ("w_D", np.float64, (n, p)),
-        ("w_e", np.float64, (n,)), ("w_y", np.float64, (n,)), ("w_zeros", np.float64, (n,)),
-        ("w_applied", np.float64, (n,)), ("w_over", np.float64, (n,)), ("w_rk4", np.float64, (10, n)),
-        ("w_tau_ext", np.float64, (n,)), ("w_tau_hold", np.float64, (n,)), ("w_M", np.float64, (n, n)),
-        ("w_eta", np.float64, (n,)), ("w_plant", np.float64, (m,)),
-        ("f_e", np.float64, (n,)), ("f_over", np.float64, (n,)), ("f_ratio", np.float64, (n,)),
-        ("f_late", np.float64, (n,)), ("f_tau", np.float64, (n,)), ("f_late_rows", np.int64),
-    ])
+#: What the loop carries from one chunk to the next (besides the controller's state), and its
+#: scratch (``w_*``), a state struct. The scratch lives here rather than in arrays the loop
+#: allocates: the loop borrows the struct's arrays (no reference counts,
+#: :func:`~blfcontrol._kernel_records.borrowed_fields`), while every view of an allocated array
+#: (``Q[0]``, a row of the RK4's stages) is counted with atomic operations, which took ~40 % of the
+#: loop's time (a profile of the loop).
+Carry = struct_class("Carry", __name__, [
+    ("q", float, ("n",)), ("dq", float, ("n",)), ("tau_prev", float, ("n",)),
+    ("last_reading", float, ("n",)), ("open_crossing", int, ("n",)), ("n_crossings", int, ()),
+    ("n_log", int, ()), ("n_events", int, ()), ("started", int, ()), ("e_at_start", float, ("n",)),
+    ("w_Q", float, (4, "n")), ("w_Y", float, ("n", "p")), ("w_D", float, ("n", "p")),
+    ("w_e", float, ("n",)), ("w_y", float, ("n",)), ("w_zeros", float, ("n",)),
+    ("w_applied", float, ("n",)), ("w_over", float, ("n",)), ("w_rk4", float, (10, "n")),
+    ("w_tau_ext", float, ("n",)), ("w_tau_hold", float, ("n",)), ("w_M", float, ("n", "n")),
+    ("w_eta", float, ("n",)), ("w_plant", float, ("m",)),
+    ("f_e", float, ("n",)), ("f_over", float, ("n",)), ("f_ratio", float, ("n",)),
+    ("f_late", float, ("n",)), ("f_tau", float, ("n",)), ("f_late_rows", int, ()),
+], settings=False)
 
 
 #: The logged signals, one array each (rows: the logged samples): written in place by the loop,
@@ -129,8 +122,7 @@ def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, 
         ltau[k, i] = tau[i]
         e[i] = Q[0, i] - q[i]
         le[k, i] = e[i]
-    # the filter output and estimate as record fields (views without a reference count, see
-    # carry_dtype): the controller's, or before it starts none and its initial estimate
+    # the filter output and estimate as the struct's fields (borrowed, see Carry): the controller's, or before it starts none and its initial estimate
     e_f = st.e_f if started else zeros
     theta_hat = st.theta_hat if started else prm.theta_hat0
     for i in range(n):
@@ -168,7 +160,7 @@ def _figures_row(cr, t, Q, q, tau, lower, upper, late_after):  # noqa: ANN001, A
         if late:
             cr.f_late[i] = _max(cr.f_late[i], a)
     if late:
-        cr.f_late_rows += 1
+        cr.f_late_rows[0] += 1
 
 
 @njit(cache=True)
@@ -199,8 +191,8 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
     torque per unit of ``ctrl``. The model plant's runs pass the same arguments with ``mj_model =
     0`` (:func:`_no_mujoco`): one compiled loop for both plants, not one each (~25 s of compiling).
     """
-    # the arrays without reference counts (see borrowed; the caller holds them); the records'
-    # fields have none
+    # the arrays and the structs' arrays without reference counts (see borrowed; the caller holds them)
+    lp, prm, st, cr = borrowed_fields(lp), borrowed_fields(prm), borrowed_fields(st), borrowed_fields(cr)
     tprm, bprm, hist, frozen, noise, sched, payloads, faults, Gi, cross, events = (
         borrowed(tprm), borrowed(bprm), borrowed(hist), borrowed(frozen), borrowed(noise), borrowed(sched),
         borrowed(payloads), borrowed(faults), borrowed(Gi), borrowed(cross), borrowed(events))
@@ -208,7 +200,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
            borrowed(log[5]), borrowed(log[6]), borrowed(log[7]), borrowed(log[8]), borrowed(log[9]), borrowed(log[10]),
            borrowed(log[11]))
     n = cr.q.shape[0]
-    # the scratch and the carried state are the record's fields (see carry_dtype)
+    # the scratch and the carried state are the struct's fields (see Carry)
     Q, Y, D, e, y, zeros = cr.w_Q, cr.w_Y, cr.w_D, cr.w_e, cr.w_y, cr.w_zeros
     applied, over, w, tau_ext, tau_hold = cr.w_applied, cr.w_over, cr.w_rk4, cr.w_tau_ext, cr.w_tau_hold
     M, eta, plant = cr.w_M, cr.w_eta, cr.w_plant
@@ -220,8 +212,8 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
     tkind, res, delay = lp.trajectory, lp.resolution, lp.delay
     strict, safe, log_every, n_samples = lp.strict, lp.safe, lp.log_every, lp.n_samples
     figures, late_after = lp.figures != 0, lp.late_after
-    started = cr.started
-    n_cross, n_events, n_log = cr.n_crossings, cr.n_events, cr.n_log
+    started = cr.started[0]
+    n_cross, n_events, n_log = cr.n_crossings[0], cr.n_events[0], cr.n_log[0]
     ring = delay + 1
     derivative = prm.adaptation == DERIVATIVE
     bounded = prm.barrier != NONE
@@ -284,7 +276,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
                 started = 1
             for i in range(n):  # measured crossings, one per joint (as BLFRealtime.crossings)
                 if bound_excess_kernel(e[i], bprm[i].lower, bprm[i].upper) >= 0.0:
-                    st.crossings += 1
+                    st.crossings[0] += 1
             core_step(t, e, Y, D, prm, bprm, st, False, zeros)
         apply_sampled_kernel(st.tau, tau_prev, Ts if j > 0 else 0.0, limit, rate_limit, applied)
         copy_into(tau_prev, applied)
@@ -349,18 +341,17 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
             _log_row(log, 0, 0.0, q, dq, st, applied, False, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta,
                      e, zeros, lower, upper)
         n_log = 1
-    cr.started, cr.n_crossings, cr.n_events, cr.n_log = started, n_cross, n_events, n_log
+    cr.started[0], cr.n_crossings[0], cr.n_events[0], cr.n_log[0] = started, n_cross, n_events, n_log
     return j_done, status
 
 
 @njit(cache=True)
-def run_sample(j, lp_a, model, tprm, prm_a, bprm, st_a, cr_a, hist, frozen, noise, noise_base, sched, payloads,  # noqa: ANN001, ANN201
+def run_sample(j, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base, sched, payloads,  # noqa: ANN001, ANN201
                faults, Gi, cross, events, log, mj_step=None, mj_model=0, mj_data=0, mj_ctrl=None, mj_qfrc=None,
                mj_qpos=None, mj_qvel=None, mj_map=None, mj_scale=None):
-    """:func:`run_chunk` for the one sample ``j`` of a loop whose plant the caller steps (MuJoCo);
-    the records come as arrays of one (Numba takes those from Python several times faster). The
-    ``mj_`` arguments are :func:`_no_mujoco`'s (the plant is stepped by the caller)."""
-    return run_chunk(j, j + 1, lp_a[0], model, tprm, prm_a[0], bprm, st_a[0], cr_a[0], hist, frozen, noise, noise_base,
+    """:func:`run_chunk` for the one sample ``j`` of a loop whose plant the caller steps (MuJoCo).
+    The ``mj_`` arguments are :func:`_no_mujoco`'s (the plant is stepped by the caller)."""
+    return run_chunk(j, j + 1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base,
                      sched, payloads, faults, Gi, cross, events, log, mj_step, mj_model, mj_data, mj_ctrl, mj_qfrc,
                      mj_qpos, mj_qvel, mj_map, mj_scale)
 
@@ -376,12 +367,6 @@ def _no_mujoco(n: int) -> tuple:
     both plants run the same compiled loop."""
     empty = np.zeros(0)
     return _NO_MJ_STEP, 0, 0, empty, empty, empty, empty, np.zeros((3, n), np.int64), empty
-
-
-def _views(dtype: np.dtype) -> tuple[np.ndarray, np.record]:
-    """An array of one zeroed record and the record itself (a view: writes land in the array)."""
-    a = new_struct(dtype)
-    return a, a.view(np.recarray)[0]
 
 
 def simulate_sampled(scenario, progress=None, ctrl=None):  # noqa: ANN001, ANN201
@@ -458,22 +443,8 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
     core = pack_core(ctrl, adaptation=spec.adaptation, filter_method=spec.filter_method)
     n_samples = sc.n_samples
     mprm = sc.robot.kernel_params()
-    lp_a, lp = _views(loop_dtype(n, p, mprm.size))
-    # logging every k > n_samples samples logs sample 0 (and the last) alone, as every n_samples + 1
-    # does (a log_every of a huge rate's short run does not fit the loop's integers)
-    lp.Ts, lp.n_samples, lp.substeps = 1.0 / sc.rate_hz, n_samples, int(sc.substeps)
-    lp.log_every = min(sc.log_every, n_samples + 1)
-    lp.resolution, lp.delay = float(sc.sensor.resolution), int(sc.sensor.delay_samples)
-    lp.safe, lp.strict = sc.fault_mode == "safe", bool(sc.strict)
-    lp.trajectory = type(sc.trajectory).kernel
-    model = model_kernels.loop_model(type(sc.robot).kernel)
-    lp.theta = np.asarray(sc.robot.theta, float)
-    lp.mprm = mprm
-    lp.limit, lp.rate_limit = kernel_limits(sc.actuator, n)
-    lp.lower, lp.upper = sc.bounds
-    lp.figures, lp.late_after = late_after is not None, np.nan if late_after is None else late_after
-    st_a, st = _views(state_dtype(n, p))
-    cr_a, cr = _views(carry_dtype(n, p, mprm.size))
+    st = State.zeros(n=n, p=p)
+    cr = Carry.zeros(n=n, p=p, m=mprm.size)
     for name in ("f_e", "f_over", "f_ratio", "f_late", "f_tau"):
         setattr(cr, name, -np.inf)
     mujoco = make_plant(sc) if sc.plant != "model" else None
@@ -491,7 +462,18 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
                        pl.data.qvel, np.stack([jm.qpos, jm.dof, jm.actuator]).astype(np.int64), jm.scale.copy())
         else:
             stepper = mujoco
-    lp.external = stepper is not None
+    limit, rate_limit = kernel_limits(sc.actuator, n)
+    # logging every k > n_samples samples logs sample 0 (and the last) alone, as every n_samples + 1
+    # does (a log_every of a huge rate's short run does not fit the loop's integers)
+    lp = LoopSettings.make(
+        n=n, p=p, m=mprm.size, Ts=1.0 / sc.rate_hz, n_samples=n_samples, substeps=int(sc.substeps),
+        log_every=min(sc.log_every, n_samples + 1), resolution=float(sc.sensor.resolution),
+        delay=int(sc.sensor.delay_samples), safe=sc.fault_mode == "safe", strict=bool(sc.strict),
+        external=stepper is not None, figures=late_after is not None,
+        late_after=np.nan if late_after is None else late_after, trajectory=type(sc.trajectory).kernel,
+        theta=np.asarray(sc.robot.theta, float), mprm=mprm, limit=limit, rate_limit=rate_limit,
+        lower=sc.bounds[0], upper=sc.bounds[1])
+    model = model_kernels.loop_model(type(sc.robot).kernel)
     cr.q, cr.dq = sc.initial_state()
     cr.open_crossing = -1
     std = np.broadcast_to(np.asarray(sc.sensor.noise_std, float), (n,))
@@ -511,7 +493,6 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
     log = new_log(1 if late_after is not None else sc.log_rows, n, p)
     Gi = np.linalg.inv(np.asarray(ctrl.Gamma, float))
     tprm = sc.trajectory.kernel_params()
-    prm_a = np.array([core.prm])
     j0, r_next, status, j_done = 0, 0, 0, 0
     interrupted = False
     # Ctrl-C: keep the chunks done. The try holds the whole loop, not each call: a signal that came
@@ -523,10 +504,10 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
             n_read = j1 + 1 - r_next  # readings r_next .. j1
             noise = std * rng.standard_normal((n_read, n)) if rng is not None else no_noise
             if stepper is None:
-                j_done, status = run_chunk(j0, j1, lp, model, tprm, core.prm, core.barrier, st, cr, hist, frozen, noise,
+                j_done, status = run_chunk(j0, j1, lp, model, tprm, core.params, core.barrier, st, cr, hist, frozen, noise,
                                            r_next, sched, payloads, faults, Gi, cross, events, log, *mj_args)
             else:
-                j_done, status = _external_chunk(sc, stepper, j0, j1, (lp_a, model, tprm, prm_a, core.barrier, st_a, cr_a,
+                j_done, status = _external_chunk(sc, stepper, j0, j1, (lp, model, tprm, core.params, core.barrier, st, cr,
                                                  hist, frozen, noise, r_next, sched, payloads, faults, Gi, cross,
                                                  events, log, *mj_args), cr)
             r_next, j0 = j1 + 1, j1
@@ -582,7 +563,7 @@ def _external_chunk(sc, stepper, j0, j1, args, cr):  # noqa: ANN001, ANN201
     """Samples ``j0 <= j < j1`` with the caller's plant: one compiled call a sample (the control
     part of the loop), then the plant (MuJoCo's C calls) over the sample with the torque held."""
     Ts = 1.0 / sc.rate_hz
-    q_view, dq_view, tau = cr.q, cr.dq, cr.tau_prev  # views into the carried record
+    q_view, dq_view, tau = cr.q, cr.dq, cr.tau_prev  # the carried struct's arrays
     j_done, status = j0, 0
     for j in range(j0, j1):
         j_done, status = run_sample(j, *args)
