@@ -410,3 +410,34 @@ def test_the_written_scenario_keeps_the_users_units_and_paths_and_repeats_the_ru
     given = load_scenario(tmp_path / "tight.toml", overrides={"controller.K": 3.0})
     again = load_scenario(out / "scenario.toml")
     assert scenario_to_dict(again) == scenario_to_dict(given)
+
+
+def test_an_interrupt_inside_a_lazy_import_ends_as_an_interrupt(tmp_path, monkeypatch, capsys) -> None:  # noqa: ANN001
+    """A Ctrl-C that lands in an extension module's import (the command imports SciPy lazily)
+    reaches the CLI as ``ImportError: initialization failed`` raised from the ``KeyboardInterrupt``:
+    it ends as an interrupt (exit 130, "aborted", no traceback), with nothing written; an
+    ImportError of its own is still raised."""
+    import pytest
+
+    from blfcontrol import cli
+
+    def interrupted_import(sc, quiet):  # noqa: ANN001, ANN202
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise ImportError("initialization failed") from exc
+
+    monkeypatch.setattr(cli, "_simulate", interrupted_import)
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["run", "paper", "--out", str(out), "--duration", "0.2", "--no-figure"])
+    assert stop.value.code == 130
+    assert capsys.readouterr().err.strip().endswith("aborted")
+    assert not out.exists()
+
+    def broken_import(sc, quiet):  # noqa: ANN001, ANN202
+        raise ImportError("no module named nowhere")
+
+    monkeypatch.setattr(cli, "_simulate", broken_import)
+    with pytest.raises(ImportError, match="nowhere"):
+        cli.main(["run", "paper", "--out", str(out), "--duration", "0.2", "--no-figure"])

@@ -619,11 +619,32 @@ def main(argv: list[str] | None = None) -> None:
             raise
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)
+    except Exception as exc:
+        if debug or not _raised_by_an_interrupt(exc):
+            raise
+        # A Ctrl-C inside an extension module's import (SciPy's, while a command loads it lazily)
+        # comes out as "ImportError: initialization failed" from the KeyboardInterrupt: an
+        # interrupt all the same, and nothing has been written yet.
+        _exiting_interrupted()
+        click.echo("aborted" + (" (SIGTERM)" if _TERMINATED else ""), err=True)
+        sys.exit(143 if _TERMINATED else 130)
     except OSError as exc:
         if debug:
             raise
         click.echo(f"error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), err=True)
         sys.exit(2)
+
+
+def _raised_by_an_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while handling, or because of, a ``KeyboardInterrupt``."""
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return True
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return False
 
 
 #: Set by :func:`entry` (the program, not the tests' in-process calls of :func:`main`).
