@@ -1,10 +1,12 @@
-"""Build hook: a wheel of blfcontrol carries the compiled loops of the paper's runs.
+"""Build hook: a wheel of blfcontrol carries the compiled loops of the paper's runs and a URDF arm's.
 
 Numba compiles the compiled loops on their first call and keeps them in its cache beside the
 sources (``__pycache__``), keyed by the sources' contents, the Numba version and this machine's
 CPU. Compiling them while the wheel is built (``pip install .`` builds it on the machine it
 installs on) puts that cache in the wheel, so the first ``blfcontrol run paper`` after installing
-loads it rather than compiling for tens of seconds, as a package of compiled extensions would.
+loads it rather than compiling for tens of seconds, as a package of compiled extensions would;
+the compiled loops are typed by the kinds of a run's parts, not the arm's size, so the UR5's
+runs compiled here serve every URDF arm.
 A cache that does not fit where the wheel lands (another CPU, another Numba) is not used: those
 runs compile as they would without it.
 
@@ -25,12 +27,12 @@ from setuptools import setup
 from setuptools.command.build_py import build_py
 
 #: What the build compiles: blfcontrol.compiling.DEFAULT_SCENARIOS (the paper's continuous and
-#: sampled runs, and the two-link arm's real-time controller).
+#: sampled runs, the UR5's sampled run, their real-time controllers) and the UR5's continuous run.
 _BUILD = "from blfcontrol.compiling import build_cache; build_cache()"
 
 
 class BuildPyWithCache(build_py):
-    """``build_py``, then the compile of the paper's loops into the built package's cache."""
+    """``build_py``, then the compile of the loops into the built package's cache."""
 
     def run(self) -> None:
         super().run()
@@ -42,8 +44,8 @@ class BuildPyWithCache(build_py):
         env["PYTHONPATH"] = os.pathsep.join([str(lib), *filter(None, [os.environ.get("PYTHONPATH")])])
         env["PYTHONDONTWRITEBYTECODE"] = "1"  # the wheel gets the Numba cache only; pip writes the .pyc
         start = time.perf_counter()
-        print("blfcontrol: compiling the paper's loops into the wheel's cache "
-              "(about a minute on 2 cores; BLFCONTROL_BUILD_CACHE=0 skips it)", flush=True)
+        print("blfcontrol: compiling the paper's and the URDF arms' loops into the wheel's cache "
+              "(a few minutes on 2 cores; BLFCONTROL_BUILD_CACHE=0 skips it)", flush=True)
         try:
             subprocess.run([sys.executable, "-c", _BUILD], env=env, cwd=lib, check=True, timeout=3600)
         except (OSError, subprocess.SubprocessError) as exc:

@@ -292,20 +292,27 @@ def test_build_cache_refuses_a_cache_folder_of_the_users(monkeypatch) -> None:  
         build_cache()
 
 
-def test_a_second_arm_size_compiles_no_sampled_loop_and_no_realtime_step() -> None:
-    """The sampled loop's and the real-time step's records are structs of arrays (typed by the
-    arrays' element types and dimensions, not their sizes): after a UR5 (n = 6, p = 42) a Panda
-    (n = 7, p = 49) compiles nothing, in simulate() nor in realtime() (each new arm size compiled
-    every loop again, ~50 s, when the records were NumPy structured records of sized fields)."""
+def test_a_second_arm_size_compiles_nothing() -> None:
+    """The compiled loops' records are structs of arrays (typed by the arrays' element types and
+    dimensions, not their sizes): after a UR5 (n = 6, p = 42) a Panda (n = 7, p = 49) compiles
+    nothing, sampled, continuous (the explicit pairs and LSODA) or in realtime() (each new arm size
+    compiled every loop again, ~50 s, when the records were NumPy structured records of sized
+    fields)."""
     ur5 = bc.load_scenario("ur5").replace(duration=0.003)
     panda = bc.load_scenario("panda").replace(duration=0.003)
     assert (ur5.n, ur5.robot.p) != (panda.n, panda.robot.p)
-    bc.simulate(ur5, fast=True)
-    ur5.build_controller().realtime()
+
+    def runs(sc: bc.Scenario) -> list:
+        out = [bc.simulate(sc, fast=True)]
+        for method in ("DOP853", "LSODA"):
+            out.append(bc.simulate(sc.replace(mode="continuous", solver=bc.SolverOptions(method=method)), fast=True))
+        rt = sc.build_controller().realtime()
+        rt.reset(0.0, sc.initial_state()[0])
+        rt.step(1e-3, sc.initial_state()[0])
+        return [*out, rt]
+
+    runs(ur5)
     with event.install_recorder("numba:compile") as rec:
-        r = bc.simulate(panda, fast=True)
-        rt = panda.build_controller().realtime()
-        rt.reset(0.0, panda.initial_state()[0])
-        rt.step(1e-3, panda.initial_state()[0])
-    assert r.meta["path"] == "fast" and type(rt).__name__ == "CompiledRealtime"
+        *results, rt = runs(panda)
+    assert all(r.meta["path"] == "fast" for r in results) and type(rt).__name__ == "CompiledRealtime"
     assert [ev.data["dispatcher"].py_func.__qualname__ for _, ev in rec.buffer] == []

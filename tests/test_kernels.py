@@ -13,7 +13,6 @@ import pytest
 
 import blfcontrol as bc
 from blfcontrol import actuators, barriers, disturbances, integrators, lyapunov, sensors, trajectories
-from blfcontrol._kernel_records import new_record
 from blfcontrol.controllers import blf_core, discretize, equations
 from blfcontrol.models import kernels as model_kernels
 from blfcontrol.models import two_link
@@ -266,7 +265,7 @@ def test_core_signals_is_the_continuous_controller(name: str, rng: np.random.Gen
     ctrl = bc.BLFController(model=sc.robot, trajectory=sc.trajectory, barrier=b, k=[80.0, 20.0],
                             Gamma=[50, 0.5, 1, 80, 2.5], theta_hat0=[1, 2, 3, 4, 5])
     core = blf_core.pack_core(ctrl)
-    sig = new_record(blf_core.signals_dtype(2, 5))
+    sig = blf_core.Signals.zeros(n=2, p=5)
     for t, e in zip(rng.uniform(0, 20, 50), inside(b, rng, 50)):
         qd = sc.trajectory(float(t))
         q = qd.q - e
@@ -274,7 +273,7 @@ def test_core_signals_is_the_continuous_controller(name: str, rng: np.random.Gen
         s = ctrl.compute(float(t), q, x)
         Y = sc.robot.regressor(qd.q, qd.dq, qd.ddq)
         dY = sc.robot.regressor_dot(qd.q, qd.dq, qd.ddq, qd.dddq)
-        blf_core.core_signals(qd.q - q, x[:2], x[2:], Y, dY, core.prm, core.barrier, sig)
+        blf_core.core_signals(qd.q - q, x[:2], x[2:], Y, dY, core.params, core.barrier, sig)
         for field in ("tau", "e_f", "K_e", "theta_hat", "drho"):
             np.testing.assert_allclose(getattr(sig, field), getattr(s, field), rtol=1e-12, atol=1e-12, err_msg=field)
         np.testing.assert_allclose(sig.dw, s.dw, rtol=1e-11, atol=1e-10)  # (K_e - k) e - (k + 1) e_f: cancels

@@ -1,17 +1,13 @@
-"""Named parameter and state records for the compiled kernels, and :func:`borrowed`, how the
-compiled loops hold the arrays they are given.
+"""Named parameter and state records for the compiled kernels (structs), and :func:`borrowed`,
+how the compiled loops hold the arrays they are given.
 
-Two kinds of record:
-
-- **Structs** (:func:`struct_class`): named tuples of arrays, one per field, of any sizes. Numba
-  types a tuple of arrays by the arrays' element types and dimensions only, so one compiled loop
-  serves every arm (``n`` joints, ``p`` parameters); a NumPy structured record is typed by its
-  fields' shapes, which compiled every loop again for each new arm size. A *settings* struct is
-  read-only and holds its scalar fields as plain numbers; a *state* struct is written by the
-  kernels and holds every field, its scalars too, as an array (a scalar is an array of one: a
-  kernel writes ``st.t[0]``; Python reads and writes ``st.t``).
-- **NumPy structured records** (:func:`new_record`): what the continuous-time
-  path's kernels still take (their fields are typed by the arm's sizes).
+A struct (:func:`struct_class`) is a named tuple of arrays, one per field, of any sizes. Numba
+types a tuple of arrays by the arrays' element types and dimensions only, so one compiled loop
+serves every arm (``n`` joints, ``p`` parameters); the NumPy structured records the loops took
+before are typed by their fields' shapes, which compiled every loop again for each new arm size.
+A *settings* struct is read-only and holds its scalar fields as plain numbers; a *state* struct is
+written by the kernels and holds every field, its scalars too, as an array (a scalar is an array
+of one: a kernel writes ``st.t[0]``; Python reads and writes ``st.t``).
 """
 
 from __future__ import annotations
@@ -27,14 +23,8 @@ from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic, overload
 
-__all__ = ["borrowed", "borrowed_fields", "copy_into", "new_record", "own_kernel", "pack_structs", "struct_class",
+__all__ = ["borrowed", "borrowed_fields", "copy_into", "own_kernel", "pack_structs", "struct_class",
            "struct_views"]
-
-
-def new_record(dtype: np.dtype) -> np.record:
-    """A zeroed record of ``dtype`` with attribute access (``r.k``, ``r.theta_hat``), which the
-    compiled kernels take by reference: what they write lands in it."""
-    return np.zeros(1, dtype=dtype).view(np.recarray)[0]
 
 
 def own_kernel(obj: object) -> int | None:

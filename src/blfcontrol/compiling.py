@@ -23,8 +23,10 @@ from . import cold_run
 __all__ = ["DEFAULT_SCENARIOS", "build_cache", "compile_ahead", "watching"]
 
 #: What ``blfcontrol compile`` builds without arguments: the paper's continuous and sampled runs,
-#: and the two-link arm's real-time controller.
-DEFAULT_SCENARIOS = ("paper", "paper_sampled")
+#: the UR5's sampled run (a URDF arm: the rigid-body tree's kernels) and their real-time
+#: controllers. The compiled code is typed by the kinds of a run's parts, not by the arm's size,
+#: so this covers every URDF arm's sampled run (and :func:`build_cache` its continuous run too).
+DEFAULT_SCENARIOS = ("paper", "paper_sampled", "ur5")
 
 
 @contextmanager
@@ -63,8 +65,9 @@ def compile_ahead(scenarios: Iterable[Any] = DEFAULT_SCENARIOS, *,
     (:func:`~blfcontrol.paths.realtime`), so that their later runs start at once.
 
     Each scenario is simulated for two samples (a sampled one) or 10 ms (a continuous one): the
-    compiled loops are typed by the scenario's kinds and sizes, not by its duration, so the short
-    run compiles what the whole one calls. A scenario whose run takes the reference path compiles
+    compiled loops are typed by the kinds of the scenario's parts (model, trajectory, barrier,
+    solver), not by its duration nor its arm's size, so the short run compiles what the whole one
+    calls, and what an arm of any other size calls. A scenario whose run takes the reference path compiles
     nothing. ``progress(label, seconds)`` is called after each one. Returns ``(label, seconds
     compiling)`` for each.
     """
@@ -91,7 +94,7 @@ def compile_ahead(scenarios: Iterable[Any] = DEFAULT_SCENARIOS, *,
 
 
 def build_cache() -> int:
-    """Compile :data:`DEFAULT_SCENARIOS` into the package's own cache (``__pycache__`` beside its
+    """Compile :data:`DEFAULT_SCENARIOS` and a URDF arm's continuous run into the package's own cache (``__pycache__`` beside its
     sources), printing each as it goes; returns the number of cache files there. Run by the build
     of a wheel (``setup.py``), whose package then carries the cache: see its text. Raises
     ``RuntimeError`` when Numba wrote its cache elsewhere (a package folder it cannot write)."""
@@ -105,7 +108,10 @@ def build_cache() -> int:
     def say(label: str, seconds: float) -> None:
         print(f"  {label}: compiled in {seconds:.1f} s", flush=True)
 
-    compile_ahead(DEFAULT_SCENARIOS, progress=say)
+    from .scenario_file import load_scenario
+
+    ur5 = load_scenario("ur5")  # a URDF arm's continuous run as well: any URDF arm's, after installing
+    compile_ahead((*DEFAULT_SCENARIOS, ur5.replace(name="ur5_continuous", mode="continuous")), progress=say)
     files = [f for f in PACKAGE.rglob("__pycache__/*") if f.suffix in (".nbi", ".nbc")]
     if not files:
         raise RuntimeError(f"Numba wrote no cache files under {PACKAGE}")

@@ -9,24 +9,21 @@ are compositions of the compiled twins of the equations in :mod:`blfcontrol.cont
 equation of the paper a second time. What the core does not know is the robot and the desired
 motion: the caller hands it ``e``, ``Y_d`` and ``dY_d/dt``.
 
-Parameters and state are *named* records, read by field in the kernels: :class:`Params` holds the
-gains and :class:`State` the sampled-data controller state, structs of arrays of any arm's sizes
-(one compiled sampled loop and real-time step for every arm, see
-:func:`~blfcontrol._kernel_records.struct_class`); the continuous-time path still takes NumPy
-structured records, typed by the arm's sizes: :func:`params_dtype` (the same gains) and
-:func:`signals_dtype` (one evaluation of the continuous controller).
+Parameters and state are *named* records, read by field in the kernels: :data:`Params` holds the
+gains, :data:`State` the sampled-data controller state and :data:`Signals` one evaluation of the
+continuous controller: structs of arrays of any arm's sizes (every compiled path is compiled once
+for every arm, see :func:`~blfcontrol._kernel_records.struct_class`).
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
 from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 
-from .._kernel_records import copy_into, new_record, own_kernel, struct_class
+from .._kernel_records import copy_into, own_kernel, struct_class
 from ..barriers import gain_kernel, safe_gain_kernel
 from ..errors import ConfigurationError
 from .equations import (
@@ -51,12 +48,11 @@ if TYPE_CHECKING:
 __all__ = [
     "CoreSpec",
     "Params",
+    "Signals",
     "State",
     "core_signals",
     "core_step",
     "pack_core",
-    "params_dtype",
-    "signals_dtype",
     "why_no_core",
 ]
 
@@ -64,17 +60,7 @@ STIELTJES, STIELTJES_TRAPEZOID, DERIVATIVE = (ADAPTATION_FORMS.index(a) for a in
                                                ("stieltjes", "stieltjes_trapezoid", "derivative"))
 
 
-@lru_cache(maxsize=64)  # one per arm size: building a dtype of many fields took ~10 us a run
-def params_dtype(n: int, p: int) -> np.dtype:
-    """Gains of :class:`BLFController` and the sampled-data options, as one record."""
-    return np.dtype([
-        ("k", np.float64, (n,)), ("Gamma", np.float64, (p, p)), ("gamma_diagonal", np.int64), ("theta_hat0", np.float64, (p,)),
-        ("barrier", np.int64), ("adaptation", np.int64), ("filter", np.int64), ("strict", np.int64),
-    ])
-
-
-#: The gains of :class:`BLFController` and the sampled-data options (a settings struct; the
-#: fields of :func:`params_dtype`).
+#: The gains of :class:`BLFController` and the sampled-data options (a settings struct).
 Params = struct_class("Params", __name__, [
     ("k", float, ("n",)), ("Gamma", float, ("p", "p")), ("gamma_diagonal", int, ()), ("theta_hat0", float, ("p",)),
     ("barrier", int, ()), ("adaptation", int, ()), ("filter", int, ()), ("strict", int, ()),
@@ -92,22 +78,19 @@ State = struct_class("State", __name__, [
 ], settings=False)
 
 
-def signals_dtype(n: int, p: int) -> np.dtype:
-    """One evaluation of the continuous-time controller (see :func:`core_signals`)."""
-    return np.dtype([
-        ("tau", np.float64, (n,)), ("dw", np.float64, (n,)), ("drho", np.float64, (p,)),
-        ("e_f", np.float64, (n,)), ("K_e", np.float64, (n,)), ("theta_hat", np.float64, (p,)),
-    ])
+#: One evaluation of the continuous-time controller (see :func:`core_signals`), a state struct.
+Signals = struct_class("Signals", __name__, [
+    ("tau", float, ("n",)), ("dw", float, ("n",)), ("drho", float, ("p",)), ("e_f", float, ("n",)),
+    ("K_e", float, ("n",)), ("theta_hat", float, ("p",)),
+], settings=False)
 
 
 class CoreSpec:
-    """The packed parameters of one controller: ``params`` (a :class:`Params` struct, for the
-    sampled loop and the real-time step), ``prm`` (the same as a :func:`params_dtype` record, for
-    the continuous-time path) and ``barrier`` (the barrier's
-    :data:`~blfcontrol.barriers.BARRIER_PARAMS`, one per joint)."""
+    """The packed parameters of one controller: ``params`` (a :data:`Params` struct) and
+    ``barrier`` (the barrier's :data:`~blfcontrol.barriers.BARRIER_PARAMS`, one per joint)."""
 
-    def __init__(self, params: object, prm: np.ndarray, barrier: np.ndarray) -> None:
-        self.params, self.prm, self.barrier = params, prm, barrier
+    def __init__(self, params: object, barrier: np.ndarray) -> None:
+        self.params, self.barrier = params, barrier
 
 
 def why_no_core(ctrl: object) -> str | None:
@@ -137,16 +120,13 @@ def pack_core(ctrl: BLFController, *, adaptation: str = "derivative", filter_met
         gamma_diagonal=bool(np.array_equal(G, np.diag(np.diag(G)))),  # then theta_hat costs O(p)
         barrier=own_kernel(ctrl.barrier), adaptation=ADAPTATION_FORMS.index(adaptation),
         filter=FILTER_METHODS.index(filter_method), strict=int(bool(strict)))
-    prm = new_record(params_dtype(ctrl.n, ctrl.p))
-    for name, _, _ in Params.FIELDS:  # the same values as the continuous path's record
-        setattr(prm, name, getattr(params, name))
-    return CoreSpec(params, prm, ctrl.barrier.kernel_params())
+    return CoreSpec(params, ctrl.barrier.kernel_params())
 
 
 @njit(cache=True, inline="always")
 def core_signals(e, w, rho, Y_d, dY_d, prm, bprm, sig, rates=True):  # noqa: ANN001, ANN201
     """:meth:`BLFController.compute` at the error ``e``, state ``x = [w, rho]`` and desired
-    regressor ``Y_d`` (with ``dY_d/dt``), into the record ``sig``: Eqs. (Keln)/(Ketr) (the exact
+    regressor ``Y_d`` (with ``dY_d/dt``), into the :data:`Signals` ``sig``: Eqs. (Keln)/(Ketr) (the exact
     gain: a continuous run stops before the bound), (ef), (hattheta), (tau), and with ``rates``
     the state's rates, (wdot) and the integrand of ``rho`` (the logged signals do not need
     them, nor ``dY_d``)."""
@@ -167,7 +147,7 @@ def core_signals(e, w, rho, Y_d, dY_d, prm, bprm, sig, rates=True):  # noqa: ANN
 def core_step(t, e, Y_d, dY_d, prm, bprm, st, first, zeros):  # noqa: ANN001, ANN201
     """One sample of :class:`BLFRealtime` at time ``t`` with the measured error ``e``: the reset
     sample when ``first`` (``w = k e``, ``e_f = 0``, ``theta_hat = theta_hat(0)``), else a step of
-    ``T = t - st.t``. Updates the :class:`State` ``st`` in place (torque in ``st.tau``). ``dY_d`` is read
+    ``T = t - st.t``. Updates the :data:`State` ``st`` in place (torque in ``st.tau``). ``dY_d`` is read
     only by the derivative form; ``zeros`` is an ``(n,)`` array of zeros (scratch).
 
     Filter, Eq. (wdot): :func:`~blfcontrol.controllers.discretize.weighted_step_kernel` (weights from

@@ -30,10 +30,10 @@ try:
 except ImportError:  # exported from SciPy 1.12 on; before, it is only in a private module
     ODEintWarning = Warning
 
-from .._kernel_records import borrowed, copy_into, new_record
+from .._kernel_records import borrowed, borrowed_fields, copy_into, pack_structs, struct_class, struct_views
 from ..actuators import kernel_limits
 from ..barriers import bound_excess, bound_excess_kernel
-from ..controllers.blf_core import core_signals, pack_core, signals_dtype
+from ..controllers.blf_core import Params, Signals, core_signals, pack_core
 from ..disturbances import PayloadChange, Schedule
 from ..errors import BoundViolationError, SimulationError
 from ..integrators import (
@@ -72,13 +72,15 @@ from . import sundials
 __all__ = ["simulate_continuous"]
 
 
-def work_dtype(n: int, p: int, m: int) -> np.dtype:
-    """Scratch of one right-hand-side evaluation, and the model's packed parameters (``m``) that
-    ``Y_d`` is computed from (the plant's may change with a payload; the model structure does not)."""
-    return np.dtype([("Q", np.float64, (4, n)), ("Y", np.float64, (n, p)), ("D", np.float64, (n, p)),
-                     ("e", np.float64, (n,)), ("tau", np.float64, (n,)), ("ddq", np.float64, (n,)),
-                     ("mprm", np.float64, (m,)), ("x", np.float64, (3 * n + p,)), ("M", np.float64, (n, n)),
-                     ("eta", np.float64, (n,))])
+#: Scratch of one right-hand-side evaluation, and the model's packed parameters (``m``) that
+#: ``Y_d`` is computed from (the plant's may change with a payload; the model structure does not);
+#: a state struct (:func:`~blfcontrol._kernel_records.struct_class`): one compiled path for every
+#: arm size. ``x``: the closed loop's state, ``3 n + p`` values.
+Work = struct_class("Work", __name__, [
+    ("Q", float, (4, "n")), ("Y", float, ("n", "p")), ("D", float, ("n", "p")), ("e", float, ("n",)),
+    ("tau", float, ("n",)), ("ddq", float, ("n",)), ("mprm", float, ("m",)), ("x", float, ("x",)),
+    ("M", float, ("n", "n")), ("eta", float, ("n",)),
+], settings=False)
 
 
 @njit(cache=True, inline="always")
@@ -132,22 +134,23 @@ def active_margin(g_old, g, active):  # noqa: ANN001, ANN201
     return m
 
 
-def explicit_work_dtype(n_ext: int, n_dense: int, m: int, n: int) -> np.dtype:
-    """The scratch of :func:`integrate`: ``K`` its ``n_ext`` stages, ``F`` the ``n_dense``
-    coefficients of the dense output, states, and the joints' event functions. Fields of a record,
-    not arrays the loop allocates (see :func:`~blfcontrol._kernel_records.borrowed`)."""
-    return np.dtype([("K", np.float64, (n_ext, m)), ("F", np.float64, (n_dense, m)), ("x", np.float64, (m,)),
-                     ("xn", np.float64, (m,)), ("xs", np.float64, (m,)), ("xd", np.float64, (m,)),
-                     ("f", np.float64, (m,)), ("scratch", np.float64, (m,)), ("g_old", np.float64, (n,)),
-                     ("g_new", np.float64, (n,)), ("g_mid", np.float64, (n,)), ("active", np.int8, (n,))])
+#: The scratch of :func:`integrate` (a state struct): ``K`` its ``k`` stages, ``F`` the ``d``
+#: coefficients of the dense output, states (``m`` values), and the joints' event functions.
+#: Fields of a struct the loop borrows, not arrays it allocates (see
+#: :func:`~blfcontrol._kernel_records.borrowed`).
+ExplicitWork = struct_class("ExplicitWork", __name__, [
+    ("K", float, ("k", "m")), ("F", float, ("d", "m")), ("x", float, ("m",)), ("xn", float, ("m",)),
+    ("xs", float, ("m",)), ("xd", float, ("m",)), ("f", float, ("m",)), ("scratch", float, ("m",)),
+    ("g_old", float, ("n",)), ("g_new", float, ("n",)), ("g_mid", float, ("n",)), ("active", int, ("n",)),
+], settings=False)
 
-
-def integration_dtype(m: int, n: int) -> np.dtype:
-    """Where a paused integration stands: it resumes from here with the steps it would have taken."""
-    return np.dtype([("segment", np.int64), ("in_segment", np.int64), ("t", np.float64), ("h_abs", np.float64),
-                     ("rows", np.int64), ("nfev", np.int64), ("accepted", np.int64), ("nonfinite", np.int64),
-                     ("status", np.int64), ("x", np.float64, (m,)), ("f", np.float64, (m,)),
-                     ("g_old", np.float64, (n,))])
+#: Where a paused integration stands (a state struct): it resumes from here with the steps it
+#: would have taken.
+Integration = struct_class("Integration", __name__, [
+    ("segment", int, ()), ("in_segment", int, ()), ("t", float, ()), ("h_abs", float, ()), ("rows", int, ()),
+    ("nfev", int, ()), ("accepted", int, ()), ("nonfinite", int, ()), ("status", int, ()), ("x", float, ("m",)),
+    ("f", float, ("m",)), ("g_old", float, ("n",)),
+], settings=False)
 
 
 @njit(cache=True, error_model="numpy")  # x / 0 is inf, as in the NumPy of SciPy's pairs, not an exception
@@ -161,12 +164,14 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
     non-finite values; for status >= 1 the state at ``t_stop`` is in ``X_out[rows - 1]``. A fifth
     value is the joint (0-based) whose bound event stopped the run, -1 otherwise.
 
-    Status 5: paused at the first accepted step at or past ``t_pause``; ``ist`` (a record of
-    :func:`integration_dtype`, ``ring`` the stall test's times) then holds everything a further call
+    Status 5: paused at the first accepted step at or past ``t_pause``; ``ist`` (a struct
+    :data:`Integration`, ``ring`` the stall test's times) then holds everything a further call
     needs to go on exactly as if it had not paused. ``ist.rows``, ``ist.t`` and ``ist.status`` are
     written on every return, so a caller interrupted right after the call still knows them."""
+    ist, ew, prm, wk, sig = (borrowed_fields(ist), borrowed_fields(ew), borrowed_fields(prm), borrowed_fields(wk),
+                             borrowed_fields(sig))
     # the arrays without reference counts (see borrowed: the caller holds them), the scratch as
-    # the fields of the record ew (explicit_work_dtype), which have none
+    # the fields of the struct ew (ExplicitWork), borrowed above
     ring, cuts, seg_theta, seg_dist, t_grid, X_out, limit, tprm, bprm = (
         borrowed(ring), borrowed(cuts), borrowed(seg_theta), borrowed(seg_dist), borrowed(t_grid), borrowed(X_out),
         borrowed(limit), borrowed(tprm), borrowed(bprm))
@@ -175,28 +180,27 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
         borrowed(A_extra), borrowed(C_extra), borrowed(lower_ev), borrowed(upper_ev))
     stall_steps = ring.size - 1
     n_ext = n_stages + 1 + A_extra.shape[0]
-    # the state vectors as arrays over the record's fields ([:]: the same memory, still without a
-    # count), not the fields' own types, whose length is part of the type: so rhs and the helpers
-    # below are compiled once for every caller (the library methods' right-hand side) and every size of arm
+    # the state vectors as plain arrays ([:]: the same memory, still without a count), as every
+    # caller of rhs and the helpers below gives them
     K, F = ew.K, ew.F
     x, xn, xs, xd, f, scratch = ew.x[:], ew.xn[:], ew.xs[:], ew.xd[:], ew.f[:], ew.scratch[:]
     Kst = K[: n_stages + 1]
     copy_into(x, ist.x)
     copy_into(f, ist.f)
     exponent = -1.0 / (err_order + 1)
-    gi = ist.rows
-    nfev = ist.nfev
+    gi = ist.rows[0]
+    nfev = ist.nfev[0]
     n_grid = t_grid.size
-    n_acc = ist.accepted
-    nonfinite = ist.nonfinite != 0
+    n_acc = ist.accepted[0]
+    nonfinite = ist.nonfinite[0] != 0
     nj = lower_ev.shape[0]
     g_old, g_new, g_mid, active = ew.g_old[:], ew.g_new[:], ew.g_mid[:], ew.active[:]
     copy_into(g_old, ist.g_old)
     active[:] = 0
-    t = ist.t
-    h_abs = ist.h_abs
-    sgi = ist.segment
-    fresh = ist.in_segment == 0  # else: resuming inside segment sgi, with t, x, f, h_abs, g_old as saved
+    t = ist.t[0]
+    h_abs = ist.h_abs[0]
+    sgi = ist.segment[0]
+    fresh = ist.in_segment[0] == 0  # else: resuming inside segment sgi, with t, x, f, h_abs, g_old as saved
     while sgi < cuts.size - 1:
         ta, tb = cuts[sgi], cuts[sgi + 1]
         th = seg_theta[sgi]
@@ -213,8 +217,8 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
         fresh = True
         while t < tb:
             if t >= t_pause:  # pause between two accepted steps: nothing of the step sequence changes
-                ist.segment, ist.in_segment, ist.t, ist.h_abs = sgi, 1, t, h_abs
-                ist.rows, ist.nfev, ist.accepted, ist.nonfinite, ist.status = gi, nfev, n_acc, nonfinite, 5
+                ist.segment[0], ist.in_segment[0], ist.t[0], ist.h_abs[0] = sgi, 1, t, h_abs
+                ist.rows[0], ist.nfev[0], ist.accepted[0], ist.nonfinite[0], ist.status[0] = gi, nfev, n_acc, nonfinite, 5
                 copy_into(ist.x, x)
                 copy_into(ist.f, f)
                 copy_into(ist.g_old, g_old)
@@ -311,7 +315,7 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
 @njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
 def _stop(ist, rows, nfev, t, status, joint):  # noqa: ANN001, ANN201
     """Record the end of an integration in ``ist`` and return its result tuple."""
-    ist.rows, ist.nfev, ist.t, ist.status = rows, nfev, t, status
+    ist.rows[0], ist.nfev[0], ist.t[0], ist.status[0] = rows, nfev, t, status
     return rows, nfev, t, status, joint
 
 
@@ -357,8 +361,9 @@ def collect(X, t, model, theta, payload_changed, Gi, limit, lower, upper, tkind,
     ``(lower, upper)``, see :func:`~blfcontrol.records.inside_bound_value_kernel`) at the output
     rows ``X (N, m)``, and their ``q``, ``dq`` (columns of their own: ``X``'s are strided). Returns
     whether every row of ``X`` is finite.
-    Each row is read into the record ``wk`` first, and the scratch is its fields: views of a
-    record's fields carry no reference count, views of ``X``'s rows would (atomically, per view)."""
+    Each row is read into the struct ``wk`` first, and the scratch is its fields: views of a
+    borrowed struct's fields carry no reference count, views of ``X``'s rows would (atomically, per view)."""
+    prm, wk, sig = borrowed_fields(prm), borrowed_fields(wk), borrowed_fields(sig)
     X, t, theta, payload_changed, Gi, limit, lower, upper, tprm, bprm = (
         borrowed(X), borrowed(t), borrowed(theta), borrowed(payload_changed), borrowed(Gi), borrowed(limit),
         borrowed(lower), borrowed(upper), borrowed(tprm), borrowed(bprm))
@@ -417,11 +422,6 @@ CVODE_PIECE = 1000
 #: LSODA at order 1, which costs ~1,600 steps in the paper's run, so calls are long: 100,000 rows
 #: are 100 s at the default 1 ms step.
 LSODA_ROWS = 100_000
-
-
-def _view(record):  # noqa: ANN001, ANN202
-    """A one-element array over ``record``'s memory (what the kernels write lands in the record)."""
-    return np.ndarray(1, record.dtype, buffer=record)
 
 
 class _Interrupt:
@@ -774,10 +774,12 @@ def _locate_event(solve, x_a, t_a, t_b, tkind, tprm, lower_ev, upper_ev, Q, X, r
 
 # -- CVODE (SUNDIALS, through blfcontrol.fast.sundials) --------------------------------------------
 #: The user data of the compiled right-hand side and root functions (CVODE hands it to them; the
-#: LSODA path passes it): an int64 table of the addresses (and sizes) of the arrays and records
-#: :func:`rhs` and :func:`bound_margins` read, and of the Ctrl-C flag (0: none).
-(_U_GET, _U_M, _U_N, _U_TKIND, _U_THETA, _U_NTHETA, _U_DIST, _U_LIMIT, _U_TPRM, _U_NTPRM, _U_PRM,
- _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q, _U_STOP, _U_SIZE) = range(19)
+#: LSODA path passes it): an int64 table of the addresses (and sizes) of the arrays :func:`rhs` and
+#: :func:`bound_margins` read, the controller's parameters and the scratch among them packed in
+#: two buffers (``_U_FB``, ``_U_IB``: :func:`~blfcontrol._kernel_records.pack_structs`), and of the
+#: Ctrl-C flag (0: none).
+(_U_GET, _U_M, _U_N, _U_TKIND, _U_THETA, _U_NTHETA, _U_DIST, _U_LIMIT, _U_TPRM, _U_NTPRM, _U_NFB, _U_NIB,
+ _U_BPRM, _U_FB, _U_IB, _U_LOWER, _U_UPPER, _U_Q, _U_STOP, _U_SIZE) = range(20)
 _CV_SIG = types.intc(types.float64, types.voidptr, types.voidptr, types.voidptr)
 
 
@@ -787,24 +789,26 @@ def _floats(address, size):  # noqa: ANN001, ANN202
 
 
 @njit(cache=True, inline="always")
-def _rhs_of_table(t, x, dx, u, model, prm, bprm, wk, sig):  # noqa: ANN001, ANN202
-    """:func:`rhs` with its arrays read from the user table ``u`` and its model and records given
-    (the callers in :func:`_compiled_functions` make the records from ``u`` with their dtypes; the
-    model is theirs, a constant: see :func:`~blfcontrol.models.kernels.loop_model`). A function of
+def _rhs_of_table(t, x, dx, u, model, b_dt):  # noqa: ANN001, ANN202
+    """:func:`rhs` with its arrays and structs read from the user table ``u`` and its model given
+    (a constant of the callers in :func:`_compiled_functions`, see
+    :func:`~blfcontrol.models.kernels.loop_model`; ``b_dt`` the barrier's records). A function of
     the module, not a closure there: Numba keys a closure's on-disk cache on a pickle of what it
     captures, and a captured compiled function pickles differently in every process (the cache
     then missed, and every process compiled the right-hand side again, ~3 s)."""
     n = u[_U_N]
+    fb = _floats(u[_U_FB], u[_U_NFB])
+    ib = carray(sundials.voidptr(u[_U_IB]), u[_U_NIB], np.int64)
     rhs(t, x, dx, model, _floats(u[_U_THETA], u[_U_NTHETA]), _floats(u[_U_DIST], n), _floats(u[_U_LIMIT], n),
-        u[_U_TKIND], _floats(u[_U_TPRM], u[_U_NTPRM]), prm, bprm, wk, sig)
+        u[_U_TKIND], _floats(u[_U_TPRM], u[_U_NTPRM]), struct_views(Params, fb, ib, 0),
+        carray(sundials.voidptr(u[_U_BPRM]), n, b_dt), struct_views(Work, fb, ib, 1), struct_views(Signals, fb, ib, 2))
 
 
 @cache
-def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_dt: np.dtype,
-                        model: int | None) -> tuple[object, object, object]:
+def _compiled_functions(b_dt: np.dtype, model: int | None) -> tuple[object, object, object]:
     """:func:`rhs` and :func:`bound_margins` reading their arguments from a user table (see
-    ``_U_SIZE``), for records of these dtypes and the model ``model`` (as
-    :func:`~blfcontrol.models.kernels.loop_model` gives it; compiled once per size and kind of arm;
+    ``_U_SIZE``), for the barrier records ``b_dt`` and the model ``model`` (as
+    :func:`~blfcontrol.models.kernels.loop_model` gives it; compiled once per kind of arm, for every size;
     Numba's cache keeps them, keyed on a pickle of ``model``, which is stable): CVODE's C functions (``cfunc`` objects of ``CVRhsFn``, ``CVRootFn``; a non-finite
     derivative is reported to CVODE as a recoverable failure: it retries with smaller steps, then
     stops with ``CV_REPTD_RHSFUNC_ERR``), and ``f(t, x, dx, u)`` for LSODA, which calls it from
@@ -818,25 +822,21 @@ def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_d
         m = u[_U_M]
         x = sundials.vector_data(u[_U_GET], y, m)
         dx = sundials.vector_data(u[_U_GET], ydot, m)
-        _rhs_of_table(t, x, dx, u, model, carray(sundials.voidptr(u[_U_PRM]), 1, prm_dt)[0],
-                      carray(sundials.voidptr(u[_U_BPRM]), u[_U_N], b_dt), carray(sundials.voidptr(u[_U_WK]), 1, wk_dt)[0],
-                      carray(sundials.voidptr(u[_U_SIG]), 1, sig_dt)[0])
+        _rhs_of_table(t, x, dx, u, model, b_dt)
         for j in range(m):
             if not math.isfinite(dx[j]):
                 return 1
         return 0
 
-    # the records are made from the table in each caller, not in a shared closure: a closure
-    # captured by another defeats Numba's cache (see _rhs_of_table)
+    # the structs are made from the table in _rhs_of_table, not in a shared closure: a closure
+    # captured by another defeats Numba's cache (see there)
     @njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
     def lsoda_rhs(t, x, dx, u):  # noqa: ANN001, ANN202
         tab = borrowed(u)
         if tab[_U_STOP] != 0 and _floats(tab[_U_STOP], 1)[0] != 0.0:
             dx[:] = np.inf  # not NaN: LSODA may accept a step of NaN and go on to the end of the call; inf fails its error test
             return
-        _rhs_of_table(t, borrowed(x), borrowed(dx), tab, model, carray(sundials.voidptr(tab[_U_PRM]), 1, prm_dt)[0],
-                      carray(sundials.voidptr(tab[_U_BPRM]), tab[_U_N], b_dt),
-                      carray(sundials.voidptr(tab[_U_WK]), 1, wk_dt)[0], carray(sundials.voidptr(tab[_U_SIG]), 1, sig_dt)[0])
+        _rhs_of_table(t, borrowed(x), borrowed(dx), tab, model, b_dt)
         if tab[_U_STOP] != 0:
             for j in range(dx.shape[0]):
                 if not math.isfinite(dx[j]):  # a trial state that left the reals: said (the stop flag's
@@ -858,15 +858,15 @@ def _compiled_functions(prm_dt: np.dtype, b_dt: np.dtype, wk_dt: np.dtype, sig_d
 
 
 class _Tabled(NamedTuple):
-    """The arrays a user table points into, in its order (``_U_LIMIT`` .. ``_U_Q``); the caller
+    """The arrays a user table points into, in its order (``_U_LIMIT``, ``_U_TPRM``, ``_U_BPRM`` ..
+    ``_U_Q``; ``fb``, ``ib``: the controller's parameters, the scratch and the signals packed); the caller
     keeps them alive while the table is in use. ``Q``: the root function's scratch."""
 
     limit: np.ndarray
     tprm: np.ndarray
-    prm: np.ndarray
     bprm: np.ndarray
-    wk: np.ndarray
-    sig: np.ndarray
+    fb: np.ndarray
+    ib: np.ndarray
     lower_ev: np.ndarray
     upper_ev: np.ndarray
     Q: np.ndarray
@@ -876,18 +876,19 @@ def _user_table(m, args, seg_theta, lower_ev, upper_ev, stop=None):  # noqa: ANN
     """The user table of :func:`_compiled_functions` for a run of ``m`` states (``args`` as
     :func:`_lsoda`'s; the segment's ``theta`` and disturbance are set per segment, at ``_U_THETA``
     and ``_U_DIST``), the arrays it points into (:class:`_Tabled`), and the compiled functions
-    for its records."""
+    for its barrier's records and model."""
     model, limit, tkind, tprm, prm, bprm, wk, sig = args
     n = lower_ev.shape[0]
-    keep = _Tabled(np.ascontiguousarray(limit, float), np.ascontiguousarray(tprm, float), _view(prm),
-                   np.ascontiguousarray(bprm), _view(wk), _view(sig), np.ascontiguousarray(lower_ev, float),
-                   np.ascontiguousarray(upper_ev, float), np.zeros((4, n)))
+    fb, ib, _ = pack_structs([prm, wk, sig])
+    keep = _Tabled(np.ascontiguousarray(limit, float), np.ascontiguousarray(tprm, float), np.ascontiguousarray(bprm),
+                   fb, ib, np.ascontiguousarray(lower_ev, float), np.ascontiguousarray(upper_ev, float), np.zeros((4, n)))
     u = np.zeros(_U_SIZE, np.int64)
-    u[[_U_M, _U_N, _U_TKIND, _U_NTHETA, _U_NTPRM]] = m, n, tkind, seg_theta.shape[1], keep.tprm.size
-    u[[_U_LIMIT, _U_TPRM, _U_PRM, _U_BPRM, _U_WK, _U_SIG, _U_LOWER, _U_UPPER, _U_Q]] = [a.ctypes.data for a in keep]
+    u[[_U_M, _U_N, _U_TKIND, _U_NTHETA, _U_NTPRM, _U_NFB, _U_NIB]] = (m, n, tkind, seg_theta.shape[1], keep.tprm.size,
+                                                                     fb.size, ib.size)
+    u[[_U_LIMIT, _U_TPRM, _U_BPRM, _U_FB, _U_IB, _U_LOWER, _U_UPPER, _U_Q]] = [a.ctypes.data for a in keep]
     if stop is not None:
         u[_U_STOP] = stop.ctypes.data
-    return u, keep, _compiled_functions(prm.dtype, keep.bprm.dtype, wk.dtype, sig.dtype, model)
+    return u, keep, _compiled_functions(keep.bprm.dtype, model)
 
 
 def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_ev, upper_ev, progress, T):  # noqa: ANN001, ANN202, PLR0913, C901
@@ -1012,15 +1013,15 @@ def simulate_continuous(scenario, progress=None, ctrl=None):  # noqa: ANN001, AN
     bounded = ctrl.barrier.bounded
     lower, upper = sc.bounds
     mprm = sc.robot.kernel_params()
-    wk = new_record(work_dtype(n, p, mprm.size))
+    wk = Work.zeros(n=n, p=p, m=mprm.size, x=x0.size)
     wk.mprm = mprm
-    sig = new_record(signals_dtype(n, p))
+    sig = Signals.zeros(n=n, p=p)
     tkind, tprm = type(sc.trajectory).kernel, sc.trajectory.kernel_params()
     model = model_kernels.loop_model(type(sc.robot).kernel)
     opts = sc.solver
     if lsoda:
         rows, nfev, t_stop, status, event_joint, interrupted, message = (_cvode if opts.method == "CVODE" else _lsoda)(
-            x0, cuts, seg_theta, seg_dist, t_grid, X, (model, limit, tkind, tprm, core.prm, core.barrier, wk, sig),
+            x0, cuts, seg_theta, seg_dist, t_grid, X, (model, limit, tkind, tprm, core.params, core.barrier, wk, sig),
             opts, bounded, lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN), progress, T)
     else:
         rows, nfev, t_stop, status, event_joint, interrupted = _explicit(
@@ -1038,13 +1039,13 @@ def _explicit(sc, x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind,
     """The explicit pairs' run (:func:`integrate` in 200 pieces). Returns ``(rows, nfev, t_stop,
     status, joint, interrupted)``."""
     n = sc.n
-    ist = new_record(integration_dtype(x0.size, n))
+    ist = Integration.zeros(m=x0.size, n=n)
     ist.x = x0
     ist.status = 5  # "paused": an interrupt before the first call keeps the initial state
     ring = np.empty(int(opts.stall_steps) + 1)  # the last accepted times, for the stall test
-    ew = new_record(explicit_work_dtype(tab.n_stages + 1 + tab.A_extra.shape[0],
-                                        tab.P.shape[1] if tab.method != DOP853_ID else 3 + tab.D.shape[0], x0.size, n))
-    args = (cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core.prm, core.barrier, wk, sig,
+    ew = ExplicitWork.zeros(k=tab.n_stages + 1 + tab.A_extra.shape[0],
+                            d=tab.P.shape[1] if tab.method != DOP853_ID else 3 + tab.D.shape[0], m=x0.size, n=n)
+    args = (cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core.params, core.barrier, wk, sig,
             tab.method, tab.n_stages, tab.error_order, tab.A, tab.B, tab.C, tab.E, tab.E3, tab.E5, tab.P, tab.D,
             tab.A_extra, tab.C_extra, float(opts.rtol), float(opts.atol), float(opts.max_step), bounded,
             lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN), float(opts.stall_step))
@@ -1097,7 +1098,7 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
     out = dict(zip(names, column_block(N, (n, n, n, n, n, n, n, n, n, p, None))))
     V = out["V"]
     if not collect(X, t, model, np.array(sc.robot.theta, float), changed, np.linalg.inv(np.asarray(ctrl.Gamma, float)),
-                   limit, np.asarray(lower, float), np.asarray(upper, float), tkind, tprm, core.prm, core.barrier, wk,
+                   limit, np.asarray(lower, float), np.asarray(upper, float), tkind, tprm, core.params, core.barrier, wk,
                    sig, out["e_f"], out["K_e"], out["theta_hat"], out["tau_cmd"], out["tau"], V, out["q_d"],
                    out["dq_d"], out["q"], out["dq"], out["e"]):
         raise SimulationError("the closed loop produced a non-finite value")
