@@ -110,8 +110,16 @@ def build_cache() -> int:
 
     from .scenario_file import load_scenario
 
-    ur5 = load_scenario("ur5")  # a URDF arm's continuous run as well: any URDF arm's, after installing
-    compile_ahead((*DEFAULT_SCENARIOS, ur5.replace(name="ur5_continuous", mode="continuous")), progress=say)
+    two_link = [name for name in DEFAULT_SCENARIOS if name != "ur5"]
+    compile_ahead(two_link, progress=say)
+    from .errors import ConfigurationError
+
+    try:
+        ur5 = load_scenario("ur5")  # a URDF arm's continuous run as well: any URDF arm's, after installing
+        compile_ahead(("ur5", ur5.replace(name="ur5_continuous", mode="continuous")), progress=say)
+    except ConfigurationError as exc:  # Pinocchio or example-robot-data missing here: the paper's are built
+        print(f"  the URDF arms' loops are not compiled here ({exc}); a URDF arm's first run compiles them",
+              flush=True)
     files = [f for f in PACKAGE.rglob("__pycache__/*") if f.suffix in (".nbi", ".nbc")]
     if not files:
         raise RuntimeError(f"Numba wrote no cache files under {PACKAGE}")
