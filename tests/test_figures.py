@@ -497,3 +497,60 @@ def test_the_reports_fixed_layout_keeps_every_text_apart(which: str, paper_run: 
     check_texts_apart(fig)
     check_legends_off_data(fig)
     check_insets_off_data(fig)
+
+
+# ---------------------------------------------------------------------------- the figure process
+
+def _pixels(path) -> np.ndarray:  # noqa: ANN001
+    with Image.open(path) as im:
+        return np.asarray(im)
+
+
+def test_the_figure_process_draws_the_figure_the_process_would(paper_run: bc.SimResult, tmp_path) -> None:  # noqa: ANN001
+    """A figure drawn by :class:`FigureProcess` (forked, matplotlib imported there) is the figure
+    drawn in the process: the same pixels, the same vector file; the child wrote it."""
+    from blfcontrol.report import FigureProcess, draw_run_figure
+
+    here = draw_run_figure(paper_run, tmp_path / "here", ("png", "svg"), 2.0, None)
+    fp = FigureProcess()
+    try:
+        assert fp.draw(paper_run, tmp_path / "there", ("png", "svg"), 2.0, None)
+        assert fp.finished()
+    finally:
+        fp.close()
+    assert not fp._proc.is_alive()
+    assert np.array_equal(_pixels(here[0]), _pixels(tmp_path / "there.png"))
+    # the SVG names its clip paths by ids of its own; the drawing itself is the same
+    strip = lambda p: "".join(p.read_text().split('id="')[1:]).count("<path")  # noqa: E731
+    assert strip(here[1]) == strip(tmp_path / "there.svg") > 0
+
+
+def test_write_report_draws_the_figure_itself_when_the_process_cannot(paper_run: bc.SimResult, tmp_path) -> None:  # noqa: ANN001
+    """The figure is written whatever becomes of the process: killed before its job, or sent a
+    result that does not pickle; and the report's figure is the figure either way."""
+    import dataclasses
+    import os
+    import signal
+
+    from blfcontrol.report import FigureProcess, write_report
+
+    reference = tmp_path / "reference"
+    write_report(paper_run, reference, late_after=2.0)
+    fp = FigureProcess()
+    os.kill(fp._proc.pid, signal.SIGKILL)
+    fp._proc.join()
+    try:
+        write_report(paper_run, tmp_path / "killed", late_after=2.0, figure_process=fp)
+    finally:
+        fp.close()
+    assert np.array_equal(_pixels(reference / "figure.png"), _pixels(tmp_path / "killed" / "figure.png"))
+
+    unpicklable = dataclasses.replace(paper_run, meta={**paper_run.meta, "callback": lambda: None})
+    fp = FigureProcess()
+    try:
+        assert not fp.draw(unpicklable, tmp_path / "x", ("png",), 2.0, None)  # said, not raised; nothing sent
+        assert fp.draw(paper_run, tmp_path / "y", ("png",), 2.0, None) and fp.finished()  # the pipe still clean
+    finally:
+        fp.close()
+    assert not (tmp_path / "x.png").exists()
+    assert np.array_equal(_pixels(reference / "figure.png"), _pixels(tmp_path / "y.png"))

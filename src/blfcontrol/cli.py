@@ -245,7 +245,7 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
     """Simulate SCENARIO and write figure.png, summary.json, result.npz, crossings.json and
     scenario.toml (the resolved scenario, to repeat the run) into --out; with --export, also
     result.csv and/or result.parquet; with --no-figure, no figure.png."""
-    from .report import check_exports, check_output_folder, format_summary, output_folder, write_report
+    from .report import FigureProcess, check_exports, check_output_folder, format_summary, output_folder, write_report
     from .scenario_file import load_scenario
 
     # --duration as if the file said it: what the file derives from its duration (the bound of
@@ -253,16 +253,19 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
     sc = load_scenario(scenario, root=root, overrides=_overrides(sets, duration_s=duration))
     check_output_folder(out)  # before the simulation, not after it
     check_exports(export)  # a missing pyarrow is said now, not after the run
-    result = _simulate(sc, quiet)
     from .scenarios import is_paper_setting
 
     is_paper = is_paper_setting(sc)  # the paper's setting (its claims are checked), whatever the name
     # the paper judges the error after 30 s; a shorter run is judged over its second half
     late = 30.0 if sc.duration > 30.0 else 0.5 * sc.duration
-    with _finish_writing(), output_folder(out) as tmp:
-        summary = write_report(result, tmp, scenario=sc, late_after=late,
-                               late_band_deg=0.05 if is_paper else None, claims=is_paper and late == 30.0,
-                               exports=export, figure=not no_figure, figure_formats=figure_formats or ("png",))
+    # the figure drawn in a process of its own, which imports matplotlib while the run simulates
+    with FigureProcess.start(enabled=not no_figure) as figures:
+        result = _simulate(sc, quiet)
+        with _finish_writing(), output_folder(out) as tmp:
+            summary = write_report(result, tmp, scenario=sc, late_after=late,
+                                   late_band_deg=0.05 if is_paper else None, claims=is_paper and late == 30.0,
+                                   exports=export, figure=not no_figure, figure_formats=figure_formats or ("png",),
+                                   figure_process=figures)
     _build_later([result], [scenario], root, quiet)
     if not quiet:
         click.echo(format_summary(summary, late_after=late))

@@ -20,6 +20,7 @@ import fcntl
 import json
 import math
 import os
+import pickle
 import re
 import shutil
 import stat
@@ -37,10 +38,12 @@ from .results import SimResult, atomic_write, umask
 
 __all__ = [
     "EXPORT_FORMATS",
+    "FigureProcess",
     "atomic_write",
     "check_exports",
     "MANIFEST",
     "check_output_folder",
+    "draw_run_figure",
     "format_compare",
     "format_summary",
     "held_interrupts",
@@ -357,6 +360,7 @@ def write_report(
     exports: tuple[str, ...] = (),
     figure: bool = True,
     figure_formats: tuple[str, ...] = ("png",),
+    figure_process: FigureProcess | None = None,
 ) -> dict[str, Any]:
     """Write ``figure.png``, ``summary.json``, ``result.npz`` and ``crossings.json`` into ``out_dir``.
 
@@ -368,7 +372,8 @@ def write_report(
     ``figure=False`` no ``figure.png`` is written and matplotlib is not imported (the figure is
     most of the time a report takes); ``figure_formats`` (of :data:`FIGURE_FORMATS`) are the
     figure's files: ``figure.png``, and a vector ``figure.pdf`` / ``figure.svg`` for a paper.
-    Returns the summary.
+    ``figure_process`` (a :class:`FigureProcess` started before the run) draws the figure while
+    the other files are written. Returns the summary.
     """
     check_exports(exports)
     check_figure_formats(figure_formats)
@@ -377,17 +382,11 @@ def write_report(
     summary = summarize(result, late_after=late_after)
     if claims:
         summary["paper_claims"] = check_claims(summary, late_after=late_after)
+    figure_job = (result, out / "figure", tuple(figure_formats), late_after, late_band_deg)
+    drawing = figure and figure_process is not None and figure_process.draw(*figure_job)
     result.save(out / "result.npz")
     for fmt in dict.fromkeys(exports):
         (result.to_csv if fmt == "csv" else result.to_parquet)(out / f"result.{fmt}")
-    if figure:
-        from .plotting import offscreen_figure, plot_run, run_figsize, write_png  # matplotlib: only here
-
-        # the title from the run itself: its scenario, controller, bound and crossings
-        # fixed margins, not constrained layout: the same panels in half the time (see offscreen_figure)
-        fig = plot_run(result, offscreen_figure(run_figsize(result), layout=None), late_after=late_after,
-                       late_band_deg=late_band_deg)
-        write_figure(fig, out / "figure", figure_formats)
     write_json(out / "crossings.json", summary["crossings"])
     if scenario is not None:
         from .scenario_file import dump_scenario_as_given
@@ -400,8 +399,123 @@ def write_report(
             atomic_write(out / "scenario.toml", lambda fh: fh.write(text.encode()))
             summary["scenario_file"] = "scenario.toml"
     summary["package_version"] = __version__
+    if figure and not (drawing and figure_process.finished()):  # (drawn here if the process could not)
+        draw_run_figure(*figure_job)
     write_json(out / "summary.json", summary)
     return summary
+
+
+def draw_run_figure(result: SimResult, stem: Path, formats: tuple[str, ...], late_after: float | None,
+                    late_band_deg: float | None) -> list[Path]:
+    """A run's figure (:func:`~blfcontrol.plotting.plot_run`) written as ``stem.png`` and the other
+    ``formats``; the title from the run itself (scenario, controller, bound, crossings)."""
+    from .plotting import offscreen_figure, plot_run, run_figsize  # matplotlib: only here
+
+    # fixed margins, not constrained layout: the same panels in half the time (see offscreen_figure)
+    fig = plot_run(result, offscreen_figure(run_figsize(result), layout=None), late_after=late_after,
+                   late_band_deg=late_band_deg)
+    return write_figure(fig, stem, formats)
+
+
+class FigureProcess:
+    """Draws a run's figure in a process of its own, forked before the run so that importing
+    matplotlib (0.3-0.6 s) overlaps the simulation and drawing overlaps writing the other files:
+    the command then waits for the figure about the time of drawing it less the rest of the
+    report, not of importing and drawing it after everything else (see ``docs/performance.md``).
+
+    Used as ``with FigureProcess.start() as fp: ...; write_report(..., figure_process=fp)``.
+    :meth:`start` forks only where that is safe and pays: on Linux (``fork``), in a process with no
+    other thread (a fork copies only the calling thread, and a lock another thread held would stay
+    held in the child), with a second core to draw on; elsewhere it gives ``None`` and the figure is
+    drawn in the process as before. The child ignores Ctrl-C (the command decides what an interrupt
+    means and still writes the figure of an interrupted run), ends when its parent does (the pipe
+    closes), and writes its files with :func:`atomic_write` into the folder it is given, the
+    output transaction's staging folder; :meth:`finished` says whether it wrote them. Whatever fails
+    there (the child dead, an exception, a result that does not pickle), the figure is drawn in the
+    process, where an error is raised as it would have been without the child.
+    """
+
+    def __init__(self) -> None:
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child_end = ctx.Pipe()
+        self._proc = ctx.Process(target=_figure_child, args=(child_end, self._conn), daemon=True,
+                                 name="blfcontrol-figure")
+        self._proc.start()
+        child_end.close()
+        self._sent = False
+
+    @classmethod
+    @contextlib.contextmanager
+    def start(cls, enabled: bool = True) -> Iterator[FigureProcess | None]:
+        """A figure process where one is safe and useful (see the class), else ``None``; stopped on exit."""
+        import sys
+        import threading
+
+        useful = (enabled and sys.platform.startswith("linux") and threading.active_count() == 1
+                  and len(os.sched_getaffinity(0)) >= 2)
+        fp = cls() if useful else None
+        try:
+            yield fp
+        finally:
+            if fp is not None:
+                fp.close()
+
+    def draw(self, result: SimResult, stem: Path, formats: tuple[str, ...], late_after: float | None,
+             late_band_deg: float | None) -> bool:
+        """Send the figure's job to the child; ``False`` if it could not take it (then draw it here)."""
+        if self._sent or not self._proc.is_alive():
+            return False
+        try:
+            self._conn.send((result, str(stem), formats, late_after, late_band_deg))
+        except (OSError, ValueError, TypeError, AttributeError, pickle.PicklingError):
+            return False  # a broken pipe, or a result that does not pickle
+        self._sent = True
+        return True
+
+    def finished(self) -> bool:
+        """Wait for the child's figure; ``True`` if it wrote every file of it."""
+        if not self._sent:
+            return False
+        try:
+            reply = self._conn.recv()
+        except (EOFError, OSError):
+            return False  # the child died (killed, out of memory): drawn here instead
+        return reply == "ok"
+
+    def close(self) -> None:
+        """Stop the child (if it still waits for a job) and reap it."""
+        with contextlib.suppress(OSError):
+            self._conn.close()  # the child's recv() ends: it exits
+        self._proc.join(timeout=5.0)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join()
+
+
+def _figure_child(conn: Any, parent_end: Any) -> None:  # noqa: ANN401
+    """The figure process: import matplotlib at once, then draw the one job it is sent."""
+    import signal
+
+    parent_end.close()  # only the parent holds its end: the pipe closes when the parent ends
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command decides what a Ctrl-C means
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # close() may terminate it
+    with contextlib.suppress(Exception):  # an import that fails here fails again in the parent, with its error
+        from . import plotting  # noqa: F401
+    try:
+        job = conn.recv()
+    except (EOFError, OSError):
+        return  # the parent ended, or closed the pipe without a job
+    result, stem, formats, late_after, band = job
+    try:
+        draw_run_figure(result, Path(stem), formats, late_after, band)
+    except BaseException:  # drawn again in the parent, which raises the error as its own
+        reply = "failed"
+    else:
+        reply = "ok"
+    with contextlib.suppress(OSError):
+        conn.send(reply)
 
 
 #: Files a figure can be written as: PNG (150 dpi) and the vector formats for papers.

@@ -367,10 +367,10 @@ def files_read(data: dict[str, Any], base_dir: Path) -> list[Path]:
 
 def _mjcf(t: _Table, base_dir: Path | None, root: Path | None) -> Path | None:
     """``[simulation] mjcf``: a bundled name or a path (relative to the scenario file)."""
-    from .models.mujoco_plant import BUNDLED_MJCF, bundled_mjcf
-
     if not t.has("mjcf"):
         return None
+    from .models.mujoco_plant import BUNDLED_MJCF, bundled_mjcf  # a run without an MJCF imports none of it
+
     value = t.string("mjcf")
     if value in BUNDLED_MJCF:
         return bundled_mjcf(value)
