@@ -441,3 +441,34 @@ def test_an_interrupt_inside_a_lazy_import_ends_as_an_interrupt(tmp_path, monkey
     monkeypatch.setattr(cli, "_simulate", broken_import)
     with pytest.raises(ImportError, match="nowhere"):
         cli.main(["run", "paper", "--out", str(out), "--duration", "0.2", "--no-figure"])
+
+
+def test_the_program_ends_with_its_status_after_the_atexit_handlers(tmp_path) -> None:  # noqa: ANN001
+    """``entry()`` skips the interpreter's finalization (cli._exit_now), not what a program's end
+    owes: the exit status of each way a command ends, everything printed (also to a pipe), and
+    the atexit handlers run."""
+    marker = tmp_path / "atexit-ran"
+    prog = ("import atexit, sys\n"
+            f"atexit.register(lambda: open({str(marker)!r}, 'w').write('ran'))\n"
+            "from blfcontrol.cli import entry\n"
+            "sys.argv = ['blfcontrol', *sys.argv[1:]]\n"
+            "entry()\n")
+
+    def program(*args: str) -> subprocess.CompletedProcess[str]:
+        marker.unlink(missing_ok=True)
+        proc = subprocess.run([sys.executable, "-c", prog, *args], capture_output=True, text=True, timeout=600)
+        assert marker.read_text() == "ran", proc.stderr
+        return proc
+
+    ok = program("scenarios")
+    assert ok.returncode == 0 and "paper_sampled" in ok.stdout
+    bad = program("run", "no_such_scenario", "--out", str(tmp_path / "x"))
+    assert bad.returncode == 2 and bad.stderr.startswith("error: unknown scenario 'no_such_scenario'")
+    usage = program("run")
+    assert usage.returncode == 2 and "see 'blfcontrol run --help'" in usage.stderr
+    # a run whose bound is crossed ends with status 3, its table and file list printed whole
+    crossed = program("run", "paper", "--set", "controller.barrier=none", "--set", "bound.Delta_deg=3",
+                      "--duration", "1", "--no-figure",
+                      "--out", str(tmp_path / "crossed"))
+    assert crossed.returncode == 3, crossed.stderr
+    assert "constraint held: NO" in crossed.stdout and crossed.stdout.rstrip().endswith("scenario.toml")

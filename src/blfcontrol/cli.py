@@ -666,9 +666,47 @@ def _exiting_interrupted() -> None:
 
 
 def entry() -> None:
-    """The ``blfcontrol`` program: :func:`main`, with :func:`_exiting_interrupted` in force."""
+    """The ``blfcontrol`` program: :func:`main`, with :func:`_exiting_interrupted` in force, then
+    :func:`_exit_now`."""
     _PROGRAM.append(True)
-    main()
+    try:
+        main()
+    except SystemExit as exc:
+        _exit_now(exc.code)
+    _exit_now(0)
+
+
+def _exit_now(code: object) -> None:
+    """End the program with exit status ``code`` (as ``sys.exit(code)``) without the interpreter's
+    finalization: after the atexit handlers, tearing down the modules of NumPy, SciPy, Numba and
+    the compiled code they loaded took 0.4-0.5 s of every run (measured: 0.49 s after a paper run,
+    the atexit handlers 0.001 s), a third of a warm ``run paper --no-figure``. Everything a command
+    writes is closed and fsynced by then (:func:`~blfcontrol.results.atomic_write`), and the
+    standard streams are flushed here; the atexit handlers (Dask's, multiprocessing's, weakref
+    finalizers) still run. Only when nothing else runs (one thread, no child process of
+    multiprocessing); otherwise, and where CPython does not offer ``atexit._run_exitfuncs``, the
+    interpreter ends as usual."""
+    import atexit
+    import multiprocessing
+    import threading
+
+    run_exitfuncs = getattr(atexit, "_run_exitfuncs", None)
+    if run_exitfuncs is None or threading.active_count() > 1 or multiprocessing.active_children():
+        sys.exit(code)
+    if code is None:
+        status = 0
+    elif isinstance(code, int):
+        status = code
+    else:  # sys.exit("message"): the message to stderr, status 1
+        print(code, file=sys.stderr)
+        status = 1
+    run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (| head) or stream: nothing more to say
+            pass
+    os._exit(status)
 
 
 if __name__ == "__main__":  # pragma: no cover
