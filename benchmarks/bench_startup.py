@@ -11,17 +11,21 @@ after the cold run had returned (no user waits for them, but a later run before 
 the reference path again). Measured:
 
 - ``blfcontrol --help`` and ``blfcontrol scenarios`` (warm only: they compile nothing);
-- ``blfcontrol run paper``, ``run paper_sampled`` and a URDF arm's run (``run ur5 --duration 2``),
+- ``blfcontrol run paper``, ``run paper_sampled`` and a URDF arm's run (``run ur5``, its 20 s),
   with the figure and with ``--no-figure``;
 - ``bc.realtime(...)`` of the paper's sampled controller: the seconds it takes to return, and the
   slowest of the first 1000 ``step()`` calls after it (compiling must be over before it returns).
 
-With ``--after-install``, the first run of each of ``run paper``, ``run paper_sampled``, ``run ur5
---duration 2`` and ``realtime()`` is also timed as a new user meets it: the wheel is built from this
-checkout (``pip wheel``: its build compiles the paper's loops into the wheel, see ``setup.py``) and
+With ``--after-install``, the first run of each of ``run paper``, ``run paper_sampled``, ``run ur5``,
+``run panda`` (an arm size the wheel's build did not run: its loops are typed by kind, not size) and
+``realtime()`` is also timed as a new user meets it: the wheel is built from this
+checkout (``pip wheel``: its build compiles the paper's and the UR5's loops into it, see ``setup.py``) and
 installed into a new virtual environment (which sees this Python's packages for the
 dependencies), and each command is run there once, with no ``NUMBA_CACHE_DIR``; the build's own
 seconds are printed too (they are the install's, not a run's).
+
+``PYTHONDONTWRITEBYTECODE`` is dropped from the commands' environment: with it every process compiles
+every module's source again (an installed package has its ``.pyc`` files; so does a user's Python).
 
 Run: ``python benchmarks/bench_startup.py [--rounds 3] [--after-install]`` (the best of
 ``--rounds`` warm runs is printed; a cold run is one run, each in a cache of its own). About 5 min
@@ -95,10 +99,10 @@ def after_install(tmp_path: Path, env: dict[str, str]) -> list[tuple[str, float]
     (wheel,) = wheels.glob("blfcontrol-*.whl")
     subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", str(wheel)], env=env, check=True)
     exe, out = str(venv / "bin" / "blfcontrol"), str(tmp_path / "out_installed")
-    times = [("pip wheel . (its build compiles the paper's loops)", built)]
+    times = [("pip wheel . (its build compiles the paper's and the UR5's loops)", built)]
     wait = [str(py), *WAIT[1:]]
     for label, cmd in (("run paper", ["run", "paper"]), ("run paper_sampled", ["run", "paper_sampled"]),
-                       ("run ur5 --duration 2", ["run", "ur5", "--duration", "2"])):
+                       ("run ur5", ["run", "ur5"]), ("run panda", ["run", "panda"])):
         times.append((label, wall([exe, *cmd, "--out", out, "--quiet"], env)[0]))
         wall(wait, env)  # a background build (ur5's) must not overlap the next command
     made, worst = (float(v) for v in wall([str(py), "-c", REALTIME], env)[1].split())
@@ -117,7 +121,8 @@ def main() -> None:
     exe = blfcontrol_exe()
     # a user's defaults: no cache of ours, the default cold-run policy (bench_paper, imported above,
     # sets BLFCONTROL_COLD_RUN=compile for its own in-process timings)
-    base_env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "BLFCONTROL_COLD_RUN")}
+    base_env = {k: v for k, v in os.environ.items()
+                if k not in ("NUMBA_CACHE_DIR", "BLFCONTROL_COLD_RUN", "PYTHONDONTWRITEBYTECODE")}
     with tempfile.TemporaryDirectory(prefix="bench_startup_") as tmp:
         tmp_path = Path(tmp)
         plain = min(wall(PLAIN, base_env)[0] for _ in range(args.rounds))
@@ -136,7 +141,7 @@ def main() -> None:
         out = str(tmp_path / "out")
         measure("blfcontrol --help", [exe, "--help"], cold=False)
         measure("blfcontrol scenarios", [exe, "scenarios"], cold=False)
-        for scenario, extra in (("paper", []), ("paper_sampled", []), ("ur5", ["--duration", "2"])):
+        for scenario, extra in (("paper", []), ("paper_sampled", []), ("ur5", [])):
             measure(f"run {scenario} {' '.join(extra)}".rstrip(),
                     [exe, "run", scenario, "--out", out, "--quiet", *extra])
             measure(f"run {scenario} {' '.join(extra)} --no-figure".replace("  ", " "),

@@ -116,7 +116,7 @@ MALFORMED = [
 ]
 
 
-@pytest.mark.parametrize("path, value, fragment", MALFORMED, ids=[f"{p}={v!r}"[:40] for p, v, _ in MALFORMED])
+@pytest.mark.parametrize("path, value, fragment", MALFORMED, ids=[(f"{p} deleted" if v is _DELETE else f"{p}={v!r}")[:40] for p, v, _ in MALFORMED])
 def test_malformed_file_gets_a_clear_error(tmp_path: Path, path: str, value: object, fragment: str) -> None:
     import tomli_w
 
