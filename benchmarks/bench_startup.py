@@ -84,9 +84,10 @@ def wall(cmd: list[str], env: dict[str, str]) -> tuple[float, str]:
     return seconds, out.stdout
 
 
-def after_install(tmp_path: Path, env: dict[str, str]) -> list[tuple[str, float]]:
+def after_install(tmp_path: Path, env: dict[str, str]) -> list[tuple[str, float, float | None]]:
     """Build the wheel, install it into a new virtual environment and time each first run there
-    (see the module text). Returns ``(label, seconds)``, the wheel's build first."""
+    (see the module text). Returns ``(label, seconds, the plain script's seconds just before)``
+    (``None``: no ratio), the wheel's build first."""
     # a copy of the checkout without its build products: setuptools builds in the tree's build/,
     # and a cache an earlier build left there (of the same sources) would be reused, not compiled
     repo = tmp_path / "checkout"
@@ -99,20 +100,24 @@ def after_install(tmp_path: Path, env: dict[str, str]) -> list[tuple[str, float]
     (wheel,) = wheels.glob("blfcontrol-*.whl")
     subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", str(wheel)], env=env, check=True)
     exe, out = str(venv / "bin" / "blfcontrol"), str(tmp_path / "out_installed")
-    times = [("pip wheel . (its build compiles the paper's and the UR5's loops)", built)]
+    times: list[tuple[str, float, float | None]] = [
+        ("pip wheel . (its build compiles the paper's and the UR5's loops)", built, None)]
     wait = [str(py), *WAIT[1:]]
     for label, cmd in (("run paper", ["run", "paper"]), ("run paper_sampled", ["run", "paper_sampled"]),
                        ("run ur5", ["run", "ur5"]), ("run panda", ["run", "panda"])):
-        times.append((label, wall([exe, *cmd, "--out", out, "--quiet"], env)[0]))
+        anchor = wall(PLAIN, env)[0]  # the plain script just before: its ratio is the row's own
+        times.append((label, wall([exe, *cmd, "--out", out, "--quiet"], env)[0], anchor))
         wall(wait, env)  # a background build (ur5's) must not overlap the next command
     made, worst = (float(v) for v in wall([str(py), "-c", REALTIME], env)[1].split())
-    times.append((f"realtime(): returns after (slowest of 1000 step() calls: {worst:.3f} ms)", made))
+    times.append((f"realtime(): returns after (slowest of 1000 step() calls: {worst:.3f} ms)", made, None))
     return times
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=3, help="warm runs of each command (the best is printed)")
+    ap.add_argument("--warm-only", action="store_true",
+                    help="no cold runs: the warm ones on the package's own cache (filled first, untimed)")
     ap.add_argument("--after-install", action="store_true",
                     help="also time each first run after building and installing the wheel in a new environment")
     args = ap.parse_args()
@@ -126,17 +131,26 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_startup_") as tmp:
         tmp_path = Path(tmp)
         plain = min(wall(PLAIN, base_env)[0] for _ in range(args.rounds))
-        rows: list[tuple[str, float | None, float, float]] = []
+        rows: list[tuple[str, float | None, float, float, float]] = []
 
         def measure(label: str, cmd: list[str], *, cold: bool = True) -> None:
-            cache = tmp_path / f"cache_{len(rows)}"
-            env = dict(base_env, NUMBA_CACHE_DIR=str(cache))
+            if args.warm_only:  # the package's own cache, filled by a first run that is not timed
+                env, cold = dict(base_env), False
+                wall(cmd, env)
+                wall(WAIT, env)
+            else:
+                env = dict(base_env, NUMBA_CACHE_DIR=str(tmp_path / f"cache_{len(rows)}"))
             t_cold = wall(cmd, env)[0] if cold else None
             built = wall(WAIT, env)[0] if cold else 0.0  # the background build the cold run started
-            t_warm = min(wall(cmd, env)[0] for _ in range(args.rounds))
-            rows.append((label, t_cold, t_warm, built))
+            # the warm rounds alternate with the plain script's, and each ratio is to the plain
+            # script's best in the same rounds: this machine's speed drifts over minutes
+            warm, anchor = [], []
+            for _ in range(args.rounds):
+                anchor.append(wall(PLAIN, base_env)[0])
+                warm.append(wall(cmd, env)[0])
+            rows.append((label, t_cold, min(warm), built, min(anchor)))
             print(f"  {label}: cold {'-' if t_cold is None else f'{t_cold:.2f} s'}, background build went on "
-                  f"{built:.1f} s, warm {t_warm:.2f} s", flush=True)
+                  f"{built:.1f} s, warm {min(warm):.2f} s (plain script {min(anchor):.2f} s)", flush=True)
 
         out = str(tmp_path / "out")
         measure("blfcontrol --help", [exe, "--help"], cold=False)
@@ -147,7 +161,7 @@ def main() -> None:
             measure(f"run {scenario} {' '.join(extra)} --no-figure".replace("  ", " "),
                     [exe, "run", scenario, "--out", out, "--quiet", "--no-figure", *extra])
         installed = after_install(tmp_path, base_env) if args.after_install else []
-        for label, seconds in installed:
+        for label, seconds, _ in installed:
             print(f"  after install: {label}: {seconds:.2f} s", flush=True)
         rt = []
         for cold in (True, False):
@@ -156,14 +170,18 @@ def main() -> None:
 
     print(f"\nwhole-process wall times on {cpu_name()}, {os.cpu_count()} cores; plain SciPy script "
           f"(the anchor): {plain:.2f} s")
-    print(f"{'command':<42} {'cold':>8} {'x plain':>8} {'warm':>8} {'x plain':>8} {'build after [s]':>16}")
-    for label, t_cold, t_warm, built in rows:
+    print(f"{'command':<42} {'cold':>8} {'x plain':>8} {'warm':>8} {'plain':>8} {'x plain':>8} {'build after [s]':>16}")
+    for label, t_cold, t_warm, built, anchor in rows:
         c = f"{t_cold:8.2f} {t_cold / plain:7.1f}x" if t_cold is not None else f"{'-':>8} {'-':>8}"
-        print(f"{label:<42} {c} {t_warm:8.2f} {t_warm / plain:7.2f}x {built:16.1f}")
+        print(f"{label:<42} {c} {t_warm:8.2f} {anchor:8.2f} {t_warm / anchor:7.2f}x {built:16.1f}")
+    print("(cold: x the plain script's best of the first rounds; warm: x its best in the rounds "
+          "alternating with the command's)")
     if installed:
         print("\nthe first run after installing the wheel (its cache as the build left it, no NUMBA_CACHE_DIR):")
-        for label, seconds in installed:
-            print(f"{label:<70} {seconds:8.2f} s {seconds / plain:7.1f}x plain")
+        for label, seconds, anchor in installed:
+            ratio = (f"{seconds / anchor:7.2f}x the plain script just before ({anchor:.2f} s)" if anchor
+                     else f"{seconds / plain:7.1f}x plain")
+            print(f"{label:<70} {seconds:8.2f} s {ratio}")
     for name, (made, worst) in zip(("cold", "warm"), rt):
         print(f"realtime() of paper_sampled, {name}: returns after {made:.2f} s; slowest of the next 1000 "
               f"step() calls {worst:.3f} ms")

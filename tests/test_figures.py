@@ -554,3 +554,29 @@ def test_write_report_draws_the_figure_itself_when_the_process_cannot(paper_run:
         fp.close()
     assert not (tmp_path / "x.png").exists()
     assert np.array_equal(_pixels(reference / "figure.png"), _pixels(tmp_path / "y.png"))
+
+
+def test_a_report_that_fails_leaves_no_file_of_the_figure_process(paper_run: bc.SimResult, tmp_path,  # noqa: ANN001
+                                                                   monkeypatch) -> None:  # noqa: ANN001
+    """A write that fails after the figure was sent stops the child before the error goes on, so
+    nothing of it lands in a folder the caller then rolls back (or re-creates that folder)."""
+    import shutil
+    import time
+
+    from blfcontrol.report import FigureProcess, write_report
+
+    def failing_save(self, path):  # noqa: ANN001, ANN202
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(bc.SimResult, "save", failing_save)
+    out = tmp_path / "staging"
+    fp = FigureProcess()
+    try:
+        with pytest.raises(OSError, match="No space left"):
+            write_report(paper_run, out, late_after=2.0, figure_process=fp)
+        assert not fp._proc.is_alive()  # stopped before the error reached the caller
+    finally:
+        fp.close()
+    shutil.rmtree(out)  # the caller's rollback
+    time.sleep(2.0)  # longer than the figure takes to draw: a child left running would write it now
+    assert not out.exists()

@@ -384,23 +384,28 @@ def write_report(
         summary["paper_claims"] = check_claims(summary, late_after=late_after)
     figure_job = (result, out / "figure", tuple(figure_formats), late_after, late_band_deg)
     drawing = figure and figure_process is not None and figure_process.draw(*figure_job)
-    result.save(out / "result.npz")
-    for fmt in dict.fromkeys(exports):
-        (result.to_csv if fmt == "csv" else result.to_parquet)(out / f"result.{fmt}")
-    write_json(out / "crossings.json", summary["crossings"])
-    if scenario is not None:
-        from .scenario_file import dump_scenario_as_given
+    try:
+        result.save(out / "result.npz")
+        for fmt in dict.fromkeys(exports):
+            (result.to_csv if fmt == "csv" else result.to_parquet)(out / f"result.{fmt}")
+        write_json(out / "crossings.json", summary["crossings"])
+        if scenario is not None:
+            from .scenario_file import dump_scenario_as_given
 
-        try:
-            text = dump_scenario_as_given(scenario, out)  # the user's keys and units, where it came from a file
-        except ConfigurationError as exc:
-            summary["scenario_file"] = f"not written: {exc}"
-        else:
-            atomic_write(out / "scenario.toml", lambda fh: fh.write(text.encode()))
-            summary["scenario_file"] = "scenario.toml"
-    summary["package_version"] = __version__
-    if figure and not (drawing and figure_process.finished()):  # (drawn here if the process could not)
-        draw_run_figure(*figure_job)
+            try:
+                text = dump_scenario_as_given(scenario, out)  # the user's keys and units, where it came from a file
+            except ConfigurationError as exc:
+                summary["scenario_file"] = f"not written: {exc}"
+            else:
+                atomic_write(out / "scenario.toml", lambda fh: fh.write(text.encode()))
+                summary["scenario_file"] = "scenario.toml"
+        summary["package_version"] = __version__
+        if figure and not (drawing and figure_process.finished()):  # (drawn here if the process could not)
+            draw_run_figure(*figure_job)
+    except BaseException:
+        if drawing:  # no file of the child's may land after the caller has rolled the folder back
+            figure_process.stop()
+        raise
     write_json(out / "summary.json", summary)
     return summary
 
@@ -444,7 +449,7 @@ class FigureProcess:
                                  name="blfcontrol-figure")
         self._proc.start()
         child_end.close()
-        self._sent = False
+        self._sent = self._replied = False
 
     @classmethod
     @contextlib.contextmanager
@@ -482,16 +487,27 @@ class FigureProcess:
             reply = self._conn.recv()
         except (EOFError, OSError):
             return False  # the child died (killed, out of memory): drawn here instead
+        self._replied = True
         return reply == "ok"
 
+    def stop(self) -> None:
+        """End the child now, whatever it is doing (SIGTERM: it writes nothing more), and reap it."""
+        self._proc.terminate()
+        self._proc.join()
+        with contextlib.suppress(OSError):
+            self._conn.close()
+
     def close(self) -> None:
-        """Stop the child (if it still waits for a job) and reap it."""
+        """End the child: at once if a figure it was sent is unfinished (see :meth:`stop`), else by
+        closing the pipe it waits on; and reap it."""
+        if self._sent and not self._replied:
+            self.stop()
+            return
         with contextlib.suppress(OSError):
             self._conn.close()  # the child's recv() ends: it exits
         self._proc.join(timeout=5.0)
         if self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join()
+            self.stop()
 
 
 def _figure_child(conn: Any, parent_end: Any) -> None:  # noqa: ANN401
