@@ -243,6 +243,39 @@ def struct_views(cls, fb, ib, k):  # noqa: ANN001, ANN201
     raise TypeError("struct_views is for compiled code; in Python, pack_structs returns the views")
 
 
+@intrinsic
+def _view(typingctx, buf, offset, shape):  # noqa: ANN001, ANN202, ARG001
+    """Inside compiled code: the C-contiguous array of ``shape`` (a tuple of ints) whose data start
+    at element ``offset`` of the 1-D array ``buf``, without a reference count (``buf``'s owner
+    holds the memory, as for :func:`borrowed`). What ``buf[o:o + n].reshape(shape)`` gives, without
+    the slice's bounds arithmetic and the reshape's checks: :func:`struct_views` makes every field
+    of three structs this way at each call of a right-hand side (CVODE's, LSODA's), where the
+    slices and reshapes took ~1 us a call."""
+    if not (isinstance(buf, types.Array) and buf.ndim == 1 and isinstance(offset, types.Integer)
+            and isinstance(shape, types.UniTuple) and isinstance(shape.dtype, types.Integer)):
+        return None
+    nd = shape.count
+    ret = types.Array(buf.dtype, nd, "C")
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
+        from numba.np.arrayobj import populate_array
+
+        src = cgutils.create_struct_proxy(signature.args[0])(context, builder, value=args[0])
+        off = context.cast(builder, args[1], signature.args[1], types.intp)
+        dims = [context.cast(builder, builder.extract_value(args[2], i), shape.dtype, types.intp) for i in range(nd)]
+        itemsize = context.get_abi_sizeof(context.get_data_type(buf.dtype))
+        strides, acc = [None] * nd, context.get_constant(types.intp, itemsize)
+        for i in reversed(range(nd)):
+            strides[i] = acc
+            acc = builder.mul(acc, dims[i])
+        out = cgutils.create_struct_proxy(ret)(context, builder)
+        populate_array(out, data=builder.gep(src.data, [off]), shape=dims, strides=strides, itemsize=itemsize,
+                       meminfo=None)
+        return out._getvalue()
+
+    return ret(buf, offset, shape), codegen
+
+
 @overload(struct_views)  # no cache of its own (source made at run time): the calling function's cache holds it
 def _struct_views(cls, fb, ib, k):  # noqa: ANN001, ANN202, ARG001
     if not isinstance(cls, types.NamedTupleClass):
@@ -260,21 +293,18 @@ def _struct_views(cls, fb, ib, k):  # noqa: ANN001, ANN202, ARG001
         name = f"v{j}"
         names.append(name)
         if not shape:
-            lines.append(f"    {name} = {buf}[{off}]" if settings else f"    {name} = {buf}[{off}:{off} + 1]")
+            lines.append(f"    {name} = {buf}[{off}]" if settings else f"    {name} = _view({buf}, {off}, (1,))")
             lines.append(f"    {off} += 1")
             continue
         d = len(shape)
         lines.append("    " + ", ".join(f"d{j}_{i}" for i in range(d)) + " = " +
                      ", ".join(f"ib[c + {i}]" for i in range(d)))
         size = " * ".join(f"d{j}_{i}" for i in range(d))
-        if d == 1:
-            lines.append(f"    {name} = {buf}[{off}:{off} + {size}]")
-        else:
-            dims = ", ".join(f"d{j}_{i}" for i in range(d))
-            lines.append(f"    {name} = {buf}[{off}:{off} + {size}].reshape(({dims}))")
+        dims = ", ".join(f"d{j}_{i}" for i in range(d))
+        lines.append(f"    {name} = _view({buf}, {off}, ({dims},))")
         lines.append(f"    {off} += {size}")
         lines.append(f"    c += {d}")
     lines.append(f"    return Cls({', '.join(names)})")
-    scope: dict[str, Any] = {"Cls": klass}
+    scope: dict[str, Any] = {"Cls": klass, "_view": _view}
     exec("\n".join(lines), scope)  # noqa: S102 - source made above from the class's field list
     return scope["impl"]
