@@ -98,9 +98,10 @@ def evaluate(t, x, model, tkind, tprm, prm, bprm, wk, sig, rates=True):  # noqa:
     core_signals(wk.e, x[2 * n:3 * n], x[3 * n:3 * n + p], wk.Y, wk.D, prm, bprm, sig, rates)
 
 
-@njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
+@njit(cache=True, error_model="numpy", inline="always")  # x / 0 is inf, as in NumPy (the reference)
 def rhs(t, x, dx, model, theta, dist, limit, tkind, tprm, prm, bprm, wk, sig):  # noqa: ANN001, ANN201
-    """``dx/dt`` of the closed loop (see the module text) into ``dx``."""
+    """``dx/dt`` of the closed loop (see the module text) into ``dx``. Inlined into its one
+    caller, :func:`rhs_packed`, which the integrators call."""
     n = wk.e.shape[0]
     p = wk.Y.shape[1]
     evaluate(t, x, model, tkind, tprm, prm, bprm, wk, sig)
@@ -113,6 +114,19 @@ def rhs(t, x, dx, model, theta, dist, limit, tkind, tprm, prm, bprm, wk, sig):  
         dx[2 * n + i] = sig.dw[i]
     for c in range(p):
         dx[3 * n + c] = sig.drho[c]
+
+
+@njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
+def rhs_packed(t, x, dx, model, theta, dist, limit, tkind, tprm, fb, ib, bprm):  # noqa: ANN001, ANN201
+    """:func:`rhs` with its structs (:data:`Params`, :data:`Work`, :data:`Signals`, packed in that
+    order by :func:`~blfcontrol._kernel_records.pack_structs`) viewed in the buffers ``fb``, ``ib``.
+    A struct given to a compiled function that is not inlined goes as its arrays, seven to nine
+    machine words each, by value: the three structs were ~250 words a call (DOP853's 184 000 calls
+    of the paper's run: 88 ms against 47 with NumPy records); two buffers are 14, and the views
+    (:func:`~blfcontrol._kernel_records.struct_views`) of the fields :func:`rhs` reads cost a few
+    loads each."""
+    rhs(t, x, dx, model, theta, dist, limit, tkind, tprm, struct_views(Params, fb, ib, 0), bprm,
+        struct_views(Work, fb, ib, 1), struct_views(Signals, fb, ib, 2))
 
 
 @njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
@@ -155,7 +169,7 @@ Integration = struct_class("Integration", __name__, [
 
 @njit(cache=True, error_model="numpy")  # x / 0 is inf, as in the NumPy of SciPy's pairs, not an exception
 def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, model, limit, tkind, tprm, prm, bprm,  # noqa: ANN001, ANN201, PLR0913
-              wk, sig, method, n_stages, err_order, A, B, C, E, E3, E5, P, D, A_extra, C_extra,
+              wk, sig, fb, ib, method, n_stages, err_order, A, B, C, E, E3, E5, P, D, A_extra, C_extra,
               rtol, atol, max_step, barrier, lower_ev, upper_ev, stall_step):
     """Integrate over the segments ``[cuts[s], cuts[s+1]]`` (plant ``seg_theta[s]``, external
     torque ``seg_dist[s]``) and fill ``X_out`` at ``t_grid``. Returns ``(rows, nfev, t_stop,
@@ -175,6 +189,7 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
     ring, cuts, seg_theta, seg_dist, t_grid, X_out, limit, tprm, bprm = (
         borrowed(ring), borrowed(cuts), borrowed(seg_theta), borrowed(seg_dist), borrowed(t_grid), borrowed(X_out),
         borrowed(limit), borrowed(tprm), borrowed(bprm))
+    fb, ib = borrowed(fb), borrowed(ib)  # prm, wk and sig are views into them (see rhs_packed)
     A, B, C, E, E3, E5, P, D, A_extra, C_extra, lower_ev, upper_ev = (
         borrowed(A), borrowed(B), borrowed(C), borrowed(E), borrowed(E3), borrowed(E5), borrowed(P), borrowed(D),
         borrowed(A_extra), borrowed(C_extra), borrowed(lower_ev), borrowed(upper_ev))
@@ -206,8 +221,8 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
         th = seg_theta[sgi]
         dist = seg_dist[sgi]
         if fresh:
-            nfev, h_abs = _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, tprm, prm,
-                                         bprm, wk, sig, rtol, atol, max_step, err_order, nfev)
+            nfev, h_abs = _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, tprm, fb,
+                                         ib, bprm, rtol, atol, max_step, err_order, nfev)
             t = ta
             if h_abs < 0.0:  # a non-finite derivative at the start: stop there, as the library methods do
                 copy_into(X_out[gi], x)
@@ -242,9 +257,9 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
                 copy_into(K[0], f)
                 for s in range(1, n_stages):
                     stage_input(x, K, A[s], s, h, xs)
-                    rhs(t + C[s] * h, xs, K[s], model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
+                    rhs_packed(t + C[s] * h, xs, K[s], model, th, dist, limit, tkind, tprm, fb, ib, bprm)
                 stage_input(x, K, B, n_stages, h, xn)
-                rhs(t + h, xn, K[n_stages], model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
+                rhs_packed(t + h, xn, K[n_stages], model, th, dist, limit, tkind, tprm, fb, ib, bprm)
                 nfev += n_stages
                 err = error_norm(method, Kst, h, x, xn, rtol, atol, E, E3, E5, scratch)
                 if err < 1.0:
@@ -268,8 +283,8 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
             if hit or (gi < n_grid and t_grid[gi] <= t_new):
                 for s in range(A_extra.shape[0]):  # DOP853's extra stages (as SciPy, only when used)
                     stage_input(x, K, A_extra[s], n_stages + 1 + s, h, xs)
-                    rhs(t + C_extra[s] * h, xs, K[n_stages + 1 + s], model, th, dist, limit, tkind, tprm, prm,
-                        bprm, wk, sig)
+                    rhs_packed(t + C_extra[s] * h, xs, K[n_stages + 1 + s], model, th, dist, limit, tkind, tprm,
+                               fb, ib, bprm)
                     nfev += 1
                 dense_coefficients(method, x, xn, f, K[n_stages], K[:n_ext] if method == DOP853_ID else Kst, h,
                                    P, D, F)
@@ -320,14 +335,14 @@ def _stop(ist, rows, nfev, t, status, joint):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
-def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig,  # noqa: ANN001, ANN201
+def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, tprm, fb, ib, bprm,  # noqa: ANN001, ANN201
                    rtol, atol, max_step, err_order, nfev):
     """A segment's first derivative (into ``f``) and initial step, as
     ``scipy.integrate._ivp.common.select_initial_step``. Returns ``(nfev, h_abs)``, ``h_abs = -1``
     if the derivative at ``ta`` is not finite (no step can start: SciPy's selection divides by its
     norm and fails inside the step, e.g. from ``dq0 = 1e300``)."""
     m = x.size
-    rhs(ta, x, f, model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
+    rhs_packed(ta, x, f, model, th, dist, limit, tkind, tprm, fb, ib, bprm)
     nfev += 1
     for j in range(m):
         if not math.isfinite(f[j]):
@@ -342,7 +357,7 @@ def _start_segment(ta, tb, x, f, xs, scratch, K, model, th, dist, limit, tkind, 
     h0 = min(h0, tb - ta)
     for j in range(m):
         xs[j] = x[j] + h0 * f[j]
-    rhs(ta + h0, xs, K[1], model, th, dist, limit, tkind, tprm, prm, bprm, wk, sig)
+    rhs_packed(ta + h0, xs, K[1], model, th, dist, limit, tkind, tprm, fb, ib, bprm)
     nfev += 1
     for j in range(m):
         scratch[j] = (K[1, j] - f[j]) / (atol + abs(x[j]) * rtol)
@@ -799,9 +814,8 @@ def _rhs_of_table(t, x, dx, u, model, b_dt):  # noqa: ANN001, ANN202
     n = u[_U_N]
     fb = _floats(u[_U_FB], u[_U_NFB])
     ib = carray(sundials.voidptr(u[_U_IB]), u[_U_NIB], np.int64)
-    rhs(t, x, dx, model, _floats(u[_U_THETA], u[_U_NTHETA]), _floats(u[_U_DIST], n), _floats(u[_U_LIMIT], n),
-        u[_U_TKIND], _floats(u[_U_TPRM], u[_U_NTPRM]), struct_views(Params, fb, ib, 0),
-        carray(sundials.voidptr(u[_U_BPRM]), n, b_dt), struct_views(Work, fb, ib, 1), struct_views(Signals, fb, ib, 2))
+    rhs_packed(t, x, dx, model, _floats(u[_U_THETA], u[_U_NTHETA]), _floats(u[_U_DIST], n), _floats(u[_U_LIMIT], n),
+               u[_U_TKIND], _floats(u[_U_TPRM], u[_U_NTPRM]), fb, ib, carray(sundials.voidptr(u[_U_BPRM]), n, b_dt))
 
 
 @cache
@@ -1045,7 +1059,9 @@ def _explicit(sc, x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind,
     ring = np.empty(int(opts.stall_steps) + 1)  # the last accepted times, for the stall test
     ew = ExplicitWork.zeros(k=tab.n_stages + 1 + tab.A_extra.shape[0],
                             d=tab.P.shape[1] if tab.method != DOP853_ID else 3 + tab.D.shape[0], m=x0.size, n=n)
-    args = (cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, core.params, core.barrier, wk, sig,
+    # the structs packed: rhs_packed views them in two buffers (integrate's wk.Q is the same memory)
+    fb, ib, (prm, wk, sig) = pack_structs([core.params, wk, sig])
+    args = (cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind, tprm, prm, core.barrier, wk, sig, fb, ib,
             tab.method, tab.n_stages, tab.error_order, tab.A, tab.B, tab.C, tab.E, tab.E3, tab.E5, tab.P, tab.D,
             tab.A_extra, tab.C_extra, float(opts.rtol), float(opts.atol), float(opts.max_step), bounded,
             lower * (1.0 - BOUND_EVENT_MARGIN), upper * (1.0 - BOUND_EVENT_MARGIN), float(opts.stall_step))
