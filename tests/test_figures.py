@@ -539,11 +539,15 @@ def test_write_report_draws_the_figure_itself_when_the_process_cannot(paper_run:
     fp = FigureProcess()
     os.kill(fp._proc.pid, signal.SIGKILL)
     fp._proc.join()
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    (killed / "figure.png.k3x9q1.tmp").write_bytes(b"half a PNG")  # what a child killed mid-write leaves
     try:
-        write_report(paper_run, tmp_path / "killed", late_after=2.0, figure_process=fp)
+        write_report(paper_run, killed, late_after=2.0, figure_process=fp)
     finally:
         fp.close()
-    assert np.array_equal(_pixels(reference / "figure.png"), _pixels(tmp_path / "killed" / "figure.png"))
+    assert np.array_equal(_pixels(reference / "figure.png"), _pixels(killed / "figure.png"))
+    assert not list(killed.glob("*.tmp"))  # nothing in the set that its manifest would not name
 
     unpicklable = dataclasses.replace(paper_run, meta={**paper_run.meta, "callback": lambda: None})
     fp = FigureProcess()

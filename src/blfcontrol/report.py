@@ -401,6 +401,9 @@ def write_report(
                 summary["scenario_file"] = "scenario.toml"
         summary["package_version"] = __version__
         if figure and not (drawing and figure_process.finished()):  # (drawn here if the process could not)
+            if figure_process is not None:  # a child killed inside atomic_write leaves its temporary file
+                for stale in out.glob("figure.*.*.tmp"):
+                    stale.unlink(missing_ok=True)
             draw_run_figure(*figure_job)
     except BaseException:
         if drawing:  # no file of the child's may land after the caller has rolled the folder back
