@@ -448,7 +448,7 @@ class FigureProcess:
 
         ctx = multiprocessing.get_context("fork")
         self._conn, child_end = ctx.Pipe()
-        self._proc = ctx.Process(target=_figure_child, args=(child_end, self._conn), daemon=True,
+        self._proc = ctx.Process(target=_figure_child, args=(child_end, self._conn, os.getpid()), daemon=True,
                                  name="blfcontrol-figure")
         self._proc.start()
         child_end.close()
@@ -513,10 +513,15 @@ class FigureProcess:
             self.stop()
 
 
-def _figure_child(conn: Any, parent_end: Any) -> None:  # noqa: ANN401
+def _figure_child(conn: Any, parent_end: Any, parent: int) -> None:  # noqa: ANN401
     """The figure process: import matplotlib at once, then draw the one job it is sent."""
     import signal
 
+    # killed with its parent (Linux's PR_SET_PDEATHSIG): a parent killed while this draws must not
+    # leave it writing into a staging folder a later run has cleared (atomic_write would re-create it)
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the parent had already gone
+        return
     parent_end.close()  # only the parent holds its end: the pipe closes when the parent ends
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command decides what a Ctrl-C means
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # close() may terminate it
