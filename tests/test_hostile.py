@@ -345,7 +345,7 @@ def test_api_arguments_of_the_wrong_type_get_the_packages_error() -> None:
         (lambda: bc.simulate(sc, fast="no"), "fast must be None, True or False, got 'no'"),  # ran as fast=True
         (lambda: bc.load_scenario(5), "named by a file path or a bundled name"),
         (lambda: bc.realtime(ctrl, torque_limit=[1, 2, 3]), r"torque_limit must be a number or one per joint \(2\)"),
-        (lambda: bc.realtime(object()), "realtime\\(\\) takes a BLFController"),
+        (lambda: bc.realtime(object()), "realtime\\(\\) takes an output-feedback controller"),
         (lambda: bc.realtime(ctrl, fast="yes"), "fast must be None, True or False"),
     ]
     for call, match in cases:

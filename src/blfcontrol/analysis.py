@@ -185,8 +185,32 @@ def compare_metrics(result: SimResult, *, transient_s: float) -> dict[str, Any]:
         "rms_torque": [float(v) for v in np.sqrt(np.mean(result.tau[late] ** 2, axis=0))],
         "n_crossings": len(crossings),
         "crossings": list(crossings),
+        "own_bound": own_bound_text(result),
+        "own_bound_crossings": own_bound_crossings(result),
         "transient_s": float(transient_s),
     }
+
+
+def own_bound_crossings(result: SimResult) -> int | None:
+    """How often ``e`` left the bound the run's controller promised (its funnel; for a constant
+    one, the scenario's bound, as ``n_crossings``); ``None`` if it promised none."""
+    g = result.meta.get("guarantee")
+    if not g:
+        return None
+    if "crossings" in g:  # a funnel's, counted when the result was made
+        return len(g["crossings"])
+    return len(result.meta.get("crossings", []))
+
+
+def own_bound_text(result: SimResult) -> str:
+    """The promised bound in words: ``"Delta"``, ``"rho(t): 7 -> 1.75 deg"`` or ``"none"``."""
+    g = result.guarantee
+    if g is None:
+        return "none"
+    if g.constant:
+        return "Delta"
+    r0, ri = np.rad2deg(g.rho_0), np.rad2deg(g.rho_inf)
+    return "rho(t): " + ", ".join(f"{a:.3g} -> {b:.3g} deg" for a, b in dict.fromkeys(zip(r0.tolist(), ri.tolist())))
 
 
 def check_claims(

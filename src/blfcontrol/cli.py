@@ -11,7 +11,6 @@ import math
 import os
 import signal
 import sys
-import time
 import warnings
 from contextlib import contextmanager, suppress
 from collections.abc import Iterator

@@ -148,7 +148,7 @@ def gain_conditions(scenario: Scenario) -> dict[str, Any]:
     e0 = np.asarray(scenario.e0)
     if not isinstance(ctrl, BLFController):
         conds.append({"name": "controller", "status": "not checked",
-                      "detail": f"{scenario.controller.label} is a baseline: Theorem 1 concerns the BLF controller"})
+                      "detail": f"{scenario.controller.label} is not the paper's controller: Theorem 1 concerns the BLF controller"})
         return out
     barrier = ctrl.barrier
     g0 = barrier.gain_at_zero()

@@ -32,7 +32,11 @@ def controller_data(result: SimResult) -> dict[str, Any]:
 
 
 def describe_controller(result: SimResult) -> str:
-    """What the run's controller is, from its resolved scenario (``""`` when not recorded)."""
+    """What the run's controller is: as its kind described itself (``meta["controller_description"]``),
+    or for a result saved before it did, from its resolved scenario (``""`` when not recorded)."""
+    said = result.meta.get("controller_description")
+    if isinstance(said, str):
+        return said
     c = controller_data(result)
     kind = c.get("type")
     if kind == "blf":

@@ -90,12 +90,20 @@ def realtime(controller: Any, *, adaptation: str = "stieltjes", filter_method: s
     from .controllers.base import OutputFeedbackController
     from .fast.realtime import CompiledRealtime
 
-    # (controllers.blf imports this module: a barrier-carrying output-feedback controller is one)
-    if not isinstance(controller, OutputFeedbackController) or getattr(controller, "barrier", None) is None:
-        raise ConfigurationError(f"realtime() takes a BLFController (scenario.build_controller()), got "
-                                 f"{type(controller).__name__}")
     if fast is not None and not isinstance(fast, (bool, np.bool_)):
         raise ConfigurationError(f"fast must be None, True or False, got {fast!r}")
+    # (controllers.blf imports this module: a barrier-carrying output-feedback controller is one)
+    if not isinstance(controller, OutputFeedbackController) or getattr(controller, "barrier", None) is None:
+        own = getattr(controller, "realtime", None)
+        if not isinstance(controller, OutputFeedbackController) or own is None:
+            raise ConfigurationError(
+                "realtime() takes an output-feedback controller (scenario.build_controller() of a 'blf', or a 'ppc' "
+                f"or 'funnel' with velocity = 'dirty_derivative'), got {type(controller).__name__}")
+        if fast:
+            raise ConfigurationError(f"the fast path does not apply to this controller: {type(controller).__name__} "
+                                     "has no compiled form")
+        rt = own()  # its own sampled-data form (NumPy)
+        return rt if torque_limit is None else SaturatedRealtime(rt, torque_limits(torque_limit, controller.n))
     limits = None if torque_limit is None else torque_limits(torque_limit, controller.n)  # before any compiling
     options = dict(adaptation=adaptation, filter_method=filter_method, strict=strict)
     why = why_no_core(controller)

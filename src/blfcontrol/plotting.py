@@ -44,7 +44,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 from .barriers import excursions
-from .labels import controller_data, degrees_text, describe_controller, run_labels
+from .labels import degrees_text, describe_controller, run_labels
 
 if TYPE_CHECKING:
     from .results import SimResult
@@ -112,7 +112,15 @@ def run_title(result: SimResult) -> str:
     desc = describe_controller(result)
     n_cross = len(_crossings(result))
     tail = f"; {n_cross} bound crossing{'s' if n_cross != 1 else ''} (×)" if n_cross else ""
-    second = "; ".join(x for x in (desc, _bound_text(result) + tail) if x)
+    g = result.guarantee
+    own = ""
+    if g is not None and not g.constant:  # a funnel of its own, inside the scenario's bound
+        r0, ri = np.rad2deg(g.rho_0), np.rad2deg(g.rho_inf)
+        pairs = list(dict.fromkeys(zip(r0.tolist(), ri.tolist())))
+        own = "; its funnel ρ(t): " + ", ".join(f"{a:.3g}° → {b:.3g}°" for a, b in pairs)
+    parts = [x for x in (desc, _bound_text(result) + own + tail) if x]
+    # one line if it fits the figure's width (~95 characters of the title font), else one each
+    second = "; ".join(parts) if sum(map(len, parts)) <= 95 else "\n".join(parts)
     return f"{who}\n{second}" if who else second
 
 
@@ -418,6 +426,11 @@ def plot_tracking_error(
     _curve(ax, t, e, color="C0", lw=1.0, label=rf"$e_{j}$")
     ax.axhline(up, color="C3", ls="--", lw=1.0, gid="bound")
     ax.axhline(-lo, color="C3", ls="--", lw=1.0, gid="bound")
+    funnel = result.funnel()
+    if funnel is not None:  # the controller's own bound (a funnel), inside the scenario's
+        r = np.rad2deg(funnel[:, joint])
+        _curve(ax, t, r, color="C2", ls="-.", lw=1.0, gid="funnel")
+        _curve(ax, t, -r, color="C2", ls="-.", lw=1.0, gid="funnel")
     k = _mark_peak(ax, t, e, "C0")
     tc, kc = _crossing_points(result, joint)
     if tc.size:
@@ -698,14 +711,16 @@ def plot_run(
                                 late_band_deg=late_band_deg)
             plot_torque(result, i, fig.add_subplot(gs[2, i]))
             plot_joint_positions(result, [i], fig.add_subplot(gs[3, i]))
-        if result.p <= _MAX_PANELS:  # one small panel an estimate: each its own scale and unit
+        if result.p == 0:  # a model-free controller estimates nothing: the bounds in use instead
+            plot_bound_ratio(result, list(range(n)), fig.add_subplot(gs[1, :]))
+        elif result.p <= _MAX_PANELS:  # one small panel an estimate: each its own scale and unit
             plot_parameter_panels(result, fig, gs[1, :])
         else:
             plot_parameter_error(result, fig.add_subplot(gs[1, :]))
         sat = bool(np.any(np.abs(result.tau_cmd) > result.torque_limit))
         src = _theta_source(result)
         true = ([Line2D([], [], label=r"true $\theta_j$" if src is None else src, **TRUE_VALUE)]
-                if result.p <= _MAX_PANELS else [])
+                if 0 < result.p <= _MAX_PANELS else [])
         handles = [Line2D([], [], color="C0", lw=1.0, label=r"$e_i$, $\tau_i$, $q_i$"),
                    Line2D([], [], color="k", ls=(0, (3, 3)), lw=0.9, label=r"$q_{d,i}$"),
                    *([Line2D([], [], color="0.55", ls="--", lw=0.8, label=r"$\tau_i$ commanded"),
@@ -713,6 +728,8 @@ def plot_run(
                    *true,
                    *_style_handles(bound=r"$\pm\Delta_i$ (bound)", limit=has_limit, crossings=crossed, bound_color="C3",
                                    band=late_band_deg if late_after is not None else None)]
+        if result.funnel() is not None:
+            handles.append(Line2D([], [], color="C2", ls="-.", lw=1.0, label=r"$\pm\rho_i(t)$ (its funnel)"))
     else:
         groups = _joint_groups(n)
         gs = (_fixed_grid(fig, 4, len(groups), (1, 1, 1, 0.8)) if fixed
@@ -721,7 +738,13 @@ def plot_run(
             plot_joint_positions(result, joints, fig.add_subplot(gs[0, g]))
             plot_bound_ratio(result, joints, fig.add_subplot(gs[1, g]))
             plot_torque_fraction(result, joints, fig.add_subplot(gs[2, g]))
-        plot_parameter_error(result, fig.add_subplot(gs[3, :]))
+        if result.p:
+            plot_parameter_error(result, fig.add_subplot(gs[3, :]))
+        else:  # a model-free controller estimates nothing
+            ax = fig.add_subplot(gs[3, :])
+            ax.axis("off")
+            ax.text(0.5, 0.5, f"{result.meta.get('controller', 'the controller')}: no parameter estimates",
+                    ha="center", va="center", transform=ax.transAxes)
         handles = [Line2D([], [], color=f"C{i % 10}", lw=1.5, label=f"joint {i + 1}") for i in range(n)]
         handles.append(Line2D([], [], color="k", ls=(0, (3, 3)), lw=0.9, label=r"$q_{d,i}$ (black, dashed)"))
         handles += _style_handles(bound=r"$e_i = \pm\Delta_i$ (bound)", limit=has_limit, crossings=crossed)
@@ -770,6 +793,10 @@ def plot_compare(results: list[SimResult], fig: Figure | None = None, *, title: 
             color = f"C{c % 10}"
             ratio = _signed_ratio(r)[:, i]
             _curve(ax_e, r.t, ratio, color=color, lw=1.0)
+            funnel = r.funnel()
+            if funnel is not None:  # the run's own bound (its funnel), on the same scale
+                for side, d in ((1.0, r.Delta_upper[i]), (-1.0, r.Delta_lower[i])):
+                    _curve(ax_e, r.t, side * funnel[:, i] / d, color=color, ls="-.", lw=0.8, gid="funnel")
             _curve(ax_t, r.t, r.tau[:, i], color=color, lw=1.0)
             _mark_peak(ax_e, r.t, ratio, color)
             _mark_peak(ax_t, r.t, r.tau[:, i], color)
@@ -812,6 +839,8 @@ def plot_compare(results: list[SimResult], fig: Figure | None = None, *, title: 
         for ax in (ax_e, ax_t):
             _style_time_axis(ax, np.array([t_all.min(), t_all.max()]))
     handles = [Line2D([], [], color=f"C{c % 10}", lw=1.5, label=lab) for c, lab in enumerate(labels)]
+    if any(r.funnel() is not None for r in results):
+        handles.append(Line2D([], [], color="0.3", ls="-.", lw=0.8, label=r"a run's funnel $\pm\rho_i(t)$"))
     handles += _style_handles(bound=r"bound $e_i = \pm\Delta_i$", limit=bool(np.isfinite(
         np.concatenate([r.torque_limit for r in results])).any()), crossings=any_cross, cross_color="0.2")
     if n % ncols:  # the empty cells of the last block hold the legend

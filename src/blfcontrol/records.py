@@ -18,7 +18,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from .barriers import bound_excess, bound_excess_kernel, crossing_message
-from .controllers.blf import BLFController
+from .controllers.guarantees import guarantee_crossings
 from .errors import BoundViolationError
 from .lyapunov import lyapunov_series
 from .results import SimResult
@@ -36,6 +36,7 @@ __all__ = [
     "output_grid",
     "run_meta",
     "status_bound_reached",
+    "status_funnel_reached",
     "status_interrupted",
     "status_nonfinite_loop",
     "status_nonfinite_plant",
@@ -94,6 +95,12 @@ def status_bound_reached(t: float, joint: int) -> str:
     """A continuous run stopped by the bound event; ``joint`` 1-based."""
     return (f"stopped at t = {t:.6g} s: |e_{joint}| reached the bound Delta "
             f"(to {BOUND_EVENT_MARGIN:g} relative; the barrier is undefined beyond it)")
+
+
+def status_funnel_reached(t: float, joint: int) -> str:
+    """A continuous run stopped by the event of its controller's funnel (a time-varying bound)."""
+    return (f"stopped at t = {t:.6g} s: |e_{joint}| reached the controller's funnel "
+            f"(to {BOUND_EVENT_MARGIN:g} relative; its law is undefined beyond it)")
 
 
 def status_stalled(t: float, steps: int, min_step: float, method: str) -> str:
@@ -245,7 +252,7 @@ def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq:
         q_d, dq_d = qd.q, qd.dq
     e = q_d - q if error is None else error
     lower, upper = scenario.bounds
-    if lyapunov is not None or isinstance(ctrl, BLFController):
+    if lyapunov is not None or getattr(ctrl, "has_lyapunov", False):
         # Eq. (Vl) is defined only inside the bound, and for the plant's parameters in force
         # (the same rows on both paths, whatever each computed there)
         if lyapunov is not None:  # computed by a compiled path, each row masked as it was logged
@@ -264,6 +271,11 @@ def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq:
     else:
         V = np.full(t.shape[0], np.nan)
     meta: dict[str, Any] = {}
+    guarantee = getattr(ctrl, "guarantee", None)
+    if guarantee is not None:  # what the controller promised, so a saved result still knows it
+        meta["guarantee"] = guarantee.describe()
+        if not guarantee.constant:  # a funnel: its own crossings (a constant one is the scenario's bound)
+            meta["guarantee"]["crossings"] = guarantee_crossings(guarantee, t, e)
     if not np.array_equal(lower, upper):
         meta["bound"] = {"lower_rad": [float(v) for v in lower], "upper_rad": [float(v) for v in upper]}
     return SimResult(
@@ -282,6 +294,7 @@ def run_meta(scenario: Scenario, status: str, crossings: list[dict[str, float]])
     meta = {
         "scenario": scenario.name,
         "controller": scenario.controller.label,
+        "controller_description": scenario.controller.describe(),  # what it is, in its kind's words
         "mode": scenario.mode,
         "status": status,
         "crossings": crossings,

@@ -672,4 +672,8 @@ def format_compare(rows: list[dict[str, Any]], labels: list[str] | None = None) 
                      for r, lab in zip(rows, labels))
     lines.append("crossings of the bound")
     lines.extend(f"{'  ' + lab:<{w0}}{r['n_crossings']:>10}" for r, lab in zip(rows, labels))
+    if any(r.get("own_bound") not in (None, "Delta") for r in rows):  # a controller with a funnel of its own
+        lines.append("crossings of its own bound (the bound it promises)")
+        lines.extend(f"{'  ' + lab:<{w0}}{'-' if r['own_bound_crossings'] is None else r['own_bound_crossings']:>10}"
+                     f"   {r['own_bound']}" for r, lab in zip(rows, labels))
     return "\n".join(lines)

@@ -142,6 +142,20 @@ class SimResult:
         return int(self.theta_hat.shape[1])
 
     @property
+    def guarantee(self) -> Any:
+        """What the run's controller promised about ``e`` (``meta["guarantee"]``, see
+        :mod:`blfcontrol.controllers.guarantees`): a constant bound, a funnel ``rho(t)``, or ``None``."""
+        from .controllers.guarantees import guarantee_from_meta
+
+        return guarantee_from_meta(self.meta.get("guarantee"))
+
+    def funnel(self) -> FloatArray | None:
+        """The controller's own time-varying bound ``rho_i(t)`` at the rows ``(N, n)`` [rad], or
+        ``None`` when it promises a constant bound (the scenario's) or none."""
+        g = self.guarantee
+        return None if g is None or g.constant else g.rho(self.t)
+
+    @property
     def Delta_lower(self) -> FloatArray:
         """``Delta_lower`` of the bound ``-Delta_lower < e < Delta_upper`` (``Delta`` unless asymmetric)."""
         b = self.meta.get("bound")

@@ -14,7 +14,7 @@ import os
 import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,7 +33,9 @@ from .barriers import (
 )
 from .controllers.baselines import DCALController, PDController
 from .controllers.blf import BLFController
+from .controllers.discretize import FILTER_METHODS
 from .controllers.equations import ADAPTATION_FORMS, check_sampled_options  # noqa: F401 -- ADAPTATION_FORMS re-exported
+from .controllers.kinds import CONTROLLER_KINDS, as_given, is_controller_spec
 from .disturbances import PayloadChange, TorqueDisturbance
 from .errors import ConfigurationError
 from .models.base import RobotModel
@@ -147,6 +149,8 @@ class BLFSpec:
         Name in tables and legends.
     """
 
+    kind: ClassVar[str] = "blf"  #: its name in files (controllers.kinds)
+
     barrier: Literal["log", "tan", "tan_scaled", "none"] | Barrier = "log"
     K: ArrayLike = 2.0
     k: ArrayLike = (80.0, 20.0)
@@ -172,10 +176,47 @@ class BLFSpec:
         """Whether the barrier enforces its bound (false for ``"none"``)."""
         return self.barrier.bounded if isinstance(self.barrier, Barrier) else self.barrier != "none"
 
-    @property
-    def kind(self) -> str:
-        """Controller family: ``"blf"``."""
-        return "blf"
+    def check_initial(self, e0: FloatArray, lower: FloatArray, upper: FloatArray) -> None:
+        """A bounded barrier starts inside its bound (Eq. (obj) at ``t = 0``)."""
+        if self.bounded:
+            check_inside_bound(np.asarray(e0), lower, upper)
+
+    def describe(self) -> str:
+        """What this controller is, for figure titles."""
+        if self.barrier == "none":
+            return "adaptive output feedback without a barrier (constant gain K/Δ²)"
+        if isinstance(self.barrier, Barrier):
+            return f"BLF adaptive output feedback, {type(self.barrier).__name__} barrier"
+        name = {"log": "log", "tan": "tangent, Eq. (Ketr)", "tan_scaled": "scaled tangent"}[self.barrier]
+        return f"BLF adaptive output feedback, {name} barrier"
+
+    def realtime_options(self) -> dict[str, Any]:
+        """What :meth:`BLFController.realtime` takes from this spec: the sampled-data forms."""
+        return {"adaptation": self.adaptation, "filter_method": self.filter_method}
+
+    @classmethod
+    def from_table(cls, t: Any, ctx: Any) -> BLFSpec:
+        """The spec from its ``[controller]`` table (see :mod:`blfcontrol.controllers.kinds`)."""
+        return cls(
+            barrier=t.string("barrier", default_of(cls, "barrier"), choices=BARRIERS),
+            K=t.numbers("K", default_of(cls, "K")),
+            k=t.numbers("k", required=True),
+            Gamma=ctx.gamma(),
+            theta_hat0=ctx.theta_hat0,
+            adaptation=t.string("adaptation", default_of(cls, "adaptation"), choices=ADAPTATION_FORMS),
+            filter_method=t.string("filter", default_of(cls, "filter_method"), choices=FILTER_METHODS),
+            label=t.string("label", ""),
+        )
+
+    def to_table(self) -> dict[str, Any]:
+        """Its ``[controller]`` table (without ``type``)."""
+        if not isinstance(self.barrier, str):
+            raise ConfigurationError(
+                f"a controller with a {type(self.barrier).__name__} barrier object cannot be written to a scenario "
+                "file (its barrier has no file form); name one of " + ", ".join(map(repr, BARRIERS)))
+        return {"label": self.label, "barrier": self.barrier, "K": as_given(self.K), "k": as_given(self.k),
+                "Gamma": np.asarray(self.Gamma, dtype=float).tolist(), "adaptation": self.adaptation,
+                "filter": self.filter_method}
 
     def make_barrier(self, Delta: FloatArray, lower: FloatArray | None = None,
                      upper: FloatArray | None = None) -> Barrier:
@@ -230,6 +271,8 @@ class BLFSpec:
 class DCALSpec:
     """Gains of the full-state DCAL baseline, :class:`~blfcontrol.controllers.baselines.DCALController`."""
 
+    kind: ClassVar[str] = "dcal"
+
     alpha: ArrayLike = 1.0
     K_p: ArrayLike = 100.0
     K_v: ArrayLike = 20.0
@@ -242,9 +285,19 @@ class DCALSpec:
         if not self.label:
             object.__setattr__(self, "label", default_of(DCALSpec, "label"))
 
-    @property
-    def kind(self) -> str:
-        return "dcal"
+    def describe(self) -> str:
+        return "DCAL, full-state feedback"
+
+    @classmethod
+    def from_table(cls, t: Any, ctx: Any) -> DCALSpec:
+        return cls(alpha=t.numbers("alpha", required=True), K_p=t.numbers("K_p", required=True),
+                   K_v=t.numbers("K_v", required=True), Gamma=ctx.gamma(),
+                   k_n=t.number("k_n", default_of(cls, "k_n")), theta_hat0=ctx.theta_hat0,
+                   label=t.string("label", ""))
+
+    def to_table(self) -> dict[str, Any]:
+        return {"label": self.label, "alpha": as_given(self.alpha), "K_p": as_given(self.K_p),
+                "K_v": as_given(self.K_v), "k_n": float(self.k_n), "Gamma": np.asarray(self.Gamma, dtype=float).tolist()}
 
     def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray,
               lower: FloatArray | None = None, upper: FloatArray | None = None) -> DCALController:
@@ -259,6 +312,8 @@ class DCALSpec:
 class PDSpec:
     """Gains of the full-state PD baseline, :class:`~blfcontrol.controllers.baselines.PDController`."""
 
+    kind: ClassVar[str] = "pd"
+
     K_p: ArrayLike = 100.0
     K_d: ArrayLike = 20.0
     theta_0: ArrayLike | None = None
@@ -269,8 +324,20 @@ class PDSpec:
             object.__setattr__(self, "label", default_of(PDSpec, "label"))
 
     @property
-    def kind(self) -> str:
-        return "pd"
+    def theta_hat0(self) -> ArrayLike | None:
+        """The fixed compensation's parameters, which a file gives as ``initial.theta_hat``."""
+        return self.theta_0
+
+    def describe(self) -> str:
+        return "PD with fixed desired compensation, full-state feedback"
+
+    @classmethod
+    def from_table(cls, t: Any, ctx: Any) -> PDSpec:
+        return cls(K_p=t.numbers("K_p", required=True), K_d=t.numbers("K_d", required=True),
+                   theta_0=ctx.theta_hat0, label=t.string("label", ""))
+
+    def to_table(self) -> dict[str, Any]:
+        return {"label": self.label, "K_p": as_given(self.K_p), "K_d": as_given(self.K_d)}
 
     def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray,
               lower: FloatArray | None = None, upper: FloatArray | None = None) -> PDController:
@@ -281,7 +348,8 @@ class PDSpec:
         return dataclasses.replace(self, **changes)
 
 
-ControllerSpec = BLFSpec | DCALSpec | PDSpec
+#: A spec of a registered controller kind (:mod:`blfcontrol.controllers.kinds`).
+ControllerSpec = Any
 
 
 #: Largest sizes a scenario may ask for (checked on construction, before anything is allocated):
@@ -434,12 +502,14 @@ class Scenario:
             object.__setattr__(self, "Delta_upper", None)
         object.__setattr__(self, "e0", vector("e0", self.e0, n))
         object.__setattr__(self, "dq0", vector("dq0", self.dq0, n))
-        if not isinstance(self.controller, (BLFSpec, DCALSpec, PDSpec)):
+        if not is_controller_spec(self.controller):
             raise ConfigurationError(
-                f"controller must be a BLFSpec, DCALSpec or PDSpec, got {type(self.controller).__name__}"
+                f"controller must be the spec of a registered controller kind ({', '.join(CONTROLLER_KINDS)}: "
+                f"BLFSpec, DCALSpec, PDSpec, PPCSpec, FunnelSpec), got {type(self.controller).__name__}"
             )
-        if isinstance(self.controller, BLFSpec) and self.controller.bounded:
-            check_inside_bound(np.asarray(self.e0), *self.bounds)
+        check_initial = getattr(self.controller, "check_initial", None)
+        if check_initial is not None:  # a start the controller refuses (outside its bound or funnel)
+            check_initial(np.asarray(self.e0), *self.bounds)
         dur = finite_scalar("duration", self.duration, positive=True)
         object.__setattr__(self, "duration", dur)
         if self.fault_mode not in FAULT_MODES:

@@ -26,20 +26,15 @@ import numpy as np
 from .bundled import BUNDLED_DIR, bundled_names
 from .actuators import IdealActuator, TorqueSaturation
 from .disturbances import PayloadChange, TorqueDisturbance
-from .controllers.discretize import FILTER_METHODS
-from .controllers.equations import ADAPTATION_FORMS
+from .controllers.kinds import CONTROLLER_KINDS, controller_kind
 from .errors import ConfigurationError
 from .models.base import RobotModel
 from .models.two_link import PAPER_THETA, TwoLinkArm
 from .scenario import (
-    BARRIERS,
     FAULT_MODES,
     MODES,
     PLANTS,
-    BLFSpec,
     ControllerSpec,
-    DCALSpec,
-    PDSpec,
     Scenario,
     SolverOptions,
     default_of,
@@ -436,29 +431,23 @@ def _gamma(t: _Table, robot: RobotModel, traj: Trajectory, horizon: float) -> An
     return t.numbers("Gamma", required=True)
 
 
+class _ControllerContext:
+    """What a controller kind's ``from_table`` may need of the scenario besides its own table."""
+
+    def __init__(self, t: _Table, theta_hat0: Any, robot: RobotModel, traj: Trajectory, horizon: float) -> None:
+        self.theta_hat0, self.robot, self.trajectory, self.horizon = theta_hat0, robot, traj, horizon
+        self._t = t
+
+    def gamma(self) -> Any:
+        """``Gamma`` as given, or from ``Gamma_normalized`` (see :func:`_gamma`)."""
+        return _gamma(self._t, self.robot, self.trajectory, self.horizon)
+
+
 def _controller(t: _Table, theta_hat0: Any, robot: RobotModel, traj: Trajectory, horizon: float) -> ControllerSpec:
-    kind = t.string("type", "blf", choices=("blf", "dcal", "pd"))
-    label = t.string("label", "")
-    if kind == "blf":
-        spec: ControllerSpec = BLFSpec(
-            barrier=t.string("barrier", default_of(BLFSpec, "barrier"), choices=BARRIERS),  # type: ignore[arg-type]
-            K=t.numbers("K", default_of(BLFSpec, "K")),
-            k=t.numbers("k", required=True),
-            Gamma=_gamma(t, robot, traj, horizon),
-            theta_hat0=theta_hat0,
-            adaptation=t.string("adaptation", default_of(BLFSpec, "adaptation"), choices=ADAPTATION_FORMS),  # type: ignore[arg-type]
-            filter_method=t.string("filter", default_of(BLFSpec, "filter_method"), choices=FILTER_METHODS),  # type: ignore[arg-type]
-            label=label,
-        )
-    elif kind == "dcal":
-        spec = DCALSpec(
-            alpha=t.numbers("alpha", required=True), K_p=t.numbers("K_p", required=True),
-            K_v=t.numbers("K_v", required=True), Gamma=_gamma(t, robot, traj, horizon),
-            k_n=t.number("k_n", default_of(DCALSpec, "k_n")), theta_hat0=theta_hat0, label=label,
-        )
-    else:
-        spec = PDSpec(K_p=t.numbers("K_p", required=True), K_d=t.numbers("K_d", required=True),
-                      theta_0=theta_hat0, label=label)
+    """The spec of a ``[controller]`` table: its ``type`` names a registered kind
+    (:data:`~blfcontrol.controllers.kinds.CONTROLLER_KINDS`), which reads the rest."""
+    kind = t.string("type", "blf", choices=tuple(CONTROLLER_KINDS))
+    spec = controller_kind(kind).from_table(t, _ControllerContext(t, theta_hat0, robot, traj, horizon))
     t.done()
     return spec
 
@@ -917,19 +906,7 @@ def _gains(x: Any) -> float | list[float]:
 
 
 def _controller_dict(spec: ControllerSpec) -> dict[str, Any]:
-    if isinstance(spec, BLFSpec):
-        if not isinstance(spec.barrier, str):
-            raise ConfigurationError(
-                f"a controller with a {type(spec.barrier).__name__} barrier object cannot be written to a scenario "
-                "file (its barrier has no file form); name one of " + ", ".join(map(repr, BARRIERS)))
-        return {"type": "blf", "label": spec.label, "barrier": spec.barrier, "K": _gains(spec.K),
-                "k": _gains(spec.k), "Gamma": np.asarray(spec.Gamma, dtype=float).tolist(),
-                "adaptation": spec.adaptation, "filter": spec.filter_method}
-    if isinstance(spec, DCALSpec):
-        return {"type": "dcal", "label": spec.label, "alpha": _gains(spec.alpha), "K_p": _gains(spec.K_p),
-                "K_v": _gains(spec.K_v), "k_n": float(spec.k_n),
-                "Gamma": np.asarray(spec.Gamma, dtype=float).tolist()}
-    return {"type": "pd", "label": spec.label, "K_p": _gains(spec.K_p), "K_d": _gains(spec.K_d)}
+    return {"type": spec.kind, **spec.to_table()}
 
 
 def _robot_dict(robot: RobotModel) -> dict[str, Any]:
@@ -988,7 +965,7 @@ def _bound_dict(sc: Scenario) -> dict[str, Any]:
 def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
     """The canonical file form of ``sc`` (radians), which :func:`scenario_from_dict` reads back."""
     spec = sc.controller
-    th0 = spec.theta_0 if isinstance(spec, PDSpec) else spec.theta_hat0
+    th0 = getattr(spec, "theta_hat0", None)  # the kinds that adapt or compensate (initial.theta_hat)
     out: dict[str, Any] = {
         "name": sc.name,
         "duration_s": float(sc.duration),

@@ -39,7 +39,6 @@ from . import cold_run
 from .analysis import figure_keys, summarize
 from .barriers import bound_excess
 from .controllers.base import FullStateController
-from .controllers.blf import BLFController
 from .disturbances import Schedule
 from .errors import (
     BoundViolationError,
@@ -61,6 +60,7 @@ from .records import (
     output_grid,
     run_meta,
     status_bound_reached,
+    status_funnel_reached,
     status_interrupted,
     status_nonfinite_loop,
     status_nonfinite_plant,
@@ -191,8 +191,9 @@ class _NoStart(Exception):  # noqa: N818 -- a signal inside _simulate_continuous
     """The right-hand side is not finite at a segment's start: no step can start from there."""
 
 
-def _has_barrier(ctrl: object) -> bool:
-    return isinstance(ctrl, BLFController) and ctrl.barrier.bounded
+def _guarantee(ctrl: object) -> Any:
+    """The bound the controller keeps ``e`` inside (asked of it), or ``None``."""
+    return getattr(ctrl, "guarantee", None)
 
 
 def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, ctrl: Any) -> SimResult:
@@ -203,7 +204,8 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
     lower, upper = scenario.bounds
     T = float(scenario.duration)
     full_state = isinstance(ctrl, FullStateController)
-    terminal = _has_barrier(ctrl)
+    guarantee = _guarantee(ctrl)
+    terminal = guarantee is not None  # its law is undefined beyond its bound: the run stops just inside it
 
     q0, dq0 = scenario.initial_state()
     x = np.concatenate([q0, dq0, ctrl.initial_state(0.0, q0)])
@@ -258,8 +260,13 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
             return dX
 
         def make_event(i: int) -> Callable[[float, FloatArray], float]:
-            def bound_event(t: float, X: FloatArray) -> float:
-                return float(-bound_excess(traj(t).q[i] - X[i], lower_event[i], upper_event[i]))
+            if guarantee.constant:  # the barrier's (the scenario's) bound
+                def bound_event(t: float, X: FloatArray) -> float:
+                    return float(-bound_excess(traj(t).q[i] - X[i], lower_event[i], upper_event[i]))
+            else:  # a funnel: its width at t
+                def bound_event(t: float, X: FloatArray) -> float:
+                    r = float(guarantee.rho(t)[i]) * (1.0 - BOUND_EVENT_MARGIN)
+                    return float(r - abs(traj(t).q[i] - X[i]))
 
             bound_event.terminal = True  # type: ignore[attr-defined]
             bound_event.direction = -1  # type: ignore[attr-defined]
@@ -322,7 +329,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
             ts.append(np.array([te]))
             Xs.append(ye[None, :])
             crossings.append({"joint": j + 1, "t": te, "t_end": te, "peak_rad": 0.0, "peak_deg": 0.0})
-            status = status_bound_reached(te, j + 1)
+            status = status_bound_reached(te, j + 1) if guarantee.constant else status_funnel_reached(te, j + 1)
             break
         x = sol.y[:, -1]
     with Assembling() as asm:  # an interrupt from here on keeps the finished run (see Assembling)
@@ -331,7 +338,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
         if t_out.size == 0:
             raise SimulationError(f"the run could not start: {status}")
         result = _collect_continuous(scenario, ctrl, t_out, X_out)
-        if not terminal:
+        if not (terminal and guarantee.constant):  # the scenario's bound, unless the run stopped just inside it
             crossings = excursions(result.t, result.e, lower, upper)
             if crossings and scenario.strict:
                 c = crossings[0]
@@ -407,12 +414,10 @@ def _collect_continuous(scenario: Scenario, ctrl, t: FloatArray, X: FloatArray) 
 # -- sampled data -------------------------------------------------------------------------------
 def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctrl: Any) -> SimResult:
     full_state = isinstance(ctrl, FullStateController)
-    if isinstance(ctrl, BLFController):
-        spec = scenario.controller
-        rt = ctrl.realtime(adaptation=spec.adaptation, filter_method=spec.filter_method,  # type: ignore[union-attr]
-                           strict=False, fast=False)
-    else:
-        rt = ctrl.realtime()
+    options = getattr(scenario.controller, "realtime_options", dict)()  # the kind's sampled-data forms
+    if getattr(ctrl, "barrier", None) is not None:  # the paper's controller: its NumPy form on this path
+        options |= {"strict": False, "fast": False}
+    rt = ctrl.realtime(**options)
     n = scenario.n
     Ts = scenario.sample_period
     n_samples = scenario.n_samples
@@ -467,7 +472,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctr
             tau = act.apply_sampled(tau_cmd, tau_prev, Ts if j else 0.0) if j else act.apply_sampled(tau_cmd, tau_cmd, 0.0)
             tau_prev = tau
             if j % log_every == 0 or j == n_samples:  # the scenario's log_rows
-                s = rt.signals() if started else _idle_signals(ctrl, scenario.trajectory(t).q - q)
+                s = rt.signals() if started else ctrl.idle_signals(scenario.trajectory(t).q - q)
                 _log_row(L, li, t, q, dq, s | {"tau_cmd": tau_cmd}, tau)
                 li += 1
             if j == n_samples:
@@ -485,7 +490,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctr
     with Assembling() as asm:  # an interrupt from here on keeps the finished run (see Assembling)
         if li == 0:  # stopped before the first row: keep the plant's initial state, a result is never empty
             t0 = 0.0
-            _log_row(L, 0, t0, q, dq, _idle_signals(ctrl, scenario.trajectory(t0).q - q), np.zeros(n))
+            _log_row(L, 0, t0, q, dq, ctrl.idle_signals(scenario.trajectory(t0).q - q), np.zeros(n))
             li = 1
         n_rec = li
         result = make_result(
@@ -514,15 +519,3 @@ def _log_row(L: dict[str, FloatArray], i: int, t: float, q: FloatArray, dq: Floa
     L["q"][i], L["dq"][i] = q, dq
     L["e_f"][i], L["K_e"][i], L["theta_hat"][i] = s["e_f"], s["K_e"], s["theta_hat"]
     L["tau_cmd"][i], L["tau"][i] = s["tau_cmd"], tau
-
-
-def _idle_signals(ctrl, e: FloatArray) -> dict[str, FloatArray]:
-    """What a controller that has not started yet (no reading accepted) shows: its initial
-    estimate, no filter output, no command; the barrier gain of the true error."""
-    n = e.shape[0]
-    K_e = ctrl.barrier.safe_gain(e) if isinstance(ctrl, BLFController) else np.zeros(n)
-    th0 = getattr(ctrl, "theta_hat0", None)
-    if th0 is None:
-        th0 = getattr(getattr(ctrl, "spec", None), "theta_hat0", np.zeros(len(ctrl.parameter_names)))
-    return {"e_f": np.zeros(n), "K_e": np.asarray(K_e, float), "theta_hat": np.asarray(th0, float),
-            "tau_cmd": np.zeros(n)}

@@ -12,7 +12,7 @@ and receives ``dq`` explicitly, so the difference is visible in its type and sig
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -74,6 +74,22 @@ class _ControllerBase(ABC):
     def parameter_names(self) -> tuple[str, ...]:
         """Names of the adapted parameters (empty for a non-adaptive controller)."""
         return ()
+
+    #: What the controller keeps ``e = q_d - q`` inside (a
+    #: :mod:`~blfcontrol.controllers.guarantees` bound, constant or time-varying), or ``None``: it
+    #: promises no bound. Results, figures and the bound event of a continuous run ask this.
+    guarantee: Any = None
+    #: Whether Eq. (Vl), the paper's Lyapunov function, is computed along its runs.
+    has_lyapunov = False
+
+    def idle_signals(self, e: FloatArray) -> dict[str, FloatArray]:
+        """What the controller shows before it has started (no reading accepted yet): no filter
+        output, no command, its initial estimate; ``e`` the true error."""
+        n = e.shape[0]
+        th0 = getattr(self, "theta_hat0", None)
+        if th0 is None:
+            th0 = np.zeros(len(self.parameter_names))
+        return {"e_f": np.zeros(n), "K_e": np.zeros(n), "theta_hat": np.asarray(th0, float), "tau_cmd": np.zeros(n)}
 
 
 class OutputFeedbackController(_ControllerBase):

@@ -42,6 +42,7 @@ from .._validate import spd_matrix, state, vector
 from ..barriers import AsymmetricLogBarrier, Barrier, LogBarrier, check_barrier
 from ..errors import ConfigurationError, GainConditionWarning
 from ..trajectories import Trajectory
+from .guarantees import ConstantBound
 from .base import ControllerOutput, OutputFeedbackController, RealtimeController, RegressorModel
 from .equations import (
     ADAPTATION_FORMS,
@@ -143,6 +144,19 @@ class BLFController(OutputFeedbackController):
     #: This class's equations have a compiled form (:mod:`blfcontrol.controllers.blf_core`); a
     #: subclass that changes them must not inherit it (see :func:`~blfcontrol._kernel_records.own_kernel`).
     kernel: ClassVar[int | None] = 0
+    #: Eq. (Vl) is computed along its runs.
+    has_lyapunov: ClassVar[bool] = True
+
+    @property
+    def guarantee(self) -> ConstantBound | None:
+        """The barrier's bound, ``-Delta_lower < e < Delta_upper`` (Eq. (obj)), or ``None`` for the
+        no-barrier gain (it promises nothing)."""
+        b = self.barrier
+        return ConstantBound(b.lower, b.upper) if b.bounded else None
+
+    def idle_signals(self, e: FloatArray) -> dict[str, FloatArray]:
+        """Before it starts: as the base class, with the barrier gain of the true error."""
+        return super().idle_signals(e) | {"K_e": np.asarray(self.barrier.safe_gain(e), float)}
 
     def __post_init__(self) -> None:
         n, p = self.model.n, self.model.p

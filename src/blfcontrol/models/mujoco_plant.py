@@ -64,7 +64,7 @@ def mjcf_from_arm(arm: PinocchioArm, *, torque_limit: ArrayLike | None = None, t
     # the geoms' radius: 2 % of the arm's reach (its joints' offsets end to end), 5 mm to 5 cm
     reach = sum(float(np.linalg.norm(model.jointPlacements[i].translation)) for i in range(1, model.njoints))
     radius = float(np.clip(0.02 * reach, 0.005, 0.05))
-    look = f'contype="0" conaffinity="0" group="1" rgba="0.55 0.6 0.7 1"'
+    look = 'contype="0" conaffinity="0" group="1" rgba="0.55 0.6 0.7 1"'
 
     def geoms(i: int, pad: str) -> list[str]:
         out = []
