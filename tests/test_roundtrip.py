@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 
 import blfcontrol as bc
 from blfcontrol.errors import ConfigurationError
+from blfcontrol.models.mujoco_plant import bundled_mjcf
 from blfcontrol.models.urdf import BUNDLED_ARMS, PinocchioArm, bundled_arm, example_robot_data_path
 from blfcontrol.scenario import BARRIERS, SOLVER_METHODS, SIZE_LIMITS
 from blfcontrol.sensors import EncoderFault
@@ -110,7 +111,7 @@ def scenarios(draw: st.DrawFn, robots: list[Any]) -> bc.Scenario:
         traj = bc.SepticWaypoints(waypoints=np.asarray(draw(vec(m * n, st.floats(-2, 2)))).reshape(m, n),
                                   times=np.concatenate([[draw(st.floats(0, 1))], gaps]).cumsum())
     Delta = np.asarray(draw(vec(n, st.floats(1e-3, 0.5))))
-    kind = draw(st.sampled_from(["blf", "blf", "dcal", "pd"]))
+    kind = draw(st.sampled_from(["blf", "blf", "dcal", "pd", "ppc", "funnel"]))
     th0 = draw(st.one_of(st.none(), vec(p)))
     lower = upper = None
     if kind == "blf":
@@ -125,10 +126,31 @@ def scenarios(draw: st.DrawFn, robots: list[Any]) -> bc.Scenario:
     elif kind == "dcal":
         ctrl = bc.DCALSpec(alpha=draw(gains(n)), K_p=draw(gains(n)), K_v=draw(gains(n)), Gamma=draw(gamma(p)),
                            k_n=draw(st.floats(0, 10)), theta_hat0=th0, label=draw(labels))
-    else:
+    elif kind == "pd":
         ctrl = bc.PDSpec(K_p=draw(gains(n)), K_d=draw(gains(n)), theta_0=th0, label=draw(labels))
+    else:  # the rivals: a funnel given or from the bound, its end inside its start
+        if draw(st.booleans()):
+            lower, upper = Delta, np.asarray(draw(vec(n, st.floats(1e-3, 0.5))))
+            Delta = None
+        start = draw(st.one_of(st.none(), vec(n, st.floats(1e-3, 0.5))))
+        width = np.minimum(lower, upper) if Delta is None else Delta
+        ref = width if start is None else np.asarray(start)
+        end = draw(st.one_of(st.none(), st.builds(lambda f: (np.asarray(f) * ref).tolist(), vec(n, st.floats(0.01, 1)))))
+        v0 = draw(gains(n, st.floats(1e-2, 50)))
+        v_end = (np.asarray(v0) * draw(st.floats(0.01, 1))).tolist() if np.ndim(v0) else float(v0) * draw(st.floats(0.01, 1))
+        common = {"rate": draw(gains(n, st.floats(0, 5))), "rate_v": draw(gains(n, st.floats(0, 5))),
+                  "velocity": draw(st.sampled_from(["dirty_derivative", "state"])),
+                  "bandwidth": draw(st.floats(1, 1e4)), "label": draw(labels)}
+        if kind == "ppc":
+            ctrl = bc.PPCSpec(k_1=draw(gains(n)), k_2=draw(gains(n)), rho_0=start, rho_inf=end, rho_v_0=v0,
+                              rho_v_inf=v_end, **common)
+        else:
+            ctrl = bc.FunnelSpec(varsigma_0=draw(gains(n)), varsigma_1=draw(gains(n)), psi_0=start, psi_inf=end,
+                                 psi_v_0=v0, psi_v_inf=v_end, **common)
     lo = Delta if lower is None else lower
     up = Delta if upper is None else upper
+    if kind in ("ppc", "funnel"):  # inside the (symmetric) funnel as well as the bound
+        lo = up = np.minimum(np.minimum(lo, up), np.inf if start is None else np.asarray(start))
     frac = np.asarray(draw(vec(n, st.floats(-0.99, 0.99))))
     e0 = np.where(frac < 0, frac * lo, frac * up)  # strictly inside the bound
     mode = draw(st.sampled_from(["continuous", "sampled"]))
@@ -140,7 +162,7 @@ def scenarios(draw: st.DrawFn, robots: list[Any]) -> bc.Scenario:
         kw |= {"plant": plant, "substeps": draw(st.integers(1, 20)), "fault_mode": draw(st.sampled_from(["stop", "safe"]))}
         if plant == "mujoco" and robot.n == 7 and robot.locked_joints[-2:] == BUNDLED_ARMS["panda"]["locked"] \
                 and draw(st.booleans()):
-            kw["mjcf"] = bc.models.mujoco_plant.bundled_mjcf("panda_independent")
+            kw["mjcf"] = bundled_mjcf("panda_independent")
         faults = tuple(EncoderFault(joint=draw(st.integers(1, n)), kind=draw(st.sampled_from(["dropout", "stuck"])),
                                     start=s, end=s + draw(st.one_of(st.just(np.inf), st.floats(0.01, 5))))
                        for s in draw(st.lists(st.floats(0, 10), max_size=2)))

@@ -34,6 +34,8 @@ CONTROLLER_KINDS: dict[str, tuple[str, str]] = {
     "blf": ("blfcontrol.scenario", "BLFSpec"),
     "dcal": ("blfcontrol.scenario", "DCALSpec"),
     "pd": ("blfcontrol.scenario", "PDSpec"),
+    "ppc": ("blfcontrol.controllers.ppc", "PPCSpec"),
+    "funnel": ("blfcontrol.controllers.funnel", "FunnelSpec"),
 }
 
 

@@ -1,0 +1,249 @@
+"""The two rivals the paper names for a-priori error bounds: prescribed performance control
+(Bechlioulis & Rovithakis 2014) and funnel control (Hackl et al. 2013), with the velocity from a
+dirty derivative of the position or from the plant.
+
+Mathematics first (each law on a case worked by hand, the filter's exact step), then the claims
+their papers prove (the funnel held with the ideal velocity), then the interfaces (every path,
+files, results, figures, errors).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import blfcontrol as bc
+from blfcontrol.controllers.funnel import FunnelLaw, funnel_gain
+from blfcontrol.controllers.guarantees import ConstantBound, ExponentialFunnel, guarantee_from_meta
+from blfcontrol.controllers.kinds import CONTROLLER_KINDS, controller_kind
+from blfcontrol.controllers.ppc import PPCLaw, transformed_error
+from blfcontrol.controllers.velocity import (
+    DirtyDerivativeFeedback,
+    DirtyDerivativeRealtime,
+    StateFeedback,
+    dirty_derivative_step,
+)
+from blfcontrol.scenario_file import scenario_from_dict, scenario_to_dict
+
+
+class _Hold:
+    """A desired motion that stays at ``q_d`` (with a given ``dq_d``): the hand cases' reference."""
+
+    def __init__(self, q_d: list[float], dq_d: list[float]) -> None:
+        self.q_d, self.dq_d = np.asarray(q_d, float), np.asarray(dq_d, float)
+        self.n = self.q_d.size
+
+    def __call__(self, t: float) -> bc.DesiredMotion:
+        z = np.zeros(self.n)
+        return bc.DesiredMotion(self.q_d.copy(), self.dq_d.copy(), z, z.copy())
+
+
+def _constant(width: float, n: int = 1) -> ExponentialFunnel:
+    return ExponentialFunnel(np.full(n, width), np.full(n, width), np.zeros(n))
+
+
+# -- the mathematics ----------------------------------------------------------------------------
+def test_transformed_error_is_the_papers_and_held_beyond_the_funnel() -> None:
+    xi = np.linspace(-0.99, 0.99, 41)
+    # T(xi) = ln((1 + xi) / (1 - xi)), written out; 2 artanh is the same function (rounding only)
+    np.testing.assert_allclose(transformed_error(xi), np.log((1 + xi) / (1 - xi)), rtol=1e-14, atol=1e-15)
+    held = transformed_error(0.999)
+    assert transformed_error(1.5) == held and transformed_error(-7.0) == -held  # never NaN, never inf
+    assert transformed_error(0.0) == 0.0
+
+
+def test_ppc_law_on_a_hand_worked_case() -> None:
+    """rho_1 = 0.1 rad, rho_2 = 2 rad/s (constant). Put q - q_d = 0.1 tanh(1/2): then T(xi_1) = 1 and
+    alpha_1 = -k_1. Put v = alpha_1 + 2 tanh(1): then T(xi_2) = 2 and tau = -2 k_2."""
+    k_1, k_2 = 3.0, 7.0
+    law = PPCLaw(trajectory=_Hold([0.4], [0.0]), k_1=k_1, k_2=k_2, rho_1=_constant(0.1), rho_2=_constant(2.0))
+    e = np.array([-0.1 * math.tanh(0.5)])  # e = q_d - q
+    v = np.array([-k_1 + 2.0 * math.tanh(1.0)])
+    np.testing.assert_allclose(law.torque(0.3, e, v, np.zeros(1)), [-2.0 * k_2], rtol=1e-14)
+    # a joint behind its target (e > 0) at rest is pushed forward
+    assert law.torque(0.0, np.array([0.05]), np.zeros(1), np.zeros(1))[0] > 0
+
+
+def test_funnel_law_on_a_hand_worked_case() -> None:
+    """psi_0 = 0.1 rad, psi_1 = 1 rad/s; e_H = q - q_d = -0.05, de_H = v - dq_d = 0.5:
+    k_0 = varsigma_0 / 0.05 = 20, k_1 = varsigma_1 / 0.5 = 4, tau = -k_0^2 e_H - k_1 de_H = 20 - 2 = 18."""
+    law = FunnelLaw(trajectory=_Hold([0.0], [0.3]), varsigma_0=1.0, varsigma_1=2.0,
+                    psi_0=_constant(0.1), psi_1=_constant(1.0))
+    e, v, dq_d = np.array([0.05]), np.array([0.8]), np.array([0.3])
+    k_0, k_1 = law.gains(0.0, e, v, dq_d)
+    np.testing.assert_allclose([k_0[0], k_1[0]], [20.0, 4.0], rtol=1e-14)
+    np.testing.assert_allclose(law.torque(0.0, e, v, dq_d), [18.0], rtol=1e-14)
+    # beyond the funnel the gain is held at its value at 0.999 psi (finite, positive)
+    assert funnel_gain(1.0, 0.1, 0.5) == funnel_gain(1.0, 0.1, 0.0999) > 0
+
+
+def test_exponential_funnel_is_the_performance_function() -> None:
+    f = ExponentialFunnel([0.2, 0.1], [0.05, 0.1], [2.0, 0.0])
+    t = np.array([0.0, 0.5, 10.0])
+    expect = np.array([[0.2, 0.1], [0.15 * math.exp(-1.0) + 0.05, 0.1], [0.15 * math.exp(-20.0) + 0.05, 0.1]])
+    np.testing.assert_allclose(f.rho(t), expect, rtol=1e-15)
+    # its derivative is the derivative (central difference: error O(h^2) ~ 1e-10 here)
+    h = 1e-5
+    np.testing.assert_allclose(f.rho_dot(0.5), (f.rho(0.5 + h) - f.rho(0.5 - h)) / (2 * h), rtol=1e-8, atol=1e-12)
+    with pytest.raises(bc.ConfigurationError, match=r"rho_inf\[1\] = 0.3 is wider than rho_0\[1\]"):
+        ExponentialFunnel([0.2], [0.3], [1.0])
+    assert guarantee_from_meta(f.describe()).describe() == f.describe()
+    c = ConstantBound([0.1, 0.2], [0.1, 0.3])
+    assert guarantee_from_meta(c.describe()).describe() == c.describe()
+
+
+def test_dirty_derivative_step_is_the_filters_exact_solution() -> None:
+    omega, q_held, z0, T = 40.0, np.array([0.3, -1.0]), np.array([0.0, 0.5]), 0.013
+    sol = solve_ivp(lambda t, z: omega * (q_held - z), (0.0, T), z0, method="DOP853", rtol=1e-13, atol=1e-15)
+    # the integrator's own tolerance (rtol 1e-13) bounds the difference
+    np.testing.assert_allclose(dirty_derivative_step(z0, q_held, omega, T), sol.y[:, -1], rtol=1e-11, atol=1e-13)
+
+
+def test_sampled_dirty_derivative_of_a_ramp_settles_where_the_recursion_says() -> None:
+    """Readings q_j = a j T: the exact step gives d_{j+1} = a T + exp(-omega T) d_j for d = q - z,
+    so v_hat settles at omega a T / (1 - exp(-omega T)), which tends to a as T -> 0."""
+    a, omega, T = 0.7, 50.0, 1e-3
+    law = PPCLaw(trajectory=_Hold([0.0], [0.0]), k_1=1.0, k_2=1.0, rho_1=_constant(1e3), rho_2=_constant(1e3))
+    rt = DirtyDerivativeRealtime(DirtyDerivativeFeedback(law, omega))
+    rt.reset(0.0, [0.0])
+    for j in range(1, 2001):  # 40 time constants: the start's transient is exp(-100) of it
+        rt.step(j * T, [a * j * T])
+    z = rt._st["z"]
+    v_hat = omega * (a * 2000 * T - z[0])
+    expect = omega * a * T / (1.0 - math.exp(-omega * T))
+    assert v_hat == pytest.approx(expect, rel=1e-12)
+    # x / (1 - exp(-x)) = 1 + x/2 + x^2/12 + O(x^4): a lag of first order in omega T (x = 0.05 here)
+    x = omega * T
+    assert expect / a - 1.0 == pytest.approx(x / 2 + x * x / 12, rel=1e-3)
+
+
+# -- the papers' claims ---------------------------------------------------------------------------
+@pytest.mark.parametrize("spec", [bc.PPCSpec(velocity="state"), bc.FunnelSpec(velocity="state")],
+                         ids=["ppc", "funnel"])
+def test_the_funnel_holds_with_the_ideal_velocity(spec) -> None:  # noqa: ANN001
+    """What each paper proves: from a start inside both funnels, with the plant's velocity, the
+    error stays inside rho(t) for all t (continuous time, the paper's arm and trajectory)."""
+    sc = bc.paper_scenario().replace(controller=spec, duration=20.0)
+    r = bc.simulate(sc)
+    assert r.completed, r.status
+    rho = r.funnel()
+    assert rho is not None and r.meta["guarantee"]["crossings"] == []
+    ratio = float((np.abs(r.e) / rho).max())
+    assert ratio < 0.99, ratio  # inside with margin, on every logged row
+    # and the funnel narrows to a quarter of the bound: the late error is inside that
+    assert np.abs(r.e[r.t >= 15.0]).max() < 0.25 * sc.Delta.min() * 1.01
+
+
+def test_a_run_that_reaches_its_funnel_stops_and_says_so() -> None:
+    """A funnel narrowed too fast for gains this small: the law is undefined past its funnel, so the
+    continuous run stops at it and says which joint and when."""
+    spec = bc.PPCSpec(velocity="state", k_1=0.05, k_2=0.05, rate=20.0, rho_inf=np.deg2rad(0.05))
+    r = bc.simulate(bc.paper_scenario().replace(controller=spec, duration=5.0))
+    assert not r.completed and "reached the controller's funnel" in r.status
+    te = r.t[-1]
+    rho_end = r.funnel()[-1]
+    assert np.isclose(np.abs(r.e[-1]), rho_end * (1 - bc.simulate.__globals__["BOUND_EVENT_MARGIN"]), rtol=1e-6).any()
+    assert te < 5.0
+
+
+# -- every path ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("kind", ["ppc", "funnel"])
+@pytest.mark.parametrize("velocity", ["dirty_derivative", "state"])
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_every_mode_runs_and_keeps_the_bound(kind: str, velocity: str, mode: str) -> None:
+    spec = controller_kind(kind)(velocity=velocity)
+    sc = bc.paper_scenario().replace(controller=spec, mode=mode, duration=6.0)
+    r = bc.simulate(sc)
+    assert r.completed, r.status
+    assert r.meta["path"] == "reference" and "no compiled form" in r.meta["path_reason"]
+    assert r.meta["crossings"] == [] and r.meta["guarantee"]["crossings"] == []
+    assert r.p == 0 and np.isnan(r.lyapunov).all()  # no estimates, no Eq. (Vl)
+    assert r.meta["controller_description"].startswith({"ppc": "prescribed performance", "funnel": "funnel"}[kind])
+    want = isinstance(sc.build_controller(), StateFeedback)
+    assert want == (velocity == "state")
+
+
+def test_realtime_steps_as_the_sampled_run() -> None:
+    """``bc.realtime`` of a rival is its sampled-data form: stepped against the arm (the same RK4
+    with the torque held), it commands what the sampled run logged, to the last bit."""
+    sc = bc.paper_scenario().replace(controller=bc.FunnelSpec(), mode="sampled", duration=0.5)
+    r = bc.simulate(sc)
+    ctrl = bc.realtime(sc.build_controller(), torque_limit=sc.torque_limit())
+    from blfcontrol.plants import make_plant
+
+    plant = make_plant(sc)
+    q, dq = sc.initial_state()
+    plant.reset(q, dq)
+    ctrl.reset(0.0, q)
+    Ts = sc.sample_period
+    taus = []
+    for j in range(sc.n_samples + 1):
+        tau = ctrl.step(j * Ts, q)
+        taus.append(ctrl.signals()["tau_cmd"])
+        q, dq = plant.advance(j * Ts, Ts, tau)
+    np.testing.assert_array_equal(np.array(taus)[:: sc.log_every], r.tau_cmd)
+    with pytest.raises(bc.ConfigurationError, match="no compiled form"):
+        bc.realtime(sc.build_controller(), fast=True)
+    state_fb = sc.replace(controller=bc.FunnelSpec(velocity="state")).build_controller()
+    with pytest.raises(bc.ConfigurationError, match="output-feedback controller"):
+        bc.realtime(state_fb)  # it needs dq: not a RealtimeController
+
+
+def test_a_start_outside_the_funnel_is_refused_naming_the_key() -> None:
+    with pytest.raises(bc.ConfigurationError, match=r"rho_0: the initial error of joint 1.*2.9 deg.*rho_0\[1\] = 2 deg"):
+        bc.paper_scenario().replace(controller=bc.PPCSpec(rho_0=np.deg2rad(2.0)))
+    # the velocity error's funnel, at the run's start: v(0) = 0 but alpha_1(0) = k_1 T(2.9/7) = 5 * 0.8816 = 4.408 rad/s
+    tight = bc.paper_scenario().replace(controller=bc.PPCSpec(rho_v_0=1e-3, rho_v_inf=1e-3), duration=1.0)
+    with pytest.raises(bc.ConfigurationError, match=r"velocity error .* joint 1 is 4.408.*rho_v_0 = 0.001; widen rho_v_0"):
+        bc.simulate(tight)
+    r = bc.simulate(tight.replace(mode="sampled"))  # a sampled controller that cannot start: a status, no run
+    assert not r.completed and "could not start" in r.status and "widen rho_v_0" in r.status
+
+
+# -- files, registry, results, figures ----------------------------------------------------------
+def test_every_registered_kind_reads_and_writes_its_own_table() -> None:
+    base = scenario_to_dict(bc.paper_scenario())
+    for kind in CONTROLLER_KINDS:
+        cls = controller_kind(kind)
+        assert cls.kind == kind
+        data = dict(base)
+        if kind in ("dcal", "pd"):
+            spec = cls(K_p=50.0, **({"K_d": 10.0} if kind == "pd" else {"alpha": 1.0, "K_v": 5.0}))
+        else:
+            spec = cls()
+        data["controller"] = {"type": kind, **spec.to_table()}
+        back = scenario_from_dict(data)[0].controller
+        assert type(back) is cls and back.to_table() == spec.to_table()
+
+
+def test_the_rivals_file_and_an_unknown_key() -> None:
+    scs = bc.load_scenarios("rivals")
+    assert [sc.controller.kind for sc in scs] == ["blf", "ppc", "funnel", "blf"]
+    sampled = bc.load_scenarios("rivals_sampled")
+    assert all(sc.mode == "sampled" and sc.sensor.counts_per_rev == 65536 for sc in sampled)
+    data = tomllib.loads(bc.dump_scenario(scs[1]))
+    data["controller"]["rho_0_dge"] = 3.0
+    with pytest.raises(bc.ConfigurationError, match=r"controller.rho_0_dge: unknown key; this table takes .*k_1"):
+        scenario_from_dict(data)
+    data["controller"].pop("rho_0_dge")
+    data["controller"]["velocity"] = "observer"
+    with pytest.raises(bc.ConfigurationError, match=r"controller.velocity: 'observer' is not one of 'dirty_derivative'"):
+        scenario_from_dict(data)
+
+
+def test_a_saved_result_keeps_its_funnel_and_the_figure_draws_it(tmp_path) -> None:  # noqa: ANN001
+    sc = bc.paper_scenario().replace(controller=bc.PPCSpec(), duration=3.0)
+    r = bc.simulate(sc)
+    r.save(tmp_path / "r.npz")
+    back = bc.load_result(tmp_path / "r.npz")
+    np.testing.assert_array_equal(back.funnel(), r.funnel())
+    from blfcontrol.plotting import offscreen_figure, plot_run, run_figsize
+
+    fig = plot_run(back, offscreen_figure(run_figsize(back)))
+    funnels = [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_gid() == "funnel"]
+    assert len(funnels) == 2 * sc.n  # +-rho_i(t) on each joint's error panel
+    assert "prescribed performance control" in fig.get_suptitle()
