@@ -94,25 +94,15 @@ def _finish_writing():  # noqa: ANN202
     """Hold Ctrl-C (and SIGTERM) off while the outputs are written: an interrupt then lands after
     the write, which is finished or rolled back as a whole, never left half done. One that came
     during a write that finished ends the command as interrupted, saying the outputs are whole."""
-    pending: list[int] = []
+    from ._interrupts import HeldInterrupts
 
-    def defer(signum, frame) -> None:  # noqa: ANN001
-        pending.append(signum)
-
-    try:
-        old = {sig: signal.signal(sig, defer) for sig in (signal.SIGINT, signal.SIGTERM)}
-    except ValueError:  # not the main thread: signals go elsewhere, nothing to hold off
-        yield
-        return
+    held = HeldInterrupts()
     written = False
-    try:
+    with held:  # (not the main thread: signals go elsewhere, nothing to hold off)
         yield
         written = True
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
-        if pending and written:  # (a write that failed raises its own error, which goes on)
-            raise _WrittenThenInterrupted(pending[0])
+    if held.pending and written:  # (a write that failed raises its own error, which goes on)
+        raise _WrittenThenInterrupted(held.pending[0])
 
 
 #: Set when SIGTERM stopped a run (the exit code is then 143, not Ctrl-C's 130).

@@ -18,6 +18,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from .barriers import bound_excess, bound_excess_kernel, crossing_message
+from ._interrupts import HeldInterrupts
 from .controllers.guarantees import guarantee_crossings
 from .errors import BoundViolationError
 from .lyapunov import lyapunov_series
@@ -316,36 +317,26 @@ class Assembling:
     that carries the finished run in ``.result`` (the command line writes it; a Python caller
     stops as usual). Without it, an interrupt in the last moments of a long run lost all of it."""
 
-    SIGNALS = ("SIGINT", "SIGTERM")
-
     def __init__(self) -> None:
         self.result: SimResult | None = None
-        self._old: dict[int, Any] = {}
-        self._got: list[int] = []
+        self._held = HeldInterrupts()
 
     def __enter__(self) -> Assembling:
-        import signal
-        import threading
-
-        if threading.current_thread() is threading.main_thread():
-            for name in self.SIGNALS:
-                sig = getattr(signal, name)
-                self._old[sig] = signal.signal(sig, lambda signum, frame: self._got.append(signum))
+        self._held.__enter__()
         return self
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         import signal
 
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        if not self._got or exc_type is not None or self.result is None:
-            for sig in dict.fromkeys(self._got):
-                signal.raise_signal(sig)  # as if it had come now
+        held = self._held
+        held.__exit__()
+        if not held.pending or exc_type is not None or self.result is None:
+            held.deliver()  # as if they had come now
             return
-        handler = self._old.get(self._got[0], signal.default_int_handler)
+        handler = held.previous.get(held.pending[0], signal.default_int_handler)
         try:
             if callable(handler):
-                handler(self._got[0], None)  # the caller's own reaction (e.g. the CLI's SIGTERM)
+                handler(held.pending[0], None)  # the caller's own reaction (e.g. the CLI's SIGTERM)
             raise KeyboardInterrupt
         except KeyboardInterrupt as interrupt:
             interrupt.result = self.result  # type: ignore[attr-defined]

@@ -240,28 +240,14 @@ def held_interrupts() -> Iterator[None]:
     """Hold Ctrl-C and SIGTERM off for the block (the last writes of a finished job), then deliver
     them as they came, to the handlers that were in place: an interrupt then never lands inside
     the block (inside an import of a C extension it aborted the process)."""
-    import signal
-    import threading
+    from ._interrupts import HeldInterrupts
 
-    if threading.current_thread() is not threading.main_thread():  # signals go to the main thread
-        yield
-        return
-    pending: list[int] = []
-    old = {sig: signal.signal(sig, lambda signum, frame: pending.append(signum))
-           for sig in (signal.SIGINT, signal.SIGTERM)}
+    held = HeldInterrupts()
     try:
-        yield
+        with held:
+            yield
     finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
-        raised: BaseException | None = None
-        for sig in dict.fromkeys(pending):  # each to its handler, even when an earlier one raised
-            try:
-                signal.raise_signal(sig)
-            except BaseException as exc:  # noqa: BLE001 - raised again below, the first one
-                raised = raised or exc
-        if raised is not None:
-            raise raised
+        held.deliver()  # each to its handler, even when an earlier one raised
 
 
 @contextlib.contextmanager

@@ -30,6 +30,7 @@ try:
 except ImportError:  # exported from SciPy 1.12 on; before, it is only in a private module
     ODEintWarning = Warning
 
+from .._interrupts import HeldInterrupts
 from .._kernel_records import borrowed, borrowed_fields, copy_into, pack_structs, struct_class, struct_views
 from ..actuators import kernel_limits
 from ..barriers import bound_excess, bound_excess_kernel
@@ -446,38 +447,24 @@ class _Interrupt:
     caller's handlers are back and each signal that came is raised again, so the caller sees it
     as it would have (a ``KeyboardInterrupt``, the CLI's SIGTERM handler), after the rows are kept."""
 
-    SIGNALS = ("SIGINT", "SIGTERM")
-
     def __init__(self) -> None:
         self.flag = np.zeros(2)  # [interrupted, the right-hand side was not finite (set by lsoda_rhs)]
-        self._old: dict[int, object] = {}
-        self._got: list[int] = []
+        self._held = HeldInterrupts(on_signal=self._handler)
 
     @property
     def hit(self) -> bool:
         return bool(self.flag[0])
 
     def __enter__(self):  # noqa: ANN204
-        import signal
-        import threading
-
-        if threading.current_thread() is threading.main_thread():
-            for name in self.SIGNALS:
-                sig = getattr(signal, name)
-                self._old[sig] = signal.signal(sig, self._handler)
+        self._held.__enter__()
         return self
 
-    def _handler(self, signum, frame) -> None:  # noqa: ANN001
+    def _handler(self, signum: int) -> None:
         self.flag[0] = 1.0
-        self._got.append(signum)
 
     def __exit__(self, *exc) -> None:  # noqa: ANN002
-        import signal
-
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        for sig in dict.fromkeys(self._got):
-            signal.raise_signal(sig)
+        self._held.__exit__()
+        self._held.deliver()
 
 
 def _lsoda(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_ev, upper_ev, progress, T):  # noqa: ANN001, ANN202, PLR0913, C901
