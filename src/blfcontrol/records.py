@@ -8,6 +8,8 @@ the same result object, the same messages and the same records by construction.
 
 from __future__ import annotations
 
+from enum import IntEnum
+
 import math
 
 from typing import TYPE_CHECKING, Any
@@ -92,6 +94,21 @@ def cuts_on_grid(cuts: list[float], t_grid: FloatArray) -> list[float]:
 
 
 # -- status messages (one wording for both paths) ------------------------------------------------
+class Outcome(IntEnum):
+    """How a loop ended: one code for every path (the compiled loops return it as an int, read
+    from the module-level ints below; the messages are the ``status_*`` functions')."""
+
+    COMPLETED = 0
+    BOUND_REACHED = 1  #: continuous: the bound (or funnel) event; sampled, strict: the true error crossed
+    SOLVER_FAILED = 2  #: the solver gave up (its step fell below its floor, or its own error)
+    STALLED = 3  #: the solver crawled (see SolverOptions.stall_step)
+    NONFINITE = 4  #: the state left the reals (the plant's, or the closed loop's)
+    READING_REJECTED = 5  #: sampled, fault_mode = "stop": the controller rejected a reading
+    COULD_NOT_START = 6  #: sampled: the first accepted reading is outside the bound
+    PAUSED = 7  #: a compiled call handed the run back to its caller, to go on (chunks, a caller's plant)
+    INTERRUPTED = 8  #: Ctrl-C or SIGTERM stopped the run (a result's outcome, never a loop's return)
+
+
 def status_bound_reached(t: float, joint: int) -> str:
     """A continuous run stopped by the bound event; ``joint`` 1-based."""
     return (f"stopped at t = {t:.6g} s: |e_{joint}| reached the bound Delta "
@@ -290,10 +307,12 @@ def make_result(scenario: Scenario, ctrl: Any, t: FloatArray, q: FloatArray, dq:
     )
 
 
-def run_meta(scenario: Scenario, status: str, crossings: list[dict[str, float]]) -> dict[str, Any]:
-    """The metadata every result carries."""
+def run_meta(scenario: Scenario, status: str, crossings: list[dict[str, float]], outcome: Outcome) -> dict[str, Any]:
+    """The metadata every result carries: ``status`` in words, ``outcome`` its
+    :class:`Outcome` (``meta["outcome"]``: the member's name in lower case, the same on every path)."""
     meta = {
         "scenario": scenario.name,
+        "outcome": Outcome(outcome).name.lower(),
         "controller": scenario.controller.label,
         "controller_description": scenario.controller.describe(),  # what it is, in its kind's words
         "mode": scenario.mode,

@@ -54,6 +54,7 @@ from .plants import make_plant
 from .records import (
     BOUND_EVENT_MARGIN,
     Assembling,
+    Outcome,
     CrossingTracker,
     cuts_on_grid,
     make_result,
@@ -223,6 +224,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
     nfev = 0
     nonfinite_at = [math.nan]
     status = "completed"
+    outcome = Outcome.COMPLETED
     crossings: list[dict[str, float]] = []
     for a, b in zip(cuts[:-1], cuts[1:]):
         mid = 0.5 * (a + b)
@@ -290,7 +292,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
             nfev += 1
             ts.append(np.array([a]))
             Xs.append(x[None, :])
-            status = status_nonfinite_loop(a, a)
+            status, outcome = status_nonfinite_loop(a, a), Outcome.NONFINITE
             break
         except KeyboardInterrupt:
             # Ctrl-C: solve_ivp returns nothing, but the steps it accepted in this segment are in
@@ -299,7 +301,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
                 keep_t = np.asarray(stall.accepted_t)
                 ts.append(keep_t)
                 Xs.append(np.asarray(stall.accepted_X))
-            status = status_interrupted(float(ts[-1][-1]) if ts and ts[-1].size else a)
+            status, outcome = status_interrupted(float(ts[-1][-1]) if ts and ts[-1].size else a), Outcome.INTERRUPTED
             break
         nfev += int(sol.nfev)
         # solve_ivp leaves t and y as empty lists when it failed before the first output time
@@ -317,11 +319,11 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
                 Xs.append(stall.X_last[None, :])
                 t_end = stall.times[-1]
             if stall.t_stall is not None:
-                status = status_stalled(t_end, opts.stall_steps, opts.stall_step, opts.method)
+                status, outcome = status_stalled(t_end, opts.stall_steps, opts.stall_step, opts.method), Outcome.STALLED
             elif not math.isnan(nonfinite_at[0]):
-                status = status_nonfinite_loop(t_end, nonfinite_at[0])
+                status, outcome = status_nonfinite_loop(t_end, nonfinite_at[0]), Outcome.NONFINITE
             else:
-                status = status_solver_failed(t_end, sol.message)
+                status, outcome = status_solver_failed(t_end, sol.message), Outcome.SOLVER_FAILED
             break
         if sol.status == 1:
             j = min(range(n), key=lambda i: sol.t_events[i][0] if sol.t_events[i].size else np.inf)
@@ -330,6 +332,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
             Xs.append(ye[None, :])
             crossings.append({"joint": j + 1, "t": te, "t_end": te, "peak_rad": 0.0, "peak_deg": 0.0})
             status = status_bound_reached(te, j + 1) if guarantee.constant else status_funnel_reached(te, j + 1)
+            outcome = Outcome.BOUND_REACHED
             break
         x = sol.y[:, -1]
     with Assembling() as asm:  # an interrupt from here on keeps the finished run (see Assembling)
@@ -347,7 +350,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
                 )
         elif crossings and scenario.strict:
             raise BoundViolationError(status + " (strict mode)")
-        result.meta.update(run_meta(scenario, status, crossings))
+        result.meta.update(run_meta(scenario, status, crossings, outcome))
         result.meta["solver"] = {"method": opts.method, "rtol": opts.rtol, "atol": opts.atol,
                                  "max_step": float(opts.max_step), "nfev": nfev, "path": "reference"}
         asm.result = result
@@ -438,6 +441,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctr
     tau_prev = np.zeros(n)
     report_every = max(1, n_samples // 200)
     status = "completed"
+    outcome = Outcome.COMPLETED
     li = 0
     last_j = 0
     started = False
@@ -457,6 +461,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctr
                     except ConfigurationError as exc:  # a reading outside the bound: it cannot start
                         faults.append({"t": t, "message": str(exc)})
                         status = f"stopped at t = {t:.6g} s: the controller could not start: {exc}"
+                        outcome = Outcome.COULD_NOT_START
                         break
                     started = True
                 tau_cmd = rt.step(t, y, dq) if full_state else rt.step(t, y)  # type: ignore[call-arg]
@@ -464,7 +469,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctr
                 # the controller rejected the reading and kept its state as it was
                 faults.append({"t": t, "message": str(exc)})
                 if scenario.fault_mode == "stop":
-                    status = f"stopped at t = {t:.6g} s: {exc}"
+                    status, outcome = f"stopped at t = {t:.6g} s: {exc}", Outcome.READING_REJECTED
                     break
                 # safe mode: hold the last command for this sample (zero torque before the first one)
                 tau_cmd = tau_cmd_prev
@@ -480,13 +485,13 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctr
             # hold tau over [t, t + Ts) (zero-order hold); the plant splits at disturbance switches
             q, dq = plant.advance(t, Ts, tau)
             if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
-                status = status_nonfinite_plant(t + Ts)
+                status, outcome = status_nonfinite_plant(t + Ts), Outcome.NONFINITE
                 break
             if progress is not None and j % report_every == 0:
                 progress(j / n_samples)
     except KeyboardInterrupt:
         # Ctrl-C: keep what was simulated; the caller decides what to do with it
-        status = status_interrupted(L["t"][li - 1] if li else 0.0)
+        status, outcome = status_interrupted(L["t"][li - 1] if li else 0.0), Outcome.INTERRUPTED
     with Assembling() as asm:  # an interrupt from here on keeps the finished run (see Assembling)
         if li == 0:  # stopped before the first row: keep the plant's initial state, a result is never empty
             t0 = 0.0
@@ -497,7 +502,7 @@ def _simulate_sampled(scenario: Scenario, progress: ProgressCallback | None, ctr
             scenario, ctrl, L["t"][:n_rec], L["q"][:n_rec], L["dq"][:n_rec], L["e_f"][:n_rec], L["K_e"][:n_rec],
             L["theta_hat"][:n_rec], L["tau_cmd"][:n_rec], L["tau"][:n_rec],
         )
-        result.meta.update(run_meta(scenario, status, tracker.records))
+        result.meta.update(run_meta(scenario, status, tracker.records, outcome))
         result.meta["faults"] = faults
         result.meta["sampling"] = {
             "plant": scenario.plant,

@@ -54,6 +54,7 @@ from ..models import kernels as model_kernels
 from ..records import (
     BOUND_EVENT_MARGIN,
     Assembling,
+    Outcome,
     column_block,
     cuts_on_grid,
     inside_bound_value_kernel,
@@ -71,6 +72,11 @@ from ..trajectories import desired_motion_kernel
 from . import sundials
 
 __all__ = ["simulate_continuous"]
+
+#: The outcomes as the compiled loops return them (module ints: constants to Numba).
+COMPLETED, BOUND_REACHED, SOLVER_FAILED, STALLED, NONFINITE, PAUSED = (
+    int(o) for o in (Outcome.COMPLETED, Outcome.BOUND_REACHED, Outcome.SOLVER_FAILED, Outcome.STALLED,
+                     Outcome.NONFINITE, Outcome.PAUSED))
 
 
 #: Scratch of one right-hand-side evaluation, and the model's packed parameters (``m``) that
@@ -174,12 +180,12 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
               rtol, atol, max_step, barrier, lower_ev, upper_ev, stall_step):
     """Integrate over the segments ``[cuts[s], cuts[s+1]]`` (plant ``seg_theta[s]``, external
     torque ``seg_dist[s]``) and fill ``X_out`` at ``t_grid``. Returns ``(rows, nfev, t_stop,
-    status)``: status 0 completed, 1 bound reached, 2 step too small, 3 stalled (the last
-    ``stall_steps`` accepted steps averaged less than ``stall_step``), 4 step too small after
-    non-finite values; for status >= 1 the state at ``t_stop`` is in ``X_out[rows - 1]``. A fifth
+    status)``, an :class:`~blfcontrol.records.Outcome`: COMPLETED, BOUND_REACHED, SOLVER_FAILED (step too
+    small), STALLED (the last ``stall_steps`` accepted steps averaged less than ``stall_step``),
+    NONFINITE (step too small after non-finite values); for an outcome other than COMPLETED the state at ``t_stop`` is in ``X_out[rows - 1]``. A fifth
     value is the joint (0-based) whose bound event stopped the run, -1 otherwise.
 
-    Status 5: paused at the first accepted step at or past ``t_pause``; ``ist`` (a struct
+    PAUSED: paused at the first accepted step at or past ``t_pause``; ``ist`` (a struct
     :data:`Integration`, ``ring`` the stall test's times) then holds everything a further call
     needs to go on exactly as if it had not paused. ``ist.rows``, ``ist.t`` and ``ist.status`` are
     written on every return, so a caller interrupted right after the call still knows them."""
@@ -227,18 +233,18 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
             t = ta
             if h_abs < 0.0:  # a non-finite derivative at the start: stop there, as the library methods do
                 copy_into(X_out[gi], x)
-                return _stop(ist, gi + 1, nfev, t, 4, -1)
+                return _stop(ist, gi + 1, nfev, t, NONFINITE, -1)
             if barrier:
                 bound_margins(t, x, tkind, tprm, lower_ev, upper_ev, wk.Q, g_old)
         fresh = True
         while t < tb:
             if t >= t_pause:  # pause between two accepted steps: nothing of the step sequence changes
                 ist.segment[0], ist.in_segment[0], ist.t[0], ist.h_abs[0] = sgi, 1, t, h_abs
-                ist.rows[0], ist.nfev[0], ist.accepted[0], ist.nonfinite[0], ist.status[0] = gi, nfev, n_acc, nonfinite, 5
+                ist.rows[0], ist.nfev[0], ist.accepted[0], ist.nonfinite[0], ist.status[0] = gi, nfev, n_acc, nonfinite, PAUSED
                 copy_into(ist.x, x)
                 copy_into(ist.f, f)
                 copy_into(ist.g_old, g_old)
-                return gi, nfev, t, 5, -1
+                return gi, nfev, t, PAUSED, -1
             # scipy.integrate._ivp.rk.RungeKutta._step_impl
             min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
             if h_abs > max_step:
@@ -249,7 +255,7 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
             while True:
                 if h_abs < min_step:
                     copy_into(X_out[gi], x)
-                    return _stop(ist, gi + 1, nfev, t, 4 if nonfinite else 2, -1)
+                    return _stop(ist, gi + 1, nfev, t, NONFINITE if nonfinite else SOLVER_FAILED, -1)
                 t_new = t + h_abs
                 if t_new - tb > 0.0:
                     t_new = tb
@@ -310,7 +316,7 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
                 for i in range(nj):  # the joint whose event fired, the first of them at hi
                     if active[i] and (joint < 0 or g_mid[i] < g_mid[joint]):
                         joint = i
-                return _stop(ist, gi + 1, nfev, hi, 1, joint)
+                return _stop(ist, gi + 1, nfev, hi, BOUND_REACHED, joint)
             while gi < n_grid and t_grid[gi] <= t_new:
                 dense_eval(method, t, h, x, F, t_grid[gi], X_out[gi])
                 gi += 1
@@ -323,9 +329,9 @@ def integrate(ist, ew, ring, t_pause, cuts, seg_theta, seg_dist, t_grid, X_out, 
             n_acc += 1
             if n_acc > stall_steps and t - ring[n_acc % (stall_steps + 1)] < stall_steps * stall_step:
                 copy_into(X_out[gi], x)
-                return _stop(ist, gi + 1, nfev, t, 3, -1)
+                return _stop(ist, gi + 1, nfev, t, STALLED, -1)
         sgi += 1
-    return _stop(ist, gi, nfev, np.nan, 0, -1)
+    return _stop(ist, gi, nfev, np.nan, COMPLETED, -1)
 
 
 @njit(cache=True, error_model="numpy")  # x / 0 is inf, as in NumPy (the reference), not an exception
@@ -505,7 +511,7 @@ def _lsoda(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
                                X, args, tkind, tprm, wk, dx, rtol, atol, hmax,
                                mxstep, opts, bounded, lower_ev, upper_ev, progress, T, box, sub, per_call)
     except KeyboardInterrupt:  # raised again on leaving (see _Interrupt): the rows kept are box's
-        return box[0], box[1], box[2], 5, -1, True, None
+        return box[0], box[1], box[2], PAUSED, -1, True, None
 
 
 def _step_limit(interval, opts):  # noqa: ANN001, ANN202
@@ -586,7 +592,7 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
             nfev += 1
             if not np.isfinite(f(x, t_now)).all():  # no step can start (e.g. dq0 = 1e300; odeint's failure
                 X[rows] = x  # then leaves nothing to locate an event in): stop here, as the other methods do
-                return rows + 1, nfev, t_now, 4, -1, False, None
+                return rows + 1, nfev, t_now, NONFINITE, -1, False, None
             last = int(np.searchsorted(t_grid, tb, side="right"))  # the grid rows up to tb
             while True:
                 upto = min(last, rows + per_call)
@@ -636,22 +642,22 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                                               failed_at)
                         if found is not None:
                             t_stop, joint, extra = found
-                            return r + 1, nfev + extra, t_stop, 1, joint, False, None
+                            return r + 1, nfev + extra, t_stop, BOUND_REACHED, joint, False, None
                 j = _stall_row(t_grid, row_steps, rows, rows + k, opts.stall_steps, opts.stall_step)
                 if j >= 0:  # stalled at row j: the rows after it are dropped, the stop state is row j's
                     X[j + 1] = X[j]
-                    return j + 2, nfev, float(t_grid[j]), 3, -1, False, None
+                    return j + 2, nfev, float(t_grid[j]), STALLED, -1, False, None
                 rows += k
                 box[:] = [rows, nfev, float(t_grid[rows - 1])]
                 if stop.hit:
-                    return rows, nfev, float(t_grid[rows - 1]), 5, -1, True, None
+                    return rows, nfev, float(t_grid[rows - 1]), PAUSED, -1, True, None
                 if not ok:
                     X[rows] = X[rows - 1]
                     if "xcess work" in info["message"]:  # more steps between two rows than the stall rate allows
-                        return rows + 1, nfev, float(t_grid[rows - 1]), 3, -1, False, None
+                        return rows + 1, nfev, float(t_grid[rows - 1]), STALLED, -1, False, None
                     if nonfinite:
-                        return rows + 1, nfev, float(t_grid[rows - 1]), 4, -1, False, None
-                    return rows + 1, nfev, float(t_fail), 2, -1, False, f"LSODA: {info['message']}"
+                        return rows + 1, nfev, float(t_grid[rows - 1]), NONFINITE, -1, False, None
+                    return rows + 1, nfev, float(t_fail), SOLVER_FAILED, -1, False, f"LSODA: {info['message']}"
                 steps += int(nst[-1]) if nst.size else 0
                 x, t_now = Y[-1].copy(), float(times[-1])
                 if progress is not None:
@@ -660,7 +666,7 @@ def _lsoda_segments(x, t_now, rows, nfev, steps, row_steps, g_old, g, cuts, seg_
                     break
     if progress is not None:
         progress(1.0)
-    return rows, nfev, np.nan, 0, -1, False, None
+    return rows, nfev, np.nan, COMPLETED, -1, False, None
 
 
 def at_event_bound(t, x, tkind, tprm, lower_ev, upper_ev, Q, g):  # noqa: ANN001, ANN201
@@ -925,17 +931,17 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
         if flag == sundials.CV_ROOT_RETURN:
             bound_margins(t_reached, X[r], tkind, tprm, lower_ev, upper_ev, Q, g)
             joint = int(np.argmin(np.where(cv.roots_found(), g, np.inf)))
-            return r + 1, nfev + cv.counts()[1], t_reached, 1, joint, False, None
+            return r + 1, nfev + cv.counts()[1], t_reached, BOUND_REACHED, joint, False, None
         if flag >= 0:
             return None
         X[r] = cv.x  # CVODE leaves the state of the last step it reached
         total = nfev + cv.counts()[1]
         if flag == sundials.CV_TOO_MUCH_WORK:  # more steps between two rows than the stall rate allows
-            return r + 1, total, t_reached, 3, -1, False, None
+            return r + 1, total, t_reached, STALLED, -1, False, None
         name = cv.flag_name(flag)
         if "RHSFUNC" in name or not np.all(np.isfinite(cv.x)):
-            return r + 1, total, t_reached, 4, -1, False, None
-        return r + 1, total, t_reached, 2, -1, False, f"CVODE: {name}"
+            return r + 1, total, t_reached, NONFINITE, -1, False, None
+        return r + 1, total, t_reached, SOLVER_FAILED, -1, False, f"CVODE: {name}"
 
     box = [None]  # what the run returns; set before a held signal is raised again on leaving
 
@@ -954,13 +960,13 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
                 j = _stall_row(t_grid, row_steps, rows, r, opts.stall_steps, opts.stall_step)
                 if j >= 0:  # stalled at row j: the rows after it are dropped, the stop state is row j's
                     X[j + 1] = X[j]
-                    return j + 2, nfev + cv.counts()[1], float(t_grid[j]), 3, -1, False, None
+                    return j + 2, nfev + cv.counts()[1], float(t_grid[j]), STALLED, -1, False, None
                 end = stopped(cv, r, flag, float(state[0]), nfev)
                 if end is not None:
                     return end
                 rows = r
                 if stop.hit:
-                    return rows, nfev + cv.counts()[1], float(t_grid[rows - 1]), 5, -1, True, None
+                    return rows, nfev + cv.counts()[1], float(t_grid[rows - 1]), PAUSED, -1, True, None
                 if progress is not None:
                     progress(min(float(t_grid[rows - 1]) / T, 1.0))
             if state[0] < tb:  # to the segment's end, off the grid
@@ -974,7 +980,7 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
             nfev += cv.counts()[1]
         if progress is not None:
             progress(1.0)
-        return rows, nfev, np.nan, 0, -1, False, None
+        return rows, nfev, np.nan, COMPLETED, -1, False, None
 
     try:
         with integrator as cv, _Interrupt() as stop:
@@ -983,8 +989,8 @@ def _cvode(x0, cuts, seg_theta, seg_dist, t_grid, X, args, opts, bounded, lower_
         if box[0] is None:
             raise
         rows, nfev, _, status, _, _, _ = box[0]
-        if status == 0:  # the run had just finished: it is interrupted at its end
-            return rows, nfev, float(t_grid[rows - 1]), 5, -1, True, None
+        if status == COMPLETED:  # the run had just finished: it is interrupted at its end
+            return rows, nfev, float(t_grid[rows - 1]), PAUSED, -1, True, None
     return box[0]
 
 
@@ -1042,7 +1048,7 @@ def _explicit(sc, x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind,
     n = sc.n
     ist = Integration.zeros(m=x0.size, n=n)
     ist.x = x0
-    ist.status = 5  # "paused": an interrupt before the first call keeps the initial state
+    ist.status = PAUSED  # "paused": an interrupt before the first call keeps the initial state
     ring = np.empty(int(opts.stall_steps) + 1)  # the last accepted times, for the stall test
     ew = ExplicitWork.zeros(k=tab.n_stages + 1 + tab.A_extra.shape[0],
                             d=tab.P.shape[1] if tab.method != DOP853_ID else 3 + tab.D.shape[0], m=x0.size, n=n)
@@ -1055,24 +1061,24 @@ def _explicit(sc, x0, cuts, seg_theta, seg_dist, t_grid, X, model, limit, tkind,
     # in 200 pieces of simulated time: progress is reported and Ctrl-C is taken between them; a
     # pause falls between two accepted steps, so the steps are those of one uninterrupted call
     interrupted = False
-    status, event_joint, k = 5, -1, 0
+    status, event_joint, k = PAUSED, -1, 0
     # Ctrl-C: keep the rows written so far (ist knows how many). The try holds the whole loop: a
     # signal that came during a compiled call is raised where Python next looks for one, which
     # without a progress callback is the loop's own test, after the call
     try:
-        while status == 5:
+        while status == PAUSED:
             k += 1
             rows, nfev, t_stop, status, event_joint = integrate(ist, ew, ring, T * k / 200.0 if k < 200 else np.inf,
                                                                 *args)
-            if progress is not None and status == 5:
+            if progress is not None and status == PAUSED:
                 progress(min(t_stop / T, 1.0))
     except KeyboardInterrupt:
         interrupted = True
     if interrupted:
         rows, nfev, t_stop, status = int(ist.rows), int(ist.nfev), float(ist.t), int(ist.status)
-        if status != 5:  # the call had ended the run itself just before Ctrl-C: it is that run
+        if status != PAUSED:  # the call had ended the run itself just before Ctrl-C: it is that run
             interrupted = False
-            if status == 1:  # the joint of the event, from the state it stopped at
+            if status == BOUND_REACHED:  # the joint of the event, from the state it stopped at
                 e_stop = sc.trajectory(t_stop).q - X[rows - 1, :n]
                 event_joint = int(np.argmax(bound_excess(e_stop, lower, upper)))
         elif rows == 0:  # before the first output row: keep the initial state
@@ -1086,7 +1092,7 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
     n, p = sc.n, sc.robot.p
     opts = sc.solver
     t = t_grid[:rows].copy()
-    if status in (1, 2, 3, 4):
+    if status in (BOUND_REACHED, SOLVER_FAILED, STALLED, NONFINITE):
         t = np.append(t_grid[: rows - 1], t_stop)
         if rows >= 2 and t[-2] == t_stop:  # stopped exactly on a grid point: keep one row
             t, X = t[:-1], np.delete(X, rows - 1, axis=0)
@@ -1108,25 +1114,26 @@ def _finish(sc, ctrl, core, t_grid, X, rows, nfev, t_stop, status, event_joint, 
     result = make_result(sc, ctrl, t, out["q"], out["dq"], out["e_f"], out["K_e"],
                          out["theta_hat"], out["tau_cmd"], out["tau"], lyapunov=V, desired=(out["q_d"], out["dq_d"]),
                          error=out["e"])
-    if status == 1:
+    if status == BOUND_REACHED:
         j = event_joint
         crossings = [{"joint": j + 1, "t": float(t_stop), "t_end": float(t_stop), "peak_rad": 0.0, "peak_deg": 0.0}]
         st = status_bound_reached(t_stop, j + 1)
         if sc.strict:
             raise BoundViolationError(st + " (strict mode)")
     else:
-        st = "completed" if status == 0 else status_interrupted(float(t[-1]) if t.size else 0.0)
-        if status == 2:
+        st = "completed" if status == COMPLETED else status_interrupted(float(t[-1]) if t.size else 0.0)
+        if status == SOLVER_FAILED:
             st = status_solver_failed(t_stop, message)
-        elif status == 3:
+        elif status == STALLED:
             st = status_stalled(t_stop, opts.stall_steps, opts.stall_step, opts.method)
-        elif status == 4:
+        elif status == NONFINITE:
             st = status_nonfinite_loop(t_stop, t_stop)
         crossings = [] if bounded else excursions(result.t, result.e, lower, upper)
         if crossings and sc.strict:
             raise BoundViolationError(f"|e_{crossings[0]['joint']}| reached the bound Delta at "
                                       f"t = {crossings[0]['t']:.6g} s (strict mode)")
-    result.meta.update(run_meta(sc, st, crossings))
+    outcome = status if status in (COMPLETED, BOUND_REACHED, SOLVER_FAILED, STALLED, NONFINITE) else Outcome.INTERRUPTED
+    result.meta.update(run_meta(sc, st, crossings, outcome))
     result.meta["solver"] = {"method": opts.method, "rtol": float(opts.rtol), "atol": float(opts.atol),
                              "max_step": float(opts.max_step), "nfev": int(nfev), "path": "fast"}
     if progress is not None and not interrupted:

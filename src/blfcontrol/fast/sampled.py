@@ -36,6 +36,7 @@ from ..models import kernels as model_kernels
 from .._kernel_records import borrowed, borrowed_fields, copy_into, struct_class
 from ..records import (
     Assembling,
+    Outcome,
     column_block,
     crossing_records,
     inside_bound_value_kernel,
@@ -52,6 +53,10 @@ from ..trajectories import desired_motion_kernel
 
 __all__ = ["CHUNK", "MAX_CROSSINGS", "sampled_figures", "simulate_sampled"]
 
+#: The outcomes as the compiled loop returns them (module ints: constants to Numba).
+COMPLETED, BOUND_REACHED, NONFINITE, READING_REJECTED, COULD_NOT_START, PAUSED = (
+    int(o) for o in (Outcome.COMPLETED, Outcome.BOUND_REACHED, Outcome.NONFINITE, Outcome.READING_REJECTED,
+                     Outcome.COULD_NOT_START, Outcome.PAUSED))
 #: Samples per call of the compiled loop: the working memory is a few chunks' noise.
 CHUNK = 1 << 16
 #: Crossing records kept (the count goes on; the result says how many were not kept).
@@ -178,10 +183,11 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
     reading is rejected (the controller's state unchanged) and recorded in ``events`` rows
     ``[t, joint]``; in safe mode the last command is held (zero before the controller has started:
     it starts at the first reading it accepts), otherwise the run stops. Returns ``(last sample
-    done, status)``: 0 ok, 1 strict crossing, 2 non-finite plant state, 3 rejected reading (stop
-    mode), 4 a first accepted reading outside the bound (the controller cannot start), 5 (with
-    ``lp.external``) the plant is the caller's: sample ``j0`` is done up to the applied torque
-    (``cr.tau_prev``); the caller advances the plant, writes ``cr.q``, ``cr.dq`` and goes on.
+    done, status)``, an :class:`~blfcontrol.records.Outcome`: COMPLETED, BOUND_REACHED (strict: the
+    true error crossed), NONFINITE (the plant's state), READING_REJECTED (stop mode),
+    COULD_NOT_START (a first accepted reading outside the bound), PAUSED (with ``lp.external``:
+    the plant is the caller's: sample ``j0`` is done up to the applied torque, ``cr.tau_prev``; the
+    caller advances the plant, writes ``cr.q``, ``cr.dq`` and goes on).
 
     With ``mj_model`` not 0 the plant is MuJoCo, stepped here by ``mj_step`` (MuJoCo's C
     ``mj_step``, :func:`~blfcontrol.models.mujoco_plant.c_step`) as
@@ -222,7 +228,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
     if j0 == 0:
         read_kernel(q, res, noise[0 - noise_base], hist[0])
         copy_into(last, hist[0])
-    status = 0
+    status = COMPLETED
     j_done = j0
     for j in range(j0, j1):
         t = j * Ts
@@ -232,9 +238,9 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
         for i in range(n):
             over[i] = bound_excess_kernel(Q[0, i] - q[i], lower[i], upper[i])
             if strict and over[i] >= 0.0 and open_rec[i] < 0:
-                status = 1
+                status = BOUND_REACHED
                 break
-        if status == 1:
+        if status == BOUND_REACHED:
             break
         n_cross = track_crossings_kernel(cross, open_rec, n_cross, over, t)
         # the encoder, through the delay line
@@ -255,7 +261,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
                 events[n_events, 1] = bad
             n_events += 1
             if not safe:
-                status = 3
+                status = READING_REJECTED
                 break
         else:
             for i in range(n):
@@ -270,7 +276,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
                         outside = True
                 if bounded and outside:
                     copy_into(cr.e_at_start, e)
-                    status = 4
+                    status = COULD_NOT_START
                     break
                 core_step(t, e, Y, D, prm, bprm, st, True, zeros)  # reset
                 started = 1
@@ -290,7 +296,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
         if j == n_samples:
             break
         if lp.external:
-            status = 5
+            status = PAUSED
             break
         t_end = t + Ts
         if mj_model != 0:
@@ -330,7 +336,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
             if not (math.isfinite(q[i]) and math.isfinite(dq[i])):
                 finite = False
         if not finite:
-            status = 2
+            status = NONFINITE
             break
     if n_log == 0:  # stopped before the first row (at j = 0): keep the initial state, never an empty result
         desired_motion_kernel(tkind, tprm, 0.0, Q)
@@ -390,8 +396,8 @@ def simulate_sampled(scenario, progress=None, ctrl=None):  # noqa: ANN001, ANN20
         c = {name: col[: int(cr.n_log)] for name, col in zip(LOG_COLUMNS, log)}
         result = make_result(sc, ctrl, c["t"], c["q"], c["dq"], c["e_f"], c["K_e"], c["theta_hat"], c["tau_cmd"],
                              c["tau"], lyapunov=c["V"], desired=(c["q_d"], c["dq_d"]), error=c["e"])
-        st_msg, crossings, fault_log = _outcome(run, float(c["t"][-1]))
-        result.meta.update(run_meta(sc, st_msg, crossings))
+        st_msg, crossings, fault_log, outcome = _outcome(run, float(c["t"][-1]))
+        result.meta.update(run_meta(sc, st_msg, crossings, outcome))
         if int(cr.n_crossings) > MAX_CROSSINGS:
             result.meta["crossings_not_kept"] = int(cr.n_crossings) - MAX_CROSSINGS
         result.meta["faults"] = fault_log
@@ -420,7 +426,7 @@ def sampled_figures(scenario, late_after: float, ctrl=None):  # noqa: ANN001, AN
         raise KeyboardInterrupt
     _raise_strict_crossing(run)
     cr = run.cr
-    st_msg, crossings, _ = _outcome(run, 0.0)
+    st_msg, crossings, _, _ = _outcome(run, 0.0)
     n_cross = int(cr.n_crossings)
     return constraint_figures(st_msg, crossings, max(n_cross - MAX_CROSSINGS, 0), cr.f_e.copy(), -cr.f_over,
                               cr.f_ratio.copy(), cr.f_late.copy() if cr.f_late_rows > 0 else None, cr.f_tau.copy())
@@ -493,13 +499,13 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
     log = new_log(1 if late_after is not None else sc.log_rows, n, p)
     Gi = np.linalg.inv(np.asarray(ctrl.Gamma, float))
     tprm = sc.trajectory.kernel_params()
-    j0, r_next, status, j_done = 0, 0, 0, 0
+    j0, r_next, status, j_done = 0, 0, COMPLETED, 0
     interrupted = False
     # Ctrl-C: keep the chunks done. The try holds the whole loop, not each call: a signal that came
     # during a compiled call is raised where Python next looks for one, which without a progress
     # callback is the loop's own test, after the call (a try around the call alone missed it)
     try:
-        while j0 <= n_samples and status == 0:
+        while j0 <= n_samples and status == COMPLETED:
             j1 = min(j0 + CHUNK, n_samples + 1)
             n_read = j1 + 1 - r_next  # readings r_next .. j1
             noise = std * rng.standard_normal((n_read, n)) if rng is not None else no_noise
@@ -511,7 +517,7 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
                                                  hist, frozen, noise, r_next, sched, payloads, faults, Gi, cross,
                                                  events, log, *mj_args), cr)
             r_next, j0 = j1 + 1, j1
-            if progress is not None and status == 0:
+            if progress is not None and status == COMPLETED:
                 progress(min(j1 / (n_samples + 1), 1.0))
     except KeyboardInterrupt:
         interrupted = True
@@ -520,8 +526,8 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
 
 
 def _raise_strict_crossing(run: _Run) -> None:
-    """Strict mode's stop (status 1): the true error's first new crossing, in the reference's words."""
-    if run.status != 1:
+    """Strict mode's stop (BOUND_REACHED): the true error's first new crossing, in the reference's words."""
+    if run.status != BOUND_REACHED:
         return
     sc, cr = run.sc, run.cr
     t_c = run.j_done / sc.rate_hz
@@ -532,19 +538,19 @@ def _raise_strict_crossing(run: _Run) -> None:
     raise BoundViolationError(crossing_message("error", i + 1, e[i], lower[i], upper[i], t_c))
 
 
-def _outcome(run: _Run, t_last: float) -> tuple[str, list, list]:
-    """The run's status message, its crossing records and its fault log (``t_last``: the last
-    logged time, for an interrupted run)."""
+def _outcome(run: _Run, t_last: float) -> tuple[str, list, list, Outcome]:
+    """The run's status message, its crossing records, its fault log and its
+    :class:`~blfcontrol.records.Outcome` (``t_last``: the last logged time, for an interrupted run)."""
     sc, cr, j_done, status = run.sc, run.cr, run.j_done, run.status
     crossings = crossing_records(run.cross[: min(int(cr.n_crossings), MAX_CROSSINGS)])
     fault_log = [{"t": float(t_ev), "message": nonfinite_measurement(int(j_ev) + 1, t_ev, "nan")}
                  for t_ev, j_ev in run.events[: int(cr.n_events)]]
     t_stop = j_done / sc.rate_hz
-    if status == 0:
+    if status == COMPLETED:
         st_msg = "completed"
-    elif status == 3:
+    elif status == READING_REJECTED:
         st_msg = f"stopped at t = {t_stop:.6g} s: {fault_log[-1]['message']}"
-    elif status == 4:
+    elif status == COULD_NOT_START:
         try:  # the reference's message for the same measured error
             check_inside_bound(cr.e_at_start.copy(), *sc.bounds)
             why = "the first reading is outside the bound"
@@ -554,9 +560,10 @@ def _outcome(run: _Run, t_last: float) -> tuple[str, list, list]:
         st_msg = f"stopped at t = {t_stop:.6g} s: the controller could not start: {why}"
     else:
         st_msg = status_nonfinite_plant((j_done + 1) / sc.rate_hz)
+    outcome = Outcome(status)
     if run.interrupted:
-        st_msg = status_interrupted(t_last)
-    return st_msg, crossings, fault_log
+        st_msg, outcome = status_interrupted(t_last), Outcome.INTERRUPTED
+    return st_msg, crossings, fault_log, outcome
 
 
 def _external_chunk(sc, stepper, j0, j1, args, cr):  # noqa: ANN001, ANN201
@@ -564,14 +571,14 @@ def _external_chunk(sc, stepper, j0, j1, args, cr):  # noqa: ANN001, ANN201
     part of the loop), then the plant (MuJoCo's C calls) over the sample with the torque held."""
     Ts = 1.0 / sc.rate_hz
     q_view, dq_view, tau = cr.q, cr.dq, cr.tau_prev  # the carried struct's arrays
-    j_done, status = j0, 0
+    j_done, status = j0, COMPLETED
     for j in range(j0, j1):
         j_done, status = run_sample(j, *args)
-        if status != 5:
+        if status != PAUSED:
             return j_done, status
         q, dq = stepper.advance(j * Ts, Ts, tau)
         q_view[:] = q
         dq_view[:] = dq
         if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
-            return j, 2
-    return j_done, 0
+            return j, NONFINITE
+    return j_done, COMPLETED
