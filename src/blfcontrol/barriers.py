@@ -152,6 +152,23 @@ def _tan_term(e: FloatArray, Delta: FloatArray) -> FloatArray:
 
 
 # -- compiled forms (Numba) of the gains and potentials below, one joint at a time ---------------
+# -- Eq. (Keln) and its term of Eq. (Vl): written once, for NumPy arrays and (compiled) scalars ---
+def log_gain(K, d, e):  # noqa: ANN001, ANN201
+    """Eq. (Keln) for the bound ``d`` of ``e``'s side: ``k_e = K / (d^2 - e^2)``."""
+    return K / (d * d - e * e)
+
+
+def log_potential(K, d, e):  # noqa: ANN001, ANN201
+    """The log barrier's term of Eq. (Vl) per joint, ``-K/2 ln(1 - e^2 / d^2)`` (log1p keeps full
+    relative precision for small ``e``, where it is ~ ``K e^2 / (2 d^2)``)."""
+    return -0.5 * K * np.log1p(-(e * e) / (d * d))
+
+
+#: The compiled forms of the two (the same source: one equation, two forms).
+log_gain_kernel = njit(cache=True, inline="always")(log_gain)
+log_potential_kernel = njit(cache=True, inline="always")(log_potential)
+
+
 # Each is the twin of a NumPy method of this module (tests/test_kernels.py holds them equal); the
 # kernels of the closed loops call these and nothing else for K_e and the barrier term of V.
 @njit(cache=True)
@@ -164,7 +181,7 @@ def gain_kernel(kind, prm, e):  # noqa: ANN001, ANN201
     d = prm.upper if e >= 0.0 else prm.lower
     d2 = d * d
     if kind == LOG:
-        return prm.K / (d2 - e * e)
+        return log_gain_kernel(prm.K, d, e)
     tn = math.tan(0.5 * math.pi * e * e / d2)
     if kind == TAN:
         return 1.0 + tn * tn
@@ -194,7 +211,7 @@ def potential_kernel(kind, prm, e):  # noqa: ANN001, ANN201
         return np.nan
     d2 = d * d
     if kind == LOG:
-        return -0.5 * prm.K * math.log1p(-(e * e) / d2)
+        return log_potential_kernel(prm.K, d, e)
     tn = math.tan(0.5 * math.pi * e * e / d2)
     if kind == TAN:
         return d2 / math.pi * tn
@@ -298,14 +315,11 @@ class LogBarrier(Barrier):
 
     def gain(self, e: FloatArray) -> FloatArray:
         """Eq. (Keln)."""
-        d2 = self.Delta * self.Delta
-        return self.K / (d2 - e * e)
+        return log_gain(self.K, self.Delta, e)
 
     def potential(self, e: FloatArray) -> FloatArray:
         """Third term of Eq. (Vl)."""
-        d2 = self.Delta * self.Delta
-        # log1p keeps full relative precision for small e (where ln(d2/(d2-e^2)) ~ e^2/d2).
-        return np.sum(-0.5 * self.K * np.log1p(-(e * e) / d2), axis=-1)
+        return np.sum(log_potential(self.K, self.Delta, e), axis=-1)
 
 
 @dataclass(frozen=True)
@@ -446,13 +460,11 @@ class AsymmetricLogBarrier(Barrier):
 
     def gain(self, e: FloatArray) -> FloatArray:
         """Eq. (Keln) with the bound of ``e``'s side."""
-        d = self._side(e)
-        return self.K / (d * d - e * e)
+        return log_gain(self.K, self._side(e), e)
 
     def potential(self, e: FloatArray) -> FloatArray:
         """Third term of Eq. (Vl) with the bound of ``e``'s side."""
-        d = self._side(e)
-        return np.sum(-0.5 * self.K * np.log1p(-(e * e) / (d * d)), axis=-1)
+        return np.sum(log_potential(self.K, self._side(e), e), axis=-1)
 
 
 def excursions(t: np.ndarray, e: np.ndarray, Delta: np.ndarray, upper: np.ndarray | None = None

@@ -93,10 +93,9 @@ class TwoLinkArm(RobotModel):
 
     def mass_matrix(self, q: FloatArray) -> FloatArray:
         """``M(q)``, shape (2, 2) (``(..., 2, 2)`` for ``q (..., 2)``: every row of a run)."""
-        p1, p2, p3 = self.theta[0], self.theta[1], self.theta[2]
         c2 = np.cos(q[..., 1])
-        m12 = p2 + p3 * c2
-        return matrix_of([[p1 + 2.0 * p3 * c2, m12], [m12, p2]], c2.shape)
+        m11, m12, m22 = mass_entries(self.theta[0], self.theta[1], self.theta[2], c2)
+        return matrix_of([[m11, m12], [m12, m22]], c2.shape)
 
     mass_matrix_rows = mass_matrix  # the form above broadcasts over a run's rows
 
@@ -153,16 +152,25 @@ class TwoLinkArm(RobotModel):
         v1, v2 = dq[0], dq[1]
         h1 = -p3 * s2 * (2.0 * v1 * v2 + v2 * v2) + fd1 * v1
         h2 = p3 * s2 * v1 * v1 + fd2 * v2
-        m11 = p1 + 2.0 * p3 * c2
-        m12 = p2 + p3 * c2
+        m11, m12, m22 = mass_entries(p1, p2, p3, c2)
         r1, r2 = tau[0] - h1, tau[1] - h2
-        det = m11 * p2 - m12 * m12
-        return np.array([(p2 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det])
+        det = m11 * m22 - m12 * m12
+        return np.array([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det])
+
+
+def mass_entries(p1, p2, p3, c2):  # noqa: ANN001, ANN201
+    """The entries ``(m11, m12 = m21, m22)`` of ``M(q)`` at ``c2 = cos q2``: the one form of the
+    mass matrix (NumPy arrays, or compiled, scalars: :data:`mass_entries_kernel`)."""
+    return p1 + 2.0 * p3 * c2, p2 + p3 * c2, p2
 
 
 # -- compiled forms (Numba), twins of the methods above (tests/test_kernels.py) ------------------
 # Plain scalar code for one arm: the compiled closed loops call these through
 # blfcontrol.models.kernels, and nothing else of the two-link dynamics.
+#: :func:`mass_entries` compiled (the same source).
+mass_entries_kernel = njit(cache=True, inline="always")(mass_entries)
+
+
 @njit(cache=True, inline="always")
 def regressor_kernel(q, dq, ddq, Y):  # noqa: ANN001, ANN201
     """:meth:`TwoLinkArm.regressor`, Eq. (prop5), into ``Y (2, 5)``."""
@@ -209,21 +217,19 @@ def forward_dynamics_kernel(theta, q, dq, tau, ddq):  # noqa: ANN001, ANN201
     v1, v2 = dq[0], dq[1]
     h1 = -p3 * s2 * (2.0 * v1 * v2 + v2 * v2) + fd1 * v1
     h2 = p3 * s2 * v1 * v1 + fd2 * v2
-    m11 = p1 + 2.0 * p3 * c2
-    m12 = p2 + p3 * c2
+    m11, m12, m22 = mass_entries_kernel(p1, p2, p3, c2)
     r1 = tau[0] - h1
     r2 = tau[1] - h2
-    det = m11 * p2 - m12 * m12
-    ddq[0] = (p2 * r1 - m12 * r2) / det
+    det = m11 * m22 - m12 * m12
+    ddq[0] = (m22 * r1 - m12 * r2) / det
     ddq[1] = (m11 * r2 - m12 * r1) / det
 
 
 @njit(cache=True, inline="always")
 def mass_matrix_kernel(theta, q, M):  # noqa: ANN001, ANN201
     """:meth:`TwoLinkArm.mass_matrix` into ``M (2, 2)``."""
-    c2 = math.cos(q[1])
-    m12 = theta[1] + theta[2] * c2
-    M[0, 0] = theta[0] + 2.0 * theta[2] * c2
+    m11, m12, m22 = mass_entries_kernel(theta[0], theta[1], theta[2], math.cos(q[1]))
+    M[0, 0] = m11
     M[0, 1] = m12
     M[1, 0] = m12
-    M[1, 1] = theta[1]
+    M[1, 1] = m22
