@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 import blfcontrol as bc
 from blfcontrol.controllers.funnel import FunnelLaw, funnel_gain
 from blfcontrol.controllers.guarantees import ConstantBound, ExponentialFunnel, guarantee_from_meta
-from blfcontrol.controllers.kinds import CONTROLLER_KINDS, controller_kind
+from blfcontrol.kinds import CONTROLLER_KINDS, controller_kind
 from blfcontrol.controllers.ppc import PPCLaw, transformed_error
 from blfcontrol.controllers.velocity import (
     DirtyDerivativeFeedback,

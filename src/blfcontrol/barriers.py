@@ -225,6 +225,19 @@ class Barrier(ABC):
     #: Id of this barrier's compiled form in :func:`gain_kernel` (``None``: NumPy only, so a run
     #: with it takes the reference path).
     kernel: ClassVar[int | None] = None
+    #: The default label of a controller with this barrier (tables, legends), and its name in
+    #: figure titles (registered barriers: :data:`blfcontrol.kinds.BARRIER_KINDS`).
+    label: ClassVar[str] = "BLF"
+    title: ClassVar[str] = ""
+
+    #: Whether :meth:`for_bound` takes an asymmetric bound (``-lower < e < upper``, lower != upper).
+    sided: ClassVar[bool] = False
+
+    @classmethod
+    def for_bound(cls, Delta: FloatArray, K: ArrayLike, lower: FloatArray, upper: FloatArray) -> Barrier:
+        """The barrier of this kind for the scenario's bound (``Delta``, or ``-lower < e < upper``
+        for a :attr:`sided` kind) with the gains ``K``."""
+        return cls(Delta=Delta, K=K)  # type: ignore[call-arg]
 
     @property
     def n(self) -> int:
@@ -309,6 +322,16 @@ class LogBarrier(Barrier):
     Delta: ArrayLike
     K: ArrayLike
     kernel: ClassVar[int | None] = LOG
+    label: ClassVar[str] = "BLF (log)"
+    title: ClassVar[str] = "log"
+    sided: ClassVar[bool] = True
+
+    @classmethod
+    def for_bound(cls, Delta: FloatArray, K: ArrayLike, lower: FloatArray, upper: FloatArray) -> Barrier:
+        """Eq. (Keln) for ``Delta``, or the asymmetric log barrier for an asymmetric bound."""
+        if not np.array_equal(lower, upper):
+            return AsymmetricLogBarrier(Delta_lower=lower, Delta_upper=upper, K=K)
+        return cls(Delta=Delta, K=K)
 
     def __post_init__(self) -> None:
         _validate_delta_and_K(self)
@@ -335,6 +358,13 @@ class TanBarrier(Barrier):
 
     Delta: ArrayLike
     kernel: ClassVar[int | None] = TAN
+    label: ClassVar[str] = "BLF (tan, Eq. Ketr)"
+    title: ClassVar[str] = "tangent, Eq. (Ketr)"
+
+    @classmethod
+    def for_bound(cls, Delta: FloatArray, K: ArrayLike, lower: FloatArray, upper: FloatArray) -> Barrier:
+        """Eq. (Ketr) as the Remark writes it: gain 1 at ``e = 0``, ``K`` unused."""
+        return cls(Delta=Delta)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "Delta", bound_vector("Delta", self.Delta, broadcast=False))
@@ -363,6 +393,8 @@ class ScaledTanBarrier(Barrier):
     Delta: ArrayLike
     K: ArrayLike
     kernel: ClassVar[int | None] = TAN_SCALED
+    label: ClassVar[str] = "BLF (scaled tan)"
+    title: ClassVar[str] = "scaled tangent"
 
     def __post_init__(self) -> None:
         _validate_delta_and_K(self)
@@ -388,6 +420,8 @@ class ConstantGain(Barrier):
     Delta: ArrayLike
     K: ArrayLike
     kernel: ClassVar[int | None] = NONE
+    label: ClassVar[str] = "no barrier"
+    title: ClassVar[str] = ""  # described in words of its own (BLFSpec.describe)
 
     @property
     def bounded(self) -> bool:

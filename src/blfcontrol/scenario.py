@@ -22,12 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._validate import bound_vector, finite_scalar, vector
 from .actuators import IdealActuator, TorqueSaturation
 from .barriers import (
-    AsymmetricLogBarrier,
     Barrier,
-    ConstantGain,
-    LogBarrier,
-    ScaledTanBarrier,
-    TanBarrier,
     check_barrier,
     check_inside_bound,
 )
@@ -35,7 +30,7 @@ from .controllers.baselines import DCALController, PDController
 from .controllers.blf import BLFController
 from .controllers.discretize import FILTER_METHODS
 from .controllers.equations import ADAPTATION_FORMS, check_sampled_options  # noqa: F401 -- ADAPTATION_FORMS re-exported
-from .controllers.kinds import CONTROLLER_KINDS, as_given, is_controller_spec
+from .kinds import BARRIER_KINDS, CONTROLLER_KINDS, as_given, barrier_kind, is_controller_spec
 from .disturbances import PayloadChange, TorqueDisturbance
 from .errors import ConfigurationError
 from .models.base import RobotModel
@@ -47,11 +42,9 @@ FloatArray = NDArray[np.float64]
 __all__ = ["SIZE_LIMITS", "BLFSpec", "ControllerSpec", "DCALSpec", "PDSpec", "Scenario", "SolverOptions", "default_of"]
 
 _METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA", "CVODE")
-#: The barriers a :class:`BLFSpec` names, with their labels (a :class:`Barrier` object of one's
-#: own is accepted too).
-BARRIER_LABELS = {"log": "BLF (log)", "tan": "BLF (tan, Eq. Ketr)", "tan_scaled": "BLF (scaled tan)",
-                  "none": "no barrier"}
-BARRIERS = tuple(BARRIER_LABELS)
+#: The barriers a :class:`BLFSpec` names (the registered ones, :data:`blfcontrol.kinds.BARRIER_KINDS`;
+#: a :class:`Barrier` object of one's own is accepted too).
+BARRIERS = tuple(BARRIER_KINDS)
 #: Choices declared once, here (the scenario files read them from here too).
 SOLVER_METHODS = _METHODS
 MODES = ("continuous", "sampled")
@@ -149,7 +142,7 @@ class BLFSpec:
         Name in tables and legends.
     """
 
-    kind: ClassVar[str] = "blf"  #: its name in files (controllers.kinds)
+    kind: ClassVar[str] = "blf"  #: its name in files (blfcontrol.kinds)
 
     barrier: Literal["log", "tan", "tan_scaled", "none"] | Barrier = "log"
     K: ArrayLike = 2.0
@@ -168,7 +161,7 @@ class BLFSpec:
         check_sampled_options(self.adaptation, self.filter_method)
         if not self.label:
             label = (f"BLF ({type(self.barrier).__name__})" if isinstance(self.barrier, Barrier)
-                     else BARRIER_LABELS[self.barrier])
+                     else barrier_kind(self.barrier).label)
             object.__setattr__(self, "label", label)
 
     @property
@@ -185,10 +178,8 @@ class BLFSpec:
         """What this controller is, for figure titles."""
         if self.barrier == "none":
             return "adaptive output feedback without a barrier (constant gain K/Δ²)"
-        if isinstance(self.barrier, Barrier):
-            return f"BLF adaptive output feedback, {type(self.barrier).__name__} barrier"
-        name = {"log": "log", "tan": "tangent, Eq. (Ketr)", "tan_scaled": "scaled tangent"}[self.barrier]
-        return f"BLF adaptive output feedback, {name} barrier"
+        kind = type(self.barrier) if isinstance(self.barrier, Barrier) else barrier_kind(self.barrier)
+        return f"BLF adaptive output feedback, {kind.title or kind.__name__} barrier"
 
     def realtime_options(self) -> dict[str, Any]:
         """What :meth:`BLFController.realtime` takes from this spec: the sampled-data forms."""
@@ -196,7 +187,7 @@ class BLFSpec:
 
     @classmethod
     def from_table(cls, t: Any, ctx: Any) -> BLFSpec:
-        """The spec from its ``[controller]`` table (see :mod:`blfcontrol.controllers.kinds`)."""
+        """The spec from its ``[controller]`` table (see :mod:`blfcontrol.kinds`)."""
         return cls(
             barrier=t.string("barrier", default_of(cls, "barrier"), choices=BARRIERS),
             K=t.numbers("K", default_of(cls, "K")),
@@ -234,20 +225,13 @@ class BLFSpec:
                     "scenario the barrier's bound (Delta, or Delta_lower and Delta_upper)"
                 )
             return self.barrier
-        if asymmetric:
-            if self.barrier != "log":
-                raise ConfigurationError(
-                    f"an asymmetric bound (Delta_lower, Delta_upper) needs barrier = 'log' (the asymmetric "
-                    f"log barrier); barrier = {self.barrier!r} is symmetric: give one Delta"
-                )
-            return AsymmetricLogBarrier(Delta_lower=lower, Delta_upper=upper, K=self.K)
-        if self.barrier == "log":
-            return LogBarrier(Delta=Delta, K=self.K)
-        if self.barrier == "tan":
-            return TanBarrier(Delta=Delta)
-        if self.barrier == "tan_scaled":
-            return ScaledTanBarrier(Delta=Delta, K=self.K)
-        return ConstantGain(Delta=Delta, K=self.K)
+        kind = barrier_kind(self.barrier)
+        if asymmetric and not kind.sided:
+            raise ConfigurationError(
+                f"an asymmetric bound (Delta_lower, Delta_upper) needs barrier = 'log' (the asymmetric "
+                f"log barrier); barrier = {self.barrier!r} is symmetric: give one Delta"
+            )
+        return kind.for_bound(Delta, self.K, lower, upper)
 
     def build(self, model: RobotModel, trajectory: Trajectory, Delta: FloatArray,
               lower: FloatArray | None = None, upper: FloatArray | None = None) -> BLFController:
@@ -348,7 +332,7 @@ class PDSpec:
         return dataclasses.replace(self, **changes)
 
 
-#: A spec of a registered controller kind (:mod:`blfcontrol.controllers.kinds`).
+#: A spec of a registered controller kind (:mod:`blfcontrol.kinds`).
 ControllerSpec = Any
 
 

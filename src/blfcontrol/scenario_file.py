@@ -26,7 +26,7 @@ import numpy as np
 from .bundled import BUNDLED_DIR, bundled_names
 from .actuators import IdealActuator, TorqueSaturation
 from .disturbances import PayloadChange, TorqueDisturbance
-from .controllers.kinds import CONTROLLER_KINDS, controller_kind
+from .kinds import CONTROLLER_KINDS, TRAJECTORY_KINDS, controller_kind, registered_name, trajectory_kind
 from .errors import ConfigurationError
 from .models.base import RobotModel
 from .models.two_link import PAPER_THETA, TwoLinkArm
@@ -40,7 +40,7 @@ from .scenario import (
     default_of,
 )
 from .sensors import Encoder
-from .trajectories import SepticWaypoints, SmoothStartSinusoid, Trajectory
+from .trajectories import Trajectory
 
 __all__ = [
     "bundled_scenarios",
@@ -175,6 +175,14 @@ class _Table:
         if required:
             raise self.fail(base, f"missing: give {deg} or {rad}")
         return default
+
+    def number_rows(self, key: str, what: str) -> list[list[float]]:
+        """A list of lists of numbers (``what``: the message when it is not one), each entry
+        checked, an error naming ``key[i]``."""
+        rows = self.raw(key)
+        if not isinstance(rows, list) or not all(isinstance(r, list) for r in rows):
+            raise self.fail(key, what)
+        return [_numbers(r, lambda msg, i=i: self.fail(f"{key}[{i}]", msg)) for i, r in enumerate(rows)]
 
     def table(self, key: str, *, required: bool = False) -> _Table | None:
         self.asked.add(key)
@@ -383,32 +391,10 @@ def _mjcf(t: _Table, base_dir: Path | None, root: Path | None) -> Path | None:
 
 
 def _trajectory(t: _Table, n: int) -> Trajectory:
-    kind = t.string("type", choices=("smooth_sine", "septic"))
-    if kind == "septic":
-        deg, rad = t.has("waypoints_deg"), t.has("waypoints_rad")
-        if deg == rad:
-            raise t.fail("waypoints", "give waypoints_deg or waypoints_rad (a list of joint-position lists)")
-        key = "waypoints_deg" if deg else "waypoints_rad"
-        rows = t.raw(key)
-        if not isinstance(rows, list) or not all(isinstance(r, list) for r in rows):
-            raise t.fail(key, "expected a list of waypoints, each a list of joint positions")
-        W = [_numbers(r, lambda msg, i=i: t.fail(f"{key}[{i}]", msg)) for i, r in enumerate(rows)]
-        if len({len(r) for r in W}) != 1 or len(W[0]) != n:
-            raise t.fail(key, f"every waypoint must list {n} joint positions")
-        W_arr = np.deg2rad(W) if deg else np.asarray(W)
-        return SepticWaypoints(W_arr, t.numbers("times_s", required=True))
-    if kind == "smooth_sine":
-        amp = t.angle("amplitude", required=True)
-        if isinstance(amp, list) and len(amp) != n:
-            raise t.fail(t.unit_key.get("amplitude", "amplitude_rad"), f"must have {n} entries (one per joint), "
-                                                                      f"got {len(amp)}")
-        return SmoothStartSinusoid(
-            amplitude=amp if isinstance(amp, list) else [amp] * n,
-            frequency=t.numbers("frequency_rad_s", 1.0),
-            ramp_rate=t.number("ramp_rate_s3", 0.3),
-            offset=t.angle("offset", 0.0),
-        )
-    raise t.fail("type", f"unknown trajectory {kind!r}")  # pragma: no cover
+    """The trajectory of a ``[trajectory]`` table: its ``type`` names a registered kind
+    (:data:`~blfcontrol.kinds.TRAJECTORY_KINDS`), which reads the rest."""
+    kind = t.string("type", choices=tuple(TRAJECTORY_KINDS))
+    return trajectory_kind(kind).from_table(t, n)
 
 
 def _gamma(t: _Table, robot: RobotModel, traj: Trajectory, horizon: float) -> Any:
@@ -445,7 +431,7 @@ class _ControllerContext:
 
 def _controller(t: _Table, theta_hat0: Any, robot: RobotModel, traj: Trajectory, horizon: float) -> ControllerSpec:
     """The spec of a ``[controller]`` table: its ``type`` names a registered kind
-    (:data:`~blfcontrol.controllers.kinds.CONTROLLER_KINDS`), which reads the rest."""
+    (:data:`~blfcontrol.kinds.CONTROLLER_KINDS`), which reads the rest."""
     kind = t.string("type", "blf", choices=tuple(CONTROLLER_KINDS))
     spec = controller_kind(kind).from_table(t, _ControllerContext(t, theta_hat0, robot, traj, horizon))
     t.done()
@@ -945,13 +931,10 @@ def _robot_dict(robot: RobotModel) -> dict[str, Any]:
 
 
 def _trajectory_dict(tr: Trajectory) -> dict[str, Any]:
-    if type(tr) is SmoothStartSinusoid:
-        return {"type": "smooth_sine", "amplitude_rad": _list(tr.amplitude),
-                "frequency_rad_s": _list(tr.frequency), "ramp_rate_s3": float(tr.ramp_rate),
-                "offset_rad": _list(tr.offset)}
-    if type(tr) is SepticWaypoints:
-        return {"type": "septic", "waypoints_rad": np.asarray(tr.waypoints).tolist(), "times_s": _list(tr.times)}
-    raise ConfigurationError(f"a {type(tr).__name__} trajectory cannot be written to a scenario file")
+    name = registered_name(TRAJECTORY_KINDS, tr)
+    if name is None:
+        raise ConfigurationError(f"a {type(tr).__name__} trajectory cannot be written to a scenario file")
+    return {"type": name, **tr.to_table()}
 
 
 def _bound_dict(sc: Scenario) -> dict[str, Any]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from . import _numba  # noqa: F401 -- first: Numba with the package's cache rule
@@ -153,6 +153,25 @@ class SmoothStartSinusoid(Trajectory):
         # per-call overhead
         return _kernel_at(self, t)
 
+    # -- its file form (``[trajectory] type = "smooth_sine"``, see blfcontrol.kinds) ----------
+    @classmethod
+    def from_table(cls, t: Any, n: int) -> SmoothStartSinusoid:
+        """From its ``[trajectory]`` table for an arm of ``n`` joints (angles in ``_deg``/``_rad``)."""
+        amp = t.angle("amplitude", required=True)
+        if isinstance(amp, list) and len(amp) != n:
+            raise t.fail(t.unit_key.get("amplitude", "amplitude_rad"), f"must have {n} entries (one per joint), "
+                                                                      f"got {len(amp)}")
+        return cls(amplitude=amp if isinstance(amp, list) else [amp] * n, frequency=t.numbers("frequency_rad_s", 1.0),
+                   ramp_rate=t.number("ramp_rate_s3", 0.3), offset=t.angle("offset", 0.0))
+
+    def to_table(self) -> dict[str, Any]:
+        return {"amplitude_rad": _floats(self.amplitude), "frequency_rad_s": _floats(self.frequency),
+                "ramp_rate_s3": float(self.ramp_rate), "offset_rad": _floats(self.offset)}
+
+
+def _floats(x: ArrayLike) -> list[float]:
+    return [float(v) for v in np.atleast_1d(np.asarray(x, dtype=float))]
+
 
 def paper_trajectory() -> SmoothStartSinusoid:
     """The desired trajectory of the paper's simulation, Eq. (expdesiredtraj)."""
@@ -197,6 +216,22 @@ class SepticWaypoints(Trajectory):
         object.__setattr__(self, "waypoints", W)
         object.__setattr__(self, "times", T)
         object.__setattr__(self, "_packed", self.kernel_params())
+
+    @classmethod
+    def from_table(cls, t: Any, n: int) -> SepticWaypoints:
+        """From its ``[trajectory]`` table: ``waypoints_deg`` or ``waypoints_rad`` (a list of ``n``-joint
+        positions), ``times_s``."""
+        deg, rad = t.has("waypoints_deg"), t.has("waypoints_rad")
+        if deg == rad:
+            raise t.fail("waypoints", "give waypoints_deg or waypoints_rad (a list of joint-position lists)")
+        key = "waypoints_deg" if deg else "waypoints_rad"
+        W = t.number_rows(key, "expected a list of waypoints, each a list of joint positions")
+        if len({len(r) for r in W}) != 1 or len(W[0]) != n:
+            raise t.fail(key, f"every waypoint must list {n} joint positions")
+        return cls(np.deg2rad(W) if deg else np.asarray(W), t.numbers("times_s", required=True))
+
+    def to_table(self) -> dict[str, Any]:
+        return {"waypoints_rad": np.asarray(self.waypoints).tolist(), "times_s": _floats(self.times)}
 
     @property
     def n(self) -> int:

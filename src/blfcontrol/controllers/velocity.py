@@ -31,7 +31,7 @@ from .._validate import controller_time, finite_scalar, state, vector
 from ..errors import ConfigurationError, MeasurementError, nonfinite_measurement
 from ..trajectories import Trajectory
 from .guarantees import ExponentialFunnel
-from .kinds import as_given, field_defaults
+from ..kinds import as_given, field_defaults
 from .base import (
     ControllerOutput,
     FullStateController,
@@ -352,7 +352,7 @@ class VelocityLawSpec:
 
     @classmethod
     def from_table(cls, t: Any, ctx: Any) -> Any:
-        """The spec from its ``[controller]`` table (see :mod:`blfcontrol.controllers.kinds`)."""
+        """The spec from its ``[controller]`` table (see :mod:`blfcontrol.kinds`)."""
         d = field_defaults(cls)
         g1, g2 = cls.gain_names
         (f0, f1, fr), (v0, v1, vr) = cls.funnel_names, cls.velocity_funnel_names
