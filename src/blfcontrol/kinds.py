@@ -1,5 +1,6 @@
 """The registries of component kinds: a scenario file's name of a kind -> the class that is it.
-Adding a kind of controller, barrier or trajectory is its class (its module) plus one line here.
+Adding a kind of controller, barrier, trajectory or robot model is its class (its module) plus
+one line here.
 
 Each registered class describes itself; :mod:`blfcontrol.scenario_file` is generic over them:
 
@@ -17,7 +18,11 @@ Each registered class describes itself; :mod:`blfcontrol.scenario_file` is gener
   ``for_bound(Delta, K, lower, upper)`` (the barrier for the scenario's bound), ``label`` (the
   default controller label) and ``title`` (in figure titles);
 * a **trajectory** (``[trajectory] type``): a :class:`~blfcontrol.trajectories.Trajectory` with
-  ``from_table(t, n)`` and ``to_table()``.
+  ``from_table(t, n)`` and ``to_table()``;
+* a **robot model** (``[robot] model``): a :class:`~blfcontrol.models.base.RobotModel` with
+  ``from_table(t, ctx, model)`` (``ctx.file(t, key, path)``: a file the table names, relative to
+  the scenario file and inside the allowed root) and ``to_table()`` (``model`` included: one class
+  may be several models).
 
 Results, figures, ``check`` and sweeps ask the objects, never their classes.
 """
@@ -33,6 +38,7 @@ from .errors import ConfigurationError
 __all__ = [
     "BARRIER_KINDS",
     "CONTROLLER_KINDS",
+    "ROBOT_KINDS",
     "TRAJECTORY_KINDS",
     "as_given",
     "barrier_kind",
@@ -40,6 +46,7 @@ __all__ = [
     "field_defaults",
     "is_controller_spec",
     "registered_name",
+    "robot_kind",
     "trajectory_kind",
 ]
 
@@ -58,6 +65,14 @@ BARRIER_KINDS: dict[str, tuple[str, str]] = {
     "tan": ("blfcontrol.barriers", "TanBarrier"),
     "tan_scaled": ("blfcontrol.barriers", "ScaledTanBarrier"),
     "none": ("blfcontrol.barriers", "ConstantGain"),
+}
+
+#: ``[robot] model`` -> its robot class (one class may serve several names: the bundled arms are URDF arms).
+ROBOT_KINDS: dict[str, tuple[str, str]] = {
+    "two_link": ("blfcontrol.models.two_link", "TwoLinkArm"),
+    "ur5": ("blfcontrol.models.urdf", "PinocchioArm"),
+    "panda": ("blfcontrol.models.urdf", "PinocchioArm"),
+    "urdf": ("blfcontrol.models.urdf", "PinocchioArm"),
 }
 
 #: ``[trajectory] type`` -> its trajectory class.
@@ -83,6 +98,11 @@ def controller_kind(name: str) -> type:
 def barrier_kind(name: str) -> type:
     """The barrier class named ``name`` in files."""
     return _kind(BARRIER_KINDS, "barrier", name)
+
+
+def robot_kind(name: str) -> type:
+    """The robot class of the ``[robot] model`` named ``name``."""
+    return _kind(ROBOT_KINDS, "robot model", name)
 
 
 def trajectory_kind(name: str) -> type:

@@ -26,10 +26,17 @@ import numpy as np
 from .bundled import BUNDLED_DIR, bundled_names
 from .actuators import IdealActuator, TorqueSaturation
 from .disturbances import PayloadChange, TorqueDisturbance
-from .kinds import CONTROLLER_KINDS, TRAJECTORY_KINDS, controller_kind, registered_name, trajectory_kind
+from .kinds import (
+    CONTROLLER_KINDS,
+    ROBOT_KINDS,
+    TRAJECTORY_KINDS,
+    controller_kind,
+    registered_name,
+    robot_kind,
+    trajectory_kind,
+)
 from .errors import ConfigurationError
 from .models.base import RobotModel
-from .models.two_link import PAPER_THETA, TwoLinkArm
 from .scenario import (
     FAULT_MODES,
     MODES,
@@ -248,58 +255,25 @@ def _inside(path: Path, root: Path | None, key: str, t: _Table) -> Path:
     return resolved
 
 
-def _robot(t: _Table, base_dir: Path | None, root: Path | None = None) -> RobotModel:
-    model = t.string("model", choices=ROBOT_MODELS)
-    if model == "two_link":
-        theta = t.numbers("theta", list(PAPER_THETA))
-        if not isinstance(theta, list):
-            raise t.fail("theta", "expected a list of 5 numbers [p1, p2, p3, fd1, fd2]")
-        return TwoLinkArm(theta)
-    from .models.urdf import PinocchioArm, bundled_arm
+class _RobotContext:
+    """What a robot kind's ``from_table`` may need of the file it is read from."""
 
-    from .models.urdf import REGRESSOR_TERMS
+    def __init__(self, base_dir: Path | None, root: Path | None) -> None:
+        self.base_dir, self.root = base_dir, root
 
-    gravity = t.boolean("gravity", True)
-    damping = t.numbers("damping_Nms", None)
-    terms = t.raw("terms", [])
-    if not isinstance(terms, list) or not all(isinstance(x, str) for x in terms):
-        raise t.fail("terms", f"expected a list of names among {', '.join(REGRESSOR_TERMS)}, got {terms!r}")
-    if t.has("coulomb_eps_rad_s") and "coulomb" not in terms:
-        t.raw("coulomb_eps_rad_s")
-        raise t.fail("coulomb_eps_rad_s", "is set but 'coulomb' is not in terms: add it, or remove this key")
-    joint_terms = {"terms": terms, "armature": t.numbers("armature_kgm2", None),
-                   "coulomb": t.numbers("coulomb_Nm", None),
-                   "coulomb_eps": t.number("coulomb_eps_rad_s", 0.05)}
-    seed = t.raw("reduction_seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise t.fail("reduction_seed", f"expected an integer >= 0, got {seed!r}")
-    if model in ("ur5", "panda"):
-        arm = bundled_arm(model, gravity=gravity, damping=damping, seed=seed, **joint_terms)
-    else:
-        path = t.string("urdf")
+    def file(self, t: _Table, key: str, path: str) -> Path:
+        """The file ``path`` a table's ``key`` names: relative to the scenario file, inside the root."""
         p = Path(path)
-        if not p.is_absolute() and base_dir is not None:
-            p = base_dir / p  # relative to the scenario file
-        p = _inside(p, root, "urdf", t)
-        locked = t.raw("locked_joints", [])
-        if not isinstance(locked, list) or not all(isinstance(x, str) for x in locked):
-            raise t.fail("locked_joints", f"expected a list of joint names, got {locked!r}")
-        positions = t.numbers("locked_positions_rad", None)
-        if positions is not None and (not isinstance(positions, list) or len(positions) != len(locked)):
-            raise t.fail("locked_positions_rad", f"expected a list of one angle per locked joint ({len(locked)}), "
-                         f"got {positions!r}")
-        name = t.string("name", p.stem)
-        arm = PinocchioArm(p, locked_joints=locked, locked_positions=positions, damping=damping, gravity=gravity,
-                           name=name, seed=seed, **joint_terms)
-    physical = t.numbers("theta_physical", None)
-    if physical is not None:
-        if not isinstance(physical, list):
-            raise t.fail("theta_physical", f"expected a list of {arm.theta_physical.size} numbers, got {physical!r}")
-        arm = arm.with_physical_parameters(physical)
-    return arm
+        if not p.is_absolute() and self.base_dir is not None:
+            p = self.base_dir / p
+        return _inside(p, self.root, key, t)
 
 
-ROBOT_MODELS: tuple[str, ...] = ("two_link", "ur5", "panda", "urdf")
+def _robot(t: _Table, base_dir: Path | None, root: Path | None = None) -> RobotModel:
+    """The robot of a ``[robot]`` table: its ``model`` names a registered kind
+    (:data:`~blfcontrol.kinds.ROBOT_KINDS`), which reads the rest."""
+    model = t.string("model", choices=tuple(ROBOT_KINDS))
+    return robot_kind(model).from_table(t, _RobotContext(base_dir, root), model)
 
 
 #: MJCF elements whose ``file`` attribute names another file MuJoCo reads.
@@ -896,38 +870,11 @@ def _controller_dict(spec: ControllerSpec) -> dict[str, Any]:
 
 
 def _robot_dict(robot: RobotModel) -> dict[str, Any]:
-    from .models.urdf import BUNDLED_ARMS, PinocchioArm, example_robot_data_path
-
     # exact types: a subclass (its own dynamics) has no file form, and writing it as its base
     # class would make a scenario.toml that silently runs something else
-    if type(robot) is TwoLinkArm:
-        return {"model": "two_link", "theta": _list(robot.theta)}
-    if type(robot) is PinocchioArm:
-        base = {"gravity": robot.gravity_on, "damping_Nms": _list(robot.damping)}
-        if robot.terms:  # each term's values only with that term (a value without its term is refused)
-            base["terms"] = list(robot.terms)
-            if "armature" in robot.terms:
-                base["armature_kgm2"] = _list(robot.armature)
-            if "coulomb" in robot.terms:
-                base |= {"coulomb_Nm": _list(robot.coulomb), "coulomb_eps_rad_s": float(robot.coulomb_eps)}
-        if robot.seed:
-            base["reduction_seed"] = int(robot.seed)
-        if robot.physical_overridden:  # set from Python: the URDF's inertias are not the arm's
-            base["theta_physical"] = _list(robot.theta_physical)
-        if (robot.name in BUNDLED_ARMS and robot.locked_joints == tuple(BUNDLED_ARMS[robot.name]["locked"])
-                and not any(robot.locked_positions)):
-            try:  # by name only if it is the bundled file: a user's "ur5.urdf" is written by path
-                bundled = example_robot_data_path(BUNDLED_ARMS[robot.name]["urdf"]).resolve()
-            except ConfigurationError:
-                bundled = None
-            if bundled == robot.urdf_path.resolve():
-                return {"model": robot.name, **base}
-        out = {"model": "urdf", "urdf": str(robot.urdf_path.resolve()), "name": robot.name,
-               "locked_joints": list(robot.locked_joints), **base}
-        if any(robot.locked_positions):
-            out["locked_positions_rad"] = list(robot.locked_positions)
-        return out
-    raise ConfigurationError(f"a {type(robot).__name__} robot cannot be written to a scenario file")
+    if registered_name(ROBOT_KINDS, robot) is None:
+        raise ConfigurationError(f"a {type(robot).__name__} robot cannot be written to a scenario file")
+    return robot.to_table()
 
 
 def _trajectory_dict(tr: Trajectory) -> dict[str, Any]:

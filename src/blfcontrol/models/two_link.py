@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from math import cos, sin
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
@@ -90,6 +90,17 @@ class TwoLinkArm(RobotModel):
 
     def with_theta(self, theta: ArrayLike) -> TwoLinkArm:
         return TwoLinkArm(theta)
+
+    @classmethod
+    def from_table(cls, t: Any, ctx: Any, model: str) -> TwoLinkArm:
+        """From its ``[robot]`` table (``model = "two_link"``): ``theta`` (default: the paper's)."""
+        theta = t.numbers("theta", list(PAPER_THETA))
+        if not isinstance(theta, list):
+            raise t.fail("theta", "expected a list of 5 numbers [p1, p2, p3, fd1, fd2]")
+        return cls(theta)
+
+    def to_table(self) -> dict[str, Any]:
+        return {"model": "two_link", "theta": [float(v) for v in self.theta]}
 
     def mass_matrix(self, q: FloatArray) -> FloatArray:
         """``M(q)``, shape (2, 2) (``(..., 2, 2)`` for ``q (..., 2)``: every row of a run)."""

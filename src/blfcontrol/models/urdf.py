@@ -435,6 +435,77 @@ class PinocchioArm(RobotModel):
             "change the URDF (or use with_physical_parameters) for a payload change"
         )
 
+    # -- its file form (``[robot] model = "urdf"``, or a bundled arm's name; see blfcontrol.kinds) --
+    @classmethod
+    def from_table(cls, t: Any, ctx: Any, model: str) -> PinocchioArm:
+        """From its ``[robot]`` table: a bundled arm by name (``"ur5"``, ``"panda"``) or ``"urdf"``
+        (``urdf``, relative to the scenario file, ``name``, ``locked_joints``,
+        ``locked_positions_rad``), with ``gravity``, ``damping_Nms``, ``terms`` (and their values),
+        ``reduction_seed`` and ``theta_physical``."""
+        gravity = t.boolean("gravity", True)
+        damping = t.numbers("damping_Nms", None)
+        terms = t.raw("terms", [])
+        if not isinstance(terms, list) or not all(isinstance(x, str) for x in terms):
+            raise t.fail("terms", f"expected a list of names among {', '.join(REGRESSOR_TERMS)}, got {terms!r}")
+        if t.has("coulomb_eps_rad_s") and "coulomb" not in terms:
+            t.raw("coulomb_eps_rad_s")
+            raise t.fail("coulomb_eps_rad_s", "is set but 'coulomb' is not in terms: add it, or remove this key")
+        joint_terms = {"terms": terms, "armature": t.numbers("armature_kgm2", None),
+                       "coulomb": t.numbers("coulomb_Nm", None),
+                       "coulomb_eps": t.number("coulomb_eps_rad_s", 0.05)}
+        seed = t.raw("reduction_seed", 0)
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise t.fail("reduction_seed", f"expected an integer >= 0, got {seed!r}")
+        if model in BUNDLED_ARMS:
+            arm = bundled_arm(model, gravity=gravity, damping=damping, seed=seed, **joint_terms)
+        else:
+            p = ctx.file(t, "urdf", t.string("urdf"))
+            locked = t.raw("locked_joints", [])
+            if not isinstance(locked, list) or not all(isinstance(x, str) for x in locked):
+                raise t.fail("locked_joints", f"expected a list of joint names, got {locked!r}")
+            positions = t.numbers("locked_positions_rad", None)
+            if positions is not None and (not isinstance(positions, list) or len(positions) != len(locked)):
+                raise t.fail("locked_positions_rad", f"expected a list of one angle per locked joint ({len(locked)}), "
+                             f"got {positions!r}")
+            arm = cls(p, locked_joints=locked, locked_positions=positions, damping=damping, gravity=gravity,
+                      name=t.string("name", p.stem), seed=seed, **joint_terms)
+        physical = t.numbers("theta_physical", None)
+        if physical is not None:
+            if not isinstance(physical, list):
+                raise t.fail("theta_physical", f"expected a list of {arm.theta_physical.size} numbers, got {physical!r}")
+            arm = arm.with_physical_parameters(physical)
+        return arm
+
+    def to_table(self) -> dict[str, Any]:
+        """Its ``[robot]`` table: by name if it is a bundled arm's file as bundled, else by path."""
+        def floats(x: ArrayLike) -> list[float]:
+            return [float(v) for v in np.atleast_1d(np.asarray(x, dtype=float))]
+
+        base: dict[str, Any] = {"gravity": self.gravity_on, "damping_Nms": floats(self.damping)}
+        if self.terms:  # each term's values only with that term (a value without its term is refused)
+            base["terms"] = list(self.terms)
+            if "armature" in self.terms:
+                base["armature_kgm2"] = floats(self.armature)
+            if "coulomb" in self.terms:
+                base |= {"coulomb_Nm": floats(self.coulomb), "coulomb_eps_rad_s": float(self.coulomb_eps)}
+        if self.seed:
+            base["reduction_seed"] = int(self.seed)
+        if self.physical_overridden:  # set from Python: the URDF's inertias are not the arm's
+            base["theta_physical"] = floats(self.theta_physical)
+        if (self.name in BUNDLED_ARMS and self.locked_joints == tuple(BUNDLED_ARMS[self.name]["locked"])
+                and not any(self.locked_positions)):
+            try:  # by name only if it is the bundled file: a user's "ur5.urdf" is written by path
+                bundled = example_robot_data_path(BUNDLED_ARMS[self.name]["urdf"]).resolve()
+            except ConfigurationError:
+                bundled = None
+            if bundled == self.urdf_path.resolve():
+                return {"model": self.name, **base}
+        out = {"model": "urdf", "urdf": str(self.urdf_path.resolve()), "name": self.name,
+               "locked_joints": list(self.locked_joints), **base}
+        if any(self.locked_positions):
+            out["locked_positions_rad"] = list(self.locked_positions)
+        return out
+
     def with_physical_parameters(self, theta_physical: ArrayLike) -> PinocchioArm:
         """The same arm with other physical parameters (``10`` per link, then ``n`` viscous
         coefficients, then ``n`` per term: armatures, Coulomb coefficients)."""
