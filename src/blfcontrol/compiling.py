@@ -71,6 +71,7 @@ def compile_ahead(scenarios: Iterable[Any] = DEFAULT_SCENARIOS, *,
     nothing. ``progress(label, seconds)`` is called after each one. Returns ``(label, seconds
     compiling)`` for each.
     """
+    from .controllers.blf_core import why_no_core
     from .paths import realtime
     from .scenario import Scenario
     from .scenario_file import load_scenarios
@@ -85,8 +86,9 @@ def compile_ahead(scenarios: Iterable[Any] = DEFAULT_SCENARIOS, *,
                 short = 2.0 / sc.rate_hz if sc.mode == "sampled" else 0.01
                 with watching() as spent:
                     simulate(sc.replace(duration=min(short, sc.duration)))
-                    if sc.controller.kind == "blf":  # its real-time controller: both calls (CompiledRealtime._warm_up)
-                        realtime(sc.build_controller())
+                    ctrl = sc.build_controller()
+                    if why_no_core(ctrl) is None:  # its compiled real-time form: both calls (CompiledRealtime._warm_up)
+                        realtime(ctrl)
                 done.append((label, spent[0]))
                 if progress is not None:
                     progress(label, spent[0])

@@ -31,12 +31,10 @@ __all__ = ["SaturatedRealtime", "realtime", "why_not_compiled"]
 def why_not_compiled(scenario: Scenario, controller: Any = None) -> str | None:
     """``None`` if the compiled path runs ``scenario``; otherwise the reason it does not.
     ``controller``: ``scenario.build_controller()`` if the caller has it (it is not built again)."""
-    if scenario.controller.kind != "blf":
-        return f"controller {scenario.controller.label!r} has no compiled form"
     if scenario.mode != "sampled" and scenario.solver.method not in COMPILED_METHODS:
         return (f"solver.method = {scenario.solver.method!r} has no compiled form (compiled: "
                 f"{', '.join(COMPILED_METHODS)})")
-    why = why_no_core(scenario.build_controller() if controller is None else controller)
+    why = why_no_core(scenario.build_controller() if controller is None else controller)  # asked of the controller
     if why is not None:
         return why
     from .models.kernels import MODEL_KERNELS
