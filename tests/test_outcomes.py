@@ -3,7 +3,6 @@ compiled loops return its codes, the reference loops name it, and ``meta["outcom
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 import blfcontrol as bc
@@ -39,7 +38,9 @@ def test_every_path_records_the_same_outcome(case: str) -> None:
 
 
 def test_outcome_codes_are_distinct_and_stable() -> None:
-    """The codes are the compiled loops' return values: one meaning each, on every path."""
-    codes = [int(o) for o in Outcome]
-    assert codes == list(range(len(codes)))
-    assert np.unique([o.name for o in Outcome]).size == len(codes)
+    """The codes are the compiled loops' return values: one meaning each, on every path (an
+    alias, a second name for a code, would hide from iteration: the members are counted too)."""
+    assert {name: int(o) for name, o in Outcome.__members__.items()} == {
+        "COMPLETED": 0, "BOUND_REACHED": 1, "SOLVER_FAILED": 2, "STALLED": 3, "NONFINITE": 4,
+        "READING_REJECTED": 5, "COULD_NOT_START": 6, "PAUSED": 7, "INTERRUPTED": 8}
+    assert len(Outcome.__members__) == len(list(Outcome))

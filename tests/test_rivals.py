@@ -103,22 +103,38 @@ def test_dirty_derivative_step_is_the_filters_exact_solution() -> None:
     np.testing.assert_allclose(dirty_derivative_step(z0, q_held, omega, T), sol.y[:, -1], rtol=1e-11, atol=1e-13)
 
 
+class _Recorder:
+    """A velocity law that commands nothing and records the velocity it is given."""
+
+    n, guarantee = 1, None
+
+    def __init__(self) -> None:
+        self.trajectory = _Hold([0.0], [0.0])
+        self.v: list[float] = []
+
+    def torque(self, t: float, e, v, dq_d):  # noqa: ANN001, ANN201
+        self.v.append(float(v[0]))
+        return np.zeros(1)
+
+    def check_start(self, t: float, e, v, dq_d) -> None:  # noqa: ANN001
+        pass
+
+
 def test_sampled_dirty_derivative_of_a_ramp_settles_where_the_recursion_says() -> None:
     """Readings q_j = a j T: the exact step gives d_{j+1} = a T + exp(-omega T) d_j for d = q - z,
-    so v_hat settles at omega a T / (1 - exp(-omega T)), which tends to a as T -> 0."""
+    so the velocity the law is given settles at omega a T / (1 - exp(-omega T)) (which tends to
+    a as T -> 0: x / (1 - exp(-x)) = 1 + x/2 + ..., a lag of first order in x = omega T)."""
     a, omega, T = 0.7, 50.0, 1e-3
-    law = PPCLaw(trajectory=_Hold([0.0], [0.0]), k_1=1.0, k_2=1.0, rho_1=_constant(1e3), rho_2=_constant(1e3))
+    law = _Recorder()
     rt = DirtyDerivativeRealtime(DirtyDerivativeFeedback(law, omega))
     rt.reset(0.0, [0.0])
-    for j in range(1, 2001):  # 40 time constants: the start's transient is exp(-100) of it
+    for j in range(1, 2001):  # omega T j = 100 time constants: the start's transient is exp(-100) of it
         rt.step(j * T, [a * j * T])
-    z = rt._st["z"]
-    v_hat = omega * (a * 2000 * T - z[0])
-    expect = omega * a * T / (1.0 - math.exp(-omega * T))
-    assert v_hat == pytest.approx(expect, rel=1e-12)
-    # x / (1 - exp(-x)) = 1 + x/2 + x^2/12 + O(x^4): a lag of first order in omega T (x = 0.05 here)
-    x = omega * T
-    assert expect / a - 1.0 == pytest.approx(x / 2 + x * x / 12, rel=1e-3)
+    assert law.v[0] == 0.0  # at rest at the start (v0 = 0)
+    assert law.v[-1] == pytest.approx(omega * a * T / (1.0 - math.exp(-omega * T)), rel=1e-12)
+    # a reading held twice (the same time: T = 0) does not move the filter
+    rt.step(2000 * T, [a * 2000 * T])
+    assert law.v[-1] == law.v[-2]
 
 
 # -- the papers' claims ---------------------------------------------------------------------------
@@ -138,16 +154,21 @@ def test_the_funnel_holds_with_the_ideal_velocity(spec) -> None:  # noqa: ANN001
     assert np.abs(r.e[r.t >= 15.0]).max() < 0.25 * sc.Delta.min() * 1.01
 
 
-def test_a_run_that_reaches_its_funnel_stops_and_says_so() -> None:
-    """A funnel narrowed too fast for gains this small: the law is undefined past its funnel, so the
-    continuous run stops at it and says which joint and when."""
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_a_run_that_leaves_its_funnel_goes_on_and_counts_it(mode: str) -> None:
+    """A funnel narrowed too fast for gains this small: the law's held form acts beyond the funnel
+    (as the BLF's safe gain), so the run goes on; the exits from its own funnel are counted, in
+    both modes, apart from the scenario's bound (which this run keeps)."""
     spec = bc.PPCSpec(velocity="state", k_1=0.05, k_2=0.05, rate=20.0, rho_inf=np.deg2rad(0.05))
-    r = bc.simulate(bc.paper_scenario().replace(controller=spec, duration=5.0))
-    assert not r.completed and "reached the controller's funnel" in r.status
-    te = r.t[-1]
-    rho_end = r.funnel()[-1]
-    assert np.isclose(np.abs(r.e[-1]), rho_end * (1 - bc.simulate.__globals__["BOUND_EVENT_MARGIN"]), rtol=1e-6).any()
-    assert te < 5.0
+    r = bc.simulate(bc.paper_scenario().replace(controller=spec, mode=mode, duration=1.0))
+    assert r.completed and r.meta["outcome"] == "completed"
+    own = r.meta["guarantee"]["crossings"]
+    assert own and all(c["peak_rad"] >= 0.0 for c in own)
+    outside = np.abs(r.e) >= r.funnel()
+    assert outside.any(axis=1)[np.searchsorted(r.t, own[0]["t"])]  # its first record is a row outside
+    from blfcontrol.analysis import compare_metrics
+
+    assert compare_metrics(r, transient_s=0.5)["own_bound_crossings"] == len(own)
 
 
 # -- every path ---------------------------------------------------------------------------------
@@ -159,7 +180,8 @@ def test_every_mode_runs_and_keeps_the_bound(kind: str, velocity: str, mode: str
     sc = bc.paper_scenario().replace(controller=spec, mode=mode, duration=6.0)
     r = bc.simulate(sc)
     assert r.completed, r.status
-    assert r.meta["path"] == "reference" and "no compiled form" in r.meta["path_reason"]
+    if mode == "continuous":  # the compiled form is the sampled loop's
+        assert r.meta["path"] == "reference" and "no compiled form in continuous time" in r.meta["path_reason"]
     assert r.meta["crossings"] == [] and r.meta["guarantee"]["crossings"] == []
     assert r.p == 0 and np.isnan(r.lyapunov).all()  # no estimates, no Eq. (Vl)
     assert r.meta["controller_description"].startswith({"ppc": "prescribed performance", "funnel": "funnel"}[kind])
@@ -167,11 +189,32 @@ def test_every_mode_runs_and_keeps_the_bound(kind: str, velocity: str, mode: str
     assert want == (velocity == "state")
 
 
+@pytest.mark.parametrize("spec", [bc.PPCSpec(), bc.FunnelSpec(), bc.PPCSpec(velocity="state"),
+                                  bc.FunnelSpec(velocity="state")], ids=["ppc", "funnel", "ppc-state", "funnel-state"])
+def test_the_compiled_sampled_loop_runs_the_rivals_as_the_reference(spec) -> None:  # noqa: ANN001
+    """The compiled sampled loop's form of each law and velocity source against the NumPy loop,
+    with a 16-bit encoder and noise (the same draws): the same formulas, evaluated by libm in one
+    and NumPy in the other, so within the package's path agreement (1e-9 rad; here ~1e-15)."""
+    sc = bc.load_scenario("paper_encoder16").replace(controller=spec, duration=3.0)
+    fast, ref = bc.simulate(sc), bc.simulate(sc, fast=False)
+    assert fast.meta["path"] == "fast" and ref.meta["path"] == "reference"
+    np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.tau_cmd, ref.tau_cmd, rtol=0, atol=1e-6)  # N*m: gains up to ~1e3 N*m/rad
+    assert fast.meta["outcome"] == ref.meta["outcome"] == "completed"
+    assert np.isnan(fast.e_f).all() and fast.theta_hat.shape == (fast.t.size, 0) and np.isnan(fast.lyapunov).all()
+    assert fast.meta["guarantee"] == ref.meta["guarantee"]
+    # a start outside the velocity funnel: the same refusal, in the same words
+    tight = sc.replace(controller=bc.PPCSpec(rho_v_0=1e-3, rho_v_inf=1e-3)) if spec.kind == "ppc" else None
+    if tight is not None:
+        a, b = bc.simulate(tight), bc.simulate(tight, fast=False)
+        assert a.meta["outcome"] == b.meta["outcome"] == "could_not_start" and a.status == b.status
+
+
 def test_realtime_steps_as_the_sampled_run() -> None:
     """``bc.realtime`` of a rival is its sampled-data form: stepped against the arm (the same RK4
     with the torque held), it commands what the sampled run logged, to the last bit."""
     sc = bc.paper_scenario().replace(controller=bc.FunnelSpec(), mode="sampled", duration=0.5)
-    r = bc.simulate(sc)
+    r = bc.simulate(sc, fast=False)
     ctrl = bc.realtime(sc.build_controller(), torque_limit=sc.torque_limit())
     from blfcontrol.plants import make_plant
 
@@ -244,6 +287,24 @@ def test_a_saved_result_keeps_its_funnel_and_the_figure_draws_it(tmp_path) -> No
     from blfcontrol.plotting import offscreen_figure, plot_run, run_figsize
 
     fig = plot_run(back, offscreen_figure(run_figsize(back)))
-    funnels = [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_gid() == "funnel"]
-    assert len(funnels) == 2 * sc.n  # +-rho_i(t) on each joint's error panel
+    per_axis = [sum(ln.get_gid() == "funnel" for ln in ax.get_lines()) for ax in fig.axes]
+    # +-rho_i(t) on each joint's error panel, and +-rho_i/Delta_i of both joints on the error/bound
+    # panel that takes the estimates' row (a model-free controller estimates nothing)
+    assert sorted(c for c in per_axis if c) == [2] * sc.n + [2 * sc.n]
     assert "prescribed performance control" in fig.get_suptitle()
+
+
+def test_check_reports_a_rivals_own_conditions() -> None:
+    from blfcontrol.conditions import gain_conditions
+
+    sc = bc.paper_scenario().replace(controller=bc.PPCSpec())
+    conds = {c["name"]: c for c in gain_conditions(sc)["conditions"]}
+    start = conds["|e_i(0)| < rho_i(0) (a start inside its funnel)"]
+    # rho(0) = Delta = 7 deg, e(0) = 2.9 deg: 4.1 deg of margin on each joint
+    assert start["status"] == "met" and np.allclose(start["value"]["margin_deg"], 4.1)
+    inside = conds["rho_i(t) <= Delta_i for all t (its guarantee implies the bound)"]
+    assert inside["status"] == "met" and np.allclose(inside["value"]["room_deg"], 0.0, atol=1e-12)
+    wide = sc.replace(controller=bc.PPCSpec(rho_0=np.deg2rad(9.0)))
+    inside = {c["name"]: c for c in gain_conditions(wide)["conditions"]}[
+        "rho_i(t) <= Delta_i for all t (its guarantee implies the bound)"]
+    assert inside["status"] == "not met" and np.allclose(inside["value"]["room_deg"], -2.0)

@@ -149,6 +149,9 @@ def gain_conditions(scenario: Scenario) -> dict[str, Any]:
     if not isinstance(ctrl, BLFController):
         conds.append({"name": "controller", "status": "not checked",
                       "detail": f"{scenario.controller.label} is not the paper's controller: Theorem 1 concerns the BLF controller"})
+        guarantee = getattr(ctrl, "guarantee", None)
+        if guarantee is not None and not guarantee.constant:
+            _funnel_conditions(scenario, guarantee, conds)
         return out
     barrier = ctrl.barrier
     g0 = barrier.gain_at_zero()
@@ -239,6 +242,34 @@ def gain_conditions(scenario: Scenario) -> dict[str, Any]:
         "not_checked": [c["name"] for c in conds if c["status"] == "not checked"],
     }
     return out
+
+
+def _funnel_conditions(scenario: Scenario, funnel: Any, conds: list[dict[str, Any]]) -> None:
+    """What a controller with a funnel of its own (prescribed performance, funnel control) needs
+    of the scenario for its paper's guarantee to say something about the bound: a start inside the
+    funnel, and the funnel inside the scenario's bound."""
+    e0 = np.asarray(scenario.e0)
+    r0 = funnel.rho(0.0)
+    ok = bool(np.all(np.abs(e0) < r0))
+    conds.append({
+        "name": "|e_i(0)| < rho_i(0) (a start inside its funnel)", "status": "met" if ok else "not met",
+        "value": {"margin_deg": np.rad2deg(r0 - np.abs(e0)).tolist()},
+        "detail": "margin per joint [deg]: " + ", ".join(f"{v:.3g}" for v in np.rad2deg(r0 - np.abs(e0))),
+    })
+    lower, upper = scenario.bounds
+    room = np.minimum(lower, upper) - np.maximum(funnel.rho_0, funnel.rho_inf)  # rho is monotone: its widest is rho_0
+    ok = bool(np.all(room >= 0.0))
+    conds.append({
+        "name": "rho_i(t) <= Delta_i for all t (its guarantee implies the bound)", "status": "met" if ok else "not met",
+        "value": {"room_deg": np.rad2deg(room).tolist()},
+        "detail": ("room per joint [deg]: " + ", ".join(f"{v:.3g}" for v in np.rad2deg(room))
+                   + ("" if ok else ": where the funnel is wider than the bound, it does not keep e inside the bound")),
+    })
+    conds.append({
+        "name": "its paper's theorem (the funnel held for all t)", "status": "not checked",
+        "detail": ("proved with the ideal velocity and an unsaturated input; here it is checked by simulation "
+                   "(tests/test_rivals.py), not from the scenario"),
+    })
 
 
 def format_conditions(report: dict[str, Any]) -> str:

@@ -113,16 +113,20 @@ def trajectory_kind(name: str) -> type:
 def registered_name(registry: dict[str, tuple[str, str]], obj: Any) -> str | None:
     """The name under which ``obj``'s exact class is registered (a subclass, with equations of its
     own, has none: writing it as its base would make a file that runs something else)."""
+    import sys
+
     for name, (module, cls) in registry.items():
-        if type(obj).__module__ == module and type(obj).__qualname__ == cls:
+        m = sys.modules.get(module)  # (a class of a module not imported yet cannot be obj's: nothing imported here)
+        if m is not None and type(obj) is getattr(m, cls, None):
             return name
     return None
 
 
 def is_controller_spec(obj: Any) -> bool:
-    """Whether ``obj`` is a spec of a registered kind (its class, not a look-alike)."""
+    """Whether ``obj`` is a spec of a registered kind or of a subclass of one (a subclass runs,
+    but has no file form: :func:`registered_name` finds none for it)."""
     kind = getattr(type(obj), "kind", None)
-    return isinstance(kind, str) and kind in CONTROLLER_KINDS and controller_kind(kind) is type(obj)
+    return isinstance(kind, str) and kind in CONTROLLER_KINDS and isinstance(obj, controller_kind(kind))
 
 
 def field_defaults(cls: type) -> dict[str, Any]:

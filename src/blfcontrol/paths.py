@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._kernel_records import own_kernel
 from .controllers.base import RealtimeController
+from .controllers.law_core import why_no_law_core
 from .controllers.blf_core import why_no_core
 from .controllers.blf_realtime import BLFRealtime
 from .errors import ConfigurationError
@@ -34,7 +35,13 @@ def why_not_compiled(scenario: Scenario, controller: Any = None) -> str | None:
     if scenario.mode != "sampled" and scenario.solver.method not in COMPILED_METHODS:
         return (f"solver.method = {scenario.solver.method!r} has no compiled form (compiled: "
                 f"{', '.join(COMPILED_METHODS)})")
-    why = why_no_core(scenario.build_controller() if controller is None else controller)  # asked of the controller
+    ctrl = scenario.build_controller() if controller is None else controller
+    if scenario.mode == "sampled" and why_no_law_core(ctrl) is None:
+        why = None  # a velocity law (prescribed performance, funnel control): the sampled loop has its form
+    else:
+        why = why_no_core(ctrl)  # asked of the controller
+        if why is not None and why_no_law_core(ctrl) is None:
+            why += " in continuous time (its compiled form is the sampled loop's)"
     if why is not None:
         return why
     from .models.kernels import MODEL_KERNELS

@@ -607,10 +607,14 @@ def plot_bound_ratio(result: SimResult, joints: Sequence[int] | None = None, ax:
         _, ax = _pyplot().subplots()
     joints = list(range(result.n)) if joints is None else list(joints)
     ratio = _signed_ratio(result)
+    funnel = result.funnel()
     best = (-1.0, 0, 0.0)
     for i in joints:
         c = f"C{i % 10}"
         _curve(ax, result.t, ratio[:, i], color=c, lw=0.9)
+        if funnel is not None:  # the controller's own bound, on the same scale (each side its Delta)
+            _curve(ax, result.t, funnel[:, i] / result.Delta_upper[i], color=c, ls="-.", lw=0.8, gid="funnel")
+            _curve(ax, result.t, -funnel[:, i] / result.Delta_lower[i], color=c, ls="-.", lw=0.8, gid="funnel")
         k = _mark_peak(ax, result.t, ratio[:, i], c)
         if k is not None and abs(ratio[k, i]) > best[0]:
             best = (abs(float(ratio[k, i])), i, float(result.t[k]))
@@ -748,6 +752,8 @@ def plot_run(
         handles = [Line2D([], [], color=f"C{i % 10}", lw=1.5, label=f"joint {i + 1}") for i in range(n)]
         handles.append(Line2D([], [], color="k", ls=(0, (3, 3)), lw=0.9, label=r"$q_{d,i}$ (black, dashed)"))
         handles += _style_handles(bound=r"$e_i = \pm\Delta_i$ (bound)", limit=has_limit, crossings=crossed)
+        if result.funnel() is not None:
+            handles.append(Line2D([], [], color="0.3", ls="-.", lw=0.8, label=r"$\pm\rho_i(t)$ (its funnel)"))
     rows = math.ceil(len(handles) / 6)  # as many a row, on as few rows as 6 a row take
     where = {"loc": "lower center", "bbox_to_anchor": (0.5, 0.005)} if fixed else {"loc": "outside lower center"}
     fig.legend(handles=handles, ncols=math.ceil(len(handles) / rows), fontsize="small", **where)

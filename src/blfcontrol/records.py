@@ -39,7 +39,6 @@ __all__ = [
     "output_grid",
     "run_meta",
     "status_bound_reached",
-    "status_funnel_reached",
     "status_interrupted",
     "status_nonfinite_loop",
     "status_nonfinite_plant",
@@ -99,7 +98,7 @@ class Outcome(IntEnum):
     from the module-level ints below; the messages are the ``status_*`` functions')."""
 
     COMPLETED = 0
-    BOUND_REACHED = 1  #: continuous: the bound (or funnel) event; sampled, strict: the true error crossed
+    BOUND_REACHED = 1  #: continuous: the barrier's bound event; sampled, strict: the true error crossed
     SOLVER_FAILED = 2  #: the solver gave up (its step fell below its floor, or its own error)
     STALLED = 3  #: the solver crawled (see SolverOptions.stall_step)
     NONFINITE = 4  #: the state left the reals (the plant's, or the closed loop's)
@@ -113,12 +112,6 @@ def status_bound_reached(t: float, joint: int) -> str:
     """A continuous run stopped by the bound event; ``joint`` 1-based."""
     return (f"stopped at t = {t:.6g} s: |e_{joint}| reached the bound Delta "
             f"(to {BOUND_EVENT_MARGIN:g} relative; the barrier is undefined beyond it)")
-
-
-def status_funnel_reached(t: float, joint: int) -> str:
-    """A continuous run stopped by the event of its controller's funnel (a time-varying bound)."""
-    return (f"stopped at t = {t:.6g} s: |e_{joint}| reached the controller's funnel "
-            f"(to {BOUND_EVENT_MARGIN:g} relative; its law is undefined beyond it)")
 
 
 def status_stalled(t: float, steps: int, min_step: float, method: str) -> str:

@@ -866,6 +866,9 @@ def _gains(x: Any) -> float | list[float]:
 
 
 def _controller_dict(spec: ControllerSpec) -> dict[str, Any]:
+    # exact types, as for robots: a subclass (equations of its own) written as its base would run something else
+    if registered_name(CONTROLLER_KINDS, spec) is None:
+        raise ConfigurationError(f"a {type(spec).__name__} controller cannot be written to a scenario file")
     return {"type": spec.kind, **spec.to_table()}
 
 

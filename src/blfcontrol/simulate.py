@@ -61,7 +61,6 @@ from .records import (
     output_grid,
     run_meta,
     status_bound_reached,
-    status_funnel_reached,
     status_interrupted,
     status_nonfinite_loop,
     status_nonfinite_plant,
@@ -206,7 +205,9 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
     T = float(scenario.duration)
     full_state = isinstance(ctrl, FullStateController)
     guarantee = _guarantee(ctrl)
-    terminal = guarantee is not None  # its law is undefined beyond its bound: the run stops just inside it
+    # a barrier is undefined beyond its bound: the run stops just inside it. A funnel's law has a
+    # held form beyond the funnel (the rivals'): the run goes on, and its crossings are counted
+    terminal = guarantee is not None and guarantee.constant
 
     q0, dq0 = scenario.initial_state()
     x = np.concatenate([q0, dq0, ctrl.initial_state(0.0, q0)])
@@ -262,13 +263,8 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
             return dX
 
         def make_event(i: int) -> Callable[[float, FloatArray], float]:
-            if guarantee.constant:  # the barrier's (the scenario's) bound
-                def bound_event(t: float, X: FloatArray) -> float:
-                    return float(-bound_excess(traj(t).q[i] - X[i], lower_event[i], upper_event[i]))
-            else:  # a funnel: its width at t
-                def bound_event(t: float, X: FloatArray) -> float:
-                    r = float(guarantee.rho(t)[i]) * (1.0 - BOUND_EVENT_MARGIN)
-                    return float(r - abs(traj(t).q[i] - X[i]))
+            def bound_event(t: float, X: FloatArray) -> float:  # the barrier's (the scenario's) bound
+                return float(-bound_excess(traj(t).q[i] - X[i], lower_event[i], upper_event[i]))
 
             bound_event.terminal = True  # type: ignore[attr-defined]
             bound_event.direction = -1  # type: ignore[attr-defined]
@@ -331,7 +327,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
             ts.append(np.array([te]))
             Xs.append(ye[None, :])
             crossings.append({"joint": j + 1, "t": te, "t_end": te, "peak_rad": 0.0, "peak_deg": 0.0})
-            status = status_bound_reached(te, j + 1) if guarantee.constant else status_funnel_reached(te, j + 1)
+            status = status_bound_reached(te, j + 1)
             outcome = Outcome.BOUND_REACHED
             break
         x = sol.y[:, -1]
@@ -341,7 +337,7 @@ def _simulate_continuous(scenario: Scenario, progress: ProgressCallback | None, 
         if t_out.size == 0:
             raise SimulationError(f"the run could not start: {status}")
         result = _collect_continuous(scenario, ctrl, t_out, X_out)
-        if not (terminal and guarantee.constant):  # the scenario's bound, unless the run stopped just inside it
+        if not terminal:  # the scenario's bound on the output rows (a barrier's run stops just inside it)
             crossings = excursions(result.t, result.e, lower, upper)
             if crossings and scenario.strict:
                 c = crossings[0]

@@ -28,13 +28,15 @@ from dataclasses import dataclass
 from typing import ClassVar, Literal
 
 import numpy as np
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import vector
 from ..barriers import SAFE_GAIN_FRACTION
 from ..errors import ConfigurationError
 from ..trajectories import Trajectory
-from .guarantees import ExponentialFunnel
+from .guarantees import ExponentialFunnel, width_kernel
 from .velocity import VelocityLawSpec
 
 FloatArray = NDArray[np.float64]
@@ -138,3 +140,22 @@ class FunnelSpec(VelocityLawSpec):
     def make_law(self, trajectory: Trajectory, funnel: ExponentialFunnel, velocity_funnel: ExponentialFunnel) -> FunnelLaw:
         return FunnelLaw(trajectory=trajectory, varsigma_0=self.varsigma_0, varsigma_1=self.varsigma_1,
                          psi_0=funnel, psi_1=velocity_funnel)
+
+
+# -- the compiled form (the sampled loop's, controllers.law_core) -------------------------------
+@njit(cache=True, inline="always")
+def _gain_kernel(varsigma, psi, x):  # noqa: ANN001, ANN201
+    """:func:`funnel_gain` of one value."""
+    a = abs(x)
+    held = SAFE_GAIN_FRACTION * psi
+    return varsigma / (psi - (a if a < held else held))
+
+
+@njit(cache=True, inline="always")
+def funnel_torque_kernel(lp, t, e, v, dq_d, tau):  # noqa: ANN001, ANN201
+    """Compiled :meth:`FunnelLaw.torque` into ``tau`` (``lp``: a ``law_core.LawParams``)."""
+    for i in range(e.shape[0]):
+        k_0 = _gain_kernel(lp.g1[i], width_kernel(lp.f0[i], lp.fi[i], lp.fr[i], t), e[i])
+        de_H = v[i] - dq_d[i]
+        k_1 = _gain_kernel(lp.g2[i], width_kernel(lp.vf0[i], lp.vfi[i], lp.vfr[i], t), de_H)
+        tau[i] = k_0 * k_0 * e[i] - k_1 * de_H

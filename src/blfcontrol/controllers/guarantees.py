@@ -17,10 +17,13 @@ bound its controller promised (figures and the summary ask it).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import vector
@@ -28,7 +31,7 @@ from ..errors import ConfigurationError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["ConstantBound", "ExponentialFunnel", "guarantee_crossings", "guarantee_from_meta"]
+__all__ = ["ConstantBound", "ExponentialFunnel", "guarantee_crossings", "guarantee_from_meta", "width_kernel"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,6 +122,12 @@ class ExponentialFunnel:
     def describe(self) -> dict[str, Any]:
         return {"kind": "exponential", "rho_0_rad": self.rho_0.tolist(), "rho_inf_rad": self.rho_inf.tolist(),
                 "rate_per_s": self.rate.tolist()}
+
+
+@njit(cache=True, inline="always")
+def width_kernel(rho_0, rho_inf, rate, t):  # noqa: ANN001, ANN201
+    """Compiled :meth:`ExponentialFunnel.rho` of one joint (its twin, tests/test_rivals.py)."""
+    return (rho_0 - rho_inf) * math.exp(-rate * t) + rho_inf
 
 
 def guarantee_from_meta(d: dict[str, Any] | None) -> ConstantBound | ExponentialFunnel | None:

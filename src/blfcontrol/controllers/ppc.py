@@ -27,14 +27,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
+import math
+
 import numpy as np
+from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import vector
 from ..barriers import SAFE_GAIN_FRACTION
 from ..errors import ConfigurationError
 from ..trajectories import Trajectory
-from .guarantees import ExponentialFunnel
+from .guarantees import ExponentialFunnel, width_kernel
 from .velocity import VelocityLawSpec
 
 FloatArray = NDArray[np.float64]
@@ -50,7 +54,7 @@ def transformed_error(xi: ArrayLike) -> FloatArray:
 
 @dataclass(frozen=True, eq=False)
 class PPCLaw:
-    """The two-step law of the module text for ``n`` joints (``k_1`` [1/s], ``k_2`` [N*m] per
+    """The two-step law of the module text for ``n`` joints (``k_1`` [rad/s], ``k_2`` [N*m] per
     joint; ``rho_1`` the error's funnel [rad], ``rho_2`` the velocity error's [rad/s])."""
 
     trajectory: Trajectory
@@ -103,7 +107,7 @@ class PPCSpec(VelocityLawSpec):
     Parameters
     ----------
     k_1, k_2 : float or array_like, shape (n,)
-        Step 1's gain [1/s] and step 2's [N*m].
+        Step 1's gain [rad/s] (``alpha_1`` is a velocity, ``T`` has no unit) and step 2's [N*m].
     rho_0, rho_inf : float or array_like, optional
         The error funnel ``rho_1``'s start and end [rad]; by default the scenario's bound
         ``Delta`` (the smaller side of an asymmetric one) and a quarter of it, so the guarantee
@@ -142,3 +146,24 @@ class PPCSpec(VelocityLawSpec):
 
     def make_law(self, trajectory: Trajectory, funnel: ExponentialFunnel, velocity_funnel: ExponentialFunnel) -> PPCLaw:
         return PPCLaw(trajectory=trajectory, k_1=self.k_1, k_2=self.k_2, rho_1=funnel, rho_2=velocity_funnel)
+
+
+# -- the compiled form (the sampled loop's, controllers.law_core) -------------------------------
+@njit(cache=True, inline="always")
+def _transformed_kernel(xi):  # noqa: ANN001, ANN201
+    """:func:`transformed_error` of one value."""
+    if xi > SAFE_GAIN_FRACTION:
+        xi = SAFE_GAIN_FRACTION
+    elif xi < -SAFE_GAIN_FRACTION:
+        xi = -SAFE_GAIN_FRACTION
+    return 2.0 * math.atanh(xi)
+
+
+@njit(cache=True, inline="always")
+def ppc_torque_kernel(lp, t, e, v, tau):  # noqa: ANN001, ANN201
+    """Compiled :meth:`PPCLaw.torque` into ``tau`` (``lp``: a ``law_core.LawParams``)."""
+    for i in range(e.shape[0]):
+        rho_1 = width_kernel(lp.f0[i], lp.fi[i], lp.fr[i], t)
+        alpha_1 = -lp.g1[i] * _transformed_kernel(-e[i] / rho_1)
+        rho_2 = width_kernel(lp.vf0[i], lp.vfi[i], lp.vfr[i], t)
+        tau[i] = -lp.g2[i] * _transformed_kernel((v[i] - alpha_1) / rho_2)

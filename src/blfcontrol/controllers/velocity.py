@@ -288,6 +288,16 @@ class StateFeedbackRealtime(RealtimeFullStateController):
 
 
 # -- what the specs of velocity laws share (ppc.py, funnel.py) ---------------------------------
+def _narrows(start: str, r0: FloatArray, end: str, ri: FloatArray, unit: str, shown: Any) -> None:
+    """A funnel's end inside its start, said in the file's unit and names."""
+    bad = np.flatnonzero(ri > r0)
+    if bad.size:
+        i = int(bad[0])
+        raise ConfigurationError(
+            f"{end}[{i + 1}] = {shown(ri[i]):.4g} {unit} is wider than {start}[{i + 1}] = {shown(r0[i]):.4g} {unit}: "
+            f"a funnel narrows (or stays); give {end} <= {start}")
+
+
 class VelocityLawSpec:
     """The spec of a velocity law (a mixin of a frozen dataclass): two gains per joint, the error's
     funnel (from the scenario's bound by default) and the velocity error's, the velocity source.
@@ -327,13 +337,14 @@ class VelocityLawSpec:
         n = Delta.shape[0]
         r0 = Delta if getattr(self, start) is None else vector(start, getattr(self, start), n, positive=True)
         ri = 0.25 * r0 if getattr(self, end) is None else vector(end, getattr(self, end), n, positive=True)
+        _narrows(start, r0, end, ri, "deg", np.rad2deg)
         return ExponentialFunnel(r0, ri, vector(rate, getattr(self, rate), n, nonnegative=True))
 
     def velocity_funnel(self, n: int) -> ExponentialFunnel:
         start, end, rate = self.velocity_funnel_names
-        return ExponentialFunnel(vector(start, getattr(self, start), n, positive=True),
-                                 vector(end, getattr(self, end), n, positive=True),
-                                 vector(rate, getattr(self, rate), n, nonnegative=True))
+        r0, ri = vector(start, getattr(self, start), n, positive=True), vector(end, getattr(self, end), n, positive=True)
+        _narrows(start, r0, end, ri, "rad/s", lambda x: x)
+        return ExponentialFunnel(r0, ri, vector(rate, getattr(self, rate), n, nonnegative=True))
 
     def build(self, model: Any, trajectory: Trajectory, Delta: FloatArray,
               lower: FloatArray | None = None, upper: FloatArray | None = None) -> Any:

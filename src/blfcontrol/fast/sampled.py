@@ -26,8 +26,10 @@ from numba import njit
 
 from ..actuators import apply_sampled_kernel, kernel_limits
 from ..analysis import constraint_figures
-from ..barriers import NONE, bound_excess, bound_excess_kernel, check_inside_bound, crossing_message, safe_gain_kernel
-from ..controllers.blf_core import DERIVATIVE, State, core_step, pack_core
+from ..barriers import BARRIER_PARAMS, NONE, bound_excess, bound_excess_kernel, check_inside_bound, crossing_message, safe_gain_kernel
+from ..controllers.base import FullStateController
+from ..controllers.blf_core import DERIVATIVE, CoreSpec, Params, State, core_step, pack_core
+from ..controllers.law_core import law_can_start, law_state, law_step, law_velocity, pack_law, why_no_law_core
 from ..disturbances import Schedule, changed_by_kernel, external_torque_kernel, next_switch_kernel, theta_at_kernel
 from ..errors import BoundViolationError, ConfigurationError, nonfinite_measurement
 from ..integrators import rk4_hold_kernel
@@ -110,7 +112,7 @@ def new_log(rows: int, n: int, p: int) -> tuple[np.ndarray, ...]:
 
 @njit(cache=True, inline="always")
 def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, Q, payloads, Gi, M, eta, e,  # noqa: PLR0913
-             zeros, lower, upper):  # noqa: ANN001, ANN201
+             zeros, lower, upper, blf):  # noqa: ANN001, ANN201
     """Log row ``k`` (of the columns ``log``, :data:`LOG_COLUMNS`): the plant state, ``q_d`` and
     ``dq_d`` (from ``Q``), ``e = q_d - q`` (into ``e`` as well), the controller's signals (those of a controller that has not started
     yet: no filter output, its initial estimate, no command, the gain of the true error), the
@@ -128,6 +130,13 @@ def _log_row(log, k, t, q, dq, st, tau, started, model, mprm, theta, prm, bprm, 
         e[i] = Q[0, i] - q[i]
         le[k, i] = e[i]
     # the filter output and estimate as the struct's fields (borrowed, see Carry): the controller's, or before it starts none and its initial estimate
+    if not blf:  # a velocity law: no filter output, no barrier gain, no estimate, no V (as its NumPy form logs)
+        for i in range(n):
+            lef[k, i] = np.nan
+            lke[k, i] = np.nan
+            ltc[k, i] = st.tau[i] if started else 0.0
+        lV[k] = np.nan
+        return
     e_f = st.e_f if started else zeros
     theta_hat = st.theta_hat if started else prm.theta_hat0
     for i in range(n):
@@ -171,7 +180,7 @@ def _figures_row(cr, t, Q, q, tau, lower, upper, late_after):  # noqa: ANN001, A
 @njit(cache=True)
 def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base, sched, payloads,  # noqa: ANN001, ANN201
               faults, Gi, cross, events, log, mj_step=None, mj_model=0, mj_data=0, mj_ctrl=None, mj_qfrc=None,
-              mj_qpos=None, mj_qvel=None, mj_map=None, mj_scale=None):
+              mj_qpos=None, mj_qvel=None, mj_map=None, mj_scale=None, law=None, ls=None):
     """Samples ``j0 <= j < j1`` (of ``0 .. lp.n_samples``) of the loop (see the module text), for
     the model ``model`` (as :func:`~blfcontrol.models.kernels.loop_model` gives it: an argument,
     not a field of ``lp``, so that a two-link run compiles none of a tree's code).
@@ -196,6 +205,12 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
     dof address, motor (-1: torque applied directly)]`` of the joints and ``mj_scale`` the joint
     torque per unit of ``ctrl``. The model plant's runs pass the same arguments with ``mj_model =
     0`` (:func:`_no_mujoco`): one compiled loop for both plants, not one each (~25 s of compiling).
+
+    With ``law`` (a :data:`~blfcontrol.controllers.law_core.LawParams`; ``ls`` its
+    :data:`~blfcontrol.controllers.law_core.LawState`) the controller is a velocity law
+    (prescribed performance, funnel control) instead of the paper's (``prm``, ``bprm``, ``st``
+    then only carry the logged signals: no filter output, no barrier gain, no estimate, no V);
+    ``law = None`` (the paper's controller) compiles none of it.
     """
     # the arrays and the structs' arrays without reference counts (see borrowed; the caller holds them)
     lp, prm, st, cr = borrowed_fields(lp), borrowed_fields(prm), borrowed_fields(st), borrowed_fields(cr)
@@ -263,6 +278,19 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
             if not safe:
                 status = READING_REJECTED
                 break
+        elif law is not None:  # a velocity law (prescribed performance, funnel control)
+            for i in range(n):
+                e[i] = Q[0, i] - y[i]
+            law_velocity(law, ls, t, y, dq, not started)
+            if not started:
+                if not law_can_start(law, t, e, ls.v, Q[1]):
+                    copy_into(cr.e_at_start, e)
+                    status = COULD_NOT_START
+                    break
+                started = 1
+            law_step(law, ls, t, e, Q[1])
+            for i in range(n):
+                st.tau[i] = ls.tau[i]
         else:
             for i in range(n):
                 e[i] = Q[0, i] - y[i]
@@ -291,7 +319,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
                 _figures_row(cr, t, Q, q, applied, lower, upper, late_after)
             else:
                 _log_row(log, n_log, t, q, dq, st, applied, started, model, mprm0, theta0, prm, bprm, Q, payloads, Gi,
-                         M, eta, e, zeros, lower, upper)
+                         M, eta, e, zeros, lower, upper, law is None)
             n_log += 1
         if j == n_samples:
             break
@@ -345,7 +373,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
             _figures_row(cr, 0.0, Q, q, applied, lower, upper, late_after)
         else:
             _log_row(log, 0, 0.0, q, dq, st, applied, False, model, mprm0, theta0, prm, bprm, Q, payloads, Gi, M, eta,
-                     e, zeros, lower, upper)
+                     e, zeros, lower, upper, law is None)
         n_log = 1
     cr.started[0], cr.n_crossings[0], cr.n_events[0], cr.n_log[0] = started, n_cross, n_events, n_log
     return j_done, status
@@ -354,12 +382,12 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
 @njit(cache=True)
 def run_sample(j, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base, sched, payloads,  # noqa: ANN001, ANN201
                faults, Gi, cross, events, log, mj_step=None, mj_model=0, mj_data=0, mj_ctrl=None, mj_qfrc=None,
-               mj_qpos=None, mj_qvel=None, mj_map=None, mj_scale=None):
+               mj_qpos=None, mj_qvel=None, mj_map=None, mj_scale=None, law=None, ls=None):
     """:func:`run_chunk` for the one sample ``j`` of a loop whose plant the caller steps (MuJoCo).
     The ``mj_`` arguments are :func:`_no_mujoco`'s (the plant is stepped by the caller)."""
     return run_chunk(j, j + 1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, noise_base,
                      sched, payloads, faults, Gi, cross, events, log, mj_step, mj_model, mj_data, mj_ctrl, mj_qfrc,
-                     mj_qpos, mj_qvel, mj_map, mj_scale)
+                     mj_qpos, mj_qvel, mj_map, mj_scale, law, ls)
 
 
 #: A C function of ``mj_step``'s type (``void (*)(void *, void *)``) that :func:`run_chunk` never
@@ -386,10 +414,9 @@ def simulate_sampled(scenario, progress=None, ctrl=None):  # noqa: ANN001, ANN20
         if int(cr.n_log) == 0:  # interrupted before the first chunk ran: the initial state, never empty
             q0, dq0 = sc.initial_state()
             qd0 = sc.trajectory(0.0)
-            first = {"t": 0.0, "q": q0, "dq": dq0, "q_d": qd0.q, "dq_d": qd0.dq, "e": qd0.q - q0, "e_f": 0.0,
-                     "tau_cmd": 0.0, "tau": 0.0,
-                     "K_e": ctrl.barrier.safe_gain(qd0.q - q0), "theta_hat": np.asarray(ctrl.theta_hat0, float),
-                     "V": np.nan}
+            idle = ctrl.idle_signals(qd0.q - q0)  # what it shows before it starts
+            first = {"t": 0.0, "q": q0, "dq": dq0, "q_d": qd0.q, "dq_d": qd0.dq, "e": qd0.q - q0, "e_f": idle["e_f"],
+                     "tau_cmd": 0.0, "tau": 0.0, "K_e": idle["K_e"], "theta_hat": idle["theta_hat"], "V": np.nan}
             for name, col in zip(LOG_COLUMNS, log):
                 col[0] = first[name]
             cr.n_log = 1
@@ -403,8 +430,8 @@ def simulate_sampled(scenario, progress=None, ctrl=None):  # noqa: ANN001, ANN20
         result.meta["faults"] = fault_log
         spec = sc.controller
         result.meta["sampling"] = {"plant": sc.plant, "rate_hz": sc.rate_hz, "substeps": sc.substeps,
-                                   "samples": run.j_done + 1, "adaptation": spec.adaptation,
-                                   "filter_method": spec.filter_method, "measured_crossings": int(run.st.crossings),
+                                   "samples": run.j_done + 1, "adaptation": getattr(spec, "adaptation", None),
+                                   "filter_method": getattr(spec, "filter_method", None), "measured_crossings": int(run.st.crossings),
                                    "path": "fast"}
         if run.mujoco is not None:
             result.meta["sampling"]["mujoco"] = run.mujoco.describe() | {"stepped": "compiled" if run.mj_compiled else
@@ -446,10 +473,18 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
     spec = sc.controller
     ctrl = sc.build_controller() if ctrl is None else ctrl  # validates, and gives the checked gains
     n, p = sc.n, sc.robot.p
-    core = pack_core(ctrl, adaptation=spec.adaptation, filter_method=spec.filter_method)
+    law = pack_law(ctrl) if why_no_law_core(ctrl) is None else None  # a velocity law's compiled form
+    if law is None:  # the paper's controller
+        core = pack_core(ctrl, adaptation=spec.adaptation, filter_method=spec.filter_method)
+        p_log, Gi, law_args = p, np.linalg.inv(np.asarray(ctrl.Gamma, float)), ()
+    else:  # the paper's controller's records only carry the logged signals (no estimate: p = 0)
+        core = CoreSpec(Params.make(n=n, p=0, k=np.ones(n), Gamma=np.zeros((0, 0)), gamma_diagonal=1,
+                                    theta_hat0=np.zeros(0), barrier=NONE, adaptation=0, filter=0, strict=0),
+                        np.zeros(n, dtype=BARRIER_PARAMS))
+        p_log, Gi, law_args = 0, np.zeros((0, 0)), (law, law_state(n))
     n_samples = sc.n_samples
     mprm = sc.robot.kernel_params()
-    st = State.zeros(n=n, p=p)
+    st = State.zeros(n=n, p=p_log)
     cr = Carry.zeros(n=n, p=p, m=mprm.size)
     for name in ("f_e", "f_over", "f_ratio", "f_late", "f_tau"):
         setattr(cr, name, -np.inf)
@@ -496,8 +531,7 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
                    for f in sc.sensor.faults if f.start <= sc.duration)
     events = np.zeros((max(n_events, 1), 2))
     cross = np.zeros((MAX_CROSSINGS, 4))
-    log = new_log(1 if late_after is not None else sc.log_rows, n, p)
-    Gi = np.linalg.inv(np.asarray(ctrl.Gamma, float))
+    log = new_log(1 if late_after is not None else sc.log_rows, n, p_log)
     tprm = sc.trajectory.kernel_params()
     j0, r_next, status, j_done = 0, 0, COMPLETED, 0
     interrupted = False
@@ -511,11 +545,11 @@ def _run(sc, progress, late_after, ctrl):  # noqa: ANN001, ANN202, PLR0915
             noise = std * rng.standard_normal((n_read, n)) if rng is not None else no_noise
             if stepper is None:
                 j_done, status = run_chunk(j0, j1, lp, model, tprm, core.params, core.barrier, st, cr, hist, frozen, noise,
-                                           r_next, sched, payloads, faults, Gi, cross, events, log, *mj_args)
+                                           r_next, sched, payloads, faults, Gi, cross, events, log, *mj_args, *law_args)
             else:
                 j_done, status = _external_chunk(sc, stepper, j0, j1, (lp, model, tprm, core.params, core.barrier, st, cr,
                                                  hist, frozen, noise, r_next, sched, payloads, faults, Gi, cross,
-                                                 events, log, *mj_args), cr)
+                                                 events, log, *mj_args, *law_args), cr)
             r_next, j0 = j1 + 1, j1
             if progress is not None and status == COMPLETED:
                 progress(min(j1 / (n_samples + 1), 1.0))
@@ -552,7 +586,13 @@ def _outcome(run: _Run, t_last: float) -> tuple[str, list, list, Outcome]:
         st_msg = f"stopped at t = {t_stop:.6g} s: {fault_log[-1]['message']}"
     elif status == COULD_NOT_START:
         try:  # the reference's message for the same measured error
-            check_inside_bound(cr.e_at_start.copy(), *sc.bounds)
+            law = getattr(run.ctrl, "law", None)
+            if law is not None:  # a velocity law: outside its funnels (the velocity it was given: at rest, or dq)
+                qd = sc.trajectory(t_stop)
+                v = cr.dq.copy() if isinstance(run.ctrl, FullStateController) else np.zeros(sc.n)
+                law.check_start(t_stop, cr.e_at_start.copy(), v, qd.dq)
+            else:
+                check_inside_bound(cr.e_at_start.copy(), *sc.bounds)
             why = "the first reading is outside the bound"
         except ConfigurationError as exc:
             why = str(exc)
