@@ -42,6 +42,12 @@ class _Hold:
         return bc.DesiredMotion(self.q_d.copy(), self.dq_d.copy(), z, z.copy())
 
 
+class _NumpyOnlySine(bc.SmoothStartSinusoid):
+    """The paper's trajectory without a compiled form of its own (a subclass: kernel unset)."""
+
+    kernel = None
+
+
 def _constant(width: float, n: int = 1) -> ExponentialFunnel:
     return ExponentialFunnel(np.full(n, width), np.full(n, width), np.zeros(n))
 
@@ -215,7 +221,7 @@ def test_realtime_steps_as_the_sampled_run() -> None:
     with the torque held), it commands what the sampled run logged, to the last bit."""
     sc = bc.paper_scenario().replace(controller=bc.FunnelSpec(), mode="sampled", duration=0.5)
     r = bc.simulate(sc, fast=False)
-    ctrl = bc.realtime(sc.build_controller(), torque_limit=sc.torque_limit())
+    ctrl = bc.realtime(sc.build_controller(), torque_limit=sc.torque_limit(), fast=False)  # the NumPy form
     from blfcontrol.plants import make_plant
 
     plant = make_plant(sc)
@@ -229,11 +235,39 @@ def test_realtime_steps_as_the_sampled_run() -> None:
         taus.append(ctrl.signals()["tau_cmd"])
         q, dq = plant.advance(j * Ts, Ts, tau)
     np.testing.assert_array_equal(np.array(taus)[:: sc.log_every], r.tau_cmd)
-    with pytest.raises(bc.ConfigurationError, match="no compiled form"):
-        bc.realtime(sc.build_controller(), fast=True)
+    numpy_only = sc.replace(trajectory=_NumpyOnlySine(amplitude=[0.7, 1.2])).build_controller()
+    with pytest.raises(bc.ConfigurationError, match="_NumpyOnlySine has no compiled form"):
+        bc.realtime(numpy_only, fast=True)
+    assert "no compiled form" in bc.realtime(numpy_only).path_reason  # the NumPy form, saying why
     state_fb = sc.replace(controller=bc.FunnelSpec(velocity="state")).build_controller()
     with pytest.raises(bc.ConfigurationError, match="output-feedback controller"):
         bc.realtime(state_fb)  # it needs dq: not a RealtimeController
+
+
+@pytest.mark.parametrize("spec", [bc.PPCSpec(), bc.FunnelSpec()], ids=["ppc", "funnel"])
+def test_the_compiled_realtime_form_steps_as_the_numpy_one(spec) -> None:  # noqa: ANN001
+    """``bc.realtime`` of a rival is compiled (before it returns) and commands what its NumPy form
+    commands, step for step on noisy readings (the same formulas, libm against NumPy: to rounding,
+    1e-9 N*m against torques of ~10 N*m)."""
+    ctrl = bc.load_scenario("paper_sampled").replace(controller=spec).build_controller()
+    fast, ref = bc.realtime(ctrl), bc.realtime(ctrl, fast=False)
+    assert fast.path == "fast" and ref.path_reason == "fast=False"
+    traj = ctrl.trajectory
+    rng = np.random.default_rng(3)
+    q0 = traj(0.0).q - 0.03
+    fast.reset(0.0, q0)
+    ref.reset(0.0, q0)
+    for j in range(1, 2001):
+        t = j * 1e-3
+        y = traj(t).q - 0.02 * np.cos(3 * t) + 1e-4 * rng.standard_normal(2)
+        np.testing.assert_allclose(fast.step(t, y), ref.step(t, y), rtol=0, atol=1e-9)
+    for key, v in ref.signals().items():
+        np.testing.assert_allclose(fast.signals()[key], v, rtol=0, atol=1e-9)
+    with pytest.raises(bc.MeasurementError, match="joint 2"):
+        fast.step(2.5, [0.0, np.nan])
+    outside = bc.realtime(ctrl)
+    with pytest.raises(bc.ConfigurationError, match="cannot start"):  # 10 deg off: outside the 7 deg funnel
+        outside.reset(0.0, traj(0.0).q - np.deg2rad(10.0))
 
 
 def test_a_start_outside_the_funnel_is_refused_naming_the_key() -> None:

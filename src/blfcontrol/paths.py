@@ -104,11 +104,20 @@ def realtime(controller: Any, *, adaptation: str = "stieltjes", filter_method: s
             raise ConfigurationError(
                 "realtime() takes an output-feedback controller (scenario.build_controller() of a 'blf', or a 'ppc' "
                 f"or 'funnel' with velocity = 'dirty_derivative'), got {type(controller).__name__}")
-        if fast:
-            raise ConfigurationError(f"the fast path does not apply to this controller: {type(controller).__name__} "
-                                     "has no compiled form")
-        rt = own()  # its own sampled-data form (NumPy)
-        return rt if torque_limit is None else SaturatedRealtime(rt, torque_limits(torque_limit, controller.n))
+        from .controllers.law_core import CompiledLawRealtime
+
+        why = why_no_law_core(controller)
+        if why is None and own_kernel(controller.trajectory) is None:
+            why = f"trajectory {type(controller.trajectory).__name__} has no compiled form"
+        if fast and why is not None:
+            raise ConfigurationError(f"the fast path does not apply to this controller: {why}")
+        limits = None if torque_limit is None else torque_limits(torque_limit, controller.n)  # before any compiling
+        if fast is False or why is not None:
+            rt = own()  # its own sampled-data form (NumPy)
+            rt.path_reason = "fast=False" if fast is False else why
+        else:
+            rt = CompiledLawRealtime(controller)
+        return rt if limits is None else SaturatedRealtime(rt, limits)
     limits = None if torque_limit is None else torque_limits(torque_limit, controller.n)  # before any compiling
     options = dict(adaptation=adaptation, filter_method=filter_method, strict=strict)
     why = why_no_core(controller)

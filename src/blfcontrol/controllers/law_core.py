@@ -20,13 +20,14 @@ import numpy as np
 from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rule
 from numba import njit
 
-from .._kernel_records import struct_class
+from .._kernel_records import borrowed, own_kernel, pack_structs, struct_class, struct_views
+from ..trajectories import desired_motion_kernel
 from .funnel import FunnelLaw, funnel_torque_kernel
 from .guarantees import width_kernel
 from .ppc import PPCLaw, ppc_torque_kernel
 from .velocity import DirtyDerivativeFeedback, StateFeedback
 
-__all__ = ["LawParams", "LawState", "law_can_start", "law_step", "pack_law", "why_no_law_core"]
+__all__ = ["CompiledLawRealtime", "LawParams", "LawState", "law_can_start", "law_step", "pack_law", "why_no_law_core"]
 
 #: Ids of the compiled laws and of the velocity sources.
 PPC, FUNNEL = 1, 2
@@ -54,6 +55,8 @@ def why_no_law_core(ctrl: Any) -> str | None:
     law = getattr(ctrl, "law", None)
     if type(ctrl) not in (DirtyDerivativeFeedback, StateFeedback) or type(law) not in (PPCLaw, FunnelLaw):
         return f"controller {type(ctrl).__name__} has no compiled form"
+    if type(ctrl) is DirtyDerivativeFeedback and np.any(ctrl.v0 != 0.0):
+        return "a dirty derivative started at v0 != 0 has no compiled form (it starts at rest)"
     return None
 
 
@@ -133,3 +136,99 @@ def law_state(n: int) -> Any:
     ls = LawState.zeros(n=n)
     ls.tau = np.zeros(n)
     return ls
+
+
+# -- the compiled real-time form (blfcontrol.realtime of a velocity law with the dirty derivative) --
+#: Its scratch: the desired motion (a state struct).
+LawWork = struct_class("LawWork", __name__, [("Q", float, (4, "n")), ("e", float, ("n",))], settings=False)
+
+
+@njit(cache=True)
+def law_realtime_step(t, q, first, tkind, tprm, fb, ib):  # noqa: ANN001, ANN201
+    """One step of :class:`~blfcontrol.controllers.velocity.DirtyDerivativeRealtime` on the structs
+    packed in ``fb``, ``ib`` (:data:`LawParams`, :data:`LawState`, :data:`LawWork`): torque in the
+    state's ``tau``. Returns 0; -3 a non-finite reading and -2 a start outside the funnels (both:
+    the state untouched)."""
+    fb, ib = borrowed(fb), borrowed(ib)
+    lp, ls, wk = struct_views(LawParams, fb, ib, 0), struct_views(LawState, fb, ib, 1), struct_views(LawWork, fb, ib, 2)
+    n = q.shape[0]
+    for i in range(n):
+        if not math.isfinite(q[i]):
+            return -3
+    desired_motion_kernel(tkind, tprm, t, wk.Q)
+    for i in range(n):
+        wk.e[i] = wk.Q[0, i] - q[i]
+    if first:
+        for i in range(n):
+            ls.v[i] = 0.0  # at rest: the velocity the start is checked with (DirtyDerivativeFeedback.v0)
+        if not law_can_start(lp, t, wk.e, ls.v, wk.Q[1]):
+            return -2
+    law_velocity(lp, ls, t, q, q, first)  # (the dq argument is not read with the dirty derivative)
+    law_step(lp, ls, t, wk.e, wk.Q[1])
+    return 0
+
+
+class CompiledLawRealtime:
+    """Compiled :class:`~blfcontrol.controllers.velocity.DirtyDerivativeRealtime` (same API: one
+    compiled call a step). Made by :func:`blfcontrol.paths.realtime` for a velocity law with the
+    dirty derivative and a trajectory with a compiled form; compiled (or loaded) before it returns."""
+
+    path = "fast"
+    path_reason: str | None = None
+
+    def __init__(self, spec: DirtyDerivativeFeedback) -> None:
+        self.spec = spec
+        n = spec.n
+        self._fb, self._ib, (_, self._ls, self._wk) = pack_structs([pack_law(spec), law_state(n), LawWork.zeros(n=n)])
+        self._tk = own_kernel(spec.trajectory)
+        self._tprm = spec.trajectory.kernel_params()
+        self._n, self.t_last = n, math.nan
+        law_realtime_step(0.0, np.zeros(n), True, self._tk, self._tprm, self._fb.copy(), self._ib.copy())  # compile now
+
+    @property
+    def n(self) -> int:
+        return self._n
+
+    def _call(self, t: float, q: Any, first: bool) -> None:
+        q = np.ascontiguousarray(q, dtype=float)
+        if q.shape != (self._n,):
+            from ..errors import MeasurementError
+
+            raise MeasurementError(f"measurement q must have shape ({self._n},), got {q.shape}")
+        code = law_realtime_step(t, q, first, self._tk, self._tprm, self._fb, self._ib)
+        if code == -3:
+            from ..errors import MeasurementError, nonfinite_measurement
+
+            j = int(np.flatnonzero(~np.isfinite(q))[0])
+            raise MeasurementError(nonfinite_measurement(j + 1, t, q[j]))
+        if code == -2:  # the NumPy form's words
+            qd = self.spec.trajectory(t)
+            self.spec.law.check_start(t, qd.q - q, self.spec.v0, qd.dq)
+        self.t_last = t
+
+    def reset(self, t0: float, q0: Any) -> None:
+        from .._validate import controller_time
+
+        self._call(controller_time("reset time t0", t0), q0, True)
+
+    def step(self, t: float, q: Any) -> np.ndarray:
+        from .._validate import controller_time
+        from ..errors import ConfigurationError
+
+        if self.t_last != self.t_last:
+            raise ConfigurationError("call reset(t0, q0) before step(t, q)")
+        t = controller_time("step time t", t)
+        if not t >= self.t_last:
+            raise ConfigurationError(f"step time t = {t:.9g} s is before the previous step's {self.t_last:.9g} s; "
+                                     "time must not decrease")
+        self._call(t, q, False)
+        return self._ls.tau.copy()
+
+    def signals(self) -> dict[str, np.ndarray]:
+        from ..errors import ConfigurationError
+
+        if self.t_last != self.t_last:
+            raise ConfigurationError("call reset(t0, q0) first")
+        nan = np.full(self._n, np.nan)
+        return {"e": self._wk.e.copy(), "e_f": nan, "K_e": nan.copy(), "theta_hat": np.zeros(0),
+                "tau_cmd": self._ls.tau.copy()}
