@@ -209,11 +209,12 @@ def test_the_compiled_sampled_loop_runs_the_rivals_as_the_reference(spec) -> Non
     assert fast.meta["outcome"] == ref.meta["outcome"] == "completed"
     assert np.isnan(fast.e_f).all() and fast.theta_hat.shape == (fast.t.size, 0) and np.isnan(fast.lyapunov).all()
     assert fast.meta["guarantee"] == ref.meta["guarantee"]
-    # a start outside the velocity funnel: the same refusal, in the same words
-    tight = sc.replace(controller=bc.PPCSpec(rho_v_0=1e-3, rho_v_inf=1e-3)) if spec.kind == "ppc" else None
-    if tight is not None:
-        a, b = bc.simulate(tight), bc.simulate(tight, fast=False)
-        assert a.meta["outcome"] == b.meta["outcome"] == "could_not_start" and a.status == b.status
+    # a first reading outside the funnel (a 100-count encoder: 3.6 deg a count, e(0) = 6.993 deg reads as
+    # 7.2 deg, outside rho(0) = 7 deg): the same refusal on both paths, in the same words
+    wide = spec.replace(rho_v_0=50.0) if spec.kind == "ppc" else spec  # alpha_1(0) = k_1 T(0.999) = 38 rad/s
+    coarse = sc.replace(controller=wide, e0=0.999 * sc.Delta, sensor=bc.Encoder(counts_per_rev=100))
+    a, b = bc.simulate(coarse), bc.simulate(coarse, fast=False)
+    assert a.meta["outcome"] == b.meta["outcome"] == "could_not_start" and a.status == b.status
 
 
 def test_realtime_steps_as_the_sampled_run() -> None:
@@ -274,11 +275,13 @@ def test_a_start_outside_the_funnel_is_refused_naming_the_key() -> None:
     with pytest.raises(bc.ConfigurationError, match=r"rho_0: the initial error of joint 1.*2.9 deg.*rho_0\[1\] = 2 deg"):
         bc.paper_scenario().replace(controller=bc.PPCSpec(rho_0=np.deg2rad(2.0)))
     # the velocity error's funnel, at the run's start: v(0) = 0 but alpha_1(0) = k_1 T(2.9/7) = 5 * 0.8816 = 4.408 rad/s
-    tight = bc.paper_scenario().replace(controller=bc.PPCSpec(rho_v_0=1e-3, rho_v_inf=1e-3), duration=1.0)
-    with pytest.raises(bc.ConfigurationError, match=r"velocity error .* joint 1 is 4.408.*rho_v_0 = 0.001; widen rho_v_0"):
-        bc.simulate(tight)
-    r = bc.simulate(tight.replace(mode="sampled"))  # a sampled controller that cannot start: a status, no run
-    assert not r.completed and "could not start" in r.status and "widen rho_v_0" in r.status
+    for mode in ("continuous", "sampled"):  # refused when the scenario is made, in either mode
+        with pytest.raises(bc.ConfigurationError, match=r"velocity error .* joint 1 is 4.408.*rho_v_0 = 0.001; widen rho_v_0"):
+            bc.paper_scenario().replace(controller=bc.PPCSpec(rho_v_0=1e-3, rho_v_inf=1e-3), mode=mode)
+    # with the plant's velocity (state feedback) it is dq(0) = 0.5 rad/s that the funnel must contain
+    with pytest.raises(bc.ConfigurationError, match="error rate"):
+        bc.paper_scenario().replace(controller=bc.FunnelSpec(velocity="state", psi_v_0=0.1, psi_v_inf=0.1),
+                                    dq0=[0.5, 0.0])
 
 
 # -- files, registry, results, figures ----------------------------------------------------------

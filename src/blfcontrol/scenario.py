@@ -570,7 +570,10 @@ class Scenario:
             raise ConfigurationError(
                 f"solver must be a SolverOptions, got {type(self.solver).__name__}"
             )
-        self.build_controller()  # gains are validated (and warned about) when the scenario is made
+        ctrl = self.build_controller()  # gains are validated (and warned about) when the scenario is made
+        start = getattr(ctrl, "check_scenario_start", None)
+        if start is not None:  # a start the controller refuses that only its own state shows (a velocity funnel)
+            start(*self.initial_state())
 
     def _check_sizes(self) -> None:
         """Refuse, before anything is allocated, sizes past :data:`SIZE_LIMITS` (with the size the

@@ -153,6 +153,11 @@ class DirtyDerivativeFeedback(_OfLaw, OutputFeedbackController):
         self.law.check_start(float(t0), qd.q - q0, self.v0, qd.dq)
         return q0 - self.v0 / self.bandwidth
 
+    def check_scenario_start(self, q0: FloatArray, dq0: FloatArray) -> None:
+        """Refuse a scenario whose start is outside the law's funnels (with the velocity the
+        law will be given: the estimate's start ``v0``)."""
+        self.initial_state(0.0, q0)
+
     def _velocity(self, q: FloatArray, z: FloatArray) -> FloatArray:
         return self.bandwidth * (q - z)
 
@@ -234,6 +239,10 @@ class StateFeedback(_OfLaw, FullStateController):
     def check_start(self, t0: float, q0: FloatArray, dq0: FloatArray) -> None:
         qd = self.law.trajectory(float(t0))
         self.law.check_start(float(t0), qd.q - q0, np.asarray(dq0, float), qd.dq)
+
+    def check_scenario_start(self, q0: FloatArray, dq0: FloatArray) -> None:
+        """Refuse a scenario whose start is outside the law's funnels (with the plant's ``dq0``)."""
+        self.check_start(0.0, q0, dq0)
 
     def evaluate(self, t: float, q: FloatArray, dq: FloatArray, x: FloatArray) -> ControllerOutput:
         qd = self.law.trajectory(t)
