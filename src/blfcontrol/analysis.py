@@ -209,8 +209,7 @@ def own_bound_text(result: SimResult) -> str:
         return "none"
     if g.constant:
         return "Delta"
-    r0, ri = np.rad2deg(g.rho_0), np.rad2deg(g.rho_inf)
-    return "rho(t): " + ", ".join(f"{a:.3g} -> {b:.3g} deg" for a, b in dict.fromkeys(zip(r0.tolist(), ri.tolist())))
+    return "rho(t): " + ", ".join(f"{a:.3g} -> {b:.3g} deg" for a, b in g.widths_deg())
 
 
 def check_claims(

@@ -257,7 +257,7 @@ def _funnel_conditions(scenario: Scenario, funnel: Any, conds: list[dict[str, An
         "detail": "margin per joint [deg]: " + ", ".join(f"{v:.3g}" for v in np.rad2deg(r0 - np.abs(e0))),
     })
     lower, upper = scenario.bounds
-    room = np.minimum(lower, upper) - np.maximum(funnel.rho_0, funnel.rho_inf)  # rho is monotone: its widest is rho_0
+    room = np.minimum(lower, upper) - funnel.rho_0  # rho narrows from rho_0 (ExponentialFunnel checks it)
     ok = bool(np.all(room >= 0.0))
     conds.append({
         "name": "rho_i(t) <= Delta_i for all t (its guarantee implies the bound)", "status": "met" if ok else "not met",

@@ -98,36 +98,30 @@ def realtime(controller: Any, *, adaptation: str = "stieltjes", filter_method: s
     if fast is not None and not isinstance(fast, (bool, np.bool_)):
         raise ConfigurationError(f"fast must be None, True or False, got {fast!r}")
     # (controllers.blf imports this module: a barrier-carrying output-feedback controller is one)
-    if not isinstance(controller, OutputFeedbackController) or getattr(controller, "barrier", None) is None:
-        own = getattr(controller, "realtime", None)
-        if not isinstance(controller, OutputFeedbackController) or own is None:
-            raise ConfigurationError(
-                "realtime() takes an output-feedback controller (scenario.build_controller() of a 'blf', or a 'ppc' "
-                f"or 'funnel' with velocity = 'dirty_derivative'), got {type(controller).__name__}")
-        from .controllers.law_core import CompiledLawRealtime
+    if getattr(controller, "barrier", None) is not None and isinstance(controller, OutputFeedbackController):
+        options = dict(adaptation=adaptation, filter_method=filter_method, strict=strict)
+        why = why_no_core(controller)
+        numpy_form = lambda: BLFRealtime(controller, **options)  # noqa: E731
+        compiled_form = lambda: CompiledRealtime(controller, **options)  # noqa: E731
+    elif isinstance(controller, OutputFeedbackController) and getattr(controller, "realtime", None) is not None:
+        from .controllers.law_core import CompiledLawRealtime  # a velocity law with the dirty derivative
 
         why = why_no_law_core(controller)
         if why is None and own_kernel(controller.trajectory) is None:
             why = f"trajectory {type(controller.trajectory).__name__} has no compiled form"
-        if fast and why is not None:
-            raise ConfigurationError(f"the fast path does not apply to this controller: {why}")
-        limits = None if torque_limit is None else torque_limits(torque_limit, controller.n)  # before any compiling
-        if fast is False or why is not None:
-            rt = own()  # its own sampled-data form (NumPy)
-            rt.path_reason = "fast=False" if fast is False else why
-        else:
-            rt = CompiledLawRealtime(controller)
-        return rt if limits is None else SaturatedRealtime(rt, limits)
+        numpy_form, compiled_form = controller.realtime, lambda: CompiledLawRealtime(controller)  # noqa: E731
+    else:
+        raise ConfigurationError(
+            "realtime() takes an output-feedback controller (scenario.build_controller() of a 'blf', or a 'ppc' "
+            f"or 'funnel' with velocity = 'dirty_derivative'), got {type(controller).__name__}")
     limits = None if torque_limit is None else torque_limits(torque_limit, controller.n)  # before any compiling
-    options = dict(adaptation=adaptation, filter_method=filter_method, strict=strict)
-    why = why_no_core(controller)
     if fast is False or why is not None:
         if fast and why is not None:
             raise ConfigurationError(f"the fast path does not apply to this controller: {why}")
-        rt: Any = BLFRealtime(controller, **options)  # type: ignore[arg-type]
+        rt: Any = numpy_form()
         rt.path_reason = "fast=False" if fast is False else why
     else:
-        rt = CompiledRealtime(controller, **options)
+        rt = compiled_form()
     if limits is None:
         return rt
     return SaturatedRealtime(rt, limits)

@@ -115,9 +115,7 @@ def run_title(result: SimResult) -> str:
     g = result.guarantee
     own = ""
     if g is not None and not g.constant:  # a funnel of its own, inside the scenario's bound
-        r0, ri = np.rad2deg(g.rho_0), np.rad2deg(g.rho_inf)
-        pairs = list(dict.fromkeys(zip(r0.tolist(), ri.tolist())))
-        own = "; its funnel ρ(t): " + ", ".join(f"{a:.3g}° → {b:.3g}°" for a, b in pairs)
+        own = "; its funnel ρ(t): " + ", ".join(f"{a:.3g}° → {b:.3g}°" for a, b in g.widths_deg())
     parts = [x for x in (desc, _bound_text(result) + own + tail) if x]
     # one line if it fits the figure's width (~95 characters of the title font), else one each
     second = "; ".join(parts) if sum(map(len, parts)) <= 95 else "\n".join(parts)
@@ -600,6 +598,13 @@ def plot_joint_positions(result: SimResult, joints: Sequence[int] | None = None,
     return ax
 
 
+def _funnel_ratio(ax: Axes, result: SimResult, funnel: np.ndarray, i: int, color: str) -> None:
+    """The controller's own bound (its funnel) of joint ``i`` on the ``e_i / Delta_i`` scale
+    (each side over its own ``Delta``, as :func:`_signed_ratio`)."""
+    _curve(ax, result.t, funnel[:, i] / result.Delta_upper[i], color=color, ls="-.", lw=0.8, gid="funnel")
+    _curve(ax, result.t, -funnel[:, i] / result.Delta_lower[i], color=color, ls="-.", lw=0.8, gid="funnel")
+
+
 def plot_bound_ratio(result: SimResult, joints: Sequence[int] | None = None, ax: Axes | None = None) -> Axes:
     """``e_i / Delta_i`` of several joints on one panel (each side of an asymmetric bound its own
     ``Delta``), the bound at ``+-1``, each joint's peak (ring) and the crossings (x)."""
@@ -612,9 +617,8 @@ def plot_bound_ratio(result: SimResult, joints: Sequence[int] | None = None, ax:
     for i in joints:
         c = f"C{i % 10}"
         _curve(ax, result.t, ratio[:, i], color=c, lw=0.9)
-        if funnel is not None:  # the controller's own bound, on the same scale (each side its Delta)
-            _curve(ax, result.t, funnel[:, i] / result.Delta_upper[i], color=c, ls="-.", lw=0.8, gid="funnel")
-            _curve(ax, result.t, -funnel[:, i] / result.Delta_lower[i], color=c, ls="-.", lw=0.8, gid="funnel")
+        if funnel is not None:
+            _funnel_ratio(ax, result, funnel, i, c)
         k = _mark_peak(ax, result.t, ratio[:, i], c)
         if k is not None and abs(ratio[k, i]) > best[0]:
             best = (abs(float(ratio[k, i])), i, float(result.t[k]))
@@ -800,9 +804,8 @@ def plot_compare(results: list[SimResult], fig: Figure | None = None, *, title: 
             ratio = _signed_ratio(r)[:, i]
             _curve(ax_e, r.t, ratio, color=color, lw=1.0)
             funnel = r.funnel()
-            if funnel is not None:  # the run's own bound (its funnel), on the same scale
-                for side, d in ((1.0, r.Delta_upper[i]), (-1.0, r.Delta_lower[i])):
-                    _curve(ax_e, r.t, side * funnel[:, i] / d, color=color, ls="-.", lw=0.8, gid="funnel")
+            if funnel is not None:
+                _funnel_ratio(ax_e, r, funnel, i, color)
             _curve(ax_t, r.t, r.tau[:, i], color=color, lw=1.0)
             _mark_peak(ax_e, r.t, ratio, color)
             _mark_peak(ax_t, r.t, r.tau[:, i], color)

@@ -159,3 +159,13 @@ def funnel_torque_kernel(lp, t, e, v, dq_d, tau):  # noqa: ANN001, ANN201
         de_H = v[i] - dq_d[i]
         k_1 = _gain_kernel(lp.g2[i], width_kernel(lp.vf0[i], lp.vfi[i], lp.vfr[i], t), de_H)
         tau[i] = k_0 * k_0 * e[i] - k_1 * de_H
+
+
+@njit(cache=True, inline="always")
+def funnel_can_start_kernel(lp, t, e, v, dq_d):  # noqa: ANN001, ANN201
+    """Compiled :meth:`FunnelLaw.check_start`'s test: the error and its rate inside their funnels."""
+    for i in range(e.shape[0]):
+        if not (abs(e[i]) < width_kernel(lp.f0[i], lp.fi[i], lp.fr[i], t)
+                and abs(v[i] - dq_d[i]) < width_kernel(lp.vf0[i], lp.vfi[i], lp.vfr[i], t)):
+            return False
+    return True

@@ -119,6 +119,10 @@ class ExponentialFunnel:
                 f"inside the {who}'s funnel {key}[{i + 1}] = {np.rad2deg(r0[i]):.4g} deg; widen {key} (or the bound "
                 "it defaults to)")
 
+    def widths_deg(self) -> list[tuple[float, float]]:
+        """Its distinct ``(rho_0, rho_inf)`` pairs over the joints, in degrees (for titles and tables)."""
+        return list(dict.fromkeys(zip(np.rad2deg(self.rho_0).tolist(), np.rad2deg(self.rho_inf).tolist())))
+
     def describe(self) -> dict[str, Any]:
         return {"kind": "exponential", "rho_0_rad": self.rho_0.tolist(), "rho_inf_rad": self.rho_inf.tolist(),
                 "rate_per_s": self.rate.tolist()}

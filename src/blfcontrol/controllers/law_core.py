@@ -21,10 +21,11 @@ from .. import _numba  # noqa: F401 -- first: Numba with the package's cache rul
 from numba import njit
 
 from .._kernel_records import borrowed, own_kernel, pack_structs, struct_class, struct_views
+from .._validate import controller_time
+from ..errors import ConfigurationError, MeasurementError, nonfinite_measurement
 from ..trajectories import desired_motion_kernel
-from .funnel import FunnelLaw, funnel_torque_kernel
-from .guarantees import width_kernel
-from .ppc import PPCLaw, ppc_torque_kernel
+from .funnel import FunnelLaw, funnel_can_start_kernel, funnel_torque_kernel
+from .ppc import PPCLaw, ppc_can_start_kernel, ppc_torque_kernel
 from .velocity import DirtyDerivativeFeedback, StateFeedback
 
 __all__ = ["CompiledLawRealtime", "LawParams", "LawState", "law_can_start", "law_step", "pack_law", "why_no_law_core"]
@@ -64,8 +65,6 @@ def pack_law(ctrl: Any) -> Any:
     """The :data:`LawParams` of a velocity-law controller (see :func:`why_no_law_core`)."""
     why = why_no_law_core(ctrl)
     if why is not None:
-        from ..errors import ConfigurationError
-
         raise ConfigurationError(why)
     law = ctrl.law
     if type(law) is PPCLaw:
@@ -80,21 +79,10 @@ def pack_law(ctrl: Any) -> Any:
 
 @njit(cache=True, inline="always")
 def law_can_start(lp, t, e, v, dq_d):  # noqa: ANN001, ANN201
-    """Whether the law can start at ``t`` (``check_start``: inside both funnels)."""
-    for i in range(e.shape[0]):
-        if not abs(e[i]) < width_kernel(lp.f0[i], lp.fi[i], lp.fr[i], t):
-            return False
-    if lp.law == PPC:  # the velocity error v - alpha_1, alpha_1 = -k_1 T(-e / rho_1)
-        for i in range(e.shape[0]):
-            rho_1 = width_kernel(lp.f0[i], lp.fi[i], lp.fr[i], t)
-            alpha = -lp.g1[i] * 2.0 * math.atanh(-e[i] / rho_1)
-            if not abs(v[i] - alpha) < width_kernel(lp.vf0[i], lp.vfi[i], lp.vfr[i], t):
-                return False
-    else:  # the error rate v - dq_d
-        for i in range(e.shape[0]):
-            if not abs(v[i] - dq_d[i]) < width_kernel(lp.vf0[i], lp.vfi[i], lp.vfr[i], t):
-                return False
-    return True
+    """Whether the law can start at ``t`` (its ``check_start``: inside both funnels)."""
+    if lp.law == PPC:
+        return ppc_can_start_kernel(lp, t, e, v)
+    return funnel_can_start_kernel(lp, t, e, v, dq_d)
 
 
 @njit(cache=True, inline="always")
@@ -192,13 +180,9 @@ class CompiledLawRealtime:
     def _call(self, t: float, q: Any, first: bool) -> None:
         q = np.ascontiguousarray(q, dtype=float)
         if q.shape != (self._n,):
-            from ..errors import MeasurementError
-
             raise MeasurementError(f"measurement q must have shape ({self._n},), got {q.shape}")
         code = law_realtime_step(t, q, first, self._tk, self._tprm, self._fb, self._ib)
         if code == -3:
-            from ..errors import MeasurementError, nonfinite_measurement
-
             j = int(np.flatnonzero(~np.isfinite(q))[0])
             raise MeasurementError(nonfinite_measurement(j + 1, t, q[j]))
         if code == -2:  # the NumPy form's words
@@ -207,14 +191,9 @@ class CompiledLawRealtime:
         self.t_last = t
 
     def reset(self, t0: float, q0: Any) -> None:
-        from .._validate import controller_time
-
         self._call(controller_time("reset time t0", t0), q0, True)
 
     def step(self, t: float, q: Any) -> np.ndarray:
-        from .._validate import controller_time
-        from ..errors import ConfigurationError
-
         if self.t_last != self.t_last:
             raise ConfigurationError("call reset(t0, q0) before step(t, q)")
         t = controller_time("step time t", t)
@@ -225,8 +204,6 @@ class CompiledLawRealtime:
         return self._ls.tau.copy()
 
     def signals(self) -> dict[str, np.ndarray]:
-        from ..errors import ConfigurationError
-
         if self.t_last != self.t_last:
             raise ConfigurationError("call reset(t0, q0) first")
         nan = np.full(self._n, np.nan)

@@ -160,10 +160,23 @@ def _transformed_kernel(xi):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True, inline="always")
+def _xi_2_kernel(lp, t, i, e_i, v_i):  # noqa: ANN001, ANN201
+    """Step 1 and step 2's normalized error of joint ``i`` (:meth:`PPCLaw._xi`'s ``xi_2``)."""
+    alpha_1 = -lp.g1[i] * _transformed_kernel(-e_i / width_kernel(lp.f0[i], lp.fi[i], lp.fr[i], t))
+    return (v_i - alpha_1) / width_kernel(lp.vf0[i], lp.vfi[i], lp.vfr[i], t)
+
+
+@njit(cache=True, inline="always")
 def ppc_torque_kernel(lp, t, e, v, tau):  # noqa: ANN001, ANN201
     """Compiled :meth:`PPCLaw.torque` into ``tau`` (``lp``: a ``law_core.LawParams``)."""
     for i in range(e.shape[0]):
-        rho_1 = width_kernel(lp.f0[i], lp.fi[i], lp.fr[i], t)
-        alpha_1 = -lp.g1[i] * _transformed_kernel(-e[i] / rho_1)
-        rho_2 = width_kernel(lp.vf0[i], lp.vfi[i], lp.vfr[i], t)
-        tau[i] = -lp.g2[i] * _transformed_kernel((v[i] - alpha_1) / rho_2)
+        tau[i] = -lp.g2[i] * _transformed_kernel(_xi_2_kernel(lp, t, i, e[i], v[i]))
+
+
+@njit(cache=True, inline="always")
+def ppc_can_start_kernel(lp, t, e, v):  # noqa: ANN001, ANN201
+    """Compiled :meth:`PPCLaw.check_start`'s test: inside both funnels (``|xi_1|, |xi_2| < 1``)."""
+    for i in range(e.shape[0]):
+        if not (abs(e[i]) < width_kernel(lp.f0[i], lp.fi[i], lp.fr[i], t) and abs(_xi_2_kernel(lp, t, i, e[i], v[i])) < 1.0):
+            return False
+    return True

@@ -289,8 +289,7 @@ def run_chunk(j0, j1, lp, model, tprm, prm, bprm, st, cr, hist, frozen, noise, n
                     break
                 started = 1
             law_step(law, ls, t, e, Q[1])
-            for i in range(n):
-                st.tau[i] = ls.tau[i]
+            copy_into(st.tau, ls.tau)
         else:
             for i in range(n):
                 e[i] = Q[0, i] - y[i]
