@@ -237,21 +237,23 @@ def run(scenario: str, out: Path, duration: float | None, root: Path | None, exp
     scenario.toml (the resolved scenario, to repeat the run) into --out; with --export, also
     result.csv and/or result.parquet; with --no-figure, no figure.png."""
     from .report import FigureProcess, check_exports, check_output_folder, format_summary, output_folder, write_report
-    from .scenario_file import load_scenario
 
-    # --duration as if the file said it: what the file derives from its duration (the bound of
-    # from_joint_limits over the whole run) is derived over the run's
-    sc = load_scenario(scenario, root=root, overrides=_overrides(sets, duration_s=duration))
-    check_output_folder(out)  # before the simulation, not after it
-    check_exports(export)  # a missing pyarrow is said now, not after the run
-    _warn_before_run(sc)
-    from .scenarios import is_paper_setting
-
-    is_paper = is_paper_setting(sc)  # the paper's setting (its claims are checked), whatever the name
-    # the paper judges the error after 30 s; a shorter run is judged over its second half
-    late = 30.0 if sc.duration > 30.0 else 0.5 * sc.duration
-    # the figure drawn in a process of its own, which imports matplotlib while the run simulates
+    # the figure drawn in a process of its own, started first: it imports matplotlib and warms it
+    # up while this process reads the scenario, tests its gains and simulates (see FigureProcess)
     with FigureProcess.start(enabled=not no_figure) as figures:
+        from .scenario_file import load_scenario
+
+        # --duration as if the file said it: what the file derives from its duration (the bound
+        # of from_joint_limits over the whole run) is derived over the run's
+        sc = load_scenario(scenario, root=root, overrides=_overrides(sets, duration_s=duration))
+        check_output_folder(out)  # before the simulation, not after it
+        check_exports(export)  # a missing pyarrow is said now, not after the run
+        _warn_before_run(sc)
+        from .scenarios import is_paper_setting
+
+        is_paper = is_paper_setting(sc)  # the paper's setting (its claims are checked), whatever the name
+        # the paper judges the error after 30 s; a shorter run is judged over its second half
+        late = 30.0 if sc.duration > 30.0 else 0.5 * sc.duration
         result = _simulate(sc, quiet)
         with _finish_writing(), output_folder(out) as tmp:
             summary = write_report(result, tmp, scenario=sc, late_after=late,

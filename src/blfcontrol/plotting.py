@@ -54,7 +54,7 @@ __all__ = [
     "ENVELOPE_DPI", "FIG_WIDTH_IN", "REPORT_DPI", "compare_figsize", "describe_controller", "envelope",
     "offscreen_figure", "plot_bound_ratio", "plot_compare", "plot_joint_positions", "plot_parameter_error",
     "plot_parameter_estimates", "plot_parameter_panels", "plot_run", "plot_sweep", "plot_torque", "plot_torque_fraction", "plot_tune",
-    "plot_tracking_error", "run_figsize", "run_labels", "run_title", "write_png",
+    "plot_tracking_error", "run_figsize", "run_labels", "run_title", "warm_up", "write_png",
 ]
 
 #: Widest figure [in]: 1800 px at 150 dpi, about twice a README column, so fonts stay readable.
@@ -280,10 +280,32 @@ def write_png(fig: Figure, fh: Any, *, dpi: float = REPORT_DPI) -> None:
     finally:  # the figure as it was: its own dpi
         if fig.dpi != old:
             fig.dpi = old
-    img = Image.fromarray(np.ascontiguousarray(rgba[..., :3]) if np.all(rgba[..., 3] == 255) else rgba)
+    height, width = rgba.shape[:2]
+    img = Image.frombuffer("RGBA", (width, height), np.ascontiguousarray(rgba), "raw", "RGBA", 0, 1)
+    if rgba[..., 3].min() == 255:  # opaque: RGB (PIL's conversion; NumPy's strided copy took 2-3 times as long)
+        img = img.convert("RGB")
     info = PngInfo()
     info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
     img.save(fh, format="png", pnginfo=info, dpi=(dpi, dpi), compress_level=_PNG_COMPRESS_LEVEL)
+
+
+def warm_up() -> None:
+    """Pay now what the first figure of a process pays on top of drawing it: loading the fonts,
+    building the mathtext parser, the first text layouts and the Agg renderer (0.07-0.14 s, and
+    0.1-0.25 s less for the run figure drawn after it, measured on a 2-core VM). Draws a small
+    figure with the run figure's kinds of text (titles, tick labels, a mathtext legend) and
+    throws it away; :class:`~blfcontrol.report.FigureProcess` calls it while the run it will
+    draw is read and simulated."""
+    fig = offscreen_figure((3.0, 2.0), layout=None)
+    ax = fig.add_subplot()
+    ax.plot([0.0, 1.0], [0.0, 1.0], marker="o", mfc="none")
+    ax.set_title(r"Tracking error, joint 1; max $|e_1|$ = 2.936° at t = 0.5 s", fontsize="medium")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(r"$e_1$ [deg]")
+    ax.tick_params(labelsize="x-small")
+    fig.legend(handles=[Line2D([], [], label=r"$\pm\Delta_i$ (bound), $\hat{p}_{1}$, $\tau_i$")], fontsize="small")
+    fig.suptitle("paper / BLF (log)")
+    fig.canvas.draw()
 
 
 def _pyplot() -> Any:

@@ -414,8 +414,9 @@ def draw_run_figure(result: SimResult, stem: Path, formats: tuple[str, ...], lat
 
 
 class FigureProcess:
-    """Draws a run's figure in a process of its own, forked before the run so that importing
-    matplotlib (0.3-0.6 s) overlaps the simulation and drawing overlaps writing the other files:
+    """Draws a run's figure in a process of its own, forked when the command starts so that
+    importing matplotlib (0.3-0.6 s) and warming it up overlap reading the scenario and the
+    simulation, and drawing overlaps writing the other files:
     the command then waits for the figure about the time of drawing it less the rest of the
     report, not of importing and drawing it after everything else (see ``docs/performance.md``).
 
@@ -489,9 +490,10 @@ class FigureProcess:
             self._conn.close()
 
     def close(self) -> None:
-        """End the child: at once if a figure it was sent is unfinished (see :meth:`stop`), else by
-        closing the pipe it waits on; and reap it."""
-        if self._sent and not self._replied:
+        """End the child: at once if it was sent no figure (it may still be importing matplotlib;
+        a command that fails before its run must not wait for that) or one it has not finished
+        (see :meth:`stop`), else by closing the pipe it waits on; and reap it."""
+        if not self._replied:
             self.stop()
             return
         with contextlib.suppress(OSError):
@@ -502,7 +504,8 @@ class FigureProcess:
 
 
 def _figure_child(conn: Any, parent_end: Any, parent: int) -> None:  # noqa: ANN401
-    """The figure process: import matplotlib at once, then draw the one job it is sent."""
+    """The figure process: import matplotlib at once (and warm it up, :func:`~blfcontrol.plotting.warm_up`,
+    if the job has not come yet), then draw the one job it is sent."""
     import signal
 
     # killed with its parent (Linux's PR_SET_PDEATHSIG): a parent killed while this draws must not
@@ -514,7 +517,10 @@ def _figure_child(conn: Any, parent_end: Any, parent: int) -> None:  # noqa: ANN
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command decides what a Ctrl-C means
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # close() may terminate it
     with contextlib.suppress(Exception):  # an import that fails here fails again in the parent, with its error
-        from . import plotting  # noqa: F401
+        from . import plotting
+
+        if not conn.poll():  # the job not there yet: the first figure's one-time costs now
+            plotting.warm_up()
     try:
         job = conn.recv()
     except (EOFError, OSError):
