@@ -18,6 +18,14 @@ from click.testing import CliRunner
 # this machine's cache was warm. Set before the package is imported; subprocesses inherit it.
 os.environ.setdefault("BLFCONTROL_COLD_RUN", "compile")
 
+# The tests of Ctrl-C send real SIGINTs, to this process and to the commands it starts. A suite
+# started with SIGINT ignored (a background job of a non-interactive shell: POSIX shells start
+# those so, and Python then leaves it ignored; so do the commands it starts, which inherit it)
+# would test nothing of them and fail (9 tests, seen): Python's own handler is put back, which
+# the commands' processes then get as the default action at exec.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
 import blfcontrol as bc  # noqa: E402
 from blfcontrol.cli import cli  # noqa: E402
 

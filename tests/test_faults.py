@@ -304,12 +304,17 @@ def test_sigterm_keeps_the_partial_run_and_says_so(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "blfcontrol.cli", "run", "paper", "--duration", "3000",
                              "--out", str(out)], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    # ~1.5 s of start-up, then ~3 ms of wall time per simulated second here: 3.5 s lands inside the
-    # run (a cold start lands in the compile: the partial result is then the initial state)
-    time.sleep(3.5)
+    # the run's first progress line comes after the start-up (imports, the scenario, the linear
+    # test: 1.5 s here, 3 s and more on a loaded machine, where a fixed 3.5 s once landed before
+    # the run and the command ended "aborted (SIGTERM)" with nothing to write); then ~3 ms of wall
+    # time per simulated second, 9 s in all: 2 s after that line lands inside the run (a cold start
+    # lands in the compile: the partial result is then the initial state)
+    first = proc.stderr.readline()
+    assert first.startswith("simulating paper"), first
+    time.sleep(2.0)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 143, err
+    assert proc.returncode == 143, first + err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"].endswith("interrupted (SIGTERM)") and summary["duration_s"] > 0
 

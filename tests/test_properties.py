@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import blfcontrol as bc
@@ -91,8 +91,17 @@ def theorem_setting(draw: st.DrawFn) -> dict:
     }
 
 
+#: A setting Hypothesis found where Eq. (k) asks k = 2.9e4, too stiff for DOP853 (see the solver below).
+_STIFF_SETTING = {
+    "theta": np.array([3.48828125, 0.05078125, 0.0, 0.0, 1.0]), "amplitude": np.array([0.5, 0.78125]),
+    "omega": 1.25, "Delta": np.deg2rad([5.0, 2.0]), "u": np.array([0.2265625, 0.0]), "dq0": np.array([0.0, 0.0]),
+    "Gamma": np.array([20.0, 184.0, 20.0, 20.0, 20.0]), "dtheta": np.zeros(5), "c": 2.625,
+}
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(s=theorem_setting())
+@example(s=_STIFF_SETTING)
 def test_theorem_bound_holds_and_V_does_not_increase(s: dict) -> None:
     import warnings
 
@@ -120,7 +129,12 @@ def test_theorem_bound_holds_and_V_does_not_increase(s: dict) -> None:
         warnings.simplefilter("error", bc.GainConditionWarning)  # the K condition is met: no warning
         sc = bc.Scenario(robot=robot, trajectory=traj, Delta=Delta, e0=e0, dq0=dq0, duration=2.0,
                          controller=bc.BLFSpec(K=K, k=g["k"], Gamma=s["Gamma"], theta_hat0=theta_hat0),
-                         solver=bc.SolverOptions(rtol=1e-11, atol=1e-13))  # the tolerances relied on below
+                         # the tolerances relied on below; an explicit method's stable step shrinks as
+                         # the gain grows, and beyond k = 1e4 the loop can be too stiff for it (k =
+                         # 2.9e4: DOP853 and LSODA stalled at t = 1.7 s, steps < 1e-7 s; CVODE, BDF,
+                         # ran it in 0.6 s): there the run is integrated by CVODE, at the same tolerances
+                         solver=bc.SolverOptions(method="CVODE" if g["k"] > 1e4 else "DOP853", rtol=1e-11,
+                                                 atol=1e-13))
     r = bc.simulate(sc)
     assert r.completed, r.status
     V = r.lyapunov
