@@ -11,7 +11,7 @@ import numpy as np
 from numba.core import event
 
 import blfcontrol as bc
-from blfcontrol.compiling import compile_ahead, watching
+from blfcontrol.compiling import watching
 
 
 def test_no_step_compiles_once_realtime_has_returned() -> None:

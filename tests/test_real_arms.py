@@ -211,7 +211,7 @@ def test_cli_bad_mjcf_exits_2_and_writes_nothing(tmp_path: Path) -> None:
     bad = _mjcf_variant(tmp_path, '"panda_joint3"', '"elbow"', -1)
     text = (Path(bc.__file__).parent / "scenarios" / "panda_real.toml").read_text()
     scen = tmp_path / "s.toml"
-    scen.write_text(text.replace('mjcf = "panda_independent"', 'mjcf = "arm.xml"'))
+    scen.write_text(text.replace('mjcf = "panda_independent"', f'mjcf = "{bad.name}"'))
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-m", "blfcontrol.cli", "run", str(scen), "--out", str(out), "--quiet"],
                           capture_output=True, text=True, timeout=300)
