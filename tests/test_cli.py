@@ -472,3 +472,25 @@ def test_the_program_ends_with_its_status_after_the_atexit_handlers(tmp_path) ->
                       "--out", str(tmp_path / "crossed"))
     assert crossed.returncode == 3, crossed.stderr
     assert "constraint held: NO" in crossed.stdout and crossed.stdout.rstrip().endswith("scenario.toml")
+
+
+def test_the_program_runs_blas_on_one_thread_unless_the_user_says_otherwise(monkeypatch) -> None:  # noqa: ANN001
+    """``blfcontrol`` sets ``OPENBLAS_NUM_THREADS=1`` when the user has not set it, before NumPy is
+    imported (importing the command line module imports no NumPy: else the setting would come too
+    late), and OpenBLAS then starts no thread of its own."""
+    import os
+
+    from blfcontrol.cli import _one_blas_thread
+
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    _one_blas_thread()
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "4")
+    _one_blas_thread()
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "4"  # the user's own
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    probe = ("import os, sys, blfcontrol.cli as c; assert 'numpy' not in sys.modules; c._one_blas_thread(); "
+             "import numpy; print(len(os.listdir('/proc/self/task')) if os.path.isdir('/proc/self/task') else 1)")
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "1"  # the main thread alone: no BLAS threads

@@ -762,10 +762,21 @@ def _exiting_interrupted() -> None:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _one_blas_thread() -> None:
+    """The program's BLAS (OpenBLAS, NumPy's and SciPy's) on one thread, unless the user set
+    ``OPENBLAS_NUM_THREADS``; before NumPy is imported, which reads it once. OpenBLAS' threads
+    busy-wait on the other core after each call, and the program's matrices are small (an arm's
+    joints) while its parallel work is processes (the figure process, a sweep's workers), which
+    those threads slowed: a warm ``run paper_sampled`` took 2.08-2.62 s against 2.39-3.19 s with
+    them (five paired runs, 2-core VM), its ``--no-figure`` run 1.24-2.05 s against 1.31-1.82 s."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
 def entry() -> None:
     """The ``blfcontrol`` program: :func:`main`, with :func:`_exiting_interrupted` in force, then
     :func:`_exit_now`."""
     _PROGRAM.append(True)
+    _one_blas_thread()
     try:
         main()
     except SystemExit as exc:
