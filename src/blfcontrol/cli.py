@@ -352,20 +352,23 @@ def compare(scenarios: tuple[str, ...], out: Path, transient: float | None, root
 
 
 def _proof_progress(name: str, budget: float) -> Any:  # noqa: ANN401
-    """A progress callback for check's proof of m1, m2: one line on a terminal's stderr, redrawn
-    at most twice a second and cleared when the report prints (none when stderr is not a terminal)."""
+    """A progress callback for check's proofs (m1, m2, then the zetas, each with its own time): one
+    line on a terminal's stderr, redrawn at most twice a second and cleared when the report prints
+    (none when stderr is not a terminal)."""
     import time
 
     if not sys.stderr.isatty():
         return None
-    start, last = time.perf_counter(), [0.0]
+    starts: dict[str, float] = {}
+    last = [0.0]
 
-    def progress(enclosures: int) -> None:
-        now = time.perf_counter() - start
+    def progress(enclosures: int, what: str = "m1, m2") -> None:
+        now = time.perf_counter()
+        elapsed = now - starts.setdefault(what, now)
         if now - last[0] >= 0.5:
             last[0] = now
-            click.echo(f"\rproving m1, m2 over {name}'s reachable region: {enclosures} box enclosures, {now:.0f} s "
-                       f"of at most {budget:g} s\033[K", err=True, nl=False)
+            click.echo(f"\rproving {what} over {name}'s reachable region: {enclosures} box enclosures, "
+                       f"{elapsed:.0f} s of at most {budget:g} s\033[K", err=True, nl=False)
 
     return progress
 
@@ -379,8 +382,9 @@ def _bad(param: Any, message: str) -> None:  # noqa: ANN401
 @_set_option
 @click.option("--proof-time", "proof_time", type=click.FloatRange(min=0.0), default=30.0, show_default=True,
               callback=lambda ctx, param, v: v if v == v else _bad(param, "must be seconds >= 0 (inf: no limit), not nan"),
-              metavar="SECONDS", help="Time to prove the inertia bounds m1, m2 over the reachable region "
-                                      "(branch and bound; 0: estimate them by sampling only).")
+              metavar="SECONDS", help="Time for each proof over the reachable region (branch and bound): of the "
+                                      "inertia bounds m1, m2, then of the zetas of Eq. (k) (0: estimate them by "
+                                      "sampling only).")
 def check(scenario: str, sets: tuple[str, ...], proof_time: float) -> None:
     """Report Theorem 1's gain conditions for SCENARIO (met, not met, proven, estimated,
     unchecked), per joint whether the bound guarantees the robot's position limits, and for a

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -42,6 +42,7 @@ FloatArray = NDArray[np.float64]
 
 
 #: The names of two conditions the report refers to by name.
+ZETA_LINE = "zeta_m, zeta_c1, zeta_c2, zeta_g (Eqs. (prop4a)-(prop4d))"
 EQ_K = "k = (1/m1)(1 + (zeta_1^2 + zeta_2^2) k_n) (Eq. (k))"
 LINEAR_TEST = "the loop linearized about q_d is stable (a necessary test; module stability)"
 
@@ -135,6 +136,82 @@ def region_boxes(scenario: Scenario, *, spread: float = 0.5) -> tuple[list[tuple
     return boxes, proven
 
 
+def _certify_min(items: list[tuple[Any, FloatArray, FloatArray]], evaluate: Any, names: list[str],
+                 tol: dict[str, float], time_limit_s: float, t_start: float, start: dict[str, float],
+                 progress: Any, stop: Any = None) -> dict[str, Any]:
+    """Branch and bound: certified lower bounds of ``min`` over the boxes ``items`` (``(robot, lo,
+    hi)``) of each quantity ``names``. ``evaluate(robot, lo, hi, which)`` gives, per name of
+    ``which``, ``(a bound below every value in the box, the value at its centre, per joint the
+    share of the box's width in the bound)``. Each box is evaluated once for all names; then the
+    name furthest from its tolerance has its box with the worst bound halved along the joint with
+    the largest share (not the widest joint: a base's yaw leaves ``M`` unchanged), until every
+    bound is within ``tol[name]`` (relative) of the best centre's value (``start`` values, reached
+    elsewhere, included), or ``time_limit_s`` since ``t_start`` has passed (a box not evaluated
+    yet counts as ``-inf``). Returns ``certified``, ``first`` (the best value at the first boxes'
+    centres and ``start``), ``target`` (at every centre), ``done`` (per name: within its
+    tolerance), ``evaluated``, ``timed_out`` and ``stopped``. ``progress(evaluations)`` after
+    each; ``stop(certified, target)``, if given, ends the search early when it returns true (the
+    bounds so far decide what they are for)."""
+    import heapq
+    import time
+
+    heaps: dict[str, list] = {name: [] for name in names}
+    first = {name: start.get(name, np.inf) for name in names}
+    evaluated, counter, timed_out = 0, 0, False
+    for robot, lo, hi in items:
+        if time.perf_counter() - t_start > time_limit_s:  # the boxes left are not certified
+            timed_out = True
+            for name in names:
+                heapq.heappush(heaps[name], (-np.inf, counter, robot, lo, hi, None))
+                counter += 1
+            continue
+        values = evaluate(robot, lo, hi, tuple(names))
+        evaluated += 1
+        for name in names:
+            bound, point, share = values[name]
+            first[name] = min(first[name], point)
+            heapq.heappush(heaps[name], (bound, counter, robot, lo, hi, share))
+            counter += 1
+        if progress is not None:
+            progress(evaluated)
+    target = dict(first)
+
+    def gap(name: str) -> float:
+        """How far the worst bound is past its tolerance (<= 0: within it)."""
+        lb = heaps[name][0][0]
+        # (1e-300: a quantity that is exactly zero, whose bound rounds up to the smallest double)
+        allowed = tol[name] * abs(target[name]) + 1e-300
+        return math.inf if not math.isfinite(lb) else (target[name] - lb - allowed) / (abs(target[name]) + 1e-300)
+
+    stopped = False
+    while not timed_out:
+        worst = max(names, key=gap)
+        if gap(worst) <= 0:
+            break
+        if stop is not None and all(math.isfinite(heaps[name][0][0]) for name in names) and stop(
+                {name: heaps[name][0][0] for name in names}, dict(target)):
+            stopped = True
+            break
+        if time.perf_counter() - t_start > time_limit_s:
+            timed_out = True
+            break
+        _, _, robot, lo, hi, share = heapq.heappop(heaps[worst])
+        j = int(np.argmax(hi - lo if share is None or not np.any(share > 0) else share))
+        cut = 0.5 * (lo[j] + hi[j])
+        for a, b in ((lo, np.where(np.arange(lo.size) == j, cut, hi)), (np.where(np.arange(lo.size) == j, cut, lo), hi)):
+            bound, point, child_share = evaluate(robot, a, b, (worst,))[worst]
+            evaluated += 1
+            if progress is not None:
+                progress(evaluated)
+            target[worst] = min(target[worst], point)  # a point of the cover: the best a bound can reach
+            heapq.heappush(heaps[worst], (bound, counter, robot, a, b, child_share))
+            counter += 1
+    done = {name: gap(name) <= 0 for name in names}
+    return {"certified": {name: heaps[name][0][0] for name in names}, "first": first, "target": target,
+            "done": done, "evaluated": evaluated, "timed_out": timed_out, "stopped": stopped,
+            "gap": {name: max(0.0, (target[name] - heaps[name][0][0]) / (abs(target[name]) + 1e-300)) for name in names}}
+
+
 def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.03, tol_m2: float = 0.1,
                           time_limit_s: float = 30.0, spread: float = 0.5, known: dict[str, float] | None = None,
                           progress: Any = None) -> dict[str, Any]:
@@ -148,22 +225,21 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     Each box's certified bound is compared with the best value found at a box's centre (the
     first boxes' centres lie in the region, their halves' in the cover only; ``known``: values
     reached at points of the region, e.g. :func:`inertia_bounds`' ``m1``, ``m2``, ``mu``, to
-    start from); the box with the worst certified bound is halved along its widest joint until
-    that bound is within ``tol`` (relative; ``tol_m2`` for ``m2``, which Eq. (k) needs less
-    tightly) of that value, or ``time_limit_s`` has passed. The certified ``m1`` is the smallest
+    start from); the box with the worst certified bound is halved (``_certify_min``: along the
+    joint that moves its entries most, :func:`~blfcontrol.models.enclosure.smear`) until that bound is within ``tol`` (relative; ``tol_m2`` for ``m2``,
+    which Eq. (k) needs less tightly) of that value, or ``time_limit_s`` has passed. The certified ``m1`` is the smallest
     certified bound over the boxes then left (``m2`` the largest); ``m1_point``, ``m2_point``
     the extreme values at points of the region (the first boxes' centres and ``known``): the
     true extremes lie between. With per-joint gains ``k`` also ``mu``'s certified lower bound
-    (``lambda_min(sym(M diag(k)))``), searched last. ``proven`` (``m1`` and ``m2``;
+    (``lambda_min(sym(M diag(k)))``). ``proven`` (``m1`` and ``m2``;
     ``mu_proven`` for ``mu``) is false when the region's cover is not (a trajectory without a
     closed-form speed bound: then nothing is searched, ``reason`` says so) or the time ran out
     before a bound was within its tolerance (a box not enclosed yet counts as ``-inf``).
     ``progress(enclosures)`` is called after each enclosure."""
-    import heapq
     import time
 
     from .disturbances import PayloadChange
-    from .models.enclosure import affine_mass_matrix, lambda_min_lower
+    from .models.enclosure import affine_mass_matrix, lambda_min_lower, smear
 
     t_start = time.perf_counter()
     boxes, cover_proven = region_boxes(scenario, spread=spread)
@@ -193,51 +269,17 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
         c = np.array([[float(v.c.mid()) if hasattr(v.c, "mid") else float(v.c) for v in row] for row in A])
         return float(np.linalg.eigvalsh(0.5 * (c + c.T))[0])
 
+    def evaluate(robot: Any, lo: FloatArray, hi: FloatArray, which: tuple[str, ...]) -> dict:  # noqa: ANN401
+        mats = matrices(robot, lo, hi)
+        return {name: (lambda_min_lower(mats[name]), centre(mats[name]), smear(mats[name])) for name in which}
+
     known = known or {}
-    region_point = {name: (-known[name] if name == "m2" else known[name]) if name in known else np.inf
-                    for name in names}
-    heaps: dict[str, list] = {name: [] for name in names}
-    evaluated, counter, timed_out = 0, 0, False
-    for robot in models:
-        for lo, hi in boxes:
-            if time.perf_counter() - t_start > time_limit_s:  # the boxes left are not certified
-                timed_out = True
-                for name in names:
-                    heapq.heappush(heaps[name], (-np.inf, counter, robot, lo, hi))
-                    counter += 1
-                continue
-            mats = matrices(robot, lo, hi)
-            evaluated += 1
-            for name in names:
-                region_point[name] = min(region_point[name], centre(mats[name]))  # q_d(t_m) - (upper - lower)/2
-                heapq.heappush(heaps[name], (lambda_min_lower(mats[name]), counter, robot, lo, hi))
-                counter += 1
-            if progress is not None:
-                progress(evaluated)
-    target = dict(region_point)
-    done = dict.fromkeys(names, False)
-    for name in names:
-        heap = heaps[name]
-        while not timed_out:
-            lb, _, robot, lo, hi = heap[0]
-            if math.isfinite(lb) and lb >= target[name] - (tol_m2 if name == "m2" else tol) * abs(target[name]):
-                done[name] = True
-                break
-            if time.perf_counter() - t_start > time_limit_s:
-                timed_out = True
-                break
-            heapq.heappop(heap)
-            j = int(np.argmax(hi - lo))
-            cut = 0.5 * (lo[j] + hi[j])
-            for a, b in ((lo, np.where(np.arange(lo.size) == j, cut, hi)), (np.where(np.arange(lo.size) == j, cut, lo), hi)):
-                A = matrices(robot, a, b)[name]
-                evaluated += 1
-                if progress is not None:
-                    progress(evaluated)
-                target[name] = min(target[name], centre(A))  # a point of the cover: the best a bound can reach
-                heapq.heappush(heap, (lambda_min_lower(A), counter, robot, a, b))
-                counter += 1
-    certified = {name: heaps[name][0][0] for name in names}
+    start = {name: (-known[name] if name == "m2" else known[name]) for name in names if name in known}
+    bb = _certify_min([(robot, lo, hi) for robot in models for lo, hi in boxes], evaluate, names,
+                      {name: tol_m2 if name == "m2" else tol for name in names}, time_limit_s, t_start, start,
+                      progress)
+    certified, region_point, done, evaluated, timed_out = (bb[key] for key in
+                                                           ("certified", "first", "done", "evaluated", "timed_out"))
     out.update({
         "m1": certified["m1"], "m2": -certified["m2"], "m1_point": region_point["m1"], "m2_point": -region_point["m2"],
         "boxes": evaluated, "seconds": time.perf_counter() - t_start,
@@ -249,6 +291,94 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     })
     if kk is not None:
         out["mu"], out["mu_point"], out["mu_proven"] = certified["mu"], region_point["mu"], bool(done["mu"])
+    return out
+
+
+def merged_boxes(boxes: list[tuple[FloatArray, FloatArray]], growth: float = 0.25) -> list[tuple[FloatArray, FloatArray]]:
+    """Fewer boxes covering what ``boxes`` cover: each box joins the first kept box whose hull with
+    it is at most ``1 + growth`` times the box's own width on every joint (and the hull replaces
+    it), else it is kept. A periodic desired motion revisits its postures, and its region's boxes
+    (:func:`region_boxes`, cut by time) with it: the bundled arms' 342 boxes merge into about 60."""
+    lo_k: list[FloatArray] = []
+    hi_k: list[FloatArray] = []
+    for lo, hi in boxes:
+        if lo_k:
+            L, H = np.array(lo_k), np.array(hi_k)
+            hull = np.maximum(H, hi) - np.minimum(L, lo)
+            ok = np.all(hull <= (1.0 + growth) * (hi - lo), axis=1)  # (the box's own width: no snowball)
+            if ok.any():
+                i = int(np.argmax(ok))
+                lo_k[i], hi_k[i] = np.minimum(lo_k[i], lo), np.maximum(hi_k[i], hi)
+                continue
+        lo_k.append(np.array(lo, float))
+        hi_k.append(np.array(hi, float))
+    return list(zip(lo_k, hi_k))
+
+
+def proven_constants(scenario: Scenario, *, tol: float = 0.1, time_limit_s: float = 30.0, spread: float = 0.5,
+                     progress: Any = None, stop: Any = None) -> dict[str, Any]:
+    """``zeta_m, zeta_c1, zeta_c2, zeta_g`` of Eqs. (prop4a)-(prop4d) over the region Theorem 1
+    needs, *proven*: upper bounds that hold for every posture of the region (and every segment
+    from ``q_d(t)`` to a posture ``q_d(t) - e`` of it, which the region's box at ``t`` holds), by
+    branch and bound (``_certify_min``) over :func:`merged_boxes` of :func:`region_boxes` on
+    :func:`~blfcontrol.models.enclosure.box_constants`: the model's own kernels differentiated
+    forward (to second order for ``zeta_c2``) in affine arithmetic on balls, the norms bounded in
+    ball arithmetic. Each is the supremum of a bound that holds at each posture (the mean value
+    theorem and Cauchy-Schwarz, see ``box_constants``), so it can lie above the best constant (a
+    ratio of differences, which :func:`sampled_constants` estimates): that is the method's
+    conservatism, apart from the search's ``tol`` (relative, against the same quantity at the
+    boxes' centres, ``*_point``, which need not lie in the region). For the robot model and each
+    plant a payload change makes.
+
+    Every bound is proven once each box of the cover has been enclosed (``proven``; false when the
+    cover is not proven, a trajectory without a closed-form speed bound, or the time ran out
+    before); the search then tightens them until each is within ``tol`` of its ``*_point``
+    (``tight``; ``gap`` the largest relative gap left), ``time_limit_s`` has passed, or
+    ``stop(upper, at_points)`` (dicts of the four) returns true: e.g. when the bounds decide Eq. (k)
+    either way. ``progress(evaluations)`` after each box."""
+    import time
+
+    from .disturbances import PayloadChange
+    from .models.enclosure import ZETAS, box_constants
+
+    t_start = time.perf_counter()
+    region, cover_proven = region_boxes(scenario, spread=spread)
+    boxes = merged_boxes(region)
+    models = [scenario.robot] + [scenario.robot.with_theta(d.theta) for d in scenario.disturbances
+                                 if isinstance(d, PayloadChange)]
+    out: dict[str, Any] = {"region_boxes": len(region), "merged_boxes": len(boxes), "cover_proven": cover_proven,
+                           "tol": tol, "models": len(models)}
+    if not cover_proven:
+        out.update(dict.fromkeys(ZETAS, np.inf), proven=False, tight=False, gap=np.inf, stopped=False,
+                   timed_out=False, evaluated=0, seconds=0.0,
+                   reason="the desired motion's speed bound is sampled (not in closed form), so the boxes are not "
+                          "proven to cover the region", method="not searched")
+        return out
+
+    def evaluate(robot: Any, lo: FloatArray, hi: FloatArray, which: tuple[str, ...]) -> dict:  # noqa: ANN401
+        up = box_constants(robot, lo, hi, which)
+        at = box_constants(robot, 0.5 * (lo + hi), None, which)
+        # a maximum as the minimum of its negative
+        return {name: (-up[name], -at[name], up["smear"][name]) for name in which}
+
+    def decided(certified: dict[str, float], target: dict[str, float]) -> bool:
+        return bool(stop({name: -v for name, v in certified.items()}, {name: -v for name, v in target.items()}))
+
+    bb = _certify_min([(robot, lo, hi) for robot in models for lo, hi in boxes], evaluate, list(ZETAS),
+                      dict.fromkeys(ZETAS, tol), time_limit_s, t_start, {}, progress,
+                      None if stop is None else decided)
+    out.update({name: -bb["certified"][name] for name in ZETAS})
+    out.update({f"{name}_point": -bb["target"][name] for name in ZETAS})
+    proven = all(math.isfinite(out[name]) for name in ZETAS)
+    out.update({
+        "proven": proven, "tight": all(bb["done"].values()), "gap": max(bb["gap"].values()),
+        "stopped": bb["stopped"], "timed_out": bb["timed_out"], "evaluated": bb["evaluated"],
+        "seconds": time.perf_counter() - t_start,
+        "reason": None if proven else f"the cover's boxes were not all enclosed in {time_limit_s:g} s",
+        "method": (f"branch and bound over {len(boxes)} boxes covering the region ({len(region)} merged)"
+                   + (f", for the arm and its {len(models) - 1} payload change(s)" if len(models) > 1 else "")
+                   + f", {bb['evaluated']} enclosures of M's and G's derivatives in affine arithmetic on balls"),
+    })
     return out
 
 
@@ -435,14 +565,16 @@ def theorem_gain(c: ModelConstants, v_d: float, a_d: float, barrier: LogBarrier,
     A_eta = c.m2 + c.zeta_c1 * v_d + c.f
     A_f = 2.0 * c.m2 + 2.0 * c.zeta_c1 * v_d + c.f
     A_e = (c.zeta_m * a_d + c.m2 * (Ke_max - 1.0) + c.zeta_c2 * v_d**2 + 2.0 * c.zeta_c1 * v_d + c.zeta_g + c.f)
-    zeta1 = float(np.sqrt(A_eta**2 + A_f**2 + A_e**2))
+    zeta1 = math.hypot(A_eta, A_f, A_e)  # (no overflow: A_e can be near a double's largest)
     zeta2 = float(np.sqrt(6.0) * c.zeta_c1)
     gi = np.linalg.eigvalsh(np.linalg.inv(np.atleast_2d(np.diag(Gamma) if np.ndim(Gamma) == 1 else Gamma)))
     lam1 = 0.5 * min(c.m1, 1.0, float(K.min() / (Delta**2).max()), float(gi[0]))
     k_n = margin * 0.25 * (1.0 + V0 / lam1)
-    k = (1.0 + (zeta1**2 + zeta2**2) * k_n) / c.m1
+    k = (1.0 + (zeta1 * zeta1 + zeta2 * zeta2) * k_n) / c.m1  # (products: inf past a double, where ** raises)
     if math.isfinite(k):
         log10_k = math.log10(k)
+    elif math.isfinite(zeta1):  # k past a double, zeta_1 not: k ~ zeta_1^2 k_n / m1
+        log10_k = 2.0 * math.log10(zeta1) + math.log10(k_n) - math.log10(c.m1)
     else:  # K_e's bound past a double: zeta_1 ~ m2 K_e,max dominates, k ~ (m2 K_e,max)^2 k_n / m1
         log10_k = 2.0 * (math.log10(c.m2) + log_Ke / math.log(10.0)) + math.log10(k_n) - math.log10(c.m1)
     e_max = Delta * np.sqrt(-np.expm1(-2.0 * V0 / K))  # |e_i| <= this while V <= V0
@@ -490,6 +622,84 @@ def _proven_inertia(scenario: Scenario, ib: dict[str, Any], k: Any, proof_time_s
     if k is not None and symmetric and ib["mu"] < 1.0:
         k = None  # mu >= 1 fails at a sampled posture of the region: nothing for a proof to decide
     return proven_inertia_bounds(scenario, k=k, known=known, time_limit_s=proof_time_s, progress=progress), ""
+
+
+def _two_link_worst(scenario: Scenario) -> ModelConstants:
+    """:func:`two_link_constants` of the arm and of each plant its payload changes make, the
+    worst of each (the smallest ``m1``, the largest of the rest)."""
+    from .disturbances import PayloadChange
+
+    robots = [scenario.robot] + [scenario.robot.with_theta(d.theta) for d in scenario.disturbances
+                                 if isinstance(d, PayloadChange)]
+    cs = [two_link_constants(r) for r in robots]
+    worst = {key: max(getattr(c, key) for c in cs) for key in ("m2", "zeta_m", "zeta_c1", "zeta_c2", "zeta_g", "f")}
+    return replace(cs[0], m1=min(c.m1 for c in cs), **worst,
+                   method=cs[0].method + (f", the arm and its {len(cs) - 1} payload change(s)" if len(cs) > 1 else ""))
+
+
+def _before_linear(conds: list[dict[str, Any]]) -> int:
+    """Where a line about the model goes: before the linear test's (the theorem's lines together)."""
+    return next((i for i, c in enumerate(conds) if c["name"] == LINEAR_TEST), len(conds))
+
+
+def _proven_zetas(scenario: Scenario, sampled: ModelConstants, proven_m: bool, proof_time_s: float, progress: Any,
+                  conds: list[dict[str, Any]], needed_mu: Any, mu: float) -> ModelConstants:
+    """The zetas of a URDF arm proven (:func:`proven_constants`), searched until they decide Eq. (k)
+    (``needed_mu(constants) <= mu`` met with the upper bounds, or failed with their values at the
+    boxes' centres, which the bounds cannot go below) or ``proof_time_s`` runs out; a condition
+    line reports them (or why they were not proven) next to the sampled estimates. Returns the
+    constants Eq. (k) uses: proven if ``m1, m2`` are too (``proven_m``) and the friction's ``f``
+    is in closed form."""
+    from .models.enclosure import ZETAS, have_balls
+
+    est = ", ".join(f"{name} = {getattr(sampled, name):.4g}" for name in ZETAS)
+    robot = scenario.robot
+    f_exact = hasattr(robot, "damping") and hasattr(robot, "coulomb")
+    why = ("no time was given to prove them (proof_time_s = 0)" if proof_time_s == 0 else
+           f"{type(robot).__name__} has no compiled model to enclose" if getattr(robot, "kernel", None) is None
+           or not hasattr(robot, "kernel_params") else
+           "python-flint (ball arithmetic) is not installed" if not have_balls() else
+           "its friction's Lipschitz constant f is estimated (no damping and Coulomb terms to read)" if not f_exact
+           else "")
+
+    def estimated(why_not: str) -> ModelConstants:
+        conds.insert(_before_linear(conds), {
+            "name": ZETA_LINE, "status": "estimate", "value": {name: getattr(sampled, name) for name in ZETAS},
+            "detail": f"{est} over the reachable region (estimated by sampling: {sampled.method}); not proven: {why_not}"})
+        return sampled
+
+    if why:
+        return estimated(why)
+
+    def decided(up: dict[str, float], at: dict[str, float]) -> bool:
+        return needed_mu(replace(sampled, **up)) <= mu or needed_mu(replace(sampled, **at)) > mu
+
+    report = None if progress is None else (lambda n: progress(n, what="zeta_m, zeta_c1, zeta_c2, zeta_g"))
+    pz = proven_constants(scenario, time_limit_s=proof_time_s, progress=report, stop=decided)
+    if not pz["proven"]:
+        return estimated(f"{pz['reason']} ({pz['evaluated']} of the {pz['merged_boxes']} boxes; give check more time "
+                         "with --proof-time)")
+    upper = {name: pz[name] for name in ZETAS}
+    conds.insert(_before_linear(conds), {
+        "name": ZETA_LINE, "status": "proven",
+        "value": upper | {f"{name}_point": pz[f"{name}_point"] for name in ZETAS}
+                 | {f"{name}_sampled": getattr(sampled, name) for name in ZETAS} | {"gap": pz["gap"],
+                                                                                  "seconds": pz["seconds"]},
+        "detail": (", ".join(f"{name} <= {pz[name]:.4g}" for name in ZETAS)
+                   + f" over the reachable region, proven ({pz['method']}; {pz['seconds']:.1f} s); each bound at "
+                   f"most {1 + pz['gap']:.3g} times the quantity it bounds at a box's centre"
+                   + (" (the search stopped there: these bounds settle Eq. (k)'s inequality)" if pz["stopped"] else
+                      " (the time ran out before the search's tolerance)" if pz["timed_out"] else "")
+                   + f"; the ratios they bound, sampled: {est} (each a bound of a derivative's norm, so a proven "
+                     "zeta can lie above the best constant)"),
+    })
+    if not proven_m:
+        return replace(sampled, **upper, proven=False,
+                       method=f"the zetas proven by branch and bound over the region (the line above), f in closed "
+                              f"form, but {sampled.method.split(';')[0]}")
+    return replace(sampled, **upper, proven=True,
+                   method="m1, m2 and the zetas proven by branch and bound over the region (the lines above), f in "
+                          "closed form")
 
 
 def gain_conditions(scenario: Scenario, *, proof_time_s: float = PROOF_TIME_S, progress: Any = None) -> dict[str, Any]:
@@ -649,12 +859,14 @@ def gain_conditions(scenario: Scenario, *, proof_time_s: float = PROOF_TIME_S, p
 
         V0 = float(lyapunov_value(scenario.robot, ctrl, q0, eta0, e0, np.zeros(scenario.n),
                                   np.asarray(ctrl.theta_hat0)))
+        v_d, a_d, traj_proven = trajectory_bounds(scenario.trajectory, scenario.duration)
         if type(scenario.robot) is TwoLinkArm:
-            consts = two_link_constants(scenario.robot)
+            consts = _two_link_worst(scenario)
         else:
             consts = sampled_constants(scenario, inertia={"m1": m1, "m2": m2, "method": (
                 "proven by branch and bound (the inertia bounds above)" if proven_m else ib["method"])})
-        v_d, a_d, traj_proven = trajectory_bounds(scenario.trajectory, scenario.duration)
+            consts = _proven_zetas(scenario, consts, proven_m, proof_time_s, progress, conds,
+                                   lambda c: theorem_gain(c, v_d, a_d, barrier, V0, Gamma)["k"] * c.m1, mu)
         g = theorem_gain(consts, v_d, a_d, barrier, V0, Gamma)
         proven = consts.proven and traj_proven
         needed_mu = g["k"] * g["m1"]  # Eq. (k) as k m1 >= 1 + (zeta_1^2 + zeta_2^2) k_n, i.e. mu >= this
@@ -663,7 +875,7 @@ def gain_conditions(scenario: Scenario, *, proof_time_s: float = PROOF_TIME_S, p
                 f"about 10^{g['log10_k']:.0f} (K_e's bound over the sublevel set is 10^{g['log10_K_e_max']:.0f}: "
                 "V(0) is large against the smallest K_i, so the set reaches all but a sliver of the bound; no "
                 "gain a double can hold meets it)")
-        how = ("closed-form bounds" if proven else
+        how = (f"proven bounds ({consts.method}; v_d, a_d in closed form)" if proven else
                f"bounds estimated by sampling (not a proof: {consts.method}; v_d, a_d "
                f"{'in closed form' if traj_proven else 'sampled'})")
         # the theorem is about the continuous loop with the torque of Eq. (tau) as designed

@@ -26,7 +26,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Affine", "affine_mass_matrix", "ball_mass_matrix", "have_balls", "lambda_min_lower"]
+__all__ = ["Affine", "Jet", "affine_mass_matrix", "ball_mass_matrix", "gravity_jacobian_jets", "have_balls",
+           "lambda_min_lower", "mass_matrix_jets", "box_constants", "ZETAS", "smear"]
 
 
 def have_balls() -> bool:
@@ -59,10 +60,10 @@ class Affine:
     evaluation widens by ``O(w)`` times the length of the kinematic chain (measured on the Panda
     at ``w = 0.1`` rad: entries 1.5 kg m^2 wide, against its ``lambda_min = 0.006``)."""
 
-    __slots__ = ("a", "c", "e")
+    __slots__ = ("_r", "a", "c", "e")
 
     def __init__(self, c: Any, a: list, e: Any) -> None:  # noqa: ANN401
-        self.c, self.a, self.e = c, a, e
+        self.c, self.a, self.e, self._r = c, a, e, None
 
     @staticmethod
     def _lift(x: Any, like: Affine) -> Affine:  # noqa: ANN401
@@ -70,7 +71,9 @@ class Affine:
 
     def radius(self) -> Any:  # noqa: ANN401
         """A ball bounding ``|sum_k a_k eps_k| + e``."""
-        return sum((abs(v) for v in self.a), self.e)
+        if self._r is None:  # (computed once: products need their operands' radii)
+            self._r = sum((abs(v) for v in self.a), self.e)
+        return self._r
 
     def ball(self) -> Any:  # noqa: ANN401
         """The ball that contains every value of the form."""
@@ -113,6 +116,89 @@ class Affine:
         return Affine(f0, [f1 * x for x in self.a], abs(f1) * self.e + rd * rd * 0.5)
 
 
+class Jet:
+    """A number with its first (and, to ``order`` 2, second) partial derivatives in the joint
+    angles: ``v``, ``d = {j: df/dq_j}``, ``h = {(j, l): d2f/dq_j dq_l}`` (``j <= l``), each a ball
+    (or a double), kept sparse (a joint's rotation depends on its own angle only). Running a
+    kernel on jets of balls (forward-mode differentiation in ball arithmetic) encloses the
+    kernel's derivatives for every posture of the balls: each component is a polynomial in the
+    operands' components, which ball arithmetic encloses. ``(f g)_j = f g_j + g f_j`` and
+    ``(f g)_jl = f g_jl + g f_jl + f_j g_l + f_l g_j``; ``cos``, ``sin`` by the chain rule."""
+
+    __slots__ = ("d", "h", "order", "v")
+
+    def __init__(self, v: Any, d: dict, h: dict, order: int) -> None:  # noqa: ANN401
+        self.v, self.d, self.h, self.order = v, d, h, order
+
+    @staticmethod
+    def variable(value: Any, j: int, order: int) -> Jet:  # noqa: ANN401
+        """The joint angle ``q_j`` at ``value``: ``dq_j/dq_j = 1``."""
+        return Jet(value, {j: 1.0}, {}, order)
+
+    def _scaled(self, c: Any) -> Jet:  # noqa: ANN401
+        return Jet(self.v * c, {j: x * c for j, x in self.d.items()}, {jl: x * c for jl, x in self.h.items()},
+                   self.order)
+
+    def __add__(self, o: Any) -> Jet:  # noqa: ANN401
+        if not isinstance(o, Jet):
+            if type(o) is float and o == 0.0:  # exact (the kernels add many zeros)
+                return self
+            return Jet(self.v + o, self.d, self.h, self.order)
+        d, h = dict(self.d), dict(self.h)
+        for j, x in o.d.items():
+            d[j] = d[j] + x if j in d else x
+        for jl, x in o.h.items():
+            h[jl] = h[jl] + x if jl in h else x
+        return Jet(self.v + o.v, d, h, self.order)
+
+    __radd__ = __add__
+
+    def __neg__(self) -> Jet:
+        return self._scaled(-1.0)
+
+    def __sub__(self, o: Any) -> Jet:  # noqa: ANN401
+        return self + (-o)
+
+    def __rsub__(self, o: Any) -> Jet:  # noqa: ANN401
+        return (-self) + o
+
+    def __mul__(self, o: Any) -> Any:  # noqa: ANN401
+        if not isinstance(o, Jet):
+            if type(o) is float and o == 0.0:  # exactly zero (a model's zero axis component, offset)
+                return 0.0
+            return self._scaled(o)
+        d = {j: x * o.v for j, x in self.d.items()}
+        for j, y in o.d.items():
+            d[j] = d[j] + self.v * y if j in d else self.v * y
+        h: dict = {}
+        if self.order > 1:
+            for jl, x in self.h.items():
+                h[jl] = x * o.v
+            for jl, y in o.h.items():
+                h[jl] = h[jl] + self.v * y if jl in h else self.v * y
+            for j, x in self.d.items():
+                for l, y in o.d.items():  # f_j g_l + f_l g_j: each ordered pair once, the diagonal's twice
+                    key = (j, l) if j <= l else (l, j)
+                    t = x * y if j != l else (x * y) * 2.0
+                    h[key] = h[key] + t if key in h else t
+        return Jet(self.v * o.v, d, h, self.order)
+
+    __rmul__ = __mul__
+
+    def _chain(self, f0: Any, f1: Any, f2: Any) -> Jet:  # noqa: ANN401
+        """``f(self)`` from ``f, f', f''`` at ``self.v``: ``f' x_j`` and ``f' x_jl + f'' x_j x_l``."""
+        h: dict = {}
+        if self.order > 1:
+            h = {jl: f1 * x for jl, x in self.h.items()}
+            items = list(self.d.items())
+            for a, (j, x) in enumerate(items):
+                for l, y in items[a:]:
+                    key = (j, l) if j <= l else (l, j)
+                    t = f2 * x * y
+                    h[key] = h[key] + t if key in h else t
+        return Jet(f0, {j: f1 * x for j, x in self.d.items()}, h, self.order)
+
+
 def _up(x: Any) -> float:  # noqa: ANN401
     """A double at or above the ball ``x``'s upper end."""
     arb = _flint().arb
@@ -127,16 +213,25 @@ class _BallMath:
         self._arb = arb
 
     def cos(self, x: Any) -> Any:  # noqa: ANN401
+        if isinstance(x, Jet):
+            return x._chain(self.cos(x.v), -self.sin(x.v), -self.cos(x.v))
         if isinstance(x, Affine):
             c = x.c if isinstance(x.c, self._arb) else self._arb(x.c)
             return x._taylor(c.cos(), -c.sin())
         return x.cos() if isinstance(x, self._arb) else math.cos(x)
 
     def sin(self, x: Any) -> Any:  # noqa: ANN401
+        if isinstance(x, Jet):
+            return x._chain(self.sin(x.v), self.cos(x.v), -self.sin(x.v))
         if isinstance(x, Affine):
             c = x.c if isinstance(x.c, self._arb) else self._arb(x.c)
             return x._taylor(c.sin(), c.cos())
         return x.sin() if isinstance(x, self._arb) else math.sin(x)
+
+    def tanh(self, x: Any) -> Any:  # noqa: ANN401 -- the regressor's Coulomb column, at rest (dq = 0 exactly)
+        if type(x) is float:
+            return math.tanh(x)
+        raise TypeError("the ball form of the kernels has tanh of exact doubles only (the regressor at rest)")
 
     def __getattr__(self, name: str) -> Any:  # noqa: ANN401 -- a function the mass matrix does not call
         raise AttributeError(f"the ball form of the kernels has no math.{name}")
@@ -173,19 +268,10 @@ def _ball_kernel(module_name: str, name: str) -> Any:  # noqa: ANN401
     return g[name]
 
 
-def affine_mass_matrix(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray) -> np.ndarray:  # noqa: ANN401
-    """An ``(n, n)`` object array of :class:`Affine` forms containing ``M(q)`` for every ``q``
-    with ``q_lo <= q <= q_hi`` (``eps_k`` shared by all entries): a URDF arm's (its compiled
-    kernel, armature included) or the two-link arm's (Eq. (prop1)'s matrix, ``mass_entries``)."""
-    _flint()
-    q_lo, q_hi = np.asarray(q_lo, float), np.asarray(q_hi, float)
-    mid = 0.5 * (q_lo + q_hi)
-    # the radius reaches both ends whatever the rounding of mid (one ulp of each end, outward)
-    rad = np.maximum(np.nextafter(q_hi, np.inf) - mid, mid - np.nextafter(q_lo, -np.inf))
-    n = mid.size
-    # q_k = mid_k + rad_k eps_k, exactly (both doubles)
-    q = np.array([Affine(float(m), [float(r) if j == k else 0.0 for j in range(n)], 0.0)
-                  for k, (m, r) in enumerate(zip(mid, rad))], dtype=object)
+def _mass_kernel(robot: Any, q: np.ndarray) -> np.ndarray:  # noqa: ANN401
+    """``M(q)`` as an object array, the model's own kernel run on the numbers ``q`` (affine forms,
+    jets, balls or doubles)."""
+    n = q.size
     M = np.empty((n, n), dtype=object)
     from .two_link import TwoLinkArm
 
@@ -195,13 +281,43 @@ def affine_mass_matrix(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray) -> np.nda
         p1, p2, p3 = (float(v) for v in robot.theta[:3])
         m11, m12, m22 = mass_entries(p1, p2, p3, _BallMath(_flint().arb).cos(q[1]))
         M[0, 0], M[0, 1], M[1, 0], M[1, 1] = m11, m12, m12, m22
-    elif getattr(robot, "kernel", None) is None or not hasattr(robot, "kernel_params"):
+    else:
+        _check_kernel(robot)
+        _ball_kernel("blfcontrol.models.tree", "mass_matrix_kernel")(_packed(robot), q, M)
+    return M
+
+
+def _check_kernel(robot: Any) -> None:  # noqa: ANN401
+    if getattr(robot, "kernel", None) is None or not hasattr(robot, "kernel_params"):
         from ..errors import ConfigurationError
 
         raise ConfigurationError(f"{type(robot).__name__} has no compiled mass matrix to enclose")
-    else:
-        prm = np.array([float(v) for v in robot.kernel_params()], dtype=object)  # Python floats: exact
-        _ball_kernel("blfcontrol.models.tree", "mass_matrix_kernel")(prm, q, M)
+
+
+def _packed(robot: Any) -> np.ndarray:  # noqa: ANN401
+    """The model's packed doubles as Python floats (exact; a float times a ball is a ball)."""
+    return np.array([float(v) for v in robot.kernel_params()], dtype=object)
+
+
+def _box_numbers(q_lo: np.ndarray, q_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(mid, rad)`` doubles with ``[mid - rad, mid + rad]`` holding ``[q_lo, q_hi]`` whatever the
+    rounding of ``mid`` (one ulp of each end, outward)."""
+    q_lo, q_hi = np.asarray(q_lo, float), np.asarray(q_hi, float)
+    mid = 0.5 * (q_lo + q_hi)
+    return mid, np.maximum(np.nextafter(q_hi, np.inf) - mid, mid - np.nextafter(q_lo, -np.inf))
+
+
+def affine_mass_matrix(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray) -> np.ndarray:  # noqa: ANN401
+    """An ``(n, n)`` object array of :class:`Affine` forms containing ``M(q)`` for every ``q``
+    with ``q_lo <= q <= q_hi`` (``eps_k`` shared by all entries): a URDF arm's (its compiled
+    kernel, armature included) or the two-link arm's (Eq. (prop1)'s matrix, ``mass_entries``)."""
+    _flint()
+    mid, rad = _box_numbers(q_lo, q_hi)
+    n = mid.size
+    # q_k = mid_k + rad_k eps_k, exactly (both doubles)
+    q = np.array([Affine(float(m), [float(r) if j == k else 0.0 for j in range(n)], 0.0)
+                  for k, (m, r) in enumerate(zip(mid, rad))], dtype=object)
+    M = _mass_kernel(robot, q)
     # an entry no joint angle reaches (the last body's own inertia) stays an exact double
     M = np.vectorize(lambda v: v if isinstance(v, Affine) else Affine(float(v), [0.0] * n, 0.0), otypes=[object])(M)
     # the packed parameters are Pinocchio's model rounded (tree_params' products, ~1e-16 relative):
@@ -209,13 +325,198 @@ def affine_mass_matrix(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray) -> np.nda
     # kernels agree with it to 1e-12, tests/test_kernels.py)
     slack = 1e-12 * max(abs(float(v.c.mid()) if hasattr(v.c, "mid") else float(v.c)) for v in M.ravel())
     for v in M.ravel():
-        v.e = v.e + slack
+        v.e, v._r = v.e + slack, None
     return M
 
 
 def ball_mass_matrix(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray) -> np.ndarray:  # noqa: ANN401
     """:func:`affine_mass_matrix` as balls (each entry on its own)."""
     return _balls(affine_mass_matrix(robot, q_lo, q_hi))
+
+
+def _jet_angles(q_lo: np.ndarray, q_hi: np.ndarray | None, order: int) -> tuple[np.ndarray, bool]:
+    """The joint angles as jets: of balls holding the box, or of the doubles ``q_lo`` (a point)."""
+    if q_hi is None:
+        return np.array([Jet.variable(float(v), k, order) for k, v in enumerate(np.asarray(q_lo, float))],
+                        dtype=object), False
+    mid, rad = _box_numbers(q_lo, q_hi)
+    n = mid.size
+    return np.array([Jet.variable(Affine(float(m), [float(r) if j == k else 0.0 for j in range(n)], 0.0), k, order)
+                     for k, (m, r) in enumerate(zip(mid, rad))], dtype=object), True
+
+
+def _jet_parts(X: np.ndarray, n: int, order: int, balls: bool) -> tuple[np.ndarray, ...]:
+    """``X`` (an object array of jets and exact doubles) as its value, first derivatives ``[j, ...]``
+    and (``order`` 2) second ``[j, l, ...]``: arrays of balls, each widened by ``1e-12`` of its
+    array's largest entry (the packed parameters are Pinocchio's model rounded, as in
+    :func:`affine_mass_matrix`), or of doubles at a point."""
+    zero = _flint().arb(0.0) if balls else 0.0
+
+    def part(get: Any) -> np.ndarray:  # noqa: ANN401
+        return np.vectorize(lambda v: get(v) if isinstance(v, Jet) else None, otypes=[object])(X)
+
+    val = np.vectorize(lambda v: v.v if isinstance(v, Jet) else v, otypes=[object])(X)
+    d = np.array([part(lambda v, j=j: v.d.get(j, zero)) for j in range(n)])
+    out = [val, d]
+    if order > 1:
+        out.append(np.array([[part(lambda v, key=(min(j, l), max(j, l)): v.h.get(key, zero)) for l in range(n)]
+                             for j in range(n)]))
+    fixed = []
+    for a in out:
+        a = np.where(np.equal(a, None), zero, a)
+        if balls:
+            n_eps = n
+            a = np.vectorize(lambda v: v if isinstance(v, Affine) else Affine(v, [0.0] * n_eps, 0.0),
+                             otypes=[object])(a)
+            slack = 1e-12 * max([abs(float(v.c.mid()) if hasattr(v.c, "mid") else float(v.c)) for v in a.ravel()]
+                                + [0.0])
+            for v in a.ravel():
+                v.e, v._r = v.e + slack, None
+        else:
+            a = a.astype(float)
+        fixed.append(a)
+    return tuple(fixed)
+
+
+def mass_matrix_jets(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray | None = None,  # noqa: ANN401
+                     order: int = 1) -> tuple[np.ndarray, ...]:
+    """``M``, ``dM[j] = dM/dq_j`` and (``order`` 2) ``d2M[j, l] = d2M/dq_j dq_l``: balls that
+    contain them for every ``q`` with ``q_lo <= q <= q_hi`` (the model's own kernel run on
+    :class:`Jet` numbers of balls), or, without ``q_hi``, their values at ``q_lo`` (doubles, the
+    same kernel and forward-mode derivatives, exact to rounding)."""
+    q, balls = _jet_angles(q_lo, q_hi, order)
+    return _jet_parts(_mass_kernel(robot, q), q.size, order, balls)
+
+
+def gravity_jacobian_jets(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray | None = None) -> np.ndarray:  # noqa: ANN401
+    """``dG/dq`` (``[i, l] = dG_i/dq_l``) as balls containing it over the box (or its doubles at
+    ``q_lo``): ``G(q) = Y(q, 0, 0) theta``, the model's regressor kernel at rest (Eq. (prop5)) run
+    on :class:`Jet` numbers. The two-link arm moves in a horizontal plane: no gravity, zeros."""
+    from .two_link import TwoLinkArm
+
+    n = np.asarray(q_lo).size
+    if isinstance(robot, TwoLinkArm):
+        return np.zeros((n, n)) if q_hi is None else np.full((n, n), _flint().arb(0.0), dtype=object)
+    _check_kernel(robot)
+    q, balls = _jet_angles(q_lo, q_hi, 1)
+    theta = [float(v) for v in robot.theta]
+    Y = np.empty((n, len(theta)), dtype=object)
+    rest = np.array([0.0] * n, dtype=object)  # exact zeros: every velocity term vanishes
+    _ball_kernel("blfcontrol.models.tree", "regressor_kernel")(_packed(robot), q, rest, rest, Y)
+    G = np.array([sum((Y[i, c] * theta[c] for c in range(len(theta))), 0.0) for i in range(n)], dtype=object)
+    return _jet_parts(G, n, 1, balls)[1].T  # [l, i] -> [i, l]
+
+
+def smear(A: np.ndarray) -> np.ndarray:
+    """Per joint ``k``, ``sum |a_k|`` over the affine forms ``A`` (doubles): how much of their width
+    over the box joint ``k``'s range makes (first order), the joint a search best halves."""
+    forms = [v for v in np.ravel(A) if isinstance(v, Affine)]
+    if not forms:
+        return np.zeros(0)
+    return np.array([sum(abs(float(v.a[k].mid()) if hasattr(v.a[k], "mid") else float(v.a[k])) for v in forms)
+                     for k in range(len(forms[0].a))])
+
+
+#: The constants :func:`box_constants` bounds (:class:`blfcontrol.conditions.ModelConstants`' names).
+ZETAS = ("zeta_m", "zeta_c1", "zeta_c2", "zeta_g")
+
+
+def _christoffel(dM: np.ndarray) -> np.ndarray:
+    """``C[j] = V_m(q, e_j)`` from ``dM[j] = dM/dq_j`` (Christoffel symbols of the first kind, the
+    ``V_m`` of Eq. (prop3), which Pinocchio's Coriolis matrix is): ``C[j, i, k] = (dM[j, i, k] +
+    dM[k, i, j] - dM[i, j, k]) / 2``. Works on doubles, balls and derivatives ``dM[l, j, ...]``."""
+    return 0.5 * (dM + np.swapaxes(dM, -3, -1) - np.swapaxes(dM, -3, -2))
+
+
+def _mid_rad(A: np.ndarray) -> tuple[Any, np.ndarray]:  # noqa: ANN401
+    """Balls (or affine forms) as their midpoints (balls of the rounding only) and radii (doubles, up)."""
+    arb = _flint().arb
+    balls = np.vectorize(lambda v: v.ball() if isinstance(v, Affine) else v if isinstance(v, arb) else arb(v),
+                         otypes=[object])(A)
+    mid = np.vectorize(lambda b: b.mid(), otypes=[object])(balls)
+    rad = np.vectorize(lambda b: _up(b.rad()), otypes=[float])(balls)
+    return mid, rad
+
+
+def _norm_upper(A: np.ndarray) -> float:
+    """``>= ||X||_2`` (spectral) for every matrix ``X`` the balls (affine forms) ``A`` hold:
+    ``||X|| <= ||A_mid|| + ||R||_F`` (``R`` the entries' radii), with ``||A_mid||^2 =
+    lambda_max(A_mid^T A_mid)`` bounded by :func:`lambda_min_lower` on balls (rigorous)."""
+    arb = _flint().arb
+    mid, rad = _mid_rad(A)
+    rest = arb(float(np.sqrt(np.sum(rad * rad)))) * (1.0 + 1e-15)
+    if all(m == 0 for m in mid.ravel()):  # (exact zeros: no eigenvalue to certify)
+        return _up(rest)
+    S = mid.T @ mid
+    lifted = np.vectorize(lambda v: Affine(-v if isinstance(v, arb) else arb(-v), [], arb(0.0)), otypes=[object])(S)
+    # balls of rounding only: one shift certifies (B is I to rounding), the others only if it does not
+    lam_max = -lambda_min_lower(lifted, shifts=(0.9,))
+    if not math.isfinite(lam_max):
+        lam_max = -lambda_min_lower(lifted)
+    return _up(arb(max(lam_max, 0.0)).sqrt() + rest)
+
+
+def box_constants(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray | None = None,  # noqa: ANN401
+                  names: tuple[str, ...] = ZETAS) -> dict[str, float]:
+    """Upper bounds over the box (or, without ``q_hi``, the values at ``q_lo``) of
+
+    * ``zeta_m``: ``sqrt(sum_j ||dM/dq_j||^2)``, which bounds ``||M(q) - M(q_d)|| / ||q - q_d||``
+      for ``q, q_d`` whose segment the box holds (Eq. (prop4a): the mean value theorem and
+      Cauchy-Schwarz);
+    * ``zeta_c1``: ``sqrt(sum_j ||C_j||^2)``, ``C_j = V_m(q, e_j)``, which bounds ``||V_m(q, v)|| /
+      ||v||`` (Eq. (prop4b));
+    * ``zeta_c2``: ``sqrt(sum_{j, l} ||dC_j/dq_l||^2)``, which bounds ``||V_m(q, v) - V_m(q_d, v)||
+      / (||q - q_d|| ||v||)`` (Eq. (prop4c): ``||sum_{j, l} v_j e_l dC_j/dq_l|| <= sum |v_j e_l|
+      ||dC_j/dq_l||`` and Cauchy-Schwarz);
+    * ``zeta_g``: ``||dG/dq||``, which bounds ``||G(q) - G(q_d)|| / ||q - q_d||`` (Eq. (prop4d)).
+
+    Spectral norms. Over a box the derivatives are the model's own
+    kernels run on :class:`Jet` numbers of :class:`Affine` forms, and the norms are bounded with
+    ball arithmetic (rigorous), and ``smear`` gives per name each joint's share of the width
+    (:func:`smear`); at a point they are doubles (exact to rounding), the value the box's bound
+    approaches as the box shrinks."""
+    point = q_hi is None
+    out: dict[str, float] = {}
+    needs_m = [x for x in names if x != "zeta_g"]
+    if needs_m:
+        order = 2 if "zeta_c2" in names else 1
+        parts = mass_matrix_jets(robot, q_lo, q_hi, order=order)
+        dM = parts[1]
+        if point:
+            if "zeta_m" in names:
+                out["zeta_m"] = float(np.sqrt(sum(np.linalg.norm(d, 2) ** 2 for d in dM)))
+            if "zeta_c1" in names:
+                out["zeta_c1"] = float(np.sqrt(sum(np.linalg.norm(c, 2) ** 2 for c in _christoffel(dM))))
+            if "zeta_c2" in names:
+                out["zeta_c2"] = float(np.sqrt(sum(np.linalg.norm(c, 2) ** 2 for c in
+                                                   _christoffel(parts[2]).reshape(-1, *dM.shape[1:]))))
+        else:
+            spread = out["smear"] = {}
+            if "zeta_m" in names:
+                out["zeta_m"] = _root_sum_squares([_norm_upper(d) for d in dM])
+                spread["zeta_m"] = smear(dM)
+            if "zeta_c1" in names:
+                C = _christoffel(dM)
+                out["zeta_c1"] = _root_sum_squares([_norm_upper(c) for c in C])
+                spread["zeta_c1"] = smear(C)
+            if "zeta_c2" in names:
+                dC = _christoffel(parts[2])
+                out["zeta_c2"] = _root_sum_squares([_norm_upper(c) for c in dC.reshape(-1, *dM.shape[1:])])
+                spread["zeta_c2"] = smear(dC)
+    if "zeta_g" in names:
+        dG = gravity_jacobian_jets(robot, q_lo, q_hi)
+        if point:
+            out["zeta_g"] = float(np.linalg.norm(dG, 2))
+        else:
+            out["zeta_g"] = _norm_upper(dG)
+            out.setdefault("smear", {})["zeta_g"] = smear(dG)
+    return out
+
+
+def _root_sum_squares(values: list[float]) -> float:
+    """``sqrt(sum v^2)`` rounded up (ball arithmetic)."""
+    arb = _flint().arb
+    return _up(sum((arb(v) * arb(v) for v in values), arb(0.0)).sqrt())
 
 
 def _balls(M: np.ndarray) -> np.ndarray:
