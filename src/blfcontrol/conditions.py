@@ -811,10 +811,12 @@ def gain_conditions(scenario: Scenario, *, proof_time_s: float = PROOF_TIME_S, p
     z0_sq = float(eta0 @ eta0 + e0 @ e0 + theta_tilde0 @ theta_tilde0)
     kn_min = 1.0 + lam2 / lam1 * z0_sq
     conds.append({
+        # an estimate whatever m1, m2 are: z(0) needs the true theta, which a real robot does not give
         "name": "k_n > 1 + (lambda_2/lambda_1) ||z(0)||^2 (Eq. (kn))", "status": "estimate",
         "value": {"lambda_1": lam1, "lambda_2": lam2, "z0_sq": z0_sq, "k_n_min": kn_min},
         "detail": (f"lambda_1 = {lam1:.4g}, lambda_2 = {lam2:.4g}, ||z(0)||^2 = {z0_sq:.4g} "
-                   f"(uses the true theta) -> k_n > {kn_min:.4g}"),
+                   f"(uses the true theta) -> k_n > {kn_min:.4g}"
+                   + (" (from the proven m1, m2)" if proven_m else " (from the sampled m1, m2)")),
     })
     # decided with a proof where the proven lower bound meets it, or a posture of the region (a sampled
     # value, reached there: the bounds symmetric, so the samples lie in the region) fails it
