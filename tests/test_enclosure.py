@@ -202,6 +202,49 @@ def test_k_against_1_over_m1_is_met_with_a_proof_failed_at_a_posture_or_left_und
 
 
 # -- what an independent review of the proof found (each was wrong or misleading before) ---------
+def test_the_cholesky_certificate_holds_for_every_symmetric_member_and_refuses_an_indefinite_one() -> None:
+    """Interval Cholesky on random symmetric ball matrices: where it succeeds, symmetric matrices
+    drawn inside the balls are positive definite; an indefinite one ([[1, 2], [2, 1]]) is refused."""
+    from blfcontrol.models.enclosure import _cholesky_positive
+
+    arb = _flint().arb
+    rng = np.random.default_rng(11)
+    accepted = 0
+    for _ in range(200):
+        n = int(rng.integers(2, 6))
+        X = rng.normal(size=(n, n))
+        mid = X @ X.T + rng.uniform(-0.5, 1.0) * np.eye(n)
+        rad = np.abs(rng.normal(size=(n, n))) * rng.uniform(0.0, 0.3)
+        rad = 0.5 * (rad + rad.T)
+        balls = [[arb(float(mid[i, j]), float(rad[i, j])) for j in range(n)] for i in range(n)]
+        G = [[arb(0.0)] * n for _ in range(n)]
+        if not _cholesky_positive(balls, G, 0.0):
+            continue
+        accepted += 1
+        for _ in range(50):
+            D = rng.uniform(-1.0, 1.0, (n, n)) * rad
+            D = np.triu(D) + np.triu(D, 1).T  # symmetric, inside the balls
+            assert np.linalg.eigvalsh(mid + D)[0] > 0
+    assert accepted > 20  # the test exercised the certificate
+    ones = [[arb(1.0), arb(2.0)], [arb(2.0), arb(1.0)]]
+    assert not _cholesky_positive(ones, [[arb(0.0)] * 2] * 2, 0.0)
+
+
+def test_a_small_eigenvalue_coupled_to_large_varying_entries_is_certified_closely() -> None:
+    """The Panda's wrist (lambda_min = 0.0065) against its base's entries, which vary by 0.06 over
+    a 0.078 rad box: Gershgorin's discs feel that coupling linearly and certify only 0.0054 (17 %
+    low); the Cholesky pivots feel it quadratically (|c_1j|^2 / (lambda_j - s), ~1e-4 here), so
+    the bound is within 5 % of the sampled minimum and below every sampled posture's."""
+    robot = bc.load_scenario("panda").robot
+    boxes, _ = region_boxes(bc.load_scenario("panda"))
+    lo, hi = boxes[0]
+    c, h = 0.5 * (lo + hi), 0.25 * (hi - lo)
+    lower = lambda_min_lower(affine_mass_matrix(robot, c - h, c + h))
+    rng = np.random.default_rng(12)
+    lam = min(np.linalg.eigvalsh(robot.mass_matrix(rng.uniform(c - h, c + h)))[0] for _ in range(300))
+    assert 0.95 * lam <= lower <= lam
+
+
 def test_a_bound_below_zero_is_certified_too() -> None:
     """``0.001 + 0.01 eps`` (and a block of it beside a large one): the smallest eigenvalue falls
     to -0.009 over the box; the bound must reach below zero (shifts below lambda_1 by Weyl's

@@ -553,7 +553,10 @@ def lambda_min_lower(A: np.ndarray, shifts: tuple[float, ...] = (0.0, 0.5, 0.8, 
     Panda's ``lambda_min = 0.006`` to its base's entries, which vary by 0.1 over a 0.1 rad box).
     The largest over ``s = lambda_1 - (1 - shift) |lambda_1|`` is returned; if none of those
     certifies, over ``s = lambda_1 - f W`` (``W`` Weyl's radius of the box, ``sum_k ||A_k||_F +
-    ||E||_F``; ``f = 1.05`` certifies whatever the sign of the result); ``-inf`` if none does."""
+    ||E||_F``; ``f = 1.05`` certifies whatever the sign of the result); ``-inf`` if none does.
+    Then the largest shift an interval Cholesky factorization of ``V^T (A - s I) V`` certifies, if
+    larger (:func:`_cholesky_shift`: it feels the coupling of the smallest eigenvalue's direction
+    to the others quadratically)."""
     arb = _flint().arb
     n = A.shape[0]
     A0 = np.array([[float(v.c.mid()) if isinstance(v.c, arb) else float(v.c) for v in row] for row in A])
@@ -598,4 +601,48 @@ def lambda_min_lower(A: np.ndarray, shifts: tuple[float, ...] = (0.0, 0.5, 0.8, 
         DGD = [[G[i][j] * (arb(d[i]) * d[j]) for j in range(n)] for i in range(n)]
         x2 = max(_up(DGD[i][i] + sum((abs(DGD[i][j]) for j in range(n) if j != i), zero)) for i in range(n))
         best = max(best, _down(arb(s) + arb(b) / arb(x2)))
-    return best
+    return max(best, _cholesky_shift(C, G, float(lam[0]), best))
+
+
+def _cholesky_positive(Cb: list, G: list, s: float) -> bool:
+    """Whether the interval Cholesky factorization of ``Cb - s G`` (balls; its lower triangle)
+    succeeds, every pivot a ball above zero: then, by inclusion, every symmetric matrix whose
+    entries the balls hold factors with pivots inside them, so it is positive definite
+    (Alefeld and Mayer's theorem for interval Cholesky)."""
+    n = len(Cb)
+    L = [[None] * n for _ in range(n)]
+    for j in range(n):
+        d = Cb[j][j] - G[j][j] * s - sum((L[j][k] * L[j][k] for k in range(j)), 0.0)
+        if not d > 0:
+            return False
+        L[j][j] = d.sqrt()
+        for i in range(j + 1, n):
+            L[i][j] = (Cb[i][j] - G[i][j] * s - sum((L[i][k] * L[j][k] for k in range(j)), 0.0)) / L[j][j]
+    return True
+
+
+def _cholesky_shift(C: list, G: list, lam1: float, known: float) -> float:
+    """The largest shift ``s`` (within 1e-3 of ``lambda_1``'s scale, by bisection) with
+    ``V^T (A(eps) - s I) V = C(eps) - s G`` certified positive definite by :func:`_cholesky_positive`
+    for every ``eps``: then ``lambda_min(A(eps)) >= s`` (``V`` is nonsingular, or the product
+    could not be positive definite). In ``V``'s basis, ordered from the smallest eigenvalue, a
+    pivot feels the coupling to the other directions quadratically (``|c_1j|^2 / (lambda_j - s)``)
+    where Gershgorin's discs feel it linearly: the Panda's ``lambda_min = 0.006``, coupled to its
+    base's entries that vary by 0.2 over a box, is certified on boxes twice as wide. ``known``:
+    a shift already certified (``-inf`` if none); returned if no larger one is."""
+    Cb = [[C[i][j].ball() for j in range(len(C))] for i in range(len(C))]
+    scale = max(abs(lam1), 1e-300)
+    hi = lam1
+    lo = known if math.isfinite(known) else lam1 - scale
+    if not math.isfinite(known):
+        if not _cholesky_positive(Cb, G, lo):
+            return known
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        if _cholesky_positive(Cb, G, mid):
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-3 * scale:
+            break
+    return max(lo, known) if (lo != known or _cholesky_positive(Cb, G, lo)) else known
