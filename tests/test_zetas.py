@@ -17,7 +17,7 @@ import pytest
 
 import blfcontrol as bc
 from blfcontrol.conditions import (ZETA_LINE, EQ_K, ModelConstants, gain_conditions, merged_boxes, proven_constants,
-                                   region_boxes, sampled_constants, theorem_gain)
+                                   proven_inertia_bounds, region_boxes, sampled_constants, theorem_gain)
 from blfcontrol.models.enclosure import (ZETAS, _christoffel, _flint, box_constants, gravity_jacobian_jets,
                                          mass_matrix_jets)
 
@@ -206,3 +206,35 @@ def test_theorem_gain_past_a_double_does_not_overflow() -> None:
     assert g["k"] == math.inf and math.isfinite(g["zeta_1"]) and g["zeta_1"] > 1e200
     expected = 2 * math.log10(g["zeta_1"]) + math.log10(g["k_n"]) - math.log10(0.1)
     assert g["log10_k"] == pytest.approx(expected, rel=1e-12)
+
+
+def test_a_bound_tiny_against_the_motion_is_not_searched_and_says_why() -> None:
+    """Delta = 1e-8 rad on the UR5 would need about 2e9 boxes: neither proof builds them (it would
+    not end), each says why, and check reports estimates."""
+    ur = bc.load_scenario("ur5")
+    sc = ur.replace(Delta=np.full(ur.n, 1e-8), e0=np.zeros(ur.n))
+    pb = proven_inertia_bounds(sc, time_limit_s=1.0)
+    pz = proven_constants(sc, time_limit_s=1.0)
+    for out in (pb, pz):
+        assert not out["proven"] and "boxes" in out["reason"] and "not searched" in out["reason"]
+    report = gain_conditions(sc, proof_time_s=1.0)
+    z = _entry(report, ZETA_LINE)
+    assert z["status"] == "estimate" and "would need" in z["detail"]
+
+
+def test_merging_past_its_deadline_keeps_the_boxes_left_as_they_are() -> None:
+    """A merge whose deadline has passed returns every box unmerged (a cover still)."""
+    boxes, _ = region_boxes(bc.load_scenario("ur5"))
+    kept = merged_boxes(boxes, deadline=0.0)
+    assert len(kept) == len(boxes)
+    assert all(np.array_equal(a, c) and np.array_equal(b, d) for (a, b), (c, d) in zip(boxes, kept))
+
+
+def test_a_k_per_joint_with_a_sampled_mu_does_not_make_eq_k_proven() -> None:
+    """The paper's k = [80, 20] without time to prove mu: every other constant is in closed form,
+    but Eq. (k) is compared with the sampled mu, so the line is not a proof and says why."""
+    report = gain_conditions(bc.paper_scenario(), proof_time_s=0.0)
+    k = _entry(report, EQ_K)
+    assert not k["value"]["proven"] and "mu sampled" in k["detail"]
+    proven = _entry(gain_conditions(bc.paper_scenario()), EQ_K)
+    assert proven["value"]["proven"] and "mu sampled" not in proven["detail"]

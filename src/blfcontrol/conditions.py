@@ -102,13 +102,23 @@ def inertia_bounds(scenario: Scenario, *, samples: int = 4000, seed: int = 0,
     return out
 
 
+#: The most boxes a proof's cover may have (about 10 s to build them): a bound tiny against the
+#: motion would need millions.
+MAX_REGION_BOXES = 500_000
+
+
+class _TooManyBoxes(Exception):
+    """The region's cover would need more than :data:`MAX_REGION_BOXES` boxes."""
+
+
 def region_boxes(scenario: Scenario, *, spread: float = 0.5) -> tuple[list[tuple[FloatArray, FloatArray]], bool]:
     """Boxes of postures that cover the region ``{q_d(t) - e : t in [0, duration], -Delta_lower
     <= e <= Delta_upper}``, and whether the cover is proven. The run is cut into intervals over
     which each joint's ``q_d`` moves at most ``spread`` times half its bound's width; over one,
     ``q_d(t)`` lies within ``q_d(t_m) +- v_i h / 2`` (``v_i`` a bound of ``|dq_d,i|``, ``h`` its
     length, ``t_m`` its middle): in closed form for the smooth-start sinusoid (proven), else
-    sampled (:func:`trajectory_bounds`' way, per joint: not proven)."""
+    sampled (:func:`trajectory_bounds`' way, per joint: not proven). Raises ``_TooManyBoxes``
+    past :data:`MAX_REGION_BOXES`."""
     traj = scenario.trajectory
     T = float(scenario.duration)
     lower, upper = (np.asarray(b, float) for b in scenario.bounds)
@@ -126,7 +136,10 @@ def region_boxes(scenario: Scenario, *, spread: float = 0.5) -> tuple[list[tuple
         proven = False
     side = 0.5 * (lower + upper)  # half the bound's width: a box's own half-width in e
     h = float(np.min(np.where(v > 0, 2.0 * spread * side / np.maximum(v, 1e-300), np.inf)))
-    pieces = max(1, int(np.ceil(T / h))) if math.isfinite(h) else 1
+    pieces = max(1, int(min(np.ceil(T / h), 1e18))) if math.isfinite(h) else 1
+    if pieces > MAX_REGION_BOXES:
+        raise _TooManyBoxes(f"the region's cover would need {pieces:.3g} boxes (more than {MAX_REGION_BOXES}: the "
+                            "bound is tiny against the desired motion's speed), so it is not searched")
     edges = np.linspace(0.0, T, pieces + 1)
     boxes = []
     for ta, tb in zip(edges[:-1], edges[1:]):
@@ -134,6 +147,15 @@ def region_boxes(scenario: Scenario, *, spread: float = 0.5) -> tuple[list[tuple
         half = v * (0.5 * (tb - ta)) + rounding * (1.0 + np.abs(qm))  # (the rounding of q_d(t_m))
         boxes.append((qm - half - upper, qm + half + lower))  # q = q_d - e
     return boxes, proven
+
+
+def _cover(scenario: Scenario, spread: float) -> tuple[list[tuple[FloatArray, FloatArray]], bool, str | None]:
+    """:func:`region_boxes`, or no boxes and why where there would be too many."""
+    try:
+        boxes, proven = region_boxes(scenario, spread=spread)
+    except _TooManyBoxes as exc:
+        return [], False, str(exc)
+    return boxes, proven, None
 
 
 def _certify_min(items: list[tuple[Any, FloatArray, FloatArray]], evaluate: Any, names: list[str],
@@ -242,7 +264,7 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     from .models.enclosure import affine_mass_matrix, lambda_min_lower, smear
 
     t_start = time.perf_counter()
-    boxes, cover_proven = region_boxes(scenario, spread=spread)
+    boxes, cover_proven, too_many = _cover(scenario, spread)
     kk = None if k is None else np.broadcast_to(np.asarray(k, float), (scenario.n,))
     names = ["m1", "m2"] + ([] if kk is None else ["mu"])
     models = [scenario.robot] + [scenario.robot.with_theta(d.theta) for d in scenario.disturbances
@@ -251,8 +273,9 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     if not cover_proven:
         nan = math.nan
         out.update(m1=-np.inf, m2=np.inf, m1_point=nan, m2_point=nan, boxes=0, seconds=0.0, proven=False,
-                   timed_out=False, reason="the desired motion's speed bound is sampled (not in closed form), so the "
-                                           "boxes are not proven to cover the region", method="not searched")
+                   timed_out=False, reason=too_many or ("the desired motion's speed bound is sampled (not in closed "
+                                                        "form), so the boxes are not proven to cover the region"),
+                   method="not searched")
         if kk is not None:
             out.update(mu=-np.inf, mu_point=nan, mu_proven=False)
         return out
@@ -294,14 +317,23 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     return out
 
 
-def merged_boxes(boxes: list[tuple[FloatArray, FloatArray]], growth: float = 0.25) -> list[tuple[FloatArray, FloatArray]]:
+def merged_boxes(boxes: list[tuple[FloatArray, FloatArray]], growth: float = 0.25,
+                 deadline: float = math.inf) -> list[tuple[FloatArray, FloatArray]]:
     """Fewer boxes covering what ``boxes`` cover: each box joins the first kept box whose hull with
     it is at most ``1 + growth`` times the box's own width on every joint (and the hull replaces
     it), else it is kept. A periodic desired motion revisits its postures, and its region's boxes
-    (:func:`region_boxes`, cut by time) with it: the bundled arms' 342 boxes merge into about 60."""
+    (:func:`region_boxes`, cut by time) with it: the bundled arms' 342 boxes merge into about 30.
+    Past ``deadline`` (a ``time.perf_counter()`` value) the boxes left are kept as they are (the
+    comparisons grow with the square of the count: a tiny bound makes hundreds of thousands)."""
+    import time
+
     lo_k: list[FloatArray] = []
     hi_k: list[FloatArray] = []
-    for lo, hi in boxes:
+    for m, (lo, hi) in enumerate(boxes):
+        if m % 256 == 0 and time.perf_counter() > deadline:
+            lo_k += [np.array(b[0], float) for b in boxes[m:]]
+            hi_k += [np.array(b[1], float) for b in boxes[m:]]
+            break
         if lo_k:
             L, H = np.array(lo_k), np.array(hi_k)
             hull = np.maximum(H, hi) - np.minimum(L, lo)
@@ -342,8 +374,8 @@ def proven_constants(scenario: Scenario, *, tol: float = 0.1, time_limit_s: floa
     from .models.enclosure import ZETAS, box_constants
 
     t_start = time.perf_counter()
-    region, cover_proven = region_boxes(scenario, spread=spread)
-    boxes = merged_boxes(region)
+    region, cover_proven, too_many = _cover(scenario, spread)
+    boxes = merged_boxes(region, deadline=t_start + time_limit_s)
     models = [scenario.robot] + [scenario.robot.with_theta(d.theta) for d in scenario.disturbances
                                  if isinstance(d, PayloadChange)]
     out: dict[str, Any] = {"region_boxes": len(region), "merged_boxes": len(boxes), "cover_proven": cover_proven,
@@ -351,8 +383,8 @@ def proven_constants(scenario: Scenario, *, tol: float = 0.1, time_limit_s: floa
     if not cover_proven:
         out.update(dict.fromkeys(ZETAS, np.inf), proven=False, tight=False, gap=np.inf, stopped=False,
                    timed_out=False, evaluated=0, seconds=0.0,
-                   reason="the desired motion's speed bound is sampled (not in closed form), so the boxes are not "
-                          "proven to cover the region", method="not searched")
+                   reason=too_many or ("the desired motion's speed bound is sampled (not in closed form), so the "
+                                       "boxes are not proven to cover the region"), method="not searched")
         return out
 
     def evaluate(robot: Any, lo: FloatArray, hi: FloatArray, which: tuple[str, ...]) -> dict:  # noqa: ANN401
@@ -677,7 +709,8 @@ def _proven_zetas(scenario: Scenario, sampled: ModelConstants, proven_m: bool, p
     report = None if progress is None else (lambda n: progress(n, what="zeta_m, zeta_c1, zeta_c2, zeta_g"))
     pz = proven_constants(scenario, time_limit_s=proof_time_s, progress=report, stop=decided)
     if not pz["proven"]:
-        return estimated(f"{pz['reason']} ({pz['evaluated']} of the {pz['merged_boxes']} boxes; give check more time "
+        return estimated(pz["reason"] if not pz["cover_proven"] else
+                         f"{pz['reason']} ({pz['evaluated']} of the {pz['merged_boxes']} boxes; give check more time "
                          "with --proof-time)")
     upper = {name: pz[name] for name in ZETAS}
     conds.insert(_before_linear(conds), {
@@ -688,7 +721,8 @@ def _proven_zetas(scenario: Scenario, sampled: ModelConstants, proven_m: bool, p
         "detail": (", ".join(f"{name} <= {pz[name]:.4g}" for name in ZETAS)
                    + f" over the reachable region, proven ({pz['method']}; {pz['seconds']:.1f} s); each bound at "
                    f"most {1 + pz['gap']:.3g} times the quantity it bounds at a box's centre"
-                   + (" (the search stopped there: these bounds settle Eq. (k)'s inequality)" if pz["stopped"] else
+                   + ((" (the search stopped there: these bounds settle Eq. (k)'s inequality"
+                       + ("" if proven_m else " with the sampled m1, m2") + ")") if pz["stopped"] else
                       " (the time ran out before the search's tolerance)" if pz["timed_out"] else "")
                    + f"; the ratios they bound, sampled: {est} (each a bound of a derivative's norm, so a proven "
                      "zeta can lie above the best constant)"),
@@ -870,7 +904,10 @@ def gain_conditions(scenario: Scenario, *, proof_time_s: float = PROOF_TIME_S, p
             consts = _proven_zetas(scenario, consts, proven_m, proof_time_s, progress, conds,
                                    lambda c: theorem_gain(c, v_d, a_d, barrier, V0, Gamma)["k"] * c.m1, mu)
         g = theorem_gain(consts, v_d, a_d, barrier, V0, Gamma)
-        proven = consts.proven and traj_proven
+        # with one k, Eq. (k) compares k with the constants' own m1; with a k per joint it needs mu, whose
+        # provenance (proven, or sampled) the proof's then shares
+        mu = float(k[0]) * g["m1"] if uniform else mu
+        proven = consts.proven and traj_proven and (uniform or mu_proven)
         needed_mu = g["k"] * g["m1"]  # Eq. (k) as k m1 >= 1 + (zeta_1^2 + zeta_2^2) k_n, i.e. mu >= this
         ok = bool(np.isfinite(g["k"]) and mu >= needed_mu)
         need = (f"{g['k']:.4g}" if math.isfinite(g["k"]) else
@@ -878,6 +915,9 @@ def gain_conditions(scenario: Scenario, *, proof_time_s: float = PROOF_TIME_S, p
                 "V(0) is large against the smallest K_i, so the set reaches all but a sliver of the bound; no "
                 "gain a double can hold meets it)")
         how = (f"proven bounds ({consts.method}; v_d, a_d in closed form)" if proven else
+               f"proven bounds ({consts.method}; v_d, a_d in closed form) but mu sampled (not a proof: a k per "
+               "joint needs mu proven, and its proof was not run or did not finish)"
+               if consts.proven and traj_proven else
                f"bounds estimated by sampling (not a proof: {consts.method}; v_d, a_d "
                f"{'in closed form' if traj_proven else 'sampled'})")
         # the theorem is about the continuous loop with the torque of Eq. (tau) as designed

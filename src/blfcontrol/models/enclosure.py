@@ -444,7 +444,7 @@ def _norm_upper(A: np.ndarray) -> float:
     lambda_max(A_mid^T A_mid)`` bounded by :func:`lambda_min_lower` on balls (rigorous)."""
     arb = _flint().arb
     mid, rad = _mid_rad(A)
-    rest = arb(float(np.sqrt(np.sum(rad * rad)))) * (1.0 + 1e-15)
+    rest = sum((arb(float(r)) * float(r) for r in rad.ravel()), arb(0.0)).sqrt()  # (rounded outward)
     if all(m == 0 for m in mid.ravel()):  # (exact zeros: no eigenvalue to certify)
         return _up(rest)
     S = mid.T @ mid
