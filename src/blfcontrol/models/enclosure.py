@@ -118,11 +118,12 @@ class Affine:
 
 class Jet:
     """A number with its first (and, to ``order`` 2, second) partial derivatives in the joint
-    angles: ``v``, ``d = {j: df/dq_j}``, ``h = {(j, l): d2f/dq_j dq_l}`` (``j <= l``), each a ball
-    (or a double), kept sparse (a joint's rotation depends on its own angle only). Running a
-    kernel on jets of balls (forward-mode differentiation in ball arithmetic) encloses the
-    kernel's derivatives for every posture of the balls: each component is a polynomial in the
-    operands' components, which ball arithmetic encloses. ``(f g)_j = f g_j + g f_j`` and
+    angles: ``v``, ``d = {j: df/dq_j}``, ``h = {(j, l): d2f/dq_j dq_l}`` (``j <= l``), each an
+    :class:`Affine` form over a box (or a double), kept sparse (a joint's rotation depends on its
+    own angle only). Running a kernel on jets of affine forms (forward-mode differentiation in
+    affine arithmetic on balls) encloses the kernel's derivatives for every posture of the box:
+    each component is a polynomial in the operands' components (and ``cos``, ``sin`` of the
+    angles), which the forms enclose. ``(f g)_j = f g_j + g f_j`` and
     ``(f g)_jl = f g_jl + g f_jl + f_j g_l + f_l g_j``; ``cos``, ``sin`` by the chain rule."""
 
     __slots__ = ("d", "h", "order", "v")
@@ -335,7 +336,7 @@ def ball_mass_matrix(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray) -> np.ndarr
 
 
 def _jet_angles(q_lo: np.ndarray, q_hi: np.ndarray | None, order: int) -> tuple[np.ndarray, bool]:
-    """The joint angles as jets: of balls holding the box, or of the doubles ``q_lo`` (a point)."""
+    """The joint angles as jets: of affine forms of the box, or of the doubles ``q_lo`` (a point)."""
     if q_hi is None:
         return np.array([Jet.variable(float(v), k, order) for k, v in enumerate(np.asarray(q_lo, float))],
                         dtype=object), False
@@ -345,12 +346,12 @@ def _jet_angles(q_lo: np.ndarray, q_hi: np.ndarray | None, order: int) -> tuple[
                      for k, (m, r) in enumerate(zip(mid, rad))], dtype=object), True
 
 
-def _jet_parts(X: np.ndarray, n: int, order: int, balls: bool) -> tuple[np.ndarray, ...]:
+def _jet_parts(X: np.ndarray, n: int, order: int, box: bool) -> tuple[np.ndarray, ...]:
     """``X`` (an object array of jets and exact doubles) as its value, first derivatives ``[j, ...]``
-    and (``order`` 2) second ``[j, l, ...]``: arrays of balls, each widened by ``1e-12`` of its
-    array's largest entry (the packed parameters are Pinocchio's model rounded, as in
+    and (``order`` 2) second ``[j, l, ...]``: arrays of affine forms (``box``), each widened by
+    ``1e-12`` of its array's largest entry (the packed parameters are Pinocchio's model rounded, as in
     :func:`affine_mass_matrix`), or of doubles at a point."""
-    zero = _flint().arb(0.0) if balls else 0.0
+    zero = _flint().arb(0.0) if box else 0.0
 
     def part(get: Any) -> np.ndarray:  # noqa: ANN401
         return np.vectorize(lambda v: get(v) if isinstance(v, Jet) else None, otypes=[object])(X)
@@ -364,7 +365,7 @@ def _jet_parts(X: np.ndarray, n: int, order: int, balls: bool) -> tuple[np.ndarr
     fixed = []
     for a in out:
         a = np.where(np.equal(a, None), zero, a)
-        if balls:
+        if box:
             n_eps = n
             a = np.vectorize(lambda v: v if isinstance(v, Affine) else Affine(v, [0.0] * n_eps, 0.0),
                              otypes=[object])(a)
@@ -380,16 +381,16 @@ def _jet_parts(X: np.ndarray, n: int, order: int, balls: bool) -> tuple[np.ndarr
 
 def mass_matrix_jets(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray | None = None,  # noqa: ANN401
                      order: int = 1) -> tuple[np.ndarray, ...]:
-    """``M``, ``dM[j] = dM/dq_j`` and (``order`` 2) ``d2M[j, l] = d2M/dq_j dq_l``: balls that
+    """``M``, ``dM[j] = dM/dq_j`` and (``order`` 2) ``d2M[j, l] = d2M/dq_j dq_l``: affine forms that
     contain them for every ``q`` with ``q_lo <= q <= q_hi`` (the model's own kernel run on
-    :class:`Jet` numbers of balls), or, without ``q_hi``, their values at ``q_lo`` (doubles, the
+    :class:`Jet` numbers of affine forms), or, without ``q_hi``, their values at ``q_lo`` (doubles, the
     same kernel and forward-mode derivatives, exact to rounding)."""
-    q, balls = _jet_angles(q_lo, q_hi, order)
-    return _jet_parts(_mass_kernel(robot, q), q.size, order, balls)
+    q, box = _jet_angles(q_lo, q_hi, order)
+    return _jet_parts(_mass_kernel(robot, q), q.size, order, box)
 
 
 def gravity_jacobian_jets(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray | None = None) -> np.ndarray:  # noqa: ANN401
-    """``dG/dq`` (``[i, l] = dG_i/dq_l``) as balls containing it over the box (or its doubles at
+    """``dG/dq`` (``[i, l] = dG_i/dq_l``) as affine forms containing it over the box (or its doubles at
     ``q_lo``): ``G(q) = Y(q, 0, 0) theta``, the model's regressor kernel at rest (Eq. (prop5)) run
     on :class:`Jet` numbers. The two-link arm moves in a horizontal plane: no gravity, zeros."""
     from .two_link import TwoLinkArm
@@ -398,13 +399,13 @@ def gravity_jacobian_jets(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray | None 
     if isinstance(robot, TwoLinkArm):
         return np.zeros((n, n)) if q_hi is None else np.full((n, n), _flint().arb(0.0), dtype=object)
     _check_kernel(robot)
-    q, balls = _jet_angles(q_lo, q_hi, 1)
+    q, box = _jet_angles(q_lo, q_hi, 1)
     theta = [float(v) for v in robot.theta]
     Y = np.empty((n, len(theta)), dtype=object)
     rest = np.array([0.0] * n, dtype=object)  # exact zeros: every velocity term vanishes
     _ball_kernel("blfcontrol.models.tree", "regressor_kernel")(_packed(robot), q, rest, rest, Y)
     G = np.array([sum((Y[i, c] * theta[c] for c in range(len(theta))), 0.0) for i in range(n)], dtype=object)
-    return _jet_parts(G, n, 1, balls)[1].T  # [l, i] -> [i, l]
+    return _jet_parts(G, n, 1, box)[1].T  # [l, i] -> [i, l]
 
 
 def smear(A: np.ndarray) -> np.ndarray:
