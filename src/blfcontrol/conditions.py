@@ -149,6 +149,14 @@ def region_boxes(scenario: Scenario, *, spread: float = 0.5) -> tuple[list[tuple
     return boxes, proven
 
 
+def _plants(scenario: Scenario) -> list[Any]:
+    """The robot model and the plant each payload change makes (a proof holds for all of them)."""
+    from .disturbances import PayloadChange
+
+    return [scenario.robot] + [scenario.robot.with_theta(d.theta) for d in scenario.disturbances
+                               if isinstance(d, PayloadChange)]
+
+
 def _cover(scenario: Scenario, spread: float) -> tuple[list[tuple[FloatArray, FloatArray]], bool, str | None]:
     """:func:`region_boxes`, or no boxes and why where there would be too many."""
     try:
@@ -260,15 +268,13 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     ``progress(enclosures)`` is called after each enclosure."""
     import time
 
-    from .disturbances import PayloadChange
-    from .models.enclosure import affine_mass_matrix, lambda_min_lower, smear
+    from .models.enclosure import affine_mass_matrix, centres, lambda_min_lower, smear
 
     t_start = time.perf_counter()
     boxes, cover_proven, too_many = _cover(scenario, spread)
     kk = None if k is None else np.broadcast_to(np.asarray(k, float), (scenario.n,))
     names = ["m1", "m2"] + ([] if kk is None else ["mu"])
-    models = [scenario.robot] + [scenario.robot.with_theta(d.theta) for d in scenario.disturbances
-                                 if isinstance(d, PayloadChange)]
+    models = _plants(scenario)
     out: dict[str, Any] = {"region_boxes": len(boxes), "cover_proven": cover_proven, "tol": tol, "models": len(models)}
     if not cover_proven:
         nan = math.nan
@@ -289,7 +295,7 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
         return mats
 
     def centre(A: np.ndarray) -> float:
-        c = np.array([[float(v.c.mid()) if hasattr(v.c, "mid") else float(v.c) for v in row] for row in A])
+        c = centres(A)
         return float(np.linalg.eigvalsh(0.5 * (c + c.T))[0])
 
     def evaluate(robot: Any, lo: FloatArray, hi: FloatArray, which: tuple[str, ...]) -> dict:  # noqa: ANN401
@@ -370,14 +376,12 @@ def proven_constants(scenario: Scenario, *, tol: float = 0.1, time_limit_s: floa
     either way. ``progress(evaluations)`` after each box."""
     import time
 
-    from .disturbances import PayloadChange
     from .models.enclosure import ZETAS, box_constants
 
     t_start = time.perf_counter()
     region, cover_proven, too_many = _cover(scenario, spread)
     boxes = merged_boxes(region, deadline=t_start + time_limit_s)
-    models = [scenario.robot] + [scenario.robot.with_theta(d.theta) for d in scenario.disturbances
-                                 if isinstance(d, PayloadChange)]
+    models = _plants(scenario)
     out: dict[str, Any] = {"region_boxes": len(region), "merged_boxes": len(boxes), "cover_proven": cover_proven,
                            "tol": tol, "models": len(models)}
     if not cover_proven:
@@ -659,11 +663,8 @@ def _proven_inertia(scenario: Scenario, ib: dict[str, Any], k: Any, proof_time_s
 def _two_link_worst(scenario: Scenario) -> ModelConstants:
     """:func:`two_link_constants` of the arm and of each plant its payload changes make, the
     worst of each (the smallest ``m1``, the largest of the rest)."""
-    from .disturbances import PayloadChange
 
-    robots = [scenario.robot] + [scenario.robot.with_theta(d.theta) for d in scenario.disturbances
-                                 if isinstance(d, PayloadChange)]
-    cs = [two_link_constants(r) for r in robots]
+    cs = [two_link_constants(r) for r in _plants(scenario)]
     worst = {key: max(getattr(c, key) for c in cs) for key in ("m2", "zeta_m", "zeta_c1", "zeta_c2", "zeta_g", "f")}
     return replace(cs[0], m1=min(c.m1 for c in cs), **worst,
                    method=cs[0].method + (f", the arm and its {len(cs) - 1} payload change(s)" if len(cs) > 1 else ""))

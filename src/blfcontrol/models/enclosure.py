@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["Affine", "Jet", "affine_mass_matrix", "ball_mass_matrix", "gravity_jacobian_jets", "have_balls",
-           "lambda_min_lower", "mass_matrix_jets", "box_constants", "ZETAS", "smear"]
+           "lambda_min_lower", "mass_matrix_jets", "box_constants", "ZETAS", "smear", "centres"]
 
 
 def have_balls() -> bool:
@@ -318,16 +318,32 @@ def affine_mass_matrix(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray) -> np.nda
     # q_k = mid_k + rad_k eps_k, exactly (both doubles)
     q = np.array([Affine(float(m), [float(r) if j == k else 0.0 for j in range(n)], 0.0)
                   for k, (m, r) in enumerate(zip(mid, rad))], dtype=object)
-    M = _mass_kernel(robot, q)
-    # an entry no joint angle reaches (the last body's own inertia) stays an exact double
-    M = np.vectorize(lambda v: v if isinstance(v, Affine) else Affine(float(v), [0.0] * n, 0.0), otypes=[object])(M)
-    # the packed parameters are Pinocchio's model rounded (tree_params' products, ~1e-16 relative):
-    # widened by 1e-12 of M's largest entry, the enclosure holds for Pinocchio's model as well (the
-    # kernels agree with it to 1e-12, tests/test_kernels.py)
-    slack = 1e-12 * max(abs(float(v.c.mid()) if hasattr(v.c, "mid") else float(v.c)) for v in M.ravel())
-    for v in M.ravel():
+    return _widened(_mass_kernel(robot, q), n)
+
+
+def _double(x: Any) -> float:  # noqa: ANN401
+    """A ball's midpoint, or a double, as a double."""
+    return float(x.mid()) if hasattr(x, "mid") else float(x)
+
+
+def centres(A: np.ndarray) -> np.ndarray:
+    """The doubles at the centres of affine forms ``A`` (their ``c``)."""
+    return np.vectorize(lambda v: _double(v.c), otypes=[float])(A)
+
+
+def _widened(X: np.ndarray, n: int) -> np.ndarray:
+    """``X`` (affine forms over ``n`` angles, and exact doubles: an entry no angle reaches, such as
+    the last body's own inertia) as affine forms, each widened by ``1e-12`` of the array's largest
+    entry. The packed parameters are Pinocchio's model rounded (tree_params' products, ~1e-16
+    relative): so widened, the enclosure holds for Pinocchio's model as well (the kernels agree
+    with it to 1e-12, tests/test_kernels.py)."""
+    arb = _flint().arb
+    X = np.vectorize(lambda v: v if isinstance(v, Affine) else Affine(v if isinstance(v, arb) else float(v), [0.0] * n,
+                                                                       0.0), otypes=[object])(X)
+    slack = 1e-12 * max([abs(_double(v.c)) for v in X.ravel()] + [0.0])
+    for v in X.ravel():
         v.e, v._r = v.e + slack, None
-    return M
+    return X
 
 
 def ball_mass_matrix(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray) -> np.ndarray:  # noqa: ANN401
@@ -365,17 +381,7 @@ def _jet_parts(X: np.ndarray, n: int, order: int, box: bool) -> tuple[np.ndarray
     fixed = []
     for a in out:
         a = np.where(np.equal(a, None), zero, a)
-        if box:
-            n_eps = n
-            a = np.vectorize(lambda v: v if isinstance(v, Affine) else Affine(v, [0.0] * n_eps, 0.0),
-                             otypes=[object])(a)
-            slack = 1e-12 * max([abs(float(v.c.mid()) if hasattr(v.c, "mid") else float(v.c)) for v in a.ravel()]
-                                + [0.0])
-            for v in a.ravel():
-                v.e, v._r = v.e + slack, None
-        else:
-            a = a.astype(float)
-        fixed.append(a)
+        fixed.append(_widened(a, n) if box else a.astype(float))
     return tuple(fixed)
 
 
@@ -414,7 +420,7 @@ def smear(A: np.ndarray) -> np.ndarray:
     forms = [v for v in np.ravel(A) if isinstance(v, Affine)]
     if not forms:
         return np.zeros(0)
-    return np.array([sum(abs(float(v.a[k].mid()) if hasattr(v.a[k], "mid") else float(v.a[k])) for v in forms)
+    return np.array([sum(abs(_double(v.a[k])) for v in forms)
                      for k in range(len(forms[0].a))])
 
 
@@ -560,7 +566,7 @@ def lambda_min_lower(A: np.ndarray, shifts: tuple[float, ...] = (0.0, 0.5, 0.8, 
     to the others quadratically)."""
     arb = _flint().arb
     n = A.shape[0]
-    A0 = np.array([[float(v.c.mid()) if isinstance(v.c, arb) else float(v.c) for v in row] for row in A])
+    A0 = centres(A)
     lam, V = np.linalg.eigh(0.5 * (A0 + A0.T))
     Vf = [[float(V[i, j]) for j in range(n)] for i in range(n)]
     AV = [[sum((A[i, k] * Vf[k][j] for k in range(n)), 0.0) for j in range(n)] for i in range(n)]
