@@ -7,7 +7,7 @@ points of the cover (the boxes' centres), as a ratio: how conservative the searc
 zetas' search here runs to its tolerance (10 %) or the limit, without ``check``'s early stop
 once Eq. (k) is settled. Run: ``python benchmarks/bench_proofs.py [--seconds 60] [NAME ...]``
 (names: bundled scenarios or scenario files; default the paper's arm, the example's three-joint
-arm and the UR5; ``panda`` shows a proof that does not finish).
+arm and the UR5; ``panda_real`` shows a proof that needs minutes).
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def main() -> None:
         ratios = (f"m1 {pb['m1']:.5g} / {pb['m1_point']:.5g} = {pb['m1'] / pb['m1_point']:.3f}, "
                   f"m2 {pb['m2']:.5g} / {pb['m2_point']:.5g} = {pb['m2'] / pb['m2_point']:.3f}")
         print(f"{name:<12} {'m1, m2':<7} {t_m:7.1f} {pb['boxes']:6d}  {ratios}"
-              + ("" if pb["proven"] else "  (not within its tolerance)"))
+              + ("" if pb["tight"] else "  (proven, not within its tolerance)" if pb["proven"] else "  (not proven)"))
         t0 = time.perf_counter()
         pz = proven_constants(sc, time_limit_s=args.seconds)
         t_z = time.perf_counter() - t0

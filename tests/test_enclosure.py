@@ -29,6 +29,17 @@ def _points(lo: np.ndarray, hi: np.ndarray, rng: np.random.Generator, count: int
     return pts
 
 
+def _robot(arm: str, rng: np.random.Generator, tmp_path: Path):  # noqa: ANN202
+    """A bundled scenario's robot, or (``"random"``) a random three-joint URDF arm's."""
+    if arm != "random":
+        return bc.load_scenario(arm).robot
+    from blfcontrol.models.urdf import PinocchioArm
+
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_random_arm_urdf(rng))
+    return PinocchioArm(urdf)
+
+
 def test_affine_forms_contain_every_value_of_their_expression() -> None:
     """An expression with the operations the kernels use (sums, products of forms, products with
     doubles, cos, sin), on random boxes: each value at a point of the box lies in the form's ball."""
@@ -51,14 +62,7 @@ def test_the_enclosure_contains_the_mass_matrix_at_every_posture_of_the_box(arm:
     arm's closed form) at random postures and every corner of random boxes."""
     arb = _flint().arb
     rng = np.random.default_rng(1)
-    if arm == "random":
-        from blfcontrol.models.urdf import PinocchioArm
-
-        urdf = tmp_path / "arm.urdf"
-        urdf.write_text(_random_arm_urdf(rng))
-        robot = PinocchioArm(urdf)
-    else:
-        robot = bc.load_scenario(arm).robot
+    robot = _robot(arm, rng, tmp_path)
     n = robot.n
     for _ in range(3):
         c, w = rng.uniform(-2, 2, n), rng.uniform(0.01, 0.1, n)
@@ -95,7 +99,7 @@ def test_proven_m1_m2_of_the_two_link_arm_hold_against_a_dense_scan() -> None:
     stopping rule, within tol = 3 % of the cover's (``m2`` within 10 %); the same for m2 above."""
     sc = bc.paper_scenario()
     pb = proven_inertia_bounds(sc)
-    assert pb["proven"] and not pb["timed_out"]
+    assert pb["proven"] and pb["tight"] and not pb["timed_out"]
     D = float(sc.Delta[1])
 
     def scan(reach: float) -> np.ndarray:
@@ -122,7 +126,7 @@ def test_proven_m1_m2_of_random_arms_hold_against_a_brute_force_scan(seed: int, 
     sc = _random_arm_scenario(seed, tmp_path)
     arm, traj = sc.robot, sc.trajectory
     pb = proven_inertia_bounds(sc, time_limit_s=60.0)
-    assert pb["proven"], pb
+    assert pb["proven"] and pb["tight"], pb
     scan = np.random.default_rng(seed + 100)
     D = np.deg2rad(5.0)
     lam = np.array([np.linalg.eigvalsh(arm.mass_matrix(traj(float(scan.uniform(0, 8.0))).q - scan.uniform(-D, D, 3)))
@@ -310,3 +314,109 @@ def test_a_mujoco_plant_of_its_own_mjcf_is_said_not_to_be_enclosed() -> None:
     line = next(c for c in gain_conditions(sc.replace(plant="mujoco", mjcf=folder / "arm_heavy.xml"))["conditions"]
                 if c["name"].startswith("inertia bounds"))
     assert line["status"] == "proven" and "arm_heavy.xml is another model, not enclosed" in line["detail"]
+
+
+# -- the second-order Taylor form and the vertices' bound (what proves the Panda's boxes) -------
+def _form_at(f: Affine, eps: np.ndarray):  # noqa: ANN202
+    """The ball of the form ``f`` at the normalized angles ``eps``: ``c + sum a_k eps_k +- e``."""
+    arb = _flint().arb
+    return sum((a * float(x) for a, x in zip(f.a, eps)), f.c if isinstance(f.c, arb) else arb(f.c)) + arb(0.0, float(
+        f.e.upper() if isinstance(f.e, arb) else f.e))
+
+
+@pytest.mark.parametrize("arm", ["paper", "ur5", "random"])
+def test_the_taylor_form_contains_the_mass_matrix_at_every_posture_of_the_box(arm: str, tmp_path: Path) -> None:
+    """``M(c) + sum_j dM/dq_j(c) delta_j`` with Lagrange's remainder: at random postures and the
+    corners of random boxes (0.01-0.15 rad half-widths) each entry of ``M(q)`` (Pinocchio's, or
+    the two-link arm's closed form) lies within the form's remainder of its linear part, at the
+    posture's own ``eps``; so it does on a half of the box with the whole box's second-derivative
+    bounds (what a search's halves inherit)."""
+    from blfcontrol.models.enclosure import _box_numbers, taylor_mass_matrix
+
+    arb = _flint().arb
+    rng = np.random.default_rng(21)
+    robot = _robot(arm, rng, tmp_path)
+    n = robot.n
+    for _ in range(2):
+        c, w = rng.uniform(-2, 2, n), rng.uniform(0.01, 0.15, n)
+        A, S = taylor_mass_matrix(robot, c - w, c + w)
+        half_hi = c + w
+        half_hi[0] = c[0]
+        H, _ = taylor_mass_matrix(robot, c - w, half_hi, S)
+        for T, lo, hi in ((A, c - w, c + w), (H, c - w, half_hi)):
+            mid, rad = _box_numbers(lo, hi)
+            for q in _points(lo, hi, rng, 60):
+                Mq, eps = robot.mass_matrix(q), (q - mid) / rad
+                for i in range(n):
+                    for j in range(n):
+                        assert _form_at(T[i, j], eps).contains(arb(float(Mq[i, j]))), (arm, q, i, j)
+
+
+def test_the_vertex_bound_is_exact_for_an_affine_family_and_below_every_member() -> None:
+    """``A(eps) = A0 + sum_k A_k eps_k``: positive definiteness at the vertices carries to the box
+    (a convex cone), and lambda_min is concave in ``eps``, so its minimum over the box is the
+    smallest vertex's. Without remainders the bound reaches it to the bisection's resolution
+    (1e-3 of lambda_1(A0), plus the balls' rounding) and never passes it; with remainders ``|Y_ij|
+    <= e_ij`` it lies below every member drawn (vertices and random points, random symmetric Y)."""
+    rng = np.random.default_rng(22)
+    checked = 0
+    for trial in range(40):
+        n, m = int(rng.integers(2, 6)), int(rng.integers(1, 5))
+        X = rng.normal(size=(n, n))
+        A0 = X @ X.T + 0.5 * np.eye(n)
+        Ak = [0.2 * (B + B.T) for B in rng.normal(size=(m, n, n))]
+        e = np.zeros((n, n)) if trial % 2 == 0 else 0.02 * np.abs(rng.normal(size=(n, n)))
+        e = 0.5 * (e + e.T)
+        A = np.empty((n, n), dtype=object)
+        for i in range(n):
+            for j in range(n):
+                A[i, j] = Affine(float(A0[i, j]), [float(B[i, j]) for B in Ak], float(e[i, j]))
+        vertex_min = min(np.linalg.eigvalsh(A0 + sum(s * B for s, B in zip(v, Ak)))[0]
+                         for v in itertools.product((-1.0, 1.0), repeat=m))
+        lam1 = np.linalg.eigvalsh(A0)[0]
+        if not 0 < vertex_min:  # (the bisection searches [lambda_1 - |lambda_1|, lambda_1])
+            continue
+        bound = lambda_min_lower(A, vertices=m)
+        if trial % 2 == 0:
+            checked += 1
+            assert vertex_min - 2e-3 * abs(lam1) <= bound <= vertex_min + 1e-12 * np.abs(A0).max()
+        else:
+            for _ in range(200):
+                eps = rng.choice([-1.0, 1.0], m) if rng.random() < 0.5 else rng.uniform(-1, 1, m)
+                Y = rng.uniform(-1, 1, (n, n)) * e
+                Y = np.triu(Y) + np.triu(Y, 1).T
+                assert bound <= np.linalg.eigvalsh(A0 + sum(s * B for s, B in zip(eps, Ak)) + Y)[0]
+    assert checked >= 8  # the exactness was exercised
+
+
+def test_the_taylor_form_certifies_a_box_of_the_panda_that_the_affine_form_cannot() -> None:
+    """The first box of the bundled Panda's region (0.14-0.16 rad wide): its wrist's lambda_min =
+    0.0065 lies below the affine form's remainders (0.2 in its base's entries), which certify only
+    a negative bound; the Taylor form's (0.04), with the vertices of its seven angles, certify it
+    positive definite, below every sampled posture's smallest eigenvalue."""
+    from blfcontrol.models.enclosure import taylor_mass_matrix
+
+    sc = bc.load_scenario("panda_real")
+    lo, hi = region_boxes(sc)[0][0]
+    robot = sc.robot
+    affine = lambda_min_lower(affine_mass_matrix(robot, lo, hi))
+    taylor = lambda_min_lower(taylor_mass_matrix(robot, lo, hi)[0], vertices=7)
+    rng = np.random.default_rng(23)
+    lam = min(np.linalg.eigvalsh(robot.mass_matrix(q))[0] for q in _points(lo, hi, rng, 300))
+    assert affine < 0 < taylor <= lam
+
+
+def test_a_proof_short_of_its_tolerance_is_proven_not_tight() -> None:
+    """The example's three-joint arm: every box of its cover enclosed, the search then stopped by
+    its time limit long before an unreachable tolerance (1e-6): the bounds hold (4000 postures of
+    the region), so they are proven; ``tight`` says the search did not reach its tolerance, and
+    ``gap`` how far it was."""
+    path = Path(__file__).resolve().parents[1] / "examples" / "three_link_arm" / "scenario.toml"
+    sc = bc.load_scenario(path, overrides={"controller.k": 60.0, "controller.K": 0.01, "controller.Gamma_normalized": 10.0})
+    pb = proven_inertia_bounds(sc, tol=1e-6, tol_m2=1e-6, time_limit_s=3.0)
+    assert pb["proven"] and not pb["tight"] and pb["timed_out"] and pb["gap"]["m1"] > 1e-6
+    rng = np.random.default_rng(24)
+    D = np.asarray(sc.Delta, float)
+    lam = np.array([np.linalg.eigvalsh(sc.robot.mass_matrix(sc.trajectory(float(rng.uniform(0, sc.duration))).q
+                                                            - rng.uniform(-D, D)))[[0, -1]] for _ in range(4000)])
+    assert 0 < pb["m1"] <= lam[:, 0].min() and pb["m2"] >= lam[:, 1].max()

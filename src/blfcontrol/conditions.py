@@ -168,11 +168,12 @@ def _cover(scenario: Scenario, spread: float) -> tuple[list[tuple[FloatArray, Fl
 
 def _certify_min(items: list[tuple[Any, FloatArray, FloatArray]], evaluate: Any, names: list[str],
                  tol: dict[str, float], time_limit_s: float, t_start: float, start: dict[str, float],
-                 progress: Any, stop: Any = None) -> dict[str, Any]:
+                 progress: Any, stop: Any = None, centres_in_region: bool = True) -> dict[str, Any]:
     """Branch and bound: certified lower bounds of ``min`` over the boxes ``items`` (``(robot, lo,
-    hi)``) of each quantity ``names``. ``evaluate(robot, lo, hi, which)`` gives, per name of
+    hi)``) of each quantity ``names``. ``evaluate(robot, lo, hi, which, parent)`` gives, per name of
     ``which``, ``(a bound below every value in the box, the value at its centre, per joint the
-    share of the box's width in the bound)``. Each box is evaluated once for all names; then the
+    share of the box's width in the bound)``, and what the box's halves are handed as ``parent``
+    (``None`` for the first boxes; e.g. bounds that hold over the box, hence over its halves). Each box is evaluated once for all names; then the
     name furthest from its tolerance has its box with the worst bound halved along the joint with
     the largest share (not the widest joint: a base's yaw leaves ``M`` unchanged), until every
     bound is within ``tol[name]`` (relative) of the best centre's value (``start`` values, reached
@@ -187,24 +188,26 @@ def _certify_min(items: list[tuple[Any, FloatArray, FloatArray]], evaluate: Any,
 
     heaps: dict[str, list] = {name: [] for name in names}
     first = {name: start.get(name, np.inf) for name in names}
+    target = dict(first)
     evaluated, counter, timed_out = 0, 0, False
     for robot, lo, hi in items:
         if time.perf_counter() - t_start > time_limit_s:  # the boxes left are not certified
             timed_out = True
             for name in names:
-                heapq.heappush(heaps[name], (-np.inf, counter, robot, lo, hi, None))
+                heapq.heappush(heaps[name], (-np.inf, counter, robot, lo, hi, None, None))
                 counter += 1
             continue
-        values = evaluate(robot, lo, hi, tuple(names))
+        values, carry = evaluate(robot, lo, hi, tuple(names), None)
         evaluated += 1
         for name in names:
             bound, point, share = values[name]
-            first[name] = min(first[name], point)
-            heapq.heappush(heaps[name], (bound, counter, robot, lo, hi, share))
+            if centres_in_region:
+                first[name] = min(first[name], point)
+            target[name] = min(target.get(name, np.inf), point, first[name])
+            heapq.heappush(heaps[name], (bound, counter, robot, lo, hi, share, carry))
             counter += 1
         if progress is not None:
             progress(evaluated)
-    target = dict(first)
 
     def gap(name: str) -> float:
         """How far the worst bound is past its tolerance (<= 0: within it)."""
@@ -225,21 +228,27 @@ def _certify_min(items: list[tuple[Any, FloatArray, FloatArray]], evaluate: Any,
         if time.perf_counter() - t_start > time_limit_s:
             timed_out = True
             break
-        _, _, robot, lo, hi, share = heapq.heappop(heaps[worst])
+        _, _, robot, lo, hi, share, parent = heapq.heappop(heaps[worst])
         j = int(np.argmax(hi - lo if share is None or not np.any(share > 0) else share))
         cut = 0.5 * (lo[j] + hi[j])
         for a, b in ((lo, np.where(np.arange(lo.size) == j, cut, hi)), (np.where(np.arange(lo.size) == j, cut, lo), hi)):
-            bound, point, child_share = evaluate(robot, a, b, (worst,))[worst]
+            values, carry = evaluate(robot, a, b, (worst,), parent)
+            bound, point, child_share = values[worst]
             evaluated += 1
             if progress is not None:
                 progress(evaluated)
             target[worst] = min(target[worst], point)  # a point of the cover: the best a bound can reach
-            heapq.heappush(heaps[worst], (bound, counter, robot, a, b, child_share))
+            heapq.heappush(heaps[worst], (bound, counter, robot, a, b, child_share, carry))
             counter += 1
     done = {name: gap(name) <= 0 for name in names}
     return {"certified": {name: heaps[name][0][0] for name in names}, "first": first, "target": target,
             "done": done, "evaluated": evaluated, "timed_out": timed_out, "stopped": stopped,
             "gap": {name: max(0.0, (target[name] - heaps[name][0][0]) / (abs(target[name]) + 1e-300)) for name in names}}
+
+
+#: At most this many angles of a box have their vertices enumerated where the Taylor form's bound
+#: is tried (``lambda_min_lower``'s ``vertices``: 2^8 interval factorizations at most a box).
+VERTEX_ANGLES = 8
 
 
 def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.03, tol_m2: float = 0.1,
@@ -249,8 +258,11 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     *proven*: lower and upper bounds that hold for every posture of the region, by branch and
     bound on rigorous enclosures (:mod:`blfcontrol.models.enclosure`: the model's compiled mass
     matrix evaluated in affine arithmetic on balls, and
-    :func:`~blfcontrol.models.enclosure.lambda_min_lower`), for the scenario's robot model and,
-    after each payload change, the plant it becomes (the bounds hold for all of them).
+    :func:`~blfcontrol.models.enclosure.lambda_min_lower`; where a box's affine form is too wide,
+    also its second-order Taylor form, :func:`~blfcontrol.models.enclosure.taylor_mass_matrix`,
+    whose bound enumerates the vertices of up to :data:`VERTEX_ANGLES` of its angles), for the
+    scenario's robot model and, after each payload change, the plant it becomes (the bounds hold
+    for all of them).
 
     Each box's certified bound is compared with the best value found at a box's centre (the
     first boxes' centres lie in the region, their halves' in the cover only; ``known``: values
@@ -261,14 +273,17 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     certified bound over the boxes then left (``m2`` the largest); ``m1_point``, ``m2_point``
     the extreme values at points of the region (the first boxes' centres and ``known``): the
     true extremes lie between. With per-joint gains ``k`` also ``mu``'s certified lower bound
-    (``lambda_min(sym(M diag(k)))``). ``proven`` (``m1`` and ``m2``;
-    ``mu_proven`` for ``mu``) is false when the region's cover is not (a trajectory without a
-    closed-form speed bound: then nothing is searched, ``reason`` says so) or the time ran out
-    before a bound was within its tolerance (a box not enclosed yet counts as ``-inf``).
-    ``progress(enclosures)`` is called after each enclosure."""
+    (``lambda_min(sym(M diag(k)))``). ``proven`` (``m1`` and ``m2``; ``mu_proven`` for ``mu``)
+    once every box of the cover has been enclosed and the certified ``m1`` is positive (the bounds
+    hold then, however far from the points' values the search left them: ``gap``, relative);
+    false when the region's cover is not proven (a trajectory without a closed-form speed bound:
+    then nothing is searched, ``reason`` says so), or the time ran out before every box was
+    enclosed (a box not enclosed yet counts as ``-inf``) or before ``m1 > 0`` was certified.
+    ``tight`` (``mu_tight``): every bound within its tolerance. ``progress(enclosures)`` is called
+    after each enclosure."""
     import time
 
-    from .models.enclosure import affine_mass_matrix, centres, lambda_min_lower, smear
+    from .models.enclosure import affine_mass_matrix, centres, lambda_min_lower, smear, taylor_mass_matrix
 
     t_start = time.perf_counter()
     boxes, cover_proven, too_many = _cover(scenario, spread)
@@ -286,8 +301,7 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
             out.update(mu=-np.inf, mu_point=nan, mu_proven=False)
         return out
 
-    def matrices(robot: Any, lo: FloatArray, hi: FloatArray) -> dict[str, np.ndarray]:  # noqa: ANN401
-        A = affine_mass_matrix(robot, lo, hi)
+    def matrices(A: np.ndarray) -> dict[str, np.ndarray]:
         mats = {"m1": A, "m2": -A}  # lambda_max(A) = -lambda_min(-A)
         if kk is not None:
             D = np.diag(kk)
@@ -298,28 +312,74 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
         c = centres(A)
         return float(np.linalg.eigvalsh(0.5 * (c + c.T))[0])
 
-    def evaluate(robot: Any, lo: FloatArray, hi: FloatArray, which: tuple[str, ...]) -> dict:  # noqa: ANN401
-        mats = matrices(robot, lo, hi)
-        return {name: (lambda_min_lower(mats[name]), centre(mats[name]), smear(mats[name])) for name in which}
+    tols = {name: tol_m2 if name == "m2" else tol for name in names}
+    taylor_forms = 0
+    renew = max(2, scenario.n)  # halvings after which a box's bounds are its own again (each joint's ~once)
 
-    known = known or {}
+    def evaluate(robot: Any, lo: FloatArray, hi: FloatArray, which: tuple[str, ...],  # noqa: ANN401
+                 parent: tuple[np.ndarray, int] | None) -> tuple[dict, tuple[np.ndarray, int] | None]:
+        # the affine form first (a tenth of the cost); where its bound would have the box halved
+        # (short of the box's centre by more than the tolerance), the Taylor form too, and the
+        # better of the two bounds (both hold). The second derivatives' bounds are the parent's
+        # (``renew`` halvings at most: a fortieth of the cost), or the box's own.
+        nonlocal taylor_forms
+        mats, taylor = matrices(affine_mass_matrix(robot, lo, hi)), None
+        carry = None if parent is None else (parent[0], parent[1] + 1)
+        out = {}
+        for name in which:
+            bound, point = lambda_min_lower(mats[name]), centre(mats[name])
+            if bound < point - tols[name] * abs(point):
+                if taylor is None:
+                    if carry is not None and carry[1] >= renew:
+                        carry = None
+                    T, S = taylor_mass_matrix(robot, lo, hi, None if carry is None else carry[0])
+                    carry = (S, 0) if carry is None else carry
+                    taylor = matrices(T)
+                    taylor_forms += 1
+                bound = max(bound, lambda_min_lower(taylor[name], vertices=VERTEX_ANGLES))
+            out[name] = (bound, point, smear(mats[name]))
+        return out, carry
+
+    known = dict(known or {})
+    # the values at points of the region, the region's boxes' centres (each box is centred on q_d(t_m)),
+    # which the merged boxes' need not be; and the merged boxes searched (a periodic q_d revisits its
+    # postures: the bundled arms' 342 boxes are 31, each enclosed once instead of about ten times)
+    for robot in models:
+        for lo, hi in boxes:
+            Mc = np.asarray(robot.mass_matrix(0.5 * (lo + hi)), float)
+            lam = np.linalg.eigvalsh(Mc)
+            at = {"m1": lam[0], "m2": lam[-1]}
+            if kk is not None:
+                at["mu"] = np.linalg.eigvalsh(0.5 * (Mc * kk + kk[:, None] * Mc))[0]
+            for name, v in at.items():
+                known[name] = float(v) if name not in known else (max if name == "m2" else min)(known[name], float(v))
+    region_count = len(boxes)
+    boxes = merged_boxes(boxes, deadline=t_start + time_limit_s)
     start = {name: (-known[name] if name == "m2" else known[name]) for name in names if name in known}
-    bb = _certify_min([(robot, lo, hi) for robot in models for lo, hi in boxes], evaluate, names,
-                      {name: tol_m2 if name == "m2" else tol for name in names}, time_limit_s, t_start, start,
-                      progress)
+    bb = _certify_min([(robot, lo, hi) for robot in models for lo, hi in boxes], evaluate, names, tols,
+                      time_limit_s, t_start, start, progress, centres_in_region=False)
     certified, region_point, done, evaluated, timed_out = (bb[key] for key in
                                                            ("certified", "first", "done", "evaluated", "timed_out"))
+    # a proof once every box of the cover is enclosed (a bound is then finite) and m1 > 0, an
+    # inertia bound Eq. (prop1) can be: however far the search left it from the values at points
+    enclosed = all(math.isfinite(certified[name]) for name in ("m1", "m2"))
+    proven = enclosed and certified["m1"] > 0
+    reason = (None if proven else f"the cover's boxes were not all enclosed in {time_limit_s:g} s" if not enclosed
+              else f"the certified m1 is not positive after {time_limit_s:g} s (m1 >= {certified['m1']:.4g})")
     out.update({
         "m1": certified["m1"], "m2": -certified["m2"], "m1_point": region_point["m1"], "m2_point": -region_point["m2"],
         "boxes": evaluated, "seconds": time.perf_counter() - t_start,
-        "proven": bool(done["m1"] and done["m2"]), "timed_out": timed_out,
-        "reason": None if done["m1"] and done["m2"] else f"not within its tolerance in {time_limit_s:g} s",
-        "method": (f"branch and bound over {len(boxes)} boxes covering the region"
+        "proven": proven, "tight": bool(done["m1"] and done["m2"]), "timed_out": timed_out,
+        "gap": {name: bb["gap"][name] for name in ("m1", "m2")},
+        "reason": reason,
+        "method": (f"branch and bound over {len(boxes)} boxes covering the region ({region_count} merged)"
                    + (f", for the arm and its {len(models) - 1} payload change(s)" if len(models) > 1 else "")
-                   + f" ({evaluated} enclosures of M in affine arithmetic on balls)"),
+                   + f", {evaluated} enclosures of M in affine arithmetic on balls ({taylor_forms} also as a "
+                   "second-order Taylor form)"),
     })
     if kk is not None:
-        out["mu"], out["mu_point"], out["mu_proven"] = certified["mu"], region_point["mu"], bool(done["mu"])
+        out["mu"], out["mu_point"] = certified["mu"], region_point["mu"]
+        out["mu_proven"], out["mu_tight"] = bool(math.isfinite(certified["mu"])), bool(done["mu"])
     return out
 
 
@@ -391,11 +451,12 @@ def proven_constants(scenario: Scenario, *, tol: float = 0.1, time_limit_s: floa
                                        "boxes are not proven to cover the region"), method="not searched")
         return out
 
-    def evaluate(robot: Any, lo: FloatArray, hi: FloatArray, which: tuple[str, ...]) -> dict:  # noqa: ANN401
+    def evaluate(robot: Any, lo: FloatArray, hi: FloatArray, which: tuple[str, ...],  # noqa: ANN401
+                 parent: None) -> tuple[dict, None]:  # noqa: ARG001
         up = box_constants(robot, lo, hi, which)
         at = box_constants(robot, 0.5 * (lo + hi), None, which)
         # a maximum as the minimum of its negative
-        return {name: (-up[name], -at[name], up["smear"][name]) for name in which}
+        return {name: (-up[name], -at[name], up["smear"][name]) for name in which}, None
 
     def decided(certified: dict[str, float], target: dict[str, float]) -> bool:
         return bool(stop({name: -v for name, v in certified.items()}, {name: -v for name, v in target.items()}))
@@ -815,7 +876,10 @@ def gain_conditions(scenario: Scenario, *, proof_time_s: float = PROOF_TIME_S, p
                        + (f" (of the robot model: the MuJoCo plant's own MJCF {Path(scenario.mjcf).name} is another "
                           "model, not enclosed)" if scenario.plant == "mujoco" and scenario.mjcf is not None else "")
                        + f", proven ({pb['method']}; {pb['seconds']:.1f} s); at points of it m1 = {p1:.5g}, "
-                       f"m2 = {p2:.5g}: the true bounds lie between"),
+                       f"m2 = {p2:.5g}: the true bounds lie between"
+                       + ("" if pb["tight"] else
+                          f" (the search ended short of its tolerance, m1 {100 * pb['gap']['m1']:.0f} % and m2 "
+                          f"{100 * pb['gap']['m2']:.0f} % from the points' values: more --proof-time tightens them)")),
         })
     else:
         m1, m2 = ib["m1"], ib["m2"]
@@ -825,9 +889,9 @@ def gain_conditions(scenario: Scenario, *, proof_time_s: float = PROOF_TIME_S, p
             so_far = ", ".join(f"{key} {op} {pb[key]:.4g}" for key, op in (("m1", ">="), ("m2", "<="))
                                if math.isfinite(pb[key])) or "none yet"
             why_not = (f"not proven: {pb['reason']}" if not pb["cover_proven"] else
-                       f"not proven in {proof_time_s:g} s (certified over the whole region so far: {so_far}; "
-                       f"{pb['boxes']} enclosures of the region's {pb['region_boxes']} boxes and their halves; give "
-                       "check more time with --proof-time)")
+                       f"not proven in {proof_time_s:g} s: {pb['reason']} (certified over the whole region so far: "
+                       f"{so_far}; {pb['boxes']} enclosures of the region's {pb['region_boxes']} boxes and their "
+                       "halves; give check more time with --proof-time)")
         conds.append({
             "name": "inertia bounds m1, m2 (Eq. (prop1))", "status": "estimate",
             "value": {"m1": m1, "m2": m2},

@@ -11,7 +11,12 @@ enclosure follows the equations the tests hold to Pinocchio. The model's paramet
 doubles) are the model, and are taken as exact.
 
 A box's affine matrix then bounds the smallest eigenvalue of every ``M(q)`` in it
-(:func:`lambda_min_lower`; the largest as that of ``-M``). This is what
+(:func:`lambda_min_lower`; the largest as that of ``-M``). Where the affine form's remainders are
+too wide (a long chain multiplies its radii), :func:`taylor_mass_matrix` gives the same kind of
+forms from ``M``'s value and first derivatives at the box's centre and its second derivatives'
+bounds over the box (Taylor's theorem), and :func:`lambda_min_lower` with ``vertices`` bounds it
+from the box's vertices in the angles with the largest terms (positive definite matrices form a
+convex cone). This is what
 :func:`blfcontrol.conditions.proven_inertia_bounds` branches and bounds over the region
 Theorem 1 needs. Written here because no library encloses a rigid-body algorithm over a box:
 Pinocchio and MuJoCo evaluate points, and interval libraries evaluate the expressions they are given.
@@ -27,7 +32,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["Affine", "Jet", "affine_mass_matrix", "ball_mass_matrix", "gravity_jacobian_jets", "have_balls",
-           "lambda_min_lower", "mass_matrix_jets", "box_constants", "ZETAS", "smear", "centres"]
+           "lambda_min_lower", "mass_matrix_jets", "box_constants", "ZETAS", "smear", "centres", "taylor_mass_matrix",
+           "second_derivative_bounds"]
 
 
 def have_balls() -> bool:
@@ -395,6 +401,64 @@ def mass_matrix_jets(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray | None = Non
     return _jet_parts(_mass_kernel(robot, q), q.size, order, box)
 
 
+def second_derivative_bounds(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray) -> np.ndarray:  # noqa: ANN401
+    """``S[j, l, i, k] >= |d2M_ik / dq_j dq_l|`` (doubles, rounded up) for every ``q`` of the box
+    (:func:`mass_matrix_jets` to order 2): they hold for every box inside it too."""
+    H = mass_matrix_jets(robot, q_lo, q_hi, order=2)[2]
+    return np.vectorize(lambda v: _up(abs(v.ball())), otypes=[float])(H)
+
+
+def _centre_jets(robot: Any, mid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN401
+    """``M`` and ``dM[j] = dM/dq_j`` at the point ``mid`` (exact doubles) as balls: the model's
+    kernel on jets of balls (a tenth of the affine forms' cost: a point has no width to carry)."""
+    arb = _flint().arb
+    n = mid.size
+    X = _mass_kernel(robot, np.array([Jet.variable(arb(float(m)), k, 1) for k, m in enumerate(mid)], dtype=object))
+    M = np.empty((n, n), dtype=object)
+    dM = np.empty((n, n, n), dtype=object)
+    for i in range(n):
+        for k in range(n):
+            x = X[i, k]
+            M[i, k] = arb(x.v if isinstance(x, Jet) else x)
+            for j in range(n):
+                dM[j, i, k] = arb(x.d.get(j, 0.0) if isinstance(x, Jet) else 0.0)
+    return M, dM
+
+
+def taylor_mass_matrix(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray,  # noqa: ANN401
+                       second: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``M(q)`` over the box ``[q_lo, q_hi]`` as a second-order Taylor form with Lagrange's
+    remainder, in the forms of :func:`affine_mass_matrix` (the same ``eps_k``), and the second
+    derivatives' bounds it used. Entry by entry, ``M(c + delta) = M(c) + sum_j dM/dq_j(c) delta_j
+    + 1/2 sum_jl d2M/dq_j dq_l(xi) delta_j delta_l`` for some ``xi`` of the box (Taylor's theorem
+    along the segment from the centre ``c``), so ``M(c)`` and ``dM/dq_j(c) rad_j`` (balls,
+    :func:`_centre_jets`) are the form's centre and coefficients and ``1/2 sum_jl S_jl rad_j
+    rad_l`` its remainder, ``S`` bounds of the second derivatives over the box
+    (:func:`second_derivative_bounds`), or ``second``: those of a box that contains it (a
+    search's halves inherit their parent's, at a fortieth of the cost; the remainder still
+    shrinks with ``rad^2``). Widened by ``1e-12`` of the largest entry, as :func:`_widened` does.
+
+    The remainder is the second derivatives' size times ``rad^2``; the affine form's is the
+    product of every intermediate quantity's radii along the kinematic chain, which adds up: on a
+    first box of the Panda's region (0.14-0.16 rad wide) its base entry's remainder is 0.21 against
+    0.039 here, and the box's certified ``lambda_min`` -0.25 against 0.0060 (0.0065 sampled).
+    With its own ``S``, about ten times the cost of :func:`affine_mass_matrix` (0.13-0.2 s a box
+    of the Panda)."""
+    arb = _flint().arb
+    mid, rad = _box_numbers(q_lo, q_hi)
+    n = mid.size
+    S = second_derivative_bounds(robot, q_lo, q_hi) if second is None else second
+    M0, dM0 = _centre_jets(robot, mid)
+    slack = 1e-12 * max(abs(_double(v)) for v in M0.ravel())
+    half = [[arb(float(rad[j])) * float(rad[l]) * 0.5 for l in range(n)] for j in range(n)]
+    A = np.empty((n, n), dtype=object)
+    for i in range(n):
+        for k in range(n):
+            rest = sum((half[j][l] * float(S[j, l, i, k]) for j in range(n) for l in range(n)), arb(slack))
+            A[i, k] = Affine(M0[i, k], [dM0[j, i, k] * float(rad[j]) for j in range(n)], arb(_up(rest)))
+    return A, S
+
+
 def gravity_jacobian_jets(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray | None = None) -> np.ndarray:  # noqa: ANN401
     """``dG/dq`` (``[i, l] = dG_i/dq_l``) as affine forms containing it over the box (or its doubles at
     ``q_lo``): ``G(q) = Y(q, 0, 0) theta``, the model's regressor kernel at rest (Eq. (prop5)) run
@@ -543,7 +607,7 @@ def _then_if_none(first: list[float], more: Any, found: Any) -> Any:  # noqa: AN
         yield from more()
 
 
-def lambda_min_lower(A: np.ndarray, shifts: tuple[float, ...] = (0.0, 0.5, 0.8, 0.95)) -> float:
+def lambda_min_lower(A: np.ndarray, shifts: tuple[float, ...] = (0.0, 0.5, 0.8, 0.95), vertices: int = 0) -> float:
     """A lower bound of ``lambda_min(A(eps))`` for every ``eps`` in the box, ``A`` a symmetric
     matrix of :class:`Affine` forms (``A(eps) = A_0 + sum_k A_k eps_k + E``).
 
@@ -563,7 +627,9 @@ def lambda_min_lower(A: np.ndarray, shifts: tuple[float, ...] = (0.0, 0.5, 0.8, 
     ||E||_F``; ``f = 1.05`` certifies whatever the sign of the result); ``-inf`` if none does.
     Then the largest shift an interval Cholesky factorization of ``V^T (A - s I) V`` certifies, if
     larger (:func:`_cholesky_shift`: it feels the coupling of the smallest eigenvalue's direction
-    to the others quadratically)."""
+    to the others quadratically). With ``vertices > 0``, also the shift certified at every vertex
+    of the ``vertices`` angles whose terms are the largest (:func:`_vertex_shift`: their terms
+    exact, not widths; ``2^vertices`` factorizations at least)."""
     arb = _flint().arb
     n = A.shape[0]
     A0 = centres(A)
@@ -608,7 +674,8 @@ def lambda_min_lower(A: np.ndarray, shifts: tuple[float, ...] = (0.0, 0.5, 0.8, 
         DGD = [[G[i][j] * (arb(d[i]) * d[j]) for j in range(n)] for i in range(n)]
         x2 = max(_up(DGD[i][i] + sum((abs(DGD[i][j]) for j in range(n) if j != i), zero)) for i in range(n))
         best = max(best, _down(arb(s) + arb(b) / arb(x2)))
-    return max(best, _cholesky_shift(C, G, float(lam[0]), best))
+    best = max(best, _cholesky_shift(C, G, float(lam[0]), best))
+    return best if vertices <= 0 else max(best, _vertex_shift(A, float(lam[0]), best, vertices))
 
 
 def _cholesky_positive(Cb: list, G: list, s: float) -> bool:
@@ -644,6 +711,13 @@ def _cholesky_shift(C: list, G: list, lam1: float, known: float) -> float:
     if not math.isfinite(known):
         if not _cholesky_positive(Cb, G, lo):
             return known
+    lo = _bisected(Cb, G, lo, hi, scale)
+    return max(lo, known) if (lo != known or _cholesky_positive(Cb, G, lo)) else known
+
+
+def _bisected(Cb: list, G: list, lo: float, hi: float, scale: float) -> float:
+    """From ``lo`` (certified by :func:`_cholesky_positive`, or ``known``) toward ``hi``: the
+    largest shift bisection certifies, to ``1e-3 scale`` (at most 12 factorizations)."""
     for _ in range(12):
         mid = 0.5 * (lo + hi)
         if _cholesky_positive(Cb, G, mid):
@@ -652,4 +726,72 @@ def _cholesky_shift(C: list, G: list, lam1: float, known: float) -> float:
             hi = mid
         if hi - lo <= 1e-3 * scale:
             break
-    return max(lo, known) if (lo != known or _cholesky_positive(Cb, G, lo)) else known
+    return lo
+
+
+def _vertex_shift(A: np.ndarray, lam1: float, known: float, vertices: int) -> float:
+    """The largest shift ``s`` (within 1e-3 of ``lambda_1``'s scale) for which ``A(eps) - s I`` is
+    certified positive definite at every vertex of the box in the ``m = min(vertices, #eps)``
+    angles ``J`` with the largest terms (``sum_ij |a_k|``), the other angles' terms, the balls'
+    radii and ``e`` taken as widths: then for every ``eps`` of the box. With ``A(eps) = P(eps_J) +
+    Y``, ``P`` affine in ``eps_J`` (the terms' midpoints, exact doubles) and ``|Y_ij| <= R_ij`` (the
+    widths; ``Y`` symmetric, as ``A`` and ``P``, the lower triangle defining both), ``P(eps_J) + Y -
+    s I`` is a convex combination of its values at the vertices, and positive definite matrices
+    form a convex cone. Each vertex's interval matrix ``P(v) +- R`` is tested in the eigenbasis
+    ``W`` of ``P(v)`` (doubles), ``W^T (P(v) +- R - s I) W`` by :func:`_cholesky_positive`. Where
+    ``_cholesky_shift`` takes every term as a width (the Panda's base entries vary by ~0.1 over a
+    box, its ``lambda_min`` is 0.006), here only the remainders are. The vertices are tried from
+    the one that lowers ``lambda_1`` most at first order; a later vertex costs one factorization
+    where it certifies the shift found so far. ``known``: a shift already certified; returned if
+    no larger one is."""
+    import itertools
+
+    arb = _flint().arb
+    n = A.shape[0]
+    m_all = len(A[0, 0].a)
+    share = [sum(abs(_double(A[i, j].a[k])) for i in range(n) for j in range(i + 1)) for k in range(m_all)]
+    J = [k for k in sorted(range(m_all), key=lambda k: -share[k])[: max(0, min(vertices, m_all))] if share[k] > 0]
+    if not J:
+        return known
+    rest = [k for k in range(m_all) if k not in J]
+    # per lower-triangle entry: the midpoints of the centre and of J's terms (exact doubles), and the width
+    c0 = np.zeros((n, n))
+    a0 = np.zeros((len(J), n, n))
+    R = [[None] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            f = A[i, j]
+            c = f.c if isinstance(f.c, arb) else arb(f.c)
+            a = [f.a[k] if isinstance(f.a[k], arb) else arb(f.a[k]) for k in J]
+            width = c.rad() + sum((x.rad() for x in a), arb(0.0)) + sum((abs(f.a[k]) for k in rest), arb(0.0)) + f.e
+            c0[i, j] = c0[j, i] = float(c.mid())
+            for t, x in enumerate(a):
+                a0[t, i, j] = a0[t, j, i] = float(x.mid())
+            R[i][j] = R[j][i] = arb(0.0, _up(width))
+    lam, V = np.linalg.eigh(c0)
+    first = tuple(-1.0 if a0[t] @ V[:, 0] @ V[:, 0] > 0 else 1.0 for t in range(len(J)))
+
+    def tested(v: tuple[float, ...]) -> tuple[list, list]:
+        """``W^T (P(v) +- R) W`` and ``W^T W`` (balls) in the eigenbasis ``W`` of ``P(v)``."""
+        P = [[sum((arb(a0[t, i, j]) * v[t] for t in range(len(J))), arb(c0[i, j])) + R[i][j] for j in range(n)]
+             for i in range(n)]
+        approx = c0 + np.tensordot(np.asarray(v), a0, axes=1)
+        _, W = np.linalg.eigh(approx)
+        Wf = [[float(W[i, j]) for j in range(n)] for i in range(n)]
+        PW = [[sum((P[i][k] * Wf[k][j] for k in range(n)), arb(0.0)) for j in range(n)] for i in range(n)]
+        Cb = [[sum((PW[k][j] * Wf[k][i] for k in range(n)), arb(0.0)) for j in range(n)] for i in range(n)]
+        Gb = [[sum((arb(Wf[k][i]) * Wf[k][j] for k in range(n)), arb(0.0)) for j in range(n)] for i in range(n)]
+        return Cb, Gb
+
+    order = [first] + [v for v in itertools.product((-1.0, 1.0), repeat=len(J)) if v != first]
+    scale = max(abs(lam1), 1e-300)
+    lo0 = known if math.isfinite(known) else lam1 - scale
+    found = lam1  # the smallest vertex's shift so far (lam1: none yet)
+    for v in order:
+        Cb, Gb = tested(v)
+        if found < lam1 and _cholesky_positive(Cb, Gb, found):
+            continue  # this vertex certifies what the others did
+        if not _cholesky_positive(Cb, Gb, lo0):
+            return known
+        found = _bisected(Cb, Gb, lo0, found, scale)
+    return max(found, known)
