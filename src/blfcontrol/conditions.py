@@ -345,7 +345,9 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     # which the merged boxes' need not be; and the merged boxes searched (a periodic q_d revisits its
     # postures: the bundled arms' 342 boxes are 31, each enclosed once instead of about ten times)
     for robot in models:
-        for lo, hi in boxes:
+        for m, (lo, hi) in enumerate(boxes):
+            if m % 256 == 0 and time.perf_counter() > t_start + time_limit_s:
+                break  # (values at points only: the search's time is the proof's)
             Mc = np.asarray(robot.mass_matrix(0.5 * (lo + hi)), float)
             lam = np.linalg.eigvalsh(Mc)
             at = {"m1": lam[0], "m2": lam[-1]}
