@@ -301,6 +301,7 @@ def test_a_trajectory_without_a_closed_form_speed_bound_is_not_searched_and_says
                                                                     times=[0.0, 3.0, 6.0]), duration=6.0)
     pb = proven_inertia_bounds(sc)
     assert not pb["proven"] and pb["boxes"] == 0 and "speed bound is sampled" in pb["reason"]
+    assert not pb["tight"] and pb["gap"]["m1"] == np.inf
     line = next(c for c in gain_conditions(sc)["conditions"] if c["name"].startswith("inertia bounds"))
     assert line["status"] == "estimate" and "speed bound is sampled" in line["detail"]
 
@@ -420,3 +421,39 @@ def test_a_proof_short_of_its_tolerance_is_proven_not_tight() -> None:
     lam = np.array([np.linalg.eigvalsh(sc.robot.mass_matrix(sc.trajectory(float(rng.uniform(0, sc.duration))).q
                                                             - rng.uniform(-D, D)))[[0, -1]] for _ in range(4000)])
     assert 0 < pb["m1"] <= lam[:, 0].min() and pb["m2"] >= lam[:, 1].max()
+
+
+def test_forms_of_doubles_are_rounded_as_balls() -> None:
+    """A nearly singular symmetric matrix of doubles (lambda_min = 1.65465762e-9, found by a
+    review's random search) as forms with double centres: the products V^T A V of its congruence
+    were rounded as doubles, without their error, and the bound came out 4e-17 above the true
+    smallest eigenvalue. The forms now hold balls, so ``A - bound I`` is positive definite, as
+    an exact LDL^T factorization in rationals shows."""
+    from fractions import Fraction
+
+    hexes = [["0x1.9c7154d240735p+0", "-0x1.067179394267cp-2", "-0x1.7db3f89e84985p+0"],
+             ["-0x1.067179394267cp-2", "0x1.39cfeeeb7b291p+0", "0x1.caaef31b889ebp-3"],
+             ["-0x1.7db3f89e84985p+0", "0x1.caaef31b889ebp-3", "0x1.614acabe56c44p+0"]]
+    A0 = [[float.fromhex(h) for h in row] for row in hexes]
+    A = np.empty((3, 3), dtype=object)
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = Affine(A0[i][j], [0.0], 0.0)
+    for vertices in (0, 1):
+        bound = lambda_min_lower(A, vertices=vertices)
+        M = [[Fraction(A0[i][j]) - (Fraction(bound) if i == j else 0) for j in range(3)] for i in range(3)]
+        for k in range(3):  # Gaussian elimination: the pivots of an LDL^T factorization
+            assert M[k][k] > 0, (vertices, bound, k)
+            for i in range(k + 1, 3):
+                f = M[i][k] / M[k][k]
+                for j in range(k, 3):
+                    M[i][j] -= f * M[k][j]
+
+
+def test_a_proof_given_no_time_says_nothing_was_enclosed() -> None:
+    """No time at all: no box enclosed, no value reached at a point; nothing proven, nothing tight,
+    the gap infinite (not 0 from a NaN) and the points' values NaN (not +-inf)."""
+    pb = proven_inertia_bounds(bc.paper_scenario(), time_limit_s=0.0)
+    assert not pb["proven"] and not pb["tight"] and pb["m1"] == -np.inf and pb["m2"] == np.inf
+    assert "not all enclosed" in pb["reason"]
+    assert pb["gap"] == {"m1": np.inf, "m2": np.inf} and np.isnan(pb["m1_point"]) and np.isnan(pb["m2_point"])

@@ -251,6 +251,13 @@ def _certify_min(items: list[tuple[Any, FloatArray, FloatArray]], evaluate: Any,
 VERTEX_ANGLES = 8
 
 
+def _gap(point: float, bound: float) -> float:
+    """``(point - bound) / |point|``: how far a lower bound lies below a value reached (inf if either is
+    not a number)."""
+    gap = (point - bound) / abs(point) if point != 0 else math.inf
+    return float(gap) if math.isfinite(gap) else math.inf
+
+
 def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.03, tol_m2: float = 0.1,
                           time_limit_s: float = 30.0, spread: float = 0.5, known: dict[str, float] | None = None,
                           progress: Any = None) -> dict[str, Any]:
@@ -294,11 +301,11 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     if not cover_proven:
         nan = math.nan
         out.update(m1=-np.inf, m2=np.inf, m1_point=nan, m2_point=nan, boxes=0, seconds=0.0, proven=False,
-                   timed_out=False, reason=too_many or ("the desired motion's speed bound is sampled (not in closed "
+                   tight=False, gap={"m1": np.inf, "m2": np.inf}, timed_out=False, reason=too_many or ("the desired motion's speed bound is sampled (not in closed "
                                                         "form), so the boxes are not proven to cover the region"),
                    method="not searched")
         if kk is not None:
-            out.update(mu=-np.inf, mu_point=nan, mu_proven=False)
+            out.update(mu=-np.inf, mu_point=nan, mu_proven=False, mu_tight=False)
         return out
 
     def matrices(A: np.ndarray) -> dict[str, np.ndarray]:
@@ -315,6 +322,7 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     tols = {name: tol_m2 if name == "m2" else tol for name in names}
     taylor_forms = 0
     renew = max(2, scenario.n)  # halvings after which a box's bounds are its own again (each joint's ~once)
+    deadline = t_start + time_limit_s
 
     def evaluate(robot: Any, lo: FloatArray, hi: FloatArray, which: tuple[str, ...],  # noqa: ANN401
                  parent: tuple[np.ndarray, int] | None) -> tuple[dict, tuple[np.ndarray, int] | None]:
@@ -328,7 +336,8 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
         out = {}
         for name in which:
             bound, point = lambda_min_lower(mats[name]), centre(mats[name])
-            if bound < point - tols[name] * abs(point):
+            # (past the time limit no Taylor form is started: with many joints one takes seconds)
+            if bound < point - tols[name] * abs(point) and (taylor is not None or time.perf_counter() < deadline):
                 if taylor is None:
                     if carry is not None and carry[1] >= renew:
                         carry = None
@@ -366,22 +375,27 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     # inertia bound Eq. (prop1) can be: however far the search left it from the values at points
     enclosed = all(math.isfinite(certified[name]) for name in ("m1", "m2"))
     proven = enclosed and certified["m1"] > 0
+    seconds = time.perf_counter() - t_start
     reason = (None if proven else f"the cover's boxes were not all enclosed in {time_limit_s:g} s" if not enclosed
-              else f"the certified m1 is not positive after {time_limit_s:g} s (m1 >= {certified['m1']:.4g})")
+              else f"the certified m1 is not positive after {seconds:.1f} s (m1 >= {certified['m1']:.4g})")
+    m1_point = region_point["m1"] if math.isfinite(region_point["m1"]) else math.nan  # (none reached in time)
+    m2_point = -region_point["m2"] if math.isfinite(region_point["m2"]) else math.nan
     out.update({
-        "m1": certified["m1"], "m2": -certified["m2"], "m1_point": region_point["m1"], "m2_point": -region_point["m2"],
-        "boxes": evaluated, "seconds": time.perf_counter() - t_start,
-        "proven": proven, "tight": bool(done["m1"] and done["m2"]), "timed_out": timed_out,
-        "gap": {name: bb["gap"][name] for name in ("m1", "m2")},
+        "m1": certified["m1"], "m2": -certified["m2"], "m1_point": m1_point, "m2_point": m2_point,
+        "boxes": evaluated, "seconds": seconds,
+        "proven": proven, "tight": bool(proven and done["m1"] and done["m2"]), "timed_out": timed_out,
+        # how far below (above) the values at the region's points the bounds are, relative
+        "gap": {"m1": _gap(m1_point, certified["m1"]), "m2": _gap(-m2_point, certified["m2"])},
         "reason": reason,
-        "method": (f"branch and bound over {len(boxes)} boxes covering the region ({region_count} merged)"
+        "method": (f"branch and bound over {len(boxes)} boxes covering the region (merged from its {region_count})"
                    + (f", for the arm and its {len(models) - 1} payload change(s)" if len(models) > 1 else "")
                    + f", {evaluated} enclosures of M in affine arithmetic on balls ({taylor_forms} also as a "
                    "second-order Taylor form)"),
     })
     if kk is not None:
-        out["mu"], out["mu_point"] = certified["mu"], region_point["mu"]
-        out["mu_proven"], out["mu_tight"] = bool(math.isfinite(certified["mu"])), bool(done["mu"])
+        out["mu"], out["mu_point"] = certified["mu"], region_point["mu"] if math.isfinite(region_point["mu"]) else math.nan
+        out["mu_proven"] = bool(math.isfinite(certified["mu"]))
+        out["mu_tight"] = bool(out["mu_proven"] and done["mu"])
     return out
 
 
@@ -474,7 +488,7 @@ def proven_constants(scenario: Scenario, *, tol: float = 0.1, time_limit_s: floa
         "stopped": bb["stopped"], "timed_out": bb["timed_out"], "evaluated": bb["evaluated"],
         "seconds": time.perf_counter() - t_start,
         "reason": None if proven else f"the cover's boxes were not all enclosed in {time_limit_s:g} s",
-        "method": (f"branch and bound over {len(boxes)} boxes covering the region ({len(region)} merged)"
+        "method": (f"branch and bound over {len(boxes)} boxes covering the region (merged from its {len(region)})"
                    + (f", for the arm and its {len(models) - 1} payload change(s)" if len(models) > 1 else "")
                    + f", {bb['evaluated']} enclosures of M's and G's derivatives in affine arithmetic on balls"),
     })
@@ -880,8 +894,8 @@ def gain_conditions(scenario: Scenario, *, proof_time_s: float = PROOF_TIME_S, p
                        + f", proven ({pb['method']}; {pb['seconds']:.1f} s); at points of it m1 = {p1:.5g}, "
                        f"m2 = {p2:.5g}: the true bounds lie between"
                        + ("" if pb["tight"] else
-                          f" (the search ended short of its tolerance, m1 {100 * pb['gap']['m1']:.0f} % and m2 "
-                          f"{100 * pb['gap']['m2']:.0f} % from the points' values: more --proof-time tightens them)")),
+                          f" (the search ended short of its tolerance, m1 {100 * _gap(p1, m1):.0f} % and m2 "
+                          f"{100 * _gap(-p2, -m2):.0f} % from these values: more --proof-time tightens them)")),
         })
     else:
         m1, m2 = ib["m1"], ib["m2"]

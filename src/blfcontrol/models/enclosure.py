@@ -45,6 +45,12 @@ def have_balls() -> bool:
     return True
 
 
+@cache
+def _arb() -> type:
+    """python-flint's ball type."""
+    return _flint().arb
+
+
 def _flint() -> Any:  # noqa: ANN401
     try:
         import flint
@@ -69,7 +75,16 @@ class Affine:
     __slots__ = ("_r", "a", "c", "e")
 
     def __init__(self, c: Any, a: list, e: Any) -> None:  # noqa: ANN401
-        self.c, self.a, self.e, self._r = c, a, e, None
+        # a double's arithmetic rounds without enclosing its error: every double becomes a ball
+        # (exact), except the coefficients that are exactly zero (a joint angle the entry does not
+        # reach yet), which every operation keeps exact
+        arb = _arb()
+        if type(c) is not arb:
+            c = arb(c)
+        if type(e) is not arb:
+            e = arb(e)
+        self.c, self.e, self._r = c, e, None
+        self.a = [arb(x) if type(x) is float and x != 0.0 else x for x in a]
 
     @staticmethod
     def _lift(x: Any, like: Affine) -> Affine:  # noqa: ANN401
@@ -763,10 +778,13 @@ def _vertex_shift(A: np.ndarray, lam1: float, known: float, vertices: int) -> fl
             f = A[i, j]
             c = f.c if isinstance(f.c, arb) else arb(f.c)
             a = [f.a[k] if isinstance(f.a[k], arb) else arb(f.a[k]) for k in J]
-            width = c.rad() + sum((x.rad() for x in a), arb(0.0)) + sum((abs(f.a[k]) for k in rest), arb(0.0)) + f.e
-            c0[i, j] = c0[j, i] = float(c.mid())
-            for t, x in enumerate(a):
-                a0[t, i, j] = a0[t, j, i] = float(x.mid())
+            cm, am = float(c.mid()), [float(x.mid()) for x in a]
+            # (what the doubles cm, am leave of the balls, whatever the working precision)
+            width = (abs(c - cm) + sum((abs(x - y) for x, y in zip(a, am)), arb(0.0))
+                     + sum((abs(f.a[k]) for k in rest), arb(0.0)) + f.e)
+            c0[i, j] = c0[j, i] = cm
+            for t, y in enumerate(am):
+                a0[t, i, j] = a0[t, j, i] = y
             R[i][j] = R[j][i] = arb(0.0, _up(width))
     lam, V = np.linalg.eigh(c0)
     first = tuple(-1.0 if a0[t] @ V[:, 0] @ V[:, 0] > 0 else 1.0 for t in range(len(J)))
