@@ -75,16 +75,21 @@ class Affine:
     __slots__ = ("_r", "a", "c", "e")
 
     def __init__(self, c: Any, a: list, e: Any) -> None:  # noqa: ANN401
-        # a double's arithmetic rounds without enclosing its error: every double becomes a ball
-        # (exact), except the coefficients that are exactly zero (a joint angle the entry does not
-        # reach yet), which every operation keeps exact
+        # a double's arithmetic rounds without enclosing its error: the centre and remainder are
+        # balls (a double made one, exactly); so are the coefficients of every form an operation
+        # makes from balls, except those exactly zero (an angle the entry does not reach yet), which
+        # every operation keeps exact. The box's angles are made of balls; lambda_min_lower makes
+        # balls of the coefficients of any form it is given (Affine.balls).
+        if type(c) is float:
+            c = _arb()(c)
+        if type(e) is float:
+            e = _arb()(e)
+        self.c, self.a, self.e, self._r = c, a, e, None
+
+    def balls(self) -> Affine:
+        """The same form with its nonzero double coefficients made balls (exactly)."""
         arb = _arb()
-        if type(c) is not arb:
-            c = arb(c)
-        if type(e) is not arb:
-            e = arb(e)
-        self.c, self.e, self._r = c, e, None
-        self.a = [arb(x) if type(x) is float and x != 0.0 else x for x in a]
+        return Affine(self.c, [arb(x) if type(x) is float and x != 0.0 else x for x in self.a], self.e)
 
     @staticmethod
     def _lift(x: Any, like: Affine) -> Affine:  # noqa: ANN401
@@ -337,7 +342,7 @@ def affine_mass_matrix(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray) -> np.nda
     mid, rad = _box_numbers(q_lo, q_hi)
     n = mid.size
     # q_k = mid_k + rad_k eps_k, exactly (both doubles)
-    q = np.array([Affine(float(m), [float(r) if j == k else 0.0 for j in range(n)], 0.0)
+    q = np.array([Affine(float(m), [_arb()(float(r)) if j == k else 0.0 for j in range(n)], 0.0)
                   for k, (m, r) in enumerate(zip(mid, rad))], dtype=object)
     return _widened(_mass_kernel(robot, q), n)
 
@@ -379,7 +384,7 @@ def _jet_angles(q_lo: np.ndarray, q_hi: np.ndarray | None, order: int) -> tuple[
                         dtype=object), False
     mid, rad = _box_numbers(q_lo, q_hi)
     n = mid.size
-    return np.array([Jet.variable(Affine(float(m), [float(r) if j == k else 0.0 for j in range(n)], 0.0), k, order)
+    return np.array([Jet.variable(Affine(float(m), [_arb()(float(r)) if j == k else 0.0 for j in range(n)], 0.0), k, order)
                      for k, (m, r) in enumerate(zip(mid, rad))], dtype=object), True
 
 
@@ -647,6 +652,7 @@ def lambda_min_lower(A: np.ndarray, shifts: tuple[float, ...] = (0.0, 0.5, 0.8, 
     exact, not widths; ``2^vertices`` factorizations at least)."""
     arb = _flint().arb
     n = A.shape[0]
+    A = np.vectorize(lambda f: f.balls(), otypes=[object])(A)  # (products of doubles would round unenclosed)
     A0 = centres(A)
     lam, V = np.linalg.eigh(0.5 * (A0 + A0.T))
     Vf = [[float(V[i, j]) for j in range(n)] for i in range(n)]
