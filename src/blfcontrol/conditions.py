@@ -173,7 +173,9 @@ def _certify_min(items: list[tuple[Any, FloatArray, FloatArray]], evaluate: Any,
     hi)``) of each quantity ``names``. ``evaluate(robot, lo, hi, which, parent)`` gives, per name of
     ``which``, ``(a bound below every value in the box, the value at its centre, per joint the
     share of the box's width in the bound)``, and what the box's halves are handed as ``parent``
-    (``None`` for the first boxes; e.g. bounds that hold over the box, hence over its halves). Each box is evaluated once for all names; then the
+    (``None`` for the first boxes; e.g. bounds that hold over the box, hence over its halves).
+    With ``centres_in_region`` false the first boxes' centres are points of the cover, not of the
+    region: ``first`` is then ``start`` alone. Each box is evaluated once for all names; then the
     name furthest from its tolerance has its box with the worst bound halved along the joint with
     the largest share (not the widest joint: a base's yaw leaves ``M`` unchanged), until every
     bound is within ``tol[name]`` (relative) of the best centre's value (``start`` values, reached
@@ -271,14 +273,15 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     scenario's robot model and, after each payload change, the plant it becomes (the bounds hold
     for all of them).
 
-    Each box's certified bound is compared with the best value found at a box's centre (the
-    first boxes' centres lie in the region, their halves' in the cover only; ``known``: values
-    reached at points of the region, e.g. :func:`inertia_bounds`' ``m1``, ``m2``, ``mu``, to
-    start from); the box with the worst certified bound is halved (``_certify_min``: along the
+    The search runs over the region's boxes merged where they overlap (:func:`merged_boxes`: a
+    periodic ``q_d`` revisits its postures). Each box's certified bound is compared with the best
+    value found at a point: the region's boxes' centres (``q_d(t_m)``, in the region), ``known``
+    (values reached at points of the region, e.g. :func:`inertia_bounds`' ``m1``, ``m2``, ``mu``),
+    and the searched boxes' centres (in the cover only); the box with the worst certified bound is halved (``_certify_min``: along the
     joint that moves its entries most, :func:`~blfcontrol.models.enclosure.smear`) until that bound is within ``tol`` (relative; ``tol_m2`` for ``m2``,
     which Eq. (k) needs less tightly) of that value, or ``time_limit_s`` has passed. The certified ``m1`` is the smallest
     certified bound over the boxes then left (``m2`` the largest); ``m1_point``, ``m2_point``
-    the extreme values at points of the region (the first boxes' centres and ``known``): the
+    the extreme values at points of the region (the region's boxes' centres and ``known``): the
     true extremes lie between. With per-joint gains ``k`` also ``mu``'s certified lower bound
     (``lambda_min(sym(M diag(k)))``). ``proven`` (``m1`` and ``m2``; ``mu_proven`` for ``mu``)
     once every box of the cover has been enclosed and the certified ``m1`` is positive (the bounds
@@ -301,8 +304,9 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     if not cover_proven:
         nan = math.nan
         out.update(m1=-np.inf, m2=np.inf, m1_point=nan, m2_point=nan, boxes=0, seconds=0.0, proven=False,
-                   tight=False, gap={"m1": np.inf, "m2": np.inf}, timed_out=False, reason=too_many or ("the desired motion's speed bound is sampled (not in closed "
-                                                        "form), so the boxes are not proven to cover the region"),
+                   tight=False, gap={"m1": np.inf, "m2": np.inf}, timed_out=False,
+                   reason=too_many or ("the desired motion's speed bound is sampled (not in closed form), so the "
+                                       "boxes are not proven to cover the region"),
                    method="not searched")
         if kk is not None:
             out.update(mu=-np.inf, mu_point=nan, mu_proven=False, mu_tight=False)
@@ -355,7 +359,7 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
     # postures: the bundled arms' 342 boxes are 31, each enclosed once instead of about ten times)
     for robot in models:
         for m, (lo, hi) in enumerate(boxes):
-            if m % 256 == 0 and time.perf_counter() > t_start + time_limit_s:
+            if m % 256 == 0 and time.perf_counter() > deadline:
                 break  # (values at points only: the search's time is the proof's)
             Mc = np.asarray(robot.mass_matrix(0.5 * (lo + hi)), float)
             lam = np.linalg.eigvalsh(Mc)
@@ -365,7 +369,7 @@ def proven_inertia_bounds(scenario: Scenario, *, k: Any = None, tol: float = 0.0
             for name, v in at.items():
                 known[name] = float(v) if name not in known else (max if name == "m2" else min)(known[name], float(v))
     region_count = len(boxes)
-    boxes = merged_boxes(boxes, deadline=t_start + time_limit_s)
+    boxes = merged_boxes(boxes, deadline=deadline)
     start = {name: (-known[name] if name == "m2" else known[name]) for name in names if name in known}
     bb = _certify_min([(robot, lo, hi) for robot in models for lo, hi in boxes], evaluate, names, tols,
                       time_limit_s, t_start, start, progress, centres_in_region=False)
