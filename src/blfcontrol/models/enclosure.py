@@ -388,12 +388,13 @@ def _jet_angles(q_lo: np.ndarray, q_hi: np.ndarray | None, order: int) -> tuple[
                      for k, (m, r) in enumerate(zip(mid, rad))], dtype=object), True
 
 
-def _jet_parts(X: np.ndarray, n: int, order: int, box: bool) -> tuple[np.ndarray, ...]:
+def _jet_parts(X: np.ndarray, n: int, order: int, box: bool, balls: bool = False) -> tuple[np.ndarray, ...]:
     """``X`` (an object array of jets and exact doubles) as its value, first derivatives ``[j, ...]``
     and (``order`` 2) second ``[j, l, ...]``: arrays of affine forms (``box``), each widened by
     ``1e-12`` of its array's largest entry (the packed parameters are Pinocchio's model rounded, as in
-    :func:`affine_mass_matrix`), or of doubles at a point."""
-    zero = _flint().arb(0.0) if box else 0.0
+    :func:`affine_mass_matrix`), of balls as they are (``balls``: jets of balls at a point), or of
+    doubles at a point."""
+    zero = _flint().arb(0.0) if box or balls else 0.0
 
     def part(get: Any) -> np.ndarray:  # noqa: ANN401
         return np.vectorize(lambda v: get(v) if isinstance(v, Jet) else None, otypes=[object])(X)
@@ -407,7 +408,7 @@ def _jet_parts(X: np.ndarray, n: int, order: int, box: bool) -> tuple[np.ndarray
     fixed = []
     for a in out:
         a = np.where(np.equal(a, None), zero, a)
-        fixed.append(_widened(a, n) if box else a.astype(float))
+        fixed.append(_widened(a, n) if box else a if balls else a.astype(float))
     return tuple(fixed)
 
 
@@ -432,17 +433,9 @@ def _centre_jets(robot: Any, mid: np.ndarray) -> tuple[np.ndarray, np.ndarray]: 
     """``M`` and ``dM[j] = dM/dq_j`` at the point ``mid`` (exact doubles) as balls: the model's
     kernel on jets of balls (a tenth of the affine forms' cost: a point has no width to carry)."""
     arb = _flint().arb
-    n = mid.size
     X = _mass_kernel(robot, np.array([Jet.variable(arb(float(m)), k, 1) for k, m in enumerate(mid)], dtype=object))
-    M = np.empty((n, n), dtype=object)
-    dM = np.empty((n, n, n), dtype=object)
-    for i in range(n):
-        for k in range(n):
-            x = X[i, k]
-            M[i, k] = arb(x.v if isinstance(x, Jet) else x)
-            for j in range(n):
-                dM[j, i, k] = arb(x.d.get(j, 0.0) if isinstance(x, Jet) else 0.0)
-    return M, dM
+    M, dM = _jet_parts(X, mid.size, 1, box=False, balls=True)
+    return np.vectorize(lambda v: v if isinstance(v, arb) else arb(v), otypes=[object])(M), dM
 
 
 def taylor_mass_matrix(robot: Any, q_lo: np.ndarray, q_hi: np.ndarray,  # noqa: ANN401
